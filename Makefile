@@ -1,0 +1,31 @@
+# Vascular Parkour — every setup step lives here, so a fresh clone needs only `make test` or `make serve`.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+# The CPU build of torch lies on this machine's disk; never let pip reach for a CUDA build.
+PIP_LOCAL := $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
+
+.PHONY: test lint check-env clean
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet $(PIP_LOCAL) "torch==2.13.0"
+	$(PY) -m pip install --quiet $(PIP_LOCAL) -e ".[test]"
+	@touch $(STAMP)
+
+check-env: $(STAMP)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy planners models hardware backend
+	$(VENV)/bin/lint-imports
+
+test: $(STAMP) lint
+	$(PY) -m pytest -q
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,1 @@
+"""FastAPI service, perception, CLI and the per-frame pipeline."""

@@ -1,0 +1,1 @@
+"""Benchmark commands behind ``parkour bench``; each prints and writes its figures."""

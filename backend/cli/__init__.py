@@ -1,0 +1,1 @@
+"""The ``parkour`` command-line interface."""

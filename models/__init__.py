@@ -1,0 +1,1 @@
+"""The DQN local escape controller: env, training, evaluation and runtime inference."""

@@ -1,0 +1,1 @@
+"""Pure, numpy-vectorised path planners and controllers (no I/O, web or hardware imports)."""

@@ -1,0 +1,108 @@
+"""Vectorised geometry shared by every planner: clearance, validity and resampling.
+
+All functions work in 2D and 3D on float64 arrays [px]; none divides by a slope.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planners.types import FloatArray, PlanStatus, Problem
+
+#: Absolute tolerance [px] when deciding whether a point lies outside a safety zone.
+#: Tangent constructions touch circles exactly; round-off must not flip them to "inside".
+CLEARANCE_TOL = 1e-6
+
+
+def polyline_length(points: FloatArray) -> float:
+    """Sum of segment lengths of a (J, dim) polyline [px]."""
+    if len(points) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+
+def point_clearance(points: FloatArray, centers: FloatArray, radii: FloatArray) -> FloatArray:
+    """Signed clearance ``min_i ||p - c_i|| - r_i`` for each point (J,) [px]; +inf if N = 0."""
+    pts = np.atleast_2d(points)
+    if len(centers) == 0:
+        return np.full(len(pts), np.inf)
+    d = np.linalg.norm(pts[:, None, :] - centers[None, :, :], axis=2) - radii[None, :]
+    return d.min(axis=1)
+
+
+def segment_distances(a: FloatArray, b: FloatArray, centers: FloatArray) -> FloatArray:
+    """Exact distance from every centre to every segment a_k→b_k, shape (K, N) [px]."""
+    ab = b - a  # (K, dim)
+    ac = centers[None, :, :] - a[:, None, :]  # (K, N, dim)
+    denom = np.einsum("kd,kd->k", ab, ab)
+    safe = np.where(denom > 0.0, denom, 1.0)
+    t = np.einsum("knd,kd->kn", ac, ab) / safe[:, None]
+    t = np.clip(np.where(denom[:, None] > 0.0, t, 0.0), 0.0, 1.0)
+    foot = a[:, None, :] + t[..., None] * ab[:, None, :]
+    return np.linalg.norm(centers[None, :, :] - foot, axis=2)
+
+
+def segment_clearances(points: FloatArray, centers: FloatArray, radii: FloatArray) -> FloatArray:
+    """Per-segment signed clearance of a polyline, shape (J-1,) [px]; +inf when N = 0."""
+    if len(points) < 2:
+        return point_clearance(points, centers, radii)
+    if len(centers) == 0:
+        return np.full(len(points) - 1, np.inf)
+    d = segment_distances(points[:-1], points[1:], centers) - radii[None, :]
+    return d.min(axis=1)
+
+
+def path_clearance(points: FloatArray, centers: FloatArray, radii: FloatArray) -> float:
+    """Minimum signed clearance of a whole polyline against all zones [px]."""
+    if len(points) == 0:
+        return -np.inf
+    return float(segment_clearances(points, centers, radii).min())
+
+
+def segments_blocked(
+    a: FloatArray, b: FloatArray, centers: FloatArray, radii: FloatArray
+) -> FloatArray:
+    """Boolean (K,) — does segment a_k→b_k enter any safety zone (beyond tolerance)?"""
+    if len(centers) == 0:
+        return np.zeros(len(a), dtype=bool)
+    d = segment_distances(a, b, centers)
+    return np.any(d < radii[None, :] - CLEARANCE_TOL, axis=1)
+
+
+def path_is_valid(points: FloatArray, problem: Problem) -> bool:
+    """True if the polyline runs S→E and clears every safety zone (exact segment test)."""
+    if len(points) < 1:
+        return False
+    if not (np.allclose(points[0], problem.start) and np.allclose(points[-1], problem.goal)):
+        return False
+    return path_clearance(points, problem.centers, problem.radii) >= -CLEARANCE_TOL
+
+
+def endpoint_status(problem: Problem) -> PlanStatus | None:
+    """START_/GOAL_IN_COLLISION when an endpoint lies strictly inside a zone, else None."""
+    ends = np.stack([problem.start, problem.goal])
+    clear = point_clearance(ends, problem.centers, problem.radii)
+    if clear[0] < -CLEARANCE_TOL:
+        return PlanStatus.START_IN_COLLISION
+    if clear[1] < -CLEARANCE_TOL:
+        return PlanStatus.GOAL_IN_COLLISION
+    return None
+
+
+def insert_waypoints(nodes: FloatArray, spacing: float) -> FloatArray:
+    """Densify a polyline so consecutive waypoints are ≤ ``spacing`` apart [px].
+
+    Each segment is split into ``ceil(len / spacing)`` equal pieces; all nodes are kept.
+    """
+    if spacing <= 0:
+        raise ValueError("waypoint spacing must be positive")
+    if len(nodes) < 2:
+        return nodes.copy()
+    seg = np.diff(nodes, axis=0)
+    lengths = np.linalg.norm(seg, axis=1)
+    pieces = np.maximum(np.ceil(lengths / spacing - 1e-9), 1).astype(np.int64)
+    starts = np.repeat(np.arange(len(seg)), pieces)
+    offsets = np.arange(pieces.sum()) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    frac = offsets / np.repeat(pieces, pieces)
+    out = nodes[starts] + frac[:, None] * seg[starts]
+    return np.vstack([out, nodes[-1:]])

@@ -1,0 +1,52 @@
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planners.geometry import (
+    insert_waypoints,
+    path_clearance,
+    point_clearance,
+    polyline_length,
+    segment_distances,
+)
+
+coord = st.floats(-1000, 1000, allow_nan=False)
+
+
+def test_segment_distance_known_values():
+    a = np.array([[0.0, 0.0]])
+    b = np.array([[10.0, 0.0]])
+    c = np.array([[5.0, 3.0], [-4.0, 3.0], [13.0, -4.0]])
+    np.testing.assert_allclose(segment_distances(a, b, c)[0], [3.0, 5.0, 5.0])
+
+
+def test_degenerate_segment_is_a_point():
+    a = np.array([[1.0, 1.0]])
+    np.testing.assert_allclose(segment_distances(a, a, np.array([[4.0, 5.0]])), [[5.0]])
+
+
+@settings(max_examples=200)
+@given(st.lists(st.tuples(coord, coord), min_size=2, max_size=6), st.tuples(coord, coord))
+def test_segment_distance_matches_dense_sampling(pts, c):
+    p = np.array(pts)
+    center = np.array([c])
+    exact = path_clearance(p, center, np.zeros(1))
+    t = np.linspace(0, 1, 2001)[:, None]
+    dense = np.vstack([p[k] + t * (p[k + 1] - p[k]) for k in range(len(p) - 1)])
+    sampled = point_clearance(dense, center, np.zeros(1)).min()
+    assert exact <= sampled + 1e-9
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1).max() / 2000
+    assert sampled - exact <= step + 1e-6
+
+
+@settings(max_examples=200)
+@given(st.lists(st.tuples(coord, coord), min_size=2, max_size=6), st.floats(0.5, 200))
+def test_insert_waypoints_keeps_nodes_and_spacing(pts, h):
+    nodes = np.array(pts)
+    w = insert_waypoints(nodes, h)
+    assert np.linalg.norm(np.diff(w, axis=0), axis=1).max() <= h + 1e-9
+    np.testing.assert_allclose(w[0], nodes[0])
+    np.testing.assert_allclose(w[-1], nodes[-1])
+    assert abs(polyline_length(w) - polyline_length(nodes)) <= 1e-6 * max(1, polyline_length(nodes))
+    for n in nodes:
+        assert np.min(np.linalg.norm(w - n, axis=1)) < 1e-9
