@@ -1,0 +1,105 @@
+"""``parkour bench sim-render``: simulated microscope render time and world step time.
+
+Renders the Fig. 4A dense field (55 obstacles) at 1024×1024 (2000² world px at scale 0.512)
+and at 2448×2048 (FLIR BFS-U3-50S5C, world of the same size at scale 1), plus the vascular
+phantom scene at 1200×800, and prints median / p95 render [ms/frame]; then times
+``World.step`` [ms] for the dense field (robot rolling) and the phantom (advected cells).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+HELP = "time the simulated microscope renderer and the world step"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--frames", type=int, default=100, help="timed frames per case (≥ 1)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+
+    from backend.cli.errors import UsageError
+
+    if args.frames < 1:
+        raise UsageError("need --frames ≥ 1")
+    result = {"render": _render_cases(args), "step": _step_cases(args)}
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    for r in result["render"]:
+        print(
+            f"render {r['case']:<22} {r['width']}x{r['height']}: "
+            f"p50 {r['p50_ms']:.2f} ms, p95 {r['p95_ms']:.2f} ms/frame"
+        )
+    for r in result["step"]:
+        print(f"step   {r['case']:<22} p50 {r['p50_ms']:.3f} ms, p95 {r['p95_ms']:.3f} ms")
+    return 0
+
+
+def _scenes(seed: int) -> list[tuple[str, Any, float]]:
+    from hardware.sim.scenes import dense_field, vascular_phantom
+
+    return [
+        ("dense-field", dense_field(seed), 0.512),
+        ("dense-field-flir", dense_field(seed, size=(2448, 2048)), 1.0),
+        ("vascular-phantom", vascular_phantom(seed), 1.0),
+    ]
+
+
+def _drive(scene: Any) -> None:
+    import math
+
+    from hardware.protocols import FieldCommand
+
+    cmd = FieldCommand.roll_toward(math.pi / 4, scene.frequencies_hz[0], scene.amplitude_mt)
+    scene.world.apply(cmd)
+
+
+def _render_cases(args: argparse.Namespace) -> list[dict[str, Any]]:
+    from hardware.sim.render import RenderConfig, Renderer
+
+    out = []
+    for name, scene, scale in _scenes(args.seed):
+        _drive(scene)
+        renderer = Renderer.for_world(scene.world, RenderConfig(scale=scale, seed=args.seed))
+        snaps = [scene.world.step() for _ in range(args.frames)]
+        renderer.render(snaps[0])  # warm-up
+        times = []
+        for snap in snaps:
+            t0 = time.perf_counter()
+            renderer.render(snap)
+            times.append((time.perf_counter() - t0) * 1e3)
+        w, h = renderer.size
+        out.append({"case": name, "width": w, "height": h, **_stats(times)})
+    return out
+
+
+def _step_cases(args: argparse.Namespace) -> list[dict[str, Any]]:
+    out = []
+    for name, scene, _ in _scenes(args.seed):
+        if name.endswith("flir"):
+            continue
+        _drive(scene)
+        times = []
+        for _ in range(args.frames):
+            t0 = time.perf_counter()
+            scene.world.step()
+            times.append((time.perf_counter() - t0) * 1e3)
+        out.append({"case": name, **_stats(times)})
+    return out
+
+
+def _stats(times: list[float]) -> dict[str, float]:
+    import numpy as np
+
+    return {
+        "p50_ms": float(np.percentile(times, 50)),
+        "p95_ms": float(np.percentile(times, 95)),
+        "frames": len(times),
+    }

@@ -1,0 +1,100 @@
+"""``SimCamera``: the simulated microscope camera (implements :class:`hardware.protocols.Camera`).
+
+Modes:
+
+* ``"paced"`` — a background thread steps the shared world and renders one frame every
+  Δ = ``world.dt`` seconds of wall-clock time (25 fps), like the real camera;
+  ``t_capture`` is ``time.monotonic()``.
+* ``"free"`` — the same thread without sleeping, for accelerated runs.
+* ``"lockstep"`` — no thread: every ``read`` steps the world once and renders it, so a
+  closed loop sees every frame and a run is reproducible bit for bit.
+
+In ``free`` and ``lockstep`` modes ``t_capture`` is simulated time (frame × Δ), so velocity
+estimates downstream stay physical when the loop runs faster than real time.
+``read(timeout)`` returns the newest frame not yet returned, waiting up to ``timeout`` [s];
+it raises :class:`CameraTimeout` when none arrives, or at once after :meth:`close`.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Literal
+
+from hardware.protocols import CameraTimeout, Frame
+from hardware.sim.render import Renderer
+from hardware.sim.world import World
+
+__all__ = ["CameraMode", "SimCamera"]
+
+CameraMode = Literal["paced", "free", "lockstep"]
+
+
+class SimCamera:
+    """Renders the shared :class:`World`; see the module docstring for the three modes."""
+
+    def __init__(self, world: World, renderer: Renderer, mode: CameraMode = "paced") -> None:
+        if mode not in ("paced", "free", "lockstep"):
+            raise ValueError(f"unknown camera mode {mode!r}")
+        self.world, self.renderer, self.mode = world, renderer, mode
+        self._cond = threading.Condition()
+        self._latest: Frame | None = None
+        self._returned = -1
+        self._closed = False
+        self._seq = 0
+        self._thread: threading.Thread | None = None
+        if mode != "lockstep":
+            self._thread = threading.Thread(target=self._run, name="sim-camera", daemon=True)
+            self._thread.start()
+
+    def read(self, timeout: float) -> Frame:
+        if self.mode == "lockstep":
+            with self._cond:
+                if self._closed:
+                    raise CameraTimeout("camera closed")
+                return self._capture(simulated_clock=True)
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while not self._closed:
+                if self._latest is not None and self._latest.seq > self._returned:
+                    self._returned = self._latest.seq
+                    return self._latest
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not self._cond.wait(remaining):
+                    break
+        raise CameraTimeout("camera closed" if self._closed else f"no frame within {timeout} s")
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+
+    def _capture(self, simulated_clock: bool) -> Frame:
+        snap = self.world.step()
+        t = snap.t if simulated_clock else time.monotonic()
+        frame = Frame(self.renderer.render(snap), t, self._seq)
+        self._seq += 1
+        return frame
+
+    def _run(self) -> None:
+        period = self.world.dt
+        next_t = time.monotonic()
+        while True:
+            with self._cond:
+                if self._closed:
+                    return
+            frame = self._capture(simulated_clock=self.mode == "free")
+            with self._cond:
+                self._latest = frame
+                self._cond.notify_all()
+            if self.mode == "paced":
+                next_t += period
+                delay = next_t - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                else:
+                    next_t = time.monotonic()  # fell behind: drop, do not burst
+            else:
+                time.sleep(0)  # yield the GIL to readers

@@ -1,0 +1,151 @@
+"""Simulated bright-field microscope: world snapshot → BGR uint8 frame.
+
+The look follows the paper's bright-field frames (Figs. 3F, 5, S1): a bright, slightly
+uneven, slightly blurred background; cells as dark discs with a thin bright halo (phase
+ring) and a lighter centre; vessel walls as dark bands; the Janus bead half dark (Ni cap)
+and half bright (silica), the cap facing the rotation axis azimuth α.  Additive Gaussian
+sensor noise is drawn from a precomputed seeded tile at a per-frame offset derived from
+(seed, frame), so a frame is a pure function of (snapshot, config).
+
+Speed: the static part (illumination, walls, outside of the vessel) is rendered and blurred
+once; per frame we copy it, draw ~3 anti-aliased circles per object with OpenCV, blur 3×3,
+add the noise slice and expand gray → BGR.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from hardware.sim.world import World, WorldSnapshot
+
+U8 = NDArray[np.uint8]
+
+__all__ = ["RenderConfig", "Renderer"]
+
+_SHIFT = 4  # cv2 fixed-point sub-pixel bits
+_ONE = 1 << _SHIFT
+
+
+@dataclass(frozen=True, slots=True)
+class RenderConfig:
+    """Renderer settings.  ``scale`` = image px per world px; intensities are 8-bit gray."""
+
+    scale: float = 1.0
+    seed: int = 0
+    background: int = 205
+    vignette: float = 0.10
+    outside: int = 170
+    wall: int = 55
+    cell: int = 70
+    cell_centre: int = 110
+    halo: int = 245
+    halo_px: float = 2.0
+    robot_dark: int = 30
+    robot_bright: int = 235
+    noise_sigma: float = 4.0
+    blur_sigma: float = 1.2
+
+
+class Renderer:
+    """Renders :class:`WorldSnapshot` s of a world of ``world_size`` (W, H) [world px]."""
+
+    def __init__(
+        self,
+        world_size: tuple[int, int],
+        config: RenderConfig | None = None,
+        *,
+        wall: U8 | None = None,
+        lumen: U8 | None = None,
+    ) -> None:
+        self.config = cfg = config or RenderConfig()
+        self.size = (
+            max(1, round(world_size[0] * cfg.scale)),
+            max(1, round(world_size[1] * cfg.scale)),
+        )
+        self._static = self._build_static(wall, lumen)
+        self._noise = self._build_noise()
+
+    @classmethod
+    def for_world(cls, world: World, config: RenderConfig | None = None) -> Renderer:
+        """Renderer for ``world`` (walls and lumen taken from its phantom, if any)."""
+        ph = world.phantom
+        if ph is None:
+            return cls(world.size, config)
+        return cls(world.size, config, wall=ph.wall, lumen=ph.lumen)
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return (self.size[1], self.size[0], 3)
+
+    def render(self, snap: WorldSnapshot) -> U8:
+        """BGR uint8 image (H, W, 3) of ``snap``."""
+        img = self._static.copy()
+        for (x, y), r in zip(snap.obstacle_pos, snap.obstacle_radius, strict=True):
+            self._cell(img, x, y, r)
+        self._robot(img, snap)
+        blurred = cv2.GaussianBlur(img, (3, 3), 0.7, dst=img)
+        cv2.add(blurred, self._noise_slice(snap.frame), dst=img, dtype=cv2.CV_8U)
+        return np.asarray(cv2.cvtColor(img, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
+
+    def _pt(self, x: float, y: float) -> tuple[int, int]:
+        s = self.config.scale * _ONE
+        return (round(x * s), round(y * s))
+
+    def _rad(self, r: float) -> int:
+        return max(1, round(r * self.config.scale * _ONE))
+
+    def _cell(self, img: U8, x: float, y: float, r: float) -> None:
+        cfg, c = self.config, self._pt(x, y)
+        aa = cv2.LINE_AA
+        cv2.circle(img, c, self._rad(r + cfg.halo_px / cfg.scale), cfg.halo, -1, aa, _SHIFT)
+        cv2.circle(img, c, self._rad(r), cfg.cell, -1, aa, _SHIFT)
+        cv2.circle(img, c, self._rad(0.45 * r), cfg.cell_centre, -1, aa, _SHIFT)
+
+    def _robot(self, img: U8, snap: WorldSnapshot) -> None:
+        cfg = self.config
+        c, rad = self._pt(*snap.robot_pos), self._rad(snap.robot_radius)
+        cap = math.degrees(snap.command.alpha)  # Ni cap faces the rotation-axis azimuth
+        axes = (rad, rad)
+        aa = cv2.LINE_AA
+        cv2.ellipse(img, c, axes, cap, -90, 90, cfg.robot_dark, -1, aa, _SHIFT)
+        cv2.ellipse(img, c, axes, cap, 90, 270, cfg.robot_bright, -1, aa, _SHIFT)
+        cv2.circle(img, c, rad, cfg.robot_dark, max(1, round(cfg.scale)), aa, _SHIFT)
+
+    def _build_static(self, wall: U8 | None, lumen: U8 | None) -> U8:
+        """Illumination with vignetting; tissue outside the vessel; dark wall band; blurred."""
+        cfg = self.config
+        w, h = self.size
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        r2 = ((xx - w / 2) / (w / 2)) ** 2 + ((yy - h / 2) / (h / 2)) ** 2
+        img = cfg.background * (1.0 - cfg.vignette * r2 / 2.0)
+        band = self._resize_mask(wall)
+        inside = self._resize_mask(lumen)
+        if band is not None and inside is not None:
+            outside = ~band & ~inside
+            img[outside] *= cfg.outside / cfg.background
+        if band is not None:
+            img[band] = cfg.wall
+        img = cv2.GaussianBlur(img, (0, 0), cfg.blur_sigma)
+        return np.clip(img, 0, 255).astype(np.uint8)
+
+    def _resize_mask(self, mask: U8 | None) -> NDArray[np.bool_] | None:
+        if mask is None:
+            return None
+        return cv2.resize(mask, self.size, interpolation=cv2.INTER_NEAREST) > 0
+
+    def _build_noise(self) -> NDArray[np.int16]:
+        cfg = self.config
+        rng = np.random.default_rng(cfg.seed)
+        w, h = self.size
+        tile = rng.normal(0.0, cfg.noise_sigma, size=(h + 64, w + 64))
+        return np.round(tile).astype(np.int16)
+
+    def _noise_slice(self, frame: int) -> NDArray[np.int16]:
+        w, h = self.size
+        ox, oy = np.random.default_rng([self.config.seed, frame]).integers(0, 64, size=2)
+        return self._noise[oy : oy + h, ox : ox + w]

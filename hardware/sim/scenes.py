@@ -1,0 +1,209 @@
+"""Scene builders for the paper's simulations (Fig. 4A/E/F, table "Simulation environment
+parameters").  Each returns a :class:`Scene`: a seeded :class:`World` plus what the runner
+needs to drive it — targets in visiting order and, per target, the commanded rolling speed
+[px/frame] and the field frequency [Hz] that produces it.
+
+Pixel scenes are tied to physics through the robot: a 10 µm bead (R = 5 µm) drawn with
+radius R_px gives the scale ``5/R_px`` µm/px, and the rolling preset turns px/frame into Hz.
+Speeds are rolling speeds through the fluid; flow adds ``c·u`` on top (:mod:`.robot`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from hardware.sim.disks import Disks, random_disks
+from hardware.sim.phantoms import PHANTOMS, Phantom
+from hardware.sim.robot import PRESETS, RollingRobot, Scale
+from hardware.sim.world import Target, World
+
+__all__ = [
+    "SCENES",
+    "Scene",
+    "common_direction",
+    "dense_field",
+    "open_field",
+    "random_motion",
+    "static_field",
+    "vascular_phantom",
+]
+
+#: Field amplitude B0 [mT] used by scenes (the rolling model does not depend on it).
+DEFAULT_AMPLITUDE_MT = 5.0
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A world and its mission: visit ``world.targets`` in order at ``speeds_px`` [px/frame]."""
+
+    name: str
+    world: World
+    speeds_px: tuple[float, ...]
+    frequencies_hz: tuple[float, ...]
+    amplitude_mt: float = DEFAULT_AMPLITUDE_MT
+
+
+def open_field(
+    seed: int,
+    *,
+    name: str = "open-field",
+    size: tuple[int, int] = (2000, 2000),
+    n_dynamic: int = 50,
+    n_static: int = 5,
+    radius_range: tuple[float, float] = (25.0, 50.0),
+    speed_range: tuple[float, float] = (4.0, 8.0),
+    robot_radius: float = 25.0,
+    robot_speed: float = 10.0,
+    common_heading: float | None = None,
+    target_speed: float = 0.0,
+) -> Scene:
+    """Rectangular arena, start upper-left, target lower-right (elastic obstacles, no flow).
+
+    ``common_heading`` [rad] gives every dynamic obstacle the same direction; ``target_speed``
+    [px/frame] > 0 makes the target move in a random one of 16 directions.
+    """
+    rng = np.random.default_rng(seed)
+    w, h = size
+    margin = 2.4 * robot_radius
+    start, goal = (margin, margin), (w - margin, h - margin)
+    clear = [(*start, 2.0 * robot_radius), (*goal, 2.0 * robot_radius)]
+    disks = random_disks(
+        rng, n_dynamic, n_static, radius_range, speed_range, size, keep_clear=clear, gap=2.0
+    )
+    if common_heading is not None:
+        speed = np.hypot(disks.vel[:, 0], disks.vel[:, 1])
+        disks.vel[:] = speed[:, None] * [math.cos(common_heading), math.sin(common_heading)]
+    params = PRESETS["no-flow-35hz"]
+    robot = RollingRobot(
+        np.asarray(start), robot_radius, Scale.for_robot(params.radius_um, robot_radius), params
+    )
+    k = int(rng.integers(0, 16))
+    tvel = target_speed * np.array([math.cos(k * math.pi / 8), math.sin(k * math.pi / 8)])
+    world = World(size, robot, disks, targets=(Target(np.asarray(goal), tvel),), seed=seed)
+    f = world.frequency_for_speed(robot_speed)
+    return Scene(name, world, (robot_speed,), (f,))
+
+
+def dense_field(
+    seed: int, *, moving_target: bool = False, size: tuple[int, int] = (2000, 2000)
+) -> Scene:
+    """Paper Fig. 4A (4E with ``moving_target``): 2000² px, 50 dynamic + 5 static obstacles,
+    radii 25–50 px, speeds 4–8 px/frame in 16 directions, robot R = 25 px at 10 px/frame."""
+    name = "moving-target" if moving_target else "dense-fixed-target"
+    target_speed = 3.0 if moving_target else 0.0
+    return open_field(seed, name=name, size=size, target_speed=target_speed)
+
+
+def vascular_phantom(
+    seed: int,
+    *,
+    phantom: str = "bifurcation",
+    n_dynamic: int = 24,
+    n_static: int = 6,
+    obstacle_radius: float = 10.0,
+    robot_radius: float = 8.0,
+    mean_flow: float = 2.0,
+    upstream_speed: float = 3.0,
+    downstream_speed: float = 5.0,
+) -> Scene:
+    """Paper Fig. 4F: vessel walls, 10 px cells advected by flow (left → right), robot R = 8 px.
+
+    The robot starts in the upper-right branch, rolls upstream to target 1 in the parent
+    vessel at ``upstream_speed`` and then downstream to target 2 in the lower branch at
+    ``downstream_speed`` [px/frame].  ``mean_flow`` is the inlet mean flow [px/frame]
+    (cells on the axis move at 1.5×; the rolling robot feels ``c`` × the local flow).
+    """
+    rng = np.random.default_rng(seed)
+    ph = PHANTOMS[phantom]()
+    start, t1, t2 = _mission_points(ph)
+    clear = [(*p, 3.0 * robot_radius) for p in (start, t1, t2)]
+    disks = _disks_in_lumen(rng, ph, n_dynamic, n_static, obstacle_radius, clear)
+    params = PRESETS["flow-40hz"]
+    robot = RollingRobot(
+        np.asarray(start), robot_radius, Scale.for_robot(params.radius_um, robot_radius), params
+    )
+    targets = (Target(np.asarray(t1)), Target(np.asarray(t2)))
+    world = World(ph.size, robot, disks, phantom=ph, flow=ph.flow(mean_flow), targets=targets,
+                  seed=seed)  # fmt: skip
+    speeds = (upstream_speed, downstream_speed)
+    freqs = tuple(world.frequency_for_speed(s) for s in speeds)
+    return Scene("vascular-phantom", world, speeds, freqs)
+
+
+def static_field(seed: int) -> Scene:
+    """Fig. S3: 30 static obstacles (radii 25–50 px); online replanning shortens the route."""
+    return open_field(seed, name="static-field", n_dynamic=0, n_static=30)
+
+
+def random_motion(seed: int) -> Scene:
+    """Fig. S4A: 30 slowly moving obstacles (2–4 px/frame, 16 directions).  The paper gives no
+    numbers for this scene; these are our choice ("slow-moving obstacles")."""
+    return open_field(seed, name="random-motion", n_dynamic=30, n_static=0, speed_range=(2, 4))
+
+
+def common_direction(seed: int) -> Scene:
+    """Fig. S4B: 30 obstacles translating along 3π/4 (across the start→target diagonal) at
+    2–4 px/frame; numbers are our choice, the paper gives none."""
+    return open_field(seed, name="common-direction", n_dynamic=30, n_static=0,
+                      speed_range=(2, 4), common_heading=3 * math.pi / 4)  # fmt: skip
+
+
+#: Scene builders by the scenario names of the issue (``parkour sim SCENARIO``).
+SCENES: dict[str, Callable[[int], Scene]] = {
+    "static-field": static_field,
+    "random-motion": random_motion,
+    "common-direction": common_direction,
+    "dense-fixed-target": dense_field,
+    "moving-target": lambda seed: dense_field(seed, moving_target=True),
+    "vascular-phantom": vascular_phantom,
+}
+
+
+def _mission_points(ph: Phantom) -> tuple[tuple[float, float], ...]:
+    """Start near the outlet end of the second branch (or of the only one), target 1 near the
+    inlet, target 2 near the outlet end of the last branch."""
+    first = np.asarray(ph.branches[0].points, float)
+    second = np.asarray(ph.branches[min(1, len(ph.branches) - 1)].points, float)
+    last = np.asarray(ph.branches[-1].points, float)
+
+    def along(pts: np.ndarray, frac: float) -> tuple[float, float]:
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        q = frac * s[-1]
+        return (float(np.interp(q, s, pts[:, 0])), float(np.interp(q, s, pts[:, 1])))
+
+    if len(ph.branches) == 1:
+        return along(first, 0.85), along(first, 0.15), along(first, 0.6)
+    return along(second, 0.85), along(first, 0.25), along(last, 0.85)
+
+
+def _disks_in_lumen(
+    rng: np.random.Generator,
+    ph: Phantom,
+    n_dynamic: int,
+    n_static: int,
+    radius: float,
+    keep_clear: list[tuple[float, float, float]],
+    max_tries: int = 20000,
+) -> Disks:
+    """Non-overlapping disks whose centres lie ≥ radius + 2 px inside the lumen."""
+    w, h = ph.size
+    centres: list[np.ndarray] = []
+    tries = 0
+    while len(centres) < n_dynamic + n_static:
+        tries += 1
+        if tries > max_tries:
+            raise ValueError("could not place obstacles in the phantom")
+        c = rng.uniform([0.0, 0.0], [w - 1.0, h - 1.0])
+        if ph.contact.distance(c[None, :])[0] < radius + 2.0:
+            continue
+        others = [(x, y, rr) for x, y, rr in keep_clear] + [(p[0], p[1], radius) for p in centres]
+        if all(math.hypot(c[0] - x, c[1] - y) >= rr + radius + 2.0 for x, y, rr in others):
+            centres.append(c)
+    n = len(centres)
+    static = np.arange(n) >= n_dynamic
+    return Disks(np.array(centres), np.zeros((n, 2)), np.full(n, radius), static)
