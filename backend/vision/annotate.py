@@ -1,0 +1,138 @@
+"""Draw what the paper's figures show on a copy of the frame (OpenCV, BGR).
+
+Obstacles (blue box), safety zones (green circles; grid cells for discretised contours),
+the robot with its heading arrow (red), the planned path and its waypoints (magenta),
+targets (yellow), operator waypoints (cyan), the active controller's case label and a HUD
+with fps and per-stage timings [ms].  Inputs are plain arrays so the navigator can pass its
+output without importing planner types here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from backend.vision.segment import u8
+from backend.vision.types import Perception, RobotState
+
+GREEN, YELLOW, RED, BLUE = (0, 200, 0), (0, 230, 255), (0, 0, 255), (255, 120, 0)
+MAGENTA, CYAN, WHITE = (255, 0, 255), (255, 255, 0), (255, 255, 255)
+FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
+@dataclass(frozen=True, slots=True)
+class Overlay:
+    """Navigator output to draw; every point array is (K, 2) [px]."""
+
+    path: ArrayLike | None = None
+    waypoints: ArrayLike | None = None
+    targets: ArrayLike | None = None
+    operator_waypoints: ArrayLike | None = None
+    case_label: str | None = None
+    fps: float | None = None
+    extra_hud: Mapping[str, str] = field(default_factory=dict)
+
+
+def annotate(
+    image: NDArray[np.uint8], perception: Perception, overlay: Overlay | None = None
+) -> NDArray[np.uint8]:
+    """Annotated BGR copy of ``image`` (gray input is converted); the input is not modified."""
+    out = image.copy() if image.ndim == 3 else u8(cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
+    ov = overlay or Overlay()
+    thick = max(1, round(max(out.shape[:2]) / 900))
+    _draw_obstacles(out, perception, thick)
+    _draw_polyline(out, ov.path, MAGENTA, thick)
+    _draw_points(out, ov.waypoints, MAGENTA, 2 * thick, thick)
+    _draw_points(out, ov.operator_waypoints, CYAN, 5 * thick, thick)
+    _draw_points(out, ov.targets, YELLOW, 8 * thick, thick)
+    _draw_robot(out, perception, thick)
+    _draw_hud(out, perception, ov, thick)
+    return out
+
+
+def _pt(p: Iterable[float]) -> tuple[int, int]:
+    x, y = p
+    return (round(x), round(y))
+
+
+def _draw_obstacles(out: NDArray[np.uint8], perc: Perception, thick: int) -> None:
+    for ob in perc.obstacles:
+        x, y, w, h = ob.bbox
+        cv2.rectangle(out, (x, y), (x + w - 1, y + h - 1), BLUE, thick)
+        if ob.discretised:
+            for c in ob.cells:
+                cv2.circle(out, _pt(c), round(ob.cell_radius), GREEN, thick, cv2.LINE_AA)
+        else:
+            cv2.circle(out, _pt(ob.center), round(ob.radius), GREEN, thick, cv2.LINE_AA)
+        org = (x, max(10, y - 3))
+        cv2.putText(out, str(ob.id), org, FONT, 0.4 * thick, BLUE, thick, cv2.LINE_AA)
+
+
+def _draw_robot(out: NDArray[np.uint8], perc: Perception, thick: int) -> None:
+    r = perc.robot
+    if r.position is None:
+        return
+    colour = RED if r.state is RobotState.TRACKING else (128, 128, 128)
+    c = _pt(r.position)
+    cv2.circle(out, c, max(3, round(r.radius)), colour, 2 * thick, cv2.LINE_AA)
+    if r.heading is not None:
+        length = max(3.0 * r.radius, 20.0)
+        tip = (
+            r.position[0] + length * np.cos(r.heading),
+            r.position[1] + length * np.sin(r.heading),
+        )
+        cv2.arrowedLine(out, c, _pt(tip), colour, 2 * thick, cv2.LINE_AA, 0, 0.3)
+
+
+def _draw_polyline(
+    out: NDArray[np.uint8], pts: ArrayLike | None, colour: tuple[int, ...], thick: int
+) -> None:
+    arr = _points(pts)
+    if arr.shape[0] >= 2:
+        cv2.polylines(out, [np.round(arr).astype(np.int32)], False, colour, thick, cv2.LINE_AA)
+
+
+def _draw_points(
+    out: NDArray[np.uint8], pts: ArrayLike | None, colour: tuple[int, ...], radius: int, thick: int
+) -> None:
+    for p in _points(pts):
+        cv2.circle(out, _pt(p), radius, colour, thick, cv2.LINE_AA)
+
+
+def _points(pts: ArrayLike | None) -> NDArray[np.float64]:
+    if pts is None:
+        return np.zeros((0, 2))
+    return np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+
+
+def hud_lines(perc: Perception, ov: Overlay) -> list[str]:
+    """HUD text: fps, robot state, case label, per-stage timings [ms], scale."""
+    lines = []
+    if ov.fps is not None:
+        lines.append(f"{ov.fps:5.1f} fps")
+    lines.append(f"robot: {perc.robot.state}  obstacles: {len(perc.obstacles)}")
+    if ov.case_label:
+        lines.append(f"controller: {ov.case_label}")
+    stages = " ".join(f"{k} {v:.2f}" for k, v in perc.timings.items())
+    lines.append(f"ms: {stages}")
+    if perc.um_per_px is not None:
+        lines.append(f"{perc.um_per_px:.4g} um/px")
+    lines.extend(f"{k}: {v}" for k, v in ov.extra_hud.items())
+    return lines
+
+
+def _draw_hud(out: NDArray[np.uint8], perc: Perception, ov: Overlay, thick: int) -> None:
+    """HUD lines in white on a darkened box in the top-left corner."""
+    scale = 0.45 * thick
+    step = round(18 * thick)
+    lines = hud_lines(perc, ov)
+    width = max(cv2.getTextSize(t, FONT, scale, thick)[0][0] for t in lines) + 12
+    h = step * len(lines) + 8
+    box = out[:h, :width]
+    box[:] = box // 3
+    for i, text in enumerate(lines):
+        cv2.putText(out, text, (6, step * (i + 1)), FONT, scale, WHITE, thick, cv2.LINE_AA)

@@ -1,0 +1,189 @@
+"""Microrobot selection by click and frame-to-frame tracking.
+
+The operator's click takes the nearest blob within ``click_radius``.  Each frame the robot is
+searched in a window around the α–β prediction; a missing measurement makes the filter coast
+(re-acquired when the robot reappears), and after ``lost_after`` misses the state is ``LOST``
+(the loop's cue for coils-off).  The robot's disk is erased from the obstacle mask, so it is
+never reported as an obstacle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from backend.vision.config import RobotConfig
+from backend.vision.motion import AlphaBeta, WindowVelocity
+from backend.vision.segment import Blobs
+from backend.vision.types import RobotEstimate, RobotState, VisionError
+
+
+@dataclass(frozen=True, slots=True)
+class _Component:
+    center: tuple[float, float]
+    area: float
+    size: tuple[int, int]
+
+
+def pick_blob(
+    blobs: Blobs, click: tuple[float, float], shape: tuple[int, int], radius: float
+) -> int:
+    """Index of the blob whose centre is nearest ``click`` within ``radius`` [px]."""
+    x, y = click
+    h, w = shape
+    if not (np.isfinite(x) and np.isfinite(y) and 0 <= x < w and 0 <= y < h):
+        raise VisionError(f"click ({x:g}, {y:g}) lies outside the {w}x{h} frame")
+    if len(blobs) == 0:
+        raise VisionError(f"no blob at ({x:g}, {y:g}): nothing was detected in the frame")
+    dist = np.hypot(blobs.centers[:, 0] - x, blobs.centers[:, 1] - y)
+    best = int(np.argmin(dist))
+    if dist[best] > radius:
+        raise VisionError(f"no blob within {radius:g} px of ({x:g}, {y:g})")
+    return best
+
+
+class RobotTracker:
+    """Tracks the selected microrobot; positions [px], velocities [px/frame]."""
+
+    def __init__(self, cfg: RobotConfig) -> None:
+        self.cfg = cfg
+        self._filter: AlphaBeta | None = None
+        self._window = WindowVelocity(cfg.window)
+        self._area = 0.0
+        self.radius = 0.0 if cfg.radius is None else cfg.radius  # R [px] for safety radii
+        self.missed = 0
+        self._measured = False
+
+    @property
+    def state(self) -> RobotState:
+        if self._filter is None:
+            return RobotState.UNSELECTED
+        return RobotState.LOST if self.missed >= self.cfg.lost_after else RobotState.TRACKING
+
+    def clear(self) -> None:
+        """Forget the robot (state ``UNSELECTED``)."""
+        self._filter = None
+        self._window.clear()
+        self.missed = 0
+
+    def select(
+        self,
+        frame: int,
+        gray: NDArray[np.uint8],
+        mask: NDArray[np.uint8],
+        scale: int,
+        at: tuple[float, float],
+        extent: float,
+    ) -> None:
+        """Start tracking the blob centred at ``at`` [px] with box side ``extent`` [px]
+        (a blob chosen by :func:`pick_blob`)."""
+        half = max(self.cfg.gate, extent) + 4.0
+        comp = self._measure(gray, mask, scale, np.asarray(at, np.float64), half, reference=False)
+        if comp is None:
+            raise VisionError(f"no blob at ({at[0]:g}, {at[1]:g}) to track")
+        self.clear()
+        self._area = comp.area
+        measured_r = 0.5 * max(comp.size)
+        self.radius = measured_r if self.cfg.radius is None else self.cfg.radius
+        self._filter = AlphaBeta(comp.center, self.cfg.alpha, self.cfg.beta)
+        self._window.clear()
+        self._window.add(frame, comp.center)
+        self.missed = 0
+        self._measured = True
+
+    def update(
+        self, frame: int, gray: NDArray[np.uint8], mask: NDArray[np.uint8], scale: int
+    ) -> None:
+        """Search the window around the prediction and update or coast the filter."""
+        if self._filter is None:
+            return
+        pred = self._filter.predict()
+        lost = self.state is RobotState.LOST
+        half = self.cfg.gate * (2.0 if lost else 1.0) + 2.0 * max(self.radius, 4.0)
+        comp = self._measure(gray, mask, scale, pred, half, reference=True)
+        if comp is None:
+            if not lost:  # coast while the loss is short; once lost, hold the last estimate
+                self._filter.coast()
+            self.missed += 1
+            self._measured = False
+            return
+        if self.missed >= self.cfg.lost_after:  # re-acquired after a loss: restart the filter
+            self._filter = AlphaBeta(comp.center, self.cfg.alpha, self.cfg.beta)
+            self._window.clear()
+        else:
+            self._filter.update(comp.center)
+        self._window.add(frame, comp.center)
+        self.missed = 0
+        self._measured = True
+
+    def erase(self, mask: NDArray[np.uint8], scale: int) -> None:
+        """Zero the robot's disk (R + margin) in the obstacle ``mask`` (in place)."""
+        if self._filter is None or self.state is RobotState.LOST:
+            return
+        cx, cy = self._filter.x
+        r = (self.radius + self.cfg.erase_margin) / scale
+        centre = (
+            round(((cx - (scale - 1) / 2) / scale) * 16),
+            round(((cy - (scale - 1) / 2) / scale) * 16),
+        )
+        cv2.circle(mask, centre, round(r * 16), 0, cv2.FILLED, cv2.LINE_8, 4)
+
+    def estimate(self) -> RobotEstimate:
+        if self._filter is None:
+            return RobotEstimate(RobotState.UNSELECTED)
+        wv = self._window.velocity()
+        return RobotEstimate(
+            state=self.state,
+            position=(float(self._filter.x[0]), float(self._filter.x[1])),
+            velocity=(float(self._filter.v[0]), float(self._filter.v[1])),
+            window_velocity=wv,
+            window_speed=float(np.hypot(*wv)),
+            radius=self.radius,
+            measured=self._measured,
+            missed=self.missed,
+        )
+
+    def _measure(
+        self,
+        gray: NDArray[np.uint8],
+        mask: NDArray[np.uint8],
+        scale: int,
+        around: NDArray[np.float64],
+        half: float,
+        reference: bool,
+    ) -> _Component | None:
+        gate = self.cfg.gate * (2.0 if self.state is RobotState.LOST else 1.0)
+        use_gray = self.cfg.dark_threshold is not None
+        s = 1 if use_gray else scale
+        h, w = gray.shape
+        x0, y0 = int(max(0, (around[0] - half) // s)), int(max(0, (around[1] - half) // s))
+        x1, y1 = (
+            int(min(w // s, (around[0] + half) // s + 1)),
+            int(min(h // s, (around[1] + half) // s + 1)),
+        )
+        if x1 <= x0 or y1 <= y0:
+            return None
+        if self.cfg.dark_threshold is not None:
+            roi = (gray[y0:y1, x0:x1] < self.cfg.dark_threshold).astype(np.uint8)
+        else:
+            roi = mask[y0:y1, x0:x1]
+        n, _, stats, _ = cv2.connectedComponentsWithStats(roi, connectivity=8)
+        if n <= 1:
+            return None
+        st = stats[1:].astype(np.float64)
+        cx = (x0 + st[:, 0]) * s + (st[:, 2] * s - 1) / 2.0
+        cy = (y0 + st[:, 1]) * s + (st[:, 3] * s - 1) / 2.0
+        area = st[:, 4] * s * s
+        dist = np.hypot(cx - around[0], cy - around[1])
+        ok = dist <= gate
+        if reference:
+            ratio = self.cfg.area_ratio
+            ok &= (area <= self._area * ratio) & (area >= self._area / ratio)
+        if not ok.any():
+            return None
+        i = int(np.argmin(np.where(ok, dist, np.inf)))
+        size = (int(st[i, 2]) * s, int(st[i, 3]) * s)
+        return _Component((float(cx[i]), float(cy[i])), float(area[i]), size)

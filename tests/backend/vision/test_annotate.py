@@ -1,0 +1,48 @@
+import numpy as np
+
+from backend.vision import Overlay, Perceiver, RobotState, annotate
+from backend.vision.annotate import GREEN, YELLOW, hud_lines
+from hardware.protocols import Frame
+
+
+def _has_colour(image, colour, region):
+    x0, y0, x1, y1 = region
+    patch = image[y0:y1, x0:x1].astype(int)
+    return (np.abs(patch - np.array(colour)).sum(axis=2) < 60).any()
+
+
+def test_annotation_draws_on_a_copy(still):
+    _, image, truth = still
+    perceiver = Perceiver()
+    perceiver.select_robot(truth.robot)
+    perc = perceiver.process(Frame(image, 0.0, 0))
+    assert perc.robot.state is RobotState.TRACKING
+    before = image.copy()
+    target = (60.0, 440.0)
+    overlay = Overlay(
+        path=[[10, 470], [300, 470], [600, 460]],
+        waypoints=[[300, 470]],
+        targets=[target],
+        operator_waypoints=[[200, 465]],
+        case_label="Case I",
+        fps=24.8,
+    )
+    out = annotate(image, perc, overlay)
+    np.testing.assert_array_equal(image, before)  # input untouched
+    assert out.shape == image.shape and out.dtype == np.uint8
+    ob = perc.obstacles[0]
+    x, y = round(ob.center[0] + ob.radius), round(ob.center[1])
+    assert _has_colour(out, GREEN, (x - 2, y - 2, x + 3, y + 3))  # safety zone, green
+    tx, ty = int(target[0]), int(target[1])
+    assert _has_colour(out, YELLOW, (tx - 10, ty - 10, tx + 11, ty + 11))  # target, yellow
+    lines = hud_lines(perc, overlay)
+    assert any("fps" in s for s in lines) and any("Case I" in s for s in lines)
+    assert any("contours" in s for s in lines)
+
+
+def test_annotating_a_gray_frame_gives_bgr(still):
+    _, image, _ = still
+    gray = image[:, :, 0].copy()
+    perc = Perceiver().process(Frame(gray, 0.0, 0))
+    out = annotate(gray, perc)
+    assert out.shape == (*gray.shape, 3)

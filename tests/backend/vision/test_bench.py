@@ -1,0 +1,19 @@
+import json
+
+from backend.cli.main import main
+
+
+def test_bench_vision_prints_figures_for_both_sensor_sizes(capsys):
+    assert main(["bench", "vision", "--frames", "2", "--cells", "10", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    sizes = [(r["width"], r["height"]) for r in data["sizes"]]
+    assert sizes == [(2448, 2048), (2000, 2000)]
+    for r in data["sizes"]:
+        assert r["robot"] == "tracking"
+        assert r["obstacles"] >= 10  # cells + wall
+        assert 0 < r["min_ms"] <= r["median_ms"]
+
+
+def test_bench_vision_rejects_bad_arguments(capsys):
+    assert main(["bench", "vision", "--frames", "0"]) == 2
+    assert "--frames" in capsys.readouterr().err

@@ -1,0 +1,61 @@
+import json
+
+import cv2
+import pytest
+
+from backend.cli.main import main
+from backend.vision.synthetic import Renderer
+
+from .conftest import still_scene
+
+
+@pytest.fixture
+def image_file(tmp_path):
+    image, truth = Renderer(still_scene()).frame(0)
+    path = tmp_path / "frame.png"
+    cv2.imwrite(str(path), image)
+    return path, truth
+
+
+def test_detect_json_with_robot_and_annotation(image_file, tmp_path, capsys):
+    path, truth = image_file
+    out_png = tmp_path / "annotated.png"
+    x, y = truth.robot
+    code = main(["detect", str(path), "--robot", f"{x},{y}", "--out", str(out_png), "--json"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["robot"]["state"] == "tracking"
+    assert abs(data["robot"]["position"][0] - x) < 1.0
+    assert len(data["obstacles"]) == len(truth.centers) + 1  # cells + wall
+    assert cv2.imread(str(out_png)).shape == (480, 640, 3)
+
+
+def test_detect_text_summary(image_file, capsys):
+    path, _ = image_file
+    assert main(["detect", str(path)]) == 0
+    assert "obstacles in" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("extra", "words"),
+    [
+        (["--robot", "900,10"], "outside"),
+        (["--robot", "320,470"], "no blob"),
+        (["--robot", "1;2"], "X,Y"),
+        (["--grid", "1"], "bad option"),
+    ],
+)
+def test_detect_bad_input_exits_2(image_file, capsys, extra, words):
+    path, _ = image_file
+    assert main(["detect", str(path), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert words in err and "\n" not in err
+
+
+def test_detect_unreadable_image_exits_2(tmp_path, capsys):
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"not an image")
+    assert main(["detect", str(bad)]) == 2
+    assert main(["detect", str(tmp_path / "missing.png")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("parkour: error: cannot") for line in err)

@@ -1,0 +1,113 @@
+import cv2
+import numpy as np
+import pytest
+
+from backend.vision import Perceiver, PerceptionConfig, SegmentConfig, VisionError
+from backend.vision.config import CellConfig, Polarity, ThresholdMethod
+from backend.vision.segment import check_image, find_blobs, foreground_mask, to_gray
+from hardware.protocols import Frame
+
+
+def _match(obstacles, centre):
+    d = [np.hypot(ob.center[0] - centre[0], ob.center[1] - centre[1]) for ob in obstacles]
+    i = int(np.argmin(d))
+    return obstacles[i], d[i]
+
+
+@pytest.mark.parametrize("method", ["otsu", "fixed", "adaptive"])
+def test_centres_within_1px_and_safety_radii_within_2px(still, method):
+    scene, image, truth = still
+    R = 9.0
+    cfg = PerceptionConfig(
+        segment=SegmentConfig(method=method, threshold=150, adaptive_block=101, adaptive_c=25),
+        cells=CellConfig(elongated=False),
+    )
+    cfg = cfg.model_copy(update={"robot": cfg.robot.model_copy(update={"radius": R})})
+    out = Perceiver(cfg).process(Frame(image, 0.0, 0))
+    for centre, (hw, hh) in zip(truth.centers, truth.half_extents, strict=True):
+        ob, dist = _match(out.obstacles, centre)
+        assert dist <= 1.0
+        expected = 0.5 * np.hypot(2 * hw, 2 * hh) + R
+        assert ob.radius == pytest.approx(expected, abs=2.0)
+        assert ob.radius == pytest.approx(0.5 * np.hypot(*ob.bbox[2:]) + R)
+
+
+def test_bright_on_dark_fluorescence(still):
+    _, image, truth = still
+    inverted = 255 - image
+    cfg = PerceptionConfig(segment=SegmentConfig(polarity=Polarity.BRIGHT_ON_DARK))
+    out = Perceiver(cfg).process(Frame(inverted, 0.0, 0))
+    for centre in truth.centers:
+        assert _match(out.obstacles, centre)[1] <= 1.0
+
+
+def test_hsv_range_finds_only_dyed_cells():
+    image = np.full((200, 300, 3), 220, np.uint8)
+    cv2.circle(image, (80, 100), 20, (40, 40, 200), -1)  # red dyed cell (BGR)
+    cv2.circle(image, (200, 100), 20, (90, 90, 90), -1)  # unstained gray cell
+    seg = SegmentConfig(polarity=Polarity.HSV_RANGE, hsv_low=(0, 120, 80), hsv_high=(10, 255, 255))
+    gray = to_gray(image)
+    blobs = find_blobs(foreground_mask(image, gray, seg), seg, gray.shape)
+    assert len(blobs) == 1
+    np.testing.assert_allclose(blobs.centers[0], [80, 100], atol=0.5)
+
+
+def test_holes_are_not_obstacles_and_area_limits_apply():
+    image = np.full((300, 300), 230, np.uint8)
+    cv2.circle(image, (150, 150), 60, 40, 12)  # a ring: one external contour, hole ignored
+    cv2.circle(image, (30, 30), 2, 40, -1)  # speck below min_area
+    seg = SegmentConfig(method=ThresholdMethod.FIXED, threshold=128, min_area=50.0, open_px=0)
+    blobs = find_blobs(foreground_mask(image, image, seg), seg, image.shape)
+    assert len(blobs) == 1
+    np.testing.assert_allclose(blobs.centers[0], [150, 150], atol=0.5)
+    small_max = seg.model_copy(update={"max_area_fraction": 0.01})
+    assert len(find_blobs(foreground_mask(image, image, small_max), small_max, image.shape)) == 0
+
+
+@pytest.mark.parametrize(("refine", "centre_tol"), [(True, 1.0), (False, 2.0)])
+def test_downscaled_mask_with_full_resolution_refinement(still, refine, centre_tol):
+    _, image, truth = still
+    cfg = PerceptionConfig(segment=SegmentConfig(downscale=2, refine=refine))
+    out = Perceiver(cfg).process(Frame(image, 0.0, 0))
+    for centre, (hw, hh) in zip(truth.centers, truth.half_extents, strict=True):
+        ob, dist = _match(out.obstacles, centre)
+        assert dist <= centre_tol
+        assert ob.radius == pytest.approx(0.5 * np.hypot(2 * hw, 2 * hh), abs=2.0)
+
+
+def test_automatic_downscale_only_for_large_frames():
+    seg = SegmentConfig()
+    assert seg.scale_for((480, 640)) == 1
+    assert seg.scale_for((2048, 2448)) == 2
+    assert SegmentConfig(downscale=3).scale_for((480, 640)) == 3
+
+
+@pytest.mark.parametrize(
+    ("image", "words"),
+    [
+        (np.zeros((0, 0, 3), np.uint8), "empty"),
+        (np.zeros((5, 400, 3), np.uint8), "smaller"),
+        (np.zeros((100, 100, 4), np.uint8), "BGR"),
+        (np.zeros((100, 100, 3, 1), np.uint8), "BGR"),
+        (np.zeros((100, 100, 3), np.float32), "dtype"),
+        ([[1, 2], [3, 4]], "numpy"),
+    ],
+)
+def test_bad_images_raise_clear_errors(image, words):
+    with pytest.raises(VisionError, match=words):
+        check_image(image)
+    with pytest.raises(VisionError, match=words):
+        Perceiver().process(Frame(image, 0.0, 0))  # type: ignore[arg-type]
+
+
+def test_gray_input_is_accepted(still):
+    _, image, truth = still
+    out = Perceiver().process(Frame(to_gray(image), 0.0, 0))
+    assert _match(out.obstacles, truth.centers[0])[1] <= 1.0
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ValueError):
+        SegmentConfig(adaptive_block=50)
+    with pytest.raises(ValueError):
+        SegmentConfig(hsv_low=(100, 0, 0), hsv_high=(10, 255, 255))
