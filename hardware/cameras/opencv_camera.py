@@ -15,7 +15,7 @@ class OpenCVCamera(CaptureCamera):
 
     After ``max_failures`` consecutive failed grabs the camera is declared dead (DeviceFault
     on the next read).  ``width``/``height`` [px] and ``fps`` [Hz] are requests the driver may
-    ignore.
+    ignore.  ``lockstep`` delivers every frame of a finite source (see CaptureCamera).
     """
 
     def __init__(
@@ -25,8 +25,9 @@ class OpenCVCamera(CaptureCamera):
         height: int | None = None,
         fps: float | None = None,
         max_failures: int = 50,
+        lockstep: bool = False,
     ) -> None:
-        super().__init__(f"opencv:{source}")
+        super().__init__(f"opencv:{source}", lockstep=lockstep)
         self._cap = cv2.VideoCapture(source)
         if not self._cap.isOpened():
             raise CameraUnavailable(f"OpenCV cannot open camera source {source!r}")

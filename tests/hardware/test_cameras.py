@@ -140,7 +140,7 @@ def test_capture_errors_become_device_faults():
 
 def test_opencv_camera_reads_a_url_or_path(tmp_path):
     clip = write_clip(tmp_path / "clip.avi", n=4, fps=50.0)
-    cam = OpenCVCamera(str(clip), max_failures=1)
+    cam = OpenCVCamera(str(clip), max_failures=1, lockstep=True)
     frame = cam.read(timeout=2.0)
     assert frame.image.shape == (48, 64, 3)
     later = cam.read(timeout=2.0)
