@@ -6,6 +6,7 @@ All functions work in 2D and 3D on float64 arrays [px]; none divides by a slope.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from planners.types import FloatArray, PlanStatus, Problem
 
@@ -61,7 +62,7 @@ def path_clearance(points: FloatArray, centers: FloatArray, radii: FloatArray) -
 
 def segments_blocked(
     a: FloatArray, b: FloatArray, centers: FloatArray, radii: FloatArray
-) -> FloatArray:
+) -> NDArray[np.bool_]:
     """Boolean (K,) — does segment a_k→b_k enter any safety zone (beyond tolerance)?"""
     if len(centers) == 0:
         return np.zeros(len(a), dtype=bool)

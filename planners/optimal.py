@@ -1,0 +1,154 @@
+"""Exact-optimal reference planner for 2D circles (issue 2, section 3; ``--planner optimal``).
+
+The shortest collision-free S→E path among (possibly overlapping) safety circles is the
+shortest path in the tangent visibility graph of :mod:`planners.visibility`, found with
+Dijkstra (``scipy.sparse.csgraph``).  Arcs are sampled on a *circumscribed* polygon: its
+vertices sit at radius ``r / cos(Δθ/2)`` so that every chord is tangent to the circle and
+never enters it.  ``Δθ`` keeps chords ≤ h and ≤ ``MAX_ARC_STEP``; the polygon's outward
+bulge is passed to the graph as an arc margin, so a sampled arc cannot clip a neighbouring
+zone either: arcs that pass within the bulge (≤ 0.03 px at r = 75 px) of another zone
+keep their edge only if their sampled polygon is checked free exactly (so a pinch narrower
+than the bulge is treated as closed).
+
+``Plan.length`` is the polyline length of the waypoints; ``info["optimum"]`` is the exact
+graph optimum with true arcs [px] (the polyline exceeds it by ≈ r·Δθ²/12 per radian of arc).
+The workspace ``bounds`` are not enforced (the free space is the unbounded plane, as for
+AGP).  Deterministic: the same input gives bit-identical output.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse.csgraph import dijkstra
+
+from planners.geometry import (
+    CLEARANCE_TOL,
+    endpoint_status,
+    insert_waypoints,
+    polyline_length,
+    segments_blocked,
+)
+from planners.registry import PlannerOptions
+from planners.sequential import plan_through_via
+from planners.types import FloatArray, Plan, PlanStatus, Problem, failed_plan, stopwatch
+from planners.visibility import (
+    IntArray,
+    TangentGraph,
+    arc_vertices,
+    build_graph,
+    segments_free,
+)
+
+NAME = "optimal"
+#: Largest angular step between arc polygon vertices [rad] (length excess ≈ 2e-4 on arcs).
+MAX_ARC_STEP = np.pi / 64
+
+
+def arc_steps(radii: FloatArray, spacing: float) -> FloatArray:
+    """Angular step per circle [rad]: chords 2 r tan(Δθ/2) ≤ spacing and Δθ ≤ MAX_ARC_STEP."""
+    return np.minimum(2.0 * np.arctan(spacing / (2.0 * radii)), MAX_ARC_STEP)
+
+
+def _trace(pred: IntArray, goal: int) -> list[int]:
+    path = [goal]
+    while path[-1] != 0:
+        path.append(int(pred[path[-1]]))
+    return path[::-1]
+
+
+def _arc_span(graph: TangentGraph, x: int, y: int) -> float:
+    """Signed span of the lightest arc edge joining nodes x → y [rad]."""
+    fwd = (graph.u == x) & (graph.v == y)
+    bwd = (graph.u == y) & (graph.v == x)
+    w = np.where(fwd | bwd, graph.weight, np.inf)
+    k = int(np.argmin(w))
+    return float(graph.span[k] if fwd[k] else -graph.span[k])
+
+
+def _polyline(
+    graph: TangentGraph, path: list[int], centers: FloatArray, radii: FloatArray, steps: FloatArray
+) -> FloatArray:
+    """Path nodes joined by straight tangents and sampled arcs, S first, E last."""
+    parts = [graph.points[:1]]
+    for x, y in zip(path[:-1], path[1:], strict=True):
+        c = int(graph.circle[x])
+        if c >= 0 and c == graph.circle[y]:
+            span = _arc_span(graph, x, y)
+            parts.append(arc_vertices(centers[c], radii[c], graph.angle[x], span, steps[c]))
+        parts.append(graph.points[y : y + 1])
+    return np.vstack(parts)
+
+
+def _clears(waypoints: FloatArray, problem: Problem) -> bool:
+    """:func:`planners.geometry.path_is_valid` with the fast (same-verdict) segment test."""
+    ends_ok = np.array_equal(waypoints[0], problem.start) and np.array_equal(
+        waypoints[-1], problem.goal
+    )
+    free = segments_free(waypoints[:-1], waypoints[1:], problem.centers, problem.radii)
+    return ends_ok and bool(free.all())
+
+
+def _straight(problem: Problem, spacing: float, elapsed_ms: float) -> Plan:
+    nodes = np.stack([problem.start, problem.goal])
+    waypoints = insert_waypoints(nodes, spacing)
+    length = polyline_length(waypoints)
+    return Plan(NAME, PlanStatus.EXACT, nodes, waypoints, length, elapsed_ms, {"optimum": length})
+
+
+def _plan_leg(problem: Problem, spacing: float) -> Plan:
+    with stopwatch() as elapsed:
+        status = endpoint_status(problem)
+        if status is not None:
+            return failed_plan(NAME, problem, status, elapsed())
+        keep = problem.radii > CLEARANCE_TOL  # smaller zones cannot block anything
+        centers, radii = problem.centers[keep], problem.radii[keep]
+        s, e = problem.start, problem.goal
+        if not segments_blocked(s[None, :], e[None, :], centers, radii)[0]:
+            return _straight(problem, spacing, elapsed())
+        steps = arc_steps(radii, spacing)
+        graph = build_graph(s, e, centers, radii, steps)
+        dist, pred = dijkstra(graph.matrix(), directed=False, indices=0, return_predecessors=True)
+        if not np.isfinite(dist[1]):
+            return failed_plan(NAME, problem, PlanStatus.FAILED, elapsed())
+        path = _trace(pred, 1)
+        waypoints = insert_waypoints(_polyline(graph, path, centers, radii, steps), spacing)
+        if not _clears(waypoints, problem):  # never expected; never returned silently
+            plan = failed_plan(NAME, problem, PlanStatus.FAILED, elapsed())
+            plan.info["reason"] = "sampled path failed validation"
+            return plan
+        info: dict[str, float | int | str] = {
+            "optimum": float(dist[1]),
+            "graph_nodes": len(graph.points),
+            "graph_edges": len(graph.u),
+        }
+        nodes = graph.points[path]
+        return Plan(
+            NAME, PlanStatus.EXACT, nodes, waypoints, polyline_length(waypoints), elapsed(), info
+        )
+
+
+def plan_optimal(problem: Problem, *, spacing: float = 10.0) -> Plan:
+    """Shortest valid path S→(via…)→E with waypoint spacing ≤ ``spacing`` [px]; 2D only."""
+    if problem.dim != 2:
+        raise ValueError("the optimal planner supports 2D scenes only")
+    if not spacing > 0:
+        raise ValueError("waypoint spacing must be positive")
+    return plan_through_via(problem, NAME, lambda leg: _plan_leg(leg, spacing))
+
+
+@dataclass(slots=True)
+class OptimalPlanner:
+    """:class:`planners.types.Planner` wrapper around :func:`plan_optimal`."""
+
+    spacing: float = 10.0
+    name: str = NAME
+
+    def plan(self, problem: Problem) -> Plan:
+        return plan_optimal(problem, spacing=self.spacing)
+
+
+def make(options: PlannerOptions) -> OptimalPlanner:
+    """Registry factory (uses ``options.spacing``)."""
+    return OptimalPlanner(spacing=options.spacing)

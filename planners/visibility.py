@@ -1,0 +1,335 @@
+"""Tangent visibility graph among circular safety zones (exact 2D shortest paths).
+
+The shortest collision-free path among disjoint or overlapping discs consists of straight
+tangent segments and arcs of the zone boundaries.  Nodes are S, E and tangent points on
+the circles; edges are
+
+* straight tangents S→circle, E→circle, outer and inner bitangents between circle pairs,
+  kept only if they clear every zone (exact segment–circle distance), and
+* arcs between angularly consecutive tangent points on one circle, dropped when another
+  zone touches the arc (arcs whose sampled polygon could bulge into a neighbour are checked
+  on that polygon).
+
+Everything is vectorised in numpy; angles are polar angles [rad] about a circle's centre in
+image coordinates (x right, y down), lengths are [px].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix, csr_matrix
+
+from planners.geometry import CLEARANCE_TOL
+from planners.types import FloatArray
+
+IntArray = NDArray[np.int64]
+TWO_PI = 2.0 * np.pi
+_START, _GOAL = -1, -2  # pseudo circle indices of S and E in candidate segments
+_MIN_WEIGHT = 1e-12  # csgraph drops zero-weight entries; coincident nodes stay joined
+_CULL_DEPTH = 1e-3  # [px] points deeper than this inside another zone are culled early
+_CHUNK_ELEMENTS = 32768  # (segments × circles) entries per block of the segment test
+
+
+@dataclass(frozen=True, slots=True)
+class TangentGraph:
+    """Nodes (0 = S, 1 = E, then tangent points) and undirected weighted edges.
+
+    ``span`` is the signed arc angle travelled from ``u`` to ``v`` [rad] (ccw positive in
+    the atan2 sense), zero for straight edges.
+    """
+
+    points: FloatArray  # (M, 2) [px]
+    circle: IntArray  # (M,) circle index of each node, -1 for S and E
+    angle: FloatArray  # (M,) polar angle of each node on its circle [rad]
+    u: IntArray  # (Q,)
+    v: IntArray  # (Q,)
+    weight: FloatArray  # (Q,) [px]
+    span: FloatArray  # (Q,) [rad]
+
+    def matrix(self) -> csr_matrix:
+        """Sparse (M, M) adjacency with one entry per edge (use ``directed=False``)."""
+        m = len(self.points)
+        w = np.maximum(self.weight, _MIN_WEIGHT)
+        return coo_matrix((w, (self.u, self.v)), shape=(m, m)).tocsr()
+
+
+def _unit(theta: FloatArray) -> FloatArray:
+    return np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+
+
+def point_tangent_angles(p: FloatArray, centers: FloatArray, radii: FloatArray) -> FloatArray:
+    """Polar angles (N, 2) of the two tangent points from ``p`` on every circle.
+
+    A point on (or, within round-off, inside) a circle gets its radial projection twice.
+    """
+    rel = p[None, :] - centers
+    dist = np.linalg.norm(rel, axis=1)
+    phi = np.arctan2(rel[:, 1], rel[:, 0])
+    beta = np.arccos(np.clip(radii / np.maximum(dist, 1e-300), -1.0, 1.0))
+    return np.stack([phi + beta, phi - beta], axis=1)
+
+
+def bitangents(
+    centers: FloatArray, radii: FloatArray
+) -> tuple[IntArray, FloatArray, IntArray, FloatArray]:
+    """All outer and inner bitangents as (i, angle on i, j, angle on j), i < j.
+
+    Outer tangents exist when no circle contains the other (d > |r_i - r_j|), inner ones
+    when the circles are disjoint (d > r_i + r_j); two of each.
+    """
+    i, j = np.triu_indices(len(radii), 1)
+    rel = centers[j] - centers[i]
+    dist = np.linalg.norm(rel, axis=1)
+    phi = np.arctan2(rel[:, 1], rel[:, 0])
+    safe = np.maximum(dist, 1e-300)
+    outer = dist > np.abs(radii[i] - radii[j])
+    inner = dist > radii[i] + radii[j]
+    b_out = np.arccos(np.clip((radii[i] - radii[j]) / safe, -1.0, 1.0))[outer]
+    b_in = np.arccos(np.clip((radii[i] + radii[j]) / safe, -1.0, 1.0))[inner]
+    po, pi = phi[outer], phi[inner]
+    ai = np.concatenate([po + b_out, po - b_out, pi + b_in, pi - b_in])
+    aj = np.concatenate([po + b_out, po - b_out, pi + b_in + np.pi, pi - b_in + np.pi])
+    ii = np.concatenate([i[outer], i[outer], i[inner], i[inner]])
+    jj = np.concatenate([j[outer], j[outer], j[inner], j[inner]])
+    return ii.astype(np.int64), ai, jj.astype(np.int64), aj
+
+
+def segments_free(a: FloatArray, b: FloatArray, c: FloatArray, r: FloatArray) -> NDArray[np.bool_]:
+    """Boolean (K,) — does segment a_k→b_k clear every zone (same rule as segments_blocked)?
+
+    A (K, N) matrix product gives every centre's distance to each segment's supporting
+    line; only pairs closer than r + 1 px to that line get the exact segment distance.
+    Rows are processed in cache-sized chunks.
+    """
+    if len(c) == 0 or len(a) == 0:
+        return np.ones(len(a), dtype=bool)
+    origin = c.mean(axis=0)
+    chunk = max(1, _CHUNK_ELEMENTS // len(c))
+    parts = [
+        _chunk_free(a[k : k + chunk], b[k : k + chunk], c, r, origin)
+        for k in range(0, len(a), chunk)
+    ]
+    return np.concatenate(parts)
+
+
+def _chunk_free(
+    a: FloatArray, b: FloatArray, c: FloatArray, r: FloatArray, origin: FloatArray
+) -> NDArray[np.bool_]:
+    a0, c0 = a - origin, c - origin
+    ab = b - a
+    normal = np.stack([-ab[:, 1], ab[:, 0]], axis=1)  # |normal| = |ab|
+    line = normal @ c0.T
+    line -= np.einsum("kd,kd->k", normal, a0)[:, None]
+    np.abs(line, out=line)
+    near = line <= np.multiply.outer(np.linalg.norm(ab, axis=1), r + 1.0)  # ≤: zero-length too
+    ka, na = np.nonzero(near)
+    hit = _pair_distances(a[ka], b[ka], c[na]) < r[na] - CLEARANCE_TOL
+    return np.bincount(ka[hit], minlength=len(a)) == 0
+
+
+def _pair_distances(a: FloatArray, b: FloatArray, c: FloatArray) -> FloatArray:
+    """Exact distance from c_k to segment a_k→b_k, row-wise (K,) [px]."""
+    ab = b - a
+    den = np.einsum("kd,kd->k", ab, ab)
+    t = np.einsum("kd,kd->k", c - a, ab) / np.where(den > 0.0, den, 1.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(c - (a + t[:, None] * ab), axis=1)
+
+
+def _endpoint_coords(
+    circ: IntArray, ang: FloatArray, s: FloatArray, e: FloatArray, c: FloatArray, r: FloatArray
+) -> FloatArray:
+    on = circ >= 0
+    idx = np.where(on, circ, 0)
+    pts = c[idx] + r[idx, None] * _unit(ang)
+    pts[circ == _START] = s
+    pts[circ == _GOAL] = e
+    return pts
+
+
+def _candidates(
+    s: FloatArray, e: FloatArray, c: FloatArray, r: FloatArray
+) -> tuple[IntArray, FloatArray, IntArray, FloatArray]:
+    """Every candidate straight tangent segment as (circle a, angle a, circle b, angle b)."""
+    n = len(r)
+    bi, ba, bj, bb = bitangents(c, r)
+    st = point_tangent_angles(s, c, r).reshape(-1)
+    et = point_tangent_angles(e, c, r).reshape(-1)
+    ids = np.repeat(np.arange(n, dtype=np.int64), 2)
+    zeros = np.zeros(2 * n)
+    ca = np.concatenate([np.full(2 * n, _START), np.full(2 * n, _GOAL), bi])
+    ta = np.concatenate([zeros, zeros, ba])
+    cb = np.concatenate([ids, ids, bj])
+    tb = np.concatenate([st, et, bb])
+    return ca.astype(np.int64), ta, cb.astype(np.int64), tb
+
+
+def _blockers(
+    c: FloatArray, r: FloatArray, margin: FloatArray
+) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
+    """Pairs (i, j) where zone j grown by ``margin[i]`` reaches circle i's boundary.
+
+    Returns (i, j, direction φ_ij of c_j from c_i, half-width ψ_ij of the covered arc).
+    """
+    n = len(r)
+    i, j = np.nonzero(~np.eye(n, dtype=bool))
+    rel = c[j] - c[i]
+    dist = np.linalg.norm(rel, axis=1)
+    grown = r[j] + margin[i]
+    hit = (dist < r[i] + grown) & (dist + grown > r[i]) & (grown > 0.0)
+    i, j, rel, dist, grown = i[hit], j[hit], rel[hit], dist[hit], grown[hit]
+    ri = r[i]
+    cos_psi = (ri**2 + dist**2 - grown**2) / (2.0 * ri * np.maximum(dist, 1e-12))
+    psi = np.arccos(np.clip(cos_psi, -1.0, 1.0))
+    return i.astype(np.int64), j.astype(np.int64), np.arctan2(rel[:, 1], rel[:, 0]), psi
+
+
+def _arcs(circle: IntArray, angle: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
+    """Arcs (u, v, ccw span) between angularly consecutive nodes on each circle."""
+    on = np.flatnonzero(circle >= 0)
+    order = on[np.lexsort((angle[on], circle[on]))]
+    circ = circle[order]
+    nxt = np.roll(order, -1)
+    same = np.roll(circ, -1) == circ
+    # Wrap the last node of every circle to that circle's first node.
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = circ[1:] != circ[:-1]
+    group_first = order[np.maximum.accumulate(np.where(first, np.arange(len(order)), 0))]
+    nxt = np.where(same, nxt, group_first)
+    keep = nxt != order
+    u, v = order[keep], nxt[keep]
+    span = np.mod(angle[v] - angle[u], TWO_PI)
+    return u.astype(np.int64), v.astype(np.int64), span
+
+
+def _arcs_free(
+    circle: IntArray,
+    start: FloatArray,
+    span: FloatArray,
+    blockers: tuple[IntArray, IntArray, FloatArray, FloatArray],
+    n_circles: int,
+) -> NDArray[np.bool_]:
+    """Boolean mask of arcs (on ``circle`` from ``start`` ccw by ``span``) no blocker covers."""
+    bi, _, phi, psi = blockers
+    order = np.argsort(bi, kind="stable")
+    bi, phi, psi = bi[order], phi[order], psi[order]
+    count = np.bincount(bi, minlength=n_circles)
+    first = np.cumsum(count) - count
+    reps = count[circle]
+    arc_idx = np.repeat(np.arange(len(circle)), reps)
+    blk = np.repeat(first[circle], reps) + (
+        np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps)
+    )
+    half = 0.5 * span[arc_idx]
+    gap = np.abs(np.mod(phi[blk] - (start[arc_idx] + half) + np.pi, TWO_PI) - np.pi)
+    covered = (gap < half + psi[blk]) | (half + psi[blk] >= np.pi)
+    return np.bincount(arc_idx[covered], minlength=len(circle)) == 0
+
+
+def _outside(
+    circ: IntArray,
+    angle: FloatArray,
+    blockers: tuple[IntArray, IntArray, FloatArray, FloatArray],
+    n_circles: int,
+) -> NDArray[np.bool_]:
+    """False for tangent points covered by a blocker of their circle (S/E rows stay True)."""
+    on = circ >= 0
+    out = np.ones(len(circ), dtype=bool)
+    out[on] = _arcs_free(circ[on], angle[on], np.zeros(int(on.sum())), blockers, n_circles)
+    return out
+
+
+def build_graph(
+    start: FloatArray,
+    goal: FloatArray,
+    centers: FloatArray,
+    radii: FloatArray,
+    arc_step: FloatArray,
+) -> TangentGraph:
+    """Tangent visibility graph for S→E among circles (``radii`` > 0).
+
+    ``arc_step`` (N,) [rad] is the caller's polygon step per circle (:func:`arc_vertices`).
+    An arc is kept when no other zone grown by the polygon's bulge touches it, or else when
+    the true arc is free and its sampled polygon is checked free exactly.
+    """
+    ca, ta, cb, tb = _candidates(start, goal, centers, radii)
+    # Cheap cull: tangent points clearly inside another zone (angular intervals per circle).
+    inner = _blockers(centers, radii, np.full(len(radii), -_CULL_DEPTH))
+    keep = _outside(ca, ta, inner, len(radii)) & _outside(cb, tb, inner, len(radii))
+    ca, ta, cb, tb = ca[keep], ta[keep], cb[keep], tb[keep]
+    pa = _endpoint_coords(ca, ta, start, goal, centers, radii)
+    pb = _endpoint_coords(cb, tb, start, goal, centers, radii)
+    free = segments_free(pa, pb, centers, radii)
+    ca, ta, cb, tb, pa, pb = ca[free], ta[free], cb[free], tb[free], pa[free], pb[free]
+    k = len(ca)
+    # Node ids: 0 = S, 1 = E, then endpoint a of segment q is 2 + q and b is 2 + k + q.
+    ua = np.where(ca >= 0, 2 + np.arange(k), np.where(ca == _START, 0, 1))
+    vb = 2 + k + np.arange(k)
+    points = np.vstack([start[None, :], goal[None, :], pa, pb])
+    circle = np.concatenate([[-1, -1], np.where(ca >= 0, ca, -1), cb]).astype(np.int64)
+    angle = np.mod(np.concatenate([[0.0, 0.0], ta, tb]), TWO_PI)
+    au, av, aspan = _arcs(circle, angle)
+    ok = _free_arcs(points, circle, angle, (au, av, aspan), centers, radii, arc_step)
+    au, av, aspan = au[ok], av[ok], aspan[ok]
+    seg_len = np.linalg.norm(pb - pa, axis=1)
+    return TangentGraph(
+        points=points,
+        circle=circle,
+        angle=angle,
+        u=np.concatenate([ua, au]).astype(np.int64),
+        v=np.concatenate([vb, av]).astype(np.int64),
+        weight=np.concatenate([seg_len, radii[circle[au]] * aspan]),
+        span=np.concatenate([np.zeros(k), aspan]),
+    )
+
+
+def arc_margins(radii: FloatArray, steps: FloatArray) -> FloatArray:
+    """Outward bulge r (1/cos(Δθ/2) − 1) of the circumscribed arc polygon [px]."""
+    return radii * (1.0 / np.cos(0.5 * steps) - 1.0)
+
+
+def arc_vertices(
+    center: FloatArray, radius: float, theta0: float, span: float, step: float
+) -> FloatArray:
+    """Interior vertices (n, 2) of the circumscribed polygon of an arc.
+
+    The arc starts at polar angle ``theta0`` and turns by the signed ``span`` [rad]; the
+    polygon's edges lie on the tangents at theta0, theta0 + Δθ, …, theta0 + span, so no chord
+    enters the circle.  The vertex set does not depend on the direction of travel.
+    """
+    if abs(span) < 1e-12:
+        return np.zeros((0, 2))
+    n = max(1, int(np.ceil(abs(span) / step - 1e-9)))
+    d = span / n
+    theta = theta0 + (np.arange(n) + 0.5) * d
+    rho = radius / np.cos(0.5 * d)
+    return center[None, :] + rho * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+
+
+def _free_arcs(
+    points: FloatArray,
+    circle: IntArray,
+    angle: FloatArray,
+    arcs: tuple[IntArray, IntArray, FloatArray],
+    centers: FloatArray,
+    radii: FloatArray,
+    steps: FloatArray,
+) -> NDArray[np.bool_]:
+    """Mask of usable arcs: clear of grown zones, or exactly free as sampled polygons."""
+    au, av, span = arcs
+    n = len(radii)
+    circ, start = circle[au], angle[au]
+    ok = _arcs_free(circ, start, span, _blockers(centers, radii, arc_margins(radii, steps)), n)
+    tight = np.flatnonzero(~ok)
+    exact = _arcs_free(
+        circ[tight], start[tight], span[tight], _blockers(centers, radii, 0 * radii), n
+    )
+    for k in tight[exact]:  # rare: arcs passing within the bulge of another zone
+        c = int(circ[k])
+        inner = arc_vertices(centers[c], float(radii[c]), float(start[k]), float(span[k]), steps[c])
+        poly = np.vstack([points[au[k] : au[k] + 1], inner, points[av[k] : av[k] + 1]])
+        ok[k] = bool(segments_free(poly[:-1], poly[1:], centers, radii).all())
+    return ok
