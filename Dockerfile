@@ -1,0 +1,33 @@
+# Vascular Parkour service: `parkour serve` on the simulated rig by default.
+#   docker compose up            (see docker-compose.yml: token, data volume, device passthrough)
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    PIP_NO_CACHE_DIR=1 \
+    PARKOUR_DATA_DIR=/data \
+    PARKOUR_FRONTEND_DIR=/app/frontend \
+    PARKOUR_HOST=0.0.0.0 \
+    PARKOUR_PORT=8000 \
+    PARKOUR_RIG=sim
+
+WORKDIR /app
+# CPU-only torch first, so pip never pulls a CUDA build.
+RUN pip install --index-url https://download.pytorch.org/whl/cpu "torch==2.13.0"
+COPY pyproject.toml README.md ./
+COPY planners ./planners
+COPY models ./models
+COPY hardware ./hardware
+COPY backend ./backend
+COPY frontend ./frontend
+RUN pip install . \
+    && useradd --create-home --groups dialout,video parkour \
+    && mkdir -p /data && chown parkour /data
+
+USER parkour
+VOLUME ["/data"]
+EXPOSE 8000
+HEALTHCHECK --interval=30s --timeout=5s --start-period=60s \
+    CMD python -c "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/state', timeout=4)"
+# The container listens on 0.0.0.0, which the service refuses without PARKOUR_TOKEN.
+CMD ["parkour", "serve"]

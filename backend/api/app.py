@@ -1,0 +1,95 @@
+"""App factory: ``create_app(settings, rig=None)``.
+
+The lifespan builds the rig (unless one is given), the store, the live hub and the runner, and
+keeps them on ``app.state.service``; on exit the runner stops (coils to zero, the active run
+ends ``abort: shutdown``).  uvicorn turns SIGTERM into that same lifespan exit.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.staticfiles import StaticFiles
+
+from backend.api import routes_control, routes_runs, ws
+from backend.api.lease import ControlLease
+from backend.api.limits import BodySizeLimit, OriginGuard
+from backend.api.service import Service
+from backend.broadcast import Broadcaster
+from backend.live import LiveHub
+from backend.rig import Rig, build_rig, software_version
+from backend.runner import Runner, RunnerConfig
+from backend.settings import Settings, get_settings
+from backend.store import Store
+
+log = logging.getLogger(__name__)
+
+
+def create_app(settings: Settings | None = None, rig: Rig | None = None) -> FastAPI:
+    """Build the app; ``settings`` default to :func:`get_settings`, ``rig`` to the settings'."""
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        service = _start(settings, rig, asyncio.get_running_loop())
+        app.state.service = service
+        try:
+            yield
+        finally:
+            _stop(service)
+
+    app = FastAPI(
+        title="Vascular Parkour",
+        version=software_version(),
+        description="Closed-loop microrobot navigation: live stream, operator actions, runs.",
+        lifespan=lifespan,
+    )
+    app.dependency_overrides[get_settings] = lambda: settings
+    app.include_router(routes_control.router)
+    app.include_router(routes_runs.router)
+    app.include_router(ws.router)
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
+    app.add_middleware(OriginGuard, allowed=settings.cors_origins)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST", "PUT", "DELETE"],
+            allow_headers=["Authorization", "Content-Type", "X-Client-Id"],
+        )
+    if (settings.frontend_dir / "index.html").is_file():
+        app.mount("/", StaticFiles(directory=settings.frontend_dir, html=True), name="frontend")
+    return app
+
+
+def _start(settings: Settings, rig: Rig | None, loop: asyncio.AbstractEventLoop) -> Service:
+    rig = rig or build_rig(settings)
+    store = Store(settings.db_path, settings.telemetry_batch_rows, settings.telemetry_flush_s)
+    for run_id in store.recovered:
+        log.warning("run %d was interrupted by a crash: marked fail: interrupted", run_id)
+    broadcaster = Broadcaster(loop, settings.ws_send_timeout_s)
+    hub = LiveHub(broadcaster, settings, store)
+    config = RunnerConfig(
+        lost_robot_frames=settings.lost_robot_frames,
+        camera_timeout_s=settings.camera_timeout_s,
+        stale_frame_s=settings.stale_frame_s,
+        monotonic_clock=rig.monotonic_clock,
+        rig=rig.info,
+        software_version=software_version(),
+    )
+    runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)
+    runner.start()
+    runner.event("startup", "info", f"service started on rig {rig.name}")
+    return Service(settings, rig, store, runner, hub, broadcaster, ControlLease())
+
+
+def _stop(service: Service) -> None:
+    service.runner.close()
+    service.hub.close()
+    service.rig.close()
+    service.store.close()

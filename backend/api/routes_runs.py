@@ -1,0 +1,121 @@
+"""Run routes: start, stop, pause/resume, history, telemetry CSV, events and video."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi.responses import FileResponse
+
+from backend.api.deps import ControlDep, ServiceDep
+from backend.api.errors import http_errors
+from backend.api.schemas import RunIn
+from backend.api.service import Service
+
+router = APIRouter(prefix="/api/runs", tags=["runs"])
+MEDIA = {".mp4": "video/mp4", ".webm": "video/webm"}
+
+
+def _run_or_404(service: Service, run_id: int) -> dict[str, Any]:
+    run = service.store.get_run(run_id)
+    if run is None:
+        raise HTTPException(404, f"no run {run_id}")
+    return run
+
+
+@router.post("", status_code=201)
+async def start_run(body: RunIn, service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    service.log_control(client, "run_start", note=body.note)
+    with http_errors():
+        run_id = await service.wait(service.runner.start_run(client))
+    return {"run_id": run_id}
+
+
+@router.post("/current/stop")
+async def stop_run(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    run_id = service.runner.status.run_id
+    if run_id is None:
+        raise HTTPException(409, "no run is active")
+    service.log_control(client, "run_stop", run=run_id)
+    with http_errors():
+        await service.wait(service.runner.stop_run(f"operator stop by {client}"))
+    return {"run_id": run_id, "stopped": True}
+
+
+@router.post("/current/pause")
+async def pause_run(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    service.log_control(client, "run_pause")
+    with http_errors():
+        await service.wait(service.runner.pause())
+    return {"state": str(service.runner.status.state)}
+
+
+@router.post("/current/resume")
+async def resume_run(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    service.log_control(client, "run_resume")
+    with http_errors():
+        await service.wait(service.runner.resume())
+    return {"state": str(service.runner.status.state)}
+
+
+@router.get("")
+def list_runs(
+    service: ServiceDep,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> list[dict[str, Any]]:
+    return service.store.list_runs(limit, offset)
+
+
+@router.get("/{run_id}")
+def get_run(run_id: int, service: ServiceDep) -> dict[str, Any]:
+    run = _run_or_404(service, run_id)
+    return {**run, "n_telemetry": service.store.count_telemetry(run_id)}
+
+
+@router.get("/{run_id}/telemetry.csv")
+def telemetry_csv(run_id: int, service: ServiceDep) -> Response:
+    _run_or_404(service, run_id)
+    if service.runner.status.run_id == run_id:
+        service.store.flush()
+    headers = {"Content-Disposition": f'attachment; filename="run_{run_id}_telemetry.csv"'}
+    return Response(service.store.telemetry_csv(run_id), media_type="text/csv", headers=headers)
+
+
+@router.get("/{run_id}/events")
+def run_events(
+    run_id: int, service: ServiceDep, limit: Annotated[int, Query(ge=1, le=100_000)] = 10_000
+) -> list[dict[str, Any]]:
+    _run_or_404(service, run_id)
+    return service.store.events(run_id, limit)
+
+
+@router.get("/{run_id}/video")
+def video_manifest(run_id: int, service: ServiceDep) -> dict[str, Any]:
+    """Segments with their frame-sequence ranges; each file is at ``url``."""
+    _run_or_404(service, run_id)
+    segments = service.store.video_segments(run_id)
+    return {
+        "run_id": run_id,
+        "segments": [
+            {**{k: v for k, v in s.items() if k != "path"}, "url": _segment_url(run_id, s)}
+            for s in segments
+        ],
+    }
+
+
+def _segment_url(run_id: int, segment: dict[str, Any]) -> str:
+    return f"/api/runs/{run_id}/video/{segment['idx']}{Path(segment['path']).suffix}"
+
+
+@router.get("/{run_id}/video/{name}")
+def video_segment(run_id: int, name: str, service: ServiceDep) -> FileResponse:
+    stem, _, suffix = name.partition(".")
+    with http_errors():
+        idx = int(stem)
+    for seg in service.store.video_segments(run_id):
+        path = Path(seg["path"])
+        if seg["idx"] == idx and path.suffix == f".{suffix}" and path.is_file():
+            return FileResponse(path, media_type=MEDIA.get(path.suffix, "video/mp4"))
+    raise HTTPException(404, f"no video segment {name} for run {run_id}")

@@ -1,0 +1,60 @@
+"""``parkour serve [--rig sim|CONFIG] [--host 127.0.0.1] [--port 8000] [--data-dir DIR]``.
+
+Starts the FastAPI service under uvicorn and prints its URL.  Binding anything but loopback
+needs ``PARKOUR_TOKEN``.  SIGTERM and Ctrl-C end the lifespan: coils to zero, run aborted.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from backend.cli.errors import UsageError
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("serve", help="run the dashboard backend (loop, stream, REST, store)")
+    p.add_argument("--rig", help='"sim" (default) or a rig config file')
+    p.add_argument("--host", help="interface to bind (default 127.0.0.1)")
+    p.add_argument("--port", type=int, help="TCP port (default 8000)")
+    p.add_argument("--data-dir", type=Path, help="runs, telemetry and video (default ./data)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+    from pydantic import ValidationError
+
+    from backend.settings import BindRefused, Settings, check_bind
+
+    given = {"rig": args.rig, "host": args.host, "port": args.port, "data_dir": args.data_dir}
+    try:
+        settings = Settings(**{k: v for k, v in given.items() if v is not None})
+        check_bind(settings)
+    except (ValidationError, BindRefused) as exc:
+        raise UsageError(str(exc).splitlines()[0]) from exc
+    if settings.rig != "sim" and not Path(settings.rig).is_file():
+        raise UsageError(f"rig config {settings.rig} not found (use --rig sim)")
+
+    from backend.api import create_app
+    from backend.rig import load_factory
+
+    try:
+        load_factory(settings.pipeline)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
+
+    app = create_app(settings)
+    host = f"[{settings.host}]" if ":" in settings.host else settings.host
+    print(f"Vascular Parkour on http://{host}:{settings.port}/  (rig {settings.rig})", flush=True)
+    uvicorn.run(
+        app,
+        host=settings.host,
+        port=settings.port,
+        ws_max_size=settings.ws_max_message_bytes,
+        ws_per_message_deflate=False,  # deflating JPEG frames per client costs ms, saves nothing
+        timeout_graceful_shutdown=3,
+        log_level="info",
+    )
+    return 0

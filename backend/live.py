@@ -1,0 +1,75 @@
+"""The runner's observer in the service: frames to the encoder, messages to the WebSocket
+broadcaster, run frames to the video recorder.  Every method returns in microseconds."""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from backend.broadcast import Broadcaster, FrameEncoder
+from backend.runner_status import RunnerStatus
+from backend.settings import Settings
+from backend.store import Store
+from backend.video import VideoRecorder
+from hardware.protocols import Frame
+
+# Status fields that change every frame; a state message goes out only when others change.
+_PER_FRAME = ("seq", "fps", "robot", "frame_size")
+
+
+class LiveHub:
+    """Implements :class:`backend.runner_status.RunnerObserver` for the web service."""
+
+    def __init__(self, broadcaster: Broadcaster, settings: Settings, store: Store) -> None:
+        self.broadcaster = broadcaster
+        self.settings = settings
+        self.store = store
+        self.encoder = FrameEncoder(
+            broadcaster.publish_frame_threadsafe, settings.stream_max_width, settings.jpeg_quality
+        )
+        self.recorder: VideoRecorder | None = None
+        self._last_key: tuple[Any, ...] | None = None
+        self._closers: list[threading.Thread] = []
+
+    def on_frame(self, annotated: NDArray[np.uint8], frame: Frame, message: dict[str, Any]) -> None:
+        self.encoder.submit(annotated, frame.seq, float(message["t_capture"]))
+        self.broadcaster.publish_json_threadsafe(message)
+
+    def on_event(self, event: dict[str, Any]) -> None:
+        self.broadcaster.publish_json_threadsafe({"op": "event", **event})
+
+    def on_state(self, status: RunnerStatus) -> None:
+        data = status.to_dict()
+        key = tuple(str(v) for k, v in data.items() if k not in _PER_FRAME)
+        if key == self._last_key:
+            return
+        self._last_key = key
+        self.broadcaster.publish_json_threadsafe({"op": "state", "t": time.time(), **data})
+
+    def on_run(self, run_id: int | None) -> None:
+        old, self.recorder = self.recorder, None
+        self.encoder.recorder = None
+        if old is not None:  # flush its queue off the worker thread
+            closer = threading.Thread(target=old.close, name="video-close", daemon=True)
+            closer.start()
+            self._closers = [t for t in self._closers if t.is_alive()] + [closer]
+        if run_id is None or not self.settings.record_video:
+            return
+        self.recorder = VideoRecorder(
+            self.settings.video_dir / f"run_{run_id:06d}",
+            lambda idx, path, meta: self.store.add_video_segment(run_id, idx, path, meta),
+            fps=self.settings.video_fps,
+            segment_frames=self.settings.video_segment_frames,
+            codec=self.settings.video_codec,
+        )
+        self.encoder.recorder = self.recorder
+
+    def close(self) -> None:
+        self.on_run(None)
+        self.encoder.close()
+        for closer in self._closers:
+            closer.join(timeout=30)

@@ -1,0 +1,179 @@
+"""Build the rig (camera + coils + pipeline factory) from the settings.
+
+``rig = "sim"`` gives :class:`hardware.sim.camera.SimCamera` and
+:class:`hardware.sim.coils.SimCoils` on one seeded :mod:`hardware.sim` world; any other value
+is the path of a real-rig config read by :mod:`hardware.rig_config` (lazy import).  The
+pipeline comes from ``settings.pipeline`` (``module:callable``, default
+``backend.pipeline:build_pipeline``), imported lazily and called with a
+:class:`PipelineContext`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata
+import subprocess
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, cast
+
+from backend.loop_contract import FramePipeline
+from backend.settings import REPO_ROOT, Settings
+from hardware.protocols import Camera, CoilDriver
+
+
+@dataclass(frozen=True)
+class PipelineContext:
+    """What a pipeline factory may use: frame size (W, H) [px], scale [µm/px], frame rate
+    [Hz], the simulated world (``None`` on a real rig; oracle mode reads its true state)."""
+
+    settings: Settings
+    frame_size: tuple[int, int]
+    um_per_px: float
+    fps: float
+    world: Any = None
+
+
+PipelineFactory = Callable[[PipelineContext], FramePipeline]
+
+
+@dataclass
+class Rig:
+    """Devices plus the pipeline factory; ``monotonic_clock`` is False when frames carry a
+    simulated capture time (then frame age cannot be measured and staleness is not checked)."""
+
+    name: str
+    camera: Camera
+    coils: CoilDriver
+    frame_size: tuple[int, int]
+    um_per_px: float
+    fps: float
+    pipeline_factory: PipelineFactory
+    settings: Settings
+    world: Any = None
+    monotonic_clock: bool = True
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def build_pipeline(self) -> FramePipeline:
+        ctx = PipelineContext(self.settings, self.frame_size, self.um_per_px, self.fps, self.world)
+        return self.pipeline_factory(ctx)
+
+    def close(self) -> None:
+        """Coils to zero and closed, camera closed (each best effort)."""
+        try:
+            self.coils.zero()
+        finally:
+            self.coils.close()
+            self.camera.close()
+
+
+def load_factory(spec: str) -> PipelineFactory:
+    """Import ``module:callable`` (lazily, so the web app imports no pipeline at start-up)."""
+    module_name, _, attr = spec.partition(":")
+    if not module_name or not attr:
+        raise ValueError(f"pipeline must be 'module:callable', not {spec!r}")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name != module_name:
+            raise
+        raise ValueError(f"pipeline module {module_name} not found (PARKOUR_PIPELINE)") from exc
+    factory = getattr(module, attr, None)
+    if not callable(factory):
+        raise ValueError(f"{module_name} has no callable {attr!r} (PARKOUR_PIPELINE)")
+    return cast(PipelineFactory, factory)
+
+
+def build_rig(settings: Settings) -> Rig:
+    if settings.rig == "sim":
+        return build_sim_rig(settings)
+    return build_real_rig(settings, Path(settings.rig))
+
+
+def build_sim_rig(settings: Settings, world: Any = None) -> Rig:
+    """The simulated rig on ``world`` (default: the settings' scene and seed)."""
+    from hardware.sim.camera import SimCamera
+    from hardware.sim.coils import SimCoils
+    from hardware.sim.render import Renderer
+
+    if world is None:
+        world = _sim_world(settings.sim_scene, settings.sim_seed)
+    camera = SimCamera(world, Renderer.for_world(world), mode=settings.sim_camera_mode)
+    return Rig(
+        name="sim",
+        camera=camera,
+        coils=SimCoils(world),
+        frame_size=tuple(world.size),
+        um_per_px=float(world.robot.scale.um_per_px),
+        fps=1.0 / world.dt,
+        pipeline_factory=load_factory(settings.pipeline),
+        settings=settings,
+        world=world,
+        monotonic_clock=settings.sim_camera_mode == "paced",
+        info={"rig": "sim", "scene": settings.sim_scene, "seed": settings.sim_seed,
+              "camera_mode": settings.sim_camera_mode, "pipeline": settings.pipeline},
+    )  # fmt: skip
+
+
+def _sim_world(scene: str, seed: int) -> Any:
+    from hardware.sim import scenes
+
+    if scene == "phantom":
+        return scenes.vascular_phantom(seed).world
+    return scenes.dense_field(seed, moving_target=scene == "moving-target").world
+
+
+def build_real_rig(settings: Settings, config_path: Path) -> Rig:
+    """Real devices from a rig config (:mod:`hardware.rig_config`, imported lazily).
+
+    The frame size comes from the config, or else from one frame read at start-up.
+    """
+    if not config_path.is_file():
+        raise FileNotFoundError(f"rig config {config_path} not found (use --rig sim)")
+    from hardware.rig_config import load_rig_config
+
+    cfg = load_rig_config(config_path)
+    camera = cfg.open_camera()
+    try:
+        width, height = cfg.camera.width, cfg.camera.height
+        if width is None or height is None:
+            height, width = camera.read(cfg.camera.timeout_s).image.shape[:2]
+        coils = cfg.open_coils()
+    except Exception:
+        camera.close()
+        raise
+    return Rig(
+        name=f"real:{config_path.name}",
+        camera=camera,
+        coils=coils,
+        frame_size=(int(width), int(height)),
+        um_per_px=cfg.optics.um_per_px,
+        fps=cfg.camera.fps or 25.0,
+        pipeline_factory=load_factory(settings.pipeline),
+        settings=settings,
+        info={"rig": "real", "config": str(config_path), "pipeline": settings.pipeline,
+              **cfg.model_dump(mode="json")},
+    )  # fmt: skip
+
+
+@lru_cache
+def software_version() -> str:
+    """Package version plus the git commit when run from a checkout."""
+    try:
+        version = importlib.metadata.version("vascular-parkour")
+    except importlib.metadata.PackageNotFoundError:
+        version = "0+unknown"
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=REPO_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=2,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return version
+    return f"{version}+g{sha}" if sha else version

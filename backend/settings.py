@@ -1,0 +1,102 @@
+"""Service settings (pydantic-settings): environment variables ``PARKOUR_*`` or a ``.env`` file.
+
+FastAPI reads them through the overridable :func:`get_settings` dependency; tests build a
+``Settings(...)`` directly and hand it to ``create_app``.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, SecretStr
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+class Settings(BaseSettings):
+    """Everything the service needs to start; units in the field names ([s], [px], [B])."""
+
+    model_config = SettingsConfigDict(env_prefix="PARKOUR_", env_file=".env", extra="ignore")
+
+    data_dir: Path = Path("data")
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=0, le=65535)
+    token: SecretStr | None = None
+    rig: str = Field(default="sim", description='"sim" or the path of a rig config file')
+    pipeline: str = Field(
+        default="backend.pipeline:build_pipeline",
+        description="module:callable that builds the FramePipeline from a PipelineContext",
+    )
+    sim_seed: int = 0
+    sim_scene: Literal["dense", "moving-target", "phantom"] = "dense"
+    sim_camera_mode: Literal["paced", "free"] = Field(
+        default="paced",
+        description='"paced" = 25 fps wall clock; "free" = as fast as the loop runs',
+    )
+    frontend_dir: Path = REPO_ROOT / "frontend"
+
+    jpeg_quality: int = Field(default=80, ge=10, le=100)
+    stream_max_width: int = Field(default=1024, ge=64, le=8192)
+    ws_send_timeout_s: float = Field(default=5.0, gt=0)
+    ws_max_message_bytes: int = Field(default=4096, ge=256)
+    max_request_bytes: int = Field(default=65536, ge=1024)
+    cors_origins: list[str] = Field(default_factory=list)
+
+    lost_robot_frames: int = Field(default=25, ge=1, le=10000)
+    camera_timeout_s: float = Field(default=1.0, gt=0, le=60)
+    stale_frame_s: float = Field(
+        default=0.25, gt=0, le=10, description="older frames never drive coils"
+    )
+    telemetry_batch_rows: int = Field(default=50, ge=1, le=10000)
+    telemetry_flush_s: float = Field(default=1.0, gt=0)
+
+    record_video: bool = True
+    video_fps: float = Field(default=25.0, gt=0)
+    video_segment_frames: int = Field(default=1500, ge=1)
+    video_codec: Literal["mp4v", "vp80"] = Field(
+        default="mp4v", description='"vp80" (WebM) plays in browsers; "mp4v" does not'
+    )
+
+    @property
+    def db_path(self) -> Path:
+        return self.data_dir / "parkour.sqlite3"
+
+    @property
+    def video_dir(self) -> Path:
+        return self.data_dir / "video"
+
+    @property
+    def token_value(self) -> str | None:
+        return self.token.get_secret_value() if self.token else None
+
+
+class BindRefused(ValueError):
+    """Binding a non-loopback interface without a configured token."""
+
+
+def is_loopback(host: str) -> bool:
+    """True for ``localhost`` and loopback IP literals (127.0.0.0/8, ::1)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def check_bind(settings: Settings) -> None:
+    """Refuse to listen beyond loopback unless a bearer token protects the control endpoints."""
+    if not is_loopback(settings.host) and not settings.token_value:
+        raise BindRefused(
+            f"refusing to bind {settings.host}: set PARKOUR_TOKEN to serve other interfaces"
+        )
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process-wide settings; override with ``app.dependency_overrides[get_settings]``."""
+    return Settings()

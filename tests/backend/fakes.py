@@ -1,0 +1,171 @@
+"""Test doubles for exercising the runner and the API — never shipped as the product pipeline.
+
+:class:`StraightLinePipeline` implements :class:`backend.loop_contract.FramePipeline` on a
+real :mod:`hardware.sim` world: it "perceives" the robot from the world's true state (oracle)
+and commands a straight roll toward the current target.  No obstacle avoidance, no vision.
+Fault knobs (``hide_robot``, ``raise_next``) let tests drive every safety path.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+
+from backend.loop_contract import LoopParams, SelectionError, StepEvent, StepOutput
+from backend.rig import PipelineContext, Rig
+from backend.settings import Settings
+from hardware.protocols import CameraTimeout, DeviceFault, FieldCommand, Frame
+from hardware.sim.camera import SimCamera
+from hardware.sim.coils import SimCoils
+from hardware.sim.disks import Disks
+from hardware.sim.render import Renderer
+from hardware.sim.robot import PRESETS, RollingRobot, Scale
+from hardware.sim.world import World
+
+START = (60.0, 60.0)
+GOAL = (300.0, 220.0)
+
+
+def small_world(seed: int = 0, size: tuple[int, int] = (400, 300)) -> World:
+    """A 400×300 px arena, robot R = 8 px at START, two static cells away from the path."""
+    params = PRESETS["no-flow-35hz"]
+    robot = RollingRobot(np.asarray(START), 8.0, Scale.for_robot(params.radius_um, 8.0), params)
+    cells = Disks(
+        pos=np.array([[320.0, 60.0], [80.0, 240.0]]), vel=np.zeros((2, 2)),
+        radius=np.array([15.0, 20.0]), static=np.array([True, True]),
+    )  # fmt: skip
+    return World(size, robot, cells, seed=seed)
+
+
+@dataclass
+class StraightLinePipeline:
+    """Oracle + straight-line controller on ``world`` (see module docstring)."""
+
+    world: World
+    params: LoopParams = LoopParams()
+
+    def __post_init__(self) -> None:
+        self.targets: list[tuple[float, float]] = []
+        self.waypoints: list[tuple[float, float]] = []
+        self.inflation: dict[int, float] = {}
+        self.selected = False
+        self.index = 0
+        self.hide_robot = False
+        self.raise_next: Exception | None = None
+        self.processed = 0
+
+    def process(self, frame: Frame, active: bool) -> StepOutput:
+        self.processed += 1
+        if self.raise_next is not None:
+            exc, self.raise_next = self.raise_next, None
+            raise exc
+        snap = self.world.snapshot()
+        annotated = frame.image.copy()
+        telemetry: dict[str, Any] = {"mode": "global", "n_obstacles": len(snap.obstacle_pos)}
+        telemetry["stage_ms"] = {"oracle": 0.0}
+        if not self.selected or self.hide_robot:
+            return StepOutput(FieldCommand.off(), annotated, telemetry, robot_lost=self.hide_robot)
+        x, y = (float(v) for v in snap.robot_pos)
+        vx, vy = (float(v) for v in snap.robot_vel)
+        telemetry["robot"] = {"x": x, "y": y, "vx": vx, "vy": vy}
+        cv2.circle(annotated, (round(x), round(y)), 12, (0, 255, 0), 2)
+        if not active or self.index >= len(self.targets):
+            return StepOutput(FieldCommand.off(), annotated, telemetry)
+        return self._drive(x, y, annotated, telemetry)
+
+    def _drive(self, x: float, y: float, annotated: Any, telemetry: dict[str, Any]) -> StepOutput:
+        events: list[StepEvent] = []
+        tx, ty = self.targets[self.index]
+        distance = math.hypot(tx - x, ty - y)
+        telemetry.update(target=[tx, ty], target_index=self.index, distance=distance)
+        if distance <= self.params.arrival_radius:
+            events.append(StepEvent("target_reached", f"target {self.index} reached"))
+            self.index += 1
+            if self.index == len(self.targets) and self.params.loop_targets:
+                self.index = 0
+            if self.index >= len(self.targets):
+                return StepOutput(FieldCommand.off(), annotated, telemetry, events, finished=True)
+            tx, ty = self.targets[self.index]
+        heading = math.atan2(ty - y, tx - x)
+        cmd = FieldCommand.roll_toward(heading, self.params.frequency, self.params.amplitude)
+        telemetry["command"] = {"heading": heading, "frequency": cmd.frequency}
+        return StepOutput(cmd, annotated, telemetry, events)
+
+    def select_robot(self, x: float, y: float) -> tuple[float, float]:
+        rx, ry = (float(v) for v in self.world.snapshot().robot_pos)
+        if math.hypot(rx - x, ry - y) > 3 * self.world.robot.radius_px:
+            raise SelectionError(f"no robot near ({x:g}, {y:g})")
+        self.selected = True
+        return (rx, ry)
+
+    def set_targets(self, targets: list[tuple[float, float]]) -> None:
+        self.targets = list(targets)
+        self.index = min(self.index, len(self.targets))
+
+    def set_waypoints(self, waypoints: list[tuple[float, float]]) -> None:
+        self.waypoints = list(waypoints)
+
+    def set_inflation(self, obstacle_id: int, delta: float) -> None:
+        if not 0 <= obstacle_id < len(self.world.obstacles.pos):
+            raise KeyError(obstacle_id)
+        self.inflation[obstacle_id] = delta
+
+    def set_params(self, params: LoopParams) -> None:
+        self.params = params
+
+    def reset_run(self) -> None:
+        self.index = 0
+
+
+def build_pipeline(ctx: PipelineContext) -> StraightLinePipeline:
+    """``PARKOUR_PIPELINE=tests.backend.fakes:build_pipeline`` for subprocess tests."""
+    assert ctx.world is not None, "the test pipeline needs the simulated world"
+    return StraightLinePipeline(ctx.world)
+
+
+class FaultyCamera:
+    """Wraps a camera; ``fail_with`` makes the next reads raise (CameraTimeout/DeviceFault)."""
+
+    def __init__(self, inner: SimCamera) -> None:
+        self.inner = inner
+        self.fail_with: Exception | None = None
+        self.delay_s = 0.0  # added to frame age: makes frames look stale
+
+    def read(self, timeout: float) -> Frame:
+        if self.fail_with is not None:
+            if isinstance(self.fail_with, CameraTimeout):
+                import time
+
+                time.sleep(min(timeout, 0.05))
+            raise self.fail_with
+        frame = self.inner.read(timeout)
+        return Frame(frame.image, frame.t_capture - self.delay_s, frame.seq)
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+def make_rig(settings: Settings, world: World | None = None, mode: str = "paced") -> Rig:
+    """A sim rig on :func:`small_world` with the test pipeline and fault-injecting camera."""
+    world = world or small_world()
+    camera = FaultyCamera(SimCamera(world, Renderer.for_world(world), mode=mode))  # type: ignore[arg-type]
+    return Rig(
+        name="sim-test",
+        camera=camera,
+        coils=SimCoils(world),
+        frame_size=world.size,
+        um_per_px=world.robot.scale.um_per_px,
+        fps=1.0 / world.dt,
+        pipeline_factory=build_pipeline,
+        settings=settings,
+        world=world,
+        monotonic_clock=mode == "paced",
+        info={"rig": "sim-test"},
+    )
+
+
+__all__ = ["DeviceFault", "FaultyCamera", "StraightLinePipeline", "build_pipeline", "make_rig"]

@@ -1,0 +1,48 @@
+"""Rig building from settings, and the settings themselves."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from backend.rig import build_rig, load_factory
+from backend.settings import Settings
+from tests.backend.fakes import StraightLinePipeline
+
+
+def test_sim_rig_from_settings_uses_the_named_pipeline(tmp_path: Path) -> None:
+    settings = Settings(
+        data_dir=tmp_path, pipeline="tests.backend.fakes:build_pipeline", sim_camera_mode="free"
+    )
+    rig = build_rig(settings)
+    try:
+        assert rig.frame_size == (2000, 2000) and rig.fps == pytest.approx(25.0)
+        assert rig.um_per_px == pytest.approx(5.0 / 25.0) and not rig.monotonic_clock
+        assert isinstance(rig.build_pipeline(), StraightLinePipeline)
+        assert rig.camera.read(5.0).image.shape == (2000, 2000, 3)
+        assert rig.info["scene"] == "dense"
+    finally:
+        rig.close()
+    assert rig.coils.closed  # type: ignore[attr-defined]
+
+
+def test_bad_pipeline_specs_and_missing_rig_config(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="module:callable"):
+        load_factory("nocolon")
+    with pytest.raises(ValueError, match="not found"):
+        load_factory("backend.no_such_pipeline:build")
+    with pytest.raises(ValueError, match="no callable"):
+        load_factory("backend.settings:nothing_here")
+    with pytest.raises(FileNotFoundError, match="use --rig sim"):
+        build_rig(Settings(rig=str(tmp_path / "missing.toml")))
+
+
+def test_settings_read_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PARKOUR_PORT", "9123")
+    monkeypatch.setenv("PARKOUR_TOKEN", "abc")
+    monkeypatch.setenv("PARKOUR_CORS_ORIGINS", '["http://lab:3000"]')
+    s = Settings()
+    assert s.port == 9123 and s.token_value == "abc" and s.cors_origins == ["http://lab:3000"]
+    assert s.stream_max_width == 1024 and s.host == "127.0.0.1"
+    assert "abc" not in repr(s)
