@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # The CPU build of torch lies on this machine's disk; never let pip reach for a CUDA build.
 PIP_LOCAL := $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
 
-.PHONY: test lint check-env clean
+.PHONY: test lint check-env clean serve firmware-test
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -24,8 +24,15 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy planners models hardware backend
 	$(VENV)/bin/lint-imports
 
+serve: $(STAMP)
+	$(VENV)/bin/parkour serve --rig sim
+
+firmware-test:
+	$(MAKE) -C hardware/firmware test
+
 test: $(STAMP) lint
 	$(PY) -m pytest -q
 
 clean:
+	$(MAKE) -C hardware/firmware clean
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache
