@@ -16,16 +16,18 @@ class PlannerOptions:
     """Options shared by the CLI and benchmarks; each planner reads the ones it uses.
 
     ``alpha`` AGP strip factor (paper Eq. 4), ``spacing`` waypoint spacing h [px],
-    ``seed`` for the stochastic baselines (PSO, RRT).
+    ``seed`` for the stochastic baselines (PSO, RRT), ``n_planes`` n of AGP 3D (Algorithm 2).
     """
 
     alpha: float = 6.0
     spacing: float = 10.0
     seed: int = 0
+    n_planes: int = 16
 
 
 PLANNERS: dict[str, str] = {
     "agp": "planners.agp",
+    "agp3d": "planners.agp3d",
     "agp-refined": "planners.agp_refined",
     "optimal": "planners.optimal",
     "wastar": "planners.wastar",
