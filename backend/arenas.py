@@ -3,6 +3,9 @@
 Arenas (paper, "Performance Evaluation of Global Planner", Fig. 4B): 2000×2000 px, 10–60
 circular obstacles of radius 50 px, robot radius 25 px (safety radius 75 px), start near
 the upper-left and goal near the lower-right corner, both outside every safety zone.
+An arena is crowded like the paper's: at least ``max(2, count // 8)`` safety zones cross the
+straight line S→E (whole arenas are redrawn from the seed's stream until one qualifies), so
+no arena is solved by the straight line.
 Stored as scene JSON in ``benchmarks/arenas/arena_NN.json`` (``python -m backend.arenas``
 regenerates them bit-identically).
 
@@ -17,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from backend.scene_io import SceneModel, dump_scene, load_scene
+from planners.geometry import segment_distances
 from planners.types import Problem
 
 ARENA_COUNTS = (10, 20, 30, 40, 50, 60)
@@ -33,14 +37,11 @@ def make_arena(count: int, seed: int | None = None) -> SceneModel:
     rng = np.random.default_rng(1000 + count if seed is None else seed)
     ends = np.array([ARENA_START, ARENA_GOAL])
     safety = OBSTACLE_RADIUS + ROBOT_RADIUS
-    centers: list[np.ndarray] = []
-    while len(centers) < count:
-        c = np.round(rng.uniform(safety, ARENA_SIZE - safety, size=2), 1)
-        if np.linalg.norm(ends - c, axis=1).min() <= safety + 5.0:
-            continue
-        if centers and np.linalg.norm(np.array(centers) - c, axis=1).min() < 2 * OBSTACLE_RADIUS:
-            continue
-        centers.append(c)
+    while True:
+        centers = _draw_centers(rng, count, ends, safety)
+        blocking = segment_distances(ends[:1], ends[1:], centers)[0] < safety
+        if int(blocking.sum()) >= max(2, count // 8):
+            break
     obstacles = [{"x": float(x), "y": float(y), "r": OBSTACLE_RADIUS} for x, y in centers]
     return SceneModel.model_validate(
         {
@@ -52,6 +53,21 @@ def make_arena(count: int, seed: int | None = None) -> SceneModel:
             "obstacles": obstacles,
         }
     )
+
+
+def _draw_centers(
+    rng: np.random.Generator, count: int, ends: np.ndarray, safety: float
+) -> np.ndarray:
+    """``count`` obstacle centres clear of the endpoints and not overlapping each other [px]."""
+    centers: list[np.ndarray] = []
+    while len(centers) < count:
+        c = np.round(rng.uniform(safety, ARENA_SIZE - safety, size=2), 1)
+        if np.linalg.norm(ends - c, axis=1).min() <= safety + 5.0:
+            continue
+        if centers and np.linalg.norm(np.array(centers) - c, axis=1).min() < 2 * OBSTACLE_RADIUS:
+            continue
+        centers.append(c)
+    return np.array(centers)
 
 
 def arena_path(count: int) -> Path:
