@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # The CPU build of torch lies on this machine's disk; never let pip reach for a CUDA build.
 PIP_LOCAL := $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
 
-.PHONY: test lint check-env clean serve firmware-test
+.PHONY: test lint check-env clean serve firmware-test frontend
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -18,21 +18,36 @@ $(STAMP): pyproject.toml
 
 check-env: $(STAMP)
 
+# The dashboard's one npm dependency (uPlot), pinned by package-lock.json, copied to vendor/.
+FRONTEND_STAMP := frontend/vendor/.built
+$(FRONTEND_STAMP): frontend/package.json frontend/package-lock.json frontend/build.sh
+	frontend/build.sh
+	@touch $@
+frontend: $(FRONTEND_STAMP)
+
+# Browser tests drive Debian's chromium (never a browser downloaded by a test tool).
+CHROMIUM := /usr/bin/chromium
+SUDO := $(if $(filter 0,$(shell id -u)),,sudo)
+$(CHROMIUM):
+	$(SUDO) apt-get update
+	$(SUDO) apt-get install -y --no-install-recommends chromium
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy planners models hardware backend
 	$(VENV)/bin/lint-imports
 
-serve: $(STAMP)
+serve: $(STAMP) frontend
 	$(VENV)/bin/parkour serve --rig sim
 
 firmware-test:
 	$(MAKE) -C hardware/firmware test
 
-test: $(STAMP) lint
+test: $(STAMP) lint frontend $(CHROMIUM)
 	$(PY) -m pytest -q
 
 clean:
 	$(MAKE) -C hardware/firmware clean
+	rm -rf frontend/node_modules frontend/vendor
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,76 @@
+// REST client: bearer token (sessionStorage), a per-tab client id, and the server's 4xx reason.
+
+const TOKEN_KEY = "parkour.token";
+const CLIENT_KEY = "parkour.clientId";
+
+export class ApiError extends Error {
+  constructor(status, detail) {
+    super(detail);
+    this.status = status;
+    this.detail = detail;
+  }
+}
+
+/** The client id the server sees as `<id>@<host>`; one per browser tab. */
+export function clientId() {
+  let id = sessionStorage.getItem(CLIENT_KEY);
+  if (!id) {
+    id = `op-${Math.random().toString(36).slice(2, 10)}`;
+    sessionStorage.setItem(CLIENT_KEY, id);
+  }
+  return id;
+}
+
+export function getToken() {
+  return sessionStorage.getItem(TOKEN_KEY) || "";
+}
+
+export function setToken(token) {
+  if (token) sessionStorage.setItem(TOKEN_KEY, token);
+  else sessionStorage.removeItem(TOKEN_KEY);
+}
+
+/** Turn FastAPI's `detail` (a string, or a list of pydantic errors) into one readable line. */
+export function detailText(body, status) {
+  const detail = body && body.detail;
+  if (typeof detail === "string") return detail;
+  if (Array.isArray(detail)) {
+    return detail
+      .map((d) => `${(d.loc || []).filter((p) => p !== "body").join(".")}: ${d.msg}`)
+      .join("; ");
+  }
+  return `HTTP ${status}`;
+}
+
+/** fetch JSON; throws ApiError(status, reason) on any non-2xx answer. */
+export async function api(method, path, body) {
+  const headers = { "X-Client-Id": clientId() };
+  const token = getToken();
+  if (token) headers.Authorization = `Bearer ${token}`;
+  if (body !== undefined) headers["Content-Type"] = "application/json";
+  let res;
+  try {
+    res = await fetch(path, {
+      method,
+      headers,
+      body: body === undefined ? undefined : JSON.stringify(body),
+      keepalive: method !== "GET",
+    });
+  } catch (err) {
+    throw new ApiError(0, `server unreachable (${err.message})`);
+  }
+  const text = await res.text();
+  let data = null;
+  try {
+    data = text ? JSON.parse(text) : null;
+  } catch {
+    data = text;
+  }
+  if (!res.ok) throw new ApiError(res.status, detailText(data, res.status));
+  return data;
+}
+
+export const get = (path) => api("GET", path);
+export const post = (path, body = {}) => api("POST", path, body);
+export const put = (path, body) => api("PUT", path, body);
+export const del = (path) => api("DELETE", path);

@@ -1,0 +1,226 @@
+// Dashboard entry: wires the live stream, the view, modes, panels and the two routes.
+
+import { get, getToken } from "./api.js";
+import { bindAccess, bindRunPanel, estop, renderAccess, renderRunPanel } from "./controls.js";
+import { EventLog } from "./eventlog.js";
+import { MODES, Modes } from "./modes.js";
+import { drawOverlay, robotOf } from "./overlay.js";
+import { LivePlots } from "./plots.js";
+import { RunsPage } from "./runs.js";
+import { renderNow, renderStatus } from "./statusbar.js";
+import { createStore } from "./store.js";
+import { LiveView } from "./view.js";
+import { connectLive } from "./ws.js";
+
+const $ = (id) => document.getElementById(id);
+const store = createStore({
+  mode: "robot", pending: [], conn: "connecting", retryMs: 0, server: null, telemetry: null,
+  info: null, lease: null, you: null, canControl: false, streamFps: NaN, latencyMs: NaN,
+  speedUm: NaN, robot: null, inflatePreview: null,
+});
+
+const view = new LiveView($("live-canvas"), {
+  onClick: (x, y) => modes.click(x, y),
+  onWheel: (e) => {
+    const s = store.get();
+    if (s.mode !== "inflate" || !s.inflatePreview || e.ctrlKey) return false;
+    modes.setDelta(s.inflatePreview.delta - Math.sign(e.deltaY) * (e.shiftKey ? 10 : 2));
+    $("inflate-delta").value = store.get().inflatePreview.delta;
+    return true;
+  },
+  drawOverlay: (ctx, t) => drawOverlay(ctx, t, store.get()),
+  onViewChange: (t) => ($("zoom-label").textContent = `${Math.round(t.zoom * 100)}%`),
+});
+const modes = new Modes(store, view);
+const log = new EventLog($("event-log"));
+const plots = new LivePlots($("live-plots"), $("plot-window"));
+const runs = new RunsPage(store);
+
+// -- server state --------------------------------------------------------------------------
+
+function controlAllowed(s) {
+  const holder = s.lease?.holder;
+  return Boolean(holder && holder === s.you) && (!s.info?.token_required || Boolean(getToken()));
+}
+
+function setState(patch) {
+  store.set(patch);
+  store.set({ canControl: controlAllowed(store.get()) });
+}
+
+store.refresh = async () => {
+  try {
+    const st = await get("/api/state");
+    const { lease, you, rig, um_per_px: umPerPx, ...server } = st;
+    setState({ server: { ...store.get().server, ...server }, lease, you, umPerPx });
+    if (server.frame_size) view.setFrameSize(...server.frame_size);
+    if (!store.get().robot && server.robot) store.set({ robot: server.robot });
+  } catch {
+    /* the WebSocket status shows the outage */
+  }
+};
+
+// -- live stream ---------------------------------------------------------------------------
+
+const frameTimes = [];
+let decoding = false;
+let nextBlob = null;
+
+async function decode(blob) {
+  decoding = true;
+  try {
+    view.setBitmap(await createImageBitmap(blob));
+  } catch {
+    /* a corrupt JPEG: skip it */
+  }
+  decoding = false;
+  if (nextBlob) {
+    const b = nextBlob;
+    nextBlob = null;
+    decode(b);
+  }
+}
+
+function onFrame(frame) {
+  const now = performance.now();
+  frameTimes.push(now);
+  while (frameTimes.length && frameTimes[0] < now - 2000) frameTimes.shift();
+  const fps = frameTimes.length > 1 ? ((frameTimes.length - 1) * 1000) / (now - frameTimes[0]) : NaN;
+  store.set({ streamFps: fps, latencyMs: (Date.now() / 1000 - frame.tCapture) * 1000, lastSeq: frame.seq });
+  if (decoding) nextBlob = frame.jpeg;
+  else decode(frame.jpeg);
+}
+
+let lastRobot = null;
+function onTelemetry(tel) {
+  const s = store.get();
+  const um = s.info?.um_per_px ?? s.umPerPx ?? 1;
+  const r = robotOf(tel);
+  let speedUm = Number.isFinite(tel.speed_um_s) ? tel.speed_um_s : NaN;
+  if (!Number.isFinite(speedUm) && r && lastRobot && tel.t_capture > lastRobot.t) {
+    speedUm = (Math.hypot(r[0] - lastRobot.x, r[1] - lastRobot.y) * um) / (tel.t_capture - lastRobot.t);
+  }
+  lastRobot = r ? { x: r[0], y: r[1], t: tel.t_capture } : null;
+  const distanceUm = Number.isFinite(tel.distance) ? tel.distance * um : NaN;
+  plots.push(tel, { speedUm, distanceUm, streamFps: s.streamFps });
+  store.set({ telemetry: tel, speedUm, robot: r ?? s.server?.robot ?? null });
+  view.dirty = true;
+}
+
+function onJson(msg) {
+  if (msg.op === "serverInfo") {
+    setState({ info: msg });
+    const f = store.get().server?.frame_size || [msg.frame.width, msg.frame.height];
+    view.setFrameSize(...f);
+  } else if (msg.op === "state") {
+    const { op, t, ...server } = msg;
+    setState({ server: { ...store.get().server, ...server } });
+    if (server.frame_size) view.setFrameSize(...server.frame_size);
+    view.dirty = true;
+  } else if (msg.op === "telemetry") {
+    onTelemetry(msg);
+  } else if (msg.op === "event") {
+    log.add([msg]);
+    if (msg.kind === "lease_takeover" || String(msg.data?.action || "").startsWith("lease")) store.refresh();
+  }
+}
+
+async function loadEvents() {
+  try {
+    log.add(await get(`/api/events?limit=300&after_id=${log.lastId}`));
+  } catch {
+    /* retried on the next connect */
+  }
+}
+
+connectLive({
+  onOpen: () => {
+    store.set({ conn: "open" });
+    store.refresh();
+    loadEvents();
+  },
+  onClose: (delay) => store.set({ conn: "retry", retryMs: delay }),
+  onJson,
+  onFrame,
+});
+setInterval(() => store.get().conn === "open" && store.refresh(), 2000);
+
+// -- rendering -----------------------------------------------------------------------------
+
+store.subscribe((s) => {
+  renderStatus(s);
+  renderAccess(s);
+  renderRunPanel(s);
+  renderNow(s);
+  renderPoints(s);
+  for (const b of document.querySelectorAll(".toolbar .mode")) {
+    b.setAttribute("aria-pressed", String(b.dataset.mode === s.mode));
+  }
+  $("inflate-ctl").hidden = !(s.mode === "inflate" && s.inflatePreview);
+  if (s.inflatePreview) $("inflate-value").textContent = `${s.inflatePreview.delta} px (#${s.inflatePreview.id})`;
+});
+
+function renderPoints(s) {
+  const fill = (id, pts, pending, prefix) => {
+    const items = (pts || []).map(([x, y], i) => `<li>${prefix}${i + 1}: ${Math.round(x)}, ${Math.round(y)}</li>`);
+    for (const p of pending) items.push(`<li data-pending="true">${Math.round(p.x)}, ${Math.round(p.y)} (pending)</li>`);
+    const html = items.join("");
+    if ($(id).innerHTML !== html) $(id).innerHTML = html;
+  };
+  fill("target-list", s.server?.targets, s.pending.filter((p) => p.kind === "target"), "T");
+  fill("waypoint-list", s.server?.waypoints, s.pending.filter((p) => p.kind === "waypoint"), "W");
+}
+
+// -- input ---------------------------------------------------------------------------------
+
+for (const b of document.querySelectorAll(".toolbar .mode")) {
+  b.addEventListener("click", () => modes.set(b.dataset.mode));
+}
+$("zoom-fit").addEventListener("click", () => view.fit());
+$("inflate-delta").addEventListener("input", (e) => modes.setDelta(Number(e.target.value)));
+
+function typing(el) {
+  return el && (el.tagName === "TEXTAREA" || el.tagName === "SELECT"
+    || (el.tagName === "INPUT" && !["checkbox", "radio", "range", "button"].includes(el.type)));
+}
+
+document.addEventListener("keydown", (e) => {
+  if (e.key === "Escape" || (e.key === " " && !typing(e.target))) {
+    e.preventDefault();
+    estop(store);
+    return;
+  }
+  if (typing(e.target) || e.ctrlKey || e.metaKey || e.altKey) return;
+  const key = e.key.toLowerCase();
+  if (MODES[key] && !$("view-live").hidden) {
+    modes.set(MODES[key]);
+  } else if (key === "0") view.fit();
+  else if (key === "+" || key === "=") view.zoomBy(1.25);
+  else if (key === "-") view.zoomBy(0.8);
+});
+
+bindRunPanel(store);
+bindAccess(store);
+modes.set("robot");
+
+// -- routes --------------------------------------------------------------------------------
+
+function route() {
+  const [, page = "live", id] = location.hash.split("/");
+  const onRuns = page === "runs";
+  $("view-live").hidden = onRuns;
+  $("view-runs").hidden = !onRuns;
+  $("nav-live").toggleAttribute("aria-current", !onRuns);
+  $("nav-runs").toggleAttribute("aria-current", onRuns);
+  if (onRuns) {
+    $("nav-runs").setAttribute("aria-current", "page");
+    runs.show(id ? Number(id) : null);
+  } else {
+    $("nav-live").setAttribute("aria-current", "page");
+    view.resize();
+  }
+}
+window.addEventListener("hashchange", route);
+route();
+
+window.parkour = { store, view }; // for the console and debugging

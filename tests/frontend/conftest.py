@@ -1,0 +1,146 @@
+"""Fixtures for the browser tests: a real ``parkour serve`` on the sim rig (free port, temp data
+dir) and Debian's Chromium driven by Playwright.  Never runs ``playwright install``."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from playwright.sync_api import Browser, ConsoleMessage, Page, Playwright, sync_playwright
+
+from backend.settings import REPO_ROOT
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]  # fmt: skip
+TOKEN = "browser-test-token"
+ARTIFACTS = REPO_ROOT / "test-artifacts"
+VENDOR = REPO_ROOT / "frontend" / "vendor" / "uPlot.iife.min.js"
+# The oracle test pipeline (straight roll to the target on the real sim world) keeps runs
+# short and deterministic; PARKOUR_TEST_PIPELINE selects another one (e.g. the product's).
+PIPELINE = os.environ.get("PARKOUR_TEST_PIPELINE", "tests.frontend.pipeline:build_pipeline")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Server:
+    """``parkour serve --rig sim`` as a subprocess with a bearer token configured."""
+
+    def __init__(self, data: Path, port: int | None = None) -> None:
+        self.data = data
+        self.port = port or free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.log = data / f"serve-{self.port}.log"
+        env = os.environ | {
+            "PYTHONPATH": str(REPO_ROOT),
+            "PARKOUR_PIPELINE": PIPELINE,
+            "PARKOUR_TOKEN": TOKEN,
+            "PARKOUR_VIDEO_CODEC": "vp80",  # WebM plays in Chromium; mp4v does not
+            "PARKOUR_STREAM_MAX_WIDTH": "512",
+            "PARKOUR_TELEMETRY_BATCH_ROWS": "10",
+        }
+        cmd = [sys.executable, "-m", "backend.cli.main", "serve", "--rig", "sim", "--host",
+               "127.0.0.1", "--port", str(self.port), "--data-dir", str(data)]  # fmt: skip
+        with self.log.open("ab") as out:
+            self.proc = subprocess.Popen(
+                cmd, env=env, cwd=REPO_ROOT, stdout=out, stderr=subprocess.STDOUT
+            )
+        self.http = httpx.Client(base_url=self.url, timeout=10)
+        self._wait_up()
+
+    def _wait_up(self) -> None:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            assert self.proc.poll() is None, self.log.read_text()
+            with contextlib.suppress(httpx.TransportError):
+                if self.http.get("/api/state").status_code == 200:
+                    return
+            time.sleep(0.2)
+        raise AssertionError(f"server did not start:\n{self.log.read_text()}")
+
+    def restart(self) -> None:
+        """SIGTERM, then a fresh process on the same port and data directory."""
+        self.stop()
+        self.__init__(self.data, self.port)  # type: ignore[misc]
+
+    def state(self) -> dict[str, Any]:
+        return dict(self.http.get("/api/state").json())
+
+    def stop(self) -> None:
+        self.http.close()
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    assert VENDOR.is_file(), "run frontend/build.sh (make does) to vendor uPlot first"
+    srv = Server(tmp_path_factory.mktemp("dashboard"))
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def playwright() -> Iterator[Playwright]:
+    assert Path(CHROMIUM).is_file(), "apt-get install -y chromium (make test does)"
+    with sync_playwright() as pw:
+        yield pw
+
+
+@pytest.fixture(scope="module")
+def browser(playwright: Playwright) -> Iterator[Browser]:
+    b = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+    yield b
+    b.close()
+
+
+class Console:
+    """Console errors and uncaught page errors of one page."""
+
+    def __init__(self, page: Page) -> None:
+        self.errors: list[str] = []
+        self.page_errors: list[str] = []
+        page.on("console", self._console)
+        page.on("pageerror", lambda exc: self.page_errors.append(str(exc)))
+
+    def _console(self, msg: ConsoleMessage) -> None:
+        if msg.type == "error":
+            self.errors.append(msg.text)
+
+
+@pytest.fixture
+def page(browser: Browser) -> Iterator[tuple[Page, Console]]:
+    context = browser.new_context(viewport={"width": 1280, "height": 800}, accept_downloads=True)
+    pg = context.new_page()
+    console = Console(pg)
+    yield pg, console
+    context.close()
+    assert not console.page_errors, console.page_errors
+
+
+def shot(page: Page, name: str) -> Path:
+    ARTIFACTS.mkdir(exist_ok=True)
+    path = ARTIFACTS / f"{name}.png"
+    page.screenshot(path=str(path))
+    return path
