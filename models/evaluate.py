@@ -1,0 +1,157 @@
+"""Evaluate escape policies on seeded episodes of :class:`models.escape_env.EscapeEnv`.
+
+Success rate gets a Wilson score 95 % interval, mean return a Student-t 95 % interval.
+Episode ``i`` of an evaluation with seed ``S`` uses ``reset(seed=EVAL_BASE + S·10⁶ + i)``,
+disjoint from training seeds and from the in-training evaluation seeds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from models.escape_env import DIRECTIONS, EscapeEnv
+from models.policy import SHIPPED, load_policy
+from models.rl_controller import RLEscapeController
+from planners.escape_rule import RuleEscapeController
+
+EVAL_BASE = 20_000_000
+Policy = Callable[[EscapeEnv, np.ndarray], int]
+
+
+@dataclass(frozen=True, slots=True)
+class EvalResult:
+    """Figures of one evaluation (the ``--json`` contract plus extras)."""
+
+    policy: str
+    episodes: int
+    success_rate: float
+    success_ci95: tuple[float, float]
+    mean_return: float
+    return_ci95: tuple[float, float]
+    collision_rate: float
+    truncation_rate: float
+    mean_length: float
+    seed: int
+    elapsed_s: float
+    us_per_decision: float  # mean wall time of one policy call [µs]
+
+    def as_dict(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["success_ci95"] = list(self.success_ci95)
+        out["return_ci95"] = list(self.return_ci95)
+        return out
+
+
+def wilson_ci(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == n else min(1.0, centre + half)
+    return (lo, hi)
+
+
+def t_ci(values: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """Student-t interval for the mean of ``values``."""
+    n = len(values)
+    mean = float(np.mean(values)) if n else 0.0
+    if n < 2:
+        return (mean, mean)
+    half = float(stats.t.ppf(0.5 + level / 2, n - 1)) * float(np.std(values, ddof=1)) / math.sqrt(n)
+    return (mean - half, mean + half)
+
+
+def direction_to_action(direction: np.ndarray | None) -> int:
+    """Nearest of the 8 compass actions to a unit ``direction``; 0 (stay) for None."""
+    if direction is None:
+        return 0
+    return 1 + int(np.argmax(DIRECTIONS[1:] @ direction))
+
+
+def rule_policy(hold_frames: int = 3) -> tuple[Policy, Callable[[], None]]:
+    """The rule-based controller, quantised to the env's 9 actions; returns (act, reset)."""
+    ctrl = RuleEscapeController(hold_frames)
+
+    def act(env: EscapeEnv, _obs: np.ndarray) -> int:
+        heading = math.atan2(env.heading[1], env.heading[0])
+        d = env.disks
+        dec = ctrl.step(
+            env.robot, heading, env.config.robot_speed, d.pos, env.safety_radii(), d.vel
+        )
+        return 0 if dec.hold else direction_to_action(dec.direction)
+
+    return act, ctrl.reset
+
+
+def make_policy(spec: str, seed: int = 0) -> tuple[Policy, Callable[[], None]]:
+    """``shipped`` | ``random`` | ``rule`` | ``safe:PATH|shipped`` | ``PATH`` (.npz)."""
+    if spec == "random":
+        rng = np.random.default_rng(seed)
+        return (lambda _e, _o: int(rng.integers(9))), lambda: None
+    if spec == "rule":
+        return rule_policy()
+    if spec.startswith("safe:"):
+        ctrl = RLEscapeController(_path(spec[5:]))
+
+        def safe(env: EscapeEnv, _obs: np.ndarray) -> int:
+            d = env.disks
+            return ctrl.choose(env.robot, env.config.robot_speed, d.pos, env.safety_radii(), d.vel)
+
+        return safe, ctrl.reset
+    net = load_policy(_path(spec))
+    return (lambda _e, obs: net.act(obs)), lambda: None
+
+
+def _path(spec: str) -> Path:
+    return SHIPPED if spec == "shipped" else Path(spec)
+
+
+def evaluate(spec: str, episodes: int = 1000, seed: int = 0) -> EvalResult:
+    """Play ``episodes`` seeded episodes with policy ``spec`` and summarise them."""
+    act, reset = make_policy(spec, seed)
+    env = EscapeEnv()
+    success = np.zeros(episodes, dtype=bool)
+    collided = np.zeros(episodes, dtype=bool)
+    truncated = np.zeros(episodes, dtype=bool)
+    returns, lengths = np.zeros(episodes), np.zeros(episodes)
+    t0 = time.perf_counter()
+    act_time = 0.0
+    for i in range(episodes):
+        obs, _ = env.reset(seed=EVAL_BASE + seed * 1_000_000 + i)
+        reset()
+        term = trunc = False
+        while not (term or trunc):
+            t = time.perf_counter()
+            action = act(env, obs)
+            act_time += time.perf_counter() - t
+            obs, r, term, trunc, info = env.step(action)
+            returns[i] += r
+            lengths[i] += 1
+        success[i], truncated[i] = bool(info["is_success"]), trunc
+        collided[i] = term and not success[i]
+    return EvalResult(
+        policy=spec,
+        episodes=episodes,
+        success_rate=float(success.mean()),
+        success_ci95=wilson_ci(int(success.sum()), episodes),
+        mean_return=float(returns.mean()),
+        return_ci95=t_ci(returns),
+        collision_rate=float(collided.mean()),
+        truncation_rate=float(truncated.mean()),
+        mean_length=float(lengths.mean()),
+        seed=seed,
+        elapsed_s=time.perf_counter() - t0,
+        us_per_decision=1e6 * act_time / max(1.0, float(lengths.sum())),
+    )

@@ -1,0 +1,100 @@
+"""Runtime DQN inference: a plain numpy MLP with SB3's greedy action, loaded from a safe .npz.
+
+Weights are stored as ``W0, b0, W1, b1, ...`` (torch ``Linear`` layout, W of shape (out, in))
+plus a ``meta`` JSON string; loading uses ``allow_pickle=False``, so a file carrying pickled
+objects is rejected.  The network is ReLU(…ReLU(o·W0ᵀ + b0)…)·W_Lᵀ + b_L, as SB3's QNetwork.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+SHIPPED = Path(__file__).with_name("escape_dqn.npz")
+
+F32 = NDArray[np.float32]
+
+
+class QMLP:
+    """Q_θ(o, ·) as numpy float32 matmuls; :meth:`act` is argmax_a Q (first max on ties)."""
+
+    def __init__(
+        self,
+        weights: Sequence[F32],
+        biases: Sequence[F32],
+        meta: dict[str, Any],
+        input_scale: F32 | None = None,
+    ):
+        if len(weights) != len(biases) or not weights:
+            raise ValueError("need one bias per weight matrix")
+        if input_scale is not None:  # fold the fixed input scale into the first layer
+            weights = [np.asarray(weights[0]) * np.asarray(input_scale)[None, :], *weights[1:]]
+        self.weights = [np.ascontiguousarray(w.T, dtype=np.float32) for w in weights]
+        self.biases = [np.asarray(b, dtype=np.float32) for b in biases]
+        self.meta = meta
+        for w, b in zip(self.weights, self.biases, strict=True):
+            if w.ndim != 2 or b.shape != (w.shape[1],):
+                raise ValueError("inconsistent layer shapes")
+
+    @property
+    def n_inputs(self) -> int:
+        return int(self.weights[0].shape[0])
+
+    @property
+    def n_actions(self) -> int:
+        return int(self.weights[-1].shape[1])
+
+    def q_values(self, obs: NDArray[Any]) -> F32:
+        """Q-values, shape (..., n_actions), for observations of shape (..., n_inputs)."""
+        x = np.asarray(obs, dtype=np.float32)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            x = x @ w
+            x += b
+            if i < last:
+                np.maximum(x, 0.0, out=x)
+        return x
+
+    def act(self, obs: NDArray[Any]) -> int:
+        """Greedy action for one observation (SB3 ``predict(deterministic=True)``)."""
+        return int(np.argmax(self.q_values(obs)))
+
+    def act_batch(self, obs: NDArray[Any]) -> NDArray[np.int64]:
+        return np.argmax(self.q_values(obs), axis=-1).astype(np.int64)
+
+
+def save_weights(
+    path: Path | str,
+    weights: Sequence[F32],
+    biases: Sequence[F32],
+    meta: dict[str, Any],
+    input_scale: F32 | None = None,
+) -> None:
+    """Write layers, optional fixed input scale and JSON metadata (.npz, no pickles)."""
+    arrays: dict[str, NDArray[Any]] = {"meta": np.array(json.dumps(meta))}
+    if input_scale is not None:
+        arrays["input_scale"] = np.asarray(input_scale, dtype=np.float32)
+    for i, (w, b) in enumerate(zip(weights, biases, strict=True)):
+        arrays[f"W{i}"] = np.asarray(w, dtype=np.float32)
+        arrays[f"b{i}"] = np.asarray(b, dtype=np.float32)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    np.savez(Path(path), **arrays)  # type: ignore[arg-type]
+
+
+def load_policy(path: Path | str = SHIPPED) -> QMLP:
+    """Load a :class:`QMLP` from ``path``; raises ValueError on pickles or malformed files."""
+    with np.load(Path(path), allow_pickle=False) as data:
+        n = sum(1 for k in data.files if k.startswith("W"))
+        try:
+            weights = [data[f"W{i}"] for i in range(n)]
+            biases = [data[f"b{i}"] for i in range(n)]
+            meta = json.loads(str(data["meta"])) if "meta" in data.files else {}
+            scale = data["input_scale"] if "input_scale" in data.files else None
+        except KeyError as exc:
+            raise ValueError(f"{path}: missing layer {exc}") from exc
+    return QMLP(weights, biases, meta, scale)

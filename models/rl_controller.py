@@ -1,0 +1,80 @@
+"""The DQN escape controller for the navigator (satisfies planners.escape.EscapeController).
+
+Each frame it builds the paper's 16-dim observation, ranks the 9 actions by Q_θ and takes the
+best one whose one-frame prediction (robot moves v_m·d_a, obstacles move by their velocity)
+keeps every obstacle outside r_i + R = r_i^sim − δ.  When no action is safe it holds
+(action 0) rather than driving into an obstacle, as the paper observes of its policy.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from models.escape_env import DIRECTIONS, EscapeEnvConfig, build_observation
+from models.policy import QMLP, SHIPPED, load_policy
+from planners.escape import EscapeCase, EscapeDecision, FloatArray
+
+_HOLD = EscapeDecision(None, None, True, EscapeCase.HOLD)
+
+
+class RLEscapeController:
+    """Greedy DQN policy with a one-step collision filter; stateless between frames.
+
+    ``config`` supplies the training normalisation (D_max, v_c,max) and δ.
+    """
+
+    def __init__(self, policy: QMLP | Path | str = SHIPPED, config: EscapeEnvConfig | None = None):
+        self.policy = policy if isinstance(policy, QMLP) else load_policy(policy)
+        self.config = config or EscapeEnvConfig()
+        self.last_action = 0
+
+    def reset(self) -> None:
+        self.last_action = 0
+
+    def choose(
+        self,
+        robot_pos: FloatArray,
+        robot_speed: float,
+        centres: FloatArray,
+        safety_radii: FloatArray,
+        velocities: FloatArray,
+    ) -> int:
+        """Best-Q action that avoids a predicted collision next frame; 0 if none does."""
+        cfg = self.config
+        obs = build_observation(
+            robot_pos, centres, safety_radii, velocities, cfg.d_max, cfg.v_c_max, cfg.n_nearest
+        )
+        q = self.policy.q_values(obs)
+        if len(centres) == 0:
+            return int(np.argmax(q))
+        moves = robot_pos + robot_speed * DIRECTIONS  # (9, 2) next robot positions
+        nxt = centres + velocities  # (N, 2) next obstacle centres
+        diff = moves[:, None, :] - nxt[None, :, :]
+        dist2 = np.einsum("aij,aij->ai", diff, diff)
+        hit = np.sqrt(dist2) < (safety_radii - cfg.delta)[None, :]
+        safe = ~hit.any(axis=1)
+        if not safe.any():
+            return 0
+        return int(np.flatnonzero(safe)[np.argmax(q[safe])])
+
+    def step(
+        self,
+        robot_pos: FloatArray,
+        robot_heading: float,
+        robot_speed: float,
+        obstacle_centres: FloatArray,
+        safety_radii: FloatArray,
+        obstacle_velocities: FloatArray,
+    ) -> EscapeDecision:
+        m = np.asarray(robot_pos, dtype=np.float64)
+        centres = np.asarray(obstacle_centres, dtype=np.float64).reshape(-1, 2)
+        radii = np.asarray(safety_radii, dtype=np.float64).reshape(-1)
+        vel = np.asarray(obstacle_velocities, dtype=np.float64).reshape(-1, 2)
+        a = self.choose(m, robot_speed, centres, radii, vel)
+        self.last_action = a
+        if a == 0:
+            return _HOLD
+        d = DIRECTIONS[a].copy()
+        return EscapeDecision(m + robot_speed * d, d, False, EscapeCase.RL)

@@ -1,0 +1,60 @@
+"""Evaluation: confidence intervals, action quantisation, the --json contract, shipped model."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from backend.cli.main import main
+from models.evaluate import direction_to_action, evaluate, t_ci, wilson_ci
+
+# The shipped model on 1000 seeded episodes (models/MODEL_CARD.md); 200 episodes have a
+# standard error of ~0.9 %, so 0.95 sits ~3.5 SE below the measured rate.
+SHIPPED_SUCCESS_THRESHOLD = 0.95  # measured 98.3 % (CI 97.3–98.9 %) on 1000, seed 0
+
+
+def test_wilson_interval_known_values() -> None:
+    lo, hi = wilson_ci(50, 100)
+    assert (lo, hi) == pytest.approx((0.4038, 0.5962), abs=1e-4)
+    assert wilson_ci(0, 10)[0] == 0.0 and wilson_ci(10, 10)[1] == 1.0
+    lo, hi = wilson_ci(97, 100)
+    assert lo < 0.97 < hi <= 1.0
+
+
+def test_t_interval_brackets_the_mean() -> None:
+    x = np.random.default_rng(0).normal(3.0, 2.0, size=400)
+    lo, hi = t_ci(x)
+    assert lo < x.mean() < hi and hi - lo == pytest.approx(2 * 1.966 * 2.0 / 20, rel=0.1)
+
+
+def test_direction_to_action() -> None:
+    assert direction_to_action(None) == 0
+    assert direction_to_action(np.array([1.0, 0.0])) == 1
+    assert direction_to_action(np.array([0.0, 1.0])) == 3
+    assert direction_to_action(np.array([-0.6, -0.8])) == 6  # nearest to 225°
+
+
+def test_eval_json_contract(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["eval-escape", "--policy", "rule", "--episodes", "4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"policy", "episodes", "success_rate", "success_ci95", "mean_return"} <= set(out)
+    assert out["policy"] == "rule" and out["episodes"] == 4
+    lo, hi = out["success_ci95"]
+    assert 0.0 <= lo <= out["success_rate"] <= hi <= 1.0
+
+
+def test_eval_is_seeded() -> None:
+    a = evaluate("random", episodes=5, seed=3)
+    b = evaluate("random", episodes=5, seed=3)
+    assert (a.success_rate, a.mean_return) == (b.success_rate, b.mean_return)
+
+
+def test_bad_policy_is_a_usage_error() -> None:
+    assert main(["eval-escape", "--policy", "/nonexistent.npz", "--episodes", "1"]) == 2
+
+
+def test_shipped_model_clears_threshold() -> None:
+    res = evaluate("shipped", episodes=200, seed=0)
+    assert res.success_rate >= SHIPPED_SUCCESS_THRESHOLD
