@@ -20,7 +20,9 @@ so every result is validated against *all* safety zones by exact segment–circl
 3. ``failed``: nothing valid was found; ``start_/goal_in_collision`` for endpoints inside
    a zone (planners.geometry.endpoint_status).
 
-The output is deterministic (no randomness, stable sorts).
+The output is deterministic (no randomness, stable sorts).  AGP 3D plans its slices through
+the lean entry :func:`solve_slice` (same construction and statuses, no waypoints, the exact
+validity check left to the caller's 3D test).
 """
 
 from __future__ import annotations
@@ -65,31 +67,61 @@ def _plan_leg(problem: Problem, alpha: float, spacing: float) -> Plan:
         bad = endpoint_status(problem)
         if bad is not None:
             return failed_plan(NAME, problem, bad, elapsed())
-        nodes, waypoints, status, info = _solve(problem, alpha, spacing)
-        if nodes is None or waypoints is None:
+        nodes, path, status, info = _solve(problem, alpha, spacing)
+        if nodes is None:
             return failed_plan(NAME, problem, PlanStatus.FAILED, elapsed())
+        waypoints = insert_waypoints(nodes, spacing) if path is None else path
         length = polyline_length(waypoints)
     return Plan(NAME, status, nodes, waypoints, length, elapsed(), info)
 
 
+#: (nodes or None when failed, waypoints or None for "insert them along the nodes", status, info)
 Solution = tuple[FloatArray | None, FloatArray | None, PlanStatus, dict[str, float | int | str]]
 
 
-def _solve(problem: Problem, alpha: float, spacing: float) -> Solution:
+def solve_slice(
+    problem: Problem, alpha: float, *, optimal_repair: bool
+) -> tuple[FloatArray, FloatArray, PlanStatus, str] | None:
+    """Lean AGP 2D leg for AGP 3D slices: (nodes, path, status, repair) or None if failed.
+
+    No endpoint test (the caller decides it in 3D), no waypoint insertion, no Plan; the
+    statuses and repairs are those of :func:`plan_agp`, except that the optimal-planner
+    repairs run only with ``optimal_repair`` (else such a leg counts as failed).  ``path`` is
+    the polyline to validate and lift (the nodes, or the repaired arc-sampled path).  A
+    complete construction is accepted without the second, exact 2D check (each of its
+    segments already passed the loop's segment test against every circle): the caller must
+    validate ``path`` exactly, as AGP 3D does against every sphere.
+    """
+    nodes, path, status, info = _solve(problem, alpha, np.inf, optimal_repair, lean=True)
+    if nodes is None:
+        return None
+    return nodes, nodes if path is None else path, status, str(info.get("repair", "none"))
+
+
+def _solve(
+    problem: Problem,
+    alpha: float,
+    spacing: float,
+    optimal_repair: bool = True,
+    *,
+    lean: bool = False,
+) -> Solution:
     s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
     idx, t = prune(s, e, c, r, alpha)
     info: dict[str, float | int | str] = {"kept": len(idx)}
     if float(np.dot(e - s, e - s)) == 0.0:
-        return np.vstack([s, e]), np.vstack([s, e]), PlanStatus.EXACT, info
+        return np.vstack([s, e]), None, PlanStatus.EXACT, info
     first = construct(s, e, c[idx], r[idx], t, (c, r), problem.bounds)
-    if _valid(first, problem):
+    if first.complete if lean else _valid(first, problem):
         info["repair"] = "none"
-        return first.nodes, insert_waypoints(first.nodes, spacing), PlanStatus.EXACT, info
+        return first.nodes, None, PlanStatus.EXACT, info
     idx_all, t_all = order_all(s, e, c)
     restored = construct(s, e, c[idx_all], r[idx_all], t_all, (c, r), problem.bounds)
-    if _valid(restored, problem):
+    if restored.complete if lean else _valid(restored, problem):
         info["repair"] = "restore-pruned"
-        return restored.nodes, insert_waypoints(restored.nodes, spacing), PlanStatus.REPAIRED, info
+        return restored.nodes, None, PlanStatus.REPAIRED, info
+    if not optimal_repair:
+        return None, None, PlanStatus.FAILED, info
     return _repair_with_optimal(problem, first, spacing, info)
 
 

@@ -26,8 +26,13 @@ The result is the shortest candidate over the n planes (ties → first in visiti
 Speed.  Planes are visited in increasing order of an exact lower bound on any valid path in
 that plane (tangent–arc–tangent around the worst single blocking circle,
 :func:`detour_bounds`); once the bound reaches the best length found, the remaining planes
-cannot win and are skipped, so the length equals planning all n.  Slices are planned
-without waypoint insertion and only the winner is densified (spacing ≤ h, in 3D).
+cannot win and are skipped.  Slices go through the lean AGP 2D entry
+:func:`planners.agp.solve_slice` (no waypoints; only the winner is densified, spacing ≤ h,
+in 3D).  AGP 2D's optimal-planner repairs (≈ 100 ms each) are held back: the first pass over
+the planes allows only the plain construction and its restore-pruned rebuild, and only
+when no plane yields a candidate does a second pass allow them (``info["optimal_pass"]``).
+So a plane that needs that repair cannot win while another plane has a valid path, which
+can make the 3D path a little longer than planning every plane in full.
 
 ``bounds`` are not enforced in 3D (AGP 2D gets an unbounded slice).  Deterministic: no
 randomness, stable ordering.
@@ -39,11 +44,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.agp import plan_agp
+from planners.agp import solve_slice
 from planners.geometry import (
     CLEARANCE_TOL,
     endpoint_status,
     insert_waypoints,
+    polyline_length,
     segment_clearances,
     segment_distances,
 )
@@ -52,6 +58,8 @@ from planners.sequential import plan_through_via
 from planners.types import FloatArray, Plan, PlanStatus, Problem, failed_plan, stopwatch
 
 NAME = "agp3d"
+#: [px] spheres farther than r + this from a plane are skipped by its 3D validity test
+REACH_MARGIN = 1e-3
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,7 +68,8 @@ class Slices:
 
     ``e2``/``normal`` are (n, 3); ``u`` is (M,) (the same on every plane); ``v``, ``delta``
     and ``r_int`` are (n, M) [px]; ``hit`` (n, M) marks spheres that meet plane i and
-    ``span`` (M,) those whose u lies in [0, L].
+    ``span`` (M,) those whose u lies in [0, L]; ``reach`` (n, M) the spheres within
+    r + REACH_MARGIN of plane i (the only ones a path on it can enter).
     """
 
     e1: FloatArray
@@ -73,6 +82,7 @@ class Slices:
     r_int: FloatArray
     hit: np.ndarray
     span: np.ndarray
+    reach: np.ndarray  # (n, M): |δ| < r + REACH_MARGIN, the spheres plane i can touch
 
 
 def orthonormal_perp(d_hat: FloatArray) -> FloatArray:
@@ -110,7 +120,8 @@ def slice_spheres(problem: Problem, n_planes: int) -> Slices:
     hit = (np.abs(delta) <= r) & (r_int > CLEARANCE_TOL)
     u = rel @ e1
     span = (u >= 0.0) & (u <= length)
-    return Slices(e1, e2, normal, phi, length, u, e2 @ rel.T, r_int, hit, span)
+    reach = np.abs(delta) < r + REACH_MARGIN
+    return Slices(e1, e2, normal, phi, length, u, e2 @ rel.T, r_int, hit, span, reach)
 
 
 def slice_problem(sl: Slices, i: int, *, span_filter: bool) -> Problem:
@@ -192,54 +203,77 @@ def detour_bounds(sl: Slices, blocked: np.ndarray) -> FloatArray:
     return np.asarray(bound, dtype=np.float64)
 
 
-def _candidate(problem: Problem, sl: Slices, i: int, alpha: float) -> tuple[Plan, bool] | None:
+#: A slice's candidate: (2D nodes, 2D path, 2D status, span filter used, 2D path length).
+Candidate = tuple[FloatArray, FloatArray, PlanStatus, bool, float]
+
+
+def _candidate(
+    problem: Problem, sl: Slices, i: int, alpha: float, optimal_repair: bool
+) -> Candidate | None:
     """Slice i's candidate: the span-filtered plan if it clears every sphere in 3D, else the
     all-circles plan if that does (``bool`` = span filter used), else None.
 
-    Slices are planned with unbounded spacing (waypoints = nodes, same length); the winner
-    is densified once in 3D.
+    Slices use the lean AGP 2D entry :func:`planners.agp.solve_slice` (no waypoints; the
+    winner is densified once in 3D); its optimal-planner repairs only with ``optimal_repair``.
     """
     for span_filter in (True, False):
-        plan = plan_agp(slice_problem(sl, i, span_filter=span_filter), alpha=alpha, spacing=np.inf)
-        if plan.ok and _clear(lift(sl, i, plan.waypoints, problem.start), problem):
-            return plan, span_filter
+        found = solve_slice(
+            slice_problem(sl, i, span_filter=span_filter), alpha, optimal_repair=optimal_repair
+        )
+        if found is not None and _clear(lift(sl, i, found[1], problem.start), problem, sl.reach[i]):
+            return found[0], found[1], found[2], span_filter, polyline_length(found[1])
         if span_filter and not sl.hit[i][~sl.span].any():
             return None  # the filter dropped nothing: the all-circles plan is the same
     return None
 
 
+def _scan(
+    problem: Problem, sl: Slices, alpha: float, bounds: FloatArray, optimal_repair: bool
+) -> tuple[tuple[int, Candidate] | None, int]:
+    """Shortest candidate over the planes in order of their detour bound, skipping planes
+    whose bound cannot beat the best length found; also returns how many were planned."""
+    best: tuple[int, Candidate] | None = None
+    planned = 0
+    for i in np.argsort(bounds, kind="stable"):
+        if best is not None and bounds[i] >= best[1][4]:
+            break
+        planned += 1
+        found = _candidate(problem, sl, int(i), alpha, optimal_repair)
+        if found is not None and (best is None or found[4] < best[1][4]):
+            best = (int(i), found)
+    return best, planned
+
+
 def _best_slice(problem: Problem, sl: Slices, alpha: float, spacing: float) -> Found | None:
-    """Shortest candidate over the planes (module docstring), visiting planes by their
-    detour bound and skipping those whose bound cannot beat the best length found."""
+    """Shortest candidate over the planes (module docstring).
+
+    First pass: AGP 2D without its optimal-planner repairs (cheap); only when no plane
+    yields a candidate, a second pass allows them (``info["optimal_pass"] = 1``).
+    """
     blocked = blocking(problem)
     if len(blocked) == 0:  # S→E is free: the global optimum, and every slice's AGP result
         line = np.vstack([problem.start, problem.goal])
         info0: dict[str, float | int | str] = {"plane": -1, "repair": "none", "planes_planned": 0}
         return line, insert_waypoints(line, spacing), PlanStatus.EXACT, info0
     bounds = detour_bounds(sl, blocked)
-    best: tuple[float, int, Plan, bool] | None = None
-    planned = 0
-    for i in np.argsort(bounds, kind="stable"):
-        if best is not None and bounds[i] >= best[0]:
-            break
-        planned += 1
-        found = _candidate(problem, sl, int(i), alpha)
-        if found is not None and (best is None or found[0].length < best[0]):
-            best = (found[0].length, int(i), found[0], found[1])
+    best, planned = _scan(problem, sl, alpha, bounds, optimal_repair=False)
+    second = best is None
+    if second:
+        best, more = _scan(problem, sl, alpha, bounds, optimal_repair=True)
+        planned += more
     if best is None:
         return None
-    _, i, plan, filtered = best
-    exact = filtered and plan.status is PlanStatus.EXACT
+    i, (nodes2d, path2d, status2d, filtered, _) = best
+    exact = filtered and status2d is PlanStatus.EXACT
     info: dict[str, float | int | str] = {
         "plane": i,
         "phi": float(sl.phi[i]),
         "repair": "none" if filtered else "all-circles",
         "planes_planned": planned,
+        "optimal_pass": int(second),
     }
-    nodes = _pin_ends(lift(sl, i, plan.nodes, problem.start), problem)
-    waypoints = insert_waypoints(
-        _pin_ends(lift(sl, i, plan.waypoints, problem.start), problem), spacing
-    )
+    nodes = _pin_ends(lift(sl, i, nodes2d, problem.start), problem)
+    waypoints = insert_waypoints(_pin_ends(lift(sl, i, path2d, problem.start), problem), spacing)
     return nodes, waypoints, PlanStatus.EXACT if exact else PlanStatus.REPAIRED, info
 
 
@@ -249,9 +283,14 @@ def _pin_ends(points: FloatArray, problem: Problem) -> FloatArray:
     return points
 
 
-def _clear(points: FloatArray, problem: Problem) -> bool:
-    """Exact 3D segment–sphere test of a lifted polyline against every sphere."""
-    return bool(segment_clearances(points, problem.centers, problem.radii).min() >= -CLEARANCE_TOL)
+def _clear(points: FloatArray, problem: Problem, reach: np.ndarray) -> bool:
+    """Exact 3D segment–sphere test of a polyline lifted onto plane i against every sphere.
+
+    Spheres outside ``reach`` (|δ| ≥ r + REACH_MARGIN) cannot be entered: every point of the
+    plane lies ≥ |δ| from their centre, and lifted points sit within ~1e-12 px of the plane.
+    """
+    c, r = problem.centers[reach], problem.radii[reach]
+    return bool(segment_clearances(points, c, r).min() >= -CLEARANCE_TOL)
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,4 +1,4 @@
-"""The node construction of AGP 2D (paper Algorithm 1, lines 2–33), vectorised with numpy.
+"""The node construction of AGP 2D (paper Algorithm 1, lines 2–33).
 
 Choices where Algorithm 1 is open (each keeps the path short and valid):
 
@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.geometry import CLEARANCE_TOL
+from planners.agp_scalar import Circles, TangentRays
 from planners.types import FloatArray
 
 _EPS_T = 1e-12
@@ -85,104 +85,39 @@ def order_all(
     return order, t[order]
 
 
-class _Circles:
-    """All safety circles with the vectorised tests the construction loop needs."""
-
-    def __init__(
-        self,
-        centers: FloatArray,
-        radii: FloatArray,
-        bounds: FloatArray | None,
-        start: FloatArray,
-        d: FloatArray,
-    ) -> None:
-        self.c = centers
-        self.r = radii
-        self.cx = np.ascontiguousarray(centers[:, 0])
-        self.cy = np.ascontiguousarray(centers[:, 1])
-        self.hi = np.full(2, np.inf) if bounds is None else bounds
-        self.wx, self.wy = float(self.hi[0]), float(self.hi[1])
-        self.r2 = (np.maximum(radii - CLEARANCE_TOL, 0.0)) ** 2
-        # scalar mirror sorted by the projection t on S→E, for culled single-segment tests
-        dd = float(d @ d)
-        self.sx, self.sy = float(start[0]), float(start[1])
-        self.dx, self.dy = float(d[0]) / dd, float(d[1]) / dd
-        t = (centers - start) @ d / dd
-        order = np.argsort(t, kind="stable")
-        self.ts: list[float] = t[order].tolist()
-        self.xs: list[float] = self.cx[order].tolist()
-        self.ys: list[float] = self.cy[order].tolist()
-        self.r2s: list[float] = self.r2[order].tolist()
-        self.hmax = float(radii.max(initial=0.0)) / math.sqrt(dd)
-
-    def in_box(self, p: FloatArray) -> bool:
-        """Is the point p inside the workspace (if bounded)?"""
-        x, y = float(p[0]), float(p[1])
-        return 0.0 <= x <= self.wx and 0.0 <= y <= self.wy
-
-    def entered(self, a: FloatArray, b: FloatArray) -> np.ndarray:
-        """Boolean (N,): does the single segment a→b enter circle i?"""
-        ax, ay = float(a[0]), float(a[1])
-        abx, aby = float(b[0]) - ax, float(b[1]) - ay
-        acx = self.cx - ax
-        acy = self.cy - ay
-        den = abx * abx + aby * aby
-        if den > 0.0:
-            t = (acx * abx + acy * aby) * (1.0 / den)
-            np.clip(t, 0.0, 1.0, out=t)
-            acx -= t * abx
-            acy -= t * aby
-        d2: np.ndarray = acx * acx + acy * acy
-        return d2 < self.r2
-
-    def seg_clear(self, a: FloatArray, b: FloatArray) -> bool:
-        """Does the single segment a→b stay outside every circle?
-
-        Scalar loop over the circles whose projection t can reach the segment's t-range,
-        nearest to a first, stopping at the first circle entered.
-        """
-        ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
-        ta = (ax - self.sx) * self.dx + (ay - self.sy) * self.dy
-        tb = (bx - self.sx) * self.dx + (by - self.sy) * self.dy
-        lo, hi = (ta, tb) if ta <= tb else (tb, ta)
-        i0 = bisect_left(self.ts, lo - self.hmax)
-        i1 = bisect_right(self.ts, hi + self.hmax)
-        abx, aby = bx - ax, by - ay
-        den = abx * abx + aby * aby
-        inv = 1.0 / den if den > 0.0 else 0.0
-        xs, ys, r2s = self.xs, self.ys, self.r2s
-        for k in range(i0, i1) if ta <= tb else range(i1 - 1, i0 - 1, -1):
-            acx, acy = xs[k] - ax, ys[k] - ay
-            u = (acx * abx + acy * aby) * inv
-            u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
-            ox, oy = acx - u * abx, acy - u * aby
-            if ox * ox + oy * oy < r2s[k]:
-                return False
-        return True
-
-
 @dataclass(slots=True)
 class _Frame:
     """One node on the construction stack with its remaining candidate successors."""
 
-    v: FloatArray
+    v: tuple[float, float]
     tv: float
-    active: np.ndarray
-    successors: Iterator[tuple[FloatArray, float]]
+    active: list[bool]
+    successors: Iterator[tuple[float, float, float]]
 
 
 @dataclass(frozen=True, slots=True)
 class _Scene:
-    """Constant data of one construction: ideal line and circle sets."""
+    """Constant data of one construction: ideal line and circle sets (as Python floats).
 
-    d: FloatArray
+    The retained circles (``cl, cyl, rl``, sorted by their projection ``tl``; ``hl`` is the
+    t-extent r / |d|) drive the advancement; ``circles`` holds every circle (validity).
+    """
+
+    dx: float
+    dy: float
     dn: float
-    dhat: FloatArray
-    centers: FloatArray  # retained circles, sorted by t (they drive the advancement)
-    radii: FloatArray
-    t: FloatArray
-    half: FloatArray  # t-extent r / |d| of each retained circle
-    circles: _Circles  # every circle (validity checks)
+    ex: float  # d̂
+    ey: float
+    sx: float  # S
+    sy: float
+    rmax: float
+    tl: list[float]
+    hl: list[float]
+    cl: list[float]
+    cyl: list[float]
+    rl: list[float]
+    circles: Circles
+    keyed: tuple[list[float], list[float], list[float]]  # every circle, then the retained
 
 
 def construct(
@@ -200,114 +135,131 @@ def construct(
     holds all safety circles, against which candidates and the finishing test are checked.
     Where Algorithm 1 would ``break``, the loop backtracks to the previous node and takes
     its next-best candidate (bounded budget), so a dead end does not end the construction.
+    The loop runs on Python floats: its sets are a few circles, where numpy's per-call
+    overhead dominates.
     """
     d = goal - start
     dn = math.sqrt(float(d @ d))
+    dx, dy = float(d[0]), float(d[1])
+    circles = Circles(every[0], every[1], bounds, start, d)
+    cl, cyl, rl = centers[:, 0].tolist(), centers[:, 1].tolist(), radii.tolist()
+    keyed = (circles.cl + cl, circles.cyl + cyl, circles.rl + rl)
     sc = _Scene(
-        d, dn, d / dn, centers, radii, t, radii / dn, _Circles(every[0], every[1], bounds, start, d)
-    )
-    cx, cy = centers[:, 0], centers[:, 1]
-    active = np.ones(len(radii), dtype=bool)
-    stack = [_Frame(start, 0.0, active, _successors(sc, start, 0.0, active))]
-    deepest = [start]
-    for _ in range(_BUDGET_PER_CIRCLE * len(radii) + 8):
+        dx, dy, dn, dx / dn, dy / dn, float(start[0]), float(start[1]),
+        float(radii.max(initial=0.0)), t.tolist(), (radii / dn).tolist(),
+        cl, cyl, rl, circles, keyed,
+    )  # fmt: skip
+    gx, gy = float(goal[0]), float(goal[1])
+    s = (float(start[0]), float(start[1]))
+    active = [True] * len(sc.rl)
+    stack = [_Frame(s, 0.0, active, _successors(sc, s, 0.0, active))]
+    deepest = [s]
+    for _ in range(_BUDGET_PER_CIRCLE * len(sc.rl) + 8):
         top = stack[-1]
-        if sc.circles.seg_clear(top.v, goal):
-            return Construction(np.vstack([f.v for f in stack] + [goal]), True)
+        if sc.circles.clear_xy(top.v[0], top.v[1], gx, gy):
+            return Construction(np.array([f.v for f in stack] + [(gx, gy)]), True)
         nxt = next(top.successors, None)
         if nxt is None:
             stack.pop()
             if not stack:
                 break
             continue
-        v_new, tj = nxt
-        act = top.active.copy()
-        if act.any():  # ClosestObstacle(V_end, A) leaves A
-            gap = np.hypot(cx - v_new[0], cy - v_new[1]) - radii
-            act[int(np.argmin(np.where(act, gap, np.inf)))] = False
-        stack.append(_Frame(v_new, tj, act, _successors(sc, v_new, tj, act)))
+        hx, hy, tj = nxt
+        act = _leave_closest(sc, top.active, hx, hy)
+        stack.append(_Frame((hx, hy), tj, act, _successors(sc, (hx, hy), tj, act)))
         if len(stack) > len(deepest):
             deepest = [f.v for f in stack]
-    return Construction(np.vstack(deepest), False)
+    return Construction(np.array(deepest), False)
+
+
+def _leave_closest(sc: _Scene, active: list[bool], x: float, y: float) -> list[bool]:
+    """ClosestObstacle(V_end, A) leaves A: the active circle of least surface distance
+    from (x, y) (first on ties), on a copy of the mask."""
+    act = list(active)
+    closest = _nearest(sc, x, y, act, -math.inf, 1)
+    if closest:
+        act[closest[0]] = False
+    return act
+
+
+def _nearest(
+    sc: _Scene, x: float, y: float, active: list[bool], t_min: float, count: int
+) -> list[int]:
+    """The ``count`` active retained circles with t + half > t_min nearest to (x, y).
+
+    Ranked by (surface distance ‖c − p‖ − r, index), i.e. a stable argsort.  The search
+    walks outwards from p's projection t_p along the t-sorted circles and stops once the
+    projection bound |t − t_p|·|d| − r_max ≤ ‖c − p‖ − r exceeds the count-th best.
+    """
+    tl, hl, cl, cyl, rl, dn = sc.tl, sc.hl, sc.cl, sc.cyl, sc.rl, sc.dn
+    tp = ((x - sc.sx) * sc.dx + (y - sc.sy) * sc.dy) / (dn * dn)
+    slack = sc.rmax + 1e-9 * (1.0 + dn)
+    best: list[tuple[float, int]] = []
+    worst, m = math.inf, len(tl)  # worst = count-th best gap once ``best`` is full
+    lo = bisect_left(tl, tp) - 1
+    hi = lo + 1
+    while lo >= 0 or hi < m:
+        b_lo = (tp - tl[lo]) * dn - slack if lo >= 0 else math.inf
+        b_hi = (tl[hi] - tp) * dn - slack if hi < m else math.inf
+        if b_lo <= b_hi:
+            if b_lo > worst:
+                break
+            k, lo = lo, lo - 1
+        else:
+            if b_hi > worst:
+                break
+            k, hi = hi, hi + 1
+        if active[k] and tl[k] + hl[k] > t_min:
+            item = (math.hypot(cl[k] - x, cyl[k] - y) - rl[k], k)
+            if len(best) < count or item < best[-1]:
+                best.append(item)
+                best.sort()
+                if len(best) >= count:
+                    del best[count:]
+                    worst = best[-1][0]
+    return [k for _, k in best]
 
 
 def _successors(
-    sc: _Scene, v: FloatArray, tv: float, active: np.ndarray
-) -> Iterator[tuple[FloatArray, float]]:
-    """Candidate next nodes in Algorithm 1's order of preference, lazily.
+    sc: _Scene, v: tuple[float, float], tv: float, active: list[bool]
+) -> Iterator[tuple[float, float, float]]:
+    """Candidate next nodes (x, y, t_j) in Algorithm 1's order of preference, lazily.
 
     On L_j of the next foot: the perpendicular foot v̂, then the valid tangent intersections
     of the two nearest circles (shortest first), then those of the other nearby circles;
     then the same on the following ``_MAX_SKIP`` lines and on the line through E (t = 1).
     "Nearest" ranks first every circle (pruned or removed ones included) that blocks the
     step v→v̂ (the tangents must clear them), then the active circles near v, each group
-    by surface distance ‖c − v‖ − r.
+    by surface distance ‖c − v‖ − r.  The tangent directions from v are computed once per
+    node (they do not depend on L_j).
     """
-    ahead = sc.t[active & (sc.t > tv + _EPS_T)]
-    near: tuple[FloatArray, FloatArray] | None = None
-    for tj in [float(x) for x in ahead[:_MAX_SKIP]] + [1.0]:
+    tl = sc.tl
+    ahead = [tl[k] for k in range(bisect_right(tl, tv + _EPS_T), len(tl)) if active[k]]
+    circles = sc.circles
+    vx, vy = v
+    near: list[int] | None = None
+    rays = TangentRays(vx, vy, sc.ex, sc.ey, sc.keyed)
+    # circles found blocking steps from v, tested first next time (per tangent ray: a
+    # longer step along the same ray is likely blocked by the same circle)
+    last, seen = -1, dict[int, int]()
+    for tj in ahead[:_MAX_SKIP] + [1.0]:
         if tj <= tv + _EPS_T:
             continue
-        vhat = v + (tj - tv) * sc.d
-        if sc.circles.seg_clear(v, vhat) and sc.circles.in_box(vhat):
-            yield vhat, tj
-        blocker = sc.circles.entered(v, vhat)
+        hx, hy = vx + (tj - tv) * sc.dx, vy + (tj - tv) * sc.dy
+        if circles.clear_xy(vx, vy, hx, hy) and circles.in_xy(hx, hy):
+            yield hx, hy, tj
         if near is None:
-            near = _near_circles(sc, v, tv, active)
-        bc, br = sc.circles.c[blocker], sc.circles.r[blocker]
-        border = np.argsort(np.hypot(bc[:, 0] - v[0], bc[:, 1] - v[1]) - br, kind="stable")
-        cand_c = np.vstack([bc[border], near[0]])
-        cand_r = np.concatenate([br[border], near[1]])
+            near = [len(circles.rl) + k for k in _nearest(sc, vx, vy, active, tv, 2 + _WIDEN)]
+        cand = [k for _, k in circles.entered(vx, vy, hx, hy)] + near
         step = (tj - tv) * sc.dn
         for lo, hi in ((0, 2), (2, 2 + _WIDEN)):
-            if lo >= len(cand_r):
+            if lo >= len(cand):
                 break
-            hits = _tangent_hits(v, cand_c[lo:hi], cand_r[lo:hi], step, sc.dhat)
-            for h in _valid_by_length(v, hits, sc.circles):
-                yield h, tj
-
-
-def _near_circles(
-    sc: _Scene, v: FloatArray, tv: float, active: np.ndarray
-) -> tuple[FloatArray, FloatArray]:
-    """Active retained circles not entirely behind v, nearest (surface distance) first."""
-    near = active & (sc.t + sc.half > tv)
-    near_c, near_r = sc.centers[near], sc.radii[near]
-    order = np.argsort(np.hypot(near_c[:, 0] - v[0], near_c[:, 1] - v[1]) - near_r, kind="stable")
-    return near_c[order], near_r[order]
-
-
-def _tangent_hits(
-    v: FloatArray, centers: FloatArray, radii: FloatArray, step: float, dhat: FloatArray
-) -> FloatArray:
-    """Forward intersections of the tangents from v to each circle with L_j, (≤2k, 2).
-
-    Tangent directions are u rotated by ±arcsin(r/d) (Eq. 8 as a rotation); the line L_j
-    lies ``step`` [px] ahead of v along d̂, so the ray parameter is step / (w·d̂).
-    """
-    rel = centers - v
-    dist = np.sqrt(np.einsum("nd,nd->n", rel, rel))
-    ok = dist > radii
-    if not ok.any():
-        return np.zeros((0, 2))
-    rel, dist, rad = rel[ok], dist[ok], radii[ok]
-    u = rel / dist[:, None]
-    sb = rad / dist
-    cb = np.sqrt(np.maximum(0.0, 1.0 - sb * sb))
-    w1 = np.column_stack([u[:, 0] * cb - u[:, 1] * sb, u[:, 0] * sb + u[:, 1] * cb])
-    w2 = np.column_stack([u[:, 0] * cb + u[:, 1] * sb, -u[:, 0] * sb + u[:, 1] * cb])
-    w = np.vstack([w1, w2])
-    along = w @ dhat
-    fwd = along > 1e-9
-    return v + (step / along[fwd])[:, None] * w[fwd]
-
-
-def _valid_by_length(v: FloatArray, hits: FloatArray, circles: _Circles) -> Iterator[FloatArray]:
-    """Candidates whose segment from v clears every circle, shortest first (lazily)."""
-    if len(hits) == 0:
-        return
-    order = np.argsort(np.hypot(hits[:, 0] - v[0], hits[:, 1] - v[1]), kind="stable")
-    for k in order:
-        h = hits[k]
-        if circles.in_box(h) and circles.seg_clear(v, h):
-            yield h
+            for _, ray, px, py in rays.hits(cand[lo:hi], step):
+                if not circles.in_xy(px, py):
+                    continue
+                hit = circles.blocker(vx, vy, px, py, seen.get(ray, last))
+                if hit < 0:
+                    yield px, py, tj
+                else:
+                    seen[ray] = last = hit

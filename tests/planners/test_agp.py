@@ -172,3 +172,30 @@ def test_registry_and_planner_protocol():
     assert make(PlannerOptions()).alpha == 6.0
     p = Problem.create((0, 0), (100, 0))
     assert planner.plan(p).waypoints.shape == (21, 2)
+
+
+def test_lean_slice_entry_agrees_with_plan_agp():
+    # solve_slice (used by AGP 3D per slice) gives plan_agp's nodes and status, and leaves
+    # out the optimal-planner repairs unless asked for them
+    from backend.arenas import random_problems
+    from planners.agp import solve_slice
+
+    seen = set()
+    for problem in random_problems(150, seed=3):
+        plan = plan_agp(problem, spacing=np.inf)
+        if not plan.ok:
+            continue
+        repair = str(plan.info["repair"])
+        seen.add(repair)
+        cheap = solve_slice(problem, 6.0, optimal_repair=False)
+        full = solve_slice(problem, 6.0, optimal_repair=True)
+        assert full is not None
+        assert full[2] is plan.status and full[3] == repair
+        np.testing.assert_array_equal(full[0], plan.nodes)
+        np.testing.assert_array_equal(full[1], plan.waypoints)
+        if repair.startswith("optimal"):
+            assert cheap is None
+        else:
+            assert cheap is not None
+            np.testing.assert_array_equal(cheap[0], plan.nodes)
+    assert {"none", "restore-pruned", "optimal-stretch"} <= seen

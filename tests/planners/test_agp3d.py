@@ -201,3 +201,18 @@ def test_property_axis_aligned_and_reversed(problem: Problem, n_planes: int):
     check_honest_and_deterministic(problem, n_planes)
     reverse = Problem.create(problem.goal, problem.start, problem.centers, problem.radii)
     check_honest_and_deterministic(reverse, n_planes)
+
+
+def test_optimal_repairs_only_when_no_plane_succeeds_cheaply():
+    # a crowded corridor scene whose single plane needs AGP 2D's optimal-planner repair:
+    # the first (cheap) pass finds nothing, the second pass repairs, honestly
+    from backend.bench.agp3d import sphere_scene
+
+    problem = sphere_scene(60, 60568, "corridor")
+    plan = plan_agp3d(problem, n_planes=1)
+    assert plan.status is PlanStatus.REPAIRED and plan.info["optimal_pass"] == 1
+    assert_honest(plan, problem)
+    # with more planes some plane succeeds without it, and that plan is honest too
+    more = plan_agp3d(problem, n_planes=16)
+    assert more.info["optimal_pass"] == 0
+    assert_honest(more, problem)
