@@ -354,8 +354,9 @@ class Runner:
             self._update(coils_ok=False, last_error=f"serial fault: {exc}")
             self._end_run("fail", f"serial fault: {exc}", "serial_fault", "error")
             return
-        if not self._status.coils_ok:
-            self._update(coils_ok=True)
+        active = not command.is_off
+        if not self._status.coils_ok or self._status.coils_active != active:
+            self._update(coils_ok=True, coils_active=active)
 
     def _zero(self) -> None:
         """Zero the coils; a failing zero is logged, never raised (we are on a fault path)."""
@@ -365,6 +366,9 @@ class Runner:
         except Exception as exc:
             log.error("coils.zero() failed: %s", exc)
             self._update(coils_ok=False, last_error=f"zero failed: {exc}")
+            return
+        if self._status.coils_active:
+            self._update(coils_active=False)
 
     def _telemetry(
         self, frame: Frame, out: StepOutput, stale: bool, seconds: dict[str, float]

@@ -41,6 +41,7 @@ class RunnerStatus:
     fps: float = 0.0
     camera_ok: bool = True
     coils_ok: bool = True
+    coils_active: bool = False  # the last command sent drives the coils (not zero/off)
     last_error: str | None = None
     frame_size: tuple[int, int] | None = None  # (width, height) [px]
 

@@ -101,7 +101,7 @@ def insert_waypoints(nodes: FloatArray, spacing: float) -> FloatArray:
         return nodes.copy()
     seg = np.diff(nodes, axis=0)
     lengths = np.linalg.norm(seg, axis=1)
-    pieces = np.maximum(np.ceil(lengths / spacing - 1e-9), 1).astype(np.int64)
+    pieces = np.maximum(np.ceil(lengths / spacing), 1).astype(np.int64)
     starts = np.repeat(np.arange(len(seg)), pieces)
     offsets = np.arange(pieces.sum()) - np.repeat(np.cumsum(pieces) - pieces, pieces)
     frac = offsets / np.repeat(pieces, pieces)

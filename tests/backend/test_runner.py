@@ -100,9 +100,11 @@ def test_pause_zeroes_and_resume_drives_again(bench: Bench) -> None:
 def test_estop_latches_until_cleared(bench: Bench) -> None:
     run_id = bench.start()
     wait_until(lambda: bench.coils.apply_count > 2, what="driving")
+    assert bench.runner.status.coils_active
     zeros = bench.coils.zero_count
     bench.runner.estop("tester")
     _coils_zeroed(bench, zeros)
+    assert not bench.runner.status.coils_active
     run = _ended(bench, run_id)
     assert (run["status"], run["reason"]) == ("abort", "E-stop")
     with pytest.raises(ActionRejected, match="E-stop"):

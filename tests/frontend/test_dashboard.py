@@ -200,14 +200,15 @@ def test_estop_stops_the_run_and_zeroes_the_coils(
     pg.click("#run-start")
     wait_for(lambda: server.state()["state"] == "running", 5, "running")
     wait_for(lambda: math.dist(server.state()["robot"], start) > 40, 10, "the robot to roll")
+    assert server.state()["coils_active"] is True
     pg.locator("#live-canvas").focus()
     pg.keyboard.press("Space")
     st = wait_for(lambda: (s := server.state())["estop"] and s["state"] == "idle" and s, 5)
     run = server.http.get("/api/runs").json()[0]
     assert (run["status"], run["reason"]) == ("abort", "E-stop")
-    stopped_at = st["robot"]
-    pg.wait_for_timeout(1000)  # coils at zero: the robot no longer rolls (10 px/frame when driven)
-    assert math.dist(server.state()["robot"], stopped_at) < 60  # cells may still nudge it
+    assert st["coils_active"] is False  # the runner zeroed the coils
+    pg.wait_for_timeout(1000)  # and nothing drives them again while the E-stop is latched
+    assert server.state()["coils_active"] is False
     expect(pg.locator("#st-run")).to_have_text("run E-STOP latched")
     expect(pg.locator("#run-start")).to_be_disabled()
     expect(pg.locator("#event-log li[data-kind='estop']")).to_have_count(1)
