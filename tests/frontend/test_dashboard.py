@@ -191,6 +191,10 @@ def test_estop_stops_the_run_and_zeroes_the_coils(
     pg, _ = page
     dash = Dash(pg, server).open()
     dash.take_control()
+    if server.state()["robot"] is None:  # this test must not depend on the ones before it
+        dash.mode("r")
+        dash.click_frame(*START)
+        wait_for(lambda: server.state()["robot"], what="robot selected on the server")
     pg.click("#targets-clear")
     wait_for(lambda: server.state()["targets"] == [])
     dash.mode("t")
