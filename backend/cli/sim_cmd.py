@@ -1,0 +1,148 @@
+"""``parkour sim SCENARIO``: closed-loop runs of the paper's simulated scenarios.
+
+``--json`` prints ONE summary object (contract; :mod:`backend.sim_report`).  Runs use the
+seeds S, S+1, …, S+N−1.  ``--plot`` draws distance-to-target for every controller (and the
+straight-line baseline) on one axis for seed S, with trajectories (Fig. 4C/D).  Exit code 2
+for bad input or an unavailable controller (``rl`` without its module or weights).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from backend.cli.errors import EXIT_OK, UsageError
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("sim", help="run a simulated scenario closed-loop and report statistics")
+    p.add_argument("scenario", help="scenario name (see --list)", nargs="?")
+    p.add_argument("--list", action="store_true", help="list the scenarios and exit")
+    p.add_argument("--controller", default="rule", choices=("none", "rule", "rl"))
+    p.add_argument("--no-global", action="store_true", help="local-only: no AGP (Fig. S8)")
+    p.add_argument("--seeds", type=int, default=1, help="number of runs N")
+    p.add_argument("--seed", type=int, default=0, help="first seed S")
+    p.add_argument("--mode", default="oracle", choices=("oracle", "pipeline"))
+    p.add_argument(
+        "--no-veto",
+        action="store_true",
+        help="turn off the navigator's collision veto (the paper's controllers alone)",
+    )
+    p.add_argument("--max-frames", type=int, default=None, help="frame budget per run")
+    p.add_argument("--video", type=Path, help="MP4 of the first run")
+    p.add_argument("--plot", type=Path, help="distance/trajectory plot of every controller")
+    p.add_argument("--json", action="store_true", help="print one JSON summary object")
+    p.add_argument("--out", type=Path, help="directory for summary.json, runs.csv, traces")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from backend.scenarios import SCENARIOS, get_scenario
+
+    if args.list:
+        for spec in SCENARIOS.values():
+            print(f"{spec.name:20s} {spec.help}")
+        return EXIT_OK
+    if args.scenario is None:
+        raise UsageError("a scenario is required (see parkour sim --list)")
+    try:
+        spec = get_scenario(args.scenario)
+    except KeyError as exc:
+        raise UsageError(str(exc.args[0])) from exc
+    if args.seeds < 1 or (args.max_frames is not None and args.max_frames < 1):
+        raise UsageError("--seeds and --max-frames must be positive")
+    return _run_batch(spec, args)
+
+
+def _run_batch(spec: Any, args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from backend.controllers import ControllerUnavailable
+    from backend.loop_contract import Controller
+    from backend.sim_report import VideoSink, summarise, write_outputs
+    from backend.sim_runner import RunConfig, run_scenario
+
+    cfg = RunConfig(
+        Controller(args.controller),
+        not args.no_global,
+        args.mode,
+        args.max_frames,
+        not args.no_veto,
+    )
+    results = []
+    seeds = range(args.seed, args.seed + args.seeds)
+    bar = tqdm(seeds, desc=spec.name, unit="run", disable=args.seeds < 2, file=sys.stderr)
+    try:
+        for seed in bar:
+            sink = VideoSink(args.video) if args.video and seed == args.seed else None
+            results.append(run_scenario(spec, seed, cfg, sink, render=sink is not None))
+            if sink is not None:
+                sink.close()
+            done = results[-1]
+            bar.set_postfix(reached=done.reached, collisions=done.collisions)
+    except ControllerUnavailable as exc:
+        raise UsageError(str(exc)) from exc
+    summary = summarise(
+        results,
+        spec.name,
+        args.controller,
+        mode=args.mode,
+        use_global=not args.no_global,
+        first_seed=args.seed,
+    )
+    if args.out:
+        write_outputs(summary, results, args.out)
+    if args.plot:
+        _plot(spec, args)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_table(summary)
+    return EXIT_OK
+
+
+def _plot(spec: Any, args: argparse.Namespace) -> None:
+    from backend.controllers import ControllerUnavailable
+    from backend.loop_contract import Controller
+    from backend.sim_report import plot_comparison
+    from backend.sim_runner import RunConfig, run_scenario
+
+    runs = {}
+    variants = [
+        ("AGP", "none", True),
+        ("AGP + rule", "rule", True),
+        ("AGP + RL", "rl", True),
+        ("straight line", "none", False),
+        (f"{args.controller} only", args.controller, False),
+    ]
+    for label, ctrl, use_global in variants:
+        veto = not args.no_veto and label != "straight line"  # the paper's pure baseline
+        cfg = RunConfig(Controller(ctrl), use_global, args.mode, args.max_frames, veto)
+        try:
+            runs[label] = run_scenario(spec, args.seed, cfg)
+        except ControllerUnavailable:
+            continue
+    targets = spec.build(args.seed).world.snapshot().targets
+    plot_comparison(runs, args.plot, f"{spec.name}, seed {args.seed}", targets)
+
+
+def _print_table(summary: dict[str, Any]) -> None:
+    keys = (
+        "scenario",
+        "controller",
+        "mode",
+        "runs",
+        "arrival_rate",
+        "collision_free_arrival_rate",
+        "median_frames_to_target",
+        "compute_ms_p50",
+        "compute_ms_p99",
+        "collisions_total",
+    )
+    for k in keys:
+        print(f"{k:30s} {summary.get(k)}")
+    for name, pct in summary["stage_ms"].items():
+        print(f"  stage {name:22s} p50 {pct['p50']:8.3f} ms  p99 {pct['p99']:8.3f} ms")

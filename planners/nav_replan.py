@@ -1,0 +1,89 @@
+"""Replanning policy: when may the navigator keep last frame's global plan?
+
+The paper replans on every frame ("AGP updated the path every frame"), which is
+``replan_every=1`` here.  By default a plan is kept for up to ``replan_every`` frames while
+
+* it was valid, ends at the current target (a moving target has not moved by more than
+  ``target_slack`` [px]) and the operator waypoints are unchanged;
+* the robot is still on it (within ``track_slack`` [px] of one of its waypoints);
+* the stretch the robot will cover next (``horizon`` [px] of path ahead) still clears every
+  *current* safety zone, by the exact segment test.
+
+A kept plan is trimmed to start at the robot.  This changes nothing a fresh plan would make
+unsafe in that horizon; it cuts the per-frame planning time (AGP's repair steps cost tens of
+ms on crowded frames) and it keeps the route from flickering between homotopy classes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from planners.geometry import CLEARANCE_TOL, polyline_length, segment_clearances
+from planners.types import FloatArray, Plan
+
+
+@dataclass(frozen=True, slots=True)
+class ReplanPolicy:
+    """``replan_every`` [frames] (1 = every frame, as in the paper); slacks and horizon [px]."""
+
+    replan_every: int = 10
+    horizon: float = 400.0
+    track_slack: float = 30.0
+    target_slack: float = 5.0
+
+
+class PlanCache:
+    """Last frame's plan plus what it was planned for."""
+
+    def __init__(self, policy: ReplanPolicy | None = None) -> None:
+        self.policy = policy or ReplanPolicy()
+        self.clear()
+
+    def clear(self) -> None:
+        self.plan: Plan | None = None
+        self.goal: FloatArray | None = None
+        self.via_count = -1
+        self.age = 0
+
+    def store(self, plan: Plan, goal: FloatArray, via_count: int) -> None:
+        ok = plan.ok and len(plan.waypoints) > 0
+        self.plan, self.goal, self.via_count, self.age = (plan if ok else None), goal, via_count, 0
+
+    def reuse(
+        self,
+        robot: FloatArray,
+        goal: FloatArray,
+        via_count: int,
+        centers: FloatArray,
+        radii: FloatArray,
+    ) -> Plan | None:
+        """The kept plan trimmed to start at the robot, or None when a replan is due."""
+        p = self.policy
+        plan = self.plan
+        if plan is None or self.goal is None or self.age + 1 >= p.replan_every:
+            return None
+        if via_count != self.via_count or np.linalg.norm(goal - self.goal) > p.target_slack:
+            return None
+        w = plan.waypoints
+        d = np.linalg.norm(w - robot[None, :], axis=1)
+        j = int(np.argmin(d))
+        if d[j] > p.track_slack:
+            return None
+        rest = np.vstack([robot[None, :], w[j + 1 :]]) if j + 1 < len(w) else w[-1:]
+        if not _horizon_clear(rest, centers, radii, p.horizon):
+            return None
+        self.age += 1
+        return replace(plan, waypoints=rest, length=polyline_length(rest), elapsed_ms=0.0)
+
+
+def _horizon_clear(
+    path: FloatArray, centers: FloatArray, radii: FloatArray, horizon: float
+) -> bool:
+    """Does the first ``horizon`` px of ``path`` clear every zone?"""
+    if len(path) < 2 or len(centers) == 0:
+        return True
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    n = int(np.searchsorted(np.cumsum(seg), horizon)) + 2
+    return bool(segment_clearances(path[:n], centers, radii).min() >= -CLEARANCE_TOL)
