@@ -3,7 +3,10 @@
 Renders the Fig. 4A dense field (55 obstacles) at 1024×1024 (2000² world px at scale 0.512)
 and at 2448×2048 (FLIR BFS-U3-50S5C, world of the same size at scale 1), plus the vascular
 phantom scene at 1200×800, and prints median / p95 render [ms/frame]; then times
-``World.step`` [ms] for the dense field (robot rolling) and the phantom (advected cells).
+``World.step`` [ms] for the dense field (robot rolling) and the phantom (advected cells);
+then one ``step_disks`` frame [µs] of the RL arena (2000² px, 50 moving + 5 static disks,
+radii 25–50 px, 4–8 px/frame) and of a 200-disk arena, and one ``EscapeEnv`` episode
+(reset + random actions until it ends) [ms].
 """
 
 from __future__ import annotations
@@ -28,7 +31,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.frames < 1:
         raise UsageError("need --frames ≥ 1")
-    result = {"render": _render_cases(args), "step": _step_cases(args)}
+    result: dict[str, Any] = {
+        "render": _render_cases(args),
+        "step": _step_cases(args),
+        "disks": _disk_cases(args),
+        "env": _env_case(args),
+    }
     if args.json:
         print(json.dumps(result))
         return 0
@@ -39,6 +47,13 @@ def run(args: argparse.Namespace) -> int:
         )
     for r in result["step"]:
         print(f"step   {r['case']:<22} p50 {r['p50_ms']:.3f} ms, p95 {r['p95_ms']:.3f} ms")
+    for r in result["disks"]:
+        print(
+            f"disks  {r['case']:<22} p50 {r['p50_ms'] * 1e3:.1f} µs, "
+            f"mean {r['mean_ms'] * 1e3:.1f} µs per step_disks frame"
+        )
+    e = result["env"]
+    print(f"env    {e['case']:<22} mean {e['mean_ms']:.2f} ms per episode ({e['steps']:.1f} steps)")
     return 0
 
 
@@ -93,6 +108,43 @@ def _step_cases(args: argparse.Namespace) -> list[dict[str, Any]]:
             times.append((time.perf_counter() - t0) * 1e3)
         out.append({"case": name, **_stats(times)})
     return out
+
+
+def _disk_cases(args: argparse.Namespace) -> list[dict[str, Any]]:
+    import numpy as np
+
+    from hardware.sim.disks import random_disks, step_disks
+
+    bounds = (2000.0, 2000.0)
+    out = []
+    for name, n_dynamic, n_static in (("rl-arena-55", 50, 5), ("arena-200", 190, 10)):
+        rng = np.random.default_rng(args.seed)
+        disks = random_disks(rng, n_dynamic, n_static, (25.0, 50.0), (4.0, 8.0), bounds)
+        times = []
+        for _ in range(10 * args.frames):
+            t0 = time.perf_counter()
+            step_disks(disks, bounds)
+            times.append((time.perf_counter() - t0) * 1e3)
+        out.append({"case": name, "mean_ms": float(np.mean(times)), **_stats(times)})
+    return out
+
+
+def _env_case(args: argparse.Namespace) -> dict[str, Any]:
+    import numpy as np
+
+    from models.escape_env import EscapeEnv
+
+    env, rng = EscapeEnv(), np.random.default_rng(args.seed)
+    episodes, steps = max(5, args.frames // 2), 0
+    t0 = time.perf_counter()
+    for k in range(episodes):
+        env.reset(seed=args.seed + k)
+        done = False
+        while not done:
+            _, _, terminated, truncated, _ = env.step(int(rng.integers(9)))
+            steps, done = steps + 1, terminated or truncated
+    mean_ms = (time.perf_counter() - t0) * 1e3 / episodes
+    return {"case": "escape-episode", "mean_ms": mean_ms, "steps": steps / episodes}
 
 
 def _stats(times: list[float]) -> dict[str, float]:

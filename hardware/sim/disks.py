@@ -28,18 +28,25 @@ keep_clear=(), gap=0.0, max_tries=20000) -> Disks``
 Collision law: for an approaching, overlapping pair with unit normal n̂ (i→j) and masses
 m_i, m_j, the impulse J = 2 m_i m_j / (m_i + m_j) · ((v_i − v_j)·n̂) conserves momentum and
 kinetic energy exactly.  A static partner (m_j = ∞) reduces to a specular reflection of v_i.
-Contacts are detected vectorised (all pairs, O(N²) distances, fine for N ≲ 500) and resolved
-pair by pair, so each pair exchanges energy exactly even when a disk touches several others.
+Contacts are detected vectorised and resolved pair by pair in ``np.triu_indices`` order, so
+each pair exchanges energy exactly even when a disk touches several others.  Only the pairs of
+a cached broad phase (:mod:`hardware.sim.disk_broadphase`, rebuilt with one N × N distance
+broadcast when some disk has moved more than a few frames' worth) get the exact overlap test;
+every other pair provably cannot overlap, so the hits, their order and all results are
+bit-identical to testing all N(N − 1)/2 pairs each substep.  Walls are only touched in
+substeps where a disk is beyond one.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+
+from hardware.sim.disk_broadphase import PairCache
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -55,6 +62,7 @@ class Disks:
     vel: FloatArray
     radius: FloatArray
     static: BoolArray
+    _pairs: PairCache | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.pos = np.asarray(self.pos, dtype=np.float64).reshape(-1, 2)
@@ -87,8 +95,15 @@ def n_substeps(disks: Disks, dt: float, max_fraction: float = 0.25) -> int:
     """Substeps needed so no disk moves more than ``max_fraction`` · min radius per substep."""
     if disks.n == 0:
         return 1
-    top = float(np.max(np.linalg.norm(disks.vel, axis=1))) * abs(dt)
-    r_min = float(np.min(disks.radius))
+    return _substeps(_top_speed(disks.vel) * abs(dt), float(np.min(disks.radius)), max_fraction)
+
+
+def _top_speed(vel: FloatArray) -> float:
+    """max_i ‖v_i‖ [px/frame]; equals ``max(norm(vel, axis=1))`` bit for bit (√ is monotone)."""
+    return math.sqrt(float(np.maximum.reduce(np.einsum("ij,ij->i", vel, vel))))
+
+
+def _substeps(top: float, r_min: float, max_fraction: float) -> int:
     if top == 0.0 or r_min <= 0.0:
         return 1
     return max(1, math.ceil(top / (max_fraction * r_min)))
@@ -103,17 +118,49 @@ def step_disks(
     """Advance ``disks`` by ``dt`` frames in place; return the number of disk–disk collisions."""
     if disks.n == 0:
         return 0
-    disks.vel[disks.static] = 0.0
-    steps = n_substeps(disks, dt, max_fraction)
+    cache = _pair_cache(disks, bounds)
+    if cache.any_static:
+        disks.vel[disks.static] = 0.0
+    v_top = _top_speed(disks.vel)
+    top = v_top * abs(dt)  # largest move of any disk during this call [px]
+    steps = _substeps(top, cache.r_min, max_fraction)
     h = dt / steps
-    iu, ju = np.triu_indices(disks.n, k=1)
+    margin = max(top, _MARGIN_FRAMES * v_top)
+    # Moves stay within ``top`` unless a contact or a wall jump displaces a disk; after one,
+    # the broad phase is re-validated before every pair test.
+    trusted = cache.displacement(disks.pos) + top <= cache.margin <= 4.0 * margin
+    if not trusted:
+        cache.rebuild(disks.pos, margin)
+        trusted = True
     contacts = 0
     for _ in range(steps):
         disks.pos += disks.vel * h
-        if bounds is not None:
-            _reflect_walls(disks, bounds)
-        contacts += _resolve_pairs(disks, iu, ju)
+        if bounds is not None and cache.outside(disks.pos):
+            if cache.exotic_walls:
+                _reflect_walls(disks, bounds)
+                trusted = False
+            elif cache.reflect(disks.pos, disks.vel, h):
+                trusted = False
+        if not trusted and cache.displacement(disks.pos) > cache.margin:
+            cache.rebuild(disks.pos, margin)
+        hits, touched = _resolve_pairs(disks, cache)
+        contacts += hits
+        trusted = trusted and not touched
     return contacts
+
+
+_MARGIN_FRAMES = 4.0  # broad-phase margin [frames of top-speed motion]
+
+
+def _pair_cache(disks: Disks, bounds: tuple[float, float] | None) -> PairCache:
+    cache = disks._pairs
+    if cache is None or not cache.matches(disks.radius, disks.static):
+        cache = disks._pairs = PairCache(disks.radius, disks.static)
+    if bounds is not None:
+        key = (float(bounds[0]), float(bounds[1]))
+        if cache.bounds != key:
+            cache.set_bounds(key)
+    return cache
 
 
 def _reflect_walls(disks: Disks, bounds: tuple[float, float]) -> None:
@@ -133,36 +180,53 @@ def _reflect_walls(disks: Disks, bounds: tuple[float, float]) -> None:
         np.clip(p, lo, np.maximum(lo, hi), out=p, where=moving)
 
 
-def _resolve_pairs(disks: Disks, iu: NDArray[np.intp], ju: NDArray[np.intp]) -> int:
-    """Detect overlapping pairs (vectorised) and apply elastic impulses pair by pair."""
-    d = disks.pos[ju] - disks.pos[iu]
-    dist2 = np.einsum("kd,kd->k", d, d)
-    reach = disks.radius[iu] + disks.radius[ju]
-    hit = (dist2 < reach**2) & ~(disks.static[iu] & disks.static[ju])
+def _resolve_pairs(disks: Disks, cache: PairCache) -> tuple[int, bool]:
+    """Exact overlap test on the candidate pairs, then elastic impulses pair by pair.
+
+    Returns (collisions, whether any pair overlapped, i.e. positions may have changed).
+    """
+    ci, cj = cache.ci, cache.cj
+    if len(ci) == 0:
+        return 0, False
+    d = disks.pos.take(cj, axis=0) - disks.pos.take(ci, axis=0)
+    hit = (np.einsum("kd,kd->k", d, d) < cache.reach2).nonzero()[0]
+    if len(hit) == 0:
+        return 0, False
     count = 0
-    for i, j in zip(iu[hit].tolist(), ju[hit].tolist(), strict=True):
+    for i, j in zip(ci.take(hit).tolist(), cj.take(hit).tolist(), strict=True):
         count += _collide(disks, i, j)
-    return count
+    return count, True
 
 
 def _collide(disks: Disks, i: int, j: int) -> int:
-    """Elastic impulse and overlap removal for one pair; 1 if they were approaching."""
-    delta = disks.pos[j] - disks.pos[i]
-    dist = float(math.hypot(delta[0], delta[1]))
-    normal = delta / dist if dist > 1e-12 else np.array([1.0, 0.0])
-    si, sj = bool(disks.static[i]), bool(disks.static[j])
-    wi = 0.0 if si else 1.0 / disks.radius[i] ** 2  # inverse masses
-    wj = 0.0 if sj else 1.0 / disks.radius[j] ** 2
-    overlap = disks.radius[i] + disks.radius[j] - dist
+    """Elastic impulse and overlap removal for one pair; 1 if they were approaching.
+
+    Scalar float arithmetic in the same operation order as the vector form
+    (n̂ = Δ/‖Δ‖, x_i −= n̂·overlap·w_i/(w_i + w_j), v_i −= J·w_i·n̂), so results are identical.
+    """
+    pos, vel = disks.pos, disks.vel
+    xi, yi = pos[i].tolist()
+    xj, yj = pos[j].tolist()
+    dx, dy = xj - xi, yj - yi
+    dist = math.hypot(dx, dy)
+    nx, ny = (dx / dist, dy / dist) if dist > 1e-12 else (1.0, 0.0)
+    ri, rj = disks.radius[i], disks.radius[j]
+    wi = 0.0 if disks.static[i] else float(1.0 / ri**2)  # inverse masses
+    wj = 0.0 if disks.static[j] else float(1.0 / rj**2)
+    w = wi + wj
+    overlap = float(ri + rj) - dist
     if overlap > 0.0:  # positional correction: no effect on momentum or energy
-        disks.pos[i] -= normal * overlap * wi / (wi + wj)
-        disks.pos[j] += normal * overlap * wj / (wi + wj)
-    approach = float(np.dot(disks.vel[i] - disks.vel[j], normal))
+        pos[i] = (xi - nx * overlap * wi / w, yi - ny * overlap * wi / w)
+        pos[j] = (xj + nx * overlap * wj / w, yj + ny * overlap * wj / w)
+    vxi, vyi = vel[i].tolist()
+    vxj, vyj = vel[j].tolist()
+    approach = (vxi - vxj) * nx + (vyi - vyj) * ny
     if approach <= 0.0:
         return 0
-    impulse = 2.0 * approach / (wi + wj)  # = 2 m_i m_j/(m_i+m_j) · v_rel·n̂
-    disks.vel[i] -= impulse * wi * normal
-    disks.vel[j] += impulse * wj * normal
+    impulse = 2.0 * approach / w  # = 2 m_i m_j/(m_i+m_j) · v_rel·n̂
+    ki, kj = impulse * wi, impulse * wj
+    vel[i] = (vxi - ki * nx, vyi - ki * ny)
+    vel[j] = (vxj + kj * nx, vyj + kj * ny)
     return 1
 
 
@@ -205,24 +269,31 @@ def _place(
     gap: float,
     max_tries: int,
 ) -> FloatArray:
-    """Rejection-sample centres so disks overlap neither each other nor ``keep_clear``."""
-    placed_c: list[FloatArray] = [np.array(c[:2]) for c in keep_clear]
-    placed_r: list[float] = [float(c[2]) for c in keep_clear]
-    out = np.zeros((len(radii), 2))
+    """Rejection-sample centres so disks overlap neither each other nor ``keep_clear``.
+
+    Each try draws x then y as ``low + (high − low)·u`` (u = ``rng.random()``), exactly what
+    ``rng.uniform(low, high)`` returns; the test against all placed circles is one vector
+    operation on preallocated arrays.
+    """
+    k, n = len(keep_clear), len(radii)
+    centres = np.empty((k + n, 2))
+    reach = np.empty(k + n)
+    for idx, clear in enumerate(keep_clear):
+        centres[idx], reach[idx] = clear[:2], clear[2]
+    out = np.zeros((n, 2))
     tries = 0
     for idx, r in enumerate(radii):
+        m, low = k + idx, float(r)
+        span_x, span_y = float(bounds[0] - r) - low, float(bounds[1] - r) - low
+        need, placed = reach[:m] + (r + gap), centres[:m]
         while True:
             tries += 1
             if tries > max_tries:
-                raise ValueError(f"could not place {len(radii)} disks in {bounds}")
-            c = rng.uniform([r, r], [bounds[0] - r, bounds[1] - r])
-            if not placed_c or _is_free(c, r + gap, np.array(placed_c), np.array(placed_r)):
+                raise ValueError(f"could not place {n} disks in {bounds}")
+            c = (low + span_x * rng.random(), low + span_y * rng.random())
+            d = placed - c
+            if m == 0 or (np.sqrt(np.einsum("ij,ij->i", d, d)) >= need).all():
                 break
-        out[idx] = c
-        placed_c.append(c)
-        placed_r.append(float(r))
+        out[idx] = centres[m] = c
+        reach[m] = r
     return out
-
-
-def _is_free(c: FloatArray, r: float, centres: FloatArray, radii: FloatArray) -> bool:
-    return bool(np.all(np.linalg.norm(centres - c, axis=1) >= radii + r))
