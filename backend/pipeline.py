@@ -14,19 +14,22 @@ annotation, written once and used by the web runner and ``parkour sim --mode pip
 5. :func:`backend.vision.annotate.annotate` draws plan, targets, case label and HUD.
 
 The commanded speed v_m [px/frame] (arrow length, one-frame buffers) is ``robot_speed_px``
-when the caller knows it (the simulator does), else the robot's measured 15-frame speed.
+when the caller knows it, else ``speed_model(f)`` (the rolling model at the commanded
+frequency f [Hz]), else the robot's measured 15-frame speed.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 
 from backend.controllers import make_escape, make_global_planner
 from backend.loop_contract import LoopParams, SelectionError, StepEvent, StepOutput
 from backend.pipeline_telemetry import telemetry
+from backend.rig import PipelineContext
 from backend.vision.annotate import Overlay, annotate
 from backend.vision.config import PerceptionConfig
 from backend.vision.perceive import Perceiver
@@ -87,10 +90,13 @@ class VisionPipeline:
         robot_speed_px: float | None = None,
         plan_window: float | None = 600.0,
         safety_filter: bool = True,
+        speed_model: Callable[[float], float] | None = None,
     ) -> None:
         self.params = params or LoopParams()
         self.perceiver = Perceiver(perception)
+        self.perceiver.robot.radius = self.params.robot_radius
         self.robot_speed_px = robot_speed_px
+        self.speed_model = speed_model
         self.plan_window = plan_window
         self.safety_filter = safety_filter
         self.targets: list[tuple[float, float]] = []
@@ -147,6 +153,7 @@ class VisionPipeline:
     def set_params(self, params: LoopParams) -> None:
         rebuild = _nav_key(params) != _nav_key(self.params)
         self.params = params
+        self.perceiver.robot.radius = params.robot_radius  # R of every safety radius (Eq. 2)
         if rebuild:
             index = self.navigator.target_index
             self.navigator = self._build_navigator()
@@ -195,6 +202,8 @@ class VisionPipeline:
     def _speed(self, perc: Perception) -> float:
         if self.robot_speed_px is not None:
             return self.robot_speed_px
+        if self.speed_model is not None:
+            return max(1.0, self.speed_model(self.params.frequency))
         return max(1.0, perc.robot.window_speed)
 
     def _navigate(self, perc: Perception) -> NavDecision | None:
@@ -221,3 +230,18 @@ class VisionPipeline:
             case_label=label,
             extra_hud=mode,
         )
+
+
+def build_pipeline(ctx: PipelineContext) -> VisionPipeline:
+    """The product pipeline for ``parkour serve`` (``PARKOUR_PIPELINE`` default).
+
+    Perception reports µm/px from the rig; R and every navigator parameter come from the
+    runner's :class:`LoopParams` through :meth:`VisionPipeline.set_params`.  On the simulated
+    rig the commanded speed v_m follows the world's rolling model for the chosen frequency;
+    on a real rig it is the robot's measured speed.
+    """
+    world = ctx.world
+    return VisionPipeline(
+        perception=PerceptionConfig(um_per_px=ctx.um_per_px),
+        speed_model=None if world is None else world.speed_for_frequency,
+    )

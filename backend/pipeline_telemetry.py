@@ -26,7 +26,8 @@ def telemetry(
 ) -> dict[str, object]:
     """Robot x/y/vx/vy [px, px/frame], speed [µm/s when the scale is known], navigator mode,
     escape case, target, distance [px], command (α [rad], f [Hz], B0 [mT] or off), obstacle
-    count and per-stage times [ms]."""
+    count, obstacles (id, centre, physical radius ½·d [px]; streamed, not recorded) and
+    per-stage times [ms]."""
     r = perc.robot
     x, y = r.position if r.position is not None else (None, None)
     vx, vy = r.velocity
@@ -36,7 +37,7 @@ def telemetry(
     tel: dict[str, object] = {
         "seq": perc.seq,
         "robot_state": str(r.state),
-        "x": x, "y": y, "vx": vx, "vy": vy,
+        "robot": {"x": x, "y": y, "vx": vx, "vy": vy},
         "speed_px_frame": round(speed_px, 3),
         "speed_um_s": None if um is None else round(speed_px * um * fps, 2),
         "mode": "idle" if decision is None else str(decision.mode),
@@ -53,6 +54,14 @@ def telemetry(
             "alpha": round(command.alpha, 5), "beta": round(command.beta, 5),
             "frequency": command.frequency, "amplitude": command.amplitude},
         "n_obstacles": len(perc.obstacles),
+        "obstacles": [
+            {
+                "id": o.id,
+                "center": [round(o.center[0], 2), round(o.center[1], 2)],
+                "radius": round(0.5 * o.diameter, 2),
+            }
+            for o in perc.obstacles
+        ],
         "stage_ms": {k: round(v, 4) for k, v in stage_ms.items()},
     }  # fmt: skip
     return tel

@@ -38,6 +38,9 @@ from hardware.protocols import Camera, CameraTimeout, CoilDriver, DeviceFault, F
 log = logging.getLogger(__name__)
 __all__ = ["ActionRejected", "Runner", "RunnerConfig", "RunnerStatus", "RunState"]
 T = TypeVar("T")
+#: Telemetry keys streamed to clients but not stored per frame: the message envelope, and the
+#: obstacle list (live view only: the dashboard maps inflation clicks to obstacle ids).
+NOT_RECORDED = frozenset({"op", "seq", "t_capture", "obstacles"})
 ACTIVE = (RunState.RUNNING, RunState.PAUSED, RunState.STOPPING)
 
 
@@ -314,7 +317,7 @@ class Runner:
         message = self._telemetry(frame, out, stale, {"pipeline": t1 - t0, "coils": t2 - t1})
         run_id = self._status.run_id
         if run_id is not None:
-            row = {k: v for k, v in message.items() if k not in ("op", "seq", "t_capture")}
+            row = {k: v for k, v in message.items() if k not in NOT_RECORDED}
             self.store.add_telemetry(run_id, frame.seq, message["t_capture"], row)
         self.observer.on_frame(out.annotated, frame, message)
         for ev in out.events:
