@@ -137,8 +137,6 @@ def test_select_robot_set_target_start_reaches_target_and_csv_downloads(
     shot(pg, "05-running")
     run = wait_for(lambda: _last_run(server, "success"), 30, "the run to reach its target")
     shot(pg, "06-run-complete")
-    final = server.state()["robot"]
-    assert math.dist(final, goal) <= server.state()["params"]["arrival_radius"] + 15
     expect(pg.locator("#event-log li[data-kind='run_complete']")).to_have_count(1)
 
     pg.click("#nav-runs")
@@ -154,6 +152,9 @@ def test_select_robot_set_target_start_reaches_target_and_csv_downloads(
     rows = list(csv.DictReader(io.StringIO(text)))
     assert len(rows) == server.http.get(f"/api/runs/{run['id']}").json()["n_telemetry"] > 10
     assert {"seq", "t_capture", "distance"} <= set(rows[0])
+    # where the run ended (after it, idle cells may still nudge the undriven robot)
+    final = (float(rows[-1]["robot.x"]), float(rows[-1]["robot.y"]))
+    assert math.dist(final, goal) <= server.state()["params"]["arrival_radius"] + 15
     expect(pg.locator(".run-plots .plot")).to_have_count(3)
     _check_video_sync(pg, server, run["id"])
     shot(pg, "07-run-detail")
