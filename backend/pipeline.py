@@ -11,7 +11,9 @@ annotation, written once and used by the web runner and ``parkour sim --mode pip
 3. :class:`planners.navigator.Navigator` decides a heading or HOLD;
 4. the command is ``FieldCommand.roll_toward(θ, f, B0)`` (α = θ + π/2, β = π/2;
    Algorithm 5) or ``FieldCommand.off()`` when holding, arrived, inactive or the robot is lost;
-5. :func:`backend.vision.annotate.annotate` draws plan, targets, case label and HUD.
+5. :func:`backend.vision.annotate.annotate` draws plan, targets, case label and HUD on a
+   copy downscaled to ``annotate_width`` [px] (the stream size; drawing on the full frame
+   cost more than the rest of the pipeline).
 
 The commanded speed v_m [px/frame] (arrow length, one-frame buffers) is ``robot_speed_px``
 when the caller knows it, else ``speed_model(f)`` (the rolling model at the commanded
@@ -91,12 +93,14 @@ class VisionPipeline:
         plan_window: float | None = 600.0,
         safety_filter: bool = True,
         speed_model: Callable[[float], float] | None = None,
+        annotate_width: int | None = 1024,
     ) -> None:
         self.params = params or LoopParams()
         self.perceiver = Perceiver(perception)
         self.perceiver.robot.radius = self.params.robot_radius
         self.robot_speed_px = robot_speed_px
         self.speed_model = speed_model
+        self.annotate_width = annotate_width
         self.plan_window = plan_window
         self.safety_filter = safety_filter
         self.targets: list[tuple[float, float]] = []
@@ -184,7 +188,7 @@ class VisionPipeline:
         command = self._command(decision)
         if decision is not None:
             events += [StepEvent(kind, msg) for kind, msg in decision.events]
-        image = annotate(frame.image, perc, self._overlay(decision))
+        image = annotate(frame.image, perc, self._overlay(decision), self.annotate_width)
         t3 = time.perf_counter()
         stage = dict(perc.timings)
         stage.update(
@@ -244,4 +248,5 @@ def build_pipeline(ctx: PipelineContext) -> VisionPipeline:
     return VisionPipeline(
         perception=PerceptionConfig(um_per_px=ctx.um_per_px),
         speed_model=None if world is None else world.speed_for_frequency,
+        annotate_width=ctx.settings.stream_max_width,
     )

@@ -38,69 +38,91 @@ class Overlay:
 
 
 def annotate(
-    image: NDArray[np.uint8], perception: Perception, overlay: Overlay | None = None
+    image: NDArray[np.uint8],
+    perception: Perception,
+    overlay: Overlay | None = None,
+    max_width: int | None = None,
 ) -> NDArray[np.uint8]:
-    """Annotated BGR copy of ``image`` (gray input is converted); the input is not modified."""
-    out = image.copy() if image.ndim == 3 else u8(cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
+    """Annotated BGR copy of ``image`` (gray input is converted); the input is not modified.
+
+    With ``max_width`` [px] a wider frame is first downscaled (INTER_LINEAR) and the overlay
+    drawn at that size: drawing on the stream-sized image costs a fraction of a full frame.
+    """
+    s = 1.0 if max_width is None else min(1.0, max_width / image.shape[1])
+    out = _base(image, s)
     ov = overlay or Overlay()
     thick = max(1, round(max(out.shape[:2]) / 900))
-    _draw_obstacles(out, perception, thick)
-    _draw_polyline(out, ov.path, MAGENTA, thick)
-    _draw_points(out, ov.waypoints, MAGENTA, 2 * thick, thick)
-    _draw_points(out, ov.operator_waypoints, CYAN, 5 * thick, thick)
-    _draw_points(out, ov.targets, YELLOW, 8 * thick, thick)
-    _draw_robot(out, perception, thick)
+    _draw_obstacles(out, perception, thick, s)
+    _draw_polyline(out, ov.path, MAGENTA, thick, s)
+    _draw_points(out, ov.waypoints, MAGENTA, 2 * thick, thick, s)
+    _draw_points(out, ov.operator_waypoints, CYAN, 5 * thick, thick, s)
+    _draw_points(out, ov.targets, YELLOW, 8 * thick, thick, s)
+    _draw_robot(out, perception, thick, s)
     _draw_hud(out, perception, ov, thick)
     return out
 
 
-def _pt(p: Iterable[float]) -> tuple[int, int]:
+def _base(image: NDArray[np.uint8], s: float) -> NDArray[np.uint8]:
+    """A BGR copy of ``image`` scaled by ``s`` ≤ 1."""
+    bgr = image if image.ndim == 3 else u8(cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
+    if s >= 1.0:
+        return bgr.copy()
+    size = (max(1, round(bgr.shape[1] * s)), max(1, round(bgr.shape[0] * s)))
+    return u8(cv2.resize(bgr, size, interpolation=cv2.INTER_LINEAR))
+
+
+def _pt(p: Iterable[float], s: float = 1.0) -> tuple[int, int]:
     x, y = p
-    return (round(x), round(y))
+    return (round(x * s), round(y * s))
 
 
-def _draw_obstacles(out: NDArray[np.uint8], perc: Perception, thick: int) -> None:
+def _draw_obstacles(out: NDArray[np.uint8], perc: Perception, thick: int, s: float) -> None:
     for ob in perc.obstacles:
         x, y, w, h = ob.bbox
-        cv2.rectangle(out, (x, y), (x + w - 1, y + h - 1), BLUE, thick)
+        cv2.rectangle(out, _pt((x, y), s), _pt((x + w - 1, y + h - 1), s), BLUE, thick)
         if ob.discretised:
             for c in ob.cells:
-                cv2.circle(out, _pt(c), round(ob.cell_radius), GREEN, thick, cv2.LINE_AA)
+                cv2.circle(out, _pt(c, s), round(ob.cell_radius * s), GREEN, thick, cv2.LINE_AA)
         else:
-            cv2.circle(out, _pt(ob.center), round(ob.radius), GREEN, thick, cv2.LINE_AA)
-        org = (x, max(10, y - 3))
+            cv2.circle(out, _pt(ob.center, s), round(ob.radius * s), GREEN, thick, cv2.LINE_AA)
+        org = (round(x * s), max(10, round(y * s) - 3))
         cv2.putText(out, str(ob.id), org, FONT, 0.4 * thick, BLUE, thick, cv2.LINE_AA)
 
 
-def _draw_robot(out: NDArray[np.uint8], perc: Perception, thick: int) -> None:
+def _draw_robot(out: NDArray[np.uint8], perc: Perception, thick: int, s: float) -> None:
     r = perc.robot
     if r.position is None:
         return
     colour = RED if r.state is RobotState.TRACKING else (128, 128, 128)
-    c = _pt(r.position)
-    cv2.circle(out, c, max(3, round(r.radius)), colour, 2 * thick, cv2.LINE_AA)
+    c = _pt(r.position, s)
+    cv2.circle(out, c, max(3, round(r.radius * s)), colour, 2 * thick, cv2.LINE_AA)
     if r.heading is not None:
         length = max(3.0 * r.radius, 20.0)
         tip = (
             r.position[0] + length * np.cos(r.heading),
             r.position[1] + length * np.sin(r.heading),
         )
-        cv2.arrowedLine(out, c, _pt(tip), colour, 2 * thick, cv2.LINE_AA, 0, 0.3)
+        cv2.arrowedLine(out, c, _pt(tip, s), colour, 2 * thick, cv2.LINE_AA, 0, 0.3)
 
 
 def _draw_polyline(
-    out: NDArray[np.uint8], pts: ArrayLike | None, colour: tuple[int, ...], thick: int
+    out: NDArray[np.uint8], pts: ArrayLike | None, colour: tuple[int, ...], thick: int, s: float
 ) -> None:
-    arr = _points(pts)
+    arr = _points(pts) * s
     if arr.shape[0] >= 2:
         cv2.polylines(out, [np.round(arr).astype(np.int32)], False, colour, thick, cv2.LINE_AA)
 
 
 def _draw_points(
-    out: NDArray[np.uint8], pts: ArrayLike | None, colour: tuple[int, ...], radius: int, thick: int
+    out: NDArray[np.uint8],
+    pts: ArrayLike | None,
+    colour: tuple[int, ...],
+    radius: int,
+    thick: int,
+    s: float,
 ) -> None:
     for p in _points(pts):
-        cv2.circle(out, _pt(p), radius, colour, thick, cv2.LINE_AA)
+        cv2.circle(out, _pt(p, s), radius, colour, thick, cv2.LINE_AA)
 
 
 def _points(pts: ArrayLike | None) -> NDArray[np.float64]:

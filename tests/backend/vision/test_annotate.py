@@ -46,3 +46,19 @@ def test_annotating_a_gray_frame_gives_bgr(still):
     perc = Perceiver().process(Frame(gray, 0.0, 0))
     out = annotate(gray, perc)
     assert out.shape == (*gray.shape, 3)
+
+
+def test_max_width_downscales_and_draws_at_scaled_coordinates(still):
+    _, image, truth = still
+    perc = Perceiver().process(Frame(image, 0.0, 0))
+    target = (60.0, 440.0)
+    width = image.shape[1] // 2
+    out = annotate(image, perc, Overlay(targets=[target]), max_width=width)
+    s = width / image.shape[1]
+    assert out.shape[1] == width and abs(out.shape[0] - image.shape[0] * s) <= 1
+    ob = perc.obstacles[0]
+    x, y = round((ob.center[0] + ob.radius) * s), round(ob.center[1] * s)
+    assert _has_colour(out, GREEN, (x - 2, y - 2, x + 3, y + 3))  # zone drawn where it lands
+    tx, ty = round(target[0] * s), round(target[1] * s)
+    assert _has_colour(out, YELLOW, (tx - 6, ty - 6, tx + 7, ty + 7))
+    assert annotate(image, perc, max_width=10 * image.shape[1]).shape == image.shape
