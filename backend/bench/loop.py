@@ -57,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
                 f"{r['pipeline_p50_ms']:.2f} / p99 {r['pipeline_p99_ms']:.2f} ms, cycle p50 "
                 f"{r['cycle_p50_ms']:.2f} / p99 {r['cycle_p99_ms']:.2f} ms, loop "
                 f"{r['fps']:.1f} fps; JPEG {r['encoded']} encoded, {r['encoder_dropped']} "
-                f"dropped (latest wins); frames per client {r['client_frames']}"
+                f"dropped (latest wins); frames per client {r['client_frames']}; "
+                f"run {r['run_exit']}"
             )
     return 0
 
@@ -89,6 +90,7 @@ def _bench_size(settings: Any, size: tuple[int, int], seconds: float, clients: i
         counts = asyncio.run(_drive(address, start, goal, seconds, clients, runner))
         cycles = np.array(list(runner.cycle_ms)[-counts["frames"] :] or [0.0])
         rows = app.state.service.store.telemetry(counts["run_id"])
+        run = app.state.service.store.get_run(counts["run_id"]) or {}
         pipe = np.array([r["stage_ms"]["pipeline"] for r in rows] or [0.0])
         encoded, dropped = encoder.encoded - enc0, encoder.dropped - drop0
     finally:
@@ -104,6 +106,7 @@ def _bench_size(settings: Any, size: tuple[int, int], seconds: float, clients: i
         "cycle_p50_ms": float(np.percentile(cycles, 50)),
         "cycle_p99_ms": float(np.percentile(cycles, 99)),
         "fps": len(rows) / seconds,
+        "run_exit": f"{run.get('status')}: {run.get('reason')}",
         "client_frames": counts["client_frames"],
         "encoded": encoded,
         "encoder_dropped": dropped,
