@@ -121,7 +121,8 @@ class Plan:
 class Planner(Protocol):
     """Anything that turns a :class:`Problem` into a :class:`Plan`."""
 
-    name: str
+    @property
+    def name(self) -> str: ...
 
     def plan(self, problem: Problem) -> Plan: ...
 
