@@ -3,8 +3,12 @@
 The operator's click takes the nearest blob within ``click_radius``.  Each frame the robot is
 searched in a window around the α–β prediction; a missing measurement makes the filter coast
 (re-acquired when the robot reappears), and after ``lost_after`` misses the state is ``LOST``
-(the loop's cue for coils-off).  The robot's disk is erased from the obstacle mask, so it is
-never reported as an obstacle.
+(the loop's cue for coils-off).  When the selected robot is a Janus bead (dark half cap
+beside a bright half, :mod:`backend.vision.robot_measure`), it is measured from its cap on
+the full-resolution gray window instead of the shared mask, so a touching or overlapping
+cell neither merges with it nor biases its centre; re-acquisition then also needs a
+cap-shaped dark component of the learned area.  The robot's disk is erased from the
+obstacle mask, so it is never reported as an obstacle.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from numpy.typing import NDArray
 
 from backend.vision.config import RobotConfig
 from backend.vision.motion import AlphaBeta, WindowVelocity
+from backend.vision.robot_measure import JanusModel, cap_candidates, learn
 from backend.vision.segment import Blobs
 from backend.vision.types import RobotEstimate, RobotState, VisionError
 
@@ -56,6 +61,7 @@ class RobotTracker:
         self.radius = 0.0 if cfg.radius is None else cfg.radius  # R [px] for safety radii
         self.missed = 0
         self._measured = False
+        self._janus: JanusModel | None = None  # learned cap appearance (Janus beads only)
 
     @property
     def state(self) -> RobotState:
@@ -68,6 +74,7 @@ class RobotTracker:
         self._filter = None
         self._window.clear()
         self.missed = 0
+        self._janus = None
 
     def select(
         self,
@@ -88,6 +95,10 @@ class RobotTracker:
         self._area = comp.area
         measured_r = 0.5 * max(comp.size)
         self.radius = measured_r if self.cfg.radius is None else self.cfg.radius
+        self._janus = self._learn(gray, comp.center, half + self.radius)
+        if self._janus is not None:
+            janus = self._measure_janus(gray, np.asarray(comp.center), half + self.radius)
+            comp = janus or comp
         self._filter = AlphaBeta(comp.center, self.cfg.alpha, self.cfg.beta)
         self._window.clear()
         self._window.add(frame, comp.center)
@@ -103,7 +114,10 @@ class RobotTracker:
         pred = self._filter.predict()
         lost = self.state is RobotState.LOST
         half = self.cfg.gate * (2.0 if lost else 1.0) + 2.0 * max(self.radius, 4.0)
-        comp = self._measure(gray, mask, scale, pred, half, reference=True)
+        if self._janus is not None:
+            comp = self._measure_janus(gray, pred, half)
+        else:
+            comp = self._measure(gray, mask, scale, pred, half, reference=True)
         if comp is None:
             if not lost:  # coast while the loss is short; once lost, hold the last estimate
                 self._filter.coast()
@@ -146,6 +160,43 @@ class RobotTracker:
             missed=self.missed,
         )
 
+    def _learn(
+        self, gray: NDArray[np.uint8], near: tuple[float, float], half: float
+    ) -> JanusModel | None:
+        """The cap model when the selected robot is a Janus bead (else None)."""
+        if self.radius < 2.0:
+            return None
+        win = _window(gray, np.asarray(near, np.float64), half)
+        if win is None:
+            return None
+        roi, origin = win
+        model = learn(roi, origin, near, self.radius)
+        if model is not None and self.cfg.dark_threshold is not None:
+            model = JanusModel(float(self.cfg.dark_threshold), model.area, model.radius)
+        return model
+
+    def _measure_janus(
+        self, gray: NDArray[np.uint8], around: NDArray[np.float64], half: float
+    ) -> _Component | None:
+        """The cap nearest ``around`` within the gate whose area matches the learned one."""
+        assert self._janus is not None
+        win = _window(gray, around, half)
+        if win is None:
+            return None
+        roi, origin = win
+        ratio, model = self.cfg.area_ratio, self._janus
+        area_range = (model.area / ratio, model.area * ratio)
+        cands = cap_candidates(roi, origin, model.threshold, model.radius, area_range)
+        gate = self.cfg.gate * (2.0 if self.state is RobotState.LOST else 1.0)
+        best: _Component | None = None
+        best_d = gate
+        for c in cands:
+            d = float(np.hypot(c.center[0] - around[0], c.center[1] - around[1]))
+            if d <= best_d:
+                side = round(2.0 * model.radius)
+                best, best_d = _Component(c.center, c.area, (side, side)), d
+        return best
+
     def _measure(
         self,
         gray: NDArray[np.uint8],
@@ -187,3 +238,15 @@ class RobotTracker:
         i = int(np.argmin(np.where(ok, dist, np.inf)))
         size = (int(st[i, 2]) * s, int(st[i, 3]) * s)
         return _Component((float(cx[i]), float(cy[i])), float(area[i]), size)
+
+
+def _window(
+    gray: NDArray[np.uint8], around: NDArray[np.float64], half: float
+) -> tuple[NDArray[np.uint8], tuple[int, int]] | None:
+    """The full-resolution window ``around`` ± ``half`` [px] and its top-left corner."""
+    h, w = gray.shape
+    x0, y0 = max(0, int(around[0] - half)), max(0, int(around[1] - half))
+    x1, y1 = min(w, int(around[0] + half) + 1), min(h, int(around[1] + half) + 1)
+    if x1 - x0 < 3 or y1 - y0 < 3:
+        return None
+    return gray[y0:y1, x0:x1], (x0, y0)
