@@ -38,14 +38,18 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"rig config {settings.rig} not found (use --rig sim)")
 
     from backend.api import create_app
-    from backend.rig import load_factory
+    from backend.rig import build_rig, load_factory
+    from hardware.protocols import DeviceFault
 
     try:
         load_factory(settings.pipeline)
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
-
-    app = create_app(settings)
+    try:  # open the devices before serving, so a missing camera or port is one clear line
+        rig = build_rig(settings)
+    except (DeviceFault, OSError, ValueError) as exc:
+        raise UsageError(f"cannot open the rig {settings.rig!r}: {exc}") from exc
+    app = create_app(settings, rig)
     host = f"[{settings.host}]" if ":" in settings.host else settings.host
     print(f"Vascular Parkour on http://{host}:{settings.port}/  (rig {settings.rig})", flush=True)
     uvicorn.run(
