@@ -38,7 +38,7 @@ from planners.geometry import (
     polyline_length,
 )
 from planners.registry import PlannerOptions
-from planners.sequential import plan_through_via
+from planners.sequential import plan_2d
 from planners.types import FloatArray, Plan, PlanStatus, Problem, failed_plan, stopwatch
 
 NAME = "pso"
@@ -200,9 +200,7 @@ class PSOPlanner:
     name: str = NAME
 
     def plan(self, problem: Problem) -> Plan:
-        if problem.dim != 2:
-            raise ValueError("the PSO planner supports 2D scenes only")
-        return plan_through_via(problem, NAME, self._plan_leg)
+        return plan_2d(problem, NAME, "PSO", self._plan_leg)
 
     def _plan_leg(self, problem: Problem) -> Plan:
         with stopwatch() as elapsed:

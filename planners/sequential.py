@@ -50,3 +50,11 @@ def plan_through_via(problem: Problem, name: str, plan_leg: LegPlanner) -> Plan:
         )
         length = polyline_length(waypoints)
     return Plan(name, status, nodes, waypoints, length, elapsed())
+
+
+def plan_2d(problem: Problem, name: str, label: str, plan_leg: LegPlanner) -> Plan:
+    """:func:`plan_through_via` for planners that only work in the plane (the baselines);
+    ``label`` names the planner in the error raised for a 3D problem."""
+    if problem.dim != 2:
+        raise ValueError(f"the {label} planner supports 2D scenes only")
+    return plan_through_via(problem, name, plan_leg)
