@@ -19,7 +19,11 @@ Choices where Algorithm 1 is open (each keeps the path short and valid):
   ``ShorterTangentToLine`` is covered by the same rule (one circle: its shorter valid
   tangent).  Only where Algorithm 1 would ``break`` does the loop backtrack to the previous
   node and take its next-best candidate (budget ``_BUDGET_PER_CIRCLE`` · M steps), so the
-  paper's greedy order is kept whenever it succeeds.
+  paper's greedy order is kept whenever it succeeds.  Backtracking skips what is known to
+  fail: the parent's other candidates on the line where its child died, and any candidate
+  within ``_DEAD_RADIUS`` of a dead end on the same line (tangents to the same circle from
+  nearby nodes meet a line at nearly the same point, so DFS would otherwise rediscover
+  one dead end from every ancestor).  This only prunes the search; validity is untouched.
 * ``CountIntersections ≤ 1``: read as "the segment v→E enters no safety circle" (a
   tangency is allowed, within planners.geometry.CLEARANCE_TOL).
 * ``ClosestObstacle`` is measured from the new node by surface distance.
@@ -30,7 +34,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_left, bisect_right
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -41,6 +45,7 @@ _EPS_T = 1e-12
 _MAX_SKIP = 3
 _BUDGET_PER_CIRCLE = 4
 _WIDEN = 6  # circles tried after the two nearest
+_DEAD_RADIUS = 4.0  # [px] a candidate this close to a dead end on its line is skipped
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,6 +98,7 @@ class _Frame:
     tv: float
     active: list[bool]
     successors: Iterator[tuple[float, float, float]]
+    dead: set[float] = field(default_factory=set)
 
 
 @dataclass(frozen=True, slots=True)
@@ -154,15 +160,18 @@ def construct(
     active = [True] * len(sc.rl)
     stack = [_Frame(s, 0.0, active, _successors(sc, s, 0.0, active))]
     deepest = [s]
+    dead_ends: list[tuple[float, float, float]] = []
     for _ in range(_BUDGET_PER_CIRCLE * len(sc.rl) + 8):
         top = stack[-1]
         if sc.circles.clear_xy(top.v[0], top.v[1], gx, gy):
             return Construction(np.array([f.v for f in stack] + [(gx, gy)]), True)
-        nxt = next(top.successors, None)
+        nxt = next((c for c in top.successors if _promising(c, top.dead, dead_ends)), None)
         if nxt is None:
             stack.pop()
             if not stack:
                 break
+            stack[-1].dead.add(top.tv)
+            dead_ends.append((top.v[0], top.v[1], top.tv))
             continue
         hx, hy, tj = nxt
         act = _leave_closest(sc, top.active, hx, hy)
@@ -170,6 +179,20 @@ def construct(
         if len(stack) > len(deepest):
             deepest = [f.v for f in stack]
     return Construction(np.array(deepest), False)
+
+
+def _promising(
+    cand: tuple[float, float, float],
+    dead_lines: set[float],
+    dead_ends: list[tuple[float, float, float]],
+) -> bool:
+    """False for a candidate on a line where a sibling died, or next to a known dead end."""
+    x, y, tj = cand
+    if tj in dead_lines:
+        return False
+    return all(
+        tj != t or (x - dx) ** 2 + (y - dy) ** 2 > _DEAD_RADIUS**2 for dx, dy, t in dead_ends
+    )
 
 
 def _leave_closest(sc: _Scene, active: list[bool], x: float, y: float) -> list[bool]:

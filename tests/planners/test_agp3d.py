@@ -208,7 +208,7 @@ def test_optimal_repairs_only_when_no_plane_succeeds_cheaply():
     # the first (cheap) pass finds nothing, the second pass repairs, honestly
     from backend.bench.agp3d import sphere_scene
 
-    problem = sphere_scene(60, 60568, "corridor")
+    problem = sphere_scene(60, 60008, "corridor")
     plan = plan_agp3d(problem, n_planes=1)
     assert plan.status is PlanStatus.REPAIRED and plan.info["optimal_pass"] == 1
     assert_honest(plan, problem)
