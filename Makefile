@@ -18,7 +18,8 @@ $(STAMP): pyproject.toml
 
 check-env: $(STAMP)
 
-# The dashboard's one npm dependency (uPlot), pinned by package-lock.json, copied to vendor/.
+# The npm assets (uPlot for the dashboard, Swagger UI for /docs), pinned by package-lock.json,
+# copied to vendor/.
 FRONTEND_STAMP := frontend/vendor/.built
 $(FRONTEND_STAMP): frontend/package.json frontend/package-lock.json frontend/build.sh
 	frontend/build.sh

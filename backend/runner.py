@@ -1,18 +1,17 @@
 """The worker runner: camera → pipeline → coils at camera rate on one thread.
 
 Operator actions are queued and applied *between cycles* on the worker thread (so the pipeline
-is never touched concurrently); pause and stop are requests honoured there too.  The camera
-returns its newest frame (latest wins) and a frame older than ``stale_frame_s`` never drives
-the coils.  The coils go to zero on stop, pause, E-stop (latched until cleared), any exception
-in the loop (then the runner recovers to idle), a robot lost for more than N frames, a camera
-timeout or fault, a serial fault and shutdown, and every one of these is an event.
+is never touched concurrently; :mod:`backend.runner_actions`); pause and stop are requests
+honoured there too.  The camera returns its newest frame (latest wins) and a frame older than
+``stale_frame_s`` never drives the coils.  The coils go to zero on stop, pause, E-stop (latched
+until cleared), any exception in the loop (then the runner recovers to idle), a robot lost for
+more than N frames, a camera timeout or fault, a serial fault and shutdown, and every one of
+these is an event (:mod:`backend.runner_safety`).
 """
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import queue
 import threading
 import time
 from collections import deque
@@ -22,6 +21,8 @@ from dataclasses import replace
 from typing import Any, TypeVar
 
 from backend.loop_contract import FramePipeline, LoopParams, StepOutput
+from backend.runner_actions import ActionQueue
+from backend.runner_safety import SafetyPaths
 from backend.runner_status import (
     ActionRejected,
     NullObserver,
@@ -33,7 +34,7 @@ from backend.runner_status import (
 )
 from backend.store import RunStart, Store
 from backend.telemetry import FpsMeter, params_dict, robot_of, telemetry_message
-from hardware.protocols import Camera, CameraTimeout, CoilDriver, DeviceFault, FieldCommand, Frame
+from hardware.protocols import Camera, CoilDriver, Frame
 
 log = logging.getLogger(__name__)
 __all__ = ["ActionRejected", "Runner", "RunnerConfig", "RunnerStatus", "RunState"]
@@ -59,17 +60,15 @@ class Runner:
         self.camera, self.coils, self.pipeline, self.store = camera, coils, pipeline, store
         self.config = config or RunnerConfig()
         self.observer: RunnerObserver = observer or NullObserver()
-        self._actions: queue.SimpleQueue[tuple[Callable[[], Any], Future[Any]]] = (
-            queue.SimpleQueue()
-        )
         self._lock = threading.RLock()  # guards _status replacement and the E-stop latch
-        self._coil_lock = threading.Lock()
         self._status = RunnerStatus(
             params=self.config.params, lost_robot_frames=self.config.lost_robot_frames
         )
         self._shutdown = threading.Event()
-        self._lost = 0
-        self._stale_streak = 0
+        self._actions = ActionQueue(self._shutdown)
+        self._safety = SafetyPaths(
+            camera, coils, lambda: self._status, self._update, self.event, self._end_run
+        )
         self._fps = FpsMeter()
         self.cycle_ms: deque[float] = deque(maxlen=100_000)  # frame in → command out + publish
         self._thread = threading.Thread(target=self._main, name="runner", daemon=True)
@@ -84,7 +83,7 @@ class Runner:
         self._shutdown.set()
         if self._thread.is_alive():
             self._thread.join(timeout)
-        self._zero()  # again, from this thread, in case the worker was stuck
+        self._safety.zero()  # again, from this thread, in case the worker was stuck
 
     @property
     def status(self) -> RunnerStatus:
@@ -98,12 +97,7 @@ class Runner:
 
     def submit(self, action: Callable[[], T]) -> Future[T]:
         """Queue ``action`` to run on the worker thread between cycles."""
-        fut: Future[T] = Future()
-        if self._shutdown.is_set():
-            fut.set_exception(ActionRejected("the runner is shutting down"))
-        else:
-            self._actions.put((action, fut))
-        return fut
+        return self._actions.submit(action)
 
     def select_robot(self, x: float, y: float) -> Future[Point]:
         def act() -> Point:
@@ -115,9 +109,6 @@ class Runner:
 
     def set_targets(self, targets: list[Point]) -> Future[None]:
         return self.submit(lambda: self._apply_points("targets", targets))
-
-    def set_waypoints(self, waypoints: list[Point]) -> Future[None]:
-        return self.submit(lambda: self._apply_points("waypoints", waypoints))
 
     def edit_points(
         self, name: str, edit: Callable[[list[Point]], list[Point]]
@@ -167,7 +158,7 @@ class Runner:
         """Latch the E-stop and zero the coils now, from the caller's thread."""
         with self._lock:
             self._update(estop=True)
-            self._zero()
+            self._safety.zero()
         self.event("estop", "error", f"E-stop pressed by {client or 'unknown'}", client)
         self.submit(lambda: self._end_run("abort", "E-stop", "run_stopped"))
 
@@ -218,7 +209,7 @@ class Runner:
                 operator=operator,
             )
         )
-        self._lost = 0
+        self._safety.reset_run()
         self._update(state=RunState.RUNNING, run_id=run_id, last_error=None)
         self.observer.on_run(run_id)
         self.event("run_started", "info", f"run {run_id} started", operator)
@@ -226,7 +217,7 @@ class Runner:
 
     def _end_run(self, status: str, reason: str, kind: str, severity: str = "info") -> None:
         """Zero the coils and close the active run (no-op when none is active)."""
-        self._zero()
+        self._safety.zero()
         run_id = self._status.run_id
         if run_id is None:
             if self._status.state in ACTIVE:
@@ -240,7 +231,7 @@ class Runner:
     def _pause(self, pause: bool) -> None:
         state = self._status.state
         if pause and state == RunState.RUNNING:
-            self._zero()
+            self._safety.zero()
             self._update(state=RunState.PAUSED)
             self.event("run_paused", "info", "run paused; coils at zero")
         elif not pause and state == RunState.PAUSED:
@@ -255,55 +246,23 @@ class Runner:
         try:
             self.pipeline.set_params(self._status.params)
         except Exception as exc:
-            self._on_exception(exc)
+            self._safety.on_exception(exc)
         while not self._shutdown.is_set():
             try:
                 self._cycle()
             except Exception as exc:  # any fault in the loop: zero, record, recover to idle
-                self._on_exception(exc)
-        self._on_shutdown()
+                self._safety.on_exception(exc)
+        self._safety.on_shutdown()
+        self._actions.reject_pending()
 
     def _cycle(self) -> None:
         if self._status.state == RunState.ERROR:
             self._update(state=RunState.IDLE)
             self.event("recovered", "info", "runner recovered to idle")
-        self._apply_actions()
-        frame = self._read()
+        self._actions.run_pending()
+        frame = self._safety.read(self.config.camera_timeout_s)
         if frame is not None:
             self._step(frame)
-
-    def _apply_actions(self) -> None:
-        while True:
-            try:
-                action, fut = self._actions.get_nowait()
-            except queue.Empty:
-                return
-            if not fut.set_running_or_notify_cancel():
-                continue
-            try:
-                fut.set_result(action())
-            except Exception as exc:  # reported to the caller, the loop goes on
-                fut.set_exception(exc)
-
-    def _read(self) -> Frame | None:
-        try:
-            frame = self.camera.read(self.config.camera_timeout_s)
-        except (CameraTimeout, DeviceFault) as exc:
-            self._camera_fault(exc)
-            return None
-        if not self._status.camera_ok:
-            self._update(camera_ok=True)
-            self.event("camera_recovered", "info", "camera frames arrive again")
-        return frame
-
-    def _camera_fault(self, exc: Exception) -> None:
-        kind = "camera_timeout" if isinstance(exc, CameraTimeout) else "camera_fault"
-        self._zero()
-        if self._status.run_id is not None:
-            self._end_run("fail", f"{kind}: {exc}", kind, "error")
-        elif self._status.camera_ok:
-            self.event(kind, "error", f"{kind}: {exc}; coils at zero")
-        self._update(camera_ok=False)
 
     def _step(self, frame: Frame) -> None:
         t0 = time.perf_counter()
@@ -312,7 +271,7 @@ class Runner:
         out = self.pipeline.process(frame, active=state == RunState.RUNNING)
         t1 = time.perf_counter()
         if state == RunState.RUNNING:
-            self._drive(out, stale)
+            self._safety.drive(out, stale)
         t2 = time.perf_counter()
         message = self._telemetry(frame, out, stale, {"pipeline": t1 - t0, "coils": t2 - t1})
         run_id = self._status.run_id
@@ -326,53 +285,6 @@ class Runner:
             self._end_run("success", "all targets reached", "run_complete")
         self.cycle_ms.append((time.perf_counter() - t0) * 1e3)
 
-    def _drive(self, out: StepOutput, stale: bool) -> None:
-        """Apply the frame's command, unless stale or the robot is lost (then zero)."""
-        if stale:
-            self._stale_streak += 1
-            if self._stale_streak == 1:
-                self.event("stale_frame", "warning", "stale frame: coils held at zero")
-            self._zero()
-            return
-        self._stale_streak = 0
-        if out.robot_lost:
-            self._lost += 1
-            self._zero()
-            if self._lost == 1:
-                self.event("robot_not_found", "warning", "robot not found: coils at zero")
-            if self._lost > self._status.lost_robot_frames:
-                reason = f"robot lost for {self._lost} frames"
-                self._end_run("fail", reason, "robot_lost", "error")
-            return
-        self._lost = 0
-        self._apply(out.command)
-
-    def _apply(self, command: FieldCommand) -> None:
-        try:
-            with self._coil_lock:
-                if self._status.estop:
-                    return
-                self.coils.apply(command)
-        except DeviceFault as exc:
-            self._update(coils_ok=False, last_error=f"serial fault: {exc}")
-            self._end_run("fail", f"serial fault: {exc}", "serial_fault", "error")
-            return
-        active = not command.is_off
-        if not self._status.coils_ok or self._status.coils_active != active:
-            self._update(coils_ok=True, coils_active=active)
-
-    def _zero(self) -> None:
-        """Zero the coils; a failing zero is logged, never raised (we are on a fault path)."""
-        try:
-            with self._coil_lock:
-                self.coils.zero()
-        except Exception as exc:
-            log.error("coils.zero() failed: %s", exc)
-            self._update(coils_ok=False, last_error=f"zero failed: {exc}")
-            return
-        if self._status.coils_active:
-            self._update(coils_active=False)
-
     def _telemetry(
         self, frame: Frame, out: StepOutput, stale: bool, seconds: dict[str, float]
     ) -> dict[str, Any]:
@@ -384,7 +296,7 @@ class Runner:
         st = self._status
         return telemetry_message(
             frame, out, age_s=self._age(frame), run_id=st.run_id, state=str(st.state),
-            stale=stale, lost_frames=self._lost, fps=fps, seconds=seconds,
+            stale=stale, lost_frames=self._safety.lost, fps=fps, seconds=seconds,
         )  # fmt: skip
 
     def _age(self, frame: Frame) -> float:
@@ -392,31 +304,6 @@ class Runner:
         if not self.config.monotonic_clock:
             return 0.0
         return time.monotonic() - frame.t_capture
-
-    def _on_exception(self, exc: Exception) -> None:
-        log.exception("exception in the loop")
-        self._zero()
-        reason = f"exception: {type(exc).__name__}: {exc}"
-        with contextlib.suppress(Exception):
-            self._end_run("fail", reason, "loop_exception", "error")
-        with contextlib.suppress(Exception):
-            if self._status.run_id is None:
-                self.event("loop_exception", "error", reason)
-        self._update(state=RunState.ERROR, last_error=reason)
-        time.sleep(0.05)  # a persistent fault must not spin the CPU
-
-    def _on_shutdown(self) -> None:
-        self._zero()
-        with contextlib.suppress(Exception):
-            self._end_run("abort", "shutdown", "run_stopped")
-        with contextlib.suppress(Exception):
-            self.event("shutdown", "warning", "runner shut down; coils at zero")
-        while True:
-            try:
-                _, fut = self._actions.get_nowait()
-            except queue.Empty:
-                break
-            fut.set_exception(ActionRejected("the runner is shutting down"))
 
     def _update(self, **changes: Any) -> None:
         with self._lock:

@@ -2,7 +2,9 @@
 
 The lifespan builds the rig (unless one is given), the store, the live hub and the runner, and
 keeps them on ``app.state.service``; on exit the runner stops (coils to zero, the active run
-ends ``abort: shutdown``).  uvicorn turns SIGTERM into that same lifespan exit.
+ends ``abort: shutdown``).  uvicorn turns SIGTERM into that same lifespan exit.  ``/docs``
+(Swagger UI) loads its script and style from ``frontend/vendor/`` (``frontend/build.sh``), never
+from a CDN, so it works offline; ReDoc is disabled.
 """
 
 from __future__ import annotations
@@ -12,8 +14,10 @@ import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
 from fastapi.middleware.cors import CORSMiddleware
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
 from backend.api import routes_control, routes_runs, ws
@@ -28,6 +32,12 @@ from backend.settings import Settings, get_settings
 from backend.store import Store
 
 log = logging.getLogger(__name__)
+#: Swagger UI's assets as the frontend mount serves them (copied by ``frontend/build.sh``).
+DOCS_ASSETS = {
+    "js": "/vendor/swagger-ui-bundle.js",
+    "css": "/vendor/swagger-ui.css",
+    "favicon": "/vendor/favicon-32x32.png",
+}
 
 
 def create_app(settings: Settings | None = None, rig: Rig | None = None) -> FastAPI:
@@ -48,11 +58,14 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
         version=software_version(),
         description="Closed-loop microrobot navigation: live stream, operator actions, runs.",
         lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
     )
     app.dependency_overrides[get_settings] = lambda: settings
     app.include_router(routes_control.router)
     app.include_router(routes_runs.router)
     app.include_router(ws.router)
+    _add_docs(app)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
     app.add_middleware(OriginGuard, allowed=settings.cors_origins)
     if settings.cors_origins:
@@ -65,6 +78,22 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
     if (settings.frontend_dir / "index.html").is_file():
         app.mount("/", StaticFiles(directory=settings.frontend_dir, html=True), name="frontend")
     return app
+
+
+def _add_docs(app: FastAPI) -> None:
+    """``GET /docs``: Swagger UI on same-origin assets (no CDN, no online validator)."""
+
+    @app.get("/docs", include_in_schema=False)
+    async def swagger_ui(request: Request) -> HTMLResponse:
+        root = str(request.scope.get("root_path", "")).rstrip("/")
+        return get_swagger_ui_html(
+            openapi_url=root + (app.openapi_url or "/openapi.json"),
+            title=f"{app.title} - Swagger UI",
+            swagger_js_url=root + DOCS_ASSETS["js"],
+            swagger_css_url=root + DOCS_ASSETS["css"],
+            swagger_favicon_url=root + DOCS_ASSETS["favicon"],
+            swagger_ui_parameters={"validatorUrl": None},
+        )
 
 
 def _start(settings: Settings, rig: Rig | None, loop: asyncio.AbstractEventLoop) -> Service:

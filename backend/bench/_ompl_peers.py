@@ -1,40 +1,24 @@
 """OMPL peers for ``parkour bench planners`` (optional ``bench`` extra: ``pip install ompl``).
 
 RRTConnect, RRT*, Informed RRT* and BIT* from OMPL's Python bindings (ompl ≥ 2.0, nanobind)
-plan over the same safety circles as our planners:
+plan over the same safety circles as our planners, wired by :mod:`backend.bench._ompl_common`
+(exact state and motion validity, a fixed budget through ``ob.timedPlannerTerminationCondition``,
+the path-length objective).  The optimising planners get the budget named in the method;
+RRTConnect stops at its first solution (capped at the largest budget).  Lengths are reported
+both raw and after OMPL's own ``simplifySolution``.
 
-* a state validity checker: a state is valid iff it lies outside every zone (beyond
-  :data:`planners.geometry.CLEARANCE_TOL`) — the same rule as :func:`endpoint_status`;
-* a motion validator (``ob.MotionValidator`` subclass) with the exact segment–circle test,
-  so no discretisation resolution is involved;
-* the optimising planners get a fixed budget through ``ob.timedPlannerTerminationCondition``
-  (the one-argument form, which polls the clock; ``solve(t)`` starts a polling thread);
-  RRTConnect stops at its first solution (capped at the largest budget);
-* the path-length objective, and lengths both raw and after OMPL's own ``simplifySolution``.
-
-Not a benchmark command itself (leading underscore).  The validity callbacks run in Python,
-which is how a Python user would wire OMPL to this scene; it dominates OMPL's runtime.
+Not a benchmark command itself (leading underscore).
 """
 
 from __future__ import annotations
 
-import gc
-import importlib.util
-import time
 from dataclasses import dataclass
-from typing import Any
 
-import numpy as np
-
-from planners.geometry import (
-    CLEARANCE_TOL,
-    path_is_valid,
-    point_clearance,
-    polyline_length,
-    segments_blocked,
-)
+from backend.bench._ompl_common import available, plan
+from planners.geometry import path_is_valid, polyline_length
 from planners.types import FloatArray, Problem
 
+__all__ = ["PeerResult", "available", "parse_method", "peer_methods", "solve_peer"]
 #: Our name → OMPL geometric planner class.
 PLANNERS = {
     "rrtconnect": "RRTConnect",
@@ -45,11 +29,6 @@ PLANNERS = {
 OPTIMISING = ("rrtstar", "informed-rrtstar", "bitstar")
 BUDGETS_S = (0.05, 0.2, 1.0)
 SIMPLIFY_BUDGET_S = 0.1
-
-
-def available() -> bool:
-    """True when the ``ompl`` Python bindings can be imported."""
-    return importlib.util.find_spec("ompl") is not None
 
 
 def peer_methods() -> list[str]:
@@ -82,62 +61,6 @@ class PeerResult:
     exact: bool
 
 
-def _bounds(problem: Problem) -> tuple[FloatArray, FloatArray]:
-    pts = np.vstack([problem.start, problem.goal])
-    if problem.bounds is not None:
-        return np.minimum(pts.min(axis=0), 0.0), np.maximum(pts.max(axis=0), problem.bounds[:2])
-    allpts = np.vstack([pts, problem.centers])
-    pad = float(problem.radii.max(initial=0.0))
-    return allpts.min(axis=0) - pad, allpts.max(axis=0) + pad
-
-
-def _setup(problem: Problem, planner: str, seed: int) -> tuple[Any, Any]:
-    from ompl import base as ob
-    from ompl import geometric as og
-    from ompl import util as ou
-
-    ou.setLogLevel(ou.LOG_NONE)
-    ou.RNG.setSeed(seed)
-    centers, radii = problem.centers, problem.radii
-    lo, hi = _bounds(problem)
-    space = ob.RealVectorStateSpace(2)
-    bounds = ob.RealVectorBounds(2)
-    for k in range(2):
-        bounds.setLow(k, float(lo[k]))
-        bounds.setHigh(k, float(hi[k]))
-    space.setBounds(bounds)
-    ss = og.SimpleSetup(space)
-    si = ss.getSpaceInformation()
-
-    def is_valid(state: Any) -> bool:
-        p = np.array([[state[0], state[1]]])
-        return bool(point_clearance(p, centers, radii)[0] >= -CLEARANCE_TOL)
-
-    class CircleMotionValidator(ob.MotionValidator):
-        def checkMotion(self, s1: Any, s2: Any, *_: Any) -> bool:  # OMPL API name
-            a = np.array([[s1[0], s1[1]]])
-            b = np.array([[s2[0], s2[1]]])
-            return not bool(segments_blocked(a, b, centers, radii)[0])
-
-    ss.setStateValidityChecker(is_valid)
-    validator = CircleMotionValidator(si)
-    si.setMotionValidator(validator)
-    start, goal = space.allocState(), space.allocState()
-    for k in range(2):
-        start[k], goal[k] = float(problem.start[k]), float(problem.goal[k])
-    ss.setStartAndGoalStates(start, goal)
-    ss.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
-    ss.setPlanner(getattr(og, PLANNERS[planner])(si))
-    ss.setup()
-    return ss, (validator, start, goal, space, si)
-
-
-def _path(ss: Any, problem: Problem) -> FloatArray:
-    states = ss.getSolutionPath().getStates()
-    pts = np.array([[s[0], s[1]] for s in states], dtype=np.float64)
-    return pts if len(pts) else problem.start[None, :].copy()
-
-
 def _result(method: str, pts: FloatArray, problem: Problem, elapsed_ms: float) -> PeerResult:
     exact = len(pts) >= 2
     valid = exact and path_is_valid(pts, problem)
@@ -150,23 +73,9 @@ def solve_peer(problem: Problem, method: str, seed: int = 0) -> tuple[PeerResult
 
     The simplified result's time includes planning plus simplification [ms].
     """
-    from ompl import base as ob
-
     planner, budget = parse_method(method)
-    ss, keep_alive = _setup(problem, planner, seed)
-    t0 = time.perf_counter()
-    ss.solve(ob.timedPlannerTerminationCondition(budget))
-    planned = (time.perf_counter() - t0) * 1e3
-    empty = np.zeros((0, 2))
-    exact = bool(ss.haveExactSolutionPath())
-    raw = _path(ss, problem) if exact else empty
-    if exact:
-        ss.simplifySolution(ob.timedPlannerTerminationCondition(SIMPLIFY_BUDGET_S))
-    total = (time.perf_counter() - t0) * 1e3
-    simplified = _path(ss, problem) if exact else empty
-    del ss, keep_alive
-    gc.collect()  # release OMPL objects now (nanobind reports leaks at exit otherwise)
+    solved = plan(problem, PLANNERS[planner], budget, SIMPLIFY_BUDGET_S, seed)
     return (
-        _result(method, raw, problem, planned),
-        _result(f"{method}+simplify", simplified, problem, total),
+        _result(method, solved.raw, problem, solved.planned_ms),
+        _result(f"{method}+simplify", solved.simplified, problem, solved.total_ms),
     )
