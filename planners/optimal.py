@@ -45,7 +45,7 @@ NAME = "optimal"
 #: Largest angular step between arc polygon vertices [rad] (length excess ≈ 2e-4 on arcs).
 MAX_ARC_STEP = np.pi / 64
 #: Path-length bounds tried, as multiples of ‖E − S‖; ∞ plans among all circles.
-ELLIPSE_FACTORS = (1.05, 1.25, 1.6, 2.5, np.inf)
+ELLIPSE_FACTORS = (1.1, 1.4, 2.0, 3.0, np.inf)
 
 
 def arc_steps(radii: FloatArray, spacing: float) -> FloatArray:
@@ -110,45 +110,60 @@ def _plan_leg(problem: Problem, spacing: float) -> Plan:
         if not segments_blocked(s[None, :], e[None, :], centers, radii)[0]:
             return _straight(problem, spacing, elapsed())
         reach = np.linalg.norm(centers - s, axis=1) + np.linalg.norm(centers - e, axis=1)
+        reach -= 2.0 * radii
         base = float(np.linalg.norm(e - s))
+        best: Candidate | None = None
         for factor in ELLIPSE_FACTORS:
-            bound = factor * base
-            near = reach - 2.0 * radii <= bound  # circles that reach the focal ellipse
-            found = _shortest(problem, centers[near], radii[near], spacing, bound)
-            if found is not None:
-                nodes, waypoints, info = found
+            near = reach <= factor * base  # circles that reach the focal ellipse of this bound
+            bound = np.inf if near.all() else factor * base
+            if best is None or best.circles != int(near.sum()):
+                if best is not None and best.optimum > bound:
+                    continue  # fewer circles already need a longer path than this bound
+                best = _shortest(problem, centers[near], radii[near], spacing)
+            if best.found is not None and best.optimum <= bound:
+                nodes, waypoints, info = best.found
                 info["ellipse_factor"] = factor
                 length = polyline_length(waypoints)
                 return Plan(NAME, PlanStatus.EXACT, nodes, waypoints, length, elapsed(), info)
         return failed_plan(NAME, problem, PlanStatus.FAILED, elapsed())
 
 
+@dataclass(frozen=True, slots=True)
+class Candidate:
+    """Graph optimum [px] among ``circles`` of the circles (∞ when there is no path) and,
+    when its sampled polyline clears every circle of the problem, (nodes, waypoints, info)."""
+
+    circles: int
+    optimum: float
+    found: tuple[FloatArray, FloatArray, dict[str, float | int | str]] | None
+
+
 def _shortest(
-    problem: Problem, centers: FloatArray, radii: FloatArray, spacing: float, bound: float
-) -> tuple[FloatArray, FloatArray, dict[str, float | int | str]] | None:
-    """Graph optimum among the given circles if it is ≤ ``bound`` [px] and its sampled
-    polyline clears every circle of ``problem``; else None.
+    problem: Problem, centers: FloatArray, radii: FloatArray, spacing: float
+) -> Candidate:
+    """Shortest path among a subset of the circles (focal-ellipse pruning, exact).
 
     Every S→E path of length ≤ L lies inside the focal ellipse ‖p − S‖ + ‖p − E‖ ≤ L, so
     circles with ‖c − S‖ + ‖c − E‖ − 2r > L cannot touch it: an optimum ≤ L found without
-    them is the optimum of the whole scene.
+    them is the optimum of the whole scene, and an optimum > L is a lower bound on it.
     """
     s, e = problem.start, problem.goal
     steps = arc_steps(radii, spacing)
     graph = build_graph(s, e, centers, radii, steps)
     dist, pred = dijkstra(graph.matrix(), directed=False, indices=0, return_predecessors=True)
-    if not (np.isfinite(dist[1]) and dist[1] <= bound):
-        return None
+    optimum = float(dist[1])
+    if not np.isfinite(optimum):
+        return Candidate(len(radii), optimum, None)
     path = _trace(pred, 1)
     waypoints = insert_waypoints(_polyline(graph, path, centers, radii, steps), spacing)
     if not _clears(waypoints, problem):  # a sampled arc's bulge met a dropped circle
-        return None
+        return Candidate(len(radii), optimum, None)
     info: dict[str, float | int | str] = {
-        "optimum": float(dist[1]),
+        "optimum": optimum,
         "graph_nodes": len(graph.points),
         "graph_edges": len(graph.u),
     }
-    return graph.points[path], waypoints, info
+    return Candidate(len(radii), optimum, (graph.points[path], waypoints, info))
 
 
 def plan_optimal(problem: Problem, *, spacing: float = 10.0) -> Plan:
