@@ -2,8 +2,9 @@
 
 * The worker thread hands a finished frame to :class:`FrameEncoder` (a latest-wins slot) and
   returns at once.  The encoder thread downscales to ≤ ``max_width`` px (``INTER_LINEAR``;
-  ``INTER_AREA`` costs 10–19 ms), JPEG-encodes **once per frame**, feeds the video recorder,
-  and passes the bytes to asyncio only through ``loop.call_soon_threadsafe``.
+  ``INTER_AREA`` costs 10–19 ms), JPEG-encodes **once per frame**, hands the same JPEG to the
+  run's frame archive and the downscaled image to its video recorder (:class:`RunSinks`), and
+  passes the bytes to asyncio only through ``loop.call_soon_threadsafe``.
 * :class:`Broadcaster` keeps one :class:`ClientMailbox` per client: the latest frame (older
   ones are dropped and counted) plus a bounded queue of JSON texts.  Each client has its own
   sender task with a send timeout, so a stalled client loses frames (and is closed after the
@@ -173,11 +174,27 @@ def _json_default(value: object) -> object:
 
 
 class FrameSink(Protocol):
+    """The video recorder: takes the downscaled BGR frame."""
+
     def submit(self, image: NDArray[np.uint8], seq: int) -> None: ...
 
 
+class JpegSink(Protocol):
+    """The frame archive: takes the stream's JPEG as encoded (never encodes again)."""
+
+    def submit(self, seq: int, t_capture: float, jpeg: bytes, width: int, height: int) -> None: ...
+
+
+@dataclass(frozen=True, slots=True)
+class RunSinks:
+    """Where a run's frames go besides the stream; captured with each frame at submit time."""
+
+    video: FrameSink | None = None
+    archive: JpegSink | None = None
+
+
 class FrameEncoder:
-    """Encoder thread: latest-wins slot → downscale → JPEG → broadcaster (+ video sink)."""
+    """Encoder thread: latest-wins slot → downscale → JPEG → broadcaster (+ run sinks)."""
 
     def __init__(
         self, publish: Callable[[EncodedFrame], None], max_width: int = 1024, quality: int = 80
@@ -185,10 +202,10 @@ class FrameEncoder:
         self._publish = publish
         self.max_width = max_width
         self.quality = quality
-        self.recorder: FrameSink | None = None
+        self.sinks = RunSinks()
         self.encoded = 0
         self.dropped = 0
-        self._slot: tuple[NDArray[np.uint8], int, float, FrameSink | None] | None = None
+        self._slot: tuple[NDArray[np.uint8], int, float, RunSinks] | None = None
         self._cond = threading.Condition()
         self._closed = False
         self._thread = threading.Thread(target=self._work, name="frame-encoder", daemon=True)
@@ -199,7 +216,7 @@ class FrameEncoder:
         with self._cond:
             if self._slot is not None:
                 self.dropped += 1
-            self._slot = (image, seq, t_capture_wall, self.recorder)
+            self._slot = (image, seq, t_capture_wall, self.sinks)
             self._cond.notify()
 
     def close(self) -> None:
@@ -216,12 +233,16 @@ class FrameEncoder:
                 if self._closed:
                     return
                 assert self._slot is not None
-                (image, seq, t_capture, recorder), self._slot = self._slot, None
+                (image, seq, t_capture, sinks), self._slot = self._slot, None
             try:
                 small = downscale(image, self.max_width)
-                self._publish(EncodedFrame(seq, t_capture, encode_jpeg(small, self.quality)))
-                if recorder is not None:
-                    recorder.submit(small, seq)
+                jpeg = encode_jpeg(small, self.quality)
+                self._publish(EncodedFrame(seq, t_capture, jpeg))
+                if sinks.archive is not None:
+                    height, width = small.shape[:2]
+                    sinks.archive.submit(seq, t_capture, jpeg, width, height)
+                if sinks.video is not None:
+                    sinks.video.submit(small, seq)
                 self.encoded += 1
             except Exception:  # one bad frame must not stop the stream
                 log.exception("frame %d not encoded", seq)

@@ -1,5 +1,6 @@
 """The runner's observer in the service: frames to the encoder, messages to the WebSocket
-broadcaster, run frames to the video recorder.  Every method returns in microseconds."""
+broadcaster, a run's frames to its video recorder and its frame archive (the stream's JPEGs,
+for browser replay).  Every method returns in microseconds."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from backend.broadcast import Broadcaster, FrameEncoder
+from backend.broadcast import Broadcaster, FrameEncoder, RunSinks
+from backend.frame_archive import FrameArchiveWriter
 from backend.runner_status import RunnerStatus
 from backend.settings import Settings
 from backend.store import Store
@@ -32,6 +34,7 @@ class LiveHub:
             broadcaster.publish_frame_threadsafe, settings.stream_max_width, settings.jpeg_quality
         )
         self.recorder: VideoRecorder | None = None
+        self.archive: FrameArchiveWriter | None = None
         self._last_key: tuple[Any, ...] | None = None
         self._closers: list[threading.Thread] = []
 
@@ -50,26 +53,44 @@ class LiveHub:
         self._last_key = key
         self.broadcaster.publish_json_threadsafe({"op": "state", "t": time.time(), **data})
 
+    def on_lease(self, holder: str | None, since: float | None) -> None:
+        """Push a lease change to every browser (``op: lease``) so status bars update at once."""
+        self.broadcaster.publish_json_threadsafe(lease_message(holder, since))
+
     def on_run(self, run_id: int | None) -> None:
-        old, self.recorder = self.recorder, None
-        self.encoder.recorder = None
-        if old is not None:  # flush its queue off the worker thread
-            closer = threading.Thread(target=old.close, name="video-close", daemon=True)
+        old = [s for s in (self.recorder, self.archive) if s is not None]
+        self.recorder, self.archive = None, None
+        self.encoder.sinks = RunSinks()
+        for sink in old:  # flush their queues off the worker thread
+            closer = threading.Thread(target=sink.close, name="run-sink-close", daemon=True)
             closer.start()
             self._closers = [t for t in self._closers if t.is_alive()] + [closer]
-        if run_id is None or not self.settings.record_video:
+        if run_id is None:
             return
-        self.recorder = VideoRecorder(
-            self.settings.video_dir / f"run_{run_id:06d}",
-            lambda idx, path, meta: self.store.add_video_segment(run_id, idx, path, meta),
-            fps=self.settings.video_fps,
-            segment_frames=self.settings.video_segment_frames,
-            codec=self.settings.video_codec,
-        )
-        self.encoder.recorder = self.recorder
+        if self.settings.record_frames:
+            self.archive = FrameArchiveWriter(
+                self.settings.frames_dir(run_id),
+                queue_size=self.settings.frame_archive_queue,
+                fsync_s=self.settings.frame_archive_fsync_s,
+                max_fps=self.settings.frame_archive_max_fps,
+            )
+        if self.settings.record_video:
+            self.recorder = VideoRecorder(
+                self.settings.video_dir / f"run_{run_id:06d}",
+                lambda idx, path, meta: self.store.add_video_segment(run_id, idx, path, meta),
+                fps=self.settings.video_fps,
+                segment_frames=self.settings.video_segment_frames,
+                codec=self.settings.video_codec,
+            )
+        self.encoder.sinks = RunSinks(video=self.recorder, archive=self.archive)
 
     def close(self) -> None:
         self.on_run(None)
         self.encoder.close()
         for closer in self._closers:
             closer.join(timeout=30)
+
+
+def lease_message(holder: str | None, since: float | None) -> dict[str, Any]:
+    """``{"op": "lease", "holder", "since"}``; ``since`` is Unix epoch [s] (None when free)."""
+    return {"op": "lease", "t": time.time(), "holder": holder, "since": since}

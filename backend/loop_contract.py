@@ -52,7 +52,7 @@ class SelectionError(ValueError):
 class StepEvent:
     """Something the operator should see in the event log."""
 
-    kind: str  # e.g. "target_reached", "robot_lost", "run_complete", "escape_enter"
+    kind: str  # e.g. "target_reached", "robot_lost", "targets_complete", "escape_enter"
     message: str
     severity: str = "info"  # info | warning | error
 

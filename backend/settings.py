@@ -61,6 +61,24 @@ class Settings(BaseSettings):
         default="mp4v", description='"vp80" (WebM) plays in browsers; "mp4v" does not'
     )
 
+    record_frames: bool = Field(
+        default=True, description="keep each run's stream JPEGs for browser replay"
+    )
+    frame_archive_queue: int = Field(default=64, ge=1, le=10_000, description="frames [n]")
+    frame_archive_max_fps: float = Field(
+        default=0.0, ge=0, description="keep at most this rate for replay [Hz] (0 = every frame)"
+    )
+    frame_archive_fsync_s: float = Field(
+        default=2.0,
+        ge=0,
+        description="fsync period [s] (0 = never; a killed process loses "
+        "only queued frames either way)",
+    )
+
+    def frames_dir(self, run_id: int) -> Path:
+        """A run's frame archive (:mod:`backend.frame_archive`)."""
+        return self.data_dir / "frames" / f"run_{run_id:06d}"
+
     @property
     def db_path(self) -> Path:
         return self.data_dir / "parkour.sqlite3"

@@ -189,7 +189,7 @@ class Navigator:
             if self.finished and self.config.loop_targets:
                 self.target_index = 0
             elif self.finished:
-                events.append(("run_complete", "every target reached"))
+                events.append(("targets_complete", "every target reached"))
         return tuple(events)
 
     def _motion_heading(self, obs: NavObservation, target: FloatArray) -> float:

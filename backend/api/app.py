@@ -114,7 +114,9 @@ def _start(settings: Settings, rig: Rig | None, loop: asyncio.AbstractEventLoop)
     runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)
     runner.start()
     runner.event("startup", "info", f"service started on rig {rig.name}")
-    return Service(settings, rig, store, runner, hub, broadcaster, ControlLease())
+    lease = ControlLease()
+    lease.watch(hub.on_lease)  # lease changes reach every WebSocket client at once
+    return Service(settings, rig, store, runner, hub, broadcaster, lease)
 
 
 def _stop(service: Service) -> None:

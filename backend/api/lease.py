@@ -1,10 +1,17 @@
-"""The single control lease: one operator controls at a time; a takeover is explicit."""
+"""The single control lease: one operator controls at a time; a takeover is explicit.
+
+Watchers (e.g. :meth:`backend.live.LiveHub.on_lease`, which pushes ``op: lease`` to every
+browser) are called after each change (taken, released, taken over), outside the lock.
+"""
 
 from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+
+LeaseWatcher = Callable[[str | None, float | None], None]  # (holder, since [epoch s])
 
 
 @dataclass(frozen=True, slots=True)
@@ -23,10 +30,17 @@ class ControlLease:
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._state = LeaseState(None, None)
+        self._watchers: list[LeaseWatcher] = []
 
     @property
     def state(self) -> LeaseState:
         return self._state
+
+    def watch(self, watcher: LeaseWatcher) -> None:
+        """Call ``watcher(holder, since)`` after every change (idempotent per watcher)."""
+        with self._lock:
+            if watcher not in self._watchers:
+                self._watchers.append(watcher)
 
     def holds(self, client: str) -> bool:
         return self._state.holder == client
@@ -37,13 +51,22 @@ class ControlLease:
             previous = self._state.holder
             if previous not in (None, client) and not takeover:
                 raise LeaseHeld(f"control lease held by {previous}; use takeover=true")
-            if previous != client:
+            changed = previous != client
+            if changed:
                 self._state = LeaseState(client, time.time())
-            return previous if previous not in (None, client) else None
+        if changed:
+            self._notify()
+        return previous if previous not in (None, client) else None
 
     def release(self, client: str) -> bool:
         with self._lock:
             if self._state.holder != client:
                 return False
             self._state = LeaseState(None, None)
-            return True
+        self._notify()
+        return True
+
+    def _notify(self) -> None:
+        state = self._state
+        for watcher in list(self._watchers):
+            watcher(state.holder, state.since)

@@ -1,7 +1,10 @@
-"""Run routes: start, stop, pause/resume, history, telemetry CSV, events and video."""
+"""Run routes: start, stop, pause/resume, history, telemetry CSV, events, video segments (mp4v
+downloads) and the frame archive (the stream's JPEGs, replayable in any browser)."""
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -12,6 +15,7 @@ from backend.api.deps import ControlDep, ServiceDep
 from backend.api.errors import http_errors
 from backend.api.schemas import RunIn
 from backend.api.service import Service
+from backend.frame_archive import FrameArchiveReader, FrameNotFound
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 MEDIA = {".mp4": "video/mp4", ".webm": "video/webm"}
@@ -119,3 +123,52 @@ def video_segment(run_id: int, name: str, service: ServiceDep) -> FileResponse:
         if seg["idx"] == idx and path.suffix == f".{suffix}" and path.is_file():
             return FileResponse(path, media_type=MEDIA.get(path.suffix, "video/mp4"))
     raise HTTPException(404, f"no video segment {name} for run {run_id}")
+
+
+_READERS: OrderedDict[Path, FrameArchiveReader] = OrderedDict()
+_READERS_LOCK = threading.Lock()
+MAX_READERS = 8
+
+
+def _archive(service: Service, run_id: int) -> FrameArchiveReader:
+    """The run's archive reader (cached, refreshed so a live run's new frames show)."""
+    _run_or_404(service, run_id)
+    directory = service.settings.frames_dir(run_id).resolve()
+    with _READERS_LOCK:
+        reader = _READERS.get(directory)
+        if reader is None:
+            if not FrameArchiveReader.exists(directory):
+                raise HTTPException(404, f"run {run_id} has no frame archive")
+            try:
+                reader = FrameArchiveReader(directory)
+            except ValueError as exc:
+                raise HTTPException(404, f"run {run_id}: {exc}") from exc
+            _READERS[directory] = reader
+            while len(_READERS) > MAX_READERS:
+                _READERS.popitem(last=False)
+        _READERS.move_to_end(directory)
+    reader.refresh()
+    return reader
+
+
+@router.get("/{run_id}/frames")
+def frames_manifest(run_id: int, service: ServiceDep) -> dict[str, Any]:
+    """Archived stream frames: count, seq range, capture times [epoch s], fps, size [px]."""
+    manifest = _archive(service, run_id).manifest()
+    return {"run_id": run_id, **manifest, "url": f"/api/runs/{run_id}/frames/{{seq}}.jpg"}
+
+
+@router.get("/{run_id}/frames/{seq}.jpg", response_class=Response)
+def frame_jpeg(run_id: int, seq: int, service: ServiceDep) -> Response:
+    """The newest archived frame at or before ``seq`` (its own seq in ``X-Frame-Seq``)."""
+    try:
+        frame = _archive(service, run_id).at_or_before(seq)
+    except FrameNotFound as exc:
+        raise HTTPException(404, f"run {run_id}: {exc}") from exc
+    headers = {
+        "X-Frame-Seq": str(frame.seq),
+        "X-Frame-T-Capture": repr(frame.t_capture),
+        "Cache-Control": "private, max-age=86400",
+        "Access-Control-Expose-Headers": "X-Frame-Seq, X-Frame-T-Capture",
+    }
+    return Response(frame.jpeg, media_type="image/jpeg", headers=headers)

@@ -1,4 +1,7 @@
-"""``/ws``: read-only live stream (serverInfo, state, telemetry, events, binary frames).
+"""``/ws``: read-only live stream (serverInfo, state, lease, telemetry, events, binary frames).
+
+``op: lease`` (``holder``, ``since``) arrives on connect and after every lease change, so a
+browser's status bar never waits for a poll.
 
 Clients may send ``{"op": "ping"}`` (answered with ``pong``); operator actions go over REST.
 A message larger than ``ws_max_message_bytes`` closes the connection with code 1009.
@@ -15,6 +18,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from backend.api.service import Service
 from backend.broadcast import ClientMailbox
+from backend.live import lease_message
 from backend.settings import Settings
 
 router = APIRouter()
@@ -25,9 +29,11 @@ CLOSE_TOO_BIG = 1009
 async def live(websocket: WebSocket) -> None:
     service: Service = websocket.app.state.service
     await websocket.accept()
+    lease = service.lease.state
     first = [
         json.dumps(service.server_info()),
         json.dumps({"op": "state", "t": time.time(), **service.runner.status.to_dict()}),
+        json.dumps(lease_message(lease.holder, lease.since)),
     ]
     client = service.broadcaster.register(websocket, first)
     sender = asyncio.create_task(service.broadcaster.serve(client))

@@ -15,6 +15,8 @@ function clock(t) {
 
 /** A uPlot chart in `box` sized to it; `labels` name the y series. */
 export function makeChart(box, title, labels, { time = true, yLabel = "", onCursor = null } = {}) {
+  box.setAttribute("role", "figure");
+  box.setAttribute("aria-label", `Plot: ${title}`);
   const rect = box.getBoundingClientRect();
   const opts = {
     title,

@@ -85,7 +85,8 @@ function onFrame(frame) {
   const now = performance.now();
   frameTimes.push(now);
   while (frameTimes.length && frameTimes[0] < now - 2000) frameTimes.shift();
-  const fps = frameTimes.length > 1 ? ((frameTimes.length - 1) * 1000) / (now - frameTimes[0]) : NaN;
+  const span = now - frameTimes[0]; // [ms]; under 0.5 s of frames the rate is noise
+  const fps = span >= 500 ? ((frameTimes.length - 1) * 1000) / span : NaN;
   store.set({ streamFps: fps, latencyMs: (Date.now() / 1000 - frame.tCapture) * 1000, lastSeq: frame.seq });
   if (decoding) nextBlob = frame.jpeg;
   else decode(frame.jpeg);
@@ -119,9 +120,10 @@ function onJson(msg) {
     view.dirty = true;
   } else if (msg.op === "telemetry") {
     onTelemetry(msg);
+  } else if (msg.op === "lease") {
+    setState({ lease: { holder: msg.holder, since: msg.since } }); // pushed on every change
   } else if (msg.op === "event") {
     log.add([msg]);
-    if (msg.kind === "lease_takeover" || String(msg.data?.action || "").startsWith("lease")) store.refresh();
   }
 }
 
@@ -143,7 +145,8 @@ connectLive({
   onJson,
   onFrame,
 });
-setInterval(() => store.get().conn === "open" && store.refresh(), 2000);
+// Fallback only: lease and state changes are pushed over /ws; this catches anything missed.
+setInterval(() => store.get().conn === "open" && store.refresh(), 15000);
 
 // -- rendering -----------------------------------------------------------------------------
 
@@ -216,6 +219,7 @@ function route() {
     $("nav-runs").setAttribute("aria-current", "page");
     runs.show(id ? Number(id) : null);
   } else {
+    runs.hide();
     $("nav-live").setAttribute("aria-current", "page");
     view.resize();
   }

@@ -1,27 +1,35 @@
-// Runs page (#/runs, #/runs/ID): history, run details, telemetry plots, CSV download and the
-// recorded video played in sync with the telemetry (plot cursor follows video.currentTime,
-// mapped to a frame seq through the segment's first_seq..last_seq range; a click on a plot
-// seeks the video).
+// Runs page (#/runs, #/runs/ID): history, run details, telemetry plots, CSV and video-segment
+// downloads, and the replay: the run's archived stream frames played as an image sequence in
+// sync with the telemetry (plot cursors and the values at the current frame follow it; a click
+// on a plot seeks).  The mp4v segments stay downloadable; Chromium cannot play mp4v.
 
-import { get } from "./api.js";
+import { ApiError, get } from "./api.js";
 import { makeChart } from "./charts.js";
 import { num, parseCsv } from "./csv.js";
+import { Replay, SPEEDS } from "./replay.js";
 import { toast } from "./toast.js";
 
 const $ = (id) => document.getElementById(id);
 const esc = (v) => String(v ?? "—").replace(/[&<>"]/g, (c) => `&#${c.charCodeAt(0)};`);
 const when = (t) => (t ? new Date(t * 1000).toLocaleString() : "—");
+const fmt = (v, d = 0) => (v === null || v === undefined || !Number.isFinite(v) ? "—" : v.toFixed(d));
 
 export class RunsPage {
   constructor(store) {
     this.store = store;
     this.charts = [];
+    this.replay = null;
     $("runs-refresh").addEventListener("click", () => this.list());
   }
 
   async show(runId) {
     await this.list(runId);
     if (runId) await this.detail(runId);
+  }
+
+  /** Leaving the page: stop the replay. */
+  hide() {
+    this.replay?.pause();
   }
 
   async list(selected) {
@@ -41,6 +49,7 @@ export class RunsPage {
     tr.dataset.runId = r.id;
     tr.tabIndex = 0;
     tr.setAttribute("aria-selected", String(Number(selected) === r.id));
+    tr.setAttribute("aria-label", `Run ${r.id}, ${r.status}`);
     const dur = r.ended_at ? `${(r.ended_at - r.started_at).toFixed(1)} s` : "running";
     tr.innerHTML = `<td>${r.id}</td><td>${esc(when(r.started_at))}</td><td>${dur}</td>`
       + `<td class="status-${esc(r.status)}" title="${esc(r.reason)}">${esc(r.status)}</td>`
@@ -53,145 +62,150 @@ export class RunsPage {
 
   async detail(runId) {
     const box = $("run-detail");
-    let run, csv, events, video;
+    let run, csv, events, video, frames;
     try {
-      [run, csv, events, video] = await Promise.all([
+      [run, csv, events, video, frames] = await Promise.all([
         get(`/api/runs/${runId}`),
         fetch(`/api/runs/${runId}/telemetry.csv`).then((r) => r.text()),
         get(`/api/runs/${runId}/events`),
         get(`/api/runs/${runId}/video`),
+        get(`/api/runs/${runId}/frames`).catch((err) => (err instanceof ApiError ? err : Promise.reject(err))),
       ]);
     } catch (err) {
       box.innerHTML = `<p class="muted">Run ${esc(runId)}: ${esc(err.detail || err.message)}</p>`;
       return;
     }
-    for (const c of this.charts) c.destroy();
+    this.replay?.destroy();
+    this.replay = null;
+    for (const c of this.charts) {
+      c.disconnect();
+      c.destroy();
+    }
     this.charts = [];
     this.rows = parseCsv(csv);
-    box.innerHTML = this.template(run, events, video);
-    this.setupVideo(box.querySelector("video"), video.segments);
+    this.um = await this.umPerPx();
+    const archive = frames instanceof ApiError ? null : frames;
+    box.innerHTML = this.template(run, events, video, archive, frames);
+    this.series();
     this.plot(box.querySelector(".run-plots"));
+    this.setupReplay(run.id, archive);
   }
 
-  template(run, events, video) {
+  template(run, events, video, archive, framesAnswer) {
     const params = Object.entries(run.params || {})
       .map(([k, v]) => `<dt>${esc(k)}</dt><dd>${esc(v)}</dd>`).join("");
     const pts = (p) => (p || []).map(([x, y]) => `(${Math.round(x)}, ${Math.round(y)})`).join(" → ");
     const evs = events.slice(-200).map((e) => `<li data-severity="${esc(e.severity)}">`
       + `<span class="sev sev-${esc(e.severity)}">${esc(e.severity)}</span>${esc(e.kind)}: ${esc(e.message)}</li>`).join("");
-    const hasVideo = video.segments.length > 0;
+    const segs = video.segments.filter((s) => s.n_frames > 0).map((s) => `<li><a class="download"
+        href="${esc(s.url)}" download>Segment ${s.idx + 1}</a> frames ${s.first_seq}–${s.last_seq}
+        (${s.n_frames}, ${s.width}×${s.height} px, ${esc(s.url.split(".").pop())})</li>`).join("");
+    const n = Math.max(0, this.rows.length - 1);
+    const noFrames = archive && archive.count ? ""
+      : `<p class="muted" id="replay-missing">No replay frames: ${esc(archive ? "the archive is empty" : framesAnswer.detail)}.</p>`;
     return `<h2>Run ${run.id} <span class="status-${esc(run.status)}">${esc(run.status)}</span></h2>
       <div class="run-detail-grid">
         <div>
           <dl class="kv"><dt>Exit</dt><dd>${esc(run.status)}: ${esc(run.reason)}</dd>
             <dt>Started</dt><dd>${esc(when(run.started_at))}</dd><dt>Ended</dt><dd>${esc(when(run.ended_at))}</dd>
             <dt>Operator</dt><dd>${esc(run.operator)}</dd><dt>Software</dt><dd>${esc(run.software_version)}</dd>
-            <dt>Frames</dt><dd>${esc(run.n_telemetry)}</dd>
+            <dt>Frames</dt><dd>${esc(run.n_telemetry)}${archive?.count ? ` telemetry rows, ${archive.count} archived images` : ""}</dd>
             <dt>Targets</dt><dd>${esc(pts(run.targets))}</dd><dt>Waypoints</dt><dd>${esc(pts(run.waypoints) || "none")}</dd>
             ${params}</dl>
           <a class="download" id="csv-download" href="/api/runs/${run.id}/telemetry.csv"
              download="run_${run.id}_telemetry.csv">Download telemetry CSV</a>
+          <h3>Video segments (download)</h3>
+          ${segs ? `<ul class="segments" id="video-segments">${segs}</ul>`
+            : '<p class="muted">No video segment written (yet).</p>'}
         </div>
-        <div>
-          ${hasVideo ? `<video controls preload="metadata" aria-label="Recorded video of run ${run.id}"></video>
-            <input type="range" id="video-scrub" min="0" max="${Math.max(0, this.rows.length - 1)}" value="0"
-                   step="1" aria-label="Replay position (telemetry row)">
-            <p class="muted" id="video-pos" aria-live="off">frame —</p>` : '<p class="muted">No video recorded for this run.</p>'}
-        </div>
+        <section class="replay" aria-label="Replay of run ${run.id}">
+          <div class="replay-frame">
+            <img id="replay-img" alt="Recorded frame of run ${run.id} at the replay position">
+            ${noFrames}
+          </div>
+          <div class="replay-controls" role="group" aria-label="Replay controls">
+            <button type="button" id="replay-play" aria-pressed="false" aria-label="Play replay">▶ Play</button>
+            <label for="replay-speed" class="sr-only">Replay speed</label>
+            <select id="replay-speed" title="Replay speed">
+              ${SPEEDS.map((s) => `<option value="${s}"${s === 1 ? " selected" : ""}>${s}×</option>`).join("")}
+            </select>
+            <input type="range" id="replay-scrub" min="0" max="${n}" value="0" step="1"
+                   aria-label="Replay position (telemetry row)">
+          </div>
+          <p class="muted replay-time" id="replay-time" aria-live="off">—</p>
+          <dl class="kv replay-now" id="replay-now" aria-label="Telemetry at the replay position"></dl>
+        </section>
       </div>
       <div class="run-plots"></div>
       <h2>Events</h2><ol class="event-log run-events">${evs}</ol>`;
   }
 
-  setupVideo(video, segments) {
-    this.video = video;
-    this.segments = segments.filter((s) => s.n_frames > 0);
-    this.segIdx = 0;
-    if (!video) return;
-    if (!this.segments.length) {
-      this.video = null;
-      video.hidden = true;
-      $("video-pos").textContent = "The video is still being written: reopen this run in a moment.";
-      return;
-    }
-    segments = this.segments;
-    video.src = segments[0].url;
-    video.addEventListener("ended", () => {
-      if (this.segIdx + 1 < segments.length) {
-        this.segIdx += 1;
-        video.src = segments[this.segIdx].url;
-        video.play().catch(() => {});
-      }
-    });
-    video.addEventListener("error", () => {
-      $("video-pos").textContent = "This browser cannot play the recorded video "
-        + "(the server records mp4v by default; PARKOUR_VIDEO_CODEC=vp80 records WebM).";
-    });
-    const follow = () => {
-      this.syncCursor();
-      if (!video.paused && !video.ended) requestAnimationFrame(follow);
-    };
-    video.addEventListener("play", follow);
-    video.addEventListener("seeked", () => this.syncCursor());
-    $("video-scrub").addEventListener("input", (e) => this.seekTo(Number(e.target.value)));
-    video.addEventListener("timeupdate", () => this.syncCursor());
-  }
-
-  /** Frame seq shown by the video now: linear in the segment's seq range. */
-  currentSeq() {
-    const seg = this.segments[this.segIdx];
-    const frames = Math.max(1, seg.n_frames - 1);
-    const i = Math.min(frames, Math.max(0, Math.round(this.video.currentTime * seg.fps)));
-    return seg.first_seq + ((seg.last_seq - seg.first_seq) * i) / frames;
-  }
-
-  syncCursor() {
-    if (!this.video || !this.rows?.length) return;
-    const seq = this.currentSeq();
-    const idx = nearestIndex(this.seqs, seq);
-    const t = this.times[idx];
-    this.video.dataset.seq = String(Math.round(seq));
-    const scrub = $("video-scrub");
-    if (scrub && document.activeElement !== scrub) scrub.value = String(idx);
-    $("video-pos").textContent = `frame ${Math.round(seq)} · t ${(t - this.times[0]).toFixed(2)} s`;
-    for (const c of this.charts) {
-      c.setCursor({ left: c.valToPos(t - this.times[0], "x"), top: 10 });
-      c.root.dataset.cursorSeq = String(this.seqs[idx]);
-    }
-  }
-
-  seekTo(idx) {
-    if (!this.video || !this.segments.length) return;
-    const seq = this.seqs[idx];
-    const k = Math.max(0, this.segments.findIndex((s) => seq >= s.first_seq && seq <= s.last_seq));
-    const seg = this.segments[k];
-    const frac = (seq - seg.first_seq) / Math.max(1, seg.last_seq - seg.first_seq);
-    const seek = () => (this.video.currentTime = (frac * Math.max(0, seg.n_frames - 1)) / seg.fps);
-    if (k !== this.segIdx) {
-      this.segIdx = k;
-      this.video.src = seg.url;
-      this.video.addEventListener("loadedmetadata", seek, { once: true });
-    } else seek();
-  }
-
-  plot(box) {
+  series() {
     const rows = this.rows;
-    const um = this.store.get().info?.um_per_px ?? 1;
+    const um = this.um;
     this.seqs = rows.map((r) => num(r.seq));
     this.times = rows.map((r) => num(r.t_capture));
     this.rel = this.times.map((t) => t - this.times[0]);
-    const distance = rows.map((r) => (num(r.distance) === null ? null : num(r.distance) * um));
-    const speed = rows.map((r, i) => speedAt(rows, i, um));
-    const fps = rows.map((r) => num(r.fps));
-    const specs = [["Distance to target [µm]", [distance]], ["Speed [µm/s]", [speed]], ["Loop rate [fps]", [fps]]];
-    for (const [title, cols] of specs) {
+    this.distance = rows.map((r) => (num(r.distance) === null ? null : num(r.distance) * um));
+    this.speed = rows.map((r, i) => speedAt(rows, i, um));
+    this.fps = rows.map((r) => num(r.fps));
+  }
+
+  /** µm per frame px: from serverInfo, else /api/state (a page opened straight on a run). */
+  async umPerPx() {
+    const s = this.store.get();
+    const known = s.info?.um_per_px ?? s.umPerPx;
+    if (Number.isFinite(known)) return known;
+    try {
+      return (await get("/api/state")).um_per_px ?? 1;
+    } catch {
+      return 1;
+    }
+  }
+
+  setupReplay(runId, archive) {
+    const els = { img: $("replay-img"), play: $("replay-play"), speed: $("replay-speed"),
+      scrub: $("replay-scrub"), time: $("replay-time") };
+    if (!archive?.count) els.img.hidden = true;
+    this.replay = new Replay({ runId, seqs: this.seqs, rel: this.rel, manifest: archive, els,
+      onPosition: (i) => this.syncTo(i) });
+  }
+
+  /** Plot cursors and the "at this frame" values follow the replay position (row i). */
+  syncTo(i) {
+    const row = this.rows[i];
+    for (const c of this.charts) {
+      c.setCursor({ left: c.valToPos(this.rel[i], "x"), top: 10 });
+      c.root.dataset.cursorSeq = String(this.seqs[i]);
+    }
+    const kv = [
+      ["Run time", `${fmt(this.rel[i], 2)} s`],
+      ["Frame", row.seq],
+      ["Robot", row["robot.x"] ? `${fmt(num(row["robot.x"]))}, ${fmt(num(row["robot.y"]))} px` : "lost"],
+      ["Distance", `${fmt(this.distance[i])} µm`],
+      ["Speed", `${fmt(this.speed[i])} µm/s`],
+      ["Mode", [row.mode, row.case].filter(Boolean).join(" / ") || "—"],
+      ["Loop", `${fmt(this.fps[i], 1)} fps`],
+    ];
+    const dl = $("replay-now");
+    dl.innerHTML = kv.map(([k, v]) => `<dt>${k}</dt><dd data-key="${k}">${esc(v)}</dd>`).join("");
+  }
+
+  plot(box) {
+    const specs = [["Distance to target [µm]", this.distance], ["Speed [µm/s]", this.speed],
+      ["Loop rate [fps]", this.fps]];
+    for (const [title, col] of specs) {
       const div = document.createElement("div");
       div.className = "plot";
       div.style.height = "170px";
       box.append(div);
       const chart = makeChart(div, `${title} vs run time [s]`, [title.split(" [")[0]], { time: false });
-      chart.setData([this.rel, ...cols]);
-      chart.over.addEventListener("click", () => chart.cursor.idx != null && this.seekTo(chart.cursor.idx));
+      chart.setData([this.rel, col]);
+      chart.over.addEventListener("click", () => {
+        if (chart.cursor.idx == null || !this.replay) return;
+        this.replay.pause();
+        this.replay.seekIndex(chart.cursor.idx);
+      });
       this.charts.push(chart);
     }
   }

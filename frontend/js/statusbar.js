@@ -46,7 +46,7 @@ export function renderNow(s) {
   const rows = [
     ["Robot", robot],
     ["Mode", [t.mode, t.case].filter(Boolean).join(" / ") || "—"],
-    ["Target", t.target_index !== undefined ? `#${t.target_index + 1}` : "—"],
+    ["Target", Number.isInteger(t.target_index) ? `#${t.target_index + 1}` : "—"],
     ["Distance", Number.isFinite(t.distance) ? `${fmt(t.distance * um, 0)} µm` : "—"],
     ["Speed", Number.isFinite(s.speedUm) ? `${fmt(s.speedUm, 0)} µm/s` : "—"],
     ["Obstacles", t.n_obstacles ?? "—"],

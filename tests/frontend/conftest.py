@@ -28,9 +28,9 @@ CHROMIUM_ARGS = [
 TOKEN = "browser-test-token"
 ARTIFACTS = REPO_ROOT / "test-artifacts"
 VENDOR = REPO_ROOT / "frontend" / "vendor" / "uPlot.iife.min.js"
-# The oracle test pipeline (straight roll to the target on the real sim world) keeps runs
-# short and deterministic; PARKOUR_TEST_PIPELINE selects another one (e.g. the product's).
-PIPELINE = os.environ.get("PARKOUR_TEST_PIPELINE", "tests.frontend.pipeline:build_pipeline")
+# The product pipeline (perception → AGP → escape) by default; the tests choose their click
+# points from the server's own state and telemetry, so PARKOUR_TEST_PIPELINE may name another.
+PIPELINE = os.environ.get("PARKOUR_TEST_PIPELINE", "backend.pipeline:build_pipeline")
 
 
 def free_port() -> int:
@@ -51,7 +51,6 @@ class Server:
             "PYTHONPATH": str(REPO_ROOT),
             "PARKOUR_PIPELINE": PIPELINE,
             "PARKOUR_TOKEN": TOKEN,
-            "PARKOUR_VIDEO_CODEC": "vp80",  # WebM plays in Chromium; mp4v does not
             "PARKOUR_STREAM_MAX_WIDTH": "512",
             "PARKOUR_TELEMETRY_BATCH_ROWS": "10",
         }
@@ -93,7 +92,7 @@ class Server:
                 self.proc.wait(5)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     assert VENDOR.is_file(), "run frontend/build.sh (make does) to vendor uPlot first"
     srv = Server(tmp_path_factory.mktemp("dashboard"))
@@ -101,14 +100,14 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     srv.stop()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def playwright() -> Iterator[Playwright]:
     assert Path(CHROMIUM).is_file(), "apt-get install -y chromium (make test does)"
     with sync_playwright() as pw:
         yield pw
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def browser(playwright: Playwright) -> Iterator[Browser]:
     b = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
     yield b

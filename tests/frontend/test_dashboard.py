@@ -1,7 +1,9 @@
 """The dashboard in Debian's Chromium against a real ``parkour serve`` on the sim rig.
 
-One server and one browser per module; every test opens its own context (its own tab
-identity), so taking control is an explicit lease takeover each time.
+One server and one browser per session (the product pipeline unless PARKOUR_TEST_PIPELINE
+says otherwise); every test opens its own context (its own tab identity), so taking control
+is an explicit lease takeover each time.  Click points come from the server's state and
+telemetry, never from what a particular pipeline happens to detect.
 """
 
 from __future__ import annotations
@@ -78,9 +80,16 @@ def test_zoom_keeps_clicks_exact(page: tuple[Page, Console], server: Server) -> 
     expect(pg.locator(".toast").last).to_have_text("Start rejected: select the robot first")
     pg.click("#zoom-fit")
     dash.mode("r")
-    dash.click_frame(1500, 1500)  # far from the robot: the server's 422 reason is shown
-    expect(pg.locator(".toast").last).to_contain_text("Rejected: no robot near (1500, 1500)")
+    dash.click_frame(2100, 1000)  # in the margin right of the frame: the server's 422 reason
+    expect(pg.locator(".toast").last).to_contain_text(
+        "Rejected: (2100, 1000) is outside the 2000×2000 px frame"
+    )
     assert server.state()["robot"] is None
+    pg.fill("#p-alpha", "0.5")  # below the bound: the field reverts and the reason shows
+    pg.press("#p-alpha", "Enter")
+    pg.locator("#live-canvas").focus()
+    expect(pg.locator(".toast").last).to_contain_text("greater than or equal to 1")
+    expect(pg.locator("#p-alpha")).to_have_value(f"{server.state()['params']['alpha']:g}")
     pg.click("#targets-clear")
     wait_for(lambda: server.state()["targets"] == [], what="targets cleared")
     pg.click("#zoom-fit")
@@ -93,8 +102,7 @@ def test_inflate_a_clicked_cell_by_wheel_and_slider_then_remove(
     pg, _ = page
     dash = Dash(pg, server).open()
     dash.take_control()
-    cells = pg.evaluate("parkour.store.get().telemetry.obstacles.filter(o => o.static)")
-    cell = min(cells, key=lambda o: math.dist(o["center"], (1000, 1000)))  # a static cell
+    cell = _still_obstacle(pg)
     key = str(cell["id"])
     dash.mode("i")
     dash.click_frame(*cell["center"])
@@ -118,12 +126,12 @@ def test_select_robot_set_target_start_reaches_target_and_csv_downloads(
     page: tuple[Page, Console], server: Server
 ) -> None:
     pg, _ = page
+    server.restart()  # a fresh sim world: idle cells nudge the undriven robot off its start
     dash = Dash(pg, server).open()
     dash.take_control()
     dash.mode("r")
     dash.click_frame(*START)
-    robot = wait_for(lambda: server.state()["robot"], what="robot selected on the server")
-    assert math.dist(robot, START) < 80
+    robot = wait_for(lambda: _robot_near(server, START), what="robot selected on the server")
     dash.mode("t")
     goal = (robot[0] + 300.0, robot[1] + 200.0)
     dash.click_frame(*goal)
@@ -137,7 +145,8 @@ def test_select_robot_set_target_start_reaches_target_and_csv_downloads(
     shot(pg, "05-running")
     run = wait_for(lambda: _last_run(server, "success"), 30, "the run to reach its target")
     shot(pg, "06-run-complete")
-    expect(pg.locator("#event-log li[data-kind='run_complete']")).to_have_count(1)
+    ended = pg.locator("#event-log li[data-kind='run_complete']").last  # the runner's own
+    expect(ended).to_contain_text(f"run {run['id']} ended: success")
 
     pg.click("#nav-runs")
     row = pg.locator(f"#runs-table tbody tr[data-run-id='{run['id']}']")
@@ -156,8 +165,6 @@ def test_select_robot_set_target_start_reaches_target_and_csv_downloads(
     final = (float(rows[-1]["robot.x"]), float(rows[-1]["robot.y"]))
     assert math.dist(final, goal) <= server.state()["params"]["arrival_radius"] + 15
     expect(pg.locator(".run-plots .plot")).to_have_count(3)
-    _check_video_sync(pg, server, run["id"])
-    shot(pg, "07-run-detail")
 
 
 def _last_run(server: Server, status: str) -> dict[str, Any] | None:
@@ -165,25 +172,19 @@ def _last_run(server: Server, status: str) -> dict[str, Any] | None:
     return dict(runs[0]) if runs and runs[0]["status"] == status else None
 
 
-def _check_video_sync(pg: Page, server: Server, run_id: int) -> None:
-    """Once the recorder has closed the segment, the plot cursor follows the video."""
+def _robot_near(server: Server, point: tuple[float, float], tol: float = 80) -> Any:
+    robot = server.state()["robot"]
+    return robot if robot is not None and math.dist(robot, point) < tol else None
 
-    def closed() -> bool:
-        segs = server.http.get(f"/api/runs/{run_id}/video").json()["segments"]
-        return bool(segs) and segs[0]["n_frames"] > 0
 
-    wait_for(closed, 40, "the video segment to be written")
-    pg.reload()
-    video = pg.locator(".run-detail video")
-    expect(video).to_be_visible()
-    wait_for(lambda: video.evaluate("v => v.readyState >= 1"), 10, "video metadata")
-    seg = server.http.get(f"/api/runs/{run_id}/video").json()["segments"][0]
-    video.evaluate(f"v => {{ v.currentTime = {seg['n_frames'] / seg['fps'] / 2}; }}")
-    mid = (seg["first_seq"] + seg["last_seq"]) / 2
-    span = seg["last_seq"] - seg["first_seq"]
-    cursor = pg.locator(".run-plots .uplot").first
-    wait_for(lambda: cursor.get_attribute("data-cursor-seq"), 10, "plot cursor from the video")
-    assert abs(int(cursor.get_attribute("data-cursor-seq") or -1) - mid) <= max(3, span * 0.2)
+def _still_obstacle(pg: Page) -> dict[str, Any]:
+    """The obstacle that moved least over 0.4 s of live telemetry (whatever the pipeline)."""
+    query = "(parkour.store.get().telemetry || {}).obstacles || []"
+    before = {o["id"]: o for o in wait_for(lambda: pg.evaluate(query), what="obstacles", page=pg)}
+    pg.wait_for_timeout(400)
+    after = [o for o in pg.evaluate(query) if o["id"] in before]
+    assert after, "no obstacle kept its id over 0.4 s"
+    return dict(min(after, key=lambda o: math.dist(o["center"], before[o["id"]]["center"])))
 
 
 def test_estop_stops_the_run_and_zeroes_the_coils(

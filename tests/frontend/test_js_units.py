@@ -1,5 +1,5 @@
-"""The dashboard's pure ES modules (view transform, frame header, CSV, backoff) under
-``node --test``; the same files the browser loads, no bundler."""
+"""The dashboard's pure ES modules (view transform, frame header, CSV, backoff, replay
+timeline) under ``node --test``; the same files the browser loads, no bundler."""
 
 from __future__ import annotations
 
@@ -20,4 +20,4 @@ def test_js_modules_pass_their_node_unit_tests() -> None:
         timeout=60,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "# fail 0" in proc.stdout and "# pass 8" in proc.stdout
+    assert "# fail 0" in proc.stdout and "# pass 10" in proc.stdout

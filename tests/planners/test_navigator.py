@@ -80,7 +80,7 @@ def test_sequential_targets_then_arrived() -> None:
     assert d.heading is not None and abs(d.heading - math.atan2(100.0, 10.0)) < 1e-9
     done = nav.step(obs((100.0, 95.0)))
     assert done.mode is Mode.ARRIVED and done.heading is None and nav.finished
-    assert any(k == "run_complete" for k, _ in done.events)
+    assert any(k == "targets_complete" for k, _ in done.events)
 
 
 def test_loop_targets_wraps_around() -> None:

@@ -4,6 +4,7 @@ import test from "node:test";
 
 import { parseCsv } from "../../../frontend/js/csv.js";
 import { MAX_ZOOM, ViewTransform } from "../../../frontend/js/geometry.js";
+import { frameSeqFor, indexAtOrBefore } from "../../../frontend/js/replay.js";
 import { nearestIndex } from "../../../frontend/js/runs.js";
 import { backoffDelay, FRAME_HEADER_BYTES, parseFrame } from "../../../frontend/js/ws.js";
 import { obstaclesOf, robotOf } from "../../../frontend/js/overlay.js";
@@ -84,4 +85,18 @@ test("robot and obstacles are read from either telemetry layout", () => {
   assert.equal(robotOf({ x: null, y: null }), null);
   assert.deepEqual(obstaclesOf({ obstacles: [{ id: 7, center: [5, 6], radius: 9 }, { id: 8, x: 1, y: 2, r: 3 }] }),
     [{ id: 7, x: 5, y: 6, r: 9 }, { id: 8, x: 1, y: 2, r: 3 }]);
+});
+
+test("indexAtOrBefore picks the last row at or before a replay time", () => {
+  const rel = [0, 0.04, 0.08, 0.2, 0.24];
+  assert.deepEqual([-1, 0, 0.039, 0.04, 0.19, 0.2, 9].map((t) => indexAtOrBefore(rel, t)),
+    [0, 0, 0, 1, 2, 3, 4]);
+  assert.equal(indexAtOrBefore([], 1), -1);
+});
+
+test("frameSeqFor clamps telemetry seqs into the archived range", () => {
+  const m = { count: 5, first_seq: 12, last_seq: 40 };
+  assert.deepEqual([3, 12, 20, 40, 99].map((s) => frameSeqFor(s, m)), [12, 12, 20, 40, 40]);
+  assert.equal(frameSeqFor(20, null), null);
+  assert.equal(frameSeqFor(20, { count: 0 }), null);
 });

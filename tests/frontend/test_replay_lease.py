@@ -1,0 +1,121 @@
+"""Run replay from the frame archive (play, speed, scrubber, plot cursor, values at the frame)
+and lease changes pushed to another browser over ``/ws``, in Debian's Chromium."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from typing import Any
+
+import pytest
+from playwright.sync_api import Browser, Page, WebSocket, expect
+
+from tests.frontend.conftest import TOKEN, Console, Server, shot
+from tests.frontend.dash import Dash, wait_for
+
+pytestmark = pytest.mark.browser
+START = (60.0, 60.0)  # the dense scene's robot start [px]
+REST = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "rest-setup"}
+
+
+def a_recorded_run(server: Server) -> dict[str, Any]:
+    """The newest ended run with ≥ 20 archived frames, else a 2.5 s run made over REST."""
+    for run in server.http.get("/api/runs").json():
+        frames = server.http.get(f"/api/runs/{run['id']}/frames")
+        if run["status"] != "running" and frames.is_success and frames.json()["count"] >= 20:
+            return dict(run)
+    server.restart()  # a fresh sim world: the robot is back at START
+    http = server.http
+    assert http.post("/api/lease", json={"takeover": True}, headers=REST).is_success
+    http.post("/api/estop/clear", headers=REST)
+    assert http.post("/api/robot", json={"x": START[0], "y": START[1]}, headers=REST).is_success
+    http.delete("/api/targets", headers=REST)
+    assert http.post("/api/targets", json={"x": 1800, "y": 1800}, headers=REST).is_success
+    run_id = http.post("/api/runs", json={}, headers=REST).json()["run_id"]
+    wait_for(lambda: server.state()["seq"] > 0 and _n_frames(server, run_id) >= 60, 20, "frames")
+    http.post("/api/runs/current/stop", headers=REST)
+    wait_for(lambda: http.get(f"/api/runs/{run_id}").json()["status"] != "running", 10)
+    return dict(http.get(f"/api/runs/{run_id}").json())
+
+
+def _n_frames(server: Server, run_id: int) -> int:
+    r = server.http.get(f"/api/runs/{run_id}/frames")
+    return int(r.json()["count"]) if r.is_success else 0
+
+
+def test_replay_plays_frames_in_sync_with_the_plots(
+    page: tuple[Page, Console], server: Server
+) -> None:
+    pg, console = page
+    run = a_recorded_run(server)
+    manifest = server.http.get(f"/api/runs/{run['id']}/frames").json()
+    segments = f"/api/runs/{run['id']}/video"  # the mp4v segments stay downloadable
+    wait_for(lambda: any(s["n_frames"] for s in server.http.get(segments).json()["segments"]))
+    pg.goto(f"{server.url}/#/runs/{run['id']}")
+    img = pg.locator("#replay-img")
+    scrub = pg.locator("#replay-scrub")
+    first = wait_for(lambda: img.get_attribute("data-seq"), 10, "the first frame", pg)
+    assert int(first) == manifest["first_seq"]
+    assert img.evaluate("i => i.naturalWidth") == manifest["width"]
+    expect(pg.locator("#video-segments a").first).to_have_attribute("href", re.compile(r"\.mp4$"))
+    cursor = pg.locator(".run-plots .uplot").first
+
+    pg.select_option("#replay-speed", "4")
+    pg.click("#replay-play")
+    expect(pg.locator("#replay-play")).to_have_attribute("aria-pressed", "true")
+    wait_for(lambda: int(scrub.input_value()) > 10, 10, "the scrubber to move", pg)
+    pg.click("#replay-play")  # pause
+    expect(pg.locator("#replay-play")).to_have_text("▶ Play")
+    shown = int(wait_for(lambda: img.get_attribute("data-seq"), 5, "a frame", pg))
+    assert shown > int(first)
+    row = int(scrub.input_value())
+    seq_at_row = int(pg.locator("#replay-now dd[data-key='Frame']").inner_text())
+    wait_for(lambda: cursor.get_attribute("data-cursor-seq") == str(seq_at_row), 5, "cursor", pg)
+    wait_for(lambda: int(img.get_attribute("data-seq") or -1) <= seq_at_row, 5, "frame ≤ row", pg)
+    assert seq_at_row - int(img.get_attribute("data-seq") or -1) < 10  # the nearest earlier one
+
+    n = int(scrub.get_attribute("max") or 0)
+    scrub.fill(str(n // 2))  # scrub back to the middle: image, cursor and values follow
+    mid_seq = int(pg.locator("#replay-now dd[data-key='Frame']").inner_text())
+    assert n // 2 < row or mid_seq != seq_at_row
+    wait_for(lambda: cursor.get_attribute("data-cursor-seq") == str(mid_seq), 5, "cursor", pg)
+    wait_for(lambda: img.get_attribute("data-seq") not in (None, str(shown)), 5, "new image", pg)
+    a = server.http.get(f"/api/runs/{run['id']}/frames/{first}.jpg").content
+    b = server.http.get(f"/api/runs/{run['id']}/frames/{img.get_attribute('data-seq')}.jpg")
+    assert b.content != a  # the image really changed, not only its label
+    expect(pg.locator("#replay-now dd[data-key='Distance']")).to_contain_text("µm")
+    shot(pg, "11-replay")
+    assert console.errors == []
+
+
+def _lease_messages(ws: WebSocket, into: list[dict[str, Any]]) -> None:
+    def on_frame(payload: str | bytes) -> None:
+        if isinstance(payload, str) and (msg := json.loads(payload)).get("op") == "lease":
+            into.append(msg)
+
+    ws.on("framereceived", on_frame)
+
+
+def test_lease_changes_reach_another_browser_at_once(
+    page: tuple[Page, Console], server: Server, browser: Browser
+) -> None:
+    pg, _ = page
+    viewer_ctx = browser.new_context(viewport={"width": 1280, "height": 800})
+    try:
+        vpg = viewer_ctx.new_page()
+        pushed: list[dict[str, Any]] = []
+        vpg.on("websocket", lambda ws: _lease_messages(ws, pushed))
+        Dash(vpg, server).open()
+        operator = Dash(pg, server).open()
+        operator.take_control()
+        holder = server.state()["lease"]["holder"]
+        # well inside the 15 s fallback poll: only the /ws push can be this quick
+        expect(vpg.locator("#st-lease")).to_have_text(f"lease {holder}", timeout=3000)
+        assert pushed[-1]["holder"] == holder and math.isfinite(pushed[-1]["since"])
+        pg.click("#lease-release")
+        expect(vpg.locator("#st-lease")).to_have_text("lease free", timeout=3000)
+        expect(pg.locator("#access-mode")).to_have_text("read-only")
+        assert pushed[-1]["holder"] is None
+    finally:
+        viewer_ctx.close()
