@@ -1,6 +1,7 @@
 """``parkour bench loop``: per-frame loop latency of the service with WebSocket clients.
 
-For each frame size a simulated dense scene (paper Fig. 4A obstacle density) is served by the
+For each frame size a simulated dense scene at the paper's Fig. 4A obstacle density (50 dynamic
++ 5 static obstacles per 2000² px, so the count scales with the frame area) is served by the
 real app (uvicorn on 127.0.0.1, random port) with ``--clients`` WebSocket viewers.  A run
 drives the robot toward the scene's goal; we report, per frame, the pipeline time
 (perception → plan → escape → command) and the whole cycle (pipeline + coils + store +
@@ -53,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"pipeline {settings.pipeline}, {args.clients} WebSocket clients")
         for r in results:
             print(
-                f"{r['width']}×{r['height']}: {r['frames']} frames, pipeline p50 "
+                f"{r['width']}×{r['height']} ({r['obstacles']} obstacles): {r['frames']} frames, "
+                f"pipeline p50 "
                 f"{r['pipeline_p50_ms']:.2f} / p99 {r['pipeline_p99_ms']:.2f} ms, cycle p50 "
                 f"{r['cycle_p50_ms']:.2f} / p99 {r['cycle_p99_ms']:.2f} ms, loop "
                 f"{r['fps']:.1f} fps; JPEG {r['encoded']} encoded, {r['encoder_dropped']} "
@@ -69,9 +71,14 @@ def _bench_size(settings: Any, size: tuple[int, int], seconds: float, clients: i
 
     from backend.api import create_app
     from backend.rig import build_sim_rig
-    from hardware.sim.scenes import dense_field
+    from hardware.sim.scenes import open_field
 
-    world = dense_field(settings.sim_seed, size=size).world
+    area = size[0] * size[1] / 2000.0**2  # Fig. 4A: 50 + 5 obstacles in 2000² px
+    n_dynamic, n_static = round(50 * area), max(1, round(5 * area))
+    world = open_field(
+        settings.sim_seed, name="dense-fixed-target", size=size, n_dynamic=n_dynamic,
+        n_static=n_static,
+    ).world  # fmt: skip
     start = [float(v) for v in world.robot.pos]
     goal = [float(v) for v in world.targets[0].pos]
     app = create_app(settings, build_sim_rig(settings, world))
@@ -100,6 +107,7 @@ def _bench_size(settings: Any, size: tuple[int, int], seconds: float, clients: i
     return {
         "width": size[0],
         "height": size[1],
+        "obstacles": n_dynamic + n_static,
         "frames": int(len(rows)),
         "pipeline_p50_ms": float(np.percentile(pipe, 50)),
         "pipeline_p99_ms": float(np.percentile(pipe, 99)),
