@@ -24,16 +24,17 @@ class AlphaBeta:
         """Predicted position ``frames`` ahead [px] (the state is not changed)."""
         return self.x + self.v * frames
 
-    def coast(self) -> None:
-        """Advance one frame without a measurement."""
-        self.x = self.x + self.v
+    def coast(self, frames: int = 1) -> None:
+        """Advance ``frames`` without a measurement."""
+        self.x = self.x + self.v * frames
 
-    def update(self, z: tuple[float, float] | np.ndarray) -> None:
-        """One frame step with measurement ``z`` [px]."""
-        pred = self.x + self.v
+    def update(self, z: tuple[float, float] | np.ndarray, frames: int = 1) -> None:
+        """Step ``frames`` ahead (camera frames since the last call) and correct with the
+        measurement ``z`` [px]; the velocity stays in [px/frame] across dropped frames."""
+        pred = self.x + self.v * frames
         resid = np.asarray(z, dtype=np.float64) - pred
         self.x = pred + self.alpha * resid
-        self.v = self.v + self.beta * resid
+        self.v = self.v + self.beta * resid / frames
 
 
 class WindowVelocity:

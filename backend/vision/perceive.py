@@ -30,6 +30,10 @@ _NO_CELLS.flags.writeable = False
 _NO_GROUPS.flags.writeable = False
 
 
+#: Largest frame gap [frames] the trackers extrapolate over in one step (1 s at 25 fps).
+MAX_GAP = 25
+
+
 class Perceiver:
     """Stateful perception for one camera stream.
 
@@ -42,7 +46,8 @@ class Perceiver:
         self.robot = RobotTracker(self.config.robot)
         self.tracker = ObstacleTracker(self.config.track)
         self.inflation: dict[int, float] = {}
-        self._frame = -1
+        self._frame = -1  # camera frame index: advances by the seq gap (dropped frames count)
+        self._seq: int | None = None
         self._click: tuple[float, float] | None = None
 
     def select_robot(self, click: tuple[float, float]) -> None:
@@ -58,6 +63,13 @@ class Perceiver:
         self.clear_robot()
         self.tracker = ObstacleTracker(self.config.track)
         self._frame = -1
+        self._seq = None
+
+    def _gap(self, seq: int) -> int:
+        """Camera frames since the last processed one (1 on the first frame, or when the
+        sequence restarts); at most ``MAX_GAP``, so one long stall cannot fling a track."""
+        last, self._seq = self._seq, seq
+        return 1 if last is None or seq <= last else min(seq - last, MAX_GAP)
 
     def process(self, frame: Frame) -> Perception:
         """Perceive one frame.  Raises :class:`VisionError` for a bad image or failed click
@@ -70,7 +82,7 @@ class Perceiver:
         gray = _timed(timings, "gray", lambda: to_gray(image))
         sg = _timed(timings, "mask", lambda: foreground_mask(image, gray, seg))
         mask, scale = sg.mask, sg.scale
-        self._frame += 1
+        self._frame += self._gap(frame.seq)
         click, self._click = self._click, None
         t = time.perf_counter()
         if click is None:

@@ -1,9 +1,10 @@
 """Microrobot selection by click and frame-to-frame tracking.
 
 The operator's click takes the nearest blob within ``click_radius``.  Each frame the robot is
-searched in a window around the α–β prediction; a missing measurement makes the filter coast
-(re-acquired when the robot reappears), and after ``lost_after`` misses the state is ``LOST``
-(the loop's cue for coils-off).  When the selected robot is a Janus bead (dark half cap
+searched in a window around the α–β prediction (as many camera frames ahead as were dropped
+since the last processed one); a missing measurement makes the filter coast (re-acquired when
+the robot reappears), and after ``lost_after`` missed camera frames the state is ``LOST`` (the
+loop's cue for coils-off).  When the selected robot is a Janus bead (dark half cap
 beside a bright half, :mod:`backend.vision.robot_measure`), it is measured from its cap on
 the full-resolution gray window instead of the shared mask, so a touching or overlapping
 cell neither merges with it nor biases its centre; re-acquisition then also needs a
@@ -13,6 +14,7 @@ obstacle mask, so it is never reported as an obstacle.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -62,6 +64,7 @@ class RobotTracker:
         self.missed = 0
         self._measured = False
         self._janus: JanusModel | None = None  # learned cap appearance (Janus beads only)
+        self._last_frame = 0  # frame index of the last select/update
 
     @property
     def state(self) -> RobotState:
@@ -102,33 +105,39 @@ class RobotTracker:
         self._filter = AlphaBeta(comp.center, self.cfg.alpha, self.cfg.beta)
         self._window.clear()
         self._window.add(frame, comp.center)
+        self._last_frame = frame
         self.missed = 0
         self._measured = True
 
     def update(
         self, frame: int, gray: NDArray[np.uint8], mask: NDArray[np.uint8], scale: int
     ) -> None:
-        """Search the window around the prediction and update or coast the filter."""
+        """Search the window around the prediction and update or coast the filter.
+
+        ``frame`` is the camera frame index: after dropped frames the prediction looks as
+        many frames ahead and the gate widens with the gap."""
         if self._filter is None:
             return
-        pred = self._filter.predict()
+        gap = max(1, frame - self._last_frame)
+        self._last_frame = frame
+        pred = self._filter.predict(gap)
         lost = self.state is RobotState.LOST
-        half = self.cfg.gate * (2.0 if lost else 1.0) + 2.0 * max(self.radius, 4.0)
+        half = self.cfg.gate * (2.0 if lost else 1.0) * math.sqrt(gap) + 2.0 * max(self.radius, 4.0)
         if self._janus is not None:
             comp = self._measure_janus(gray, pred, half)
         else:
             comp = self._measure(gray, mask, scale, pred, half, reference=True)
         if comp is None:
             if not lost:  # coast while the loss is short; once lost, hold the last estimate
-                self._filter.coast()
-            self.missed += 1
+                self._filter.coast(gap)
+            self.missed += gap
             self._measured = False
             return
         if self.missed >= self.cfg.lost_after:  # re-acquired after a loss: restart the filter
             self._filter = AlphaBeta(comp.center, self.cfg.alpha, self.cfg.beta)
             self._window.clear()
         else:
-            self._filter.update(comp.center)
+            self._filter.update(comp.center, gap)
         self._window.add(frame, comp.center)
         self.missed = 0
         self._measured = True

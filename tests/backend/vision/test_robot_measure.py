@@ -99,3 +99,21 @@ def test_robot_tracked_while_a_cell_overlaps_it() -> None:
     assert overlapped >= 15
     vx, vy = r.window_velocity
     assert math.hypot(vx - ROBOT_V[0], vy - ROBOT_V[1]) < 0.3
+
+
+def test_dropped_frames_keep_velocity_per_camera_frame() -> None:
+    # a loop slower than the camera sees every 1st–6th frame: the trackers step by the
+    # sequence gap, so the robot stays tracked and its velocity stays in [px/frame]
+    base, renderer = _field()
+    perceiver = Perceiver(PerceptionConfig(robot=RobotConfig(radius=25.0)))
+    seqs = np.cumsum([0, 1, 3, 5, 2, 6, 4, 1, 6, 3, 5, 2, 4])
+    for k, t in enumerate(seqs):
+        snap = _snap(base, int(t))
+        if k == 0:
+            perceiver.select_robot((float(snap.robot_pos[0]), float(snap.robot_pos[1])))
+        r = perceiver.process(Frame(renderer.render(snap), snap.t, int(t))).robot
+        assert r.state is RobotState.TRACKING and r.measured, f"seq {t}"
+    assert r.velocity is not None and r.position is not None
+    assert math.hypot(*(np.subtract(r.velocity, ROBOT_V))) < 0.5
+    assert math.hypot(*(np.subtract(r.window_velocity, ROBOT_V))) < 0.3
+    assert math.hypot(*(np.subtract(r.position, snap.robot_pos))) < 3.0
