@@ -8,7 +8,8 @@
    locally shorter side (:func:`planners.taut.greedy_taut_path`); the shorter valid wins.
 
 Each stage is validated against every safety zone by exact segment–circle distance and
-kept only if it is valid and not longer, so the result is never longer than AGP's path.
+against the workspace bounds, and kept only if it is valid and not longer, so the result is
+never longer than AGP's path.
 Operator waypoints run leg by leg (planners.sequential).  Deterministic.
 """
 
@@ -19,7 +20,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from planners.agp import plan_agp
-from planners.geometry import CLEARANCE_TOL, insert_waypoints, polyline_length, segment_clearances
+from planners.geometry import (
+    CLEARANCE_TOL,
+    insert_waypoints,
+    polyline_length,
+    segment_clearances,
+    stays_in_bounds,
+)
 from planners.registry import PlannerOptions
 from planners.sequential import plan_through_via
 from planners.taut import greedy_taut_path, shortcut, taut_path
@@ -38,8 +45,9 @@ def plan_agp_refined(problem: Problem, *, alpha: float = 6.0, spacing: float = 1
 
 
 def _valid(points: FloatArray, problem: Problem) -> bool:
+    """Clear of every zone and inside the workspace (a taut arc may not leave the frame)."""
     clear = segment_clearances(points, problem.centers, problem.radii)
-    return bool(clear.min() >= -CLEARANCE_TOL)
+    return bool(clear.min() >= -CLEARANCE_TOL) and stays_in_bounds(points, problem)
 
 
 def _plan_leg(problem: Problem, alpha: float, spacing: float) -> Plan:

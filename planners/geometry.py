@@ -79,6 +79,24 @@ def path_is_valid(points: FloatArray, problem: Problem) -> bool:
     return path_clearance(points, problem.centers, problem.radii) >= -CLEARANCE_TOL
 
 
+#: How far a sampled arc's circumscribed polygon may bulge past the workspace border [px].
+BOUNDS_TOL = 0.5
+
+
+def stays_in_bounds(points: FloatArray, problem: Problem) -> bool:
+    """True if the polyline stays in the workspace [0, w] × [0, h] (± ``BOUNDS_TOL``).
+
+    The bounds bind only when S and E lie inside them (else the plane is the workspace).
+    """
+    box = problem.bounds
+    if box is None or len(points) == 0:
+        return True
+    ends = np.stack([problem.start, problem.goal])
+    if np.any((ends < 0.0) | (ends > box[None, :])):
+        return True
+    return bool(np.all((points >= -BOUNDS_TOL) & (points <= box[None, :] + BOUNDS_TOL)))
+
+
 def endpoint_status(problem: Problem) -> PlanStatus | None:
     """START_/GOAL_IN_COLLISION when an endpoint lies strictly inside a zone, else None."""
     ends = np.stack([problem.start, problem.goal])

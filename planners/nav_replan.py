@@ -9,6 +9,10 @@ The paper replans on every frame ("AGP updated the path every frame"), which is
 * the stretch the robot will cover next (``horizon`` [px] of path ahead) still clears every
   *current* safety zone, by the exact segment test.
 
+A failed plan (no path: the navigator holds) is kept for up to ``failed_hold`` frames, so a
+blocked scene is re-planned five times a second rather than on every frame; the robot holds
+meanwhile, exactly as a fresh failure would make it.
+
 A kept plan is trimmed to start at the robot.  This changes nothing a fresh plan would make
 unsafe in that horizon; it cuts the per-frame planning time (AGP's repair steps cost tens of
 ms on crowded frames) and it keeps the route from flickering between homotopy classes.
@@ -26,9 +30,11 @@ from planners.types import FloatArray, Plan
 
 @dataclass(frozen=True, slots=True)
 class ReplanPolicy:
-    """``replan_every`` [frames] (1 = every frame, as in the paper); slacks and horizon [px]."""
+    """``replan_every`` and ``failed_hold`` [frames] (1 = every frame, as in the paper);
+    slacks and horizon [px]."""
 
     replan_every: int = 10
+    failed_hold: int = 5
     horizon: float = 400.0
     track_slack: float = 30.0
     target_slack: float = 5.0
@@ -48,8 +54,7 @@ class PlanCache:
         self.age = 0
 
     def store(self, plan: Plan, goal: FloatArray, via_count: int) -> None:
-        ok = plan.ok and len(plan.waypoints) > 0
-        self.plan, self.goal, self.via_count, self.age = (plan if ok else None), goal, via_count, 0
+        self.plan, self.goal, self.via_count, self.age = plan, goal, via_count, 0
 
     def reuse(
         self,
@@ -66,6 +71,11 @@ class PlanCache:
             return None
         if via_count != self.via_count or np.linalg.norm(goal - self.goal) > p.target_slack:
             return None
+        if not plan.ok or len(plan.waypoints) == 0:  # still blocked: hold a while longer
+            if self.age + 1 >= p.failed_hold:
+                return None
+            self.age += 1
+            return plan
         w = plan.waypoints
         d = np.linalg.norm(w - robot[None, :], axis=1)
         j = int(np.argmin(d))

@@ -12,8 +12,9 @@ than the bulge is treated as closed).
 
 ``Plan.length`` is the polyline length of the waypoints; ``info["optimum"]`` is the exact
 graph optimum with true arcs [px] (the polyline exceeds it by ≈ r·Δθ²/12 per radian of arc).
-The workspace ``bounds`` are not enforced (the free space is the unbounded plane, as for
-AGP).  Deterministic: the same input gives bit-identical output.
+The workspace ``bounds`` are enforced when S and E lie inside them (the path stays in the
+frame, as AGP's does); otherwise the free space is the unbounded plane.  Deterministic: the
+same input gives bit-identical output.
 """
 
 from __future__ import annotations
@@ -149,7 +150,10 @@ def _shortest(
     """
     s, e = problem.start, problem.goal
     steps = arc_steps(radii, spacing)
-    graph = build_graph(s, e, centers, radii, steps)
+    box = problem.bounds
+    if box is not None and not (_inside(s, box) and _inside(e, box)):
+        box = None
+    graph = build_graph(s, e, centers, radii, steps, box)
     dist, pred = dijkstra(graph.matrix(), directed=False, indices=0, return_predecessors=True)
     optimum = float(dist[1])
     if not np.isfinite(optimum):
@@ -164,6 +168,10 @@ def _shortest(
         "graph_edges": len(graph.u),
     }
     return Candidate(len(radii), optimum, (graph.points[path], waypoints, info))
+
+
+def _inside(p: FloatArray, box: FloatArray) -> bool:
+    return bool(np.all((p >= 0.0) & (p <= box[:2])))
 
 
 def plan_optimal(problem: Problem, *, spacing: float = 10.0) -> Plan:

@@ -248,12 +248,17 @@ def build_graph(
     centers: FloatArray,
     radii: FloatArray,
     arc_step: FloatArray,
+    bounds: FloatArray | None = None,
 ) -> TangentGraph:
     """Tangent visibility graph for S→E among circles (``radii`` > 0).
 
     ``arc_step`` (N,) [rad] is the caller's polygon step per circle (:func:`arc_vertices`).
     An arc is kept when no other zone grown by the polygon's bulge touches it, or else when
-    the true arc is free and its sampled polygon is checked free exactly.
+    the true arc is free and its sampled polygon is checked free exactly.  With ``bounds``
+    (width, height) [px] the graph keeps only tangent points inside [0, w] × [0, h] and arcs
+    that stay inside (their sampled polygon may bulge past the border by the arc margin,
+    ≤ 0.03 px); straight edges then stay inside by convexity, and shortest paths in a convex
+    box never bend at its border, so the graph stays exact.
     """
     ca, ta, cb, tb = _candidates(start, goal, centers, radii)
     # Cheap cull: tangent points clearly inside another zone (angular intervals per circle).
@@ -262,6 +267,16 @@ def build_graph(
     ca, ta, cb, tb = ca[keep], ta[keep], cb[keep], tb[keep]
     pa = _endpoint_coords(ca, ta, start, goal, centers, radii)
     pb = _endpoint_coords(cb, tb, start, goal, centers, radii)
+    if bounds is not None:
+        inside = _in_box(pa, bounds) & _in_box(pb, bounds)
+        ca, ta, cb, tb, pa, pb = (
+            ca[inside],
+            ta[inside],
+            cb[inside],
+            tb[inside],
+            pa[inside],
+            pb[inside],
+        )
     free = segments_free(pa, pb, centers, radii)
     ca, ta, cb, tb, pa, pb = ca[free], ta[free], cb[free], tb[free], pa[free], pb[free]
     k = len(ca)
@@ -273,6 +288,8 @@ def build_graph(
     angle = np.mod(np.concatenate([[0.0, 0.0], ta, tb]), TWO_PI)
     au, av, aspan = _arcs(circle, angle)
     ok = _free_arcs(points, circle, angle, (au, av, aspan), centers, radii, arc_step)
+    if bounds is not None:
+        ok &= _arcs_in_box(centers, radii, circle[au], angle[au], aspan, bounds)
     au, av, aspan = au[ok], av[ok], aspan[ok]
     seg_len = np.linalg.norm(pb - pa, axis=1)
     return TangentGraph(
@@ -284,6 +301,31 @@ def build_graph(
         weight=np.concatenate([seg_len, radii[circle[au]] * aspan]),
         span=np.concatenate([np.zeros(k), aspan]),
     )
+
+
+def _in_box(points: FloatArray, bounds: FloatArray) -> NDArray[np.bool_]:
+    """Points inside [0, w] × [0, h] (boundary included)."""
+    return np.all((points >= 0.0) & (points <= bounds[None, :2]), axis=1)
+
+
+def _arcs_in_box(
+    centers: FloatArray,
+    reach: FloatArray,
+    circ: IntArray,
+    start: FloatArray,
+    span: FloatArray,
+    bounds: FloatArray,
+) -> NDArray[np.bool_]:
+    """Arcs (ccw from ``start`` by ``span`` on circle ``circ``) whose points at radius
+    ``reach`` [px] stay inside the box: only the axis extremes (θ = 0, π/2, π, 3π/2) can
+    leave it when both ends lie inside, so each is tested where the arc passes it."""
+    c, rho = centers[circ], reach[circ]
+    ok = np.ones(len(circ), dtype=bool)
+    for k, (axis, sign) in enumerate(((0, 1.0), (1, 1.0), (0, -1.0), (1, -1.0))):
+        passes = np.mod(k * np.pi / 2 - start, TWO_PI) <= span
+        extreme = c[:, axis] + sign * rho
+        ok &= ~passes | ((extreme >= 0.0) & (extreme <= bounds[axis]))
+    return ok
 
 
 def arc_margins(radii: FloatArray, steps: FloatArray) -> FloatArray:

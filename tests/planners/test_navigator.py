@@ -122,7 +122,19 @@ def test_hold_when_nothing_is_safe_and_event_once() -> None:
     assert first.mode is Mode.HOLD and first.heading is None and first.holding
     assert sum(k == "hold" for k, _ in first.events) == 1
     assert not any(k == "hold" for k, _ in second.events)
-    assert planner.calls == 2  # a failed plan is never reused
+    assert planner.calls == 1  # a failed plan holds for ReplanPolicy.failed_hold frames
+    for _ in range(8):
+        assert nav.step(obs((0.0, 0.0))).mode is Mode.HOLD
+    assert planner.calls == 2  # retried after 5 frames
+    nav.set_targets([(0.0, 500.0)])  # a new target is planned at once
+    nav.step(obs((0.0, 0.0)))
+    assert planner.calls == 3
+    every = FailingPlanner()
+    nav = Navigator(every, None, NavConfig(safety_filter=False, replan=ReplanPolicy(1)))
+    nav.set_targets([(500.0, 0.0)])
+    for _ in range(3):
+        nav.step(obs((0.0, 0.0)))
+    assert every.calls == 3  # the paper's every-frame replanning retries every frame
 
 
 def test_agp_only_replans_out_of_a_containing_zone() -> None:

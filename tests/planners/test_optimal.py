@@ -5,18 +5,23 @@ from hypothesis import strategies as st
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from planners.agp import plan_agp
+from planners.agp_refined import plan_agp_refined
 from planners.geometry import (
+    BOUNDS_TOL,
     CLEARANCE_TOL,
     path_clearance,
     path_is_valid,
     point_clearance,
     polyline_length,
     segments_blocked,
+    stays_in_bounds,
 )
 from planners.optimal import arc_vertices, make, plan_optimal
 from planners.registry import PlannerOptions, make_planner
 from planners.types import PlanStatus, Problem
 from planners.visibility import segments_free
+from tests.planners.strategies import problems
 
 
 def tangent_arc_tangent(s, e, c, r):
@@ -234,3 +239,30 @@ def test_notch_between_nearly_concentric_zones_is_bridged():
     assert_valid_plan(plan, problem)
     grid_len, _ = grid_shortest(problem, 4.0)
     assert plan.length <= grid_len
+
+
+def test_bounds_close_the_gap_between_a_circle_and_the_border():
+    # the circle crosses the top border, so the short way over it leaves the frame
+    box = (400.0, 300.0)
+    problem = Problem.create([100, 25], [300, 25], [[200, 40]], [60], bounds=box)
+    plan = plan_optimal(problem)
+    assert_valid_plan(plan, problem)
+    assert plan.waypoints[:, 1].min() >= 0.0 - BOUNDS_TOL
+    assert plan.waypoints[:, 1].max() >= 100.0 - 1e-6  # around the bottom of the circle
+    # without bounds the path goes over the top, outside the frame
+    free = plan_optimal(Problem.create([100, 25], [300, 25], [[200, 40]], [60]))
+    assert free.waypoints[:, 1].min() < -19.0
+    assert free.length < plan.length
+
+
+def test_a_circle_touching_both_borders_blocks_a_bounded_corridor():
+    problem = Problem.create([50, 100], [350, 100], [[200, 100]], [100.5], bounds=(400, 200))
+    assert plan_optimal(problem).status is PlanStatus.FAILED
+
+
+@settings(max_examples=60, deadline=None)
+@given(problems(max_circles=40))
+def test_agp_family_and_optimal_stay_in_bounds(problem):
+    for plan in (plan_optimal(problem), plan_agp(problem), plan_agp_refined(problem)):
+        if plan.ok:
+            assert stays_in_bounds(plan.waypoints, problem), plan.planner
