@@ -45,8 +45,8 @@ from planners.visibility import (
 NAME = "optimal"
 #: Largest angular step between arc polygon vertices [rad] (length excess ≈ 2e-4 on arcs).
 MAX_ARC_STEP = np.pi / 64
-#: Path-length bounds tried, as multiples of ‖E − S‖; ∞ plans among all circles.
-ELLIPSE_FACTORS = (1.1, 1.4, 2.0, 3.0, np.inf)
+#: Path-length bounds tried, as multiples of the first bound (∞: among all circles).
+ELLIPSE_GROWTH = (1.0, 1.35, 1.8, 2.7, np.inf)
 
 
 def arc_steps(radii: FloatArray, spacing: float) -> FloatArray:
@@ -114,7 +114,10 @@ def _plan_leg(problem: Problem, spacing: float) -> Plan:
         reach -= 2.0 * radii
         base = float(np.linalg.norm(e - s))
         best: Candidate | None = None
-        for factor in ELLIPSE_FACTORS:
+        # first bound: ‖E − S‖ plus about one detour around the largest circle, (π − 2)·r
+        first = 1.1 + 1.2 * float(radii.max()) / base
+        for growth in ELLIPSE_GROWTH:
+            factor = first * growth
             near = reach <= factor * base  # circles that reach the focal ellipse of this bound
             bound = np.inf if near.all() else factor * base
             if best is None or best.circles != int(near.sum()):
