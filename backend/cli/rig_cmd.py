@@ -10,6 +10,9 @@ from __future__ import annotations
 import argparse
 import glob
 import math
+import signal
+import sys
+import threading
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -202,24 +205,32 @@ def run_field(args: argparse.Namespace) -> int:
     except DeviceFault as exc:
         print(f"coil controller: {exc}")
         return 1
+    stop = threading.Event()
+    previous = signal.signal(signal.SIGINT, lambda *_: stop.set())
     try:
         coils.apply(clamp.command)
-        _report(coils, args.seconds)
+        _report(coils, args.seconds, stop)
     except DeviceFault as exc:
         print(f"fault: {exc}")
         return 1
     finally:
         _zero_and_close(coils)
+        signal.signal(signal.SIGINT, previous)
+    if stop.is_set():
+        print("parkour: interrupted", file=sys.stderr)
+        return 130
     return 0
 
 
-def _report(coils: ArduinoCoils, seconds: float) -> None:
+def _report(coils: ArduinoCoils, seconds: float, stop: threading.Event) -> None:
+    """Print the field twice a second until ``seconds`` pass or ``stop`` is set (Ctrl-C sets
+    it from a signal handler, so no KeyboardInterrupt lands inside the driver's locks)."""
     end = time.monotonic() + seconds
-    while (left := end - time.monotonic()) > 0:
+    while not stop.is_set() and (left := end - time.monotonic()) > 0:
         s = coils.status()
         bx, by, bz = s.field
         print(f"B = ({bx:+.3f}, {by:+.3f}, {bz:+.3f}) mT  |B| = {math.hypot(bx, by, bz):.3f} mT")
-        time.sleep(min(0.5, left))
+        stop.wait(min(0.5, left))
 
 
 def _zero_and_close(coils: ArduinoCoils) -> None:

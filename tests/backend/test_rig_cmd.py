@@ -84,7 +84,11 @@ def test_rig_field_ends_at_zero_on_ctrl_c(board, rig_toml):
     first = proc.stdout.readline()  # the first status line: the field is on
     assert "|B| = 1.000 mT" in first, first
     proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=20)
+    try:
+        out, _ = proc.communicate(timeout=20)
+    finally:
+        proc.kill()  # no-op once it exited; never leaves a process behind on failure
+        proc.wait()
     assert proc.returncode == 130, out
     assert "coils at zero" in out
     flags = firmware_state(board)
