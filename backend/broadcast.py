@@ -32,6 +32,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from backend.loop_contract import AnnotatedImage
+
 log = logging.getLogger(__name__)
 
 OP_FRAME = 0x01
@@ -205,14 +207,15 @@ class FrameEncoder:
         self.sinks = RunSinks()
         self.encoded = 0
         self.dropped = 0
-        self._slot: tuple[NDArray[np.uint8], int, float, RunSinks] | None = None
+        self._slot: tuple[AnnotatedImage, int, float, RunSinks] | None = None
         self._cond = threading.Condition()
         self._closed = False
         self._thread = threading.Thread(target=self._work, name="frame-encoder", daemon=True)
         self._thread.start()
 
-    def submit(self, image: NDArray[np.uint8], seq: int, t_capture_wall: float) -> None:
-        """Hand over one annotated frame; never blocks beyond a lock (drops the older one)."""
+    def submit(self, image: AnnotatedImage, seq: int, t_capture_wall: float) -> None:
+        """Hand over one annotated frame, or the function that draws it (called here, on the
+        encoder thread); never blocks beyond a lock (drops the older one)."""
         with self._cond:
             if self._slot is not None:
                 self.dropped += 1
@@ -235,7 +238,7 @@ class FrameEncoder:
                 assert self._slot is not None
                 (image, seq, t_capture, sinks), self._slot = self._slot, None
             try:
-                small = downscale(image, self.max_width)
+                small = downscale(image() if callable(image) else image, self.max_width)
                 jpeg = encode_jpeg(small, self.quality)
                 self._publish(EncodedFrame(seq, t_capture, jpeg))
                 if sinks.archive is not None:

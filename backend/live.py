@@ -8,11 +8,9 @@ import threading
 import time
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
-
 from backend.broadcast import Broadcaster, FrameEncoder, RunSinks
 from backend.frame_archive import FrameArchiveWriter
+from backend.loop_contract import AnnotatedImage
 from backend.runner_status import RunnerStatus
 from backend.settings import Settings
 from backend.store import Store
@@ -38,8 +36,8 @@ class LiveHub:
         self._last_key: tuple[Any, ...] | None = None
         self._closers: list[threading.Thread] = []
 
-    def on_frame(self, annotated: NDArray[np.uint8], frame: Frame, message: dict[str, Any]) -> None:
-        self.encoder.submit(annotated, frame.seq, float(message["t_capture"]))
+    def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
+        self.encoder.submit(image, frame.seq, float(message["t_capture"]))
         self.broadcaster.publish_json_threadsafe(message)
 
     def on_event(self, event: dict[str, Any]) -> None:

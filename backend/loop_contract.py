@@ -8,6 +8,7 @@ actions reach the pipeline only between cycles, on the worker thread, so neither
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Protocol, runtime_checkable
@@ -57,6 +58,10 @@ class StepEvent:
     severity: str = "info"  # info | warning | error
 
 
+#: An annotated BGR frame, or the function that draws it (called off the control thread).
+AnnotatedImage = NDArray[np.uint8] | Callable[[], NDArray[np.uint8]]
+
+
 @dataclass(slots=True)
 class StepOutput:
     """Everything one frame produced.
@@ -64,15 +69,23 @@ class StepOutput:
     ``command`` drives the coils (``FieldCommand.off()`` when holding or idle); ``robot_lost``
     tells the runner to zero the coils; ``finished`` that every target was reached.
     ``telemetry`` is JSON-able (robot x/y/vx/vy, mode, case, target, distance, speed_um_s,
-    command, n_obstacles, stage_ms, ...).  ``annotated`` is the BGR frame with overlays.
+    command, n_obstacles, stage_ms, ...).  ``annotated`` is the BGR frame with overlays, or a
+    function drawing it: the runner drives the coils first and the stream encoder draws it on
+    its own thread, so drawing is never on the control path (:meth:`image` resolves it).
     """
 
     command: FieldCommand
-    annotated: NDArray[np.uint8]
+    annotated: AnnotatedImage
     telemetry: dict[str, object]
     events: list[StepEvent] = field(default_factory=list)
     robot_lost: bool = False
     finished: bool = False
+
+    def image(self) -> NDArray[np.uint8]:
+        """The annotated frame (drawn on first call, then kept)."""
+        if callable(self.annotated):
+            self.annotated = self.annotated()
+        return self.annotated
 
 
 @runtime_checkable

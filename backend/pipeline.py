@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 
@@ -188,20 +189,14 @@ class VisionPipeline:
         command = self._command(decision)
         if decision is not None:
             events += [StepEvent(kind, msg) for kind, msg in decision.events]
-        image = annotate(frame.image, perc, self._overlay(decision), self.annotate_width)
-        t3 = time.perf_counter()
+        draw = partial(annotate, frame.image, perc, self._overlay(decision), self.annotate_width)
         stage = dict(perc.timings)
-        stage.update(
-            perception=(t1 - t0) * 1e3,
-            navigate=(t2 - t1) * 1e3,
-            annotate=(t3 - t2) * 1e3,
-            total=(t3 - t0) * 1e3,
-        )
+        stage.update(perception=(t1 - t0) * 1e3, navigate=(t2 - t1) * 1e3, total=(t2 - t0) * 1e3)
         if decision is not None:
             stage.update(plan=decision.plan_ms, escape=decision.escape_ms)
         tel = telemetry(perc, decision, command, stage)
         finished = decision is not None and decision.mode is Mode.ARRIVED
-        return StepOutput(command, image, tel, events, lost, finished)
+        return StepOutput(command, draw, tel, events, lost, finished)
 
     def _speed(self, perc: Perception) -> float:
         if self.robot_speed_px is not None:

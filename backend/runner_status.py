@@ -7,10 +7,7 @@ from dataclasses import asdict, dataclass, field
 from enum import StrEnum
 from typing import Any, Protocol
 
-import numpy as np
-from numpy.typing import NDArray
-
-from backend.loop_contract import LoopParams
+from backend.loop_contract import AnnotatedImage, LoopParams
 from hardware.protocols import Frame
 
 Point = tuple[float, float]
@@ -73,8 +70,9 @@ class ActionRejected(Exception):
 class RunnerObserver(Protocol):
     """Receives everything the runner produces; every method must return quickly."""
 
-    def on_frame(self, annotated: NDArray[np.uint8], frame: Frame, message: dict[str, Any]) -> None:
-        """One processed frame and its telemetry message (``op: telemetry``)."""
+    def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
+        """One processed frame and its telemetry message (``op: telemetry``); ``image()``
+        draws the annotated frame (call it off the control thread, at most once per frame)."""
 
     def on_event(self, event: dict[str, Any]) -> None:
         """A stored event (safety, run lifecycle, pipeline, control)."""
@@ -89,7 +87,7 @@ class RunnerObserver(Protocol):
 class NullObserver:
     """Observer that discards everything (headless use and tests)."""
 
-    def on_frame(self, annotated: NDArray[np.uint8], frame: Frame, message: dict[str, Any]) -> None:
+    def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
         return None
 
     def on_event(self, event: dict[str, Any]) -> None:

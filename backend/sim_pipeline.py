@@ -2,8 +2,8 @@
 
 The robot is selected by a click on its true start position (as the operator would), the
 targets are the scene's; the rolling frequency follows the scene's per-target speed.
-Stage times come from the pipeline's telemetry (perception stages, navigate, annotate,
-total) plus ``render`` (the simulated microscope, not part of the product loop).
+Stage times come from the pipeline's telemetry (perception stages, navigate, total) plus
+``render`` (the simulated microscope, not part of the product loop).
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ class PipelineDriver:
             self.pipeline.navigator.target_index,
             out.finished,
             stages,
-            out.annotated,
+            out.annotated,  # drawn only if the runner's sink asks for it
         )
 
     def _follow_target(self, index: object) -> None:

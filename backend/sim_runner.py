@@ -21,7 +21,7 @@ from typing import Literal, Protocol
 import numpy as np
 
 from backend.controllers import make_escape, make_global_planner
-from backend.loop_contract import Controller
+from backend.loop_contract import AnnotatedImage, Controller
 from backend.scenarios import ScenarioSpec
 from backend.sim_oracle import OracleObserver, physical_clearance
 from hardware.protocols import FieldCommand
@@ -48,14 +48,15 @@ class RunConfig:
 
 @dataclass(frozen=True, slots=True)
 class DriverStep:
-    """One frame's decision: command, navigator mode, target index, stage times [ms]."""
+    """One frame's decision: command, navigator mode, target index, stage times [ms] and the
+    annotated frame, or the function drawing it (drawn only when a sink wants frames)."""
 
     command: FieldCommand
     mode: str
     target_index: int
     finished: bool
     stage_ms: dict[str, float]
-    image: np.ndarray | None = None
+    image: AnnotatedImage | None = None
 
 
 class Driver(Protocol):
@@ -203,7 +204,7 @@ def run_scenario(
         step = driver.act(snap)
         _record_step(result, step, snap)
         if sink is not None and step.image is not None:
-            sink(step.image)
+            sink(step.image() if callable(step.image) else step.image)
         if step.finished:
             result.reached = True
             result.frames_to_target = frame

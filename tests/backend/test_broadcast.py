@@ -75,6 +75,28 @@ def test_encoder_encodes_once_and_latest_wins() -> None:
     assert enc.encoded + enc.dropped == 39
 
 
+def test_encoder_draws_lazy_frames_on_its_own_thread_and_skips_dropped_ones() -> None:
+    # the pipeline hands over a drawing function: the loop thread never pays for drawing,
+    # and frames the encoder drops (latest wins) are never drawn at all
+    drawn: list[tuple[int, str]] = []
+    done = threading.Event()
+    enc = FrameEncoder(lambda frame: done.set() if frame.seq == 20 else None, max_width=256)
+    release = threading.Event()
+
+    def draw(seq: int) -> np.ndarray:
+        drawn.append((seq, threading.current_thread().name))
+        release.wait(5)  # hold the encoder on the first frame while more arrive
+        return np.zeros((100, 200, 3), np.uint8)
+
+    for seq in range(1, 21):
+        enc.submit(lambda seq=seq: draw(seq), seq, 0.0)
+    release.set()
+    assert done.wait(5)
+    enc.close()
+    assert {name for _, name in drawn} == {"frame-encoder"}
+    assert len(drawn) == enc.encoded < 20 and drawn[-1][0] == 20
+
+
 def test_stalled_client_neither_slows_nor_starves_others() -> None:
     async def scenario() -> tuple[list[Sink], Sink, int, float]:
         bc = Broadcaster(asyncio.get_running_loop(), send_timeout=0.5)

@@ -38,7 +38,7 @@ def test_selection_errors_and_inactive_frames() -> None:
     snap = scene.world.snapshot()
     out = pipe.process(Frame(renderer.render(snap), 0.0, 0), active=False)
     assert out.command.is_off and out.telemetry["mode"] == "idle"
-    assert out.annotated.shape == (500, 500, 3)
+    assert out.image().shape == (500, 500, 3)
     with pytest.raises(SelectionError):
         pipe.select_robot(900.0, 10.0)
     with pytest.raises(KeyError):
@@ -83,4 +83,4 @@ def test_robot_lost_turns_the_field_off_once() -> None:
 def test_pipeline_mode_end_to_end_arrives() -> None:
     r = run_scenario(TINY, 1, RunConfig(Controller.RULE, mode="pipeline"))
     assert r.reached and r.collision_free
-    assert {"perception", "navigate", "annotate", "total", "render"} <= set(r.stage_ms)
+    assert {"perception", "navigate", "total", "render"} <= set(r.stage_ms)
