@@ -113,12 +113,20 @@ def _bench_size(settings: Any, size: tuple[int, int], seconds: float, clients: i
         "pipeline_p99_ms": float(np.percentile(pipe, 99)),
         "cycle_p50_ms": float(np.percentile(cycles, 50)),
         "cycle_p99_ms": float(np.percentile(cycles, 99)),
-        "fps": len(rows) / seconds,
+        "fps": _rate(rows, seconds),
         "run_exit": f"{run.get('status')}: {run.get('reason')}",
         "client_frames": counts["client_frames"],
         "encoded": encoded,
         "encoder_dropped": dropped,
     }
+
+
+def _rate(rows: list[dict[str, Any]], seconds: float) -> float:
+    """Processed frames per second while the run lasted (it may end before ``seconds``)."""
+    if len(rows) < 2:
+        return len(rows) / seconds
+    span = float(rows[-1]["t_capture"]) - float(rows[0]["t_capture"])
+    return (len(rows) - 1) / span if span > 0 else len(rows) / seconds
 
 
 async def _drive(
