@@ -15,11 +15,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import stats
 
 from models.escape_env import DIRECTIONS, EscapeEnv
 from models.policy import SHIPPED, load_policy
-from models.rl_controller import RLEscapeController
+from models.rl_controller import RLEscapeController, one_step_clearance
 from planners.escape_rule import RuleEscapeController
 
 EVAL_BASE = 20_000_000
@@ -95,13 +96,48 @@ def rule_policy(hold_frames: int = 3) -> tuple[Policy, Callable[[], None]]:
     return act, ctrl.reset
 
 
+def filtered_action(preferred: int, clearance: np.ndarray) -> int:
+    """``preferred`` if its one-frame clearance is ≥ 0, else the nearest safe action; 0 if none.
+
+    "Nearest" is the smallest angle to ``preferred``'s direction (for ``preferred`` = 0, any
+    direction), ties broken by the larger clearance [px].  The same one-step filter as the
+    navigator's RL controller (:func:`models.rl_controller.one_step_clearance`), so the rule and
+    the DQN can be compared with identical safety logic.
+    """
+    safe = clearance >= 0.0
+    if safe[preferred]:
+        return preferred
+    if not safe.any():
+        return 0
+    align = DIRECTIONS @ DIRECTIONS[preferred] if preferred else np.zeros(len(DIRECTIONS))
+    cand = np.flatnonzero(safe)
+    best = max(cand, key=lambda a: (round(float(align[a]), 9), float(clearance[a])))
+    return int(best)
+
+
+def safe_rule_policy(hold_frames: int = 3) -> tuple[Policy, Callable[[], None]]:
+    """The rule-based controller behind the RL controller's one-step collision filter."""
+    act_rule, reset = rule_policy(hold_frames)
+
+    def act(env: EscapeEnv, obs: np.ndarray) -> int:
+        d = env.disks
+        clear = one_step_clearance(
+            env.robot, env.config.robot_speed, d.pos, env.safety_radii(), d.vel, env.config.delta
+        )
+        return filtered_action(act_rule(env, obs), clear)
+
+    return act, reset
+
+
 def make_policy(spec: str, seed: int = 0) -> tuple[Policy, Callable[[], None]]:
-    """``shipped`` | ``random`` | ``rule`` | ``safe:PATH|shipped`` | ``PATH`` (.npz)."""
+    """``shipped`` | ``random`` | ``rule`` | ``safe:rule`` | ``safe:PATH|shipped`` | ``PATH``."""
     if spec == "random":
         rng = np.random.default_rng(seed)
         return (lambda _e, _o: int(rng.integers(9))), lambda: None
     if spec == "rule":
         return rule_policy()
+    if spec == "safe:rule":
+        return safe_rule_policy()
     if spec.startswith("safe:"):
         ctrl = RLEscapeController(_path(spec[5:]))
 
@@ -118,18 +154,39 @@ def _path(spec: str) -> Path:
     return SHIPPED if spec == "shipped" else Path(spec)
 
 
-def evaluate(spec: str, episodes: int = 1000, seed: int = 0) -> EvalResult:
-    """Play ``episodes`` seeded episodes with policy ``spec`` and summarise them."""
+@dataclass(frozen=True, slots=True)
+class Outcomes:
+    """Per-episode results of one policy on seeded episodes (index i = episode seed offset)."""
+
+    policy: str
+    seed: int
+    success: NDArray[np.bool_]
+    collided: NDArray[np.bool_]
+    truncated: NDArray[np.bool_]
+    returns: NDArray[np.float64]
+    lengths: NDArray[np.int64]
+    elapsed_s: float
+    act_time_s: float
+
+
+def episode_seed(seed: int, i: int) -> int:
+    """``reset`` seed of episode ``i`` of an evaluation with seed ``seed``."""
+    return EVAL_BASE + seed * 1_000_000 + i
+
+
+def play(spec: str, episodes: int = 1000, seed: int = 0) -> Outcomes:
+    """Play ``episodes`` seeded episodes with policy ``spec``; episode i is the same scene for
+    every policy (the paired design of :mod:`models.paired`)."""
     act, reset = make_policy(spec, seed)
     env = EscapeEnv()
     success = np.zeros(episodes, dtype=bool)
     collided = np.zeros(episodes, dtype=bool)
     truncated = np.zeros(episodes, dtype=bool)
-    returns, lengths = np.zeros(episodes), np.zeros(episodes)
+    returns, lengths = np.zeros(episodes), np.zeros(episodes, dtype=np.int64)
     t0 = time.perf_counter()
     act_time = 0.0
     for i in range(episodes):
-        obs, _ = env.reset(seed=EVAL_BASE + seed * 1_000_000 + i)
+        obs, _ = env.reset(seed=episode_seed(seed, i))
         reset()
         term = trunc = False
         while not (term or trunc):
@@ -141,17 +198,29 @@ def evaluate(spec: str, episodes: int = 1000, seed: int = 0) -> EvalResult:
             lengths[i] += 1
         success[i], truncated[i] = bool(info["is_success"]), trunc
         collided[i] = term and not success[i]
+    elapsed = time.perf_counter() - t0
+    return Outcomes(spec, seed, success, collided, truncated, returns, lengths, elapsed, act_time)
+
+
+def summarise(out: Outcomes) -> EvalResult:
+    """Success rate (Wilson CI), mean return (t CI) and failure split of ``out``."""
+    n = len(out.success)
     return EvalResult(
-        policy=spec,
-        episodes=episodes,
-        success_rate=float(success.mean()),
-        success_ci95=wilson_ci(int(success.sum()), episodes),
-        mean_return=float(returns.mean()),
-        return_ci95=t_ci(returns),
-        collision_rate=float(collided.mean()),
-        truncation_rate=float(truncated.mean()),
-        mean_length=float(lengths.mean()),
-        seed=seed,
-        elapsed_s=time.perf_counter() - t0,
-        us_per_decision=1e6 * act_time / max(1.0, float(lengths.sum())),
+        policy=out.policy,
+        episodes=n,
+        success_rate=float(out.success.mean()),
+        success_ci95=wilson_ci(int(out.success.sum()), n),
+        mean_return=float(out.returns.mean()),
+        return_ci95=t_ci(out.returns),
+        collision_rate=float(out.collided.mean()),
+        truncation_rate=float(out.truncated.mean()),
+        mean_length=float(out.lengths.mean()),
+        seed=out.seed,
+        elapsed_s=out.elapsed_s,
+        us_per_decision=1e6 * out.act_time_s / max(1.0, float(out.lengths.sum())),
     )
+
+
+def evaluate(spec: str, episodes: int = 1000, seed: int = 0) -> EvalResult:
+    """Play ``episodes`` seeded episodes with policy ``spec`` and summarise them."""
+    return summarise(play(spec, episodes, seed))

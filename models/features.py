@@ -14,6 +14,8 @@ import gymnasium as gym
 import torch as th
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
+from models.derived import DERIVED_DIM, EPS, N_ROWS
+
 
 class ScaledFlatten(BaseFeaturesExtractor):
     """features = flatten(obs) · scale (a constant buffer, saved with the model)."""
@@ -33,3 +35,24 @@ class ScaledFlatten(BaseFeaturesExtractor):
 def position_scale(d_max: float, length: float = 100.0, k: int = 4) -> list[float]:
     """Input scale: positions ×(D_max / length), velocities ×1, for k obstacle rows."""
     return [d_max / length, d_max / length, 1.0, 1.0] * k
+
+
+class DerivedFlatten(ScaledFlatten):
+    """ScaledFlatten plus distance, radial and tangential velocity per row (28 features).
+
+    The torch twin of :func:`models.derived.derive` (same formula, float32).
+    """
+
+    def __init__(self, observation_space: gym.Space, scale: Sequence[float]) -> None:
+        super().__init__(observation_space, scale)
+        self._features_dim = DERIVED_DIM
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        x = super().forward(observations)
+        rows = x.reshape(x.shape[0], N_ROWS, 4)
+        dx, dy, vx, vy = rows[..., 0], rows[..., 1], rows[..., 2], rows[..., 3]
+        dist = th.sqrt(dx * dx + dy * dy)
+        inv = 1.0 / (dist + EPS)
+        radial = (vx * dx + vy * dy) * inv
+        tangential = (vy * dx - vx * dy) * inv
+        return th.cat([x, dist, radial, tangential], dim=1)

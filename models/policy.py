@@ -2,7 +2,9 @@
 
 Weights are stored as ``W0, b0, W1, b1, ...`` (torch ``Linear`` layout, W of shape (out, in))
 plus a ``meta`` JSON string; loading uses ``allow_pickle=False``, so a file carrying pickled
-objects is rejected.  The network is ReLU(…ReLU(o·W0ᵀ + b0)…)·W_Lᵀ + b_L, as SB3's QNetwork.
+objects is rejected.  The network is ReLU(…ReLU(x·W0ᵀ + b0)…)·W_Lᵀ + b_L, as SB3's QNetwork,
+with x = o·s (an optional fixed ``input_scale`` s, folded into W0) or, when
+``meta["features"] == "derived"``, x = :func:`models.derived.derive` (o·s), 28 inputs.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from models.derived import derive
 
 SHIPPED = Path(__file__).with_name("escape_dqn.npz")
 
@@ -32,7 +36,12 @@ class QMLP:
     ):
         if len(weights) != len(biases) or not weights:
             raise ValueError("need one bias per weight matrix")
-        if input_scale is not None:  # fold the fixed input scale into the first layer
+        self.derived = meta.get("features") == "derived"
+        self.input_scale = None if input_scale is None else np.asarray(input_scale, np.float32)
+        if self.derived:  # scale, then derive(), then the first layer (no folding possible)
+            if self.input_scale is None:
+                raise ValueError("derived features need an input_scale")
+        elif input_scale is not None:  # fold the fixed input scale into the first layer
             weights = [np.asarray(weights[0]) * np.asarray(input_scale)[None, :], *weights[1:]]
         self.weights = [np.ascontiguousarray(w.T, dtype=np.float32) for w in weights]
         self.biases = [np.asarray(b, dtype=np.float32) for b in biases]
@@ -43,6 +52,9 @@ class QMLP:
 
     @property
     def n_inputs(self) -> int:
+        """Observation size (16 for the paper's observation)."""
+        if self.derived and self.input_scale is not None:
+            return int(len(self.input_scale))
         return int(self.weights[0].shape[0])
 
     @property
@@ -52,6 +64,8 @@ class QMLP:
     def q_values(self, obs: NDArray[Any]) -> F32:
         """Q-values, shape (..., n_actions), for observations of shape (..., n_inputs)."""
         x = np.asarray(obs, dtype=np.float32)
+        if self.derived and self.input_scale is not None:
+            x = derive(x * self.input_scale)
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             x = x @ w

@@ -29,6 +29,7 @@ class TrainPreset:
     eval_episodes: int = 50  # M
     double_q: bool = False
     position_scale_px: float | None = None  # None: paper input; L: positions ×(D_max / L)
+    derived_features: bool = False  # append ‖Δ‖, radial, tangential velocity (models.derived)
     notes: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -57,4 +58,18 @@ STRONG = TrainPreset(
     "steps do not fit ~60 min on 2 shared cores); everything else as in Table S3.",
 )
 
-PRESETS: dict[str, TrainPreset] = {p.name: p for p in (PAPER, STRONG)}
+STRONG_DERIVED = TrainPreset(
+    name="strong-derived",
+    total_steps=120_000,
+    exploration_fraction=0.2,
+    double_q=True,
+    position_scale_px=100.0,
+    derived_features=True,
+    notes="The strong preset plus a fixed (untrained) layer in front of the Q-network that "
+    "appends, per obstacle row of the unchanged 16-dim observation, the distance ‖Δ‖ and "
+    "the radial and tangential velocity v·Δ/‖Δ‖, v×Δ/‖Δ‖ (models.derived): 16 → 28 "
+    "inputs. The approach speed is what separates the fatal cases (obstacles pushed above "
+    "v_c,max by elastic hits); everything else as the strong preset.",
+)
+
+PRESETS: dict[str, TrainPreset] = {p.name: p for p in (PAPER, STRONG, STRONG_DERIVED)}

@@ -19,6 +19,28 @@ from planners.escape import EscapeCase, EscapeDecision, FloatArray
 _HOLD = EscapeDecision(None, None, True, EscapeCase.HOLD)
 
 
+def one_step_clearance(
+    robot_pos: FloatArray,
+    robot_speed: float,
+    centres: FloatArray,
+    safety_radii: FloatArray,
+    velocities: FloatArray,
+    delta: float,
+) -> FloatArray:
+    """Per action a, min_i ‖m + v_m·d_a − (c_i + v_i)‖ − (r_i^sim − δ) [px] one frame ahead.
+
+    r_i^sim − δ = r_i + R, so a negative entry predicts a collision after action a (robot
+    moves first, each obstacle by its current velocity); +inf for every action without
+    obstacles.  Shape (9,).
+    """
+    if len(centres) == 0:
+        return np.full(len(DIRECTIONS), np.inf)
+    moves = robot_pos + robot_speed * DIRECTIONS  # (9, 2) next robot positions
+    diff = moves[:, None, :] - (centres + velocities)[None, :, :]
+    dist = np.sqrt(np.einsum("aij,aij->ai", diff, diff))
+    return np.min(dist - (safety_radii - delta)[None, :], axis=1)
+
+
 class RLEscapeController:
     """Greedy DQN policy with a one-step collision filter; stateless between frames.
 
@@ -49,12 +71,10 @@ class RLEscapeController:
         q = self.policy.q_values(obs)
         if len(centres) == 0:
             return int(np.argmax(q))
-        moves = robot_pos + robot_speed * DIRECTIONS  # (9, 2) next robot positions
-        nxt = centres + velocities  # (N, 2) next obstacle centres
-        diff = moves[:, None, :] - nxt[None, :, :]
-        dist2 = np.einsum("aij,aij->ai", diff, diff)
-        hit = np.sqrt(dist2) < (safety_radii - cfg.delta)[None, :]
-        safe = ~hit.any(axis=1)
+        clear = one_step_clearance(
+            robot_pos, robot_speed, centres, safety_radii, velocities, cfg.delta
+        )
+        safe = clear >= 0.0
         if not safe.any():
             return 0
         return int(np.flatnonzero(safe)[np.argmax(q[safe])])

@@ -24,7 +24,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from models.double_dqn import DoubleDQN
 from models.escape_env import EscapeEnv, EscapeEnvConfig
-from models.features import ScaledFlatten, position_scale
+from models.features import DerivedFlatten, ScaledFlatten, position_scale
 from models.policy import save_weights
 from models.presets import TrainPreset
 from models.train_callbacks import EVAL_SEED0, EvalSnapshot, TqdmBar, run_episodes
@@ -74,7 +74,8 @@ def policy_kwargs_for(preset: TrainPreset) -> dict[str, Any]:
     kwargs: dict[str, Any] = {"net_arch": list(preset.net_arch)}
     if preset.position_scale_px is not None:
         scale = position_scale(EscapeEnvConfig().d_max, preset.position_scale_px)
-        kwargs |= {"features_extractor_class": ScaledFlatten}
+        cls = DerivedFlatten if preset.derived_features else ScaledFlatten
+        kwargs |= {"features_extractor_class": cls}
         kwargs |= {"features_extractor_kwargs": {"scale": scale}}
     return kwargs
 
@@ -126,7 +127,8 @@ def train(
     th.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
     total = steps if steps is not None else preset.total_steps
-    meta = {"preset": preset.name, "seed": seed, "total_steps": total, "obs_dim": 16}
+    meta: dict[str, Any] = {"preset": preset.name, "seed": seed, "total_steps": total}
+    meta |= {"obs_dim": 16, "features": "derived" if preset.derived_features else "plain"}
     baseline = random_baseline()
     t0 = time.perf_counter()
     model = build_model(preset, seed, vec)

@@ -1,4 +1,11 @@
-"""``parkour eval-escape``: success rate and mean return (95 % CIs) of an escape policy."""
+"""``parkour eval-escape``: success rate and mean return (95 % CIs) of an escape policy.
+
+``--compare A,B,...`` plays every policy on the same seeded episodes and adds, for every pair,
+McNemar's exact test on success and the paired return difference with its 95 % CI
+(:mod:`models.paired`).  ``--json`` prints one object: for a single policy the contract
+(``policy``, ``episodes``, ``success_rate``, ``success_ci95``, ``mean_return`` plus extras);
+with ``--compare`` ``{"episodes", "seed", "results": [...], "pairs": [...]}``.
+"""
 
 from __future__ import annotations
 
@@ -9,15 +16,21 @@ from typing import Any
 
 from backend.cli.errors import EXIT_OK, UsageError
 
+POLICY_HELP = (
+    "shipped | random | rule | safe:rule | PATH.npz | safe:shipped | safe:PATH.npz "
+    "(safe: = behind the navigator RL controller's one-step collision filter)"
+)
+
 
 def register(sub: Any) -> None:
     p = sub.add_parser("eval-escape", help="evaluate an escape policy on seeded episodes")
     p.add_argument("--episodes", type=int, default=1000)
+    p.add_argument("--policy", default="shipped", help=POLICY_HELP)
     p.add_argument(
-        "--policy",
-        default="shipped",
-        help="shipped | random | rule | PATH.npz | safe:shipped | safe:PATH.npz "
-        "(safe: = the navigator's RL controller with its one-step collision filter)",
+        "--compare",
+        default=None,
+        metavar="A,B,...",
+        help="comma-separated policies played on the same episodes, compared pairwise",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -27,8 +40,8 @@ def register(sub: Any) -> None:
 def _check(spec: str) -> None:
     path = spec.removeprefix("safe:")
     if path in ("shipped", "random", "rule"):
-        if spec.startswith("safe:") and path != "shipped":
-            raise UsageError(f"safe: needs a weights file or 'shipped', got {path!r}")
+        if spec.startswith("safe:") and path == "random":
+            raise UsageError("safe: needs 'rule', 'shipped' or a weights file, got 'random'")
         return
     if not Path(path).is_file():
         raise UsageError(f"no such policy file: {path}")
@@ -37,6 +50,8 @@ def _check(spec: str) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.episodes <= 0:
         raise UsageError("--episodes must be positive")
+    if args.compare is not None:
+        return _run_compare(args)
     _check(args.policy)
     from models.evaluate import evaluate
 
@@ -47,13 +62,58 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(res.as_dict()))
         return EXIT_OK
+    print(f"policy {res.policy}  episodes {res.episodes}  seed {res.seed}")
+    _print_result(res)
+    return EXIT_OK
+
+
+def _print_result(res: Any) -> None:
     lo, hi = res.success_ci95
     rlo, rhi = res.return_ci95
-    print(f"policy {res.policy}  episodes {res.episodes}  seed {res.seed}")
     print(f"success rate {res.success_rate:.1%}  (95% CI {lo:.1%}–{hi:.1%})")
     print(f"mean return  {res.mean_return:.2f}  (95% CI {rlo:.2f} – {rhi:.2f})")
     print(
         f"collisions {res.collision_rate:.1%}  truncations {res.truncation_rate:.1%}  "
         f"mean length {res.mean_length:.1f} steps  ({res.elapsed_s:.1f} s)"
     )
+
+
+def _run_compare(args: argparse.Namespace) -> int:
+    specs = [s.strip() for s in args.compare.split(",") if s.strip()]
+    if len(specs) < 2 or len(set(specs)) != len(specs):
+        raise UsageError("--compare needs at least two distinct policies, e.g. shipped,rule")
+    for spec in specs:
+        _check(spec)
+    from models.evaluate import play, summarise
+    from models.paired import compare_all
+
+    try:
+        outcomes = [play(s, episodes=args.episodes, seed=args.seed) for s in specs]
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
+    results = [summarise(o) for o in outcomes]
+    pairs = compare_all(outcomes)
+    if args.json:
+        doc = {
+            "episodes": args.episodes,
+            "seed": args.seed,
+            "results": [r.as_dict() for r in results],
+            "pairs": [p.as_dict() for p in pairs],
+        }
+        print(json.dumps(doc))
+        return EXIT_OK
+    print(f"paired comparison  episodes {args.episodes}  seed {args.seed}")
+    for res in results:
+        print(f"\n[{res.policy}]")
+        _print_result(res)
+    print()
+    for p in pairs:
+        dlo, dhi = p.success_diff_ci95
+        rlo, rhi = p.return_diff_ci95
+        print(
+            f"{p.a} vs {p.b}: only {p.a} {p.only_a}, only {p.b} {p.only_b}, "
+            f"McNemar p = {p.mcnemar_p:.3g}; success diff {p.success_diff:+.2%} "
+            f"({dlo:+.2%} – {dhi:+.2%}); return diff {p.return_diff:+.2f} "
+            f"({rlo:+.2f} – {rhi:+.2f}, p = {p.return_diff_p:.3g})"
+        )
     return EXIT_OK

@@ -8,7 +8,7 @@ from typing import Any
 
 from backend.cli.errors import EXIT_OK, UsageError
 
-PRESET_NAMES = ("paper", "strong")
+PRESET_NAMES = ("paper", "strong", "strong-derived")
 
 
 def register(sub: Any) -> None:

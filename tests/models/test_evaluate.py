@@ -10,9 +10,10 @@ import pytest
 from backend.cli.main import main
 from models.evaluate import direction_to_action, evaluate, t_ci, wilson_ci
 
-# The shipped model on 1000 seeded episodes (models/MODEL_CARD.md); 200 episodes have a
-# standard error of ~0.9 %, so 0.95 sits ~3.5 SE below the measured rate.
-SHIPPED_SUCCESS_THRESHOLD = 0.95  # measured 98.3 % (CI 97.3–98.9 %) on 1000, seed 0
+# The shipped model (strong-derived, seed 0) on 1000 seeded episodes, seed 0: 98.5 % (CI
+# 97.5–99.1 %; 98.34 % on 5000, models/MODEL_CARD.md). 200 episodes have a standard error
+# of ~0.9 %, so 0.96 sits ~2.9 SE below the measured rate.
+SHIPPED_SUCCESS_THRESHOLD = 0.96
 
 
 def test_wilson_interval_known_values() -> None:

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from stable_baselines3 import DQN
 
+from models.derived import DERIVED_DIM, derive
 from models.escape_env import EscapeEnv, EscapeEnvConfig
 from models.policy import QMLP, SHIPPED, load_policy, save_weights
 from models.presets import STRONG
@@ -89,8 +92,10 @@ def test_rl_controller_overrides_an_unsafe_greedy_action() -> None:
     dec = ctrl.step(m, 0.0, 10.0, c, np.array([10.0 + 25 + cfg.delta]), np.zeros((1, 2)))
     # a=1 (0°) and a=2 (45°) would touch it; a=3 (90°) is the best safe action
     assert ctrl.last_action == 3 and dec.case is EscapeCase.RL
-    np.testing.assert_allclose(dec.direction, [0.0, 1.0], atol=1e-12)
+    assert dec.direction is not None
+    np.testing.assert_allclose(dec.direction, np.array([0.0, 1.0]), atol=1e-12)
     clear = ctrl.step(m, 0.0, 10.0, c + [200, 0], np.array([53.0]), np.zeros((1, 2)))
+    assert clear.direction is not None
     assert ctrl.last_action == 1 and np.allclose(clear.direction, [1.0, 0.0])
 
 
@@ -110,3 +115,34 @@ def test_shipped_weights_load() -> None:
     net = load_policy(SHIPPED)
     assert (net.n_inputs, net.n_actions) == (16, 9)
     assert {"preset", "seed", "steps"} <= set(net.meta)
+
+
+def test_numpy_inference_equals_sb3_with_derived_features(tmp_path) -> None:
+    preset = replace(STRONG, derived_features=True)
+    model = DQN(
+        "MlpPolicy",
+        EscapeEnv(),
+        buffer_size=100,
+        policy_kwargs=policy_kwargs_for(preset),
+        seed=5,
+        device="cpu",
+    )
+    export_npz(model, tmp_path / "d.npz", {"preset": "d", "features": "derived"})
+    net = load_policy(tmp_path / "d.npz")
+    assert net.derived and net.n_inputs == 16 and net.weights[0].shape[0] == DERIVED_DIM
+    rng = np.random.default_rng(3)
+    obs = np.stack([model.observation_space.sample() for _ in range(1000)])
+    obs[:500, :] *= rng.uniform(0.01, 0.1, size=(500, 1)).astype(np.float32)
+    obs[:100, 8:] = 0.0  # padded rows
+    expected, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(net.act_batch(obs), expected)
+
+
+def test_derived_features_values() -> None:
+    x = np.zeros(16, np.float32)
+    x[:4] = [3.0, 4.0, 1.0, 0.0]  # Δ = (3, 4), v = (1, 0)
+    f = derive(x)
+    assert f.shape == (DERIVED_DIM,) and np.array_equal(f[:16], x)
+    np.testing.assert_allclose(f[16:20], [5.0, 0, 0, 0], atol=1e-6)
+    np.testing.assert_allclose(f[20:24], [0.6, 0, 0, 0], atol=1e-6)  # v·Δ/‖Δ‖
+    np.testing.assert_allclose(f[24:28], [-0.8, 0, 0, 0], atol=1e-6)  # v × Δ/‖Δ‖

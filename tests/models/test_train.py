@@ -71,6 +71,7 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path) -> None:
         eval_episodes=3,
         double_q=True,
         position_scale_px=100.0,
+        derived_features=True,
     )
     result = train(tiny, tmp_path, seed=1, steps=400, vec="dummy", progress=False)
     for name in ("best.npz", "final.npz", "final_model.zip", "eval.csv", "learning_curve.png"):
@@ -82,7 +83,7 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path) -> None:
     model = DQN.load(tmp_path / "final_model.zip", device="cpu")
     obs = np.stack([model.observation_space.sample() for _ in range(200)])
     np.testing.assert_array_equal(net.act_batch(obs), model.predict(obs, deterministic=True)[0])
-    assert net.meta["preset"] == "smoke" and net.meta["steps"] == 400
+    assert net.meta["preset"] == "smoke" and net.meta["steps"] == 400 and net.derived
     assert model.num_timesteps == 400 and model._n_updates > 0
 
 
@@ -102,3 +103,10 @@ def test_paper_preset_is_table_s3() -> None:
         50,
     )
     assert p.total_steps == 10**6 and not p.double_q
+
+
+def test_strong_derived_is_strong_plus_derived_features() -> None:
+    strong, derived = PRESETS["strong"], PRESETS["strong-derived"]
+    assert derived.derived_features and not strong.derived_features
+    same = {"name": "x", "notes": "", "derived_features": False}
+    assert replace(strong, **same) == replace(derived, **same)  # type: ignore[arg-type]
