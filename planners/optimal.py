@@ -157,7 +157,7 @@ def _shortest(
     if box is not None and not (_inside(s, box) and _inside(e, box)):
         box = None
     graph = build_graph(s, e, centers, radii, steps, box)
-    dist, pred = dijkstra(graph.matrix(), directed=False, indices=0, return_predecessors=True)
+    dist, pred = dijkstra(graph.matrix(), directed=True, indices=0, return_predecessors=True)
     optimum = float(dist[1])
     if not np.isfinite(optimum):
         return Candidate(len(radii), optimum, None)

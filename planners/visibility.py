@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse import csr_matrix
 
 from planners.geometry import CLEARANCE_TOL
 from planners.types import FloatArray
@@ -50,10 +50,16 @@ class TangentGraph:
     span: FloatArray  # (Q,) [rad]
 
     def matrix(self) -> csr_matrix:
-        """Sparse (M, M) adjacency with one entry per edge (use ``directed=False``)."""
+        """Sparse (M, M) adjacency with every edge in both directions (``directed=True``
+        then gives the undirected shortest paths without scipy's symmetrisation pass)."""
         m = len(self.points)
-        w = np.maximum(self.weight, _MIN_WEIGHT)
-        return coo_matrix((w, (self.u, self.v)), shape=(m, m)).tocsr()
+        u = np.concatenate([self.u, self.v])
+        v = np.concatenate([self.v, self.u])
+        w = np.maximum(np.concatenate([self.weight, self.weight]), _MIN_WEIGHT)
+        order = np.argsort(u, kind="stable")
+        indptr = np.zeros(m + 1, dtype=np.int64)
+        np.cumsum(np.bincount(u, minlength=m), out=indptr[1:])
+        return csr_matrix((w[order], v[order], indptr), shape=(m, m))
 
 
 def _unit(theta: FloatArray) -> FloatArray:
@@ -263,7 +269,8 @@ def build_graph(
     ca, ta, cb, tb = _candidates(start, goal, centers, radii)
     # Cheap cull: tangent points clearly inside another zone (angular intervals per circle).
     inner = _blockers(centers, radii, np.full(len(radii), -_CULL_DEPTH))
-    keep = _outside(ca, ta, inner, len(radii)) & _outside(cb, tb, inner, len(radii))
+    both = _outside(np.concatenate([ca, cb]), np.concatenate([ta, tb]), inner, len(radii))
+    keep = both[: len(ca)] & both[len(ca) :]
     ca, ta, cb, tb = ca[keep], ta[keep], cb[keep], tb[keep]
     pa = _endpoint_coords(ca, ta, start, goal, centers, radii)
     pb = _endpoint_coords(cb, tb, start, goal, centers, radii)
@@ -366,6 +373,8 @@ def _free_arcs(
     circ, start = circle[au], angle[au]
     ok = _arcs_free(circ, start, span, _blockers(centers, radii, arc_margins(radii, steps)), n)
     tight = np.flatnonzero(~ok)
+    if len(tight) == 0:
+        return ok
     exact = _arcs_free(
         circ[tight], start[tight], span[tight], _blockers(centers, radii, 0 * radii), n
     )
