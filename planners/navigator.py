@@ -328,19 +328,21 @@ class Navigator:
         """Last frame's plan if the replanning policy keeps it, else a fresh plan."""
         assert self.planner is not None
         via = self.remaining_waypoints
+        slack = self.cache.policy.slack
         problem = replanning_problem(
             obs.robot,
             target,
             via,
             obs.centers,
-            obs.radii,
+            obs.radii + slack,
             obs.bounds,
             self.config.clamp_margin,
             self.config.plan_window,
         )
-        # checked against the zones as planned (shrunk where they contain the robot), so a
-        # robot on a zone boundary does not throw away a valid plan every frame
-        kept = self.cache.reuse(obs.robot, target, len(via), problem.centers, problem.radii)
+        # checked against the true zones as planned (shrunk where they contain the robot),
+        # so a robot on a zone boundary does not throw away a valid plan every frame
+        true_radii = np.maximum(problem.radii - slack, 0.0)
+        kept = self.cache.reuse(obs.robot, target, len(via), problem.centers, true_radii)
         if kept is not None:
             self.last_plan = kept
             return kept

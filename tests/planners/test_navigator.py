@@ -31,12 +31,12 @@ class FailingPlanner:
         return failed_plan(self.name, problem, PlanStatus.FAILED, 0.0)
 
 
-class CountingAGP:
+class CountingPlanner:
     name = "agp"
 
-    def __init__(self) -> None:
+    def __init__(self, planner: str = "agp") -> None:
         self.calls = 0
-        self.inner = make_planner("agp")
+        self.inner = make_planner(planner)
 
     def plan(self, problem: Problem) -> Plan:
         self.calls += 1
@@ -158,7 +158,7 @@ def test_local_only_uses_straight_line_and_escape() -> None:
 
 
 def test_plan_is_reused_only_while_valid() -> None:
-    agp = CountingAGP()
+    agp = CountingPlanner()
     nav = Navigator(agp, None, NavConfig(safety_filter=False))
     nav.set_targets([(1000.0, 0.0)])
     for x in (0.0, 10.0, 20.0):
@@ -166,7 +166,7 @@ def test_plan_is_reused_only_while_valid() -> None:
     assert agp.calls == 1
     nav.step(obs((30.0, 0.0), [(150.0, 0.0)], [40.0]))  # an obstacle crosses the horizon
     assert agp.calls == 2
-    every = CountingAGP()
+    every = CountingPlanner()
     nav = Navigator(every, None, NavConfig(safety_filter=False, replan=ReplanPolicy(1)))
     nav.set_targets([(1000.0, 0.0)])
     for x in (0.0, 10.0, 20.0):
@@ -248,3 +248,19 @@ def test_veto_ignores_static_obstacles_beyond_the_next_frame() -> None:
     assert not d.vetoed and d.heading == 0.0
     moving = nav.step(obs((0.0, 0.0), [(80.0, 0.0)], [50.0], [(-1.0, 0.0)], body_radii=[40.0]))
     assert moving.vetoed
+
+
+def test_plans_keep_the_slack_and_survive_a_zone_creeping_closer() -> None:
+    # a zone across the line: the (tangent) optimal plan clears it by ReplanPolicy.slack, so
+    # the next frame, with the zone 5 px closer, keeps the plan; without slack it re-plans
+    for slack, calls in ((8.0, 1), (0.0, 2)):
+        agp = CountingPlanner("optimal")
+        cfg = NavConfig(safety_filter=False, replan=ReplanPolicy(slack=slack))
+        nav = Navigator(agp, None, cfg)
+        nav.set_targets([(1000.0, 0.0)])
+        first = nav.step(obs((0.0, 0.0), [(300.0, 20.0)], [80.0]))
+        assert first.plan is not None and first.plan.ok
+        clear = point_clearance(first.plan.waypoints, np.array([[300.0, 20.0]]), np.array([80.0]))
+        assert clear.min() >= slack - 0.05  # sampled arcs sit on the slack circle
+        nav.step(obs((10.0, 0.0), [(300.0, 15.0)], [80.0]))
+        assert agp.calls == calls
