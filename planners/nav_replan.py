@@ -31,9 +31,10 @@ from planners.types import FloatArray, Plan
 @dataclass(frozen=True, slots=True)
 class ReplanPolicy:
     """``replan_every`` and ``failed_hold`` [frames] (1 = every frame, as in the paper);
-    slacks and horizon [px].  Zones are planned ``slack`` px larger than they are and a kept
-    plan is checked against the true zones, so a plan (tangent to its zones) survives about
-    a frame of obstacle motion instead of failing the check as soon as a zone moves."""
+    slacks and horizon [px].  Each zone is planned larger than it is by its own speed
+    [px/frame], at most ``slack`` (static zones not at all), and a kept plan is checked
+    against the true zones, so a plan (tangent to its zones) survives about a frame of
+    obstacle motion instead of failing the check as soon as a zone moves."""
 
     replan_every: int = 10
     failed_hold: int = 5

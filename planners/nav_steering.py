@@ -51,19 +51,24 @@ def replanning_problem(
     bounds: FloatArray | None,
     margin: float,
     window: float | None = None,
-) -> Problem:
-    """Problem robot → via… → goal with zones containing any of those points shrunk.
+    slack: FloatArray | None = None,
+) -> tuple[Problem, FloatArray]:
+    """Problem robot → via… → goal with zones containing any of those points shrunk, and the
+    true radii of its zones.
 
-    With ``window`` [px], only zones whose boundary lies within that distance of the robot
-    are planned around (far obstacles move before the robot gets there; the plan is
-    recomputed as they come near).
+    Zones are planned ``slack`` (N,) [px] larger than they are (the true radii, also shrunk
+    around those points, are returned for checking a kept plan).  With ``window`` [px], only
+    zones whose boundary lies within that distance of the robot are planned around (far
+    obstacles move before the robot gets there; the plan is recomputed as they come near).
     """
+    grown = radii if slack is None else radii + slack
     if window is not None and len(centers):
-        near = np.linalg.norm(centers - robot[None, :], axis=1) - radii <= window
-        centers, radii = centers[near], radii[near]
+        near = np.linalg.norm(centers - robot[None, :], axis=1) - grown <= window
+        centers, radii, grown = centers[near], radii[near], grown[near]
     points = np.vstack([robot[None, :], via.reshape(-1, 2), goal[None, :]])
-    clamped = clamp_radii(points, centers, radii, margin)
-    return Problem(robot.copy(), goal.copy(), centers, clamped, bounds, via.reshape(-1, 2))
+    clamped = clamp_radii(points, centers, grown, margin)
+    problem = Problem(robot.copy(), goal.copy(), centers, clamped, bounds, via.reshape(-1, 2))
+    return problem, np.minimum(radii, clamped)
 
 
 def steer_point(waypoints: FloatArray, robot: FloatArray, gamma: float) -> FloatArray:

@@ -328,20 +328,21 @@ class Navigator:
         """Last frame's plan if the replanning policy keeps it, else a fresh plan."""
         assert self.planner is not None
         via = self.remaining_waypoints
-        slack = self.cache.policy.slack
-        problem = replanning_problem(
+        # each moving zone is planned a frame of its motion larger (at most ReplanPolicy.slack)
+        speed = np.hypot(obs.velocities[:, 0], obs.velocities[:, 1])
+        problem, true_radii = replanning_problem(
             obs.robot,
             target,
             via,
             obs.centers,
-            obs.radii + slack,
+            obs.radii,
             obs.bounds,
             self.config.clamp_margin,
             self.config.plan_window,
+            np.minimum(speed, self.cache.policy.slack),
         )
-        # checked against the true zones as planned (shrunk where they contain the robot),
-        # so a robot on a zone boundary does not throw away a valid plan every frame
-        true_radii = np.maximum(problem.radii - slack, 0.0)
+        # checked against the true zones (shrunk where they contain the robot), so a robot
+        # on a zone boundary does not throw away a valid plan every frame
         kept = self.cache.reuse(obs.robot, target, len(via), problem.centers, true_radii)
         if kept is not None:
             self.last_plan = kept

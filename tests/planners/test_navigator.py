@@ -251,16 +251,24 @@ def test_veto_ignores_static_obstacles_beyond_the_next_frame() -> None:
 
 
 def test_plans_keep_the_slack_and_survive_a_zone_creeping_closer() -> None:
-    # a zone across the line: the (tangent) optimal plan clears it by ReplanPolicy.slack, so
-    # the next frame, with the zone 5 px closer, keeps the plan; without slack it re-plans
+    # a zone moving 6 px/frame across the line: the (tangent) optimal plan clears it by
+    # min(ReplanPolicy.slack, fastest obstacle speed), so the next frame, with the zone 4 px
+    # closer, keeps the plan; without slack, or for static zones, it plans tangent to them
+    vel = [(0.0, -6.0)]
     for slack, calls in ((8.0, 1), (0.0, 2)):
-        agp = CountingPlanner("optimal")
+        planner = CountingPlanner("optimal")
         cfg = NavConfig(safety_filter=False, replan=ReplanPolicy(slack=slack))
-        nav = Navigator(agp, None, cfg)
+        nav = Navigator(planner, None, cfg)
         nav.set_targets([(1000.0, 0.0)])
-        first = nav.step(obs((0.0, 0.0), [(300.0, 20.0)], [80.0]))
+        first = nav.step(obs((0.0, 0.0), [(300.0, 20.0)], [80.0], vel))
         assert first.plan is not None and first.plan.ok
-        clear = point_clearance(first.plan.waypoints, np.array([[300.0, 20.0]]), np.array([80.0]))
-        assert clear.min() >= slack - 0.05  # sampled arcs sit on the slack circle
-        nav.step(obs((10.0, 0.0), [(300.0, 15.0)], [80.0]))
-        assert agp.calls == calls
+        zone = (np.array([[300.0, 20.0]]), np.array([80.0]))
+        clear = point_clearance(first.plan.waypoints, *zone).min()
+        assert min(slack, 6.0) - 0.05 <= clear <= min(slack, 6.0) + 0.05
+        nav.step(obs((10.0, 0.0), [(300.0, 16.0)], [80.0], vel))
+        assert planner.calls == calls
+    still = Navigator(make_planner("optimal"), None, NavConfig(safety_filter=False))
+    still.set_targets([(1000.0, 0.0)])
+    plan = still.step(obs((0.0, 0.0), [(300.0, 20.0)], [80.0])).plan
+    assert plan is not None
+    assert abs(point_clearance(plan.waypoints, *zone).min()) < 0.05
