@@ -38,7 +38,6 @@ from backend.vision.config import PerceptionConfig
 from backend.vision.perceive import Perceiver
 from backend.vision.types import Perception, RobotState, VisionError
 from hardware.protocols import FieldCommand, Frame
-from planners.nav_replan import ReplanPolicy
 from planners.nav_types import Mode, NavConfig, NavDecision, NavObservation
 from planners.navigator import Navigator
 
@@ -93,7 +92,6 @@ class VisionPipeline:
         *,
         robot_speed_px: float | None = None,
         plan_window: float | None = 600.0,
-        plan_slack: float = 8.0,
         safety_filter: bool = True,
         speed_model: Callable[[float], float] | None = None,
         annotate_width: int | None = 1024,
@@ -105,7 +103,6 @@ class VisionPipeline:
         self.speed_model = speed_model
         self.annotate_width = annotate_width
         self.plan_window = plan_window
-        self.plan_slack = plan_slack
         self.safety_filter = safety_filter
         self.targets: list[tuple[float, float]] = []
         self.waypoints: list[tuple[float, float]] = []
@@ -122,7 +119,6 @@ class VisionPipeline:
             loop_targets=p.loop_targets,
             plan_window=self.plan_window,
             safety_filter=self.safety_filter,
-            replan=ReplanPolicy(slack=self.plan_slack),
         )
         nav = Navigator(make_global_planner(p.alpha, p.use_global), make_escape(p.controller), cfg)
         nav.set_targets(self.targets)

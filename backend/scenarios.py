@@ -27,7 +27,6 @@ class ScenarioSpec:
     arrival_radius: float = 20.0
     wall_grid: int = 30
     plan_window: float | None = 600.0
-    plan_slack: float = 8.0  # ReplanPolicy.slack [px]; 0 where narrow lumens must stay open
 
 
 def _static_field(seed: int) -> Scene:
@@ -57,7 +56,7 @@ SCENARIOS: dict[str, ScenarioSpec] = {
         ScenarioSpec("moving-target", "Fig. 4E: as Fig. 4A with a moving target",
                      lambda seed: dense_field(seed, moving_target=True)),
         ScenarioSpec("vascular-phantom", "Fig. 4F: walls, 10 px cells, flow; up- then downstream",
-                     vascular_phantom, max_frames=2500, arrival_radius=10.0, plan_slack=0.0),
+                     vascular_phantom, max_frames=2500, arrival_radius=10.0),
     )
 }  # fmt: skip
 

@@ -44,7 +44,6 @@ class PipelineDriver:
             perception,
             robot_speed_px=scene.speeds_px[0],
             plan_window=spec.plan_window,
-            plan_slack=spec.plan_slack,
             safety_filter=cfg.safety_filter,
         )
         self.index = 0

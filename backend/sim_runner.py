@@ -27,7 +27,6 @@ from backend.sim_oracle import OracleObserver, physical_clearance
 from hardware.protocols import FieldCommand
 from hardware.sim.scenes import Scene
 from hardware.sim.world import WorldSnapshot
-from planners.nav_replan import ReplanPolicy
 from planners.nav_types import Mode, NavConfig
 from planners.navigator import Navigator
 
@@ -138,7 +137,6 @@ class OracleDriver:
             use_global=cfg.use_global,
             plan_window=spec.plan_window,
             safety_filter=cfg.safety_filter,
-            replan=ReplanPolicy(slack=spec.plan_slack),
         )
         self.navigator = Navigator(planner, escape, nav_cfg)
         self.navigator.set_targets(snap.targets)

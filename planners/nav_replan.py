@@ -31,14 +31,16 @@ from planners.types import FloatArray, Plan
 @dataclass(frozen=True, slots=True)
 class ReplanPolicy:
     """``replan_every`` and ``failed_hold`` [frames] (1 = every frame, as in the paper);
-    slacks and horizon [px].  Each zone is planned larger than it is by its own speed
-    [px/frame], at most ``slack`` (static zones not at all), and a kept plan is checked
-    against the true zones, so a plan (tangent to its zones) survives about a frame of
-    obstacle motion instead of failing the check as soon as a zone moves."""
+    slacks and horizon [px].  With ``slack`` > 0 each zone is planned larger than it is by
+    its own speed [px/frame], at most ``slack`` (static zones not at all), and a kept plan is
+    checked against the true zones, so a plan (tangent to its zones) survives about a frame
+    of obstacle motion.  Off by default: on Fig. 4A (100 seeds) slack 8 px raised AGP + rule
+    from 96 to 97–98 % collision-free but lowered AGP + RL from 99 to 95 %, and it closes
+    narrow lumens in the vascular phantom."""
 
     replan_every: int = 10
     failed_hold: int = 5
-    slack: float = 8.0
+    slack: float = 0.0
     horizon: float = 400.0
     track_slack: float = 30.0
     target_slack: float = 5.0
