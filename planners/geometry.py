@@ -83,16 +83,22 @@ def path_is_valid(points: FloatArray, problem: Problem) -> bool:
 BOUNDS_TOL = 0.5
 
 
-def stays_in_bounds(points: FloatArray, problem: Problem) -> bool:
-    """True if the polyline stays in the workspace [0, w] × [0, h] (± ``BOUNDS_TOL``).
+def binding_bounds(problem: Problem) -> FloatArray | None:
+    """The workspace (w, h[, d]) [px] a path must stay in, or None when it is unbounded.
 
     The bounds bind only when S and E lie inside them (else the plane is the workspace).
     """
     box = problem.bounds
-    if box is None or len(points) == 0:
-        return True
+    if box is None:
+        return None
     ends = np.stack([problem.start, problem.goal])
-    if np.any((ends < 0.0) | (ends > box[None, :])):
+    return None if np.any((ends < 0.0) | (ends > box[None, :])) else box
+
+
+def stays_in_bounds(points: FloatArray, problem: Problem) -> bool:
+    """True if the polyline stays in the binding workspace (± ``BOUNDS_TOL``)."""
+    box = binding_bounds(problem)
+    if box is None or len(points) == 0:
         return True
     return bool(np.all((points >= -BOUNDS_TOL) & (points <= box[None, :] + BOUNDS_TOL)))
 

@@ -26,6 +26,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from planners.geometry import (
     CLEARANCE_TOL,
+    binding_bounds,
     endpoint_status,
     insert_waypoints,
     polyline_length,
@@ -113,6 +114,7 @@ def _plan_leg(problem: Problem, spacing: float) -> Plan:
         reach = np.linalg.norm(centers - s, axis=1) + np.linalg.norm(centers - e, axis=1)
         reach -= 2.0 * radii
         base = float(np.linalg.norm(e - s))
+        box = binding_bounds(problem)
         best: Candidate | None = None
         # first bound: ‖E − S‖ plus about one detour around the largest circle, (π − 2)·r
         first = 1.1 + 1.2 * float(radii.max()) / base
@@ -123,7 +125,7 @@ def _plan_leg(problem: Problem, spacing: float) -> Plan:
             if best is None or best.circles != int(near.sum()):
                 if best is not None and best.optimum > bound:
                     continue  # fewer circles already need a longer path than this bound
-                best = _shortest(problem, centers[near], radii[near], spacing)
+                best = _shortest(problem, centers[near], radii[near], spacing, box)
             if best.found is not None and best.optimum <= bound:
                 nodes, waypoints, info = best.found
                 info["ellipse_factor"] = factor
@@ -143,9 +145,14 @@ class Candidate:
 
 
 def _shortest(
-    problem: Problem, centers: FloatArray, radii: FloatArray, spacing: float
+    problem: Problem,
+    centers: FloatArray,
+    radii: FloatArray,
+    spacing: float,
+    box: FloatArray | None,
 ) -> Candidate:
-    """Shortest path among a subset of the circles (focal-ellipse pruning, exact).
+    """Shortest path among a subset of the circles (focal-ellipse pruning, exact), inside
+    ``box`` (:func:`planners.geometry.binding_bounds`) when it is given.
 
     Every S→E path of length ≤ L lies inside the focal ellipse ‖p − S‖ + ‖p − E‖ ≤ L, so
     circles with ‖c − S‖ + ‖c − E‖ − 2r > L cannot touch it: an optimum ≤ L found without
@@ -153,9 +160,6 @@ def _shortest(
     """
     s, e = problem.start, problem.goal
     steps = arc_steps(radii, spacing)
-    box = problem.bounds
-    if box is not None and not (_inside(s, box) and _inside(e, box)):
-        box = None
     graph = build_graph(s, e, centers, radii, steps, box)
     dist, pred = dijkstra(graph.matrix(), directed=True, indices=0, return_predecessors=True)
     optimum = float(dist[1])
@@ -171,10 +175,6 @@ def _shortest(
         "graph_edges": len(graph.u),
     }
     return Candidate(len(radii), optimum, (graph.points[path], waypoints, info))
-
-
-def _inside(p: FloatArray, box: FloatArray) -> bool:
-    return bool(np.all((p >= 0.0) & (p <= box[:2])))
 
 
 def plan_optimal(problem: Problem, *, spacing: float = 10.0) -> Plan:
