@@ -32,7 +32,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from backend.loop_contract import AnnotatedImage
+from backend.loop_contract import AnnotatedImage, drawn
 
 log = logging.getLogger(__name__)
 
@@ -238,7 +238,7 @@ class FrameEncoder:
                 assert self._slot is not None
                 (image, seq, t_capture, sinks), self._slot = self._slot, None
             try:
-                small = downscale(image() if callable(image) else image, self.max_width)
+                small = downscale(drawn(image), self.max_width)
                 jpeg = encode_jpeg(small, self.quality)
                 self._publish(EncodedFrame(seq, t_capture, jpeg))
                 if sinks.archive is not None:

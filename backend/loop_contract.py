@@ -62,6 +62,11 @@ class StepEvent:
 AnnotatedImage = NDArray[np.uint8] | Callable[[], NDArray[np.uint8]]
 
 
+def drawn(image: AnnotatedImage) -> NDArray[np.uint8]:
+    """The frame itself: ``image`` if it is one, else what the drawing function returns."""
+    return image() if callable(image) else image
+
+
 @dataclass(slots=True)
 class StepOutput:
     """Everything one frame produced.
@@ -83,8 +88,7 @@ class StepOutput:
 
     def image(self) -> NDArray[np.uint8]:
         """The annotated frame (drawn on first call, then kept)."""
-        if callable(self.annotated):
-            self.annotated = self.annotated()
+        self.annotated = drawn(self.annotated)
         return self.annotated
 
 

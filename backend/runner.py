@@ -278,7 +278,7 @@ class Runner:
         if run_id is not None:
             row = {k: v for k, v in message.items() if k not in NOT_RECORDED}
             self.store.add_telemetry(run_id, frame.seq, message["t_capture"], row)
-        self.observer.on_frame(out.image, frame, message)
+        self.observer.on_frame(out.annotated, frame, message)
         for ev in out.events:
             self.event(ev.kind, ev.severity, ev.message)
         if out.finished and self._status.state == RunState.RUNNING:

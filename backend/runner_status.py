@@ -71,8 +71,9 @@ class RunnerObserver(Protocol):
     """Receives everything the runner produces; every method must return quickly."""
 
     def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
-        """One processed frame and its telemetry message (``op: telemetry``); ``image()``
-        draws the annotated frame (call it off the control thread, at most once per frame)."""
+        """One processed frame and its telemetry message (``op: telemetry``); ``image`` is the
+        annotated frame or the function drawing it (:func:`backend.loop_contract.drawn`;
+        resolve it off the control thread, at most once per frame)."""
 
     def on_event(self, event: dict[str, Any]) -> None:
         """A stored event (safety, run lifecycle, pipeline, control)."""

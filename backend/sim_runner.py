@@ -21,7 +21,7 @@ from typing import Literal, Protocol
 import numpy as np
 
 from backend.controllers import make_escape, make_global_planner
-from backend.loop_contract import AnnotatedImage, Controller
+from backend.loop_contract import AnnotatedImage, Controller, drawn
 from backend.scenarios import ScenarioSpec
 from backend.sim_oracle import OracleObserver, physical_clearance
 from hardware.protocols import FieldCommand
@@ -204,7 +204,7 @@ def run_scenario(
         step = driver.act(snap)
         _record_step(result, step, snap)
         if sink is not None and step.image is not None:
-            sink(step.image() if callable(step.image) else step.image)
+            sink(drawn(step.image))
         if step.finished:
             result.reached = True
             result.frames_to_target = frame
