@@ -20,7 +20,6 @@ from __future__ import annotations
 import io
 import logging
 import os
-import queue
 import struct
 import threading
 import time
@@ -29,6 +28,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from backend.drain import Drain
 
 log = logging.getLogger(__name__)
 
@@ -71,7 +72,6 @@ class FrameArchiveWriter:
         directory.mkdir(parents=True, exist_ok=True)
         self.directory = directory
         self.written = 0
-        self.dropped = 0  # queue full (a slow disk)
         self.skipped = 0  # above ``max_fps`` [Hz] (0 = keep every frame)
         self._min_dt = 1.0 / max_fps if max_fps > 0 else 0.0
         self._last_t = -float("inf")
@@ -81,9 +81,12 @@ class FrameArchiveWriter:
         self._data = io.FileIO(directory / DATA_NAME, "w")  # unbuffered: one write() per call
         self._index = io.FileIO(directory / INDEX_NAME, "w")
         _write_all(self._index, HEADER.pack(MAGIC, VERSION, RECORD.size))
-        self._queue: queue.Queue[_Item | None] = queue.Queue(queue_size)
-        self._thread = threading.Thread(target=self._work, name="frame-archive", daemon=True)
-        self._thread.start()
+        self._drain: Drain[_Item] = Drain("frame-archive", queue_size, self._handle, self._finish)
+
+    @property
+    def dropped(self) -> int:
+        """Frames dropped because the queue was full (a slow disk)."""
+        return self._drain.dropped
 
     def submit(self, seq: int, t_capture: float, jpeg: bytes, width: int, height: int) -> None:
         """Queue one encoded frame (drops it, counted in ``dropped``, when the queue is full).
@@ -94,27 +97,22 @@ class FrameArchiveWriter:
             self.skipped += 1
             return
         self._last_t = t_capture
-        try:
-            self._queue.put_nowait((seq, t_capture, jpeg, width, height))
-        except queue.Full:
-            self.dropped += 1
+        self._drain.put((seq, t_capture, jpeg, width, height))
 
     def close(self) -> None:
         """Write every queued frame, sync and close both files."""
-        self._queue.put(None)
-        self._thread.join(timeout=30)
+        self._drain.close()
 
-    def _work(self) -> None:
+    def _handle(self, item: _Item) -> None:
         try:
-            while (item := self._queue.get()) is not None:
-                try:
-                    self.write(*item)
-                except OSError:  # a full disk must not kill the thread; later frames retry
-                    log.exception("archive frame %d not written", item[0])
-        finally:
-            self.sync()
-            self._data.close()
-            self._index.close()
+            self.write(*item)
+        except OSError:  # a full disk must not kill the thread; later frames retry
+            log.exception("archive frame %d not written", item[0])
+
+    def _finish(self) -> None:
+        self.sync()
+        self._data.close()
+        self._index.close()
 
     def write(self, seq: int, t_capture: float, jpeg: bytes, width: int, height: int) -> None:
         """Append one frame: its JPEG first, then its index record (both unbuffered)."""

@@ -9,8 +9,6 @@ replay can find the video frame for any telemetry row.
 from __future__ import annotations
 
 import logging
-import queue
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +16,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from backend.drain import Drain
 
 log = logging.getLogger(__name__)
 
@@ -54,36 +54,34 @@ class VideoRecorder:
             raise ValueError(f"video codec must be one of {sorted(CODECS)}, not {codec!r}")
         directory.mkdir(parents=True, exist_ok=True)
         self.directory = directory
-        self.dropped = 0
         self._on_segment = on_segment
         self._fps = fps
         self._segment_frames = segment_frames
         self._fourcc, self._ext = CODECS[codec]
-        self._queue: queue.Queue[tuple[NDArray[np.uint8], int] | None] = queue.Queue(queue_size)
         self._segment: _Segment | None = None
         self._next_idx = 0
-        self._thread = threading.Thread(target=self._work, name="video-recorder", daemon=True)
-        self._thread.start()
+        self._drain: Drain[tuple[NDArray[np.uint8], int]] = Drain(
+            "video-recorder", queue_size, self._handle, self._close_segment
+        )
+
+    @property
+    def dropped(self) -> int:
+        """Frames dropped because the queue was full."""
+        return self._drain.dropped
 
     def submit(self, image: NDArray[np.uint8], seq: int) -> None:
         """Queue one BGR frame; never blocks (drops the frame when the queue is full)."""
-        try:
-            self._queue.put_nowait((image, seq))
-        except queue.Full:
-            self.dropped += 1
+        self._drain.put((image, seq))
 
     def close(self) -> None:
         """Write every queued frame, close the last segment and stop the thread."""
-        self._queue.put(None)
-        self._thread.join(timeout=30)
+        self._drain.close()
 
-    def _work(self) -> None:
-        while (item := self._queue.get()) is not None:
-            try:
-                self._write(*item)
-            except Exception:  # a broken writer must not kill the recorder thread
-                log.exception("video frame %d not written", item[1])
-        self._close_segment()
+    def _handle(self, item: tuple[NDArray[np.uint8], int]) -> None:
+        try:
+            self._write(*item)
+        except Exception:  # a broken writer must not kill the recorder thread
+            log.exception("video frame %d not written", item[1])
 
     def _write(self, image: NDArray[np.uint8], seq: int) -> None:
         seg = self._segment
