@@ -155,12 +155,20 @@ class Runner:
         return self.submit(lambda: self._pause(False))
 
     def estop(self, client: str | None = None) -> None:
-        """Latch the E-stop and zero the coils now, from the caller's thread."""
+        """Latch the E-stop and zero the coils now, from the caller's thread, before anything
+        that can block: the latch is a status swap, the zero never waits on a command in flight
+        (:meth:`SafetyPaths.zero_now`).  Only then is it published and logged; a failing log
+        (full disk, locked database) is reported and never undoes the stop."""
         with self._lock:
-            self._update(estop=True)
-            self._safety.zero()
-        self.event("estop", "error", f"E-stop pressed by {client or 'unknown'}", client)
+            self._status = replace(self._status, estop=True)
+        self._safety.zero_now()
         self.submit(lambda: self._end_run("abort", "E-stop", "run_stopped"))
+        self.observer.on_state(self._status)
+        who = client or "unknown"
+        try:
+            self.event("estop", "error", f"E-stop pressed by {who}", client)
+        except Exception as exc:
+            log.error("E-stop by %s latched, but its event could not be stored: %s", who, exc)
 
     def clear_estop(self, client: str | None = None) -> None:
         with self._lock:

@@ -2,8 +2,8 @@
 
 The coils go to zero on a stale frame, a lost robot (the run fails after more than N frames), a
 camera timeout or fault, a serial fault, any exception in the loop and shutdown.  The E-stop
-latch (``RunnerStatus.estop``) is checked under the coil lock before every command, so a latched
-E-stop wins over a command already in flight.  A failing zero is logged and flagged in the
+latch (``RunnerStatus.estop``) is checked under the coil lock before and after every command, so a
+latched E-stop wins over a command already in flight.  A failing zero is logged and flagged in the
 status, never raised: these are fault paths.  Everything here runs on the worker thread, except
 :meth:`SafetyPaths.zero`, which any thread may call.
 """
@@ -24,6 +24,8 @@ from hardware.protocols import Camera, CameraTimeout, CoilDriver, DeviceFault, F
 log = logging.getLogger(__name__)
 #: Pause after a loop exception [s]: a persistent fault must not spin the CPU.
 EXCEPTION_BACKOFF_S = 0.05
+#: Longest the E-stop waits for a coil command in flight before leaving the zero to its sender [s].
+ESTOP_LOCK_WAIT_S = 0.05
 
 
 class Update(Protocol):
@@ -118,6 +120,9 @@ class SafetyPaths:
                 if self._status().estop:
                     return
                 self.coils.apply(command)
+                if self._status().estop:  # latched while this command was in flight
+                    self.coils.zero()
+                    return
         except DeviceFault as exc:
             self._update(coils_ok=False, last_error=f"serial fault: {exc}")
             self._end_run("fail", f"serial fault: {exc}", "serial_fault", "error")
@@ -136,6 +141,28 @@ class SafetyPaths:
             log.error("coils.zero() failed: %s", exc)
             self._update(coils_ok=False, last_error=f"zero failed: {exc}")
             return
+        if self._status().coils_active:
+            self._update(coils_active=False)
+
+    def zero_now(self) -> None:
+        """The E-stop's zero, from any thread, waiting at most ``ESTOP_LOCK_WAIT_S`` for a
+        command in flight.
+
+        The E-stop is latched before this is called, so a thread that still holds the coil lock
+        after that wait is inside ``coils.apply``; it checks the latch when the command is out
+        and zeroes the coils itself (:meth:`_apply`).  Skipping the zero here then loses
+        nothing; otherwise the coils go to zero at once."""
+        if not self._coil_lock.acquire(timeout=ESTOP_LOCK_WAIT_S):
+            log.warning("E-stop: a coil command is in flight; its sender zeroes the coils")
+            return
+        try:
+            self.coils.zero()
+        except Exception as exc:
+            log.error("coils.zero() failed on E-stop: %s", exc)
+            self._update(coils_ok=False, last_error=f"zero failed: {exc}")
+            return
+        finally:
+            self._coil_lock.release()
         if self._status().coils_active:
             self._update(coils_active=False)
 

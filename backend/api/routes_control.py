@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from dataclasses import replace
 from typing import Annotated, Any
 
@@ -14,6 +15,7 @@ from backend.api.schemas import InflationIn, LeaseIn, OrderIn, ParamsIn, PointAd
 from backend.api.service import Service
 from backend.runner_status import Point
 
+log = logging.getLogger(__name__)
 router = APIRouter(prefix="/api", tags=["control"])
 
 
@@ -168,11 +170,15 @@ async def put_params(body: ParamsIn, service: ServiceDep, client: ControlDep) ->
 
 
 @router.post("/estop")
-def estop(service: ServiceDep, client: AuthedDep) -> dict[str, Any]:
-    """E-stop: needs the token (if configured) but not the lease, so anyone in control reach
-    can stop the rig."""
-    service.log_control(client, "estop")
+def estop(service: ServiceDep, client: ClientDep) -> dict[str, Any]:
+    """E-stop: anyone who can see the rig may press it, with no token and no lease (clearing it
+    needs control).  It latches and zeroes the coils first; the control event is logged after,
+    and a failure to log never undoes the stop."""
     service.runner.estop(client)
+    try:
+        service.log_control(client, "estop")
+    except Exception as exc:
+        log.error("E-stop by %s latched, but its control event was not stored: %s", client, exc)
     return {"estop": True}
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import sqlite3
 from pathlib import Path
 
 from pydantic import SecretStr
@@ -100,6 +101,7 @@ def test_token_lease_and_takeover(tmp_path: Path) -> None:
         assert c.post("/api/lease", json={}, headers=b).status_code == 409
         assert c.post("/api/estop", headers=b).status_code == 200  # E-stop needs no lease
         assert c.post("/api/estop/clear", headers=b).status_code == 403
+        assert c.post("/api/estop/clear", headers={"X-Client-Id": "viewer"}).status_code == 401
         assert c.post("/api/lease", json={"takeover": True}, headers=b).status_code == 200
         assert c.post("/api/estop/clear", headers=b).status_code == 200
         assert c.post("/api/targets", json={"x": 3, "y": 3}, headers=a).status_code == 403
@@ -161,3 +163,26 @@ def test_bind_refused_beyond_loopback_without_token() -> None:
     else:
         raise AssertionError("0.0.0.0 without a token must be refused")
     check_bind(Settings(host="0.0.0.0", token=SecretStr("t")))
+
+
+def test_a_viewer_without_a_token_can_estop_but_not_clear(tmp_path: Path) -> None:
+    with client_for(tmp_path, token="s3cret") as c:
+        viewer = {"X-Client-Id": "viewer"}
+        assert c.post("/api/estop", headers=viewer).json() == {"estop": True}
+        assert service(c).runner.status.estop
+        assert c.post("/api/estop/clear", headers=viewer).status_code == 401
+        pressed = [e for e in service(c).store.events() if e["kind"] == "estop"]
+        assert pressed[0]["message"] == "E-stop pressed by viewer@testclient"
+
+
+def test_rest_estop_latches_even_when_the_event_store_fails(tmp_path: Path) -> None:
+    with client_for(tmp_path) as c:
+
+        def locked(*args: object, **kwargs: object) -> dict[str, object]:
+            raise sqlite3.OperationalError("database is locked")
+
+        service(c).store.add_event = locked  # type: ignore[method-assign]
+        assert c.post("/api/estop", headers=OP).json() == {"estop": True}
+        assert service(c).runner.status.estop
+        coils = service(c).rig.coils
+        assert isinstance(coils, SimCoils) and coils.last_command.is_off
