@@ -13,7 +13,9 @@ $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet $(PIP_LOCAL) "torch==2.13.0"
-	$(PY) -m pip install --quiet $(PIP_LOCAL) -e ".[test]"
+	$(PY) -m pip install --quiet $(PIP_LOCAL) -e ".[test,train]"
+	@# The benchmarks (and the tests' helpers) stay out of the wheel; the dev venv sees the checkout.
+	$(PY) -c 'import site, pathlib; pathlib.Path(site.getsitepackages()[0], "vascular_parkour_checkout.pth").write_text("$(CURDIR)\n")'
 	@touch $(STAMP)
 
 check-env: $(STAMP)
@@ -36,7 +38,7 @@ $(CHROMIUM):
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(VENV)/bin/mypy planners models hardware backend
+	$(VENV)/bin/mypy planners models hardware backend benchmarks
 	$(VENV)/bin/lint-imports
 
 serve: $(STAMP) frontend

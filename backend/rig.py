@@ -4,7 +4,7 @@
 :class:`hardware.sim.coils.SimCoils` on one seeded :mod:`hardware.sim` world; any other value
 is the path of a real-rig config read by :mod:`hardware.rig_config` (lazy import).  The
 pipeline comes from ``settings.pipeline`` (``module:callable``, default
-``backend.pipeline:build_pipeline``), imported lazily and called with a
+``backend.loop.pipeline:build_pipeline``), imported lazily and called with a
 :class:`PipelineContext`.
 """
 
@@ -13,30 +13,17 @@ from __future__ import annotations
 import importlib
 import importlib.metadata
 import subprocess
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
-from backend.loop_contract import FramePipeline
+from backend.loop.contract import FramePipeline, PipelineContext, PipelineFactory
 from backend.settings import REPO_ROOT, Settings
 from hardware.protocols import Camera, CoilDriver
 
-
-@dataclass(frozen=True)
-class PipelineContext:
-    """What a pipeline factory may use: frame size (W, H) [px], scale [µm/px], frame rate
-    [Hz], the simulated world (``None`` on a real rig; oracle mode reads its true state)."""
-
-    settings: Settings
-    frame_size: tuple[int, int]
-    um_per_px: float
-    fps: float
-    world: Any = None
-
-
-PipelineFactory = Callable[[PipelineContext], FramePipeline]
+if TYPE_CHECKING:
+    from hardware.sim.world import World
 
 
 @dataclass
@@ -52,12 +39,20 @@ class Rig:
     fps: float
     pipeline_factory: PipelineFactory
     settings: Settings
-    world: Any = None
+    world: World | None = None
     monotonic_clock: bool = True
     info: dict[str, Any] = field(default_factory=dict)
 
     def build_pipeline(self) -> FramePipeline:
-        ctx = PipelineContext(self.settings, self.frame_size, self.um_per_px, self.fps, self.world)
+        speed = None if self.world is None else self.world.speed_for_frequency
+        ctx = PipelineContext(
+            frame_size=self.frame_size,
+            um_per_px=self.um_per_px,
+            fps=self.fps,
+            stream_max_width=self.settings.stream_max_width,
+            speed_model=speed,
+            world=self.world,
+        )
         return self.pipeline_factory(ctx)
 
     def close(self) -> None:
@@ -92,7 +87,7 @@ def build_rig(settings: Settings) -> Rig:
     return build_real_rig(settings, Path(settings.rig))
 
 
-def build_sim_rig(settings: Settings, world: Any = None) -> Rig:
+def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
     """The simulated rig on ``world`` (default: the settings' scene and seed)."""
     from hardware.sim.camera import SimCamera
     from hardware.sim.coils import SimCoils
@@ -105,7 +100,7 @@ def build_sim_rig(settings: Settings, world: Any = None) -> Rig:
         name="sim",
         camera=camera,
         coils=SimCoils(world),
-        frame_size=tuple(world.size),
+        frame_size=(int(world.size[0]), int(world.size[1])),
         um_per_px=float(world.robot.scale.um_per_px),
         fps=1.0 / world.dt,
         pipeline_factory=load_factory(settings.pipeline),
@@ -117,7 +112,7 @@ def build_sim_rig(settings: Settings, world: Any = None) -> Rig:
     )  # fmt: skip
 
 
-def _sim_world(scene: str, seed: int) -> Any:
+def _sim_world(scene: str, seed: int) -> World:
     from hardware.sim import scenes
 
     if scene == "phantom":

@@ -28,7 +28,7 @@ class Settings(BaseSettings):
     token: SecretStr | None = None
     rig: str = Field(default="sim", description='"sim" or the path of a rig config file')
     pipeline: str = Field(
-        default="backend.pipeline:build_pipeline",
+        default="backend.loop.pipeline:build_pipeline",
         description="module:callable that builds the FramePipeline from a PipelineContext",
     )
     sim_seed: int = 0
@@ -76,7 +76,7 @@ class Settings(BaseSettings):
     )
 
     def frames_dir(self, run_id: int) -> Path:
-        """A run's frame archive (:mod:`backend.frame_archive`)."""
+        """A run's frame archive (:mod:`backend.recording.frame_archive`)."""
         return self.data_dir / "frames" / f"run_{run_id:06d}"
 
     @property

@@ -19,10 +19,10 @@ from pydantic_settings import (
     TomlConfigSettingsSource,
 )
 
-from hardware.helmholtz import PAPER_PAIRS, CoilLimits, CoilPair, HelmholtzRig, parse_axis
+from hardware.magnetics.helmholtz import PAPER_PAIRS, CoilLimits, CoilPair, HelmholtzRig, parse_axis
 
 if TYPE_CHECKING:
-    from hardware.arduino import ArduinoCoils, LinkTiming
+    from hardware.coils.arduino import ArduinoCoils, LinkTiming
     from hardware.protocols import Camera
 
 ENV_FILE_VAR = "PARKOUR_RIG_CONFIG"
@@ -139,7 +139,7 @@ class RigConfig(BaseSettings):
         return HelmholtzRig(pairs, c.axes, c.mT_per_A, limits)
 
     def link_timing(self) -> LinkTiming:
-        from hardware.arduino import LinkTiming
+        from hardware.coils.arduino import LinkTiming
 
         s = self.serial
         return LinkTiming(
@@ -152,7 +152,7 @@ class RigConfig(BaseSettings):
         )
 
     def open_coils(self) -> ArduinoCoils:
-        from hardware.arduino import ArduinoCoils
+        from hardware.coils.arduino import ArduinoCoils
 
         return ArduinoCoils(self.serial.port, self.helmholtz(), self.link_timing())
 

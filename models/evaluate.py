@@ -21,7 +21,7 @@ from scipy import stats
 from models.escape_env import DIRECTIONS, EscapeEnv
 from models.policy import SHIPPED, load_policy
 from models.rl_controller import RLEscapeController, one_step_clearance
-from planners.escape_rule import RuleEscapeController
+from planners.escape.rule import RuleEscapeController
 
 EVAL_BASE = 20_000_000
 Policy = Callable[[EscapeEnv, np.ndarray], int]

@@ -1,4 +1,4 @@
-"""The DQN escape controller for the navigator (satisfies planners.escape.EscapeController).
+"""The DQN escape controller for the navigator (satisfies planners.escape.types.EscapeController).
 
 Each frame it builds the paper's 16-dim observation, ranks the 9 actions by Q_θ and takes the
 best one whose one-frame prediction (robot moves v_m·d_a, obstacles move by their velocity)
@@ -14,7 +14,7 @@ import numpy as np
 
 from models.escape_env import DIRECTIONS, EscapeEnvConfig, build_observation
 from models.policy import QMLP, SHIPPED, load_policy
-from planners.escape import EscapeCase, EscapeDecision, FloatArray
+from planners.escape.types import EscapeCase, EscapeDecision, FloatArray
 
 _HOLD = EscapeDecision(None, None, True, EscapeCase.HOLD)
 

@@ -26,13 +26,13 @@ class PlannerOptions:
 
 
 PLANNERS: dict[str, str] = {
-    "agp": "planners.agp",
-    "agp3d": "planners.agp3d",
-    "agp-refined": "planners.agp_refined",
-    "optimal": "planners.optimal",
-    "wastar": "planners.wastar",
-    "pso": "planners.pso",
-    "rrt": "planners.rrt",
+    "agp": "planners.agp.agp2d",
+    "agp3d": "planners.agp.agp3d",
+    "agp-refined": "planners.agp.refined",
+    "optimal": "planners.exact.optimal",
+    "wastar": "planners.baselines.wastar",
+    "pso": "planners.baselines.pso",
+    "rrt": "planners.baselines.rrt",
 }
 
 

@@ -63,11 +63,11 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"planner {args.planner!r} cannot plan this scene: {exc}") from None
     print(json.dumps(plan.to_json()))
     if args.plot and scene.dim == 3:
-        from backend.plot_scene3d import plot_scene3d
+        from backend.figures.scene3d import plot_scene3d
 
         plot_scene3d(scene, plan, args.plot)
     elif args.plot:
-        from backend.plot_scene import plot_scene
+        from backend.figures.scene2d import plot_scene
 
         plot_scene(scene, plan, args.plot, alpha=args.alpha)
     return EXIT_OK if plan.ok else EXIT_NO_PATH

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 from backend.cli.errors import UsageError
 
 if TYPE_CHECKING:
-    from hardware.arduino import ArduinoCoils
+    from hardware.coils.arduino import ArduinoCoils
     from hardware.rig_config import RigConfig
 
 
@@ -63,7 +63,7 @@ def _config(args: argparse.Namespace) -> RigConfig:
 
 
 def _open_coils(cfg: RigConfig) -> ArduinoCoils:
-    from hardware.arduino import ArduinoCoils
+    from hardware.coils.arduino import ArduinoCoils
 
     coils = ArduinoCoils(cfg.serial.port, cfg.helmholtz(), cfg.link_timing())
     coils.subscribe(
@@ -73,8 +73,8 @@ def _open_coils(cfg: RigConfig) -> ArduinoCoils:
 
 
 def run_check(args: argparse.Namespace) -> int:
+    from hardware.coils.ports import list_serial_ports
     from hardware.protocols import DeviceFault
-    from hardware.serial_ports import list_serial_ports
 
     cfg = _config(args)
     print("serial ports:")
@@ -146,8 +146,8 @@ def _check_camera(cfg: RigConfig) -> bool:
 
 
 def _check_coils(coils: ArduinoCoils, watchdog: bool) -> None:
-    from hardware.coil_events import EventKind
-    from hardware.protocol import FaultCode
+    from hardware.coils.events import EventKind
+    from hardware.coils.wire import FaultCode
     from hardware.protocols import DeviceFault, FieldCommand
 
     ready = coils.ready
@@ -171,7 +171,7 @@ def _check_coils(coils: ArduinoCoils, watchdog: bool) -> None:
 
 
 def _print_calibration(cfg: RigConfig) -> None:
-    from hardware.helmholtz import biot_savart_field
+    from hardware.magnetics.helmholtz import biot_savart_field
 
     rig = cfg.helmholtz()
     print("calibration (centre field per ampere):")
@@ -189,7 +189,7 @@ def _print_calibration(cfg: RigConfig) -> None:
 
 
 def run_field(args: argparse.Namespace) -> int:
-    from hardware.helmholtz import clamp_command
+    from hardware.magnetics.helmholtz import clamp_command
     from hardware.protocols import DeviceFault, FieldCommand
 
     if not (args.seconds > 0 and args.freq >= 0 and args.amplitude >= 0):

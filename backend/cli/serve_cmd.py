@@ -37,8 +37,8 @@ def run(args: argparse.Namespace) -> int:
     if settings.rig != "sim" and not Path(settings.rig).is_file():
         raise UsageError(f"rig config {settings.rig} not found (use --rig sim)")
 
-    from backend.api import create_app
     from backend.rig import build_rig, load_factory
+    from backend.service import create_app
     from hardware.protocols import DeviceFault
 
     try:

@@ -1,6 +1,6 @@
 """``parkour sim SCENARIO``: closed-loop runs of the paper's simulated scenarios.
 
-``--json`` prints ONE summary object (contract; :mod:`backend.sim_report`).  Runs use the
+``--json`` prints ONE summary object (contract; :mod:`backend.scenarios.report`).  Runs use the
 seeds S, S+1, …, S+N−1.  ``--plot`` draws distance-to-target for every controller (and the
 straight-line baseline) on one axis for seed S, with trajectories (Fig. 4C/D).  Exit code 2
 for bad input or an unavailable controller (``rl`` without its module or weights).
@@ -40,7 +40,7 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from backend.scenarios import SCENARIOS, get_scenario
+    from backend.scenarios.registry import SCENARIOS, get_scenario
 
     if args.list:
         for spec in SCENARIOS.values():
@@ -60,10 +60,11 @@ def run(args: argparse.Namespace) -> int:
 def _run_batch(spec: Any, args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from backend.controllers import ControllerUnavailable
-    from backend.loop_contract import Controller
-    from backend.sim_report import VideoSink, summarise, write_outputs
-    from backend.sim_runner import RunConfig, run_scenario
+    from backend.loop.contract import Controller
+    from backend.loop.controllers import ControllerUnavailable
+    from backend.scenarios.episode import run_scenario
+    from backend.scenarios.report import VideoSink, summarise, write_outputs
+    from backend.scenarios.types import RunConfig
 
     cfg = RunConfig(
         Controller(args.controller),
@@ -105,10 +106,11 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
 
 
 def _plot(spec: Any, args: argparse.Namespace) -> None:
-    from backend.controllers import ControllerUnavailable
-    from backend.loop_contract import Controller
-    from backend.sim_report import plot_comparison
-    from backend.sim_runner import RunConfig, run_scenario
+    from backend.loop.contract import Controller
+    from backend.loop.controllers import ControllerUnavailable
+    from backend.scenarios.episode import run_scenario
+    from backend.scenarios.report import plot_comparison
+    from backend.scenarios.types import RunConfig
 
     runs = {}
     variants = [

@@ -1,6 +1,6 @@
 """``parkour soak [--frames 90000]``: a long accelerated trial with repeated transits.
 
-Runs the real :class:`backend.runner.Runner` on a lock-stepped simulated camera (every frame is
+Runs the real :class:`backend.loop.runner.Runner` on a lock-stepped simulated camera (every frame is
 rendered, processed and recorded; no wall-clock pacing), in *loop targets* mode between the
 scene's start and goal, with the JPEG encoder and (optionally) video recording on.  Prints
 the RSS growth after warm-up [MB] and the telemetry rows lost (frames processed in the run
@@ -65,11 +65,11 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
     from pathlib import Path
 
-    from backend.broadcast import FrameEncoder
+    from backend.loop.runner import Runner, RunnerConfig
+    from backend.recording.store import Store
     from backend.rig import load_factory
-    from backend.runner import Runner, RunnerConfig
+    from backend.service.broadcast import FrameEncoder
     from backend.settings import Settings
-    from backend.store import Store
 
     extra = {"pipeline": args.pipeline} if args.pipeline else {}
     with tempfile.TemporaryDirectory() as tmp:

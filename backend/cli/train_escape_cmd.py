@@ -28,7 +28,14 @@ def run(args: argparse.Namespace) -> int:
     if args.steps is not None and args.steps <= 0:
         raise UsageError("--steps must be positive")
     from models.presets import PRESETS
-    from models.train import train
+
+    try:
+        from models.train import train
+    except ImportError as exc:
+        raise UsageError(
+            f"training needs the [train] extra ({exc.name} is missing): "
+            "pip install -e '.[train]' (make does)"
+        ) from exc
 
     result = train(
         PRESETS[args.preset],

@@ -1,6 +1,6 @@
 """Test doubles for exercising the runner and the API — never shipped as the product pipeline.
 
-:class:`StraightLinePipeline` implements :class:`backend.loop_contract.FramePipeline` on a
+:class:`StraightLinePipeline` implements :class:`backend.loop.contract.FramePipeline` on a
 real :mod:`hardware.sim` world: it "perceives" the robot from the world's true state (oracle)
 and commands a straight roll toward the current target.  No obstacle avoidance, no vision.
 Fault knobs (``hide_robot``, ``raise_next``) let tests drive every safety path.
@@ -15,8 +15,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from backend.loop_contract import LoopParams, SelectionError, StepEvent, StepOutput
-from backend.rig import PipelineContext, Rig
+from backend.loop.contract import LoopParams, PipelineContext, SelectionError, StepEvent, StepOutput
+from backend.rig import Rig
 from backend.settings import Settings
 from hardware.protocols import CameraTimeout, DeviceFault, FieldCommand, Frame
 from hardware.sim.camera import SimCamera
@@ -123,7 +123,7 @@ class StraightLinePipeline:
 
 def build_pipeline(ctx: PipelineContext) -> StraightLinePipeline:
     """``PARKOUR_PIPELINE=tests.backend.fakes:build_pipeline`` for subprocess tests."""
-    assert ctx.world is not None, "the test pipeline needs the simulated world"
+    assert isinstance(ctx.world, World), "the test pipeline needs the simulated world"
     return StraightLinePipeline(ctx.world)
 
 

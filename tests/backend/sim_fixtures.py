@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from backend.scenarios import ScenarioSpec
+from backend.scenarios.registry import ScenarioSpec
 from hardware.sim.scenes import Scene, open_field
 
 

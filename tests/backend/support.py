@@ -6,9 +6,9 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from backend.runner import Runner, RunnerConfig
+from backend.loop.runner import Runner, RunnerConfig
+from backend.recording.store import Store
 from backend.settings import Settings
-from backend.store import Store
 from hardware.sim.coils import SimCoils
 from tests.backend.fakes import FaultyCamera, StraightLinePipeline, make_rig
 

@@ -15,8 +15,8 @@ from pathlib import Path
 import httpx
 import pytest
 
+from backend.recording.store import Store
 from backend.settings import REPO_ROOT
-from backend.store import Store
 
 OP = {"X-Client-Id": "crash-test"}
 PARKOUR = [sys.executable, "-m", "backend.cli.main"]

@@ -30,7 +30,7 @@ ARTIFACTS = REPO_ROOT / "test-artifacts"
 VENDOR = REPO_ROOT / "frontend" / "vendor" / "uPlot.iife.min.js"
 # The product pipeline (perception → AGP → escape) by default; the tests choose their click
 # points from the server's own state and telemetry, so PARKOUR_TEST_PIPELINE may name another.
-PIPELINE = os.environ.get("PARKOUR_TEST_PIPELINE", "backend.pipeline:build_pipeline")
+PIPELINE = os.environ.get("PARKOUR_TEST_PIPELINE", "backend.loop.pipeline:build_pipeline")
 
 
 def free_port() -> int:

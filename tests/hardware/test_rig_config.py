@@ -8,7 +8,7 @@ import pytest
 from pydantic import ValidationError
 
 from hardware.cameras import FileCamera
-from hardware.helmholtz import PAPER_PAIRS
+from hardware.magnetics.helmholtz import PAPER_PAIRS
 from hardware.rig_config import EXAMPLE, RigConfig, load_rig_config
 
 

@@ -14,7 +14,7 @@ from models.policy import QMLP, SHIPPED, load_policy, save_weights
 from models.presets import STRONG
 from models.rl_controller import RLEscapeController
 from models.train import export_npz, policy_kwargs_for
-from planners.escape import EscapeCase, EscapeController
+from planners.escape.types import EscapeCase, EscapeController
 
 
 @pytest.fixture(scope="module")

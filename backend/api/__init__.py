@@ -1,5 +1,0 @@
-"""The FastAPI service: ``create_app(settings, rig=None)`` builds the app; see :mod:`.app`."""
-
-from backend.api.app import create_app
-
-__all__ = ["create_app"]

@@ -1,0 +1,139 @@
+"""The contract between the worker runner and the per-frame pipeline.
+
+The pipeline (vision → navigator → field command → annotation) is written once and used by
+the web runner and by the headless scenario runner alike.  The runner owns threads, timing,
+safety and persistence; the pipeline owns everything that happens to one frame.  Operator
+actions reach the pipeline only between cycles, on the worker thread, so neither side locks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hardware.protocols import FieldCommand, Frame
+
+
+class Controller(StrEnum):
+    """Local escape controller choice (``none`` = AGP only)."""
+
+    NONE = "none"
+    RULE = "rule"
+    RL = "rl"
+
+
+@dataclass(frozen=True, slots=True)
+class LoopParams:
+    """Operator-tunable parameters; bounds are enforced by the REST layer.
+
+    ``alpha`` AGP strip factor, ``robot_radius`` R [px], ``arrival_radius`` γ [px],
+    ``frequency`` rotating-field frequency f [Hz], ``amplitude`` B0 [mT].
+    """
+
+    alpha: float = 6.0
+    robot_radius: float = 25.0
+    arrival_radius: float = 20.0
+    frequency: float = 35.0
+    amplitude: float = 2.0
+    controller: Controller = Controller.RULE
+    use_global: bool = True
+    loop_targets: bool = False
+
+
+class SelectionError(ValueError):
+    """An operator click that selects nothing (outside the frame, or no blob near it)."""
+
+
+@dataclass(frozen=True, slots=True)
+class StepEvent:
+    """Something the operator should see in the event log."""
+
+    kind: str  # e.g. "target_reached", "robot_lost", "targets_complete", "escape_enter"
+    message: str
+    severity: str = "info"  # info | warning | error
+
+
+#: An annotated BGR frame, or the function that draws it (called off the control thread).
+AnnotatedImage = NDArray[np.uint8] | Callable[[], NDArray[np.uint8]]
+
+
+def drawn(image: AnnotatedImage) -> NDArray[np.uint8]:
+    """The frame itself: ``image`` if it is one, else what the drawing function returns."""
+    return image() if callable(image) else image
+
+
+@dataclass(slots=True)
+class StepOutput:
+    """Everything one frame produced.
+
+    ``command`` drives the coils (``FieldCommand.off()`` when holding or idle); ``robot_lost``
+    tells the runner to zero the coils; ``finished`` that every target was reached.
+    ``telemetry`` is JSON-able (robot x/y/vx/vy, mode, case, target, distance, speed_um_s,
+    command, n_obstacles, stage_ms, ...).  ``annotated`` is the BGR frame with overlays, or a
+    function drawing it: the runner drives the coils first and the stream encoder draws it on
+    its own thread, so drawing is never on the control path (:meth:`image` resolves it).
+    """
+
+    command: FieldCommand
+    annotated: AnnotatedImage
+    telemetry: dict[str, object]
+    events: list[StepEvent] = field(default_factory=list)
+    robot_lost: bool = False
+    finished: bool = False
+
+    def image(self) -> NDArray[np.uint8]:
+        """The annotated frame (drawn on first call, then kept)."""
+        self.annotated = drawn(self.annotated)
+        return self.annotated
+
+
+@runtime_checkable
+class FramePipeline(Protocol):
+    """The per-frame pipeline.  All methods are called on the worker thread."""
+
+    def process(self, frame: Frame, active: bool) -> StepOutput:
+        """Perceive, plan and annotate one frame; ``active`` is False when no run is going
+        (the live view still streams and the command must be off)."""
+        ...
+
+    def select_robot(self, x: float, y: float) -> tuple[float, float]:
+        """Select the microrobot by an operator click [px]; raises SelectionError."""
+        ...
+
+    def set_targets(self, targets: list[tuple[float, float]]) -> None: ...
+
+    def set_waypoints(self, waypoints: list[tuple[float, float]]) -> None: ...
+
+    def set_inflation(self, obstacle_id: int, delta: float) -> None:
+        """Per-obstacle inflation δ(i) [px] keyed by stable track id; raises KeyError."""
+        ...
+
+    def set_params(self, params: LoopParams) -> None: ...
+
+    def reset_run(self) -> None:
+        """Forget run progress (target index, escape state) before a new run."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class PipelineContext:
+    """What a pipeline factory may use: frame size (W, H) [px], scale [µm/px], frame rate [Hz],
+    the stream's width cap [px], and on the simulated rig its speed model (rotation frequency
+    [Hz] → rolling speed [px/frame]) and its world (both ``None`` on a real rig).  The world
+    is an opaque ``object`` here: the loop never depends on the simulator; only composition
+    roots and test doubles narrow it."""
+
+    frame_size: tuple[int, int]
+    um_per_px: float
+    fps: float
+    stream_max_width: int
+    speed_model: Callable[[float], float] | None = None
+    world: object | None = None
+
+
+PipelineFactory = Callable[[PipelineContext], FramePipeline]

@@ -1,0 +1,245 @@
+"""The product per-frame pipeline (ARCHITECTURE.md): vision → navigator → field command →
+annotation, written once and used by the web runner and ``parkour sim --mode pipeline``.
+
+:class:`VisionPipeline` implements :class:`backend.loop.contract.FramePipeline`.  Each frame:
+
+1. :class:`backend.vision.perceive.Perceiver` segments and tracks (safety radii of paper
+   Eq. 2, r_i = ½·d_i + R + δ_i; walls and large contours as g×g cells);
+2. :func:`observation` turns the perception into a :class:`NavObservation` (cells inherit
+   their obstacle's velocity; contact radii for the collision veto are the physical radius
+   ½·d_i/√2 + R of a round blob, ½·g + R for a cell);
+3. :class:`planners.navigation.navigator.Navigator` decides a heading or HOLD;
+4. the command is ``FieldCommand.roll_toward(θ, f, B0)`` (α = θ + π/2, β = π/2;
+   Algorithm 5) or ``FieldCommand.off()`` when holding, arrived, inactive or the robot is lost;
+5. :func:`backend.vision.annotate.annotate` draws plan, targets, case label and HUD on a
+   copy downscaled to ``annotate_width`` [px] (the stream size; drawing on the full frame
+   cost more than the rest of the pipeline).
+
+The commanded speed v_m [px/frame] (arrow length, one-frame buffers) is ``robot_speed_px``
+when the caller knows it, else ``speed_model(f)`` (the rolling model at the commanded
+frequency f [Hz]), else the robot's measured 15-frame speed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from functools import partial
+
+import numpy as np
+
+from backend.loop.contract import LoopParams, PipelineContext, SelectionError, StepEvent, StepOutput
+from backend.loop.controllers import make_escape, make_global_planner
+from backend.loop.frame_telemetry import telemetry
+from backend.vision.annotate import Overlay, annotate
+from backend.vision.config import PerceptionConfig
+from backend.vision.perceive import Perceiver
+from backend.vision.types import Perception, RobotState, VisionError
+from hardware.protocols import FieldCommand, Frame
+from planners.navigation.navigator import Navigator
+from planners.navigation.types import Mode, NavConfig, NavDecision, NavObservation
+
+_SQRT2 = math.sqrt(2.0)
+
+
+def observation(perc: Perception, robot_speed: float) -> NavObservation | None:
+    """Navigator input from one perception result; None while the robot is not tracked."""
+    r = perc.robot
+    if r.state is not RobotState.TRACKING or r.position is None:
+        return None
+    centres, radii, vel, body = [], [], [], []
+    for ob in perc.obstacles:
+        if ob.discretised:
+            k = len(ob.cells)
+            centres.append(ob.cells)
+            radii.append(np.full(k, ob.cell_radius))
+            half_diag = ob.cell_radius - r.radius - ob.inflation  # ½·√2·g
+            body.append(np.full(k, ob.cell_radius - half_diag * (1.0 - 1.0 / _SQRT2)))
+            vel.append(np.tile(ob.velocity, (k, 1)))
+        else:
+            centres.append(np.array([ob.center]))
+            radii.append(np.array([ob.radius]))
+            body.append(np.array([ob.radius - ob.diameter * (0.5 - 0.5 / _SQRT2)]))
+            vel.append(np.array([ob.velocity]))
+    h, w = perc.shape
+    return NavObservation.create(
+        r.position,
+        robot_speed,
+        np.concatenate(centres) if centres else (),
+        np.concatenate(radii) if radii else (),
+        np.concatenate(vel) if vel else None,
+        r.velocity,
+        (w, h),
+        np.concatenate(body) if body else None,
+        r.radius,
+    )
+
+
+def _nav_key(p: LoopParams) -> tuple[object, ...]:
+    """The parameters that require a new navigator when they change."""
+    return (p.alpha, p.arrival_radius, p.controller, p.use_global, p.loop_targets)
+
+
+class VisionPipeline:
+    """Perceiver + Navigator + annotation; see the module docstring."""
+
+    def __init__(
+        self,
+        params: LoopParams | None = None,
+        perception: PerceptionConfig | None = None,
+        *,
+        robot_speed_px: float | None = None,
+        plan_window: float | None = 600.0,
+        safety_filter: bool = True,
+        speed_model: Callable[[float], float] | None = None,
+        annotate_width: int | None = 1024,
+    ) -> None:
+        self.params = params or LoopParams()
+        self.perceiver = Perceiver(perception)
+        self.perceiver.robot.radius = self.params.robot_radius
+        self.robot_speed_px = robot_speed_px
+        self.speed_model = speed_model
+        self.annotate_width = annotate_width
+        self.plan_window = plan_window
+        self.safety_filter = safety_filter
+        self.targets: list[tuple[float, float]] = []
+        self.waypoints: list[tuple[float, float]] = []
+        self._shape: tuple[int, int] | None = None
+        self._lost = False
+        self._last: Perception | None = None
+        self.navigator = self._build_navigator()
+
+    def _build_navigator(self) -> Navigator:
+        p = self.params
+        cfg = NavConfig(
+            arrival_radius=p.arrival_radius,
+            use_global=p.use_global,
+            loop_targets=p.loop_targets,
+            plan_window=self.plan_window,
+            safety_filter=self.safety_filter,
+        )
+        nav = Navigator(make_global_planner(p.alpha, p.use_global), make_escape(p.controller), cfg)
+        nav.set_targets(self.targets)
+        nav.set_waypoints(self.waypoints)
+        return nav
+
+    # -- operator actions (FramePipeline) -------------------------------------------------
+
+    def select_robot(self, x: float, y: float) -> tuple[float, float]:
+        if self._shape is None:
+            raise SelectionError("no frame seen yet")
+        h, w = self._shape
+        if not (0.0 <= x < w and 0.0 <= y < h):
+            raise SelectionError(f"click ({x:.0f}, {y:.0f}) is outside the {w}×{h} frame")
+        self.perceiver.select_robot((x, y))
+        return (float(x), float(y))
+
+    def set_targets(self, targets: list[tuple[float, float]]) -> None:
+        self.targets = [(float(x), float(y)) for x, y in targets]
+        self.navigator.set_targets(self.targets)
+
+    def move_targets(self, targets: list[tuple[float, float]]) -> None:
+        """Update moving targets' positions without resetting progress."""
+        self.targets = [(float(x), float(y)) for x, y in targets]
+        self.navigator.move_targets(self.targets)
+
+    def set_waypoints(self, waypoints: list[tuple[float, float]]) -> None:
+        self.waypoints = [(float(x), float(y)) for x, y in waypoints]
+        self.navigator.set_waypoints(self.waypoints)
+
+    def set_inflation(self, obstacle_id: int, delta: float) -> None:
+        ids = {ob.id for ob in self._last.obstacles} if self._last is not None else set()
+        if obstacle_id not in ids:
+            raise KeyError(obstacle_id)
+        self.perceiver.inflation[obstacle_id] = max(0.0, float(delta))
+
+    def set_params(self, params: LoopParams) -> None:
+        rebuild = _nav_key(params) != _nav_key(self.params)
+        self.params = params
+        self.perceiver.robot.radius = params.robot_radius  # R of every safety radius (Eq. 2)
+        if rebuild:
+            index = self.navigator.target_index
+            self.navigator = self._build_navigator()
+            self.navigator.target_index = min(index, len(self.targets))
+
+    def reset_run(self) -> None:
+        self.navigator.reset()
+
+    # -- one frame ----------------------------------------------------------------------
+
+    def process(self, frame: Frame, active: bool) -> StepOutput:
+        t0 = time.perf_counter()
+        events: list[StepEvent] = []
+        self._shape = (int(frame.image.shape[0]), int(frame.image.shape[1]))
+        try:
+            perc = self.perceiver.process(frame)
+        except VisionError as exc:
+            events.append(StepEvent("vision_error", str(exc), "warning"))
+            perc = self.perceiver.process(frame)
+        self._last = perc
+        t1 = time.perf_counter()
+        lost = perc.robot.state is RobotState.LOST
+        if lost and not self._lost:
+            events.append(StepEvent("robot_lost", "microrobot lost; coils off", "error"))
+        self._lost = lost
+        decision = self._navigate(perc) if active and not lost else None
+        t2 = time.perf_counter()
+        command = self._command(decision)
+        if decision is not None:
+            events += [StepEvent(kind, msg) for kind, msg in decision.events]
+        draw = partial(annotate, frame.image, perc, self._overlay(decision), self.annotate_width)
+        stage = dict(perc.timings)
+        stage.update(perception=(t1 - t0) * 1e3, navigate=(t2 - t1) * 1e3, total=(t2 - t0) * 1e3)
+        if decision is not None:
+            stage.update(plan=decision.plan_ms, escape=decision.escape_ms)
+        tel = telemetry(perc, decision, command, stage)
+        finished = decision is not None and decision.mode is Mode.ARRIVED
+        return StepOutput(command, draw, tel, events, lost, finished)
+
+    def _speed(self, perc: Perception) -> float:
+        if self.robot_speed_px is not None:
+            return self.robot_speed_px
+        if self.speed_model is not None:
+            return max(1.0, self.speed_model(self.params.frequency))
+        return max(1.0, perc.robot.window_speed)
+
+    def _navigate(self, perc: Perception) -> NavDecision | None:
+        obs = observation(perc, self._speed(perc))
+        return None if obs is None else self.navigator.step(obs)
+
+    def _command(self, decision: NavDecision | None) -> FieldCommand:
+        if decision is None or decision.heading is None:
+            return FieldCommand.off()
+        return FieldCommand.roll_toward(
+            decision.heading, self.params.frequency, self.params.amplitude
+        )
+
+    def _overlay(self, decision: NavDecision | None) -> Overlay:
+        plan = decision.plan if decision is not None else None
+        path = plan.waypoints if plan is not None and plan.ok else None
+        case = decision.case if decision is not None else None
+        label = None if case in (None, "none") else str(case).replace("_", " ").upper()
+        mode = {"mode": str(decision.mode)} if decision is not None else {}
+        return Overlay(
+            path=path,
+            targets=self.targets or None,
+            operator_waypoints=self.waypoints or None,
+            case_label=label,
+            extra_hud=mode,
+        )
+
+
+def build_pipeline(ctx: PipelineContext) -> VisionPipeline:
+    """The product pipeline for ``parkour serve`` (``PARKOUR_PIPELINE`` default).
+
+    Perception reports µm/px from the rig; R and every navigator parameter come from the
+    runner's :class:`LoopParams` through :meth:`VisionPipeline.set_params`.  On the simulated
+    rig the commanded speed v_m follows the world's rolling model for the chosen frequency;
+    on a real rig it is the robot's measured speed.
+    """
+    return VisionPipeline(
+        perception=PerceptionConfig(um_per_px=ctx.um_per_px),
+        speed_model=ctx.speed_model,
+        annotate_width=ctx.stream_max_width,
+    )

@@ -1,0 +1,320 @@
+"""The worker runner: camera → pipeline → coils at camera rate on one thread.
+
+Operator actions are queued and applied *between cycles* on the worker thread (so the pipeline
+is never touched concurrently; :mod:`backend.loop.actions`); pause and stop are requests
+honoured there too.  The camera returns its newest frame (latest wins) and a frame older than
+``stale_frame_s`` never drives the coils.  The coils go to zero on stop, pause, E-stop (latched
+until cleared), any exception in the loop (then the runner recovers to idle), a robot lost for
+more than N frames, a camera timeout or fault, a serial fault and shutdown, and every one of
+these is an event (:mod:`backend.loop.safety`).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import replace
+from typing import Any, TypeVar
+
+from backend.loop.actions import ActionQueue
+from backend.loop.contract import FramePipeline, LoopParams, StepOutput
+from backend.loop.safety import SafetyPaths
+from backend.loop.status import (
+    ActionRejected,
+    NullObserver,
+    Point,
+    RunnerConfig,
+    RunnerObserver,
+    RunnerStatus,
+    RunState,
+)
+from backend.loop.telemetry_message import FpsMeter, params_dict, robot_of, telemetry_message
+from backend.recording.store import RunStart, Store
+from hardware.protocols import Camera, CoilDriver, Frame
+
+log = logging.getLogger(__name__)
+__all__ = ["ActionRejected", "Runner", "RunnerConfig", "RunnerStatus", "RunState"]
+T = TypeVar("T")
+#: Telemetry keys streamed to clients but not stored per frame: the message envelope, and the
+#: obstacle list (live view only: the dashboard maps inflation clicks to obstacle ids).
+NOT_RECORDED = frozenset({"op", "seq", "t_capture", "obstacles"})
+ACTIVE = (RunState.RUNNING, RunState.PAUSED, RunState.STOPPING)
+
+
+class Runner:
+    """Owns the worker thread; public methods are thread-safe and return quickly."""
+
+    def __init__(
+        self,
+        camera: Camera,
+        coils: CoilDriver,
+        pipeline: FramePipeline,
+        store: Store,
+        config: RunnerConfig | None = None,
+        observer: RunnerObserver | None = None,
+    ) -> None:
+        self.camera, self.coils, self.pipeline, self.store = camera, coils, pipeline, store
+        self.config = config or RunnerConfig()
+        self.observer: RunnerObserver = observer or NullObserver()
+        self._lock = threading.RLock()  # guards _status replacement and the E-stop latch
+        self._status = RunnerStatus(
+            params=self.config.params, lost_robot_frames=self.config.lost_robot_frames
+        )
+        self._shutdown = threading.Event()
+        self._actions = ActionQueue(self._shutdown)
+        self._safety = SafetyPaths(
+            camera, coils, lambda: self._status, self._update, self.event, self._end_run
+        )
+        self._fps = FpsMeter()
+        self.cycle_ms: deque[float] = deque(maxlen=100_000)  # frame in → command out + publish
+        self._thread = threading.Thread(target=self._main, name="runner", daemon=True)
+
+    # -- lifecycle ------------------------------------------------------------------------
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Stop the worker: the active run ends ``abort: shutdown`` and the coils go to zero."""
+        self._shutdown.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+        self._safety.zero()  # again, from this thread, in case the worker was stuck
+
+    @property
+    def status(self) -> RunnerStatus:
+        return self._status
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    # -- operator actions (any thread) ----------------------------------------------------
+
+    def submit(self, action: Callable[[], T]) -> Future[T]:
+        """Queue ``action`` to run on the worker thread between cycles."""
+        return self._actions.submit(action)
+
+    def select_robot(self, x: float, y: float) -> Future[Point]:
+        def act() -> Point:
+            robot = self.pipeline.select_robot(x, y)
+            self._update(robot=robot)
+            return robot
+
+        return self.submit(act)
+
+    def set_targets(self, targets: list[Point]) -> Future[None]:
+        return self.submit(lambda: self._apply_points("targets", targets))
+
+    def edit_points(
+        self, name: str, edit: Callable[[list[Point]], list[Point]]
+    ) -> Future[list[Point]]:
+        """Apply ``edit`` to the current ``targets`` or ``waypoints`` list atomically."""
+
+        def act() -> list[Point]:
+            current: tuple[Point, ...] = getattr(self._status, name)
+            new = edit(list(current))
+            self._apply_points(name, new)
+            return new
+
+        return self.submit(act)
+
+    def set_inflation(self, obstacle_id: int, delta: float) -> Future[None]:
+        def act() -> None:
+            self.pipeline.set_inflation(obstacle_id, delta)
+            table = dict(self._status.inflation) | {obstacle_id: delta}
+            self._update(inflation=tuple(sorted(table.items())))
+
+        return self.submit(act)
+
+    def set_params(self, params: LoopParams, lost_robot_frames: int | None = None) -> Future[None]:
+        def act() -> None:
+            self.pipeline.set_params(params)
+            lost = lost_robot_frames or self._status.lost_robot_frames
+            self._update(params=params, lost_robot_frames=lost)
+
+        return self.submit(act)
+
+    def start_run(self, operator: str | None = None) -> Future[int]:
+        return self.submit(lambda: self._begin_run(operator))
+
+    def stop_run(self, reason: str = "operator stop") -> Future[None]:
+        with self._lock:
+            if self._status.state in (RunState.RUNNING, RunState.PAUSED):
+                self._update(state=RunState.STOPPING)
+        return self.submit(lambda: self._end_run("abort", reason, "run_stopped"))
+
+    def pause(self) -> Future[None]:
+        return self.submit(lambda: self._pause(True))
+
+    def resume(self) -> Future[None]:
+        return self.submit(lambda: self._pause(False))
+
+    def estop(self, client: str | None = None) -> None:
+        """Latch the E-stop and zero the coils now, from the caller's thread, before anything
+        that can block: the latch is a status swap, the zero never waits on a command in flight
+        (:meth:`SafetyPaths.zero_now`).  Only then is it published and logged; a failing log
+        (full disk, locked database) is reported and never undoes the stop."""
+        with self._lock:
+            self._status = replace(self._status, estop=True)
+        self._safety.zero_now()
+        self.submit(lambda: self._end_run("abort", "E-stop", "run_stopped"))
+        self.observer.on_state(self._status)
+        who = client or "unknown"
+        try:
+            self.event("estop", "error", f"E-stop pressed by {who}", client)
+        except Exception as exc:
+            log.error("E-stop by %s latched, but its event could not be stored: %s", who, exc)
+
+    def clear_estop(self, client: str | None = None) -> None:
+        with self._lock:
+            self._update(estop=False)
+        self.event("estop_cleared", "warning", f"E-stop cleared by {client or 'unknown'}", client)
+
+    def event(
+        self, kind: str, severity: str, message: str, client: str | None = None, **data: Any
+    ) -> dict[str, Any]:
+        """Store an event (tagged with the active run) and send it to the observer."""
+        ev = self.store.add_event(
+            self._status.run_id, kind, severity, message, client, data or None
+        )
+        self.observer.on_event(ev)
+        log.log(logging.ERROR if severity == "error" else logging.INFO, "%s: %s", kind, message)
+        return ev
+
+    # -- worker-side actions --------------------------------------------------------------
+
+    def _apply_points(self, name: str, points: list[Point]) -> None:
+        pts = [(float(x), float(y)) for x, y in points]
+        if name == "targets":
+            self.pipeline.set_targets(pts)
+        else:
+            self.pipeline.set_waypoints(pts)
+        self._update(**{name: tuple(pts)})
+
+    def _begin_run(self, operator: str | None) -> int:
+        st = self._status
+        if st.estop:
+            raise ActionRejected("E-stop is latched: clear it first")
+        if st.state in ACTIVE:
+            raise ActionRejected(f"run {st.run_id} is already active")
+        if st.robot is None:
+            raise ActionRejected("select the robot first")
+        if not st.targets:
+            raise ActionRejected("add at least one target first")
+        self.pipeline.reset_run()
+        run_id = self.store.create_run(
+            RunStart(
+                params=params_dict(st.params) | {"lost_robot_frames": st.lost_robot_frames},
+                rig=self.config.rig,
+                software_version=self.config.software_version,
+                targets=list(st.targets),
+                waypoints=list(st.waypoints),
+                operator=operator,
+            )
+        )
+        self._safety.reset_run()
+        self._update(state=RunState.RUNNING, run_id=run_id, last_error=None)
+        self.observer.on_run(run_id)
+        self.event("run_started", "info", f"run {run_id} started", operator)
+        return run_id
+
+    def _end_run(self, status: str, reason: str, kind: str, severity: str = "info") -> None:
+        """Zero the coils and close the active run (no-op when none is active)."""
+        self._safety.zero()
+        run_id = self._status.run_id
+        if run_id is None:
+            if self._status.state in ACTIVE:
+                self._update(state=RunState.IDLE)
+            return
+        self.store.end_run(run_id, status, reason)
+        self.event(kind, severity, f"run {run_id} ended: {status}: {reason}", run=run_id)
+        self.observer.on_run(None)
+        self._update(state=RunState.IDLE, run_id=None)
+
+    def _pause(self, pause: bool) -> None:
+        state = self._status.state
+        if pause and state == RunState.RUNNING:
+            self._safety.zero()
+            self._update(state=RunState.PAUSED)
+            self.event("run_paused", "info", "run paused; coils at zero")
+        elif not pause and state == RunState.PAUSED:
+            self._update(state=RunState.RUNNING)
+            self.event("run_resumed", "info", "run resumed")
+        else:
+            raise ActionRejected(f"cannot {'pause' if pause else 'resume'} while {state}")
+
+    # -- the loop -------------------------------------------------------------------------
+
+    def _main(self) -> None:
+        try:
+            self.pipeline.set_params(self._status.params)
+        except Exception as exc:
+            self._safety.on_exception(exc)
+        while not self._shutdown.is_set():
+            try:
+                self._cycle()
+            except Exception as exc:  # any fault in the loop: zero, record, recover to idle
+                self._safety.on_exception(exc)
+        self._safety.on_shutdown()
+        self._actions.reject_pending()
+
+    def _cycle(self) -> None:
+        if self._status.state == RunState.ERROR:
+            self._update(state=RunState.IDLE)
+            self.event("recovered", "info", "runner recovered to idle")
+        self._actions.run_pending()
+        frame = self._safety.read(self.config.camera_timeout_s)
+        if frame is not None:
+            self._step(frame)
+
+    def _step(self, frame: Frame) -> None:
+        t0 = time.perf_counter()
+        state = self._status.state
+        stale = self._age(frame) > self.config.stale_frame_s
+        out = self.pipeline.process(frame, active=state == RunState.RUNNING)
+        t1 = time.perf_counter()
+        if state == RunState.RUNNING:
+            self._safety.drive(out, stale)
+        t2 = time.perf_counter()
+        message = self._telemetry(frame, out, stale, {"pipeline": t1 - t0, "coils": t2 - t1})
+        run_id = self._status.run_id
+        if run_id is not None:
+            row = {k: v for k, v in message.items() if k not in NOT_RECORDED}
+            self.store.add_telemetry(run_id, frame.seq, message["t_capture"], row)
+        self.observer.on_frame(out.annotated, frame, message)
+        for ev in out.events:
+            self.event(ev.kind, ev.severity, ev.message)
+        if out.finished and self._status.state == RunState.RUNNING:
+            self._end_run("success", "all targets reached", "run_complete")
+        self.cycle_ms.append((time.perf_counter() - t0) * 1e3)
+
+    def _telemetry(
+        self, frame: Frame, out: StepOutput, stale: bool, seconds: dict[str, float]
+    ) -> dict[str, Any]:
+        fps = self._fps.tick(time.monotonic())
+        height, width = frame.image.shape[:2]
+        robot = robot_of(out)
+        extra = {"robot": robot} if robot is not None else {}
+        self._update(seq=frame.seq, fps=fps, frame_size=(width, height), **extra)
+        st = self._status
+        return telemetry_message(
+            frame, out, age_s=self._age(frame), run_id=st.run_id, state=str(st.state),
+            stale=stale, lost_frames=self._safety.lost, fps=fps, seconds=seconds,
+        )  # fmt: skip
+
+    def _age(self, frame: Frame) -> float:
+        """Frame age [s] (0 when the camera's clock is simulated)."""
+        if not self.config.monotonic_clock:
+            return 0.0
+        return time.monotonic() - frame.t_capture
+
+    def _update(self, **changes: Any) -> None:
+        with self._lock:
+            self._status = replace(self._status, **changes)
+            status = self._status
+        self.observer.on_state(status)

@@ -1,0 +1,101 @@
+"""Runner state (cf. pymmcore-plus ``mda/_runner.py``): a str-Enum and a frozen status snapshot,
+plus the small protocol through which the runner reports frames, events and state."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from enum import StrEnum
+from typing import Any, Protocol
+
+from backend.loop.contract import AnnotatedImage, LoopParams
+from hardware.protocols import Frame
+
+Point = tuple[float, float]
+
+
+class RunState(StrEnum):
+    IDLE = "idle"
+    RUNNING = "running"
+    PAUSED = "paused"
+    STOPPING = "stopping"
+    ERROR = "error"
+
+
+@dataclass(frozen=True, slots=True)
+class RunnerStatus:
+    """An immutable snapshot handed to observers and to ``GET /api/state``."""
+
+    state: RunState = RunState.IDLE
+    run_id: int | None = None
+    estop: bool = False
+    robot: Point | None = None
+    targets: tuple[Point, ...] = ()
+    waypoints: tuple[Point, ...] = ()
+    inflation: tuple[tuple[int, float], ...] = ()
+    params: LoopParams = LoopParams()
+    lost_robot_frames: int = 25
+    seq: int = -1
+    fps: float = 0.0
+    camera_ok: bool = True
+    coils_ok: bool = True
+    coils_active: bool = False  # the last command sent drives the coils (not zero/off)
+    last_error: str | None = None
+    frame_size: tuple[int, int] | None = None  # (width, height) [px]
+
+    def to_dict(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["state"] = str(self.state)
+        out["params"]["controller"] = str(self.params.controller)
+        out["inflation"] = {str(k): v for k, v in self.inflation}
+        return out
+
+
+@dataclass(frozen=True, slots=True)
+class RunnerConfig:
+    """Safety thresholds and what every run record carries."""
+
+    lost_robot_frames: int = 25
+    camera_timeout_s: float = 1.0
+    stale_frame_s: float = 0.25
+    params: LoopParams = LoopParams()  # applied to the pipeline when the worker starts
+    monotonic_clock: bool = True  # False: frames carry simulated time, staleness unmeasurable
+    rig: dict[str, Any] = field(default_factory=dict)
+    software_version: str = "unknown"
+
+
+class ActionRejected(Exception):
+    """An operator action that conflicts with the runner's state (HTTP 409)."""
+
+
+class RunnerObserver(Protocol):
+    """Receives everything the runner produces; every method must return quickly."""
+
+    def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
+        """One processed frame and its telemetry message (``op: telemetry``); ``image`` is the
+        annotated frame or the function drawing it (:func:`backend.loop.contract.drawn`;
+        resolve it off the control thread, at most once per frame)."""
+
+    def on_event(self, event: dict[str, Any]) -> None:
+        """A stored event (safety, run lifecycle, pipeline, control)."""
+
+    def on_state(self, status: RunnerStatus) -> None:
+        """A new status snapshot."""
+
+    def on_run(self, run_id: int | None) -> None:
+        """A run started (``run_id``) or ended (``None``): start or stop recording."""
+
+
+class NullObserver:
+    """Observer that discards everything (headless use and tests)."""
+
+    def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
+        return None
+
+    def on_event(self, event: dict[str, Any]) -> None:
+        return None
+
+    def on_state(self, status: RunnerStatus) -> None:
+        return None
+
+    def on_run(self, run_id: int | None) -> None:
+        return None

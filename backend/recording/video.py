@@ -1,0 +1,127 @@
+"""Per-run video segments (cv2.VideoWriter), each mapped to the frame sequence numbers it holds.
+
+Writing happens on the recorder's own thread behind a small bounded queue, so a slow disk
+drops video frames (counted in ``dropped``) and never delays the control loop.  A segment is
+closed every ``segment_frames`` frames, and its ``first_seq..last_seq`` range is stored so a
+replay can find the video frame for any telemetry row.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from backend.recording.drain import Drain
+
+log = logging.getLogger(__name__)
+
+CODECS: dict[str, tuple[str, str]] = {"mp4v": ("mp4v", ".mp4"), "vp80": ("VP80", ".webm")}
+
+SegmentSink = Callable[[int, str, dict[str, Any]], None]  # (idx, path, meta)
+
+
+@dataclass(slots=True)
+class _Segment:
+    idx: int
+    path: Path
+    writer: Any  # cv2.VideoWriter
+    width: int
+    height: int
+    first_seq: int
+    last_seq: int
+    n_frames: int = 0
+
+
+class VideoRecorder:
+    """Records one run into ``directory/seg_00000.mp4`` … on a background thread."""
+
+    def __init__(
+        self,
+        directory: Path,
+        on_segment: SegmentSink,
+        fps: float = 25.0,
+        segment_frames: int = 1500,
+        codec: str = "mp4v",
+        queue_size: int = 16,
+    ) -> None:
+        if codec not in CODECS:
+            raise ValueError(f"video codec must be one of {sorted(CODECS)}, not {codec!r}")
+        directory.mkdir(parents=True, exist_ok=True)
+        self.directory = directory
+        self._on_segment = on_segment
+        self._fps = fps
+        self._segment_frames = segment_frames
+        self._fourcc, self._ext = CODECS[codec]
+        self._segment: _Segment | None = None
+        self._next_idx = 0
+        self._drain: Drain[tuple[NDArray[np.uint8], int]] = Drain(
+            "video-recorder", queue_size, self._handle, self._close_segment
+        )
+
+    @property
+    def dropped(self) -> int:
+        """Frames dropped because the queue was full."""
+        return self._drain.dropped
+
+    def submit(self, image: NDArray[np.uint8], seq: int) -> None:
+        """Queue one BGR frame; never blocks (drops the frame when the queue is full)."""
+        self._drain.put((image, seq))
+
+    def close(self) -> None:
+        """Write every queued frame, close the last segment and stop the thread."""
+        self._drain.close()
+
+    def _handle(self, item: tuple[NDArray[np.uint8], int]) -> None:
+        try:
+            self._write(*item)
+        except Exception:  # a broken writer must not kill the recorder thread
+            log.exception("video frame %d not written", item[1])
+
+    def _write(self, image: NDArray[np.uint8], seq: int) -> None:
+        seg = self._segment
+        height, width = image.shape[:2]
+        if seg is not None and (seg.n_frames >= self._segment_frames or seg.width != width):
+            self._close_segment()
+            seg = None
+        if seg is None:
+            seg = self._segment = self._open_segment(width, height, seq)
+        seg.writer.write(np.ascontiguousarray(image))
+        seg.n_frames += 1
+        seg.last_seq = seq
+
+    def _open_segment(self, width: int, height: int, seq: int) -> _Segment:
+        import cv2
+
+        path = self.directory / f"seg_{self._next_idx:05d}{self._ext}"
+        writer = cv2.VideoWriter(
+            str(path), cv2.VideoWriter.fourcc(*self._fourcc), self._fps, (width, height)
+        )
+        if not writer.isOpened():
+            raise OSError(f"cannot open video writer {path}")
+        seg = _Segment(self._next_idx, path, writer, width, height, seq, seq)
+        self._next_idx += 1
+        self._on_segment(seg.idx, str(path), self._meta(seg))
+        return seg
+
+    def _close_segment(self) -> None:
+        seg, self._segment = self._segment, None
+        if seg is None:
+            return
+        seg.writer.release()
+        self._on_segment(seg.idx, str(seg.path), self._meta(seg))
+
+    def _meta(self, seg: _Segment) -> dict[str, Any]:
+        return {
+            "first_seq": seg.first_seq,
+            "last_seq": seg.last_seq,
+            "n_frames": seg.n_frames,
+            "fps": self._fps,
+            "width": seg.width,
+            "height": seg.height,
+        }

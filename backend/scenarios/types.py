@@ -1,0 +1,44 @@
+"""The types shared by the scenario episode and its two drivers (oracle and pipeline): what to
+run and what one frame decided.  Kept apart so that the drivers never import the episode."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+from backend.loop.contract import AnnotatedImage, Controller
+from hardware.protocols import FieldCommand
+from hardware.sim.world import WorldSnapshot
+
+DriverMode = Literal["oracle", "pipeline"]
+
+
+@dataclass(frozen=True, slots=True)
+class RunConfig:
+    """What to run: controller, local-only (``use_global=False``), driver, frame budget and
+    whether the navigator's collision veto is on (off = the paper's controllers alone)."""
+
+    controller: Controller = Controller.RULE
+    use_global: bool = True
+    mode: DriverMode = "oracle"
+    max_frames: int | None = None  # None: the scenario's budget
+    safety_filter: bool = True  # the navigator's collision veto (planners.navigation.veto)
+
+
+@dataclass(frozen=True, slots=True)
+class DriverStep:
+    """One frame's decision: command, navigator mode, target index, stage times [ms] and the
+    annotated frame, or the function drawing it (drawn only when a sink wants frames)."""
+
+    command: FieldCommand
+    mode: str
+    target_index: int
+    finished: bool
+    stage_ms: dict[str, float]
+    image: AnnotatedImage | None = None
+
+
+class Driver(Protocol):
+    """Turns the current world snapshot into a field command (oracle or full pipeline)."""
+
+    def act(self, snap: WorldSnapshot) -> DriverStep: ...

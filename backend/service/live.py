@@ -1,0 +1,94 @@
+"""The runner's observer in the service: frames to the encoder, messages to the WebSocket
+broadcaster, a run's frames to its video recorder and its frame archive (the stream's JPEGs,
+for browser replay).  Every method returns in microseconds."""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+from backend.loop.contract import AnnotatedImage
+from backend.loop.status import RunnerStatus
+from backend.recording.frame_archive import FrameArchiveWriter
+from backend.recording.store import Store
+from backend.recording.video import VideoRecorder
+from backend.service.broadcast import Broadcaster, FrameEncoder, RunSinks
+from backend.settings import Settings
+from hardware.protocols import Frame
+
+# Status fields that change every frame; a state message goes out only when others change.
+_PER_FRAME = ("seq", "fps", "robot", "frame_size")
+
+
+class LiveHub:
+    """Implements :class:`backend.loop.status.RunnerObserver` for the web service."""
+
+    def __init__(self, broadcaster: Broadcaster, settings: Settings, store: Store) -> None:
+        self.broadcaster = broadcaster
+        self.settings = settings
+        self.store = store
+        self.encoder = FrameEncoder(
+            broadcaster.publish_frame_threadsafe, settings.stream_max_width, settings.jpeg_quality
+        )
+        self.recorder: VideoRecorder | None = None
+        self.archive: FrameArchiveWriter | None = None
+        self._last_key: tuple[Any, ...] | None = None
+        self._closers: list[threading.Thread] = []
+
+    def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
+        self.encoder.submit(image, frame.seq, float(message["t_capture"]))
+        self.broadcaster.publish_json_threadsafe(message)
+
+    def on_event(self, event: dict[str, Any]) -> None:
+        self.broadcaster.publish_json_threadsafe({"op": "event", **event})
+
+    def on_state(self, status: RunnerStatus) -> None:
+        data = status.to_dict()
+        key = tuple(str(v) for k, v in data.items() if k not in _PER_FRAME)
+        if key == self._last_key:
+            return
+        self._last_key = key
+        self.broadcaster.publish_json_threadsafe({"op": "state", "t": time.time(), **data})
+
+    def on_lease(self, holder: str | None, since: float | None) -> None:
+        """Push a lease change to every browser (``op: lease``) so status bars update at once."""
+        self.broadcaster.publish_json_threadsafe(lease_message(holder, since))
+
+    def on_run(self, run_id: int | None) -> None:
+        old = [s for s in (self.recorder, self.archive) if s is not None]
+        self.recorder, self.archive = None, None
+        self.encoder.sinks = RunSinks()
+        for sink in old:  # flush their queues off the worker thread
+            closer = threading.Thread(target=sink.close, name="run-sink-close", daemon=True)
+            closer.start()
+            self._closers = [t for t in self._closers if t.is_alive()] + [closer]
+        if run_id is None:
+            return
+        if self.settings.record_frames:
+            self.archive = FrameArchiveWriter(
+                self.settings.frames_dir(run_id),
+                queue_size=self.settings.frame_archive_queue,
+                fsync_s=self.settings.frame_archive_fsync_s,
+                max_fps=self.settings.frame_archive_max_fps,
+            )
+        if self.settings.record_video:
+            self.recorder = VideoRecorder(
+                self.settings.video_dir / f"run_{run_id:06d}",
+                lambda idx, path, meta: self.store.add_video_segment(run_id, idx, path, meta),
+                fps=self.settings.video_fps,
+                segment_frames=self.settings.video_segment_frames,
+                codec=self.settings.video_codec,
+            )
+        self.encoder.sinks = RunSinks(video=self.recorder, archive=self.archive)
+
+    def close(self) -> None:
+        self.on_run(None)
+        self.encoder.close()
+        for closer in self._closers:
+            closer.join(timeout=30)
+
+
+def lease_message(holder: str | None, since: float | None) -> dict[str, Any]:
+    """``{"op": "lease", "holder", "since"}``; ``since`` is Unix epoch [s] (None when free)."""
+    return {"op": "lease", "t": time.time(), "holder": holder, "since": since}

@@ -1,0 +1,197 @@
+"""Operator REST routes: state, lease, robot, targets, waypoints, inflation, params, E-stop."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import replace
+from typing import Annotated, Any
+
+from fastapi import APIRouter, HTTPException, Query
+
+from backend.loop.status import Point
+from backend.service.core import Service
+from backend.service.deps import AuthedDep, ClientDep, ControlDep, ServiceDep
+from backend.service.errors import http_errors
+from backend.service.lease import LeaseHeld
+from backend.service.schemas import (
+    InflationIn,
+    LeaseIn,
+    OrderIn,
+    ParamsIn,
+    PointAdd,
+    PointIn,
+    PointsIn,
+)
+
+log = logging.getLogger(__name__)
+router = APIRouter(prefix="/api", tags=["control"])
+
+
+def check_in_frame(service: Service, x: float, y: float) -> None:
+    width, height = service.runner.status.frame_size or service.rig.frame_size
+    if not (0 <= x < width and 0 <= y < height):
+        raise HTTPException(422, f"({x:g}, {y:g}) is outside the {width}×{height} px frame")
+
+
+@router.get("/state")
+def get_state(service: ServiceDep, client: ClientDep) -> dict[str, Any]:
+    lease = service.lease.state
+    return {
+        **service.runner.status.to_dict(),
+        "lease": {"holder": lease.holder, "since": lease.since},
+        "you": client,
+        "rig": service.rig.info,
+        "um_per_px": service.rig.um_per_px,
+    }
+
+
+@router.get("/events")
+def recent_events(
+    service: ServiceDep,
+    limit: Annotated[int, Query(ge=1, le=10_000)] = 200,
+    after_id: Annotated[int, Query(ge=0)] = 0,
+) -> list[dict[str, Any]]:
+    """The event log across runs (newest ``limit``, oldest first); poll with ``after_id``."""
+    return service.store.recent_events(limit, after_id)
+
+
+@router.get("/lease")
+def get_lease(service: ServiceDep) -> dict[str, Any]:
+    lease = service.lease.state
+    return {"holder": lease.holder, "since": lease.since}
+
+
+@router.post("/lease")
+def acquire_lease(body: LeaseIn, service: ServiceDep, client: AuthedDep) -> dict[str, Any]:
+    try:
+        previous = service.lease.acquire(client, body.takeover)
+    except LeaseHeld as exc:
+        raise HTTPException(409, str(exc)) from exc
+    if previous is not None:
+        service.runner.event(
+            "lease_takeover", "warning", f"{client} took control from {previous}", client
+        )
+    service.log_control(client, "lease_acquire", takeover=body.takeover)
+    return get_lease(service)
+
+
+@router.delete("/lease")
+def release_lease(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    service.lease.release(client)
+    service.log_control(client, "lease_release")
+    return get_lease(service)
+
+
+@router.post("/robot")
+async def select_robot(body: PointIn, service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    check_in_frame(service, body.x, body.y)
+    service.log_control(client, "select_robot", x=body.x, y=body.y)
+    with http_errors():
+        robot = await service.wait(service.runner.select_robot(body.x, body.y))
+    return {"robot": list(robot)}
+
+
+def _point_routes(name: str) -> None:
+    """add / remove / clear / reorder / replace for ``targets`` and ``waypoints``."""
+
+    async def edit(service: Service, client: str, action: str, fn: Any, **log: Any) -> Any:
+        service.log_control(client, f"{name}_{action}", **log)
+        with http_errors():
+            points = await service.wait(service.runner.edit_points(name, fn))
+        return {name: [list(p) for p in points]}
+
+    @router.get(f"/{name}", name=f"list_{name}")
+    def list_points(service: ServiceDep) -> dict[str, Any]:
+        return {name: [list(p) for p in getattr(service.runner.status, name)]}
+
+    @router.post(f"/{name}", name=f"add_{name}")
+    async def add(body: PointAdd, service: ServiceDep, client: ControlDep) -> Any:
+        check_in_frame(service, body.x, body.y)
+
+        def fn(pts: list[Point]) -> list[Point]:
+            pts.insert(len(pts) if body.index is None else body.index, (body.x, body.y))
+            return pts
+
+        return await edit(service, client, "add", fn, x=body.x, y=body.y, index=body.index)
+
+    @router.put(f"/{name}", name=f"replace_{name}")
+    async def put(body: PointsIn, service: ServiceDep, client: ControlDep) -> Any:
+        for x, y in body.points:
+            check_in_frame(service, x, y)
+        return await edit(
+            service, client, "replace", lambda _: list(body.points), n=len(body.points)
+        )
+
+    @router.delete(f"/{name}/{{index}}", name=f"remove_{name}")
+    async def remove(index: int, service: ServiceDep, client: ControlDep) -> Any:
+        def fn(pts: list[Point]) -> list[Point]:
+            if not 0 <= index < len(pts):
+                raise IndexError(f"no {name[:-1]} {index}: there are {len(pts)}")
+            del pts[index]
+            return pts
+
+        return await edit(service, client, "remove", fn, index=index)
+
+    @router.delete(f"/{name}", name=f"clear_{name}")
+    async def clear(service: ServiceDep, client: ControlDep) -> Any:
+        return await edit(service, client, "clear", lambda _: [])
+
+    @router.put(f"/{name}/order", name=f"reorder_{name}")
+    async def reorder(body: OrderIn, service: ServiceDep, client: ControlDep) -> Any:
+        def fn(pts: list[Point]) -> list[Point]:
+            if sorted(body.order) != list(range(len(pts))):
+                raise ValueError(f"order must be a permutation of 0..{len(pts) - 1}")
+            return [pts[i] for i in body.order]
+
+        return await edit(service, client, "reorder", fn, order=body.order)
+
+
+_point_routes("targets")
+_point_routes("waypoints")
+
+
+@router.put("/obstacles/{obstacle_id}/inflation")
+async def set_inflation(
+    obstacle_id: int, body: InflationIn, service: ServiceDep, client: ControlDep
+) -> dict[str, Any]:
+    service.log_control(client, "set_inflation", obstacle=obstacle_id, delta=body.delta)
+    with http_errors():
+        await service.wait(service.runner.set_inflation(obstacle_id, body.delta))
+    return {"obstacle": obstacle_id, "delta": body.delta}
+
+
+@router.get("/params")
+def get_params(service: ServiceDep) -> dict[str, Any]:
+    st = service.runner.status.to_dict()
+    return {**st["params"], "lost_robot_frames": st["lost_robot_frames"]}
+
+
+@router.put("/params")
+async def put_params(body: ParamsIn, service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    changes = body.model_dump(exclude_none=True)
+    lost = changes.pop("lost_robot_frames", None)
+    params = replace(service.runner.status.params, **changes)
+    service.log_control(client, "set_params", **body.model_dump(exclude_none=True, mode="json"))
+    with http_errors():
+        await service.wait(service.runner.set_params(params, lost))
+    return get_params(service)
+
+
+@router.post("/estop")
+def estop(service: ServiceDep, client: ClientDep) -> dict[str, Any]:
+    """E-stop: anyone who can see the rig may press it, with no token and no lease (clearing it
+    needs control).  It latches and zeroes the coils first; the control event is logged after,
+    and a failure to log never undoes the stop."""
+    service.runner.estop(client)
+    try:
+        service.log_control(client, "estop")
+    except Exception as exc:
+        log.error("E-stop by %s latched, but its control event was not stored: %s", client, exc)
+    return {"estop": True}
+
+
+@router.post("/estop/clear")
+def clear_estop(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    service.log_control(client, "estop_clear")
+    service.runner.clear_estop(client)
+    return {"estop": False}

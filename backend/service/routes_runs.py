@@ -1,0 +1,174 @@
+"""Run routes: start, stop, pause/resume, history, telemetry CSV, events, video segments (mp4v
+downloads) and the frame archive (the stream's JPEGs, replayable in any browser)."""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from pathlib import Path
+from typing import Annotated, Any
+
+from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi.responses import FileResponse
+
+from backend.recording.frame_archive import FrameArchiveReader, FrameNotFound
+from backend.service.core import Service
+from backend.service.deps import ControlDep, ServiceDep
+from backend.service.errors import http_errors
+from backend.service.schemas import RunIn
+
+router = APIRouter(prefix="/api/runs", tags=["runs"])
+MEDIA = {".mp4": "video/mp4", ".webm": "video/webm"}
+
+
+def _run_or_404(service: Service, run_id: int) -> dict[str, Any]:
+    run = service.store.get_run(run_id)
+    if run is None:
+        raise HTTPException(404, f"no run {run_id}")
+    return run
+
+
+@router.post("", status_code=201)
+async def start_run(body: RunIn, service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    service.log_control(client, "run_start", note=body.note)
+    with http_errors():
+        run_id = await service.wait(service.runner.start_run(client))
+    return {"run_id": run_id}
+
+
+@router.post("/current/stop")
+async def stop_run(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    run_id = service.runner.status.run_id
+    if run_id is None:
+        raise HTTPException(409, "no run is active")
+    service.log_control(client, "run_stop", run=run_id)
+    with http_errors():
+        await service.wait(service.runner.stop_run(f"operator stop by {client}"))
+    return {"run_id": run_id, "stopped": True}
+
+
+@router.post("/current/pause")
+async def pause_run(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    service.log_control(client, "run_pause")
+    with http_errors():
+        await service.wait(service.runner.pause())
+    return {"state": str(service.runner.status.state)}
+
+
+@router.post("/current/resume")
+async def resume_run(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    service.log_control(client, "run_resume")
+    with http_errors():
+        await service.wait(service.runner.resume())
+    return {"state": str(service.runner.status.state)}
+
+
+@router.get("")
+def list_runs(
+    service: ServiceDep,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> list[dict[str, Any]]:
+    return service.store.list_runs(limit, offset)
+
+
+@router.get("/{run_id}")
+def get_run(run_id: int, service: ServiceDep) -> dict[str, Any]:
+    run = _run_or_404(service, run_id)
+    return {**run, "n_telemetry": service.store.count_telemetry(run_id)}
+
+
+@router.get("/{run_id}/telemetry.csv")
+def telemetry_csv(run_id: int, service: ServiceDep) -> Response:
+    _run_or_404(service, run_id)
+    if service.runner.status.run_id == run_id:
+        service.store.flush()
+    headers = {"Content-Disposition": f'attachment; filename="run_{run_id}_telemetry.csv"'}
+    return Response(service.store.telemetry_csv(run_id), media_type="text/csv", headers=headers)
+
+
+@router.get("/{run_id}/events")
+def run_events(
+    run_id: int, service: ServiceDep, limit: Annotated[int, Query(ge=1, le=100_000)] = 10_000
+) -> list[dict[str, Any]]:
+    _run_or_404(service, run_id)
+    return service.store.events(run_id, limit)
+
+
+@router.get("/{run_id}/video")
+def video_manifest(run_id: int, service: ServiceDep) -> dict[str, Any]:
+    """Segments with their frame-sequence ranges; each file is at ``url``."""
+    _run_or_404(service, run_id)
+    segments = service.store.video_segments(run_id)
+    return {
+        "run_id": run_id,
+        "segments": [
+            {**{k: v for k, v in s.items() if k != "path"}, "url": _segment_url(run_id, s)}
+            for s in segments
+        ],
+    }
+
+
+def _segment_url(run_id: int, segment: dict[str, Any]) -> str:
+    return f"/api/runs/{run_id}/video/{segment['idx']}{Path(segment['path']).suffix}"
+
+
+@router.get("/{run_id}/video/{name}")
+def video_segment(run_id: int, name: str, service: ServiceDep) -> FileResponse:
+    stem, _, suffix = name.partition(".")
+    with http_errors():
+        idx = int(stem)
+    for seg in service.store.video_segments(run_id):
+        path = Path(seg["path"])
+        if seg["idx"] == idx and path.suffix == f".{suffix}" and path.is_file():
+            return FileResponse(path, media_type=MEDIA.get(path.suffix, "video/mp4"))
+    raise HTTPException(404, f"no video segment {name} for run {run_id}")
+
+
+_READERS: OrderedDict[Path, FrameArchiveReader] = OrderedDict()
+_READERS_LOCK = threading.Lock()
+MAX_READERS = 8
+
+
+def _archive(service: Service, run_id: int) -> FrameArchiveReader:
+    """The run's archive reader (cached, refreshed so a live run's new frames show)."""
+    _run_or_404(service, run_id)
+    directory = service.settings.frames_dir(run_id).resolve()
+    with _READERS_LOCK:
+        reader = _READERS.get(directory)
+        if reader is None:
+            if not FrameArchiveReader.exists(directory):
+                raise HTTPException(404, f"run {run_id} has no frame archive")
+            try:
+                reader = FrameArchiveReader(directory)
+            except ValueError as exc:
+                raise HTTPException(404, f"run {run_id}: {exc}") from exc
+            _READERS[directory] = reader
+            while len(_READERS) > MAX_READERS:
+                _READERS.popitem(last=False)
+        _READERS.move_to_end(directory)
+    reader.refresh()
+    return reader
+
+
+@router.get("/{run_id}/frames")
+def frames_manifest(run_id: int, service: ServiceDep) -> dict[str, Any]:
+    """Archived stream frames: count, seq range, capture times [epoch s], fps, size [px]."""
+    manifest = _archive(service, run_id).manifest()
+    return {"run_id": run_id, **manifest, "url": f"/api/runs/{run_id}/frames/{{seq}}.jpg"}
+
+
+@router.get("/{run_id}/frames/{seq}.jpg", response_class=Response)
+def frame_jpeg(run_id: int, seq: int, service: ServiceDep) -> Response:
+    """The newest archived frame at or before ``seq`` (its own seq in ``X-Frame-Seq``)."""
+    try:
+        frame = _archive(service, run_id).at_or_before(seq)
+    except FrameNotFound as exc:
+        raise HTTPException(404, f"run {run_id}: {exc}") from exc
+    headers = {
+        "X-Frame-Seq": str(frame.seq),
+        "X-Frame-T-Capture": repr(frame.t_capture),
+        "Cache-Control": "private, max-age=86400",
+        "Access-Control-Expose-Headers": "X-Frame-Seq, X-Frame-T-Capture",
+    }
+    return Response(frame.jpeg, media_type="image/jpeg", headers=headers)

@@ -1,0 +1,208 @@
+"""Analytic Geometry-based Planner, 2D (paper Algorithm 1 "2D Analytic Geometry Planner").
+
+AGP prunes the safety circles by projection onto the ideal line S→E and a strip of
+half-width α·r_i (Eqs. 3–4), orders them by the projection parameter t, and advances nodes
+across the perpendicular family using tangents to the two nearest circles (Eq. 8).  The
+node construction and every choice made where Algorithm 1 is open are documented in
+:mod:`planners.agp.construct`.  Waypoints are inserted with spacing h [px] (endpoints
+included); operator waypoints run as sequential AGP legs (Supplementary Text,
+"Modification of the AGP solution path"); per-obstacle inflation δ(i) is already part of
+``Problem.radii`` (r_i' = r_i + δ(i)).
+
+Statuses.  The construction can ``break`` early and can cut circles the strip pruned away,
+so every result is validated against *all* safety zones by exact segment–circle distance:
+
+1. ``exact``: the construction with pruning is complete and valid as it stands;
+2. ``repaired``: a repair made it valid, tried in this order —
+   (a) restore every pruned obstacle and rebuild; (b) re-plan only the offending stretch
+   of the first construction with :func:`planners.exact.optimal.plan_optimal`; (c) the optimal
+   planner for the whole leg;
+3. ``failed``: nothing valid was found; ``start_/goal_in_collision`` for endpoints inside
+   a zone (planners.geometry.endpoint_status).
+
+The output is deterministic (no randomness, stable sorts).  AGP 3D plans its slices through
+the lean entry :func:`solve_slice` (same construction and statuses, no waypoints, the exact
+validity check left to the caller's 3D test).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planners.agp.construct import Construction, construct, order_all, prune
+from planners.geometry import (
+    CLEARANCE_TOL,
+    endpoint_status,
+    insert_waypoints,
+    point_clearance,
+    polyline_length,
+    segment_clearances,
+)
+from planners.registry import PlannerOptions
+from planners.sequential import plan_through_via
+from planners.types import FloatArray, Plan, PlanStatus, Problem, failed_plan, stopwatch
+
+NAME = "agp"
+
+
+def plan_agp(problem: Problem, *, alpha: float = 6.0, spacing: float = 10.0) -> Plan:
+    """Plan S→(via…)→E with AGP 2D; see the module docstring for statuses."""
+    if problem.dim != 2:
+        raise ValueError("plan_agp is the 2D planner; 3D scenes need AGP 3D")
+    if alpha <= 0 or spacing <= 0:
+        raise ValueError("alpha and spacing must be positive")
+    return plan_through_via(problem, NAME, lambda leg: _plan_leg(leg, alpha, spacing))
+
+
+def kept_obstacles(problem: Problem, alpha: float = 6.0) -> np.ndarray:
+    """Indices of the obstacles that survive pruning for S→E (for plots), sorted by t."""
+    idx, _ = prune(problem.start, problem.goal, problem.centers, problem.radii, alpha)
+    return idx
+
+
+def _plan_leg(problem: Problem, alpha: float, spacing: float) -> Plan:
+    with stopwatch() as elapsed:
+        bad = endpoint_status(problem)
+        if bad is not None:
+            return failed_plan(NAME, problem, bad, elapsed())
+        nodes, path, status, info = _solve(problem, alpha, spacing)
+        if nodes is None:
+            return failed_plan(NAME, problem, PlanStatus.FAILED, elapsed())
+        waypoints = insert_waypoints(nodes, spacing) if path is None else path
+        length = polyline_length(waypoints)
+    return Plan(NAME, status, nodes, waypoints, length, elapsed(), info)
+
+
+#: (nodes or None when failed, waypoints or None for "insert them along the nodes", status, info)
+Solution = tuple[FloatArray | None, FloatArray | None, PlanStatus, dict[str, float | int | str]]
+
+
+def solve_slice(
+    problem: Problem, alpha: float, *, optimal_repair: bool
+) -> tuple[FloatArray, FloatArray, PlanStatus, str] | None:
+    """Lean AGP 2D leg for AGP 3D slices: (nodes, path, status, repair) or None if failed.
+
+    No endpoint test (the caller decides it in 3D), no waypoint insertion, no Plan; the
+    statuses and repairs are those of :func:`plan_agp`, except that the optimal-planner
+    repairs run only with ``optimal_repair`` (else such a leg counts as failed).  ``path`` is
+    the polyline to validate and lift (the nodes, or the repaired arc-sampled path).  A
+    complete construction is accepted without the second, exact 2D check (each of its
+    segments already passed the loop's segment test against every circle): the caller must
+    validate ``path`` exactly, as AGP 3D does against every sphere.
+    """
+    nodes, path, status, info = _solve(problem, alpha, np.inf, optimal_repair, lean=True)
+    if nodes is None:
+        return None
+    return nodes, nodes if path is None else path, status, str(info.get("repair", "none"))
+
+
+def _solve(
+    problem: Problem,
+    alpha: float,
+    spacing: float,
+    optimal_repair: bool = True,
+    *,
+    lean: bool = False,
+) -> Solution:
+    s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
+    idx, t = prune(s, e, c, r, alpha)
+    info: dict[str, float | int | str] = {"kept": len(idx)}
+    if float(np.dot(e - s, e - s)) == 0.0:
+        return np.vstack([s, e]), None, PlanStatus.EXACT, info
+    first = construct(s, e, c[idx], r[idx], t, (c, r), problem.bounds)
+    if first.complete if lean else _valid(first, problem):
+        info["repair"] = "none"
+        return first.nodes, None, PlanStatus.EXACT, info
+    idx_all, t_all = order_all(s, e, c)
+    restored = construct(s, e, c[idx_all], r[idx_all], t_all, (c, r), problem.bounds)
+    if restored.complete if lean else _valid(restored, problem):
+        info["repair"] = "restore-pruned"
+        return restored.nodes, None, PlanStatus.REPAIRED, info
+    if not optimal_repair:
+        return None, None, PlanStatus.FAILED, info
+    return _repair_with_optimal(problem, first, spacing, info)
+
+
+def _valid(result: Construction, problem: Problem) -> bool:
+    if not result.complete:
+        return False
+    return bool(
+        segment_clearances(result.nodes, problem.centers, problem.radii).min() >= -CLEARANCE_TOL
+    )
+
+
+def _repair_with_optimal(
+    problem: Problem, first: Construction, spacing: float, info: dict[str, float | int | str]
+) -> Solution:
+    """Re-plan the offending stretch with the exact planner, else the whole leg."""
+    try:
+        from planners.exact.optimal import plan_optimal
+    except ImportError:
+        return None, None, PlanStatus.FAILED, info
+    stretch = _offending_stretch(first, problem)
+    if stretch is not None:
+        a, b = stretch
+        head = first.nodes[: a + 1]
+        tail = first.nodes[b:] if b < len(first.nodes) else problem.goal[None, :]
+        sub = Problem(head[-1], tail[0], problem.centers, problem.radii, problem.bounds)
+        mid = plan_optimal(sub, spacing=spacing)
+        if mid.ok:
+            v = np.vstack([head[:-1], mid.nodes, tail[1:]])
+            w = np.vstack(
+                [
+                    insert_waypoints(head, spacing)[:-1],
+                    mid.waypoints[:-1],
+                    insert_waypoints(tail, spacing),
+                ]
+            )
+            if segment_clearances(w, problem.centers, problem.radii).min() >= -CLEARANCE_TOL:
+                info["repair"] = "optimal-stretch"
+                return v, w, PlanStatus.REPAIRED, info
+    whole = plan_optimal(problem, spacing=spacing)
+    if not whole.ok:
+        return None, None, PlanStatus.FAILED, info
+    info["repair"] = "optimal"
+    return whole.nodes, whole.waypoints, PlanStatus.REPAIRED, info
+
+
+def _offending_stretch(first: Construction, problem: Problem) -> tuple[int, int] | None:
+    """Node indices (a, b) bracketing every bad segment, both outside all zones.
+
+    ``b == len(nodes)`` stands for E when the construction stopped early.
+    """
+    nodes = first.nodes
+    if len(nodes) < 2:
+        return 0, len(nodes)
+    seg = segment_clearances(nodes, problem.centers, problem.radii) < -CLEARANCE_TOL
+    pts_ok = point_clearance(nodes, problem.centers, problem.radii) >= -CLEARANCE_TOL
+    bad = np.flatnonzero(seg)
+    lo = int(bad[0]) if len(bad) else len(nodes) - 1
+    hi = int(bad[-1]) + 1 if len(bad) else len(nodes)
+    if not first.complete:
+        hi = len(nodes)
+    while lo > 0 and not pts_ok[lo]:
+        lo -= 1
+    while hi < len(nodes) and not pts_ok[hi]:
+        hi += 1
+    if lo == 0 and hi >= len(nodes):
+        return None  # the stretch is the whole leg
+    return lo, hi
+
+
+@dataclass(frozen=True, slots=True)
+class AGPPlanner:
+    """AGP 2D as a :class:`planners.types.Planner`."""
+
+    alpha: float = 6.0
+    spacing: float = 10.0
+    name: str = NAME
+
+    def plan(self, problem: Problem) -> Plan:
+        return plan_agp(problem, alpha=self.alpha, spacing=self.spacing)
+
+
+def make(options: PlannerOptions) -> AGPPlanner:
+    """Registry factory (planners.registry)."""
+    return AGPPlanner(alpha=options.alpha, spacing=options.spacing)

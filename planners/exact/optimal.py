@@ -1,0 +1,202 @@
+"""Exact-optimal reference planner for 2D circles (issue 2, section 3; ``--planner optimal``).
+
+The shortest collision-free S→E path among (possibly overlapping) safety circles is the
+shortest path in the tangent visibility graph of :mod:`planners.exact.visibility`, found with
+Dijkstra (``scipy.sparse.csgraph``).  Arcs are sampled on a *circumscribed* polygon: its
+vertices sit at radius ``r / cos(Δθ/2)`` so that every chord is tangent to the circle and
+never enters it.  ``Δθ`` keeps chords ≤ h and ≤ ``MAX_ARC_STEP``; the polygon's outward
+bulge is passed to the graph as an arc margin, so a sampled arc cannot clip a neighbouring
+zone either: arcs that pass within the bulge (≤ 0.03 px at r = 75 px) of another zone
+keep their edge only if their sampled polygon is checked free exactly (so a pinch narrower
+than the bulge is treated as closed).
+
+``Plan.length`` is the polyline length of the waypoints; ``info["optimum"]`` is the exact
+graph optimum with true arcs [px] (the polyline exceeds it by ≈ r·Δθ²/12 per radian of arc).
+The workspace ``bounds`` are enforced when S and E lie inside them (the path stays in the
+frame, as AGP's does); otherwise the free space is the unbounded plane.  Deterministic: the
+same input gives bit-identical output.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse.csgraph import dijkstra
+
+from planners.exact.visibility import (
+    IntArray,
+    TangentGraph,
+    arc_vertices,
+    build_graph,
+    segments_free,
+)
+from planners.geometry import (
+    CLEARANCE_TOL,
+    binding_bounds,
+    endpoint_status,
+    insert_waypoints,
+    polyline_length,
+    segments_blocked,
+)
+from planners.registry import PlannerOptions
+from planners.sequential import plan_through_via
+from planners.types import FloatArray, Plan, PlanStatus, Problem, failed_plan, stopwatch
+
+NAME = "optimal"
+#: Largest angular step between arc polygon vertices [rad] (length excess ≈ 2e-4 on arcs).
+MAX_ARC_STEP = np.pi / 64
+#: Path-length bounds tried, as multiples of the first bound (∞: among all circles).
+ELLIPSE_GROWTH = (1.0, 1.35, 1.8, 2.7, np.inf)
+
+
+def arc_steps(radii: FloatArray, spacing: float) -> FloatArray:
+    """Angular step per circle [rad]: chords 2 r tan(Δθ/2) ≤ spacing and Δθ ≤ MAX_ARC_STEP."""
+    return np.minimum(2.0 * np.arctan(spacing / (2.0 * radii)), MAX_ARC_STEP)
+
+
+def _trace(pred: IntArray, goal: int) -> list[int]:
+    path = [goal]
+    while path[-1] != 0:
+        path.append(int(pred[path[-1]]))
+    return path[::-1]
+
+
+def _arc_span(graph: TangentGraph, x: int, y: int) -> float:
+    """Signed span of the lightest arc edge joining nodes x → y [rad]."""
+    fwd = (graph.u == x) & (graph.v == y)
+    bwd = (graph.u == y) & (graph.v == x)
+    w = np.where(fwd | bwd, graph.weight, np.inf)
+    k = int(np.argmin(w))
+    return float(graph.span[k] if fwd[k] else -graph.span[k])
+
+
+def _polyline(
+    graph: TangentGraph, path: list[int], centers: FloatArray, radii: FloatArray, steps: FloatArray
+) -> FloatArray:
+    """Path nodes joined by straight tangents and sampled arcs, S first, E last."""
+    parts = [graph.points[:1]]
+    for x, y in zip(path[:-1], path[1:], strict=True):
+        c = int(graph.circle[x])
+        if c >= 0 and c == graph.circle[y]:
+            span = _arc_span(graph, x, y)
+            parts.append(arc_vertices(centers[c], radii[c], graph.angle[x], span, steps[c]))
+        parts.append(graph.points[y : y + 1])
+    return np.vstack(parts)
+
+
+def _clears(waypoints: FloatArray, problem: Problem) -> bool:
+    """:func:`planners.geometry.path_is_valid` with the fast (same-verdict) segment test."""
+    ends_ok = np.array_equal(waypoints[0], problem.start) and np.array_equal(
+        waypoints[-1], problem.goal
+    )
+    free = segments_free(waypoints[:-1], waypoints[1:], problem.centers, problem.radii)
+    return ends_ok and bool(free.all())
+
+
+def _straight(problem: Problem, spacing: float, elapsed_ms: float) -> Plan:
+    nodes = np.stack([problem.start, problem.goal])
+    waypoints = insert_waypoints(nodes, spacing)
+    length = polyline_length(waypoints)
+    return Plan(NAME, PlanStatus.EXACT, nodes, waypoints, length, elapsed_ms, {"optimum": length})
+
+
+def _plan_leg(problem: Problem, spacing: float) -> Plan:
+    with stopwatch() as elapsed:
+        status = endpoint_status(problem)
+        if status is not None:
+            return failed_plan(NAME, problem, status, elapsed())
+        keep = problem.radii > CLEARANCE_TOL  # smaller zones cannot block anything
+        centers, radii = problem.centers[keep], problem.radii[keep]
+        s, e = problem.start, problem.goal
+        if not segments_blocked(s[None, :], e[None, :], centers, radii)[0]:
+            return _straight(problem, spacing, elapsed())
+        reach = np.linalg.norm(centers - s, axis=1) + np.linalg.norm(centers - e, axis=1)
+        reach -= 2.0 * radii
+        base = float(np.linalg.norm(e - s))
+        box = binding_bounds(problem)
+        best: Candidate | None = None
+        # first bound: ‖E − S‖ plus about one detour around the largest circle, (π − 2)·r
+        first = 1.1 + 1.2 * float(radii.max()) / base
+        for growth in ELLIPSE_GROWTH:
+            factor = first * growth
+            near = reach <= factor * base  # circles that reach the focal ellipse of this bound
+            bound = np.inf if near.all() else factor * base
+            if best is None or best.circles != int(near.sum()):
+                if best is not None and best.optimum > bound:
+                    continue  # fewer circles already need a longer path than this bound
+                best = _shortest(problem, centers[near], radii[near], spacing, box)
+            if best.found is not None and best.optimum <= bound:
+                nodes, waypoints, info = best.found
+                info["ellipse_factor"] = factor
+                length = polyline_length(waypoints)
+                return Plan(NAME, PlanStatus.EXACT, nodes, waypoints, length, elapsed(), info)
+        return failed_plan(NAME, problem, PlanStatus.FAILED, elapsed())
+
+
+@dataclass(frozen=True, slots=True)
+class Candidate:
+    """Graph optimum [px] among ``circles`` of the circles (∞ when there is no path) and,
+    when its sampled polyline clears every circle of the problem, (nodes, waypoints, info)."""
+
+    circles: int
+    optimum: float
+    found: tuple[FloatArray, FloatArray, dict[str, float | int | str]] | None
+
+
+def _shortest(
+    problem: Problem,
+    centers: FloatArray,
+    radii: FloatArray,
+    spacing: float,
+    box: FloatArray | None,
+) -> Candidate:
+    """Shortest path among a subset of the circles (focal-ellipse pruning, exact), inside
+    ``box`` (:func:`planners.geometry.binding_bounds`) when it is given.
+
+    Every S→E path of length ≤ L lies inside the focal ellipse ‖p − S‖ + ‖p − E‖ ≤ L, so
+    circles with ‖c − S‖ + ‖c − E‖ − 2r > L cannot touch it: an optimum ≤ L found without
+    them is the optimum of the whole scene, and an optimum > L is a lower bound on it.
+    """
+    s, e = problem.start, problem.goal
+    steps = arc_steps(radii, spacing)
+    graph = build_graph(s, e, centers, radii, steps, box)
+    dist, pred = dijkstra(graph.matrix(), directed=True, indices=0, return_predecessors=True)
+    optimum = float(dist[1])
+    if not np.isfinite(optimum):
+        return Candidate(len(radii), optimum, None)
+    path = _trace(pred, 1)
+    waypoints = insert_waypoints(_polyline(graph, path, centers, radii, steps), spacing)
+    if not _clears(waypoints, problem):  # a sampled arc's bulge met a dropped circle
+        return Candidate(len(radii), optimum, None)
+    info: dict[str, float | int | str] = {
+        "optimum": optimum,
+        "graph_nodes": len(graph.points),
+        "graph_edges": len(graph.u),
+    }
+    return Candidate(len(radii), optimum, (graph.points[path], waypoints, info))
+
+
+def plan_optimal(problem: Problem, *, spacing: float = 10.0) -> Plan:
+    """Shortest valid path S→(via…)→E with waypoint spacing ≤ ``spacing`` [px]; 2D only."""
+    if problem.dim != 2:
+        raise ValueError("the optimal planner supports 2D scenes only")
+    if not spacing > 0:
+        raise ValueError("waypoint spacing must be positive")
+    return plan_through_via(problem, NAME, lambda leg: _plan_leg(leg, spacing))
+
+
+@dataclass(slots=True)
+class OptimalPlanner:
+    """:class:`planners.types.Planner` wrapper around :func:`plan_optimal`."""
+
+    spacing: float = 10.0
+    name: str = NAME
+
+    def plan(self, problem: Problem) -> Plan:
+        return plan_optimal(problem, spacing=self.spacing)
+
+
+def make(options: PlannerOptions) -> OptimalPlanner:
+    """Registry factory (uses ``options.spacing``)."""
+    return OptimalPlanner(spacing=options.spacing)

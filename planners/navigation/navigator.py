@@ -1,0 +1,357 @@
+"""Closed-loop navigator: global AGP replanning plus a local escape controller.
+
+Each frame (paper, "Simulation Results of Local Escape Controllers", "Experimental
+validation" and Supplementary Algorithm 5):
+
+1. *Targets.*  Operator waypoints and targets are visited in order; one is reached when the
+   robot centre lies inside its arrival circle of radius γ.  After the last target the mode
+   is ARRIVED (or the first target again with ``loop_targets``).  A moving target is
+   followed by updating its position every frame (:meth:`Navigator.move_targets`).
+2. *Zone test.*  The escape controller takes over when the robot centre m, or the arrow
+   tip a = m + L_a·ĥ with L_a = v_m + v_c,max (the paper's one-frame forecast; ĥ is the
+   last commanded heading), lies inside any safety zone.  The safety radius carries the
+   buffer δ = v_m + v_c,max of the paper's simulation.  With ``wall_zones`` the image border
+   counts as four zones (:meth:`NavObservation.with_walls`); with ``predict_frames`` k the
+   obstacles are shown k frames ahead.
+3. *ESCAPE.*  The controller steers (rule-based Case I/II, the DQN policy, anything that
+   implements :class:`EscapeController`) until the zone test fails (plus
+   ``handback_frames`` of hysteresis); then AGP takes back control.  A controller that
+   holds, or returns no direction, means HOLD.
+4. *GLOBAL.*  The injected planner replans robot → remaining waypoints → current target
+   (zones containing one of those points are shrunk, :mod:`planners.navigation.steering`; only
+   zones within ``plan_window`` of the robot; last frame's plan is kept while the policy of
+   :mod:`planners.navigation.replan` allows).  The robot steers at the first plan waypoint beyond
+   γ.  If the plan fails, nothing is known to be safe and the navigator HOLDs (field off,
+   f = 0).  Without a planner (``use_global=False``: local-only mode; the straight-line
+   baseline when there is no controller either) the robot steers straight at the next
+   waypoint or target.
+5. *Veto* (``safety_filter``, not in the paper): the chosen heading is checked against a
+   constant-velocity forecast and replaced by the closest safe one if it would collide
+   within ``filter_horizon`` frames (:mod:`planners.navigation.veto`).
+
+Controller ``none`` (AGP only) never enters ESCAPE: zones that contain the robot are shrunk
+and AGP keeps replanning from inside them (the paper's "AGP alone collides").
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from planners.escape.types import EscapeController, EscapeDecision
+from planners.navigation.replan import PlanCache
+from planners.navigation.steering import (
+    away_from_deepest,
+    bearing,
+    first_unreached,
+    replanning_problem,
+    steer_point,
+    zone_triggered,
+)
+from planners.navigation.types import Mode, NavConfig, NavDecision, NavObservation
+from planners.navigation.veto import veto
+from planners.types import FloatArray, Plan, Planner, stopwatch
+
+
+def _points(points: Sequence[Sequence[float]] | FloatArray) -> FloatArray:
+    return np.asarray(points, dtype=np.float64).reshape(-1, 2).copy()
+
+
+class Navigator:
+    """The per-frame state machine GLOBAL / ESCAPE / HOLD / ARRIVED (pure, no I/O)."""
+
+    def __init__(
+        self,
+        planner: Planner | None,
+        escape: EscapeController | None = None,
+        config: NavConfig | None = None,
+    ) -> None:
+        self.config = config or NavConfig()
+        self.planner = planner if self.config.use_global else None
+        self.escape = escape
+        self.targets = np.zeros((0, 2))
+        self.waypoints = np.zeros((0, 2))
+        self.reset()
+
+    # -- operator actions ------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Forget progress (target index, passed waypoints, escape state)."""
+        self.target_index = 0
+        self.waypoint_index = 0
+        self.heading: float | None = None  # last commanded rolling direction (arrow ĥ)
+        self.escaping = False
+        self._handback = 0
+        self.mode = Mode.IDLE
+        self.last_plan: Plan | None = None
+        self.cache = PlanCache(self.config.replan)
+        if self.escape is not None:
+            self.escape.reset()
+
+    def set_targets(self, targets: Sequence[Sequence[float]] | FloatArray) -> None:
+        """New targets (visiting order) [px]; progress restarts at the first one."""
+        self.targets = _points(targets)
+        self.target_index = 0
+
+    def move_targets(self, targets: Sequence[Sequence[float]] | FloatArray) -> None:
+        """Update target positions (moving targets) without touching progress."""
+        pts = _points(targets)
+        if pts.shape != self.targets.shape:
+            raise ValueError("move_targets needs one position per existing target")
+        self.targets = pts
+
+    def set_waypoints(self, waypoints: Sequence[Sequence[float]] | FloatArray) -> None:
+        """Operator waypoints [px] visited in order before the current target."""
+        self.waypoints = _points(waypoints)
+        self.waypoint_index = 0
+
+    @property
+    def finished(self) -> bool:
+        return len(self.targets) > 0 and self.target_index >= len(self.targets)
+
+    @property
+    def remaining_waypoints(self) -> FloatArray:
+        return self.waypoints[self.waypoint_index :]
+
+    # -- one frame -------------------------------------------------------------------------
+
+    def step(self, obs: NavObservation) -> NavDecision:
+        """Decide this frame's heading (or HOLD) from the observation."""
+        cpu0 = time.thread_time()
+        decision = self._decide(obs)
+        if self.config.safety_filter and decision.mode in (Mode.GLOBAL, Mode.ESCAPE, Mode.HOLD):
+            decision = self._filtered(obs, decision)
+        if decision.mode is Mode.HOLD and self.mode is not Mode.HOLD:
+            reason = decision.plan.status if decision.mode is Mode.HOLD and decision.plan else ""
+            msg = f"nothing is safe ({reason or 'escape hold'}); field off"
+            decision = replace(decision, events=(*decision.events, ("hold", msg)))
+        self.mode = decision.mode
+        return replace(decision, cpu_ms=(time.thread_time() - cpu0) * 1e3)
+
+    def _filtered(self, obs: NavObservation, decision: NavDecision) -> NavDecision:
+        """Apply the collision veto (:mod:`planners.navigation.veto`) to the proposed heading."""
+        heading, vetoed = veto(
+            obs.robot,
+            decision.heading,
+            obs.robot_speed,
+            obs.centers,
+            obs.velocities,
+            obs.contact_radii,
+            horizon=self.config.filter_horizon,
+            box=obs.box(),
+        )
+        if not vetoed:
+            return decision
+        mode: Mode
+        if heading is not None:
+            self.heading = heading
+            mode = decision.mode if decision.mode is not Mode.HOLD else Mode.ESCAPE
+        else:
+            mode = Mode.HOLD
+        return replace(decision, mode=mode, heading=heading, vetoed=True)
+
+    def _decide(self, obs: NavObservation) -> NavDecision:
+        if len(self.targets) == 0:
+            return self._stop(Mode.IDLE, ())
+        events = self._advance(obs.robot)
+        if self.finished:
+            return self._stop(Mode.ARRIVED, events)
+        target = self.targets[self.target_index]
+        with stopwatch() as elapsed:
+            decision = self._escape_decision(obs, target)
+        ms = elapsed()
+        if decision is not None:
+            return self._escape_step(obs, target, decision, ms, events)
+        return self._global_step(obs, target, ms, events)
+
+    def _stop(self, mode: Mode, events: tuple[tuple[str, str], ...]) -> NavDecision:
+        target = self.targets[-1] if len(self.targets) else None
+        return NavDecision(
+            mode, None, None, target, self.target_index, self.last_plan, events=events
+        )
+
+    def _advance(self, robot: FloatArray) -> tuple[tuple[str, str], ...]:
+        """Drop reached waypoints; advance past a reached target (one per frame)."""
+        events: list[tuple[str, str]] = []
+        gamma = self.config.arrival_radius
+        passed = first_unreached(self.remaining_waypoints, robot, gamma)
+        if passed:
+            self.waypoint_index += passed
+            events.append(("waypoint_reached", f"waypoint {self.waypoint_index} reached"))
+        if len(self.remaining_waypoints) or self.finished:
+            return tuple(events)
+        if float(np.linalg.norm(self.targets[self.target_index] - robot)) <= gamma:
+            events.append(("target_reached", f"target {self.target_index + 1} reached"))
+            self.target_index += 1
+            if self.finished and self.config.loop_targets:
+                self.target_index = 0
+            elif self.finished:
+                events.append(("targets_complete", "every target reached"))
+        return tuple(events)
+
+    def _motion_heading(self, obs: NavObservation, target: FloatArray) -> float:
+        """ĥ for the escape controller's arrow tip: the last commanded rolling direction
+        (what the robot does next frame), else the measured velocity, else the target bearing."""
+        if self.heading is not None:
+            return self.heading
+        v = obs.robot_velocity
+        if float(np.hypot(v[0], v[1])) > 1e-9:
+            return float(np.arctan2(v[1], v[0]))
+        return bearing(obs.robot, target)
+
+    def _escape_decision(self, obs: NavObservation, target: FloatArray) -> EscapeDecision | None:
+        """The controller's decision when it steers this frame, else None (AGP steers).
+
+        It steers while the zone test holds and for ``handback_frames`` frames after (only
+        while it still reports an active case); then AGP takes back control.
+        """
+        if self.escape is None:
+            return None
+        heading = self._motion_heading(obs, target)
+        if self.config.wall_zones:
+            obs = obs.with_walls()
+        ahead = obs.predicted(self.config.predict_frames)
+        if zone_triggered(obs, heading) or zone_triggered(ahead, heading):
+            self._handback = self.config.handback_frames
+        elif self.escaping and self._handback > 0:
+            self._handback -= 1
+        else:
+            return None
+        ahead = obs.predicted(self.config.predict_frames)
+        decision = self.escape.step(
+            obs.robot, heading, obs.robot_speed, ahead.centers, ahead.radii, ahead.velocities
+        )
+        if not decision.active and not zone_triggered(obs, heading):
+            return None
+        return decision
+
+    def _escape_step(
+        self,
+        obs: NavObservation,
+        target: FloatArray,
+        decision: EscapeDecision,
+        ms: float,
+        events: tuple[tuple[str, str], ...],
+    ) -> NavDecision:
+        if not self.escaping:
+            events += (("escape_enter", "local escape controller took over"),)
+        self.escaping = True
+        direction = None if decision.hold else decision.direction
+        if direction is None and not decision.active:  # in a zone, controller has no case
+            direction = away_from_deepest(obs)
+        heading = None if direction is None else float(np.arctan2(direction[1], direction[0]))
+        if heading is not None:
+            self.heading = heading
+        mode = Mode.HOLD if heading is None else Mode.ESCAPE
+        point = decision.target
+        if point is None and direction is not None:
+            point = obs.robot + obs.robot_speed * direction
+        return NavDecision(
+            mode,
+            heading,
+            point,
+            target,
+            self.target_index,
+            self.last_plan,
+            str(decision.case),
+            self._dist(obs, target),
+            0.0,
+            ms,
+            events,
+        )
+
+    def _global_step(
+        self,
+        obs: NavObservation,
+        target: FloatArray,
+        escape_ms: float,
+        events: tuple[tuple[str, str], ...],
+    ) -> NavDecision:
+        if self.escaping:
+            events += (("escape_exit", "left every safety zone; AGP back in control"),)
+            self.escaping = False
+            if self.escape is not None:
+                self.escape.reset()
+        if self.planner is None:
+            goal = self.remaining_waypoints[0] if len(self.remaining_waypoints) else target
+            self.heading = bearing(obs.robot, goal)
+            return NavDecision(
+                Mode.GLOBAL,
+                self.heading,
+                goal,
+                target,
+                self.target_index,
+                None,
+                None,
+                self._dist(obs, target),
+                0.0,
+                escape_ms,
+                events,
+            )
+        with stopwatch() as elapsed:
+            plan = self._replan(obs, target)
+        ms = elapsed()
+        if not plan.ok or len(plan.waypoints) == 0:
+            return NavDecision(
+                Mode.HOLD,
+                None,
+                None,
+                target,
+                self.target_index,
+                plan,
+                None,
+                self._dist(obs, target),
+                ms,
+                escape_ms,
+                events,
+            )
+        point = steer_point(plan.waypoints, obs.robot, self.config.arrival_radius)
+        self.heading = bearing(obs.robot, point)
+        return NavDecision(
+            Mode.GLOBAL,
+            self.heading,
+            point,
+            target,
+            self.target_index,
+            plan,
+            None,
+            self._dist(obs, target),
+            ms,
+            escape_ms,
+            events,
+        )
+
+    def _replan(self, obs: NavObservation, target: FloatArray) -> Plan:
+        """Last frame's plan if the replanning policy keeps it, else a fresh plan."""
+        assert self.planner is not None
+        via = self.remaining_waypoints
+        # each moving zone is planned a frame of its motion larger (at most ReplanPolicy.slack)
+        speed = np.hypot(obs.velocities[:, 0], obs.velocities[:, 1])
+        problem, true_radii = replanning_problem(
+            obs.robot,
+            target,
+            via,
+            obs.centers,
+            obs.radii,
+            obs.bounds,
+            self.config.clamp_margin,
+            self.config.plan_window,
+            np.minimum(speed, self.cache.policy.slack),
+        )
+        # checked against the true zones (shrunk where they contain the robot), so a robot
+        # on a zone boundary does not throw away a valid plan every frame
+        kept = self.cache.reuse(obs.robot, target, len(via), problem.centers, true_radii)
+        if kept is not None:
+            self.last_plan = kept
+            return kept
+        plan = self.planner.plan(problem)
+        self.cache.store(plan, target.copy(), len(via))
+        self.last_plan = plan
+        return plan
+
+    @staticmethod
+    def _dist(obs: NavObservation, target: FloatArray) -> float:
+        return float(np.linalg.norm(target - obs.robot))

@@ -1,0 +1,87 @@
+"""The product FramePipeline on simulated frames: selection, commands, arrival, robot lost."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from backend.loop.contract import Controller, FramePipeline, LoopParams, SelectionError
+from backend.loop.pipeline import VisionPipeline, observation
+from backend.scenarios.episode import run_scenario
+from backend.scenarios.types import RunConfig
+from backend.vision.config import PerceptionConfig, RobotConfig
+from hardware.protocols import Frame
+from hardware.sim.render import Renderer
+from hardware.sim.scenes import Scene
+from tests.backend.sim_fixtures import TINY
+
+
+def _setup(seed: int = 1) -> tuple[VisionPipeline, Renderer, Scene]:
+    scene = TINY.build(seed)
+    params = LoopParams(robot_radius=10.0, frequency=scene.frequencies_hz[0])
+    pipe = VisionPipeline(
+        params, PerceptionConfig(robot=RobotConfig(radius=10.0)), robot_speed_px=8.0
+    )
+    return pipe, Renderer.for_world(scene.world), scene
+
+
+def test_implements_the_contract() -> None:
+    pipe, _, _ = _setup()
+    assert isinstance(pipe, FramePipeline)
+
+
+def test_selection_errors_and_inactive_frames() -> None:
+    pipe, renderer, scene = _setup()
+    with pytest.raises(SelectionError):
+        pipe.select_robot(10.0, 10.0)  # no frame yet
+    snap = scene.world.snapshot()
+    out = pipe.process(Frame(renderer.render(snap), 0.0, 0), active=False)
+    assert out.command.is_off and out.telemetry["mode"] == "idle"
+    assert out.image().shape == (500, 500, 3)
+    with pytest.raises(SelectionError):
+        pipe.select_robot(900.0, 10.0)
+    with pytest.raises(KeyError):
+        pipe.set_inflation(12345, 10.0)
+
+
+def test_active_frame_rolls_toward_the_plan() -> None:
+    pipe, renderer, scene = _setup()
+    snap = scene.world.snapshot()
+    frame = Frame(renderer.render(snap), 0.0, 0)
+    pipe.process(frame, active=False)
+    x, y = snap.robot_pos
+    assert pipe.select_robot(float(x), float(y)) == (float(x), float(y))
+    pipe.set_targets([(float(t[0]), float(t[1])) for t in snap.targets])
+    out = pipe.process(frame, active=True)
+    tel = out.telemetry
+    assert tel["mode"] in ("global", "escape") and not out.command.is_off
+    assert out.command.frequency == pytest.approx(scene.frequencies_hz[0])
+    assert math.isclose(out.command.beta, math.pi / 2)
+    assert tel["n_obstacles"] >= 1 and "total" in tel["stage_ms"]  # type: ignore[operator]
+    obs = observation(pipe._last, 8.0)  # type: ignore[arg-type]
+    assert obs is not None and np.allclose(obs.robot, snap.robot_pos, atol=8.0)  # < R
+    if tel["mode"] == "global" and not tel["vetoed"]:
+        goal = np.asarray(tel["steer_point"]) - obs.robot
+        assert abs(out.command.heading - math.atan2(goal[1], goal[0])) < 0.01  # rounded
+
+
+def test_robot_lost_turns_the_field_off_once() -> None:
+    pipe, renderer, scene = _setup()
+    snap = scene.world.snapshot()
+    frame = Frame(renderer.render(snap), 0.0, 0)
+    pipe.process(frame, active=False)
+    pipe.select_robot(float(snap.robot_pos[0]), float(snap.robot_pos[1]))
+    pipe.set_targets([(450.0, 450.0)])
+    pipe.process(frame, active=True)
+    blank = Frame(np.full((500, 500, 3), 205, np.uint8), 0.0, 1)
+    outs = [pipe.process(blank, active=True) for _ in range(15)]
+    assert outs[-1].robot_lost and outs[-1].command.is_off
+    assert sum(e.kind == "robot_lost" for o in outs for e in o.events) == 1
+
+
+def test_pipeline_mode_end_to_end_arrives() -> None:
+    r = run_scenario(TINY, 1, RunConfig(Controller.RULE, mode="pipeline"))
+    assert r.reached and r.collision_free
+    assert {"perception", "navigate", "total", "render"} <= set(r.stage_ms)

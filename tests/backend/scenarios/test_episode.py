@@ -1,0 +1,111 @@
+"""End-to-end closed loop in the simulator: arrival, determinism and the --json contract."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import pytest
+
+from backend.cli.main import main
+from backend.loop.contract import Controller
+from backend.scenarios import registry as scenarios
+from backend.scenarios.episode import run_scenario
+from backend.scenarios.types import RunConfig
+from tests.backend.sim_fixtures import TINY
+
+CONTRACT = (
+    "scenario",
+    "controller",
+    "runs",
+    "arrival_rate",
+    "collision_free_arrival_rate",
+    "median_frames_to_target",
+    "compute_ms_p50",
+    "compute_ms_p99",
+    "per_run",
+)
+
+
+@pytest.fixture
+def tiny_registered(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(scenarios.SCENARIOS, "tiny", TINY)
+
+
+def test_seeded_run_arrives_without_collision() -> None:
+    r = run_scenario(TINY, 1, RunConfig(Controller.RULE))
+    assert r.reached and r.collision_free and r.collisions == 0
+    assert r.frames_to_target is not None and 0 < r.frames_to_target < TINY.max_frames
+    assert r.min_clearance > 0.0
+    assert r.path_length >= 400.0  # at least the straight distance (≈ 640 px minus γ)
+    assert r.distance[0] > r.distance[-1]
+    assert set(r.stage_ms) >= {"nav", "plan", "escape"}
+
+
+def test_same_seed_same_run() -> None:
+    a = run_scenario(TINY, 2, RunConfig(Controller.RULE, max_frames=30))
+    b = run_scenario(TINY, 2, RunConfig(Controller.RULE, max_frames=30))
+    assert a.trajectory == b.trajectory and a.modes == b.modes
+    c = run_scenario(TINY, 3, RunConfig(Controller.RULE, max_frames=30))
+    assert c.trajectory != a.trajectory
+
+
+def test_local_only_and_agp_only_run() -> None:
+    local = run_scenario(TINY, 1, RunConfig(Controller.RULE, use_global=False, max_frames=25))
+    agp = run_scenario(TINY, 1, RunConfig(Controller.NONE, max_frames=25))
+    assert local.stage_ms["plan"] == [0.0] * len(local.stage_ms["plan"])
+    assert "escape" not in agp.modes
+    assert agp.distance[-1] < agp.distance[0] and local.distance[-1] < local.distance[0]
+
+
+def test_json_contract(tiny_registered: None, capsys: pytest.CaptureFixture[str], tmp_path) -> None:
+    code = main(
+        [
+            "sim",
+            "tiny",
+            "--seeds",
+            "2",
+            "--seed",
+            "5",
+            "--json",
+            "--max-frames",
+            "40",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert all(k in summary for k in CONTRACT)
+    assert summary["scenario"] == "tiny" and summary["controller"] == "rule"
+    assert summary["runs"] == 2 and [r["seed"] for r in summary["per_run"]] == [5, 6]
+    assert 0.0 <= summary["collision_free_arrival_rate"] <= summary["arrival_rate"] <= 1.0
+    assert summary["compute_ms_p50"] <= summary["compute_ms_p99"]
+    run = summary["per_run"][0]
+    assert {
+        "reached",
+        "collisions",
+        "collision_frames",
+        "frames_to_target",
+        "path_length",
+        "min_clearance",
+        "stage_ms",
+    } <= set(run)
+    assert (tmp_path / "runs.csv").read_text().count("\n") == 3
+    assert json.loads((tmp_path / "summary.json").read_text())["runs"] == 2
+
+
+def test_unknown_scenario_and_missing_rl_exit_2(
+    tiny_registered: None, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["sim", "no-such-scenario"]) == 2
+    monkeypatch.setitem(sys.modules, "models.rl_controller", None)  # import fails
+    assert main(["sim", "tiny", "--controller", "rl", "--max-frames", "5"]) == 2
+    assert "rl controller is unavailable" in capsys.readouterr().err
+
+
+def test_plot_and_video(tiny_registered: None, tmp_path) -> None:
+    png, mp4 = tmp_path / "cmp.png", tmp_path / "run.mp4"
+    code = main(["sim", "tiny", "--max-frames", "8", "--plot", str(png), "--video", str(mp4)])
+    assert code == 0
+    assert png.stat().st_size > 1000 and mp4.stat().st_size > 1000

@@ -1,0 +1,108 @@
+"""A real uvicorn on 127.0.0.1 with ``websockets`` clients: a stalled client must not starve
+the others or slow the loop."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+import uvicorn
+import websockets
+
+from backend.service import create_app
+from backend.service.broadcast import FRAME_HEADER
+from backend.settings import Settings
+from tests.backend.fakes import make_rig, small_world
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[tuple[str, object]]:
+    settings = Settings(data_dir=tmp_path, frontend_dir=tmp_path / "none", ws_send_timeout_s=1.0)
+    app = create_app(settings, make_rig(settings, small_world()))
+    config = uvicorn.Config(
+        app, log_level="warning", ws_max_size=4096, ws_per_message_deflate=False
+    )
+    listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    listener.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 32768)  # inherited: no autotuning
+    listener.bind(("127.0.0.1", 0))
+    srv = uvicorn.Server(config)
+    thread = threading.Thread(target=srv.run, kwargs={"sockets": [listener]}, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 20
+    while not srv.started and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert srv.started
+    port = listener.getsockname()[1]
+    yield f"127.0.0.1:{port}", app
+    srv.should_exit = True
+    thread.join(10)
+    listener.close()
+
+
+async def _reader(uri: str, seconds: float, seqs: list[int]) -> None:
+    async with websockets.connect(uri, max_size=2**24) as ws:
+        assert json.loads(await ws.recv())["op"] == "serverInfo"
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            try:
+                msg = await asyncio.wait_for(ws.recv(), left)
+            except TimeoutError:
+                break
+            if isinstance(msg, bytes):
+                seqs.append(FRAME_HEADER.unpack(msg[: FRAME_HEADER.size])[1])
+
+
+async def _staller(address: str, seconds: float) -> None:
+    """Connects with a tiny receive buffer, then never reads: the server's sends block."""
+    host, port = address.split(":")
+    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    sock.connect((host, int(port)))
+    sock.setblocking(False)
+    async with websockets.connect(
+        f"ws://{address}/ws", sock=sock, max_queue=1, max_size=2**24, close_timeout=0.2
+    ):
+        await asyncio.sleep(seconds)
+
+
+def test_stalled_client_does_not_starve_others(server: tuple[str, object]) -> None:
+    address, app = server
+    service = app.state.service  # type: ignore[attr-defined]
+    uri = f"ws://{address}/ws"
+    window = 4.0
+    seqs: list[list[int]] = [[], [], []]
+    stalled: list[Any] = []
+
+    async def scenario() -> int:
+        stall = asyncio.create_task(_staller(address, window + 0.5))
+        await asyncio.sleep(0.5)
+        stalled.extend(service.broadcaster.clients)
+        encoded0 = service.hub.encoder.encoded
+        await asyncio.gather(*(_reader(uri, window, s) for s in seqs))
+        produced = service.hub.encoder.encoded - encoded0
+        await stall
+        return produced
+
+    produced = asyncio.run(scenario())
+    assert produced >= 0.7 * window * 25  # the loop kept its camera rate
+    for got in seqs:
+        assert len(got) >= 0.9 * produced, (len(got), produced)
+        assert got == sorted(got)
+    assert service.runner.status.fps > 20
+    assert len(stalled) == 1 and stalled[0].frames_sent < 0.5 * produced  # it really stalled
+    r = httpx.get(f"http://{address}/api/state", timeout=5)
+    assert r.status_code == 200 and r.json()["state"] == "idle"
+
+
+def test_rest_over_real_http_requires_lease(server: tuple[str, object]) -> None:
+    address, _ = server
+    r = httpx.post(f"http://{address}/api/targets", json={"x": 1, "y": 1}, timeout=5)
+    assert r.status_code == 403 and "no control lease" in r.text

@@ -1,0 +1,274 @@
+"""Navigator state machine: GLOBAL / ESCAPE / HOLD / ARRIVED, targets, local-only, veto."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planners.escape.rule import RuleEscapeController
+from planners.geometry import point_clearance
+from planners.navigation.navigator import Navigator
+from planners.navigation.replan import ReplanPolicy
+from planners.navigation.steering import clamp_radii, steer_point
+from planners.navigation.types import Mode, NavConfig, NavObservation
+from planners.registry import make_planner
+from planners.types import Plan, PlanStatus, Problem, failed_plan
+
+PURE = NavConfig(arrival_radius=20.0, safety_filter=False)
+
+
+class FailingPlanner:
+    name = "fail"
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def plan(self, problem: Problem) -> Plan:
+        self.calls += 1
+        return failed_plan(self.name, problem, PlanStatus.FAILED, 0.0)
+
+
+class CountingPlanner:
+    name = "agp"
+
+    def __init__(self, planner: str = "agp") -> None:
+        self.calls = 0
+        self.inner = make_planner(planner)
+
+    def plan(self, problem: Problem) -> Plan:
+        self.calls += 1
+        return self.inner.plan(problem)
+
+
+def obs(robot, centers=(), radii=(), velocities=None, speed=10.0, **kw) -> NavObservation:
+    return NavObservation.create(robot, speed, centers, radii, velocities, **kw)
+
+
+def test_global_escape_global_switching() -> None:
+    nav = Navigator(make_planner("agp"), RuleEscapeController(hold_frames=1), PURE)
+    nav.set_targets([(1000.0, 0.0)])
+    far = nav.step(obs((0.0, 0.0), [(500.0, 400.0)], [50.0]))
+    assert far.mode is Mode.GLOBAL and far.plan is not None and far.plan.ok
+    assert far.heading is not None and abs(far.heading) < 1e-6
+    inside = nav.step(obs((0.0, 0.0), [(30.0, 0.0)], [60.0]))
+    assert inside.mode is Mode.ESCAPE and inside.case == "case_ii"
+    assert ("escape_enter", "local escape controller took over") in inside.events
+    assert inside.heading is not None and abs(abs(inside.heading) - math.pi) < 1e-6  # away
+    back = nav.step(obs((0.0, 0.0), [(500.0, 400.0)], [50.0]))
+    assert back.mode is Mode.GLOBAL
+    assert any(kind == "escape_exit" for kind, _ in back.events)
+
+
+def test_arrow_tip_triggers_case_one() -> None:
+    nav = Navigator(make_planner("agp"), RuleEscapeController(hold_frames=1), PURE)
+    nav.set_targets([(1000.0, 0.0)])
+    nav.step(obs((0.0, 0.0)))  # heading 0 established
+    # centre outside the zone, tip m + (v_m + v_c,max)·ĥ = (14, 0) inside it
+    d = nav.step(obs((0.0, 0.0), [(60.0, 0.0)], [50.0], velocities=[(-4.0, 0.0)]))
+    assert d.mode is Mode.ESCAPE and d.case == "case_i"
+    assert d.steer_point is not None and d.steer_point[0] < 0.0  # a' = 2m − a, behind
+
+
+def test_sequential_targets_then_arrived() -> None:
+    nav = Navigator(None, None, NavConfig(use_global=False, safety_filter=False))
+    nav.set_targets([(100.0, 0.0), (100.0, 100.0)])
+    d = nav.step(obs((90.0, 0.0)))
+    assert d.target_index == 1 and any(k == "target_reached" for k, _ in d.events)
+    assert d.heading is not None and abs(d.heading - math.atan2(100.0, 10.0)) < 1e-9
+    done = nav.step(obs((100.0, 95.0)))
+    assert done.mode is Mode.ARRIVED and done.heading is None and nav.finished
+    assert any(k == "targets_complete" for k, _ in done.events)
+
+
+def test_loop_targets_wraps_around() -> None:
+    nav = Navigator(None, None, NavConfig(use_global=False, loop_targets=True))
+    nav.set_targets([(0.0, 0.0), (100.0, 0.0)])
+    nav.step(obs((0.0, 0.0)))
+    d = nav.step(obs((100.0, 0.0)))
+    assert d.target_index == 0 and d.mode is Mode.GLOBAL
+
+
+def test_operator_waypoints_come_first() -> None:
+    nav = Navigator(make_planner("agp"), None, PURE)
+    nav.set_targets([(400.0, 0.0)])
+    nav.set_waypoints([(200.0, 200.0)])
+    d = nav.step(obs((0.0, 0.0)))
+    assert d.plan is not None and d.plan.ok and d.heading is not None
+    assert abs(d.heading - math.pi / 4) < 1e-6
+    d = nav.step(obs((195.0, 195.0)))
+    assert len(nav.remaining_waypoints) == 0
+    assert d.heading is not None and abs(d.heading - math.atan2(-195.0, 205.0)) < 0.05
+
+
+def test_moving_target_is_followed_without_losing_progress() -> None:
+    nav = Navigator(None, None, NavConfig(use_global=False))
+    nav.set_targets([(100.0, 0.0)])
+    nav.step(obs((0.0, 0.0)))
+    nav.move_targets([(0.0, 100.0)])
+    d = nav.step(obs((0.0, 0.0)))
+    assert d.heading is not None and abs(d.heading - math.pi / 2) < 1e-9
+    assert d.target is not None and np.allclose(d.target, (0.0, 100.0))
+
+
+def test_hold_when_nothing_is_safe_and_event_once() -> None:
+    planner = FailingPlanner()
+    nav = Navigator(planner, None, PURE)
+    nav.set_targets([(500.0, 0.0)])
+    first = nav.step(obs((0.0, 0.0)))
+    second = nav.step(obs((0.0, 0.0)))
+    assert first.mode is Mode.HOLD and first.heading is None and first.holding
+    assert sum(k == "hold" for k, _ in first.events) == 1
+    assert not any(k == "hold" for k, _ in second.events)
+    assert planner.calls == 1  # a failed plan holds for ReplanPolicy.failed_hold frames
+    for _ in range(8):
+        assert nav.step(obs((0.0, 0.0))).mode is Mode.HOLD
+    assert planner.calls == 2  # retried after 5 frames
+    nav.set_targets([(0.0, 500.0)])  # a new target is planned at once
+    nav.step(obs((0.0, 0.0)))
+    assert planner.calls == 3
+    every = FailingPlanner()
+    nav = Navigator(every, None, NavConfig(safety_filter=False, replan=ReplanPolicy(1)))
+    nav.set_targets([(500.0, 0.0)])
+    for _ in range(3):
+        nav.step(obs((0.0, 0.0)))
+    assert every.calls == 3  # the paper's every-frame replanning retries every frame
+
+
+def test_agp_only_replans_out_of_a_containing_zone() -> None:
+    nav = Navigator(make_planner("agp"), None, PURE)
+    nav.set_targets([(600.0, 0.0)])
+    d = nav.step(obs((0.0, 0.0), [(40.0, 0.0)], [80.0]))
+    assert d.mode is Mode.GLOBAL and d.plan is not None and d.plan.ok
+    assert d.heading is not None and abs(d.heading) > 0.3  # around, not through
+
+
+def test_local_only_uses_straight_line_and_escape() -> None:
+    cfg = NavConfig(use_global=False, safety_filter=False)
+    nav = Navigator(make_planner("agp"), RuleEscapeController(hold_frames=1), cfg)
+    nav.set_targets([(0.0, 500.0)])
+    d = nav.step(obs((0.0, 0.0), [(300.0, 250.0)], [50.0]))
+    assert d.mode is Mode.GLOBAL and d.plan is None
+    assert d.heading is not None and abs(d.heading - math.pi / 2) < 1e-12
+    e = nav.step(obs((0.0, 0.0), [(0.0, -30.0)], [50.0]))
+    assert e.mode is Mode.ESCAPE and e.heading is not None
+    assert abs(e.heading - math.pi / 2) < 1e-9  # straight away from the obstacle
+
+
+def test_plan_is_reused_only_while_valid() -> None:
+    agp = CountingPlanner()
+    nav = Navigator(agp, None, NavConfig(safety_filter=False))
+    nav.set_targets([(1000.0, 0.0)])
+    for x in (0.0, 10.0, 20.0):
+        nav.step(obs((x, 0.0)))
+    assert agp.calls == 1
+    nav.step(obs((30.0, 0.0), [(150.0, 0.0)], [40.0]))  # an obstacle crosses the horizon
+    assert agp.calls == 2
+    every = CountingPlanner()
+    nav = Navigator(every, None, NavConfig(safety_filter=False, replan=ReplanPolicy(1)))
+    nav.set_targets([(1000.0, 0.0)])
+    for x in (0.0, 10.0, 20.0):
+        nav.step(obs((x, 0.0)))
+    assert every.calls == 3
+
+
+def test_veto_turns_away_from_a_forecast_collision() -> None:
+    kw = {"centers": [(40.0, 0.0)], "radii": [70.0], "velocities": [(-5.0, 0.0)]}
+    nav = Navigator(None, None, NavConfig(use_global=False))
+    nav.set_targets([(500.0, 0.0)])
+    d = nav.step(obs((0.0, 0.0), body_radii=[30.0], **kw))
+    assert d.vetoed and d.heading is not None and abs(d.heading) > math.pi / 2
+    raw = Navigator(None, None, NavConfig(use_global=False, safety_filter=False))
+    raw.set_targets([(500.0, 0.0)])
+    assert raw.step(obs((0.0, 0.0), body_radii=[30.0], **kw)).heading == 0.0
+
+
+def test_idle_without_targets() -> None:
+    d = Navigator(make_planner("agp")).step(obs((0.0, 0.0)))
+    assert d.mode is Mode.IDLE and d.heading is None
+
+
+def test_steer_point_is_first_beyond_gamma() -> None:
+    w = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0], [30.0, 0.0]])
+    assert np.allclose(steer_point(w, np.zeros(2), 15.0), (20.0, 0.0))
+    assert np.allclose(steer_point(w, np.zeros(2), 50.0), (30.0, 0.0))
+
+
+coord = st.floats(-500.0, 500.0, allow_nan=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    pts=st.lists(st.tuples(coord, coord), min_size=1, max_size=4),
+    zones=st.lists(st.tuples(coord, coord, st.floats(1.0, 300.0)), min_size=1, max_size=8),
+)
+def test_clamped_zones_never_contain_the_points(pts, zones) -> None:
+    p = np.array(pts, dtype=np.float64)
+    c = np.array([z[:2] for z in zones], dtype=np.float64)
+    r = np.array([z[2] for z in zones], dtype=np.float64)
+    clamped = clamp_radii(p, c, r, 1e-3)
+    assert np.all(clamped <= r) and np.all(clamped >= 0.0)
+    assert point_clearance(p, c, clamped).min() >= -1e-9
+
+
+def test_image_border_is_a_zone_for_the_escape_controller() -> None:
+    cfg = NavConfig(use_global=False, safety_filter=False)
+    nav = Navigator(None, RuleEscapeController(hold_frames=1), cfg)
+    nav.set_targets([(0.0, 50.0)])
+    kw = {"bounds": (500.0, 500.0), "robot_radius": 10.0, "body_radii": [30.0]}
+    d = nav.step(obs((20.0, 250.0), [(400.0, 100.0)], [48.0], **kw))
+    assert d.mode is Mode.ESCAPE and d.case == "case_ii"
+    assert d.heading is not None and abs(d.heading) < 1e-9  # straight off the wall
+    no_walls = Navigator(
+        None,
+        RuleEscapeController(hold_frames=1),
+        NavConfig(use_global=False, safety_filter=False, wall_zones=False),
+    )
+    no_walls.set_targets([(0.0, 50.0)])
+    assert no_walls.step(obs((20.0, 250.0), [(400.0, 100.0)], [48.0], **kw)).mode is Mode.GLOBAL
+
+
+def test_veto_sees_the_border_and_dodges_a_faster_chaser() -> None:
+    nav = Navigator(None, None, NavConfig(use_global=False))
+    nav.set_targets([(250.0, 0.0)])
+    # a chaser at 14 px/frame from below, robot fleeing upward at 10 px/frame into the border
+    kw = {"bounds": (500.0, 500.0), "robot_radius": 10.0, "body_radii": [40.0]}
+    d = nav.step(obs((250.0, 60.0), [(250.0, 130.0)], [58.0], [(0.0, -14.0)], **kw))
+    assert d.vetoed and d.heading is not None
+    assert abs(math.cos(d.heading)) > 0.7  # sideways, not up into the border
+
+
+def test_veto_ignores_static_obstacles_beyond_the_next_frame() -> None:
+    nav = Navigator(None, None, NavConfig(use_global=False))
+    nav.set_targets([(500.0, 0.0)])
+    # a static obstacle 40 px ahead: reachable in 4 frames, not in the next one
+    d = nav.step(obs((0.0, 0.0), [(80.0, 0.0)], [50.0], body_radii=[40.0]))
+    assert not d.vetoed and d.heading == 0.0
+    moving = nav.step(obs((0.0, 0.0), [(80.0, 0.0)], [50.0], [(-1.0, 0.0)], body_radii=[40.0]))
+    assert moving.vetoed
+
+
+def test_plans_keep_the_slack_and_survive_a_zone_creeping_closer() -> None:
+    # a zone moving 6 px/frame across the line: the (tangent) optimal plan clears it by
+    # min(ReplanPolicy.slack, fastest obstacle speed), so the next frame, with the zone 4 px
+    # closer, keeps the plan; without slack, or for static zones, it plans tangent to them
+    vel = [(0.0, -6.0)]
+    for slack, calls in ((8.0, 1), (0.0, 2)):
+        planner = CountingPlanner("optimal")
+        cfg = NavConfig(safety_filter=False, replan=ReplanPolicy(slack=slack))
+        nav = Navigator(planner, None, cfg)
+        nav.set_targets([(1000.0, 0.0)])
+        first = nav.step(obs((0.0, 0.0), [(300.0, 20.0)], [80.0], vel))
+        assert first.plan is not None and first.plan.ok
+        zone = (np.array([[300.0, 20.0]]), np.array([80.0]))
+        clear = point_clearance(first.plan.waypoints, *zone).min()
+        assert min(slack, 6.0) - 0.05 <= clear <= min(slack, 6.0) + 0.05
+        nav.step(obs((10.0, 0.0), [(300.0, 16.0)], [80.0], vel))
+        assert planner.calls == calls
+    still = Navigator(make_planner("optimal"), None, NavConfig(safety_filter=False))
+    still.set_targets([(1000.0, 0.0)])
+    plan = still.step(obs((0.0, 0.0), [(300.0, 20.0)], [80.0])).plan
+    assert plan is not None
+    assert abs(point_clearance(plan.waypoints, *zone).min()) < 0.05
