@@ -177,8 +177,8 @@ def test_registry_and_planner_protocol():
 def test_lean_slice_entry_agrees_with_plan_agp():
     # solve_slice (used by AGP 3D per slice) gives plan_agp's nodes and status, and leaves
     # out the optimal-planner repairs unless asked for them
-    from benchmarks.generators import random_problems
     from planners.agp.agp2d import solve_slice
+    from tests.planners.scenes import random_problems
 
     seen = set()
     for problem in random_problems(150, seed=3):

@@ -206,7 +206,7 @@ def test_property_axis_aligned_and_reversed(problem: Problem, n_planes: int):
 def test_optimal_repairs_only_when_no_plane_succeeds_cheaply():
     # a crowded corridor scene whose single plane needs AGP 2D's optimal-planner repair:
     # the first (cheap) pass finds nothing, the second pass repairs, honestly
-    from benchmarks.agp3d import sphere_scene
+    from tests.planners.scenes import sphere_scene
 
     problem = sphere_scene(60, 60008, "corridor")
     plan = plan_agp3d(problem, n_planes=1)

@@ -2,13 +2,13 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from benchmarks.generators import ARENA_COUNTS, load_arenas
 from planners.agp.agp2d import plan_agp
 from planners.agp.refined import AGPRefinedPlanner, make, plan_agp_refined
 from planners.exact.optimal import plan_optimal
 from planners.registry import PlannerOptions, make_planner
 from planners.types import PlanStatus, Problem
 from tests.planners.agp.test_agp2d import assert_valid_plan
+from tests.planners.scenes import ARENA_COUNTS, paper_arena
 from tests.planners.strategies import problems
 
 FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -46,7 +46,7 @@ def test_one_circle_gives_tangent_arc_tangent():
 
 @pytest.mark.parametrize("count", ARENA_COUNTS)
 def test_within_one_percent_of_optimum_on_paper_arenas(count):
-    problem = load_arenas()[count].to_problem()
+    problem = paper_arena(count)
     refined = plan_agp_refined(problem)
     assert_valid_plan(refined, problem)
     assert refined.length <= 1.01 * plan_optimal(problem).length
