@@ -64,7 +64,20 @@ class SceneModel(BaseModel):
             raise ValueError(f"every waypoint must have {dim} coordinates")
         if any((o.z is not None) != (dim == 3) for o in self.obstacles):
             raise ValueError("obstacles need a 'z' exactly when the scene is 3D")
+        self._inside_frame()
         return self
+
+    def _inside_frame(self) -> None:
+        """Start, goal and every waypoint lie in the frame [0, width] × [0, height]
+        (× [0, depth] when a 3D scene gives one): a point off the image is no plan."""
+        size = [self.width, self.height] + ([self.depth] if self.depth and self.dim == 3 else [])
+        named = [("start", self.start), ("goal", self.goal)]
+        named += [(f"waypoints.{k}", w) for k, w in enumerate(self.waypoints)]
+        frame = " × ".join(f"{s:g}" for s in size)
+        for name, point in named:
+            if any(not 0.0 <= c <= s for c, s in zip(point, size, strict=False)):
+                where = ", ".join(f"{c:g}" for c in point)
+                raise ValueError(f"{name} ({where}) lies outside the {frame} px frame")
 
     @property
     def dim(self) -> int:

@@ -28,6 +28,9 @@ class PlanStatus(StrEnum):
     FAILED = "failed"  # no valid path was found
     START_IN_COLLISION = "start_in_collision"
     GOAL_IN_COLLISION = "goal_in_collision"
+    WAYPOINT_IN_COLLISION = "waypoint_in_collision"  # info["waypoint_index"]: which one (0-based)
+    INFEASIBLE = "infeasible"  # proved: no path exists (not merely none found)
+    TIMEOUT = "timeout"  # the deadline passed before a valid path was found
 
     @property
     def ok(self) -> bool:

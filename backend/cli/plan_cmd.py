@@ -1,6 +1,8 @@
 """``parkour plan SCENE.json``: plan one scene and print the Plan JSON (ARCHITECTURE.md).
 
-Exit codes: 0 planned, 3 no path (failed / start or goal in collision), 2 bad input.
+Exit codes: 0 planned; 3 no path (``failed``, ``infeasible``, ``timeout``, start, goal or a
+waypoint in collision; ``waypoint_in_collision`` adds ``waypoint_index``, 0-based); 2 bad
+input, including a start, goal or waypoint outside the frame.
 """
 
 from __future__ import annotations
@@ -61,7 +63,10 @@ def run(args: argparse.Namespace) -> int:
         plan = planner.plan(scene.to_problem())
     except ValueError as exc:
         raise UsageError(f"planner {args.planner!r} cannot plan this scene: {exc}") from None
-    print(json.dumps(plan.to_json()))
+    out = plan.to_json()
+    if "waypoint_index" in plan.info:
+        out["waypoint_index"] = plan.info["waypoint_index"]
+    print(json.dumps(out))
     if args.plot and scene.dim == 3:
         from backend.figures.scene3d import plot_scene3d
 

@@ -105,3 +105,36 @@ def test_3d_scene_goes_to_agp3d_and_plots(tmp_path, capsys):
 def test_2d_only_planner_on_3d_scene_exits_2(tmp_path, capsys):
     assert main(["plan", write(tmp_path, SCENE_3D), "--planner", "optimal"]) == 2
     assert "2D" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("patch", "name"),
+    [
+        ({"goal": [1200, 300]}, "goal"),
+        ({"start": [50, -1]}, "start"),
+        ({"waypoints": [[400, 100], [500, 700]]}, "waypoints.1"),
+    ],
+)
+def test_point_outside_the_frame_exits_2(tmp_path, capsys, patch, name):
+    assert main(["plan", write(tmp_path, dict(SCENE, **patch))]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert f"{name} (" in captured.err and "outside the 1000 × 600 px frame" in captured.err
+
+
+@pytest.mark.parametrize("planner", ["agp", "optimal", "wastar"])
+def test_waypoint_in_a_zone_names_its_index(tmp_path, capsys, planner):
+    # waypoint 0 is clear, waypoint 1 lies inside the obstacle's zone
+    scene = dict(SCENE, waypoints=[[300, 100], [500, 330]])
+    assert main(["plan", write(tmp_path, scene), "--planner", planner]) == 3
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "waypoint_in_collision" and out["waypoint_index"] == 1
+
+
+def test_clear_waypoints_are_visited_and_carry_no_index(tmp_path, capsys):
+    scene = dict(SCENE, waypoints=[[300, 100], [700, 500]])
+    assert main(["plan", write(tmp_path, scene)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert "waypoint_index" not in out and out["status"] in ("exact", "repaired")
+    for w in ([300, 100], [700, 500]):
+        assert w in out["waypoints"]
