@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 # The CPU build of torch lies on this machine's disk; never let pip reach for a CUDA build.
 PIP_LOCAL := $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
 
-.PHONY: test lint check-env clean serve firmware-test frontend
+.PHONY: test test-fast fmt cov lint check-env clean serve firmware-test frontend
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -49,6 +49,25 @@ firmware-test:
 
 test: $(STAMP) lint frontend $(CHROMIUM)
 	$(PY) -m pytest -q
+
+# The inner loop: no lint, no browser, no slow tests.  Narrow it further with
+# `make test-fast PYTEST_ARGS=tests/planners` (any pytest arguments).
+PYTEST_ARGS ?=
+test-fast: $(STAMP) frontend
+	$(PY) -m pytest -q -m "not browser and not slow" $(PYTEST_ARGS)
+
+# Rewrite the tree the way `make lint` wants it: safe ruff fixes (imports, pyupgrade), then format.
+fmt: $(STAMP)
+	$(VENV)/bin/ruff check --fix .
+	$(VENV)/bin/ruff format .
+
+# The whole suite (as `make test`, without lint) under pytest-cov: a line and branch summary of
+# the five packages on the terminal, the browsable report in out/coverage/index.html.
+COV_PACKAGES := planners models hardware backend benchmarks
+cov: $(STAMP) frontend $(CHROMIUM)
+	@mkdir -p out
+	COVERAGE_FILE=out/.coverage $(PY) -m pytest -q $(addprefix --cov=,$(COV_PACKAGES)) \
+		--cov-branch --cov-report=term:skip-covered --cov-report=html:out/coverage $(PYTEST_ARGS)
 
 clean:
 	$(MAKE) -C hardware/firmware clean
