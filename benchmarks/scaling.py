@@ -1,0 +1,185 @@
+"""How the planners' cost grows with the number of safety zones (issue 15 §1).
+
+For every n of ``--n`` it draws ``--arenas`` scenes from :mod:`benchmarks.scenes` (the five
+families in turn, seeds ``--seed`` + k) and plans each with every planner of ``--planners``,
+interleaved per scene so that machine drift hits all planners alike.  With ``--baseline REV``
+the AGP of commit REV (:mod:`benchmarks._baseline`) runs in the same loop as ``agp@REV``.
+
+Printed per n and planner: wall time p50, p95, p99 and max [ms]; the mean length ratio to
+the optimum (scenes where both succeed); statuses; and the count of *invalid* paths, i.e. an
+``exact``/``repaired`` status whose waypoints do not run S→E clear of every zone and inside the
+workspace (exact segment–circle test).  Then the log-log slope of p50 and p95 against n, the
+ratio of each planner's p50 to the first planner's in the same run, and a plot (``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+HELP = "planner cost against the number of zones n, on generated scenes (p50…max, slope)"
+DEFAULT_N = (10, 30, 60, 100, 200, 500, 1000)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--n", type=int, nargs="+", default=list(DEFAULT_N), help="zone counts")
+    parser.add_argument("--arenas", type=int, default=200, help="generated scenes per n")
+    parser.add_argument("--planners", nargs="+", default=["agp", "agp-refined", "optimal"])
+    parser.add_argument("--baseline", default=None, help="also time this commit's AGP")
+    parser.add_argument("--seed", type=int, default=0, help="first scene seed")
+    parser.add_argument("--out", default="out/bench-scaling.png", help="plot file (PNG/SVG)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from backend.cli.errors import UsageError
+
+    if args.arenas < 1 or min(args.n) < 1:
+        raise UsageError("--arenas and every --n must be ≥ 1")
+    runners = _runners(args.planners, args.baseline)
+    rows = [_measure(n, args.arenas, args.seed, runners) for n in args.n]
+    _print_rows(rows, list(runners))
+    slopes = _slopes(rows, list(runners))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    _plot(rows, list(runners), out)
+    summary = {"arenas": args.arenas, "seed": args.seed, "rows": rows, "slopes": slopes}
+    out.with_suffix(".json").write_text(json.dumps(summary, indent=1) + "\n")
+    invalid = sum(r["planners"][p]["invalid"] for r in rows for p in runners)
+    print(f"invalid paths over all scenes and planners: {invalid}")
+    print(f"wrote {out} and {out.with_suffix('.json')}")
+    return 0 if invalid == 0 else 1
+
+
+def _runners(names: list[str], baseline: str | None) -> dict[str, Any]:
+    from planners.registry import make_planner
+
+    runners: dict[str, Any] = {name: make_planner(name).plan for name in names}
+    if baseline:
+        from benchmarks._baseline import Baseline
+
+        old = Baseline(baseline)
+        runners[f"agp@{baseline}"] = lambda problem: old.plan("agp", problem)
+    return runners
+
+
+def _measure(n: int, arenas: int, seed: int, runners: dict[str, Any]) -> dict[str, Any]:
+    import numpy as np
+
+    from benchmarks.scenes import scene_set
+    from planners.geometry import path_is_valid, stays_in_bounds
+
+    scenes = scene_set(n, arenas, seed)
+    for run_ in runners.values():  # warm-up: imports and caches stay out of the figures
+        run_(scenes[0].problem)
+    times: dict[str, list[float]] = {name: [] for name in runners}
+    lengths: dict[str, list[float]] = {name: [] for name in runners}
+    status: dict[str, Counter[str]] = {name: Counter() for name in runners}
+    invalid = Counter[str]()
+    for scene in scenes:
+        problem = scene.problem
+        for name, run_ in runners.items():
+            t0 = time.perf_counter()
+            plan = run_(problem)
+            times[name].append((time.perf_counter() - t0) * 1e3)
+            ok = plan.status in ("exact", "repaired")
+            status[name][str(plan.status)] += 1
+            good = path_is_valid(plan.waypoints, problem) and stays_in_bounds(
+                plan.waypoints, problem
+            )
+            invalid[name] += int(ok and not good)
+            lengths[name].append(float(plan.length) if ok else np.inf)
+    reference = np.array(lengths.get("optimal", lengths[next(iter(runners))]))
+    return {
+        "n": n,
+        "zones_mean": float(np.mean([len(s.problem.radii) for s in scenes])),
+        "planners": {
+            name: _stats(times[name], lengths[name], reference, status[name], invalid[name])
+            for name in runners
+        },
+    }
+
+
+def _stats(
+    times: list[float], lengths: list[float], reference: Any, status: Counter[str], invalid: int
+) -> dict[str, Any]:
+    import numpy as np
+
+    t = np.array(times)
+    length = np.array(lengths)
+    both = np.isfinite(length) & np.isfinite(reference)
+    ratio = float(np.mean(length[both] / reference[both])) if both.any() else float("nan")
+    p50, p95, p99 = (float(v) for v in np.percentile(t, [50, 95, 99]))
+    return {
+        "p50_ms": p50,
+        "p95_ms": p95,
+        "p99_ms": p99,
+        "max_ms": float(t.max()),
+        "mean_ratio": ratio,
+        "status": dict(status),
+        "invalid": invalid,
+    }
+
+
+def _print_rows(rows: list[dict[str, Any]], names: list[str]) -> None:
+    first = names[0]
+    print(
+        f"{'n':>5} {'planner':<16} {'p50 ms':>9} {'p95 ms':>9} {'p99 ms':>9} {'max ms':>9} "
+        f"{'p50/' + first:>10} {'len/opt':>8} {'invalid':>7}  statuses"
+    )
+    for row in rows:
+        base = row["planners"][first]["p50_ms"]
+        for name in names:
+            s = row["planners"][name]
+            print(
+                f"{row['n']:>5} {name:<16} {s['p50_ms']:>9.3f} {s['p95_ms']:>9.3f} "
+                f"{s['p99_ms']:>9.3f} {s['max_ms']:>9.2f} {s['p50_ms'] / base:>10.2f} "
+                f"{s['mean_ratio']:>8.4f} {s['invalid']:>7}  {json.dumps(s['status'])}"
+            )
+
+
+def _slopes(rows: list[dict[str, Any]], names: list[str]) -> dict[str, dict[str, float]]:
+    """Least-squares slope of log(cost) against log(n), per planner, for p50 and p95."""
+    import numpy as np
+
+    out: dict[str, dict[str, float]] = {}
+    if len(rows) < 2:
+        return out
+    log_n = np.log([row["n"] for row in rows])
+    for name in names:
+        out[name] = {
+            q: float(np.polyfit(log_n, np.log([r["planners"][name][q] for r in rows]), 1)[0])
+            for q in ("p50_ms", "p95_ms")
+        }
+        print(
+            f"log-log slope {name:<16} p50 {out[name]['p50_ms']:.2f}  p95 {out[name]['p95_ms']:.2f}"
+        )
+    return out
+
+
+def _plot(rows: list[dict[str, Any]], names: list[str], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    n = [row["n"] for row in rows]
+    for name in names:
+        p50 = [row["planners"][name]["p50_ms"] for row in rows]
+        p95 = [row["planners"][name]["p95_ms"] for row in rows]
+        (line,) = ax.plot(n, p50, marker="o", label=f"{name} p50")
+        ax.plot(n, p95, linestyle="--", color=line.get_color(), label=f"{name} p95")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("safety zones n")
+    ax.set_ylabel("planning time [ms]")
+    ax.set_title("planning cost against n, generated scenes")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
