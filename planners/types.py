@@ -130,6 +130,37 @@ class Planner(Protocol):
     def plan(self, problem: Problem) -> Plan: ...
 
 
+@dataclass(frozen=True, slots=True)
+class Deadline:
+    """A planner termination condition (cf. OMPL's ``timedPlannerTerminationCondition``):
+    the moment ``at`` [s] on the calling thread's CPU clock (``time.thread_time``), so other
+    processes competing for the cores do not eat the budget."""
+
+    at: float
+
+    @classmethod
+    def after_ms(cls, ms: float, start: float | None = None) -> Deadline:
+        """``ms`` [ms] of thread CPU time from ``start`` [s] (default: now)."""
+        return cls((time.thread_time() if start is None else start) + ms * 1e-3)
+
+    def remaining_ms(self) -> float:
+        return (self.at - time.thread_time()) * 1e3
+
+    def expired(self) -> bool:
+        return time.thread_time() >= self.at
+
+
+@runtime_checkable
+class BudgetedPlanner(Protocol):
+    """A planner that stops at a :class:`Deadline` with status TIMEOUT (the navigator calls
+    ``plan_until`` when a planner has it, else ``plan`` and checks the clock after)."""
+
+    @property
+    def name(self) -> str: ...
+
+    def plan_until(self, problem: Problem, deadline: Deadline) -> Plan: ...
+
+
 def failed_plan(name: str, problem: Problem, status: PlanStatus, elapsed_ms: float) -> Plan:
     """A plan carrying no path; ``nodes`` holds only the start."""
     empty = np.zeros((0, problem.dim))

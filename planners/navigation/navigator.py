@@ -22,9 +22,13 @@ validation" and Supplementary Algorithm 5):
    zones within ``plan_window`` of the robot; last frame's plan is kept while the policy of
    :mod:`planners.navigation.replan` allows).  The robot steers at the first plan waypoint beyond
    γ.  If the plan fails, nothing is known to be safe and the navigator HOLDs (field off,
-   f = 0).  Without a planner (``use_global=False``: local-only mode; the straight-line
-   baseline when there is no controller either) the robot steers straight at the next
-   waypoint or target.
+   f = 0).  Before a fresh plan the exact separation test
+   (:mod:`planners.navigation.separation`) answers a blocked lumen INFEASIBLE without a
+   search.  With ``frame_budget_ms`` a plan that arrives after the frame's deadline is kept
+   for the next frame but not acted on: HOLD this frame (a budgeted planner stops at the
+   deadline with TIMEOUT and HOLDs too).  Without a planner (``use_global=False``:
+   local-only mode; the straight-line baseline when there is no controller either) the robot
+   steers straight at the next waypoint or target.
 5. *Veto* (``safety_filter``, not in the paper): the chosen heading is checked against a
    constant-velocity forecast and replaced by the closest safe one if it would collide
    within ``filter_horizon`` frames (:mod:`planners.navigation.veto`).
@@ -43,6 +47,7 @@ import numpy as np
 
 from planners.escape.types import EscapeController, EscapeDecision
 from planners.navigation.replan import PlanCache
+from planners.navigation.separation import blocked_leg
 from planners.navigation.steering import (
     away_from_deepest,
     bearing,
@@ -53,7 +58,17 @@ from planners.navigation.steering import (
 )
 from planners.navigation.types import Mode, NavConfig, NavDecision, NavObservation
 from planners.navigation.veto import veto
-from planners.types import FloatArray, Plan, Planner, stopwatch
+from planners.types import (
+    BudgetedPlanner,
+    Deadline,
+    FloatArray,
+    Plan,
+    Planner,
+    PlanStatus,
+    Problem,
+    failed_plan,
+    stopwatch,
+)
 
 
 def _points(points: Sequence[Sequence[float]] | FloatArray) -> FloatArray:
@@ -88,8 +103,15 @@ class Navigator:
         self.mode = Mode.IDLE
         self.last_plan: Plan | None = None
         self.cache = PlanCache(self.config.replan)
+        self._deadline: Deadline | None = None
         if self.escape is not None:
             self.escape.reset()
+
+    def reconfigure(self, config: NavConfig) -> None:
+        """New settings (e.g. paper mode, a frame budget); progress is kept, the plan cache
+        restarts under the new replanning policy."""
+        self.config = config
+        self.cache = PlanCache(config.replan)
 
     def set_targets(self, targets: Sequence[Sequence[float]] | FloatArray) -> None:
         """New targets (visiting order) [px]; progress restarts at the first one."""
@@ -121,12 +143,17 @@ class Navigator:
     def step(self, obs: NavObservation) -> NavDecision:
         """Decide this frame's heading (or HOLD) from the observation."""
         cpu0 = time.thread_time()
+        budget = self.config.frame_budget_ms
+        self._deadline = None if budget is None else Deadline.after_ms(budget, cpu0)
         decision = self._decide(obs)
         if self.config.safety_filter and decision.mode in (Mode.GLOBAL, Mode.ESCAPE, Mode.HOLD):
             decision = self._filtered(obs, decision)
         if decision.mode is Mode.HOLD and self.mode is not Mode.HOLD:
-            reason = decision.plan.status if decision.mode is Mode.HOLD and decision.plan else ""
-            msg = f"nothing is safe ({reason or 'escape hold'}); field off"
+            reason = decision.plan.status if decision.plan else ""
+            if decision.over_budget:
+                msg = f"the plan came after the {budget:g} ms frame budget; field off"
+            else:
+                msg = f"nothing is safe ({reason or 'escape hold'}); field off"
             decision = replace(decision, events=(*decision.events, ("hold", msg)))
         self.mode = decision.mode
         return replace(decision, cpu_ms=(time.thread_time() - cpu0) * 1e3)
@@ -294,7 +321,10 @@ class Navigator:
         with stopwatch() as elapsed:
             plan = self._replan(obs, target)
         ms = elapsed()
-        if not plan.ok or len(plan.waypoints) == 0:
+        late = self._deadline is not None and self._deadline.expired()
+        if late and plan.ok:
+            events += (("over_budget", f"planning took {ms:.1f} ms; plan kept, held a frame"),)
+        if late or not plan.ok or len(plan.waypoints) == 0:
             return NavDecision(
                 Mode.HOLD,
                 None,
@@ -307,6 +337,7 @@ class Navigator:
                 ms,
                 escape_ms,
                 events,
+                over_budget=late,
             )
         point = steer_point(plan.waypoints, obs.robot, self.config.arrival_radius)
         self.heading = bearing(obs.robot, point)
@@ -347,10 +378,26 @@ class Navigator:
         if kept is not None:
             self.last_plan = kept
             return kept
-        plan = self.planner.plan(problem)
-        self.cache.store(plan, target.copy(), len(via))
+        plan = self._fresh_plan(self.planner, problem)
+        if plan.status is PlanStatus.TIMEOUT:
+            self.cache.clear()  # not known to be blocked: try again next frame
+        else:
+            self.cache.store(plan, target.copy(), len(via))
         self.last_plan = plan
         return plan
+
+    def _fresh_plan(self, planner: Planner, problem: Problem) -> Plan:
+        """INFEASIBLE when zones provably separate the robot from a goal, else the planner's
+        answer (stopped at the frame's deadline when it takes one)."""
+        if self.config.infeasibility_test:
+            with stopwatch() as elapsed:
+                leg = blocked_leg(problem)
+            if leg is not None:
+                plan = failed_plan(planner.name, problem, PlanStatus.INFEASIBLE, elapsed())
+                return replace(plan, info={"leg": leg})
+        if self._deadline is not None and isinstance(planner, BudgetedPlanner):
+            return planner.plan_until(problem, self._deadline)
+        return planner.plan(problem)
 
     @staticmethod
     def _dist(obs: NavObservation, target: FloatArray) -> float:

@@ -151,7 +151,12 @@ class NavConfig:
     ``safety_filter`` turns on the collision veto of :mod:`planners.navigation.veto` (forecast
     ``filter_horizon`` frames; not in the paper, off reproduces the paper's controllers exactly);
     ``plan_window`` [px] plans only around zones within that distance of the robot (None:
-    every zone, as in the paper).
+    every zone, as in the paper); ``frame_budget_ms`` [ms of thread CPU time] bounds one
+    step: a planner with ``plan_until`` is stopped at the deadline (TIMEOUT), any other plan
+    that arrives after it is kept for the next frame but not acted on (HOLD this frame, event
+    ``over_budget``; None: no budget, as in the paper); ``infeasibility_test`` runs the exact
+    separation test (:mod:`planners.navigation.separation`) before each fresh plan, so a
+    blocked lumen is answered INFEASIBLE in about a millisecond instead of an exhaustive search.
     """
 
     arrival_radius: float = 20.0
@@ -165,6 +170,8 @@ class NavConfig:
     plan_window: float | None = None
     filter_horizon: int = 10
     replan: ReplanPolicy = field(default_factory=ReplanPolicy)
+    frame_budget_ms: float | None = None
+    infeasibility_test: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,6 +185,7 @@ class NavDecision:
     (e.g. "case_i"/"case_ii" for the rule-based controller).  ``events`` are (kind, message)
     pairs.  ``plan_ms``/``escape_ms`` are wall times [ms]; ``cpu_ms`` is the thread CPU time
     of the whole step [ms] (unaffected by other processes competing for the cores).
+    ``over_budget`` marks a frame whose plan arrived after ``NavConfig.frame_budget_ms``.
     """
 
     mode: Mode
@@ -193,6 +201,7 @@ class NavDecision:
     events: tuple[tuple[str, str], ...] = ()
     vetoed: bool = False
     cpu_ms: float = 0.0
+    over_budget: bool = False
 
     @property
     def holding(self) -> bool:

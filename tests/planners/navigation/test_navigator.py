@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from hypothesis import given, settings
@@ -15,7 +16,7 @@ from planners.navigation.replan import ReplanPolicy
 from planners.navigation.steering import clamp_radii, steer_point
 from planners.navigation.types import Mode, NavConfig, NavObservation
 from planners.registry import make_planner
-from planners.types import Plan, PlanStatus, Problem, failed_plan
+from planners.types import Deadline, Plan, PlanStatus, Problem, failed_plan
 
 PURE = NavConfig(arrival_radius=20.0, safety_filter=False)
 
@@ -272,3 +273,72 @@ def test_plans_keep_the_slack_and_survive_a_zone_creeping_closer() -> None:
     plan = still.step(obs((0.0, 0.0), [(300.0, 20.0)], [80.0])).plan
     assert plan is not None
     assert abs(point_clearance(plan.waypoints, *zone).min()) < 0.05
+
+
+WALL = [(500.0, 70.0 * k) for k in range(10)]  # edge to edge across a 1000 × 600 frame
+
+
+def test_a_blocked_frame_holds_as_infeasible_without_calling_the_planner() -> None:
+    planner = CountingPlanner()
+    nav = Navigator(planner, None, NavConfig(safety_filter=False))
+    nav.set_targets([(900.0, 300.0)])
+    d = nav.step(obs((100.0, 300.0), WALL, [40.0] * 10, bounds=(1000.0, 600.0)))
+    assert d.mode is Mode.HOLD and d.plan is not None
+    assert d.plan.status is PlanStatus.INFEASIBLE and planner.calls == 0
+    assert ("hold", "nothing is safe (infeasible); field off") in d.events
+    searching = Navigator(planner, None, NavConfig(safety_filter=False, infeasibility_test=False))
+    searching.set_targets([(900.0, 300.0)])
+    d = searching.step(obs((100.0, 300.0), WALL, [40.0] * 10, bounds=(1000.0, 600.0)))
+    assert d.plan is not None and d.plan.status is PlanStatus.FAILED and planner.calls == 1
+
+
+class SlowPlanner(CountingPlanner):
+    """AGP that burns ``cpu_ms`` of thread CPU time first (a crowded frame)."""
+
+    def __init__(self, cpu_ms: float) -> None:
+        super().__init__()
+        self.cpu_ms = cpu_ms
+
+    def plan(self, problem: Problem) -> Plan:
+        end = time.thread_time() + self.cpu_ms * 1e-3
+        while time.thread_time() < end:
+            pass
+        return super().plan(problem)
+
+
+def test_a_plan_after_the_frame_budget_holds_one_frame_then_is_used() -> None:
+    planner = SlowPlanner(cpu_ms=5.0)
+    nav = Navigator(planner, None, NavConfig(safety_filter=False, frame_budget_ms=1.0))
+    nav.set_targets([(1000.0, 0.0)])
+    late = nav.step(obs((0.0, 0.0)))
+    assert late.mode is Mode.HOLD and late.over_budget and late.plan is not None
+    assert late.plan.ok and any(kind == "over_budget" for kind, _ in late.events)
+    assert any("frame budget" in msg for kind, msg in late.events if kind == "hold")
+    kept = nav.step(obs((0.0, 0.0)))  # the late plan is kept: no new planning this frame
+    assert kept.mode is Mode.GLOBAL and not kept.over_budget and planner.calls == 1
+    unbounded = Navigator(SlowPlanner(cpu_ms=5.0), None, NavConfig(safety_filter=False))
+    unbounded.set_targets([(1000.0, 0.0)])
+    assert unbounded.step(obs((0.0, 0.0))).mode is Mode.GLOBAL
+
+
+class TimingOutPlanner(CountingPlanner):
+    """A budgeted planner that always runs out of time."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.deadlines: list[Deadline] = []
+
+    def plan_until(self, problem: Problem, deadline: Deadline) -> Plan:
+        self.deadlines.append(deadline)
+        return failed_plan(self.name, problem, PlanStatus.TIMEOUT, 0.0)
+
+
+def test_a_budgeted_planner_gets_the_deadline_and_a_timeout_is_retried() -> None:
+    planner = TimingOutPlanner()
+    nav = Navigator(planner, None, NavConfig(safety_filter=False, frame_budget_ms=8.0))
+    nav.set_targets([(1000.0, 0.0)])
+    for _ in range(2):
+        d = nav.step(obs((0.0, 0.0)))
+        assert d.mode is Mode.HOLD and d.plan is not None
+        assert d.plan.status is PlanStatus.TIMEOUT
+    assert len(planner.deadlines) == 2 and planner.calls == 0  # plan_until, never plan

@@ -1,0 +1,97 @@
+"""The exact infeasibility test: chains of overlapping zones that cut start from goal."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planners.navigation.separation import blocked_leg, proves_infeasible
+from planners.registry import make_planner
+from planners.types import PlanStatus, Problem
+
+FRAME = (1000.0, 600.0)
+
+
+def column(x: float, ys: list[float], r: float = 40.0) -> tuple[list[tuple[float, float]], list]:
+    return [(x, y) for y in ys], [r] * len(ys)
+
+
+def test_a_wall_of_zones_from_edge_to_edge_blocks_the_frame() -> None:
+    centers, radii = column(500.0, [70.0 * k for k in range(10)])
+    blocked = Problem.create((100, 300), (900, 300), centers, radii, bounds=FRAME)
+    assert blocked_leg(blocked) == 0
+    assert make_planner("optimal").plan(blocked).status is PlanStatus.FAILED
+    # one zone fewer leaves a gap (70 px between neighbours 140 px apart): not blocked
+    gap = Problem.create((100, 300), (900, 300), centers[:4] + centers[5:], radii[1:],
+                         bounds=FRAME)  # fmt: skip
+    assert blocked_leg(gap) is None
+    assert make_planner("optimal").plan(gap).ok
+
+
+def test_without_bounds_an_edge_to_edge_wall_can_be_walked_around() -> None:
+    centers, radii = column(500.0, [70.0 * k for k in range(10)])
+    assert not proves_infeasible(Problem.create((100, 300), (900, 300), centers, radii))
+
+
+def test_a_ring_around_the_goal_blocks_without_touching_an_edge() -> None:
+    angles = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
+    ring = np.stack([700 + 120 * np.cos(angles), 300 + 120 * np.sin(angles)], axis=1)
+    inside = Problem.create((100, 300), (700, 300), ring, [40.0] * 12, bounds=FRAME)
+    assert proves_infeasible(inside)
+    outside = Problem.create((100, 300), (100, 500), ring, [40.0] * 12, bounds=FRAME)
+    assert not proves_infeasible(outside)  # the segment crosses the ring twice, or never
+
+
+def test_a_hook_from_one_edge_encloses_only_what_it_cuts_off() -> None:
+    # a U hanging from the top edge: down at x = 300, across at y = 400, up at x = 700
+    ys = [0, 60, 120, 180, 240, 300, 360, 400]
+    pts = [(300, y) for y in ys] + [(x, 400) for x in range(360, 700, 60)]
+    pts += [(700, y) for y in reversed(ys)]
+    radii = [40.0] * len(pts)
+    assert proves_infeasible(Problem.create((500, 200), (500, 550), pts, radii, bounds=FRAME))
+    assert not proves_infeasible(Problem.create((100, 200), (900, 200), pts[:8], radii[:8],
+                                                bounds=FRAME))  # fmt: skip
+
+
+def test_the_blocked_leg_of_a_waypoint_tour_is_named() -> None:
+    centers, radii = column(500.0, [70.0 * k for k in range(10)])
+    p = Problem.create((100, 300), (150, 500), centers, radii, bounds=FRAME, via=[(200, 100)])
+    assert blocked_leg(p) is None  # both legs stay left of the wall
+    p = Problem.create((100, 300), (150, 500), centers, radii, bounds=FRAME, via=[(800, 100)])
+    assert blocked_leg(p) == 0
+    p = Problem.create((100, 300), (800, 500), centers, radii, bounds=FRAME, via=[(200, 100)])
+    assert blocked_leg(p) == 1
+
+
+def test_no_answer_for_a_point_inside_a_zone_or_off_the_frame() -> None:
+    centers, radii = column(500.0, [70.0 * k for k in range(10)])
+    assert blocked_leg(Problem.create((500, 300), (900, 300), centers, radii, bounds=FRAME)) is None
+    assert blocked_leg(Problem.create((-5, 300), (900, 300), centers, radii, bounds=FRAME)) is None
+
+
+def test_zones_that_only_touch_leave_a_passable_gap() -> None:
+    centers, radii = column(500.0, [0.0, 80.0, 160.0, 240.0, 320.0, 400.0, 480.0, 560.0])
+    touching = Problem.create((100, 300), (900, 300), centers, radii, bounds=FRAME)
+    assert not proves_infeasible(touching)
+
+
+scenes = st.tuples(
+    st.integers(0, 2**32 - 1), st.integers(3, 30), st.floats(15.0, 80.0, allow_nan=False)
+)
+
+
+@settings(max_examples=150)
+@given(scenes)
+def test_infeasible_exactly_when_the_optimal_planner_finds_nothing(scene) -> None:
+    seed, n, r_max = scene
+    rng = np.random.default_rng(seed)
+    centers = rng.uniform(0.0, 400.0, (n, 2))
+    radii = rng.uniform(10.0, r_max, n)
+    start, goal = rng.uniform(1.0, 399.0, (2, 2))
+    p = Problem.create(start, goal, centers, radii, bounds=(400.0, 400.0))
+    plan = make_planner("optimal").plan(p)
+    if plan.status in (PlanStatus.START_IN_COLLISION, PlanStatus.GOAL_IN_COLLISION):
+        assert blocked_leg(p) is None
+        return
+    assert proves_infeasible(p) == (not plan.ok)
