@@ -4,10 +4,11 @@ const TOKEN_KEY = "parkour.token";
 const CLIENT_KEY = "parkour.clientId";
 
 export class ApiError extends Error {
-  constructor(status, detail) {
+  constructor(status, detail, body = null) {
     super(detail);
     this.status = status;
     this.detail = detail;
+    this.body = body; // the parsed answer: FastAPI's `detail` list names the field and bound
   }
 }
 
@@ -43,7 +44,7 @@ export function detailText(body, status) {
 }
 
 /** fetch JSON; throws ApiError(status, reason) on any non-2xx answer. */
-export async function api(method, path, body) {
+export async function api(method, path, body, { signal } = {}) {
   const headers = { "X-Client-Id": clientId() };
   const token = getToken();
   if (token) headers.Authorization = `Bearer ${token}`;
@@ -55,8 +56,10 @@ export async function api(method, path, body) {
       headers,
       body: body === undefined ? undefined : JSON.stringify(body),
       keepalive: method !== "GET",
+      signal,
     });
   } catch (err) {
+    if (err.name === "AbortError") throw err;
     throw new ApiError(0, `server unreachable (${err.message})`);
   }
   const text = await res.text();
@@ -66,11 +69,38 @@ export async function api(method, path, body) {
   } catch {
     data = text;
   }
-  if (!res.ok) throw new ApiError(res.status, detailText(data, res.status));
+  if (!res.ok) throw new ApiError(res.status, detailText(data, res.status), data);
   return data;
 }
 
-export const get = (path) => api("GET", path);
+export const get = (path, opts) => api("GET", path, undefined, opts);
+
+/** GET a text body (e.g. a CSV); throws ApiError on a non-2xx answer; honours `signal`. */
+export async function getText(path, signal) {
+  const res = await fetch(path, { headers: { "X-Client-Id": clientId() }, signal });
+  const text = await res.text();
+  if (!res.ok) {
+    let data = null;
+    try {
+      data = JSON.parse(text);
+    } catch {
+      data = text;
+    }
+    throw new ApiError(res.status, detailText(data, res.status), data);
+  }
+  return text;
+}
 export const post = (path, body = {}) => api("POST", path, body);
 export const put = (path, body) => api("PUT", path, body);
 export const del = (path) => api("DELETE", path);
+
+let schema = null;
+
+/** The server's OpenAPI document (bounds and request fields), fetched once per page. */
+export function openapi() {
+  schema ??= get("/openapi.json").catch((err) => {
+    schema = null;
+    throw err;
+  });
+  return schema;
+}

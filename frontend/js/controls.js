@@ -1,22 +1,19 @@
-// Run panel (Start, Stop, E-STOP, parameters) and access (token, control lease).
-// Parameter inputs show the values the server confirmed; an edited field is marked pending
-// until the PUT answers, and reverts (with the server's reason) when rejected.
+// Run panel (Start, Pause, Stop, Clear E-stop), the E-STOP and access (token, control lease,
+// takeover with a reason, the notice to an operator whose control was taken).
+// Every control but the E-STOP is disabled while the link is down or the state is stale.
 
-import { del, getToken, post, put, setToken } from "./api.js";
+import { del, getToken, openapi, post, setToken } from "./api.js";
+import { $, clock } from "./dom.js";
+import { bindParams, renderParams } from "./params.js";
 import { toast } from "./toast.js";
 
-const $ = (id) => document.getElementById(id);
-const PARAM_FIELDS = ["controller", "alpha", "robot_radius", "arrival_radius", "frequency",
-  "amplitude", "loop_targets"];
-
 export async function estop(store) {
-  const btn = $("estop");
-  btn.dataset.latched = "true";
+  $("estop").dataset.latched = "true";
   try {
     await post("/api/estop");
     toast("E-STOP: coils at zero", "info", 3000);
   } catch (err) {
-    toast(`E-STOP failed: ${err.detail || err.message}`);
+    toast(`E-STOP failed: ${err.detail || err.message}. Use the rig's hardware stop.`);
   }
   store.refresh?.();
 }
@@ -49,48 +46,7 @@ export function bindRunPanel(store) {
       }
     });
   }
-  const form = $("params-form");
-  form.addEventListener("submit", (e) => e.preventDefault());
-  for (const name of PARAM_FIELDS) {
-    $(`p-${name}`).addEventListener("change", () => sendParam(store, name));
-  }
-}
-
-function readField(name) {
-  const el = $(`p-${name}`);
-  if (el.type === "checkbox") return el.checked;
-  if (el.tagName === "SELECT") return el.value;
-  return el.value === "" ? null : Number(el.value);
-}
-
-async function sendParam(store, name) {
-  const el = $(`p-${name}`);
-  const value = readField(name);
-  if (value === null || Number.isNaN(value)) return;
-  el.dataset.pending = "true";
-  try {
-    const params = await put("/api/params", { [name]: value });
-    const server = store.get().server || {};
-    store.set({ server: { ...server, params: { ...(server.params || {}), ...params } } });
-  } catch (err) {
-    toast(`${el.labels?.[0]?.textContent || name} rejected: ${err.detail || err.message}`);
-  }
-  delete el.dataset.pending;
-  renderParams(store.get(), true);
-}
-
-/** Show the server's parameters (skipping the field being edited unless `force`). */
-export function renderParams(s, force = false) {
-  const params = s.server?.params;
-  if (!params) return;
-  for (const name of PARAM_FIELDS) {
-    const el = $(`p-${name}`);
-    if (!force && (el.dataset.pending || document.activeElement === el)) continue;
-    const v = params[name];
-    if (v === undefined) continue;
-    if (el.type === "checkbox") el.checked = Boolean(v);
-    else el.value = typeof v === "number" ? String(+v.toFixed(3)) : v;
-  }
+  bindParams(store);
 }
 
 export function renderRunPanel(s) {
@@ -100,15 +56,77 @@ export function renderRunPanel(s) {
   $("run-stop").disabled = !s.canControl || !active;
   $("run-pause").disabled = !s.canControl || !["running", "paused"].includes(server.state);
   $("run-pause").textContent = server.state === "paused" ? "Resume" : "Pause";
-  $("estop-clear").hidden = !server.estop;
   $("estop-clear").disabled = !s.canControl;
+  $("estop-clear").title = s.canControl ? "Clear the latched E-stop" : "Take control to clear the E-stop";
   $("estop").dataset.latched = server.estop ? "true" : "false";
   for (const el of document.querySelectorAll("#params-form input, #params-form select,"
-    + " #targets-clear, #waypoints-clear, .toolbar .mode, #inflate-delta")) {
-    if (el.classList.contains("mode")) continue; // modes stay usable for viewing hints
+    + " #targets-clear, #waypoints-clear, #inflate-delta")) {
     el.disabled = !s.canControl;
   }
   renderParams(s);
+}
+
+// -- access: token, lease, takeover ---------------------------------------------------------
+
+let leaseTakesReason = false; // the server's LeaseIn schema has a `reason` field
+
+async function takeControl(store, reason) {
+  const s = store.get();
+  const holder = s.lease?.holder;
+  const body = { takeover: Boolean(holder && holder !== s.you) };
+  if (body.takeover && reason && leaseTakesReason) body.reason = reason;
+  try {
+    await post("/api/lease", body);
+    toast("You have control", "info", 2000);
+  } catch (err) {
+    toast(`Take control failed: ${err.detail || err.message}`);
+  }
+  store.refresh?.();
+}
+
+function bindTakeover(store) {
+  const dialog = $("takeover-dialog");
+  const reason = $("takeover-reason");
+  openapi().then((doc) => {
+    leaseTakesReason = Boolean(doc.components?.schemas?.LeaseIn?.properties?.reason);
+  }).catch(() => {});
+  $("lease-take").addEventListener("click", () => {
+    const s = store.get();
+    const holder = s.lease?.holder;
+    if (!holder || holder === s.you) {
+      takeControl(store);
+      return;
+    }
+    $("takeover-holder").textContent = holder;
+    $("takeover-since").textContent = s.lease?.since ? clock(s.lease.since * 1000) : "—";
+    $("takeover-msg").hidden = true;
+    reason.value = "";
+    dialog.showModal();
+    reason.focus();
+  });
+  $("takeover-form").addEventListener("submit", (e) => {
+    e.preventDefault();
+    if (e.submitter?.value === "cancel") {
+      dialog.close();
+      return;
+    }
+    const why = reason.value.trim();
+    if (!why) {
+      $("takeover-msg").hidden = false;
+      reason.focus();
+      return;
+    }
+    dialog.close();
+    takeControl(store, why);
+  });
+}
+
+/** The operator in control lost it to someone else: a notice that stays until dismissed. */
+export function showDisplaced(by, reason, at = Date.now()) {
+  $("lease-notice-who").textContent = by;
+  $("lease-notice-when").textContent = clock(at);
+  $("lease-notice-reason").textContent = reason ? `Reason: ${reason}.` : "";
+  $("lease-notice").hidden = false;
 }
 
 export function bindAccess(store) {
@@ -119,17 +137,7 @@ export function bindAccess(store) {
     toast(getToken() ? "Token saved for this tab" : "Token cleared", "info", 2000);
     store.refresh?.();
   });
-  $("lease-take").addEventListener("click", async () => {
-    const s = store.get();
-    const holder = s.lease?.holder;
-    try {
-      await post("/api/lease", { takeover: Boolean(holder && holder !== s.you) });
-      toast("You have control", "info", 2000);
-    } catch (err) {
-      toast(`Take control failed: ${err.detail || err.message}`);
-    }
-    store.refresh?.();
-  });
+  bindTakeover(store);
   $("lease-release").addEventListener("click", async () => {
     try {
       await del("/api/lease");
@@ -138,6 +146,7 @@ export function bindAccess(store) {
     }
     store.refresh?.();
   });
+  $("lease-notice-ok").addEventListener("click", () => ($("lease-notice").hidden = true));
 }
 
 export function renderAccess(s) {
@@ -145,11 +154,18 @@ export function renderAccess(s) {
   const mine = Boolean(holder && holder === s.you);
   const needToken = Boolean(s.info?.token_required) && !getToken();
   const badge = $("access-mode");
-  badge.textContent = s.canControl ? "in control" : needToken ? "read-only (token needed)" : "read-only";
+  badge.textContent = !s.linkUp ? "offline" : s.canControl ? "in control"
+    : needToken ? "read-only (token needed)" : "read-only";
   badge.dataset.level = s.canControl ? "ok" : "";
+  $("estop-note").hidden = s.canControl;
   $("token-form").hidden = !s.info?.token_required;
+  $("token-save").disabled = !s.linkUp;
   $("lease-take").hidden = mine;
-  $("lease-take").disabled = needToken;
-  $("lease-take").textContent = holder && !mine ? `Take over from ${holder}` : "Take control";
+  $("lease-take").disabled = needToken || !s.linkUp;
+  $("lease-take").title = !s.linkUp ? "No link to the server"
+    : needToken ? "Enter the control token first" : "";
+  $("lease-take").textContent = holder && !mine ? "Take over…" : "Take control";
+  if (holder && !mine && s.linkUp && !needToken) $("lease-take").title = `Take control from ${holder} (asks for a reason)`;
   $("lease-release").hidden = !mine;
+  $("lease-release").disabled = !s.linkUp;
 }

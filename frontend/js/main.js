@@ -1,13 +1,15 @@
 // Dashboard entry: wires the live stream, the view, modes, panels and the two routes.
 
 import { get, getToken } from "./api.js";
-import { bindAccess, bindRunPanel, estop, renderAccess, renderRunPanel } from "./controls.js";
+import { bindAccess, bindRunPanel, estop, renderAccess, renderRunPanel, showDisplaced } from "./controls.js";
+import { esc } from "./dom.js";
 import { EventLog } from "./eventlog.js";
+import { estopKey, isTextEntry } from "./keys.js";
 import { MODES, Modes } from "./modes.js";
 import { drawOverlay, robotOf } from "./overlay.js";
 import { LivePlots } from "./plots.js";
 import { RunsPage } from "./runs.js";
-import { renderNow, renderStatus } from "./statusbar.js";
+import { freshness, renderNow, renderStatus } from "./statusbar.js";
 import { createStore } from "./store.js";
 import { LiveView } from "./view.js";
 import { connectLive } from "./ws.js";
@@ -17,7 +19,10 @@ const store = createStore({
   mode: "robot", pending: [], conn: "connecting", retryMs: 0, server: null, telemetry: null,
   info: null, lease: null, you: null, canControl: false, streamFps: NaN, latencyMs: NaN,
   speedUm: NaN, robot: null, inflatePreview: null,
+  // liveness: when each kind of data last arrived [epoch ms], and when the link last opened
+  seen: {}, openedAt: Infinity, linkUp: false, now: Date.now(),
 });
+const seen = (source) => (store.get().seen[source] = Date.now());
 
 const view = new LiveView($("live-canvas"), {
   onClick: (x, y) => modes.click(x, y),
@@ -38,21 +43,44 @@ const runs = new RunsPage(store);
 
 // -- server state --------------------------------------------------------------------------
 
+/** Link up = open and the server's state received on this connection, and still current. */
+function linkUp(s) {
+  return s.conn === "open" && freshness(s, "state").fresh;
+}
+
 function controlAllowed(s) {
   const holder = s.lease?.holder;
-  return Boolean(holder && holder === s.you) && (!s.info?.token_required || Boolean(getToken()));
+  return s.linkUp && Boolean(holder && holder === s.you)
+    && (!s.info?.token_required || Boolean(getToken()));
 }
 
 function setState(patch) {
   store.set(patch);
+  const up = linkUp(store.get());
+  store.set({ linkUp: up });
   store.set({ canControl: controlAllowed(store.get()) });
+}
+
+/** A lease change; the operator who held it and lost it to someone else is told who. */
+function setLease(lease, reason) {
+  const s = store.get();
+  const was = s.lease?.holder;
+  if (was && was === s.you && lease.holder && lease.holder !== s.you) {
+    showDisplaced(lease.holder, reason ?? lease.reason);
+  }
+  seen("lease");
+  setState({ lease: { holder: lease.holder, since: lease.since } });
 }
 
 store.refresh = async () => {
   try {
     const st = await get("/api/state");
     const { lease, you, rig, um_per_px: umPerPx, ...server } = st;
-    setState({ server: { ...store.get().server, ...server }, lease, you, umPerPx });
+    if (store.get().conn !== "open") return; // an answer from before the link dropped
+    seen("state");
+    store.set({ you });
+    setLease(lease);
+    setState({ server: { ...store.get().server, ...server }, umPerPx });
     if (server.frame_size) view.setFrameSize(...server.frame_size);
     if (!store.get().robot && server.robot) store.set({ robot: server.robot });
   } catch {
@@ -82,6 +110,8 @@ async function decode(blob) {
 }
 
 function onFrame(frame) {
+  seen("msg");
+  seen("frame");
   const now = performance.now();
   frameTimes.push(now);
   while (frameTimes.length && frameTimes[0] < now - 2000) frameTimes.shift();
@@ -94,6 +124,7 @@ function onFrame(frame) {
 
 let lastRobot = null;
 function onTelemetry(tel) {
+  seen("telemetry");
   const s = store.get();
   const um = s.info?.um_per_px ?? s.umPerPx ?? 1;
   const r = robotOf(tel);
@@ -109,21 +140,26 @@ function onTelemetry(tel) {
 }
 
 function onJson(msg) {
+  seen("msg");
   if (msg.op === "serverInfo") {
     setState({ info: msg });
     const f = store.get().server?.frame_size || [msg.frame.width, msg.frame.height];
     view.setFrameSize(...f);
   } else if (msg.op === "state") {
     const { op, t, ...server } = msg;
+    seen("state");
     setState({ server: { ...store.get().server, ...server } });
     if (server.frame_size) view.setFrameSize(...server.frame_size);
     view.dirty = true;
   } else if (msg.op === "telemetry") {
     onTelemetry(msg);
   } else if (msg.op === "lease") {
-    setState({ lease: { holder: msg.holder, since: msg.since } }); // pushed on every change
+    setLease(msg); // pushed on connect and on every change
   } else if (msg.op === "event") {
     log.add([msg]);
+    if (msg.kind === "lease_takeover" && msg.reason && !$("lease-notice").hidden) {
+      $("lease-notice-reason").textContent = `Reason: ${msg.reason}.`;
+    }
   }
 }
 
@@ -135,16 +171,18 @@ async function loadEvents() {
   }
 }
 
-connectLive({
+const link = connectLive({
   onOpen: () => {
-    store.set({ conn: "open" });
+    setState({ conn: "open", openedAt: Date.now() });
     store.refresh();
     loadEvents();
   },
-  onClose: (delay) => store.set({ conn: "retry", retryMs: delay }),
+  onClose: (delay) => setState({ conn: "retry", retryMs: delay }),
   onJson,
   onFrame,
 });
+// Ages move on without messages: re-derive liveness (and what it enables) 4× a second.
+setInterval(() => setState({ now: Date.now() }), 250);
 // Fallback only: lease and state changes are pushed over /ws; this catches anything missed.
 setInterval(() => store.get().conn === "open" && store.refresh(), 15000);
 
@@ -165,8 +203,9 @@ store.subscribe((s) => {
 
 function renderPoints(s) {
   const fill = (id, pts, pending, prefix) => {
-    const items = (pts || []).map(([x, y], i) => `<li>${prefix}${i + 1}: ${Math.round(x)}, ${Math.round(y)}</li>`);
-    for (const p of pending) items.push(`<li data-pending="true">${Math.round(p.x)}, ${Math.round(p.y)} (pending)</li>`);
+    const at = (x, y) => esc(`${Math.round(x)}, ${Math.round(y)}`);
+    const items = (pts || []).map(([x, y], i) => `<li>${prefix}${i + 1}: ${at(x, y)}</li>`);
+    for (const p of pending) items.push(`<li data-pending="true">${at(p.x, p.y)} (pending)</li>`);
     const html = items.join("");
     if ($(id).innerHTML !== html) $(id).innerHTML = html;
   };
@@ -182,18 +221,16 @@ for (const b of document.querySelectorAll(".toolbar .mode")) {
 $("zoom-fit").addEventListener("click", () => view.fit());
 $("inflate-delta").addEventListener("input", (e) => modes.setDelta(Number(e.target.value)));
 
-function typing(el) {
-  return el && (el.tagName === "TEXTAREA" || el.tagName === "SELECT"
-    || (el.tagName === "INPUT" && !["checkbox", "radio", "range", "button"].includes(el.type)));
-}
+// Capture phase: the E-STOP shortcut works whatever has focus (README "Operator keys").
+document.addEventListener("keydown", (e) => {
+  if (!estopKey(e)) return;
+  e.preventDefault();
+  e.stopPropagation();
+  estop(store);
+}, true);
 
 document.addEventListener("keydown", (e) => {
-  if (e.key === "Escape" || (e.key === " " && !typing(e.target))) {
-    e.preventDefault();
-    estop(store);
-    return;
-  }
-  if (typing(e.target) || e.ctrlKey || e.metaKey || e.altKey) return;
+  if (isTextEntry(e.target) || e.target.closest?.("dialog") || e.ctrlKey || e.metaKey || e.altKey) return;
   const key = e.key.toLowerCase();
   if (MODES[key] && !$("view-live").hidden) {
     modes.set(MODES[key]);
@@ -227,4 +264,4 @@ function route() {
 window.addEventListener("hashchange", route);
 route();
 
-window.parkour = { store, view }; // for the console and debugging
+window.parkour = { store, view, link }; // for the console, debugging and the browser tests

@@ -3,14 +3,13 @@
 // sync with the telemetry (plot cursors and the values at the current frame follow it; a click
 // on a plot seeks).  The mp4v segments stay downloadable; Chromium cannot play mp4v.
 
-import { ApiError, get } from "./api.js";
+import { ApiError, get, getText } from "./api.js";
 import { makeChart } from "./charts.js";
 import { num, parseCsv } from "./csv.js";
+import { $, esc } from "./dom.js";
 import { Replay, SPEEDS } from "./replay.js";
 import { toast } from "./toast.js";
 
-const $ = (id) => document.getElementById(id);
-const esc = (v) => String(v ?? "—").replace(/[&<>"]/g, (c) => `&#${c.charCodeAt(0)};`);
 const when = (t) => (t ? new Date(t * 1000).toLocaleString() : "—");
 const fmt = (v, d = 0) => (v === null || v === undefined || !Number.isFinite(v) ? "—" : v.toFixed(d));
 
@@ -19,6 +18,7 @@ export class RunsPage {
     this.store = store;
     this.charts = [];
     this.replay = null;
+    this.loading = null; // AbortController of the run detail being fetched
     $("runs-refresh").addEventListener("click", () => this.list());
   }
 
@@ -51,30 +51,43 @@ export class RunsPage {
     tr.setAttribute("aria-selected", String(Number(selected) === r.id));
     tr.setAttribute("aria-label", `Run ${r.id}, ${r.status}`);
     const dur = r.ended_at ? `${(r.ended_at - r.started_at).toFixed(1)} s` : "running";
-    tr.innerHTML = `<td>${r.id}</td><td>${esc(when(r.started_at))}</td><td>${dur}</td>`
+    tr.innerHTML = `<td>${esc(r.id)}</td><td>${esc(when(r.started_at))}</td><td>${esc(dur)}</td>`
       + `<td class="status-${esc(r.status)}" title="${esc(r.reason)}">${esc(r.status)}</td>`
-      + `<td>${r.n_frames}</td>`;
+      + `<td>${esc(r.n_frames)}</td>`;
     const open = () => (location.hash = `#/runs/${r.id}`);
     tr.addEventListener("click", open);
     tr.addEventListener("keydown", (e) => e.key === "Enter" && open());
     return tr;
   }
 
+  /** Show one run; a newer selection aborts this one's requests, and a late answer is dropped. */
   async detail(runId) {
     const box = $("run-detail");
+    this.loading?.abort();
+    const loading = new AbortController();
+    this.loading = loading;
+    const signal = loading.signal;
+    box.dataset.runId = String(runId);
     let run, csv, events, video, frames;
     try {
       [run, csv, events, video, frames] = await Promise.all([
-        get(`/api/runs/${runId}`),
-        fetch(`/api/runs/${runId}/telemetry.csv`).then((r) => r.text()),
-        get(`/api/runs/${runId}/events`),
-        get(`/api/runs/${runId}/video`),
-        get(`/api/runs/${runId}/frames`).catch((err) => (err instanceof ApiError ? err : Promise.reject(err))),
+        get(`/api/runs/${runId}`, { signal }),
+        getText(`/api/runs/${runId}/telemetry.csv`, signal).catch((err) => {
+          if (err instanceof ApiError) err.detail = `telemetry CSV: ${err.detail}`;
+          throw err;
+        }),
+        get(`/api/runs/${runId}/events`, { signal }),
+        get(`/api/runs/${runId}/video`, { signal }),
+        get(`/api/runs/${runId}/frames`, { signal })
+          .catch((err) => (err instanceof ApiError ? err : Promise.reject(err))),
       ]);
     } catch (err) {
+      if (this.loading !== loading) return; // a newer run was selected meanwhile
       box.innerHTML = `<p class="muted">Run ${esc(runId)}: ${esc(err.detail || err.message)}</p>`;
+      box.dataset.shown = String(runId);
       return;
     }
+    if (this.loading !== loading) return;
     this.replay?.destroy();
     this.replay = null;
     for (const c of this.charts) {
@@ -84,11 +97,13 @@ export class RunsPage {
     this.charts = [];
     this.rows = parseCsv(csv);
     this.um = await this.umPerPx();
+    if (this.loading !== loading) return;
     const archive = frames instanceof ApiError ? null : frames;
     box.innerHTML = this.template(run, events, video, archive, frames);
     this.series();
     this.plot(box.querySelector(".run-plots"));
     this.setupReplay(run.id, archive);
+    box.dataset.shown = String(run.id);
   }
 
   template(run, events, video, archive, framesAnswer) {
@@ -98,12 +113,12 @@ export class RunsPage {
     const evs = events.slice(-200).map((e) => `<li data-severity="${esc(e.severity)}">`
       + `<span class="sev sev-${esc(e.severity)}">${esc(e.severity)}</span>${esc(e.kind)}: ${esc(e.message)}</li>`).join("");
     const segs = video.segments.filter((s) => s.n_frames > 0).map((s) => `<li><a class="download"
-        href="${esc(s.url)}" download>Segment ${s.idx + 1}</a> frames ${s.first_seq}–${s.last_seq}
-        (${s.n_frames}, ${s.width}×${s.height} px, ${esc(s.url.split(".").pop())})</li>`).join("");
+        href="${esc(s.url)}" download>Segment ${esc(s.idx + 1)}</a> frames ${esc(s.first_seq)}–${esc(s.last_seq)}
+        (${esc(s.n_frames)}, ${esc(s.width)}×${esc(s.height)} px, ${esc(s.url.split(".").pop())})</li>`).join("");
     const n = Math.max(0, this.rows.length - 1);
     const noFrames = archive && archive.count ? ""
       : `<p class="muted" id="replay-missing">No replay frames: ${esc(archive ? "the archive is empty" : framesAnswer.detail)}.</p>`;
-    return `<h2>Run ${run.id} <span class="status-${esc(run.status)}">${esc(run.status)}</span></h2>
+    return `<h2>Run ${esc(run.id)} <span class="status-${esc(run.status)}">${esc(run.status)}</span></h2>
       <div class="run-detail-grid">
         <div>
           <dl class="kv"><dt>Exit</dt><dd>${esc(run.status)}: ${esc(run.reason)}</dd>
@@ -112,15 +127,15 @@ export class RunsPage {
             <dt>Frames</dt><dd>${esc(run.n_telemetry)}${archive?.count ? ` telemetry rows, ${archive.count} archived images` : ""}</dd>
             <dt>Targets</dt><dd>${esc(pts(run.targets))}</dd><dt>Waypoints</dt><dd>${esc(pts(run.waypoints) || "none")}</dd>
             ${params}</dl>
-          <a class="download" id="csv-download" href="/api/runs/${run.id}/telemetry.csv"
-             download="run_${run.id}_telemetry.csv">Download telemetry CSV</a>
+          <a class="download" id="csv-download" href="/api/runs/${esc(run.id)}/telemetry.csv"
+             download="run_${esc(run.id)}_telemetry.csv">Download telemetry CSV</a>
           <h3>Video segments (download)</h3>
           ${segs ? `<ul class="segments" id="video-segments">${segs}</ul>`
             : '<p class="muted">No video segment written (yet).</p>'}
         </div>
-        <section class="replay" aria-label="Replay of run ${run.id}">
+        <section class="replay" aria-label="Replay of run ${esc(run.id)}">
           <div class="replay-frame">
-            <img id="replay-img" alt="Recorded frame of run ${run.id} at the replay position">
+            <img id="replay-img" alt="Recorded frame of run ${esc(run.id)} at the replay position">
             ${noFrames}
           </div>
           <div class="replay-controls" role="group" aria-label="Replay controls">
@@ -129,7 +144,7 @@ export class RunsPage {
             <select id="replay-speed" title="Replay speed">
               ${SPEEDS.map((s) => `<option value="${s}"${s === 1 ? " selected" : ""}>${s}×</option>`).join("")}
             </select>
-            <input type="range" id="replay-scrub" min="0" max="${n}" value="0" step="1"
+            <input type="range" id="replay-scrub" min="0" max="${esc(n)}" value="0" step="1"
                    aria-label="Replay position (telemetry row)">
           </div>
           <p class="muted replay-time" id="replay-time" aria-live="off">—</p>
@@ -188,7 +203,7 @@ export class RunsPage {
       ["Loop", `${fmt(this.fps[i], 1)} fps`],
     ];
     const dl = $("replay-now");
-    dl.innerHTML = kv.map(([k, v]) => `<dt>${k}</dt><dd data-key="${k}">${esc(v)}</dd>`).join("");
+    dl.innerHTML = kv.map(([k, v]) => `<dt>${esc(k)}</dt><dd data-key="${esc(k)}">${esc(v)}</dd>`).join("");
   }
 
   plot(box) {

@@ -1,8 +1,12 @@
 // Live WebSocket `/ws`: JSON messages with an `op`, binary frames `<BIdd` header + JPEG.
 // Reconnects with exponential backoff (0.5 s … 15 s, jittered) after the server goes away.
+// A ping goes out every second; a link silent for SILENT_MS (no frame, message or pong) is
+// treated as lost at once, without waiting for TCP to notice a half-open connection.
 
 export const FRAME_HEADER_BYTES = 1 + 4 + 8 + 8;
 export const OP_FRAME = 1;
+export const PING_MS = 1000;
+export const SILENT_MS = 4000;
 
 /** Parse a binary frame packet: opcode u8 | seq u32 | t_capture f64 | t_sent f64 | JPEG. */
 export function parseFrame(buffer) {
@@ -31,6 +35,27 @@ export function connectLive(handlers) {
   let timer = null;
   let closed = false;
   let pinger = null;
+  let lastMessage = 0;
+
+  function lost() {
+    clearInterval(pinger);
+    if (socket) socket.onopen = socket.onmessage = socket.onclose = null;
+    if (closed) return;
+    const delay = backoffDelay(attempt++);
+    handlers.onClose?.(delay);
+    timer = setTimeout(open, delay);
+  }
+
+  function watch() {
+    if (socket.readyState !== 1) return;
+    if (performance.now() - lastMessage > SILENT_MS) {
+      const dead = socket;
+      lost();
+      dead.close();
+      return;
+    }
+    socket.send('{"op":"ping"}');
+  }
 
   function open() {
     const proto = location.protocol === "https:" ? "wss:" : "ws:";
@@ -38,10 +63,12 @@ export function connectLive(handlers) {
     socket.binaryType = "arraybuffer";
     socket.onopen = () => {
       attempt = 0;
+      lastMessage = performance.now();
       handlers.onOpen?.();
-      pinger = setInterval(() => socket.readyState === 1 && socket.send('{"op":"ping"}'), 10000);
+      pinger = setInterval(watch, PING_MS);
     };
     socket.onmessage = (ev) => {
+      lastMessage = performance.now();
       if (typeof ev.data === "string") {
         let msg;
         try {
@@ -55,21 +82,22 @@ export function connectLive(handlers) {
         if (frame) handlers.onFrame?.(frame);
       }
     };
-    socket.onclose = () => {
-      clearInterval(pinger);
-      if (closed) return;
-      const delay = backoffDelay(attempt++);
-      handlers.onClose?.(delay);
-      timer = setTimeout(open, delay);
-    };
+    socket.onclose = lost;
     socket.onerror = () => {}; // onclose follows and schedules the retry
   }
 
   open();
   return {
+    /** Drop the current connection as if the link were lost (reconnects with backoff). */
+    drop() {
+      const dead = socket;
+      lost();
+      dead?.close();
+    },
     close() {
       closed = true;
       clearTimeout(timer);
+      clearInterval(pinger);
       socket?.close();
     },
   };

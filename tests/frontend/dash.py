@@ -54,11 +54,23 @@ class Dash:
     def canvas(self, key: str) -> Any:
         return self.page.locator("#live-canvas").evaluate(f"c => c.dataset.{key} || null")
 
-    def take_control(self) -> None:
+    def take_control(self, reason: str = "browser test") -> None:
+        """Token, then the lease; a takeover from another tab is confirmed with ``reason``."""
         self.page.fill("#token-input", TOKEN)
         self.page.click("#token-save")
+        expect(self.page.locator("#lease-take")).to_be_enabled()
         self.page.click("#lease-take")
-        expect(self.page.locator("#access-mode")).to_have_text("in control")
+        badge, dialog = self.page.locator("#access-mode"), self.page.locator("#takeover-dialog")
+        wait_for(
+            lambda: dialog.is_visible() or badge.inner_text() == "in control",
+            10,
+            "control or the takeover dialog",
+            self.page,
+        )
+        if dialog.is_visible():
+            self.page.fill("#takeover-reason", reason)
+            self.page.click("#takeover-confirm")
+        expect(badge).to_have_text("in control")
 
     def transform(self) -> tuple[float, float, float]:
         return (float(self.canvas("scale")), float(self.canvas("tx")), float(self.canvas("ty")))

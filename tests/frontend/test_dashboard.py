@@ -12,6 +12,7 @@ import csv
 import hashlib
 import io
 import math
+import re
 from typing import Any
 
 import pytest
@@ -85,11 +86,18 @@ def test_zoom_keeps_clicks_exact(page: tuple[Page, Console], server: Server) -> 
         "Rejected: (2100, 1000) is outside the 2000×2000 px frame"
     )
     assert server.state()["robot"] is None
-    pg.fill("#p-alpha", "0.5")  # below the bound: the field reverts and the reason shows
+    alpha = server.state()["params"]["alpha"]
+    pg.fill("#p-alpha", "0.5")  # below the server's bound: kept, explained at the field, not sent
     pg.press("#p-alpha", "Enter")
     pg.locator("#live-canvas").focus()
-    expect(pg.locator(".toast").last).to_contain_text("greater than or equal to 1")
-    expect(pg.locator("#p-alpha")).to_have_value(f"{server.state()['params']['alpha']:g}")
+    expect(pg.locator("#p-alpha-msg")).to_have_text("α must be between 1 and 50; you entered 0.5.")
+    expect(pg.locator("#p-alpha")).to_have_value("0.5")
+    expect(pg.locator("#p-alpha")).to_have_attribute("aria-invalid", "true")
+    assert dash.last_post("PUT params") is None
+    pg.fill("#p-alpha", f"{alpha:g}")  # fixed: the message goes, the value is sent
+    pg.press("#p-alpha", "Enter")
+    expect(pg.locator("#p-alpha-msg")).to_be_hidden()
+    assert dash.wait_posts("PUT params", 1) == {"alpha": alpha}
     pg.click("#targets-clear")
     wait_for(lambda: server.state()["targets"] == [], what="targets cleared")
     pg.click("#zoom-fit")
@@ -248,22 +256,48 @@ def test_second_context_is_read_only(
         vpg.fill("#token-input", "browser-test-token")
         vpg.click("#token-save")
         expect(vpg.locator("#access-mode")).to_have_text("read-only")
-        expect(vpg.locator("#lease-take")).to_have_text(f"Take over from {holder}")
+        expect(vpg.locator("#lease-take")).to_have_text("Take over…")
+        expect(vpg.locator("#lease-take")).to_have_attribute("title", re.compile(re.escape(holder)))
         shot(vpg, "09-second-viewer-read-only")
         assert server.state()["lease"]["holder"] == holder
     finally:
         viewer_ctx.close()
 
 
-def test_reconnects_after_a_server_restart(page: tuple[Page, Console], server: Server) -> None:
+def test_a_dead_link_looks_dead_and_the_state_comes_back_from_the_server(
+    page: tuple[Page, Console], server: Server
+) -> None:
     pg, _ = page
-    Dash(pg, server).open()
+    dash = Dash(pg, server).open()
+    dash.take_control()
+    expect(pg.locator("#st-camera")).to_have_text("camera ok")
+    expect(pg.locator("#p-alpha")).to_be_enabled()
     runs_before = server.http.get("/api/runs").json()
     server.stop()
-    expect(pg.locator("#st-conn")).to_contain_text("reconnecting", timeout=10000)
-    shot(pg, "10-reconnecting")
+    banner = pg.locator("#link-banner")
+    expect(banner).to_be_visible(timeout=3000)
+    expect(banner).to_have_attribute("role", "alert")
+    expect(banner).to_contain_text("DISCONNECTED")
+    expect(pg.locator("#link-last")).to_contain_text(re.compile(r"Last data at \d\d:\d\d:\d\d"))
+    for item in pg.locator(".stat").all():  # nothing still claims to be fine
+        expect(item).not_to_have_text(re.compile(r"\bok\b|\byou\b|running"))
+    expect(pg.locator("#st-camera")).to_have_attribute("data-stale", "true")
+    expect(pg.locator("#st-camera")).to_have_attribute("data-age", re.compile(r" ago$"))
+    expect(pg.locator("#coils")).to_have_text("COILS ?")
+    expect(pg.locator("#access-mode")).to_have_text("offline")
+    for control in ("#p-alpha", "#p-controller", "#targets-clear", "#lease-release"):
+        expect(pg.locator(control)).to_be_disabled()
+    expect(pg.locator("#estop")).to_be_enabled()  # the E-STOP is never disabled
+    shot(pg, "10-disconnected")
     server.restart()
-    expect(pg.locator("#st-conn")).to_have_text("connected", timeout=20000)
+    expect(banner).to_be_hidden(timeout=20000)
+    expect(pg.locator("#st-conn")).to_have_text("connected")
+    expect(pg.locator("#st-camera")).to_have_attribute("data-stale", "false")
+    # the restarted server's own state, not what this page last knew
+    expect(pg.locator("#st-lease")).to_have_text("lease free")
+    expect(pg.locator("#access-mode")).to_have_text("read-only")
+    expect(pg.locator("#p-alpha")).to_be_disabled()
+    expect(pg.locator("#coils")).to_have_text("COILS OFF")
     first = canvas_digest(pg)
     wait_for(lambda: canvas_digest(pg) != first, 10, "frames after the restart")
     assert [r["id"] for r in server.http.get("/api/runs").json()] == [r["id"] for r in runs_before]

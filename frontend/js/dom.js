@@ -1,0 +1,24 @@
+// DOM helpers shared by every panel: the one HTML-escaping function (use it for every value
+// interpolated into markup; prefer textContent where no markup is needed) and clock formats.
+
+export const $ = (id) => document.getElementById(id);
+
+const ENTITIES = { "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" };
+
+/** Escape a value for HTML text or a quoted attribute; null/undefined become "—". */
+export function esc(value) {
+  return String(value ?? "—").replace(/[&<>"']/g, (c) => ENTITIES[c]);
+}
+
+/** Wall-clock time of a Unix epoch [ms] as HH:MM:SS (local time). */
+export function clock(ms) {
+  return new Date(ms).toLocaleTimeString([], { hour12: false });
+}
+
+/** An age [ms] in plain words: "0.4 s", "12 s", "3 min". */
+export function ageText(ms) {
+  if (!Number.isFinite(ms) || ms < 0) return "—";
+  if (ms < 10000) return `${(ms / 1000).toFixed(1)} s`;
+  if (ms < 120000) return `${Math.round(ms / 1000)} s`;
+  return `${Math.round(ms / 60000)} min`;
+}
