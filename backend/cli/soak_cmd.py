@@ -14,6 +14,7 @@ import argparse
 from typing import Any
 
 from backend.cli.errors import UsageError
+from backend.messages import Event, EventKind
 
 
 def register(sub: Any) -> None:
@@ -47,7 +48,7 @@ class _Counter:
         self.run_frames += message["run_id"] is not None
         self.encoder.submit(annotated, frame.seq, float(message["t_capture"]))
 
-    def on_event(self, event: dict[str, Any]) -> None:
+    def on_event(self, event: Event) -> None:
         return None
 
     def on_state(self, status: Any) -> None:
@@ -101,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         rig.close()
         run = store.get_run(run_id) or {}
         rows = store.count_telemetry(run_id)
-        arrivals = sum(e["kind"] == "target_reached" for e in store.events(run_id, 10**7))
+        arrivals = sum(e.kind is EventKind.TARGET_REACHED for e in store.events(run_id, 10**7))
         store.close()
     lost = observer.run_frames - rows
     growth = rss1 - (rss0 if rss0 is not None else rss1)

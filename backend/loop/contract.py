@@ -16,6 +16,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from backend.messages import EventKind, Severity
 from hardware.protocols import FieldCommand, Frame
 
 
@@ -53,9 +54,9 @@ class SelectionError(ValueError):
 class StepEvent:
     """Something the operator should see in the event log."""
 
-    kind: str  # e.g. "target_reached", "robot_lost", "targets_complete", "escape_enter"
+    kind: EventKind
     message: str
-    severity: str = "info"  # info | warning | error
+    severity: Severity = Severity.INFO
 
 
 #: An annotated BGR frame, or the function that draws it (called off the control thread).

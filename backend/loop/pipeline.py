@@ -32,6 +32,7 @@ import numpy as np
 from backend.loop.contract import LoopParams, PipelineContext, SelectionError, StepEvent, StepOutput
 from backend.loop.controllers import make_escape, make_global_planner
 from backend.loop.frame_telemetry import telemetry
+from backend.messages import EventKind, Severity
 from backend.vision.annotate import Overlay, annotate
 from backend.vision.config import PerceptionConfig
 from backend.vision.perceive import Perceiver
@@ -175,19 +176,20 @@ class VisionPipeline:
         try:
             perc = self.perceiver.process(frame)
         except VisionError as exc:
-            events.append(StepEvent("vision_error", str(exc), "warning"))
+            events.append(StepEvent(EventKind.VISION_ERROR, str(exc), Severity.WARNING))
             perc = self.perceiver.process(frame)
         self._last = perc
         t1 = time.perf_counter()
         lost = perc.robot.state is RobotState.LOST
         if lost and not self._lost:
-            events.append(StepEvent("robot_lost", "microrobot lost; coils off", "error"))
+            lost_msg = "microrobot lost; coils off"
+            events.append(StepEvent(EventKind.ROBOT_LOST, lost_msg, Severity.ERROR))
         self._lost = lost
         decision = self._navigate(perc) if active and not lost else None
         t2 = time.perf_counter()
         command = self._command(decision)
         if decision is not None:
-            events += [StepEvent(kind, msg) for kind, msg in decision.events]
+            events += [_nav_event(name, message) for name, message in decision.events]
         draw = partial(annotate, frame.image, perc, self._overlay(decision), self.annotate_width)
         stage = dict(perc.timings)
         stage.update(perception=(t1 - t0) * 1e3, navigate=(t2 - t1) * 1e3, total=(t2 - t0) * 1e3)
@@ -228,6 +230,12 @@ class VisionPipeline:
             case_label=label,
             extra_hud=mode,
         )
+
+
+def _nav_event(name: str, message: str) -> StepEvent:
+    """A navigator event in the event log; a name this version lacks keeps it in the message."""
+    kind = EventKind.of_navigator(name)
+    return StepEvent(kind, message if kind is not EventKind.NAVIGATION else f"{name}: {message}")
 
 
 def build_pipeline(ctx: PipelineContext) -> VisionPipeline:

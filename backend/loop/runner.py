@@ -33,6 +33,7 @@ from backend.loop.status import (
     RunState,
 )
 from backend.loop.telemetry_message import FpsMeter, params_dict, robot_of, telemetry_message
+from backend.messages import Event, EventKind, ExitStatus, Severity
 from backend.recording.store import RunStart, Store
 from hardware.protocols import Camera, CoilDriver, Frame
 
@@ -146,7 +147,7 @@ class Runner:
         with self._lock:
             if self._status.state in (RunState.RUNNING, RunState.PAUSED):
                 self._update(state=RunState.STOPPING)
-        return self.submit(lambda: self._end_run("abort", reason, "run_stopped"))
+        return self.submit(lambda: self._end_run(ExitStatus.ABORT, reason, EventKind.RUN_STOPPED))
 
     def pause(self) -> Future[None]:
         return self.submit(lambda: self._pause(True))
@@ -162,28 +163,40 @@ class Runner:
         with self._lock:
             self._status = replace(self._status, estop=True)
         self._safety.zero_now()
-        self.submit(lambda: self._end_run("abort", "E-stop", "run_stopped"))
+        self.submit(lambda: self._end_run(ExitStatus.ABORT, "E-stop", EventKind.RUN_STOPPED))
         self.observer.on_state(self._status)
         who = client or "unknown"
         try:
-            self.event("estop", "error", f"E-stop pressed by {who}", client)
+            self.event(EventKind.ESTOP, Severity.ERROR, f"E-stop pressed by {who}", client)
         except Exception as exc:
             log.error("E-stop by %s latched, but its event could not be stored: %s", who, exc)
 
     def clear_estop(self, client: str | None = None) -> None:
         with self._lock:
             self._update(estop=False)
-        self.event("estop_cleared", "warning", f"E-stop cleared by {client or 'unknown'}", client)
+        self.event(
+            EventKind.ESTOP_CLEARED,
+            Severity.WARNING,
+            f"E-stop cleared by {client or 'unknown'}",
+            client,
+        )
 
     def event(
-        self, kind: str, severity: str, message: str, client: str | None = None, **data: Any
-    ) -> dict[str, Any]:
+        self,
+        kind: EventKind,
+        severity: Severity,
+        message: str,
+        client: str | None = None,
+        **data: Any,
+    ) -> Event:
         """Store an event (tagged with the active run) and send it to the observer."""
         ev = self.store.add_event(
             self._status.run_id, kind, severity, message, client, data or None
         )
         self.observer.on_event(ev)
-        log.log(logging.ERROR if severity == "error" else logging.INFO, "%s: %s", kind, message)
+        log.log(
+            logging.ERROR if severity is Severity.ERROR else logging.INFO, "%s: %s", kind, message
+        )
         return ev
 
     # -- worker-side actions --------------------------------------------------------------
@@ -220,10 +233,12 @@ class Runner:
         self._safety.reset_run()
         self._update(state=RunState.RUNNING, run_id=run_id, last_error=None)
         self.observer.on_run(run_id)
-        self.event("run_started", "info", f"run {run_id} started", operator)
+        self.event(EventKind.RUN_STARTED, Severity.INFO, f"run {run_id} started", operator)
         return run_id
 
-    def _end_run(self, status: str, reason: str, kind: str, severity: str = "info") -> None:
+    def _end_run(
+        self, status: ExitStatus, reason: str, kind: EventKind, severity: Severity = Severity.INFO
+    ) -> None:
         """Zero the coils and close the active run (no-op when none is active)."""
         self._safety.zero()
         run_id = self._status.run_id
@@ -241,10 +256,10 @@ class Runner:
         if pause and state == RunState.RUNNING:
             self._safety.zero()
             self._update(state=RunState.PAUSED)
-            self.event("run_paused", "info", "run paused; coils at zero")
+            self.event(EventKind.RUN_PAUSED, Severity.INFO, "run paused; coils at zero")
         elif not pause and state == RunState.PAUSED:
             self._update(state=RunState.RUNNING)
-            self.event("run_resumed", "info", "run resumed")
+            self.event(EventKind.RUN_RESUMED, Severity.INFO, "run resumed")
         else:
             raise ActionRejected(f"cannot {'pause' if pause else 'resume'} while {state}")
 
@@ -266,7 +281,7 @@ class Runner:
     def _cycle(self) -> None:
         if self._status.state == RunState.ERROR:
             self._update(state=RunState.IDLE)
-            self.event("recovered", "info", "runner recovered to idle")
+            self.event(EventKind.RECOVERED, Severity.INFO, "runner recovered to idle")
         self._actions.run_pending()
         frame = self._safety.read(self.config.camera_timeout_s)
         if frame is not None:
@@ -290,7 +305,7 @@ class Runner:
         for ev in out.events:
             self.event(ev.kind, ev.severity, ev.message)
         if out.finished and self._status.state == RunState.RUNNING:
-            self._end_run("success", "all targets reached", "run_complete")
+            self._end_run(ExitStatus.SUCCESS, "all targets reached", EventKind.RUN_COMPLETE)
         self.cycle_ms.append((time.perf_counter() - t0) * 1e3)
 
     def _telemetry(

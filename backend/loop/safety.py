@@ -19,6 +19,7 @@ from typing import Any, Protocol
 
 from backend.loop.contract import StepOutput
 from backend.loop.status import RunnerStatus, RunState
+from backend.messages import Event, EventKind, ExitStatus, Severity
 from hardware.protocols import Camera, CameraTimeout, CoilDriver, DeviceFault, FieldCommand, Frame
 
 log = logging.getLogger(__name__)
@@ -33,15 +34,22 @@ class Update(Protocol):
         """Replace fields of the runner's status snapshot and publish it."""
 
 
-class Event(Protocol):
+class RecordEvent(Protocol):
     def __call__(
-        self, kind: str, severity: str, message: str, client: str | None = None, **data: Any
-    ) -> dict[str, Any]:
+        self,
+        kind: EventKind,
+        severity: Severity,
+        message: str,
+        client: str | None = None,
+        **data: Any,
+    ) -> Event:
         """Store an event and send it to the observer."""
 
 
 class EndRun(Protocol):
-    def __call__(self, status: str, reason: str, kind: str, severity: str = "info") -> None:
+    def __call__(
+        self, status: ExitStatus, reason: str, kind: EventKind, severity: Severity = Severity.INFO
+    ) -> None:
         """Zero the coils and close the active run (no-op when none is active)."""
 
 
@@ -54,7 +62,7 @@ class SafetyPaths:
         coils: CoilDriver,
         status: Callable[[], RunnerStatus],
         update: Update,
-        event: Event,
+        event: RecordEvent,
         end_run: EndRun,
     ) -> None:
         self.camera, self.coils = camera, coils
@@ -78,17 +86,20 @@ class SafetyPaths:
             return None
         if not self._status().camera_ok:
             self._update(camera_ok=True)
-            self._event("camera_recovered", "info", "camera frames arrive again")
+            self._event(EventKind.CAMERA_RECOVERED, Severity.INFO, "camera frames arrive again")
         return frame
 
     def _camera_fault(self, exc: Exception) -> None:
-        kind = "camera_timeout" if isinstance(exc, CameraTimeout) else "camera_fault"
+        kind = (
+            EventKind.CAMERA_TIMEOUT if isinstance(exc, CameraTimeout) else EventKind.CAMERA_FAULT
+        )
         self.zero()
+        was_ok = self._status().camera_ok
+        self._update(camera_ok=False)  # the status shows the fault before the run is closed
         if self._status().run_id is not None:
-            self._end_run("fail", f"{kind}: {exc}", kind, "error")
-        elif self._status().camera_ok:
-            self._event(kind, "error", f"{kind}: {exc}; coils at zero")
-        self._update(camera_ok=False)
+            self._end_run(ExitStatus.FAIL, f"{kind}: {exc}", kind, Severity.ERROR)
+        elif was_ok:
+            self._event(kind, Severity.ERROR, f"{kind}: {exc}; coils at zero")
 
     # -- coils -----------------------------------------------------------------------------
 
@@ -97,7 +108,9 @@ class SafetyPaths:
         if stale:
             self._stale_streak += 1
             if self._stale_streak == 1:
-                self._event("stale_frame", "warning", "stale frame: coils held at zero")
+                self._event(
+                    EventKind.STALE_FRAME, Severity.WARNING, "stale frame: coils held at zero"
+                )
             self.zero()
             return
         self._stale_streak = 0
@@ -105,10 +118,12 @@ class SafetyPaths:
             self.lost += 1
             self.zero()
             if self.lost == 1:
-                self._event("robot_not_found", "warning", "robot not found: coils at zero")
+                self._event(
+                    EventKind.ROBOT_NOT_FOUND, Severity.WARNING, "robot not found: coils at zero"
+                )
             if self.lost > self._status().lost_robot_frames:
                 reason = f"robot lost for {self.lost} frames"
-                self._end_run("fail", reason, "robot_lost", "error")
+                self._end_run(ExitStatus.FAIL, reason, EventKind.ROBOT_LOST, Severity.ERROR)
             return
         self.lost = 0
         self._apply(out.command)
@@ -125,7 +140,9 @@ class SafetyPaths:
                     return
         except DeviceFault as exc:
             self._update(coils_ok=False, last_error=f"serial fault: {exc}")
-            self._end_run("fail", f"serial fault: {exc}", "serial_fault", "error")
+            self._end_run(
+                ExitStatus.FAIL, f"serial fault: {exc}", EventKind.SERIAL_FAULT, Severity.ERROR
+            )
             return
         active = not command.is_off
         st = self._status()
@@ -175,10 +192,10 @@ class SafetyPaths:
         reason = f"exception: {type(exc).__name__}: {exc}"
         had_run = self._status().run_id is not None
         with contextlib.suppress(Exception):
-            self._end_run("fail", reason, "loop_exception", "error")
+            self._end_run(ExitStatus.FAIL, reason, EventKind.LOOP_EXCEPTION, Severity.ERROR)
         with contextlib.suppress(Exception):
             if not had_run:
-                self._event("loop_exception", "error", reason)
+                self._event(EventKind.LOOP_EXCEPTION, Severity.ERROR, reason)
         self._update(state=RunState.ERROR, last_error=reason)
         time.sleep(EXCEPTION_BACKOFF_S)
 
@@ -186,6 +203,6 @@ class SafetyPaths:
         """Shutdown: zero, end the active run ``abort: shutdown``, record the event."""
         self.zero()
         with contextlib.suppress(Exception):
-            self._end_run("abort", "shutdown", "run_stopped")
+            self._end_run(ExitStatus.ABORT, "shutdown", EventKind.RUN_STOPPED)
         with contextlib.suppress(Exception):
-            self._event("shutdown", "warning", "runner shut down; coils at zero")
+            self._event(EventKind.SHUTDOWN, Severity.WARNING, "runner shut down; coils at zero")

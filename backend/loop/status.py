@@ -8,6 +8,7 @@ from enum import StrEnum
 from typing import Any, Protocol
 
 from backend.loop.contract import AnnotatedImage, LoopParams
+from backend.messages import Event
 from hardware.protocols import Frame
 
 Point = tuple[float, float]
@@ -75,7 +76,7 @@ class RunnerObserver(Protocol):
         annotated frame or the function drawing it (:func:`backend.loop.contract.drawn`;
         resolve it off the control thread, at most once per frame)."""
 
-    def on_event(self, event: dict[str, Any]) -> None:
+    def on_event(self, event: Event) -> None:
         """A stored event (safety, run lifecycle, pipeline, control)."""
 
     def on_state(self, status: RunnerStatus) -> None:
@@ -91,7 +92,7 @@ class NullObserver:
     def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
         return None
 
-    def on_event(self, event: dict[str, Any]) -> None:
+    def on_event(self, event: Event) -> None:
         return None
 
     def on_state(self, status: RunnerStatus) -> None:

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from backend.messages import Event, EventKind, ExitStatus, Severity
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -49,7 +51,7 @@ CREATE TABLE IF NOT EXISTS video_segments (
 );
 """
 
-EXIT_STATUSES = ("success", "abort", "fail")
+EXIT_STATUSES = tuple(ExitStatus)
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,7 +96,9 @@ class Store:
                     "n_frames=(SELECT COUNT(*) FROM telemetry WHERE run_id=?) WHERE id=?",
                     (time.time(), run_id, run_id),
                 )
-                self._insert_event(run_id, "run_interrupted", "error", "run left by a crash")
+                self._insert_event(
+                    run_id, EventKind.RUN_INTERRUPTED, Severity.ERROR, "run left by a crash"
+                )
             return ids
 
     def create_run(self, start: RunStart) -> int:
@@ -115,7 +119,7 @@ class Store:
             assert cur.lastrowid is not None
             return cur.lastrowid
 
-    def end_run(self, run_id: int, status: str, reason: str) -> None:
+    def end_run(self, run_id: int, status: ExitStatus, reason: str) -> None:
         if status not in EXIT_STATUSES:
             raise ValueError(f"exit status must be one of {EXIT_STATUSES}, not {status!r}")
         with self._lock:
@@ -143,25 +147,25 @@ class Store:
     def add_event(
         self,
         run_id: int | None,
-        kind: str,
-        severity: str,
+        kind: EventKind,
+        severity: Severity,
         message: str,
         client: str | None = None,
         data: dict[str, Any] | None = None,
-    ) -> dict[str, Any]:
-        """Record one event (committed at once); returns it as a dict."""
+    ) -> Event:
+        """Record one event (committed at once) and return it."""
         with self._lock:
             return self._insert_event(run_id, kind, severity, message, client, data)
 
     def _insert_event(
         self,
         run_id: int | None,
-        kind: str,
-        severity: str,
+        kind: EventKind,
+        severity: Severity,
         message: str,
         client: str | None = None,
         data: dict[str, Any] | None = None,
-    ) -> dict[str, Any]:
+    ) -> Event:
         t = time.time()
         blob = json.dumps(data) if data is not None else None
         cur = self._db.execute(
@@ -169,33 +173,23 @@ class Store:
             "VALUES (?, ?, ?, ?, ?, ?, ?)",
             (run_id, t, kind, severity, message, client, blob),
         )
-        return {
-            "id": cur.lastrowid,
-            "run_id": run_id,
-            "t": t,
-            "kind": kind,
-            "severity": severity,
-            "message": message,
-            "client": client,
-            "data": data,
-        }
+        assert cur.lastrowid is not None
+        return Event(cur.lastrowid, run_id, t, kind, severity, message, client, data)
 
-    def events(self, run_id: int | None = None, limit: int = 1000) -> list[dict[str, Any]]:
+    def events(self, run_id: int | None = None, limit: int = 1000) -> list[Event]:
         query = "SELECT * FROM events" + (" WHERE run_id=?" if run_id is not None else "")
         args: tuple[Any, ...] = (run_id,) if run_id is not None else ()
         with self._lock:
             rows = self._db.execute(query + " ORDER BY id LIMIT ?", (*args, limit)).fetchall()
-        return [{**dict(r), "data": json.loads(r["data"]) if r["data"] else None} for r in rows]
+        return [_event(r) for r in rows]
 
-    def recent_events(self, limit: int = 200, after_id: int = 0) -> list[dict[str, Any]]:
+    def recent_events(self, limit: int = 200, after_id: int = 0) -> list[Event]:
         """The newest ``limit`` events with id > ``after_id``, oldest first (all runs)."""
         with self._lock:
             rows = self._db.execute(
                 "SELECT * FROM events WHERE id > ? ORDER BY id DESC LIMIT ?", (after_id, limit)
             ).fetchall()
-        return [{**dict(r), "data": json.loads(r["data"]) if r["data"] else None} for r in rows][
-            ::-1
-        ]
+        return [_event(r) for r in rows][::-1]
 
     # -- telemetry ------------------------------------------------------------------------
 
@@ -299,3 +293,11 @@ def _flatten(value: Any, prefix: str = "") -> dict[str, Any]:
     for key, item in items:
         out.update(_flatten(item, f"{prefix}.{key}" if prefix else str(key)))
     return out
+
+
+def _event(row: sqlite3.Row) -> Event:
+    data = json.loads(row["data"]) if row["data"] else None
+    kind, severity = EventKind(row["kind"]), Severity(row["severity"])
+    return Event(
+        row["id"], row["run_id"], row["t"], kind, severity, row["message"], row["client"], data
+    )

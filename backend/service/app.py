@@ -21,6 +21,7 @@ from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
 from backend.loop.runner import Runner, RunnerConfig
+from backend.messages import EventKind, Severity
 from backend.recording.store import Store
 from backend.rig import Rig, build_rig, software_version
 from backend.service import routes_control, routes_runs, ws
@@ -113,7 +114,7 @@ def _start(settings: Settings, rig: Rig | None, loop: asyncio.AbstractEventLoop)
     )
     runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)
     runner.start()
-    runner.event("startup", "info", f"service started on rig {rig.name}")
+    runner.event(EventKind.STARTUP, Severity.INFO, f"service started on rig {rig.name}")
     lease = ControlLease()
     lease.watch(hub.on_lease)  # lease changes reach every WebSocket client at once
     return Service(settings, rig, store, runner, hub, broadcaster, lease)

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from backend.loop.runner import Runner
+from backend.messages import EventKind, Severity
 from backend.recording.store import Store
 from backend.rig import Rig
 from backend.service.broadcast import Broadcaster
@@ -31,8 +32,9 @@ class Service:
 
     def log_control(self, client: str, action: str, **payload: Any) -> None:
         """Every control action is an event carrying the client identity."""
+        message = f"{client}: {action}"
         self.runner.event(
-            "control", "info", f"{client}: {action}", client, action=action, **payload
+            EventKind.CONTROL, Severity.INFO, message, client, action=action, **payload
         )
 
     async def wait(self, fut: Future[T]) -> T:

@@ -10,6 +10,7 @@ from typing import Any
 
 from backend.loop.contract import AnnotatedImage
 from backend.loop.status import RunnerStatus
+from backend.messages import Event
 from backend.recording.frame_archive import FrameArchiveWriter
 from backend.recording.store import Store
 from backend.recording.video import VideoRecorder
@@ -40,8 +41,8 @@ class LiveHub:
         self.encoder.submit(image, frame.seq, float(message["t_capture"]))
         self.broadcaster.publish_json_threadsafe(message)
 
-    def on_event(self, event: dict[str, Any]) -> None:
-        self.broadcaster.publish_json_threadsafe({"op": "event", **event})
+    def on_event(self, event: Event) -> None:
+        self.broadcaster.publish_json_threadsafe({"op": "event", **event.to_json()})
 
     def on_state(self, status: RunnerStatus) -> None:
         data = status.to_dict()

@@ -9,6 +9,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, HTTPException, Query
 
 from backend.loop.status import Point
+from backend.messages import Event, EventKind, Severity
 from backend.service.core import Service
 from backend.service.deps import AuthedDep, ClientDep, ControlDep, ServiceDep
 from backend.service.errors import http_errors
@@ -50,7 +51,7 @@ def recent_events(
     service: ServiceDep,
     limit: Annotated[int, Query(ge=1, le=10_000)] = 200,
     after_id: Annotated[int, Query(ge=0)] = 0,
-) -> list[dict[str, Any]]:
+) -> list[Event]:
     """The event log across runs (newest ``limit``, oldest first); poll with ``after_id``."""
     return service.store.recent_events(limit, after_id)
 
@@ -68,9 +69,8 @@ def acquire_lease(body: LeaseIn, service: ServiceDep, client: AuthedDep) -> dict
     except LeaseHeld as exc:
         raise HTTPException(409, str(exc)) from exc
     if previous is not None:
-        service.runner.event(
-            "lease_takeover", "warning", f"{client} took control from {previous}", client
-        )
+        message = f"{client} took control from {previous}"
+        service.runner.event(EventKind.LEASE_TAKEOVER, Severity.WARNING, message, client)
     service.log_control(client, "lease_acquire", takeover=body.takeover)
     return get_lease(service)
 

@@ -11,6 +11,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, HTTPException, Query, Response
 from fastapi.responses import FileResponse
 
+from backend.messages import Event
 from backend.recording.frame_archive import FrameArchiveReader, FrameNotFound
 from backend.service.core import Service
 from backend.service.deps import ControlDep, ServiceDep
@@ -90,7 +91,7 @@ def telemetry_csv(run_id: int, service: ServiceDep) -> Response:
 @router.get("/{run_id}/events")
 def run_events(
     run_id: int, service: ServiceDep, limit: Annotated[int, Query(ge=1, le=100_000)] = 10_000
-) -> list[dict[str, Any]]:
+) -> list[Event]:
     _run_or_404(service, run_id)
     return service.store.events(run_id, limit)
 

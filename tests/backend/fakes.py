@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from backend.loop.contract import LoopParams, PipelineContext, SelectionError, StepEvent, StepOutput
+from backend.messages import EventKind
 from backend.rig import Rig
 from backend.settings import Settings
 from hardware.protocols import CameraTimeout, DeviceFault, FieldCommand, Frame
@@ -83,7 +84,7 @@ class StraightLinePipeline:
         distance = math.hypot(tx - x, ty - y)
         telemetry.update(target=[tx, ty], target_index=self.index, distance=distance)
         if distance <= self.params.arrival_radius:
-            events.append(StepEvent("target_reached", f"target {self.index} reached"))
+            events.append(StepEvent(EventKind.TARGET_REACHED, f"target {self.index} reached"))
             self.index += 1
             if self.index == len(self.targets) and self.params.loop_targets:
                 self.index = 0

@@ -113,7 +113,7 @@ def test_sigkill_mid_run_then_restart_marks_run_interrupted(data: Path) -> None:
     store = Store(data / "parkour.sqlite3")
     run = store.get_run(second)
     assert run is not None and (run["status"], run["reason"]) == ("abort", "shutdown")
-    assert "shutdown" in [e["kind"] for e in store.events()]
+    assert "shutdown" in [e.kind for e in store.events()]
     store.close()
 
 

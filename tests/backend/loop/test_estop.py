@@ -109,5 +109,5 @@ def test_estop_latches_while_another_process_holds_a_database_write_lock(bench: 
         blocker.close()
     pressed.join(30)
     wait_until(lambda: bench.store.get_run(run_id)["status"] != "running", what="run end")  # type: ignore[index]
-    kinds = [e["kind"] for e in bench.store.events()]
+    kinds = [e.kind for e in bench.store.events()]
     assert "estop" in kinds

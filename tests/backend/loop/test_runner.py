@@ -111,7 +111,7 @@ def test_estop_latches_until_cleared(bench: Bench) -> None:
         bench.runner.start_run().result(5)
     bench.runner.clear_estop("tester")
     assert bench.runner.start_run().result(5) > run_id
-    kinds = [e["kind"] for e in bench.store.events()]
+    kinds = [e.kind for e in bench.store.events()]
     assert "estop" in kinds and "estop_cleared" in kinds
 
 
@@ -126,7 +126,7 @@ def test_exception_in_loop_zeroes_fails_and_recovers(bench: Bench) -> None:
     wait_until(lambda: bench.runner.status.state == RunState.IDLE, what="recovery")
     seq = bench.runner.status.seq
     wait_until(lambda: bench.runner.status.seq > seq + 2, what="loop alive")
-    assert "recovered" in [e["kind"] for e in bench.store.events()]
+    assert "recovered" in [e.kind for e in bench.store.events()]
 
 
 def test_robot_lost_for_more_than_n_frames_fails_the_run(bench: Bench) -> None:
@@ -178,7 +178,7 @@ def test_stale_frames_never_drive_the_coils(bench: Bench) -> None:
     wait_until(lambda: bench.runner.status.seq > seq + 3, what="stale frames")
     assert bench.coils.apply_count == applied
     _coils_zeroed(bench, zeros)
-    assert "stale_frame" in [e["kind"] for e in bench.store.events()]
+    assert "stale_frame" in [e.kind for e in bench.store.events()]
 
 
 def test_shutdown_zeroes_and_aborts_the_active_run(bench: Bench) -> None:
@@ -203,7 +203,7 @@ def test_loop_targets_mode_keeps_transiting(bench: Bench) -> None:
     run_id = bench.runner.start_run().result(5)
 
     def reached() -> int:
-        return sum(e["kind"] == "target_reached" for e in bench.store.events(run_id))
+        return sum(e.kind == "target_reached" for e in bench.store.events(run_id))
 
     wait_until(lambda: reached() >= 3, timeout=20, what="three arrivals")
     assert _run(bench, run_id)["status"] == "running"

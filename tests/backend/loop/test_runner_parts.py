@@ -10,6 +10,7 @@ import pytest
 
 from backend.loop.actions import ActionQueue
 from backend.loop.status import ActionRejected, RunState
+from backend.messages import Event
 from tests.backend.support import Bench, wait_until
 
 
@@ -45,8 +46,8 @@ def test_closed_action_queue_rejects_new_and_pending_actions() -> None:
     assert isinstance(pending.exception(0), ActionRejected) and cancelled.cancelled()
 
 
-def _loop_exceptions(bench: Bench) -> list[dict[str, object]]:
-    return [e for e in bench.store.events() if e["kind"] == "loop_exception"]
+def _loop_exceptions(bench: Bench) -> list[Event]:
+    return [e for e in bench.store.events() if e.kind == "loop_exception"]
 
 
 def test_a_loop_exception_during_a_run_is_one_event_tagged_with_the_run(bench: Bench) -> None:
@@ -56,7 +57,7 @@ def test_a_loop_exception_during_a_run_is_one_event_tagged_with_the_run(bench: B
     wait_until(lambda: bench.runner.status.run_id is None, what="run end")
     wait_until(lambda: bench.runner.status.state == RunState.IDLE, what="recovery")
     events = _loop_exceptions(bench)
-    assert len(events) == 1 and events[0]["run_id"] == run_id
+    assert len(events) == 1 and events[0].run_id == run_id
 
 
 def test_a_loop_exception_while_idle_is_still_an_event(bench: Bench) -> None:
@@ -64,6 +65,6 @@ def test_a_loop_exception_while_idle_is_still_an_event(bench: Bench) -> None:
     bench.pipeline.raise_next = RuntimeError("idle boom")
     wait_until(lambda: len(_loop_exceptions(bench)) == 1, what="event")
     event = _loop_exceptions(bench)[0]
-    assert event["run_id"] is None and "idle boom" in str(event["message"])
+    assert event.run_id is None and "idle boom" in str(event.message)
     wait_until(lambda: bench.runner.status.state == RunState.IDLE, what="recovery")
     assert bench.coils.last_command.is_off

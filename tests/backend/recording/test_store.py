@@ -10,6 +10,7 @@ from typing import Any
 
 import pytest
 
+from backend.messages import EventKind, Severity
 from backend.recording.store import RunStart, Store
 
 START = RunStart({"alpha": 6.0}, {"rig": "sim"}, "0.1.0", [(1.0, 2.0)], [], "op@host")
@@ -64,14 +65,14 @@ def test_crash_leaves_run_failed_interrupted_with_data(tmp_path: Path) -> None:
     run_id = store.create_run(START)
     for seq in range(12):
         store.add_telemetry(run_id, seq, float(seq), {"d": seq})
-    store.add_event(run_id, "target_reached", "info", "t0")
+    store.add_event(run_id, EventKind.TARGET_REACHED, Severity.INFO, "t0")
     del store  # no close(): the process "died" with 2 rows still buffered
     reopened = Store(tmp_path / "s.db")
     assert reopened.recovered == [run_id]
     run = _get(reopened, run_id)
     assert (run["status"], run["reason"], run["n_frames"]) == ("fail", "interrupted", 10)
     assert [r["d"] for r in reopened.telemetry(run_id)] == list(range(10))
-    kinds = [e["kind"] for e in reopened.events(run_id)]
+    kinds = [e.kind for e in reopened.events(run_id)]
     assert kinds == ["target_reached", "run_interrupted"]
     assert Store(tmp_path / "s.db").recovered == []
 
@@ -103,6 +104,17 @@ def test_video_segments_and_listing(tmp_path: Path) -> None:
 
 def test_recent_events_pages_from_the_newest(tmp_path: Path) -> None:
     store = Store(tmp_path / "s.db")
-    ids = [store.add_event(None, "k", "info", str(i))["id"] for i in range(5)]
-    assert [e["message"] for e in store.recent_events(limit=2)] == ["3", "4"]
-    assert [e["id"] for e in store.recent_events(after_id=ids[2])] == ids[3:]
+    ids = [store.add_event(None, EventKind.CONTROL, Severity.INFO, str(i)).id for i in range(5)]
+    assert [e.message for e in store.recent_events(limit=2)] == ["3", "4"]
+    assert [e.id for e in store.recent_events(after_id=ids[2])] == ids[3:]
+
+
+def test_an_unknown_event_kind_in_the_database_is_an_error_not_a_silent_string(
+    tmp_path: Path,
+) -> None:
+    store = Store(tmp_path / "s.db")
+    store.add_event(None, EventKind.CONTROL, Severity.INFO, "ok")
+    with sqlite3.connect(tmp_path / "s.db") as db:
+        db.execute("UPDATE events SET kind='no_such_kind'")
+    with pytest.raises(ValueError, match="no_such_kind"):
+        store.events()

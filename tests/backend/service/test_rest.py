@@ -106,11 +106,11 @@ def test_token_lease_and_takeover(tmp_path: Path) -> None:
         assert c.post("/api/estop/clear", headers=b).status_code == 200
         assert c.post("/api/targets", json={"x": 3, "y": 3}, headers=a).status_code == 403
         store = service(c).store
-        takeover = [e for e in store.events() if e["kind"] == "lease_takeover"]
-        assert takeover[0]["message"] == "bob@testclient took control from alice@testclient"
-        control = [e for e in store.events() if e["kind"] == "control"]
-        assert {e["client"] for e in control} == {"alice@testclient", "bob@testclient"}
-        assert any(e["data"]["action"] == "estop" for e in control)
+        takeover = [e for e in store.events() if e.kind == "lease_takeover"]
+        assert takeover[0].message == "bob@testclient took control from alice@testclient"
+        control = [e for e in store.events() if e.kind == "control"]
+        assert {e.client for e in control} == {"alice@testclient", "bob@testclient"}
+        assert any(e.data["action"] == "estop" for e in control)
         log = c.get("/api/events", params={"limit": 3}).json()
         assert len(log) == 3 and log[0]["id"] < log[-1]["id"]
         assert c.get("/api/events", params={"limit": 0}).status_code == 422
@@ -171,8 +171,8 @@ def test_a_viewer_without_a_token_can_estop_but_not_clear(tmp_path: Path) -> Non
         assert c.post("/api/estop", headers=viewer).json() == {"estop": True}
         assert service(c).runner.status.estop
         assert c.post("/api/estop/clear", headers=viewer).status_code == 401
-        pressed = [e for e in service(c).store.events() if e["kind"] == "estop"]
-        assert pressed[0]["message"] == "E-stop pressed by viewer@testclient"
+        pressed = [e for e in service(c).store.events() if e.kind == "estop"]
+        assert pressed[0].message == "E-stop pressed by viewer@testclient"
 
 
 def test_rest_estop_latches_even_when_the_event_store_fails(tmp_path: Path) -> None:

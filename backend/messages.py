@@ -1,0 +1,100 @@
+"""The typed messages every part of the backend shares: event kinds, severities, how a run
+ends, and the event record itself (cf. bluesky's ``run_stop`` document and pymmcore-plus'
+``FinishReason``).  The enums are ``StrEnum``s, so they are stored, sent and compared as their
+plain string values; an unknown kind is a ``ValueError`` at the boundary, never a silent typo.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Any
+
+
+class Severity(StrEnum):
+    INFO = "info"
+    WARNING = "warning"
+    ERROR = "error"
+
+
+class ExitStatus(StrEnum):
+    """How a run ended: it did what was asked, the operator or the system stopped it, or a
+    fault ended it (with a reason beside it)."""
+
+    SUCCESS = "success"
+    ABORT = "abort"
+    FAIL = "fail"
+
+
+class EventKind(StrEnum):
+    """Every kind of event the event log carries."""
+
+    # run lifecycle
+    RUN_STARTED = "run_started"
+    RUN_COMPLETE = "run_complete"
+    RUN_STOPPED = "run_stopped"
+    RUN_PAUSED = "run_paused"
+    RUN_RESUMED = "run_resumed"
+    RUN_INTERRUPTED = "run_interrupted"
+    # safety
+    ESTOP = "estop"
+    ESTOP_CLEARED = "estop_cleared"
+    STALE_FRAME = "stale_frame"
+    ROBOT_NOT_FOUND = "robot_not_found"
+    ROBOT_LOST = "robot_lost"
+    CAMERA_TIMEOUT = "camera_timeout"
+    CAMERA_FAULT = "camera_fault"
+    CAMERA_RECOVERED = "camera_recovered"
+    SERIAL_FAULT = "serial_fault"
+    LOOP_EXCEPTION = "loop_exception"
+    RECOVERED = "recovered"
+    # service
+    STARTUP = "startup"
+    SHUTDOWN = "shutdown"
+    CONTROL = "control"
+    LEASE_TAKEOVER = "lease_takeover"
+    # perception and navigation (the navigator's own event names, paper Algorithm 2)
+    VISION_ERROR = "vision_error"
+    HOLD = "hold"
+    WAYPOINT_REACHED = "waypoint_reached"
+    TARGET_REACHED = "target_reached"
+    TARGETS_COMPLETE = "targets_complete"
+    ESCAPE_ENTER = "escape_enter"
+    ESCAPE_EXIT = "escape_exit"
+    NAVIGATION = "navigation"  # a navigator event this version does not name (kind in data)
+
+    @classmethod
+    def of_navigator(cls, name: str) -> EventKind:
+        """The kind of a navigator event name; one this enum lacks becomes ``NAVIGATION``."""
+        try:
+            return cls(name)
+        except ValueError:
+            return cls.NAVIGATION
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """One stored event: id, the run it belongs to (if any), wall time [s since the epoch],
+    kind, severity, a one-line message, the client that caused it and optional JSON data."""
+
+    id: int
+    run_id: int | None
+    t: float
+    kind: EventKind
+    severity: Severity
+    message: str
+    client: str | None = None
+    data: dict[str, Any] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The event as sent to clients and REST (``op: event`` adds the envelope)."""
+        return {
+            "id": self.id,
+            "run_id": self.run_id,
+            "t": self.t,
+            "kind": str(self.kind),
+            "severity": str(self.severity),
+            "message": self.message,
+            "client": self.client,
+            "data": self.data,
+        }
