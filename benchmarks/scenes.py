@@ -133,13 +133,26 @@ def _corridor(rng: np.random.Generator, n: int) -> tuple[FloatArray, FloatArray,
     inner_r = _coverage_radii(rng, max(inside, 1), area)[:inside] * 0.6
     centers = np.vstack([*walls, interior])
     radii = np.concatenate([np.full(2 * per_wall, wall_r), inner_r])
-    reach = 0.45 * SIZE * rng.uniform(0.75, 1.0)
     lateral = rng.uniform(-0.6, 0.6, 2) * half_width
     sign = 1.0 if rng.uniform() < 0.5 else -1.0
-    s = middle - sign * reach * axis + lateral[0] * normal
-    e = middle + sign * reach * axis + lateral[1] * normal
-    ends = np.clip(np.stack([s, e]), 1.0, SIZE - 1.0)
+    ends = np.stack(
+        [
+            _inside_along(middle + lateral[0] * normal, -sign * axis, rng),
+            _inside_along(middle + lateral[1] * normal, sign * axis, rng),
+        ]
+    )
     return centers, radii, ends
+
+
+def _inside_along(p: FloatArray, w: FloatArray, rng: np.random.Generator) -> FloatArray:
+    """A point 75–95 % of the way from p along w to 30 px before the workspace border."""
+    margin = 30.0
+    limits = [
+        ((SIZE - margin - p[k]) if w[k] > 0 else (margin - p[k])) / w[k]
+        for k in (0, 1)
+        if abs(w[k]) > 1e-12
+    ]
+    return p + rng.uniform(0.75, 0.95) * max(0.0, min(limits)) * w
 
 
 def _cells(rng: np.random.Generator, n: int) -> tuple[FloatArray, FloatArray]:

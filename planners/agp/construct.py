@@ -160,7 +160,7 @@ def construct(
     active = [True] * len(sc.rl)
     stack = [_Frame(s, 0.0, active, _successors(sc, s, 0.0, active))]
     deepest = [s]
-    dead_ends: list[tuple[float, float, float]] = []
+    dead_ends: dict[float, list[tuple[float, float]]] = {}  # line t_j → dead nodes on it
     for _ in range(_BUDGET_PER_CIRCLE * len(sc.rl) + 8):
         top = stack[-1]
         if sc.circles.clear_xy(top.v[0], top.v[1], gx, gy):
@@ -171,7 +171,7 @@ def construct(
             if not stack:
                 break
             stack[-1].dead.add(top.tv)
-            dead_ends.append((top.v[0], top.v[1], top.tv))
+            dead_ends.setdefault(top.tv, []).append(top.v)
             continue
         hx, hy, tj = nxt
         act = _leave_closest(sc, top.active, hx, hy)
@@ -184,15 +184,17 @@ def construct(
 def _promising(
     cand: tuple[float, float, float],
     dead_lines: set[float],
-    dead_ends: list[tuple[float, float, float]],
+    dead_ends: dict[float, list[tuple[float, float]]],
 ) -> bool:
-    """False for a candidate on a line where a sibling died, or next to a known dead end."""
+    """False for a candidate on a line where a sibling died, or next to a known dead end.
+
+    Dead ends are kept per line, so a candidate is compared only with those on its own line.
+    """
     x, y, tj = cand
     if tj in dead_lines:
         return False
-    return all(
-        tj != t or (x - dx) ** 2 + (y - dy) ** 2 > _DEAD_RADIUS**2 for dx, dy, t in dead_ends
-    )
+    r2 = _DEAD_RADIUS**2
+    return all((x - dx) ** 2 + (y - dy) ** 2 > r2 for dx, dy in dead_ends.get(tj, ()))
 
 
 def _leave_closest(sc: _Scene, active: list[bool], x: float, y: float) -> list[bool]:
