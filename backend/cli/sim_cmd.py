@@ -1,8 +1,11 @@
 """``parkour sim SCENARIO``: closed-loop runs of the paper's simulated scenarios.
 
 ``--json`` prints ONE summary object (contract; :mod:`backend.scenarios.report`).  Runs use the
-seeds S, S+1, …, S+N−1.  ``--plot`` draws distance-to-target for every controller (and the
-straight-line baseline) on one axis for seed S, with trajectories (Fig. 4C/D).  Exit code 2
+seeds S, S+1, …, S+N−1.  ``--paper`` runs the paper's exact settings (replan every frame
+around every zone, no veto, no RL collision filter, no planning budget); ``--replan-every``,
+``--plan-window`` and ``--budget-ms`` set the navigator's knobs one by one.  ``--plot`` draws
+distance-to-target for every controller (and the straight-line baseline) on one axis for
+seed S, with trajectories (Fig. 6C/D).  Exit code 2
 for bad input or an unavailable controller (``rl`` without its module or weights).
 """
 
@@ -31,12 +34,70 @@ def register(sub: Any) -> None:
         action="store_true",
         help="turn off the navigator's collision veto (the paper's controllers alone)",
     )
+    p.add_argument(
+        "--paper",
+        action="store_true",
+        help="the paper's settings: replan every frame around every zone, no veto, "
+        "no RL collision filter, no planning budget (docs/benchmarks.md, Closed loop)",
+    )
+    p.add_argument(
+        "--replan-every",
+        type=int,
+        default=None,
+        metavar="N",
+        help="frames a valid plan may be kept (1 = every frame; default 10, --paper 1)",
+    )
+    p.add_argument(
+        "--plan-window",
+        type=_window,
+        default=argparse.SUPPRESS,  # absent unless given ("all" is None)
+        metavar="PX|all",
+        help="plan around zones within PX of the robot only (default 600, --paper all)",
+    )
+    p.add_argument(
+        "--budget-ms",
+        type=float,
+        default=None,
+        metavar="MS",
+        help="navigator CPU budget per frame; a later plan holds one frame "
+        "(default 15, 0 = none; --paper none)",
+    )
     p.add_argument("--max-frames", type=int, default=None, help="frame budget per run")
     p.add_argument("--video", type=Path, help="MP4 of the first run")
     p.add_argument("--plot", type=Path, help="distance/trajectory plot of every controller")
     p.add_argument("--json", action="store_true", help="print one JSON summary object")
     p.add_argument("--out", type=Path, help="directory for summary.json, runs.csv, traces")
     p.set_defaults(func=run)
+
+
+def _window(text: str) -> float | None:
+    if text.lower() in ("all", "none"):
+        return None
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"the plan window must be positive or 'all', got {text}")
+    return value
+
+
+def nav_settings(args: argparse.Namespace) -> Any:
+    """The run's :class:`backend.scenarios.types.NavSettings`: the product's defaults, or the
+    paper's with ``--paper``; explicit switches override either."""
+    from dataclasses import replace
+
+    from backend.scenarios.types import NavSettings
+
+    nav = NavSettings.paper() if args.paper else NavSettings()
+    if args.replan_every is not None:
+        if args.replan_every < 1:
+            raise UsageError(f"--replan-every must be at least 1, got {args.replan_every}")
+        nav = replace(nav, replan_every=args.replan_every)
+    if hasattr(args, "plan_window"):
+        nav = replace(nav, plan_window=args.plan_window)
+    if args.budget_ms is not None:
+        if not args.budget_ms >= 0:
+            raise UsageError(f"--budget-ms must be 0 or positive, got {args.budget_ms}")
+        nav = replace(nav, frame_budget_ms=args.budget_ms or None)
+    return nav
 
 
 def run(args: argparse.Namespace) -> int:
@@ -58,6 +119,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_batch(spec: Any, args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
     from tqdm import tqdm
 
     from backend.loop.contract import Controller
@@ -71,7 +134,8 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
         not args.no_global,
         args.mode,
         args.max_frames,
-        not args.no_veto,
+        not (args.no_veto or args.paper),
+        nav_settings(args),
     )
     results = []
     seeds = range(args.seed, args.seed + args.seeds)
@@ -93,6 +157,9 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
         mode=args.mode,
         use_global=not args.no_global,
         first_seed=args.seed,
+        paper=args.paper,
+        veto=cfg.safety_filter,
+        navigator=asdict(cfg.nav),
     )
     if args.out:
         write_outputs(summary, results, args.out)
@@ -121,8 +188,10 @@ def _plot(spec: Any, args: argparse.Namespace) -> None:
         (f"{args.controller} only", args.controller, False),
     ]
     for label, ctrl, use_global in variants:
-        veto = not args.no_veto and label != "straight line"  # the paper's pure baseline
-        cfg = RunConfig(Controller(ctrl), use_global, args.mode, args.max_frames, veto)
+        veto = not (args.no_veto or args.paper) and label != "straight line"  # pure baseline
+        cfg = RunConfig(
+            Controller(ctrl), use_global, args.mode, args.max_frames, veto, nav_settings(args)
+        )
         try:
             runs[label] = run_scenario(spec, args.seed, cfg)
         except ControllerUnavailable:
@@ -142,9 +211,16 @@ def _print_table(summary: dict[str, Any]) -> None:
         "median_frames_to_target",
         "compute_ms_p50",
         "compute_ms_p99",
+        "compute_ms_max",
+        "compute_cpu_ms_max",
         "collisions_total",
+        "paper",
+        "navigator",
     )
     for k in keys:
         print(f"{k:30s} {summary.get(k)}")
     for name, pct in summary["stage_ms"].items():
-        print(f"  stage {name:22s} p50 {pct['p50']:8.3f} ms  p99 {pct['p99']:8.3f} ms")
+        print(
+            f"  stage {name:22s} p50 {pct['p50']:8.3f} ms  p99 {pct['p99']:8.3f} ms"
+            f"  max {pct['max']:8.3f} ms"
+        )

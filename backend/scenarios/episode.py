@@ -20,16 +20,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from backend.loop.contract import drawn
-from backend.loop.controllers import make_escape, make_global_planner
+from backend.loop.controllers import make_global_planner
 from backend.scenarios.oracle import OracleObserver, physical_clearance
 from backend.scenarios.pipeline_mode import PipelineDriver
 from backend.scenarios.registry import ScenarioSpec
+from backend.scenarios.settings import escape_controller, nav_config
 from backend.scenarios.types import Driver, DriverStep, RunConfig
 from hardware.protocols import FieldCommand
 from hardware.sim.scenes import Scene
 from hardware.sim.world import WorldSnapshot
 from planners.navigation.navigator import Navigator
-from planners.navigation.types import Mode, NavConfig
+from planners.navigation.types import Mode
 
 FrameSink = Callable[[np.ndarray], None]
 
@@ -99,15 +100,8 @@ class OracleDriver:
         self.scene = scene
         self.render = render
         self.observer = OracleObserver(snap, spec.wall_grid)
-        escape = make_escape(cfg.controller)
         planner = make_global_planner(spec.alpha, cfg.use_global)
-        nav_cfg = NavConfig(
-            arrival_radius=spec.arrival_radius,
-            use_global=cfg.use_global,
-            plan_window=spec.plan_window,
-            safety_filter=cfg.safety_filter,
-        )
-        self.navigator = Navigator(planner, escape, nav_cfg)
+        self.navigator = Navigator(planner, escape_controller(cfg), nav_config(spec, cfg))
         self.navigator.set_targets(snap.targets)
 
     def act(self, snap: WorldSnapshot) -> DriverStep:

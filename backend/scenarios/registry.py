@@ -26,7 +26,6 @@ class ScenarioSpec:
     alpha: float = 6.0
     arrival_radius: float = 20.0
     wall_grid: int = 30
-    plan_window: float | None = 600.0
 
 
 def _static_field(seed: int) -> Scene:

@@ -6,9 +6,9 @@ Summary (contract, extended only by adding fields)::
      "median_frames_to_target", "compute_ms_p50", "compute_ms_p99", "per_run": [...]}
 
 ``compute_ms_*`` are per-frame navigator time (global planning + escape controller) [ms] over
-every frame of every run (wall clock); ``compute_cpu_ms_*`` the navigator's thread CPU time,
-which other processes on a loaded machine do not inflate; ``stage_ms`` adds per-stage
-percentiles (in pipeline mode: perception, navigation, annotation, total).
+every frame of every run (wall clock; p50, p99 and max); ``compute_cpu_ms_*`` the navigator's
+thread CPU time, which other processes on a loaded machine do not inflate; ``stage_ms`` adds
+per-stage percentiles (in pipeline mode: perception, navigation, annotation, total).
 """
 
 from __future__ import annotations
@@ -57,8 +57,10 @@ def summarise(
         "median_frames_to_target": float(np.median(frames)) if frames else None,
         "compute_ms_p50": pct["p50"],
         "compute_ms_p99": pct["p99"],
+        "compute_ms_max": pct["max"],
         "compute_cpu_ms_p50": cpu["p50"],
         "compute_cpu_ms_p99": cpu["p99"],
+        "compute_cpu_ms_max": cpu["max"],
         **extra,
         "collisions_total": sum(r.collisions + r.wall_collisions for r in results),
         "stage_ms": {

@@ -1,0 +1,103 @@
+"""``parkour sim --paper`` and the navigator switches: one meaning in both drivers."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from backend.cli.main import build_parser, main
+from backend.cli.sim_cmd import nav_settings
+from backend.loop.contract import Controller
+from backend.scenarios import episode
+from backend.scenarios import registry as scenarios
+from backend.scenarios.episode import OracleDriver, run_scenario
+from backend.scenarios.greedy_rl import GreedyRLEscape
+from backend.scenarios.pipeline_mode import PipelineDriver
+from backend.scenarios.settings import escape_controller
+from backend.scenarios.types import NavSettings, RunConfig
+from models.escape_env import build_observation
+from models.rl_controller import RLEscapeController
+from planners.types import Plan, Planner, Problem
+from tests.backend.sim_fixtures import TINY
+
+
+def settings_of(*argv: str) -> NavSettings:
+    return nav_settings(build_parser().parse_args(["sim", "tiny", *argv]))
+
+
+def test_switches_resolve_over_the_product_or_the_paper_defaults() -> None:
+    assert settings_of() == NavSettings(10, 600.0, 15.0, True)
+    assert settings_of("--paper") == NavSettings(1, None, None, False)
+    assert settings_of("--paper", "--replan-every", "3", "--plan-window", "400") == NavSettings(
+        3, 400.0, None, False
+    )
+    assert settings_of("--plan-window", "all", "--budget-ms", "0").plan_window is None
+    assert settings_of("--budget-ms", "0").frame_budget_ms is None
+    assert settings_of("--budget-ms", "7.5").frame_budget_ms == 7.5
+
+
+@pytest.mark.parametrize("argv", [["--replan-every", "0"], ["--budget-ms", "-1"]])
+def test_bad_switches_exit_2(monkeypatch: pytest.MonkeyPatch, argv: list[str]) -> None:
+    monkeypatch.setitem(scenarios.SCENARIOS, "tiny", TINY)
+    assert main(["sim", "tiny", "--max-frames", "2", *argv]) == 2
+
+
+@pytest.mark.parametrize("driver", [OracleDriver, PipelineDriver])
+def test_both_drivers_build_the_paper_navigator(driver: type) -> None:
+    cfg = RunConfig(Controller.RL, safety_filter=False, nav=NavSettings.paper())
+    nav = (
+        driver(TINY.build(0), TINY, cfg).navigator
+        if driver is OracleDriver
+        else (driver(TINY.build(0), TINY, cfg).pipeline.navigator)
+    )
+    assert nav.config.replan.replan_every == 1 and nav.cache.policy.replan_every == 1
+    assert nav.config.plan_window is None and nav.config.frame_budget_ms is None
+    assert not nav.config.safety_filter and isinstance(nav.escape, GreedyRLEscape)
+    product = RunConfig(Controller.RL)
+    assert type(escape_controller(product)) is RLEscapeController
+
+
+def test_greedy_rl_takes_arg_max_q_where_the_filter_refuses() -> None:
+    filtered, greedy = RLEscapeController(), GreedyRLEscape()
+    cfg = greedy.config
+    m = np.array([500.0, 500.0])
+    for angle in np.linspace(0.0, 2 * np.pi, 8, endpoint=False):
+        # the robot already touches the obstacle: no action clears it one frame ahead
+        c = (m + 40.0 * np.array([np.cos(angle), np.sin(angle)]))[None, :]
+        radii, vel = np.array([60.0 + cfg.delta]), np.zeros((1, 2))
+        q = greedy.policy.q_values(
+            build_observation(m, c, radii, vel, cfg.d_max, cfg.v_c_max, cfg.n_nearest)
+        )
+        assert greedy.choose(m, 10.0, c, radii, vel) == int(np.argmax(q)) != 0
+        assert filtered.choose(m, 10.0, c, radii, vel) == 0  # the product holds instead
+
+
+def test_paper_run_replans_every_frame_and_reports_its_settings(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setitem(scenarios.SCENARIOS, "tiny", TINY)
+    assert main(["sim", "tiny", "--paper", "--json", "--max-frames", "20"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["paper"] is True and summary["veto"] is False
+    assert summary["navigator"] == {
+        "replan_every": 1, "plan_window": None, "frame_budget_ms": None, "rl_filter": False
+    }  # fmt: skip
+    assert {"compute_ms_max", "compute_cpu_ms_max"} <= set(summary)
+    calls: list[str] = []
+    make = episode.make_global_planner
+
+    class Counting:
+        def __init__(self, inner: Planner) -> None:
+            self.inner, self.name = inner, inner.name
+
+        def plan(self, problem: Problem) -> Plan:
+            calls.append(running[0])
+            return self.inner.plan(problem)
+
+    monkeypatch.setattr(episode, "make_global_planner", lambda *a: Counting(make(*a)))
+    running = [""]
+    for running[0], nav in (("product", NavSettings()), ("paper", NavSettings.paper())):
+        run_scenario(TINY, 1, RunConfig(Controller.RULE, max_frames=20, nav=nav))
+    assert calls.count("paper") == 20 > calls.count("product")  # one fresh plan per frame
