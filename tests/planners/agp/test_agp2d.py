@@ -79,7 +79,8 @@ def test_endpoint_statuses():
     p = Problem.create((0, 0), (100, 0), [(0, 0)], [10.0])
     assert plan_agp(p).status is PlanStatus.START_IN_COLLISION
     p = Problem.create((0, 0), (100, 0), [(100, 5)], [10.0])
-    assert plan_agp(p).status is PlanStatus.GOAL_IN_COLLISION
+    plan = plan_agp(p)
+    assert plan.status is PlanStatus.WAYPOINT_IN_COLLISION and plan.info["waypoint_index"] == 0
     assert not np.isfinite(plan_agp(p).length)
 
 
@@ -163,7 +164,8 @@ def test_operator_waypoints_visited_in_order():
 
 def test_via_inside_a_zone_is_reported():
     p = Problem.create((0, 0), (1000, 0), [(500, 500)], [50.0], via=[(500, 510)])
-    assert plan_agp(p).status is PlanStatus.GOAL_IN_COLLISION
+    plan = plan_agp(p)
+    assert plan.status is PlanStatus.WAYPOINT_IN_COLLISION and plan.info["waypoint_index"] == 0
 
 
 def test_registry_and_planner_protocol():
