@@ -79,8 +79,7 @@ def test_endpoint_statuses():
     p = Problem.create((0, 0), (100, 0), [(0, 0)], [10.0])
     assert plan_agp(p).status is PlanStatus.START_IN_COLLISION
     p = Problem.create((0, 0), (100, 0), [(100, 5)], [10.0])
-    plan = plan_agp(p)
-    assert plan.status is PlanStatus.WAYPOINT_IN_COLLISION and plan.info["waypoint_index"] == 0
+    assert plan_agp(p).status is PlanStatus.GOAL_IN_COLLISION
     assert not np.isfinite(plan_agp(p).length)
 
 
