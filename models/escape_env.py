@@ -1,4 +1,4 @@
-"""Gymnasium env of the paper's RL local escape controller (Tables S1/S2, Eq. reward, Alg. S4).
+"""Gymnasium env of the paper's RL local escape controller (Tables 1 and 2, Algorithm 5).
 
 The global phase (straight motion from the arena centre along one of 8 compass directions,
 outside every safety zone) is fast-forwarded *inside* :meth:`EscapeEnv.reset` and
@@ -17,6 +17,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from hardware.sim.disks import Disks, random_disks, step_disks
+from models.escape_render import draw_escape
 
 FloatArray = NDArray[np.float64]
 
@@ -57,7 +58,7 @@ def build_observation(
 
 @dataclass(frozen=True, slots=True)
 class EscapeEnvConfig:
-    """Arena (Table S1) and reward (Table S2) parameters; lengths [px], speeds [px/frame]."""
+    """Arena (Table 1) and reward (Table 2) parameters; lengths [px], speeds [px/frame]."""
 
     width: float = 2000.0
     height: float = 2000.0
@@ -78,7 +79,7 @@ class EscapeEnvConfig:
 
     @property
     def v_c_max(self) -> float:
-        """Nominal fastest obstacle speed v_c,max [px/frame] (upper end of Table S1's range)."""
+        """Nominal fastest obstacle speed v_c,max [px/frame] (upper end of Table 1's range)."""
         return float(self.speed_range[1])
 
     @property
@@ -122,15 +123,31 @@ class EscapeEnv(gym.Env[NDArray[np.float32], np.int64]):
     ``max_steps`` agent steps.
 
     ## Arguments
-    ``config``: :class:`EscapeEnvConfig` (Tables S1/S2 by default).
-    ``render_mode``: unused (None only).
+    ``config``: :class:`EscapeEnvConfig` (Tables 1 and 2 by default).
+    ``render_mode``: ``None`` or ``"rgb_array"``: :meth:`render` returns the arena as an RGB
+    image (Movie S4(ii); :func:`models.escape_render.draw_escape`), ``render_size`` [px] on
+    its longer side.
+
+    ## Version History
+    * v0: the paper's env (Tables 1 and 2, Algorithm 5): 16-dim observation of the 4 nearest
+      obstacles, 9 actions, the shaped reward above; ``rgb_array`` rendering added without
+      changing the dynamics, the observation or the reward.
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 25}
 
-    def __init__(self, config: EscapeEnvConfig | None = None, render_mode: str | None = None):
+    def __init__(
+        self,
+        config: EscapeEnvConfig | None = None,
+        render_mode: str | None = None,
+        render_size: int = 512,
+    ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            modes = self.metadata["render_modes"]
+            raise ValueError(f"render_mode must be None or one of {modes}, not {render_mode!r}")
         self.config = cfg = config or EscapeEnvConfig()
         self.render_mode = render_mode
+        self.render_size = render_size
         k = cfg.n_nearest
         high = np.tile(np.array([1.0, 1.0, VEL_OBS_BOUND, VEL_OBS_BOUND], np.float32), k)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
@@ -274,6 +291,16 @@ class EscapeEnv(gym.Env[NDArray[np.float32], np.int64]):
             reward, terminated = cfg.k_shape * (phi - phi_prev) - cfg.time_penalty, False
         truncated = not terminated and self.steps >= cfg.max_steps
         return self.observation(), float(reward), terminated, truncated, self._info(success)
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """The current state as an RGB image (``render_mode="rgb_array"``), else ``None``."""
+        if self.render_mode != "rgb_array":
+            return None
+        cfg = self.config
+        return draw_escape(
+            self.robot, self.heading, self.disks, self.safety_radii(), cfg.robot_radius,
+            self._bounds, self.render_size,
+        )  # fmt: skip
 
     def _info(self, success: bool) -> dict[str, Any]:
         return {"phi": self.phi, "is_success": success, "global_frames": self.global_frames}

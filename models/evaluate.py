@@ -174,11 +174,22 @@ def episode_seed(seed: int, i: int) -> int:
     return EVAL_BASE + seed * 1_000_000 + i
 
 
-def play(spec: str, episodes: int = 1000, seed: int = 0) -> Outcomes:
+FrameSink = Callable[[NDArray[np.uint8]], None]
+
+
+def play(
+    spec: str,
+    episodes: int = 1000,
+    seed: int = 0,
+    frames: FrameSink | None = None,
+    video_episodes: int = 0,
+) -> Outcomes:
     """Play ``episodes`` seeded episodes with policy ``spec``; episode i is the same scene for
-    every policy (the paired design of :mod:`models.paired`)."""
+    every policy (the paired design of :mod:`models.paired`).  With ``frames``, the first
+    ``video_episodes`` episodes are rendered (RGB, every agent step; Movie S4(ii)) into it;
+    rendering never changes an outcome."""
     act, reset = make_policy(spec, seed)
-    env = EscapeEnv()
+    env = EscapeEnv(render_mode="rgb_array" if frames is not None else None)
     success = np.zeros(episodes, dtype=bool)
     collided = np.zeros(episodes, dtype=bool)
     truncated = np.zeros(episodes, dtype=bool)
@@ -188,14 +199,19 @@ def play(spec: str, episodes: int = 1000, seed: int = 0) -> Outcomes:
     for i in range(episodes):
         obs, _ = env.reset(seed=episode_seed(seed, i))
         reset()
+        sink = frames if frames is not None and i < video_episodes else None
         term = trunc = False
         while not (term or trunc):
+            if sink is not None:
+                sink(_rendered(env))
             t = time.perf_counter()
             action = act(env, obs)
             act_time += time.perf_counter() - t
             obs, r, term, trunc, info = env.step(action)
             returns[i] += r
             lengths[i] += 1
+        if sink is not None:
+            sink(_rendered(env))  # the episode's last state: the exit or the collision
         success[i], truncated[i] = bool(info["is_success"]), trunc
         collided[i] = term and not success[i]
     elapsed = time.perf_counter() - t0
@@ -221,6 +237,18 @@ def summarise(out: Outcomes) -> EvalResult:
     )
 
 
-def evaluate(spec: str, episodes: int = 1000, seed: int = 0) -> EvalResult:
+def evaluate(
+    spec: str,
+    episodes: int = 1000,
+    seed: int = 0,
+    frames: FrameSink | None = None,
+    video_episodes: int = 0,
+) -> EvalResult:
     """Play ``episodes`` seeded episodes with policy ``spec`` and summarise them."""
-    return summarise(play(spec, episodes, seed))
+    return summarise(play(spec, episodes, seed, frames, video_episodes))
+
+
+def _rendered(env: EscapeEnv) -> NDArray[np.uint8]:
+    image = env.render()
+    assert image is not None  # the env was made with render_mode="rgb_array"
+    return image

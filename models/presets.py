@@ -1,4 +1,4 @@
-"""DQN training presets: ``paper`` is Table S3 verbatim; others are documented deviations."""
+"""DQN training presets: ``paper`` is Table S2 verbatim; others are documented deviations."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ class TrainPreset:
 
 PAPER = TrainPreset(
     name="paper",
-    notes="Table S3 exactly: SB3 DQN, Huber (smooth_l1) loss, Adam, max_grad_norm 10 (SB3 "
+    notes="Table S2 exactly: SB3 DQN, Huber (smooth_l1) loss, Adam, max_grad_norm 10 (SB3 "
     "default), evaluation every 5000 transitions on 50 episodes.",
 )
 
@@ -55,7 +55,7 @@ STRONG = TrainPreset(
     "the position features by D_max/100 px (the paper's Δ/D_max puts a neighbour 80 px away "
     "at ~0.03 while velocities are O(1)); 1.2e5 steps with exploration annealed over the "
     "first 20 % (local episodes last ~2-3 agent steps, so the task is learnt early and 1e6 "
-    "steps do not fit ~60 min on 2 shared cores); everything else as in Table S3.",
+    "steps do not fit ~60 min on 2 shared cores); everything else as in Table S2.",
 )
 
 STRONG_DERIVED = TrainPreset(

@@ -1,4 +1,4 @@
-"""Train the DQN escape controller (paper Alg. S4, Table S3) with Stable-Baselines3.
+"""Train the DQN escape controller (paper Algorithm 5, Table S2) with Stable-Baselines3.
 
 Outputs in ``out``: ``best.npz`` (best evaluation snapshot) and ``final.npz`` (numpy weights,
 see :mod:`models.policy`), ``final_model.zip`` (SB3), ``eval.csv``, ``progress.csv`` and

@@ -1,4 +1,4 @@
-"""Training callbacks: periodic evaluation with best-snapshot (Alg. S4) and a tqdm bar."""
+"""Training callbacks: periodic evaluation with best-snapshot (Algorithm 5) and a tqdm bar."""
 
 from __future__ import annotations
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +35,14 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument(
+        "--video",
+        type=Path,
+        default=None,
+        metavar="OUT.mp4",
+        help="render the first --video-episodes episodes of the training env (Movie S4(ii))",
+    )
+    p.add_argument("--video-episodes", type=int, default=3, metavar="N")
     p.set_defaults(func=run)
 
 
@@ -53,12 +62,25 @@ def run(args: argparse.Namespace) -> int:
     if args.compare is not None:
         return _run_compare(args)
     _check(args.policy)
+    if args.video is not None and args.video_episodes <= 0:
+        raise UsageError("--video-episodes must be positive")
+    from backend.scenarios.report import VideoSink
     from models.evaluate import evaluate
 
+    sink = VideoSink(args.video) if args.video is not None else None
     try:
-        res = evaluate(args.policy, episodes=args.episodes, seed=args.seed)
+        res = evaluate(
+            args.policy, episodes=args.episodes, seed=args.seed,
+            frames=None if sink is None else (lambda rgb: sink(rgb[:, :, ::-1].copy())),
+            video_episodes=min(args.video_episodes, args.episodes),
+        )  # fmt: skip
     except ValueError as exc:  # malformed or pickled weights file
         raise UsageError(str(exc)) from exc
+    finally:
+        if sink is not None:
+            sink.close()
+    if sink is not None:
+        print(f"video: {args.video} ({sink.frames} frames)", file=sys.stderr)
     if args.json:
         print(json.dumps(res.as_dict()))
         return EXIT_OK

@@ -1,4 +1,4 @@
-"""``parkour train-escape``: train the DQN escape controller (paper Table S3 / Alg. S4)."""
+"""``parkour train-escape``: train the DQN escape controller (paper Table S2 / Algorithm 5)."""
 
 from __future__ import annotations
 

@@ -127,3 +127,34 @@ def test_actions_move_at_robot_speed() -> None:
     before = env.robot.copy()
     env.step(3)  # 90°: +y in image coordinates
     np.testing.assert_allclose(env.robot - before, [0, 10.0], atol=1e-9)
+
+
+def test_check_env_passes_with_rgb_array_rendering() -> None:
+    env = gym.make(ENV_ID, render_mode="rgb_array").unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_render_draws_the_robot_obstacles_and_zones_where_they_are() -> None:
+    env = EscapeEnv(render_mode="rgb_array", render_size=500)  # 2000 px arena → 0.25 px/px
+    env.reset(seed=0)
+    env.set_state(np.array([1000.0, 1000.0]), disks([[400.0, 400.0], [1600.0, 1000.0]], [40, 40]))
+    image = env.render()
+    assert image is not None and image.shape == (500, 500, 3) and image.dtype == np.uint8
+    assert tuple(image[250, 250]) == (200, 30, 30)  # the robot, red, at the centre
+    assert tuple(image[100, 100]) == (150, 150, 150)  # obstacle 0 at (400, 400) px, grey
+    zone_edge = round((400 + 40 + ZONE_PAD) * 0.25)  # its safety-zone ring, right of it
+    assert any(tuple(image[100, x]) != (246, 246, 240) for x in range(zone_edge - 1, zone_edge + 2))
+    assert tuple(image[250, 10]) == (246, 246, 240)  # empty arena is background
+    before = image.copy()
+    env.step(1)  # move +x
+    after = env.render()
+    assert after is not None and not np.array_equal(before, after)
+
+
+def test_render_is_off_without_a_mode_and_unknown_modes_are_refused() -> None:
+    assert EscapeEnv().render() is None
+    with pytest.raises(ValueError, match="rgb_array"):
+        EscapeEnv(render_mode="human")

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -59,3 +61,31 @@ def test_bad_policy_is_a_usage_error() -> None:
 def test_shipped_model_clears_threshold() -> None:
     res = evaluate("shipped", episodes=200, seed=0)
     assert res.success_rate >= SHIPPED_SUCCESS_THRESHOLD
+
+
+def test_eval_video_renders_the_training_env_without_changing_outcomes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    plain = ["eval-escape", "--policy", "rule", "--episodes", "3", "--json"]
+    assert main(plain) == 0
+    without = json.loads(capsys.readouterr().out)
+    out = tmp_path / "s4.mp4"
+    assert main([*plain, "--video", str(out), "--video-episodes", "2"]) == 0
+    captured = capsys.readouterr()
+    timing = {"elapsed_s", "us_per_decision"}
+    with_video = json.loads(captured.out)
+    assert {k: v for k, v in with_video.items() if k not in timing} == {
+        k: v for k, v in without.items() if k not in timing
+    }
+    video = cv2.VideoCapture(str(out))
+    n = int(video.get(cv2.CAP_PROP_FRAME_COUNT))
+    ok, frame = video.read()
+    video.release()
+    assert ok and frame.shape[2] == 3 and f"({n} frames)" in captured.err
+    assert n >= 4  # the first and the last state of each of the 2 episodes, at least
+
+
+def test_eval_video_needs_positive_episodes() -> None:
+    assert (
+        main(["eval-escape", "--episodes", "1", "--video", "x.mp4", "--video-episodes", "0"]) == 2
+    )
