@@ -1,5 +1,11 @@
 # Vascular Parkour service: `parkour serve` on the simulated rig by default.
 #   docker compose up            (see docker-compose.yml: token, data volume, device passthrough)
+# The dashboard's vendored assets (uPlot, Swagger UI), pinned by package-lock.json.
+FROM node:20-slim AS assets
+WORKDIR /frontend
+COPY frontend/package.json frontend/package-lock.json frontend/build.sh ./
+RUN ./build.sh
+
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
@@ -12,14 +18,14 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     PARKOUR_RIG=sim
 
 WORKDIR /app
-# CPU-only torch first, so pip never pulls a CUDA build.
-RUN pip install --index-url https://download.pytorch.org/whl/cpu "torch==2.13.0"
+# The service needs no torch: training (the [train] extra) is not in the image.
 COPY pyproject.toml README.md ./
 COPY planners ./planners
 COPY models ./models
 COPY hardware ./hardware
 COPY backend ./backend
 COPY frontend ./frontend
+COPY --from=assets /frontend/vendor ./frontend/vendor
 RUN pip install . \
     && useradd --create-home --groups dialout,video parkour \
     && mkdir -p /data && chown parkour /data
