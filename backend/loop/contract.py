@@ -46,8 +46,27 @@ class LoopParams:
     loop_targets: bool = False
 
 
-class SelectionError(ValueError):
+class OperatorError(Exception):
+    """An operator request the loop cannot honour, with a reason for the operator.  Only these
+    (and :class:`backend.loop.status.ActionRejected`) become 4xx answers; any other exception
+    is a defect, answered 500 with its traceback logged."""
+
+
+class SelectionError(OperatorError):
     """An operator click that selects nothing (outside the frame, or no blob near it)."""
+
+
+class UnknownObstacle(OperatorError):
+    """No obstacle with that id in the latest frame (HTTP 404)."""
+
+    def __init__(self, obstacle_id: int) -> None:
+        super().__init__(f"unknown obstacle id {obstacle_id}: not in the latest frame")
+        self.obstacle_id = obstacle_id
+
+
+class InvalidEdit(OperatorError):
+    """An edit that does not fit the current data, e.g. a target index that does not exist or
+    an order that is not a permutation (HTTP 422)."""
 
 
 @dataclass(frozen=True, slots=True)

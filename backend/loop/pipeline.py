@@ -29,7 +29,14 @@ from functools import partial
 
 import numpy as np
 
-from backend.loop.contract import LoopParams, PipelineContext, SelectionError, StepEvent, StepOutput
+from backend.loop.contract import (
+    LoopParams,
+    PipelineContext,
+    SelectionError,
+    StepEvent,
+    StepOutput,
+    UnknownObstacle,
+)
 from backend.loop.controllers import make_escape, make_global_planner
 from backend.loop.frame_telemetry import telemetry
 from backend.messages import EventKind, Severity
@@ -152,7 +159,7 @@ class VisionPipeline:
     def set_inflation(self, obstacle_id: int, delta: float) -> None:
         ids = {ob.id for ob in self._last.obstacles} if self._last is not None else set()
         if obstacle_id not in ids:
-            raise KeyError(obstacle_id)
+            raise UnknownObstacle(obstacle_id)
         self.perceiver.inflation[obstacle_id] = max(0.0, float(delta))
 
     def set_params(self, params: LoopParams) -> None:

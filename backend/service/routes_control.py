@@ -8,6 +8,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Query
 
+from backend.loop.contract import InvalidEdit
 from backend.loop.status import Point
 from backend.messages import Event, EventKind, Severity
 from backend.service.core import Service
@@ -126,7 +127,7 @@ def _point_routes(name: str) -> None:
     async def remove(index: int, service: ServiceDep, client: ControlDep) -> Any:
         def fn(pts: list[Point]) -> list[Point]:
             if not 0 <= index < len(pts):
-                raise IndexError(f"no {name[:-1]} {index}: there are {len(pts)}")
+                raise InvalidEdit(f"no {name[:-1]} {index}: there are {len(pts)}")
             del pts[index]
             return pts
 
@@ -140,7 +141,7 @@ def _point_routes(name: str) -> None:
     async def reorder(body: OrderIn, service: ServiceDep, client: ControlDep) -> Any:
         def fn(pts: list[Point]) -> list[Point]:
             if sorted(body.order) != list(range(len(pts))):
-                raise ValueError(f"order must be a permutation of 0..{len(pts) - 1}")
+                raise InvalidEdit(f"order must be a permutation of 0..{len(pts) - 1}")
             return [pts[i] for i in body.order]
 
         return await edit(service, client, "reorder", fn, order=body.order)

@@ -117,8 +117,9 @@ def _segment_url(run_id: int, segment: dict[str, Any]) -> str:
 @router.get("/{run_id}/video/{name}")
 def video_segment(run_id: int, name: str, service: ServiceDep) -> FileResponse:
     stem, _, suffix = name.partition(".")
-    with http_errors():
-        idx = int(stem)
+    if not stem.isdecimal():
+        raise HTTPException(422, f"a video segment is <index>.<suffix>, not {name!r}")
+    idx = int(stem)
     for seg in service.store.video_segments(run_id):
         path = Path(seg["path"])
         if seg["idx"] == idx and path.suffix == f".{suffix}" and path.is_file():

@@ -15,7 +15,14 @@ from typing import Any
 import cv2
 import numpy as np
 
-from backend.loop.contract import LoopParams, PipelineContext, SelectionError, StepEvent, StepOutput
+from backend.loop.contract import (
+    LoopParams,
+    PipelineContext,
+    SelectionError,
+    StepEvent,
+    StepOutput,
+    UnknownObstacle,
+)
 from backend.messages import EventKind
 from backend.rig import Rig
 from backend.settings import Settings
@@ -112,7 +119,7 @@ class StraightLinePipeline:
 
     def set_inflation(self, obstacle_id: int, delta: float) -> None:
         if not 0 <= obstacle_id < len(self.world.obstacles.pos):
-            raise KeyError(obstacle_id)
+            raise UnknownObstacle(obstacle_id)
         self.inflation[obstacle_id] = delta
 
     def set_params(self, params: LoopParams) -> None:

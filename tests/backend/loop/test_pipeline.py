@@ -7,7 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from backend.loop.contract import Controller, FramePipeline, LoopParams, SelectionError
+from backend.loop.contract import (
+    Controller,
+    FramePipeline,
+    LoopParams,
+    SelectionError,
+    UnknownObstacle,
+)
 from backend.loop.pipeline import VisionPipeline, observation
 from backend.scenarios.episode import run_scenario
 from backend.scenarios.types import RunConfig
@@ -42,7 +48,7 @@ def test_selection_errors_and_inactive_frames() -> None:
     assert out.image().shape == (500, 500, 3)
     with pytest.raises(SelectionError):
         pipe.select_robot(900.0, 10.0)
-    with pytest.raises(KeyError):
+    with pytest.raises(UnknownObstacle, match="12345"):
         pipe.set_inflation(12345, 10.0)
 
 

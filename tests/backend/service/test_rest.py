@@ -51,7 +51,7 @@ def test_bad_inputs_get_reasons_and_the_loop_keeps_running(tmp_path: Path) -> No
             ("post", "/api/robot", {"x": "left"}, 422, "valid number"),
             ("delete", "/api/targets/3", None, 422, "no target 3: there are 0"),
             ("put", "/api/targets/order", {"order": [1]}, 422, "permutation"),
-            ("put", "/api/obstacles/99/inflation", {"delta": 5}, 404, "unknown id 99"),
+            ("put", "/api/obstacles/99/inflation", {"delta": 5}, 404, "unknown obstacle id 99"),
             ("put", "/api/obstacles/0/inflation", {"delta": -1}, 422, "greater than or equal"),
             ("post", "/api/runs", {}, 409, "select the robot first"),
             ("post", "/api/runs/current/stop", None, 409, "no run is active"),
