@@ -41,7 +41,7 @@ class Camera(Protocol):
 
 @dataclass(frozen=True, slots=True)
 class FieldCommand:
-    """Rotating-field parameters sent to the coils (paper Eq. S14 / Algorithm 5).
+    """Rotating-field parameters sent to the coils (paper Eq. S14 / Algorithm 2).
 
     ``alpha`` is the rotation-axis azimuth in the image plane [rad] (from +x toward +y),
     ``beta`` its tilt from +z [rad] (π/2 for planar rolling), ``frequency`` [Hz] and

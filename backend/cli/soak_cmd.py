@@ -4,7 +4,7 @@ Runs the real :class:`backend.loop.runner.Runner` on a lock-stepped simulated ca
 rendered, processed and recorded; no wall-clock pacing), in *loop targets* mode between the
 scene's start and goal, with the JPEG encoder and (optionally) video recording on.  Prints
 the RSS growth after warm-up [MB] and the telemetry rows lost (frames processed in the run
-minus rows stored).  Targets (issue 8): RSS growth < 50 MB, zero lost rows.  90 000 frames
+minus rows stored); the targets are RSS growth < 50 MB and zero lost rows.  90 000 frames
 are one hour at 25 fps.
 """
 

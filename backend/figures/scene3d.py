@@ -1,4 +1,4 @@
-"""3D scene and plan figure (paper Fig. 1J–K style; matplotlib ``mplot3d``, Agg backend).
+"""3D scene and plan figure (paper Fig. 2J–K style; matplotlib ``mplot3d``, Agg backend).
 
 Safety spheres are green wireframes (radius r + robot_radius + inflate) around grey
 physical spheres; the ideal line S→E is dotted orange; the path's nodes are black squares

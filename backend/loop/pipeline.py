@@ -1,4 +1,4 @@
-"""The product per-frame pipeline (ARCHITECTURE.md): vision → navigator → field command →
+"""The product per-frame pipeline (docs/architecture.md): vision → navigator → field command →
 annotation, written once and used by the web runner and ``parkour sim --mode pipeline``.
 
 :class:`VisionPipeline` implements :class:`backend.loop.contract.FramePipeline`.  Each frame:
@@ -10,7 +10,7 @@ annotation, written once and used by the web runner and ``parkour sim --mode pip
    ½·d_i/√2 + R of a round blob, ½·g + R for a cell);
 3. :class:`planners.navigation.navigator.Navigator` decides a heading or HOLD;
 4. the command is ``FieldCommand.roll_toward(θ, f, B0)`` (α = θ + π/2, β = π/2;
-   Algorithm 5) or ``FieldCommand.off()`` when holding, arrived, inactive or the robot is lost;
+   Algorithm 2) or ``FieldCommand.off()`` when holding, arrived, inactive or the robot is lost;
 5. :func:`backend.vision.annotate.annotate` draws plan, targets, case label and HUD on a
    copy downscaled to ``annotate_width`` [px] (the stream size; drawing on the full frame
    cost more than the rest of the pipeline).

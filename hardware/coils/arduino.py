@@ -1,6 +1,6 @@
 """``ArduinoCoils``: the :class:`CoilDriver` for the Arduino Mega 2560 coil controller.
 
-The host sends rotation *parameters* (Algorithm 5, eq:B_original) in framed packets
+The host sends rotation *parameters* (Algorithm 2, eq:B_original) in framed packets
 (:mod:`hardware.coils.wire`); the firmware synthesises B(t) at ≥ 1 kHz and zeroes the coils when
 no valid packet arrives for 200 ms.  One I/O thread reads replies, sends HEARTBEAT at ≥ 10 Hz
 and reconnects with exponential backoff.  Every value is clamped on the host first

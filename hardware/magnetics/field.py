@@ -1,4 +1,4 @@
-"""Rotating-field synthesis (paper Eq. S14, ``eq:B_original``; Algorithm 5).
+"""Rotating-field synthesis (paper Eq. S14, ``eq:B_original``; Algorithm 2).
 
 B(t) = B0 [−cosβ cosα cosωt + sinα sinωt, −cosβ sinα cosωt − cosα sinωt, sinβ cosωt]ᵀ [mT]
 rotates about n̂ = [cosα sinβ, sinα sinβ, cosβ]ᵀ with |B| = B0 and B·n̂ = 0 for all t.

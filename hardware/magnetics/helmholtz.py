@@ -1,4 +1,4 @@
-"""Helmholtz coil calibration (paper Table S4) and host-side limits.
+"""Helmholtz coil calibration (paper Table S3) and host-side limits.
 
 Each pair is two coaxial N-turn loops of radius R whose centres are H apart.  On its axis, at
 distance z from the pair centre, Biot–Savart gives per ampere
@@ -62,7 +62,7 @@ PAPER_PAIRS: dict[str, CoilPair] = {
     "medium": CoilPair("medium", 368, 0.035, 0.066, "vertical"),
     "large": CoilPair("large", 260, 0.054, 0.084, "vertical"),
 }
-"""Table S4: 24 AWG copper, turns (368, 368, 260), separation/radius 26/26, 66/35, 84/54 mm."""
+"""Table S3: 24 AWG copper, turns (368, 368, 260), separation/radius 26/26, 66/35, 84/54 mm."""
 
 
 def biot_savart_field(

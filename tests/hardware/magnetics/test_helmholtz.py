@@ -1,4 +1,4 @@
-"""Helmholtz calibration (Table S4) against numerical Biot–Savart integration; clamping."""
+"""Helmholtz calibration (Table S3) against numerical Biot–Savart integration; clamping."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-// Defaults for the paper's rig (Table S4): 24 AWG, turns (368, 368, 260); x = medium pair
+// Defaults for the paper's rig (Table S3): 24 AWG, turns (368, 368, 260); x = medium pair
 // (66 mm / 35 mm), y = large pair (84 mm / 54 mm), z = small pair (26 mm / 26 mm).
 // mT/A from the on-axis Biot-Savart formula (hardware/helmholtz.py prints the same numbers).
 #include "core.h"

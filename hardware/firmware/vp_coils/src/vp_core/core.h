@@ -22,7 +22,7 @@ struct Config {
   bool currents_sensed;        // report current_A() as measured in STATUS
 };
 
-// Defaults for the paper's rig (Table S4), see config.cpp.
+// Defaults for the paper's rig (Table S3), see config.cpp.
 Config default_config();
 
 struct FieldParams {
