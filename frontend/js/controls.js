@@ -121,6 +121,26 @@ function bindTakeover(store) {
   });
 }
 
+/**
+ * While this tab holds the lease, renew it at a third of the server's TTL (`ttl_s` of
+ * GET /api/lease; a server without a TTL gets no heartbeat).  Silent: no toast, no refresh.
+ */
+export function startHeartbeat(store) {
+  let last = 0;
+  setInterval(async () => {
+    const s = store.get();
+    const ttl = s.leaseTtl;
+    const mine = s.lease?.holder && s.lease.holder === s.you;
+    if (!mine || !s.linkUp || !Number.isFinite(ttl) || Date.now() - last < (ttl * 1000) / 3) return;
+    last = Date.now();
+    try {
+      await post("/api/lease", { takeover: false });
+    } catch {
+      store.refresh?.(); // lost meanwhile: the lease op / state says so
+    }
+  }, 500);
+}
+
 /** The operator in control lost it to someone else: a notice that stays until dismissed. */
 export function showDisplaced(by, reason, at = Date.now()) {
   $("lease-notice-who").textContent = by;

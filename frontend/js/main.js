@@ -1,7 +1,9 @@
 // Dashboard entry: wires the live stream, the view, modes, panels and the two routes.
 
 import { get, getToken } from "./api.js";
-import { bindAccess, bindRunPanel, estop, renderAccess, renderRunPanel, showDisplaced } from "./controls.js";
+import {
+  bindAccess, bindRunPanel, estop, renderAccess, renderRunPanel, showDisplaced, startHeartbeat,
+} from "./controls.js";
 import { esc } from "./dom.js";
 import { EventLog } from "./eventlog.js";
 import { estopKey, isTextEntry } from "./keys.js";
@@ -74,11 +76,11 @@ function setLease(lease, reason) {
 
 store.refresh = async () => {
   try {
-    const st = await get("/api/state");
+    const [st, leaseInfo] = await Promise.all([get("/api/state"), get("/api/lease").catch(() => ({}))]);
     const { lease, you, rig, um_per_px: umPerPx, ...server } = st;
     if (store.get().conn !== "open") return; // an answer from before the link dropped
     seen("state");
-    store.set({ you });
+    store.set({ you, leaseTtl: leaseInfo.ttl_s ?? null });
     setLease(lease);
     setState({ server: { ...store.get().server, ...server }, umPerPx });
     if (server.frame_size) view.setFrameSize(...server.frame_size);
@@ -241,6 +243,7 @@ document.addEventListener("keydown", (e) => {
 
 bindRunPanel(store);
 bindAccess(store);
+startHeartbeat(store);
 modes.set("robot");
 
 // -- routes --------------------------------------------------------------------------------

@@ -24,6 +24,14 @@ OFF_SCREEN = """(ids) => ids.filter((id) => {
 })"""
 
 
+CLIPPED = """() => [".topbar", ".statusbar", ".stat", ".side", ".panel", "#now-list", ".toolbar",
+    ".run-buttons button", ".params label", "#access-mode", "#lease-take", "#coils", "#estop"]
+  .flatMap((sel) => [...document.querySelectorAll(sel)])
+  .filter((el) => el.offsetParent !== null)
+  .filter((el) => el.scrollWidth > el.clientWidth + 1 || el.scrollHeight > el.clientHeight + 1)
+  .map((el) => el.id || el.className)"""
+
+
 def test_pages_fit_1280x800_and_every_control_is_named(
     page: tuple[Page, Console], server: Server
 ) -> None:
@@ -41,6 +49,7 @@ def test_pages_fit_1280x800_and_every_control_is_named(
         "event-log",
     ]
     assert pg.evaluate(OFF_SCREEN, panels) == []
+    assert pg.evaluate(CLIPPED) == []
     assert pg.evaluate(UNNAMED) == []
     expect(pg.locator("[role=figure][aria-label^='Plot: Distance']")).to_have_count(1)
 
