@@ -14,9 +14,11 @@ so every result is validated against *all* safety zones by exact segment–circl
 
 1. ``exact``: the construction with pruning is complete and valid as it stands;
 2. ``repaired``: a repair made it valid, tried in this order —
-   (a) restore every pruned obstacle and rebuild; (b) re-plan only the offending stretch
-   of the first construction with :func:`planners.exact.optimal.plan_optimal`; (c) the optimal
-   planner for the whole leg;
+   (a) restore every pruned obstacle and rebuild, within the first run's step budget
+   (:func:`planners.agp.construct.step_budget` of the kept circles: searching all N circles
+   with a 4·N budget cost seconds at n = 200 before the optimal repair ran anyway);
+   (b) re-plan only the offending stretch of the first construction with
+   :func:`planners.exact.optimal.plan_optimal`; (c) the optimal planner for the whole leg;
 3. ``failed``: nothing valid was found; ``start_/goal_in_collision`` for endpoints inside
    a zone (planners.geometry.endpoint_status).
 
@@ -31,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.agp.construct import Construction, construct, order_all, prune
+from planners.agp.construct import Construction, construct, order_all, prune, step_budget
 from planners.geometry import (
     CLEARANCE_TOL,
     endpoint_status,
@@ -116,7 +118,8 @@ def _solve(
         info["repair"] = "none"
         return first.nodes, None, PlanStatus.EXACT, info
     idx_all, t_all = order_all(s, e, c)
-    restored = construct(s, e, c[idx_all], r[idx_all], t_all, (c, r), problem.bounds)
+    steps = step_budget(len(idx))  # the first run's budget: a dead end is not searched twice
+    restored = construct(s, e, c[idx_all], r[idx_all], t_all, (c, r), problem.bounds, steps)
     if restored.complete if lean else _valid(restored, problem):
         info["repair"] = "restore-pruned"
         return restored.nodes, None, PlanStatus.REPAIRED, info

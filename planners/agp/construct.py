@@ -134,8 +134,11 @@ def construct(
     t: FloatArray,
     every: tuple[FloatArray, FloatArray],
     bounds: FloatArray | None = None,
+    steps: int | None = None,
 ) -> Construction:
     """Algorithm 1's while-loop over retained circles (already sorted by t).
+
+    ``steps`` caps the loop (default :func:`step_budget` of the retained circles).
 
     ``centers, radii, t`` are the retained circles that drive the advancement; ``every``
     holds all safety circles, against which candidates and the finishing test are checked.
@@ -161,7 +164,7 @@ def construct(
     stack = [_Frame(s, 0.0, active, _successors(sc, s, 0.0, active))]
     deepest = [s]
     dead_ends: dict[float, list[tuple[float, float]]] = {}  # line t_j → dead nodes on it
-    for _ in range(_BUDGET_PER_CIRCLE * len(sc.rl) + 8):
+    for _ in range(step_budget(len(sc.rl)) if steps is None else steps):
         top = stack[-1]
         if sc.circles.clear_xy(top.v[0], top.v[1], gx, gy):
             return Construction(np.array([f.v for f in stack] + [(gx, gy)]), True)
@@ -179,6 +182,11 @@ def construct(
         if len(stack) > len(deepest):
             deepest = [f.v for f in stack]
     return Construction(np.array(deepest), False)
+
+
+def step_budget(circles: int) -> int:
+    """Loop steps (advances and backtracks) allowed for ``circles`` driving circles."""
+    return _BUDGET_PER_CIRCLE * circles + 8
 
 
 def _promising(
