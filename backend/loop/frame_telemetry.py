@@ -23,16 +23,16 @@ def telemetry(
     decision: NavDecision | None,
     command: FieldCommand,
     stage_ms: dict[str, float],
+    fps: float,
 ) -> dict[str, object]:
     """Robot x/y/vx/vy [px, px/frame], speed [µm/s when the scale is known], navigator mode,
     escape case, target, distance [px], command (α [rad], f [Hz], B0 [mT] or off), obstacle
     count, obstacles (id, centre, physical radius ½·d [px]; streamed, not recorded) and
-    per-stage times [ms]."""
+    per-stage times [ms]; ``fps`` is the camera frame rate [Hz] that turns px/frame into µm/s."""
     r = perc.robot
     x, y = r.position if r.position is not None else (None, None)
     vx, vy = r.velocity
     speed_px = float(r.window_speed)
-    fps = 25.0
     um = perc.um_per_px
     tel: dict[str, object] = {
         "seq": perc.seq,

@@ -102,8 +102,10 @@ class VisionPipeline:
         safety_filter: bool = True,
         speed_model: Callable[[float], float] | None = None,
         annotate_width: int | None = 1024,
+        fps: float = 25.0,
     ) -> None:
         self.params = params or LoopParams()
+        self.fps = fps  # camera frame rate [Hz]: px/frame → µm/s
         self.perceiver = Perceiver(perception)
         self.perceiver.robot.radius = self.params.robot_radius
         self.robot_speed_px = robot_speed_px
@@ -202,7 +204,7 @@ class VisionPipeline:
         stage.update(perception=(t1 - t0) * 1e3, navigate=(t2 - t1) * 1e3, total=(t2 - t0) * 1e3)
         if decision is not None:
             stage.update(plan=decision.plan_ms, escape=decision.escape_ms)
-        tel = telemetry(perc, decision, command, stage)
+        tel = telemetry(perc, decision, command, stage, self.fps)
         finished = decision is not None and decision.mode is Mode.ARRIVED
         return StepOutput(command, draw, tel, events, lost, finished)
 
@@ -257,4 +259,5 @@ def build_pipeline(ctx: PipelineContext) -> VisionPipeline:
         perception=PerceptionConfig(um_per_px=ctx.um_per_px),
         speed_model=ctx.speed_model,
         annotate_width=ctx.stream_max_width,
+        fps=ctx.fps,
     )

@@ -18,7 +18,7 @@ from backend.loop.pipeline import VisionPipeline, observation
 from backend.scenarios.episode import run_scenario
 from backend.scenarios.types import RunConfig
 from backend.vision.config import PerceptionConfig, RobotConfig
-from hardware.protocols import Frame
+from hardware.protocols import FieldCommand, Frame
 from hardware.sim.render import Renderer
 from hardware.sim.scenes import Scene
 from tests.backend.sim_fixtures import TINY
@@ -91,3 +91,26 @@ def test_pipeline_mode_end_to_end_arrives() -> None:
     r = run_scenario(TINY, 1, RunConfig(Controller.RULE, mode="pipeline"))
     assert r.reached and r.collision_free
     assert {"perception", "navigate", "total", "render"} <= set(r.stage_ms)
+
+
+def test_speed_in_um_per_s_uses_the_camera_frame_rate() -> None:
+    scene = TINY.build(1)
+    renderer = Renderer.for_world(scene.world)
+    start = scene.world.snapshot().robot_pos
+    scene.world.apply(FieldCommand.roll_toward(0.0, scene.frequencies_hz[0], 5.0))
+    frames = []
+    for seq in range(12):
+        frames.append(Frame(renderer.render(scene.world.snapshot()), 0.0, seq))
+        scene.world.step()
+    speeds = {}
+    for fps in (25.0, 50.0):
+        cfg = PerceptionConfig(robot=RobotConfig(radius=10.0), um_per_px=2.0)
+        pipe = VisionPipeline(LoopParams(robot_radius=10.0), cfg, fps=fps)
+        pipe.process(frames[0], active=False)
+        pipe.select_robot(float(start[0]), float(start[1]))
+        tel = [pipe.process(frame, active=False).telemetry for frame in frames[1:]][-1]
+        speeds[fps] = (tel["speed_px_frame"], tel["speed_um_s"])
+    (px25, um25), (px50, um50) = speeds[25.0], speeds[50.0]
+    assert px25 == px50 and isinstance(px25, float) and px25 > 0  # same frames [px/frame]
+    assert isinstance(um25, float) and isinstance(um50, float)
+    assert um50 == pytest.approx(2 * um25, rel=1e-3)  # twice the frame rate, twice the µm/s
