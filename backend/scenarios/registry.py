@@ -1,18 +1,18 @@
-"""Scenario registry for ``parkour sim``: the paper's simulations on top of
-:mod:`hardware.sim.scenes` (Fig. 4A/E/F, Figs. S3 and S8).
+"""Scenario registry for ``parkour sim``: the navigation settings of each paper figure on top
+of the scene builders of :data:`hardware.sim.scenes.SCENES`, the one place scenes are defined.
 
 Each :class:`ScenarioSpec` builds a seeded :class:`hardware.sim.scenes.Scene` and carries the
 navigation settings of that figure (AGP α, arrival radius γ [px], wall grid g [px], frame
-budget).  Local-only versus with-AGP is not a scenario but ``--no-global`` on any of them.
+budget).  Local-only versus with-AGP is not a scenario but ``--no-global`` on any of them
+(Fig. 6D, Fig. S10).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from hardware.sim.scenes import Scene, dense_field, open_field, vascular_phantom
+from hardware.sim.scenes import SCENES, Scene
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,34 +28,30 @@ class ScenarioSpec:
     wall_grid: int = 30
 
 
-def _static_field(seed: int) -> Scene:
-    return open_field(seed, name="static-field", n_dynamic=0, n_static=55)
+def _spec(name: str, help: str, **settings: float) -> ScenarioSpec:
+    return ScenarioSpec(name, help, SCENES[name], **settings)  # type: ignore[arg-type]
 
 
-def _random_motion(seed: int) -> Scene:
-    return open_field(seed, name="random-motion", n_dynamic=30, n_static=5, speed_range=(2, 5))
-
-
-def _common_direction(seed: int) -> Scene:
-    # every obstacle drifts downwards, across the start→target diagonal
-    return open_field(seed, name="common-direction", common_heading=math.pi / 2)
-
+PHANTOM = {"max_frames": 2500, "arrival_radius": 10.0}
 
 SCENARIOS: dict[str, ScenarioSpec] = {
     s.name: s
     for s in (
-        ScenarioSpec("static-field", "55 static obstacles, online replanning (Fig. S3)",
-                     _static_field),
-        ScenarioSpec("random-motion", "30 randomly moving + 5 static obstacles, 2-5 px/frame",
-                     _random_motion),
-        ScenarioSpec("common-direction", "50 obstacles drifting in one direction + 5 static",
-                     _common_direction),
-        ScenarioSpec("dense-fixed-target", "Fig. 4A: 50 dynamic + 5 static, fixed target",
-                     dense_field),
-        ScenarioSpec("moving-target", "Fig. 4E: as Fig. 4A with a moving target",
-                     lambda seed: dense_field(seed, moving_target=True)),
-        ScenarioSpec("vascular-phantom", "Fig. 4F: walls, 10 px cells, flow; up- then downstream",
-                     vascular_phantom, max_frames=2500, arrival_radius=10.0),
+        _spec("static-field", "Fig. S6: 30 static obstacles, online replanning"),
+        _spec("random-motion", "Fig. S7A: 30 slowly moving obstacles, 2-4 px/frame"),
+        _spec("common-direction", "Fig. S7B: 30 obstacles drifting along 3π/4, 2-4 px/frame"),
+        _spec("dense-fixed-target", "Fig. 6A: 50 dynamic + 5 static, fixed target"),
+        _spec("moving-target", "Fig. 6E: as Fig. 6A with a moving target"),
+        _spec("vascular-phantom", "Fig. 6F: bifurcation, 10 px cells, flow; up- then downstream",
+              **PHANTOM),
+        _spec("straight-phantom", "Fig. S7C: straight channel, cells, flow", **PHANTOM),
+        _spec("curved-phantom", "Fig. S7E: curved vessel, cells, flow", **PHANTOM),
+        _spec("phantom-moving-target", "Fig. S7D: straight channel, target 2 moves downstream",
+              **PHANTOM),
+        _spec("maze", "Fig. S5E: corridors with dead ends, static, no flow", max_frames=2500,
+              arrival_radius=10.0),
+        _spec("single-obstacle", "Fig. S10A: one obstacle crossing the path (try --no-global)",
+              max_frames=600),
     )
 }  # fmt: skip
 

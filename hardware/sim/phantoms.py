@@ -7,7 +7,8 @@ Coordinates are image pixels (x right, y down); flow runs from the inlet at the 
 towards the right edge.
 
 Built-in phantoms (:data:`PHANTOMS`): ``straight`` channel, ``bifurcation`` (one parent, two
-daughters to the right, flux conserved) and ``curved`` (one sinusoidal vessel).
+daughters to the right, flux conserved), ``curved`` (one sinusoidal vessel) and ``maze``
+(corridors with dead ends, for static scenes without flow).
 
 :class:`WallContact` keeps discs inside the lumen using a signed distance field
 (positive inside the lumen) and its gradient; contact pushes the disc back along the
@@ -29,7 +30,16 @@ from hardware.sim.flow import CentrelineFlow
 FloatArray = NDArray[np.float64]
 U8 = NDArray[np.uint8]
 
-__all__ = ["PHANTOMS", "Branch", "Phantom", "WallContact", "bifurcation", "curved", "straight"]
+__all__ = [
+    "PHANTOMS",
+    "Branch",
+    "Phantom",
+    "WallContact",
+    "bifurcation",
+    "curved",
+    "maze",
+    "straight",
+]
 
 _PAD = 64  # [px] border padding so open vessel ends are not mistaken for walls
 
@@ -197,8 +207,26 @@ def curved(size: tuple[int, int] = (1200, 800), half_width: float = 90.0) -> Pha
     return Phantom("curved", size, (Branch(list(zip(x, y, strict=True)), half_width),))
 
 
+def maze(size: tuple[int, int] = (1400, 1000), half_width: float = 70.0) -> Phantom:
+    """Paper Fig. S5E: a maze of corridors — a serpentine from the upper-left to the
+    lower-right corner with three dead ends that a straight-line heading runs into."""
+    w, h = size
+    x0, x1 = 0.08 * w, 0.92 * w
+    rows = (0.14 * h, 0.5 * h, 0.86 * h)
+    serpentine = [(x0, rows[0]), (x1, rows[0]), (x1, rows[1]), (x0, rows[1]), (x0, rows[2]),
+                  (x1, rows[2])]  # fmt: skip
+    stub = 0.08 * h  # dead-end length [px], well short of the next corridor
+    dead_ends = (
+        Branch([(0.5 * w, rows[0]), (0.5 * w, rows[0] + stub)], half_width),
+        Branch([(0.3 * w, rows[1]), (0.3 * w, rows[1] - stub)], half_width),
+        Branch([(0.7 * w, rows[2]), (0.7 * w, rows[2] - stub)], half_width),
+    )
+    return Phantom("maze", size, (Branch(serpentine, half_width), *dead_ends))
+
+
 PHANTOMS: dict[str, Callable[[], Phantom]] = {
     "straight": straight,
     "bifurcation": bifurcation,
     "curved": curved,
+    "maze": maze,
 }

@@ -1,7 +1,7 @@
-"""Scene builders for the paper's simulations (Fig. 4A/E/F, table "Simulation environment
-parameters").  Each returns a :class:`Scene`: a seeded :class:`World` plus what the runner
-needs to drive it — targets in visiting order and, per target, the commanded rolling speed
-[px/frame] and the field frequency [Hz] that produces it.
+"""Scene builders for the paper's simulations (Fig. 6A/E/F, Figs. S5E, S6, S7, S10A; Table 1
+"Simulation environment parameters").  Each returns a :class:`Scene`: a seeded :class:`World`
+plus what the runner needs to drive it — targets in visiting order and, per target, the
+commanded rolling speed [px/frame] and the field frequency [Hz] that produces it.
 
 Pixel scenes are tied to physics through the robot: a 10 µm bead (R = 5 µm) drawn with
 radius R_px gives the scale ``5/R_px`` µm/px, and the rolling preset turns px/frame into Hz.
@@ -26,8 +26,10 @@ __all__ = [
     "Scene",
     "common_direction",
     "dense_field",
+    "maze",
     "open_field",
     "random_motion",
+    "single_obstacle",
     "static_field",
     "vascular_phantom",
 ]
@@ -91,7 +93,7 @@ def open_field(
 def dense_field(
     seed: int, *, moving_target: bool = False, size: tuple[int, int] = (2000, 2000)
 ) -> Scene:
-    """Paper Fig. 4A (4E with ``moving_target``): 2000² px, 50 dynamic + 5 static obstacles,
+    """Paper Fig. 6A (6E with ``moving_target``): 2000² px, 50 dynamic + 5 static obstacles,
     radii 25–50 px, speeds 4–8 px/frame in 16 directions, robot R = 25 px at 10 px/frame."""
     name = "moving-target" if moving_target else "dense-fixed-target"
     target_speed = 3.0 if moving_target else 0.0
@@ -102,6 +104,8 @@ def vascular_phantom(
     seed: int,
     *,
     phantom: str = "bifurcation",
+    name: str = "vascular-phantom",
+    target_speed: float = 0.0,
     n_dynamic: int = 24,
     n_static: int = 6,
     obstacle_radius: float = 10.0,
@@ -110,12 +114,15 @@ def vascular_phantom(
     upstream_speed: float = 3.0,
     downstream_speed: float = 5.0,
 ) -> Scene:
-    """Paper Fig. 4F: vessel walls, 10 px cells advected by flow (left → right), robot R = 8 px.
+    """Paper Fig. 6F (other phantoms: Fig. S7C, E): vessel walls, 10 px cells advected by flow
+    (left → right), robot R = 8 px.
 
     The robot starts in the upper-right branch, rolls upstream to target 1 in the parent
     vessel at ``upstream_speed`` and then downstream to target 2 in the lower branch at
     ``downstream_speed`` [px/frame].  ``mean_flow`` is the inlet mean flow [px/frame]
     (cells on the axis move at 1.5×; the rolling robot feels ``c`` × the local flow).
+    ``target_speed`` [px/frame] > 0 moves target 2 along the vessel (+x, reflected at the image
+    border; Fig. S7D) — meant for the ``straight`` phantom, where that stays in the lumen.
     """
     rng = np.random.default_rng(seed)
     ph = PHANTOMS[phantom]()
@@ -126,33 +133,85 @@ def vascular_phantom(
     robot = RollingRobot(
         np.asarray(start), robot_radius, Scale.for_robot(params.radius_um, robot_radius), params
     )
-    targets = (Target(np.asarray(t1)), Target(np.asarray(t2)))
+    targets = (Target(np.asarray(t1)), Target(np.asarray(t2), np.array([target_speed, 0.0])))
     world = World(ph.size, robot, disks, phantom=ph, flow=ph.flow(mean_flow), targets=targets,
                   seed=seed)  # fmt: skip
     speeds = (upstream_speed, downstream_speed)
     freqs = tuple(world.frequency_for_speed(s) for s in speeds)
-    return Scene("vascular-phantom", world, speeds, freqs)
+    return Scene(name, world, speeds, freqs)
+
+
+def maze(seed: int, *, robot_radius: float = 8.0, robot_speed: float = 5.0) -> Scene:
+    """Fig. S5E: the :func:`hardware.sim.phantoms.maze` corridors, no flow, no cells; from
+    the upper-left corridor end to the lower-right one.  ``seed`` only jitters the start and
+    target by up to 10 px along their corridors (the maze itself is fixed)."""
+    rng = np.random.default_rng(seed)
+    ph = PHANTOMS["maze"]()
+    pts = np.asarray(ph.branches[0].points, float)
+    start = pts[0] + [30.0 + rng.uniform(0.0, 10.0), 0.0]
+    goal = pts[-1] - [30.0 + rng.uniform(0.0, 10.0), 0.0]
+    params = PRESETS["no-flow-35hz"]
+    robot = RollingRobot(
+        start, robot_radius, Scale.for_robot(params.radius_um, robot_radius), params
+    )
+    empty = Disks(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool))
+    world = World(ph.size, robot, empty, phantom=ph, targets=(Target(goal),), seed=seed)
+    return Scene("maze", world, (robot_speed,), (world.frequency_for_speed(robot_speed),))
+
+
+def single_obstacle(
+    seed: int,
+    *,
+    size: tuple[int, int] = (1000, 1000),
+    radius: float = 50.0,
+    robot_radius: float = 25.0,
+    robot_speed: float = 10.0,
+) -> Scene:
+    """Fig. S10A: one obstacle crossing the start→target diagonal, timed (from the seed: speed
+    4–8 px/frame, ±15 frames) to reach the diagonal's midpoint when the robot does."""
+    rng = np.random.default_rng(seed)
+    w, h = size
+    margin = 2.4 * robot_radius
+    start, goal = np.array([margin, margin]), np.array([w - margin, h - margin])
+    mid = 0.5 * (start + goal)
+    across = np.array([1.0, -1.0]) / math.sqrt(2.0)  # perpendicular to the diagonal
+    speed = float(rng.uniform(4.0, 8.0))
+    frames = (float(np.linalg.norm(mid - start)) - radius - robot_radius) / robot_speed
+    lead = frames + float(rng.uniform(-15.0, 15.0))
+    side = 1.0 if rng.random() < 0.5 else -1.0
+    pos = mid + side * across * speed * max(lead, 1.0)
+    disks = Disks(pos[None, :], -side * speed * across[None, :], np.array([radius]),
+                  np.zeros(1, bool))  # fmt: skip
+    params = PRESETS["no-flow-35hz"]
+    robot = RollingRobot(
+        start, robot_radius, Scale.for_robot(params.radius_um, robot_radius), params
+    )
+    world = World(size, robot, disks, targets=(Target(goal),), seed=seed)
+    return Scene(
+        "single-obstacle", world, (robot_speed,), (world.frequency_for_speed(robot_speed),)
+    )
 
 
 def static_field(seed: int) -> Scene:
-    """Fig. S3: 30 static obstacles (radii 25–50 px); online replanning shortens the route."""
+    """Fig. S6: 30 static obstacles (radii 25–50 px); online replanning shortens the route."""
     return open_field(seed, name="static-field", n_dynamic=0, n_static=30)
 
 
 def random_motion(seed: int) -> Scene:
-    """Fig. S4A: 30 slowly moving obstacles (2–4 px/frame, 16 directions).  The paper gives no
+    """Fig. S7A: 30 slowly moving obstacles (2–4 px/frame, 16 directions).  The paper gives no
     numbers for this scene; these are our choice ("slow-moving obstacles")."""
     return open_field(seed, name="random-motion", n_dynamic=30, n_static=0, speed_range=(2, 4))
 
 
 def common_direction(seed: int) -> Scene:
-    """Fig. S4B: 30 obstacles translating along 3π/4 (across the start→target diagonal) at
+    """Fig. S7B: 30 obstacles translating along 3π/4 (across the start→target diagonal) at
     2–4 px/frame; numbers are our choice, the paper gives none."""
     return open_field(seed, name="common-direction", n_dynamic=30, n_static=0,
                       speed_range=(2, 4), common_heading=3 * math.pi / 4)  # fmt: skip
 
 
-#: Scene builders by the scenario names of the issue (``parkour sim SCENARIO``).
+#: Every scene builder by its ``parkour sim`` name; the one place scenes are defined
+#: (:mod:`backend.scenarios.registry` adds only navigation settings).
 SCENES: dict[str, Callable[[int], Scene]] = {
     "static-field": static_field,
     "random-motion": random_motion,
@@ -160,6 +219,15 @@ SCENES: dict[str, Callable[[int], Scene]] = {
     "dense-fixed-target": dense_field,
     "moving-target": lambda seed: dense_field(seed, moving_target=True),
     "vascular-phantom": vascular_phantom,
+    "straight-phantom": lambda seed: vascular_phantom(
+        seed, phantom="straight", name="straight-phantom"
+    ),
+    "curved-phantom": lambda seed: vascular_phantom(seed, phantom="curved", name="curved-phantom"),
+    "phantom-moving-target": lambda seed: vascular_phantom(
+        seed, phantom="straight", name="phantom-moving-target", target_speed=1.0
+    ),
+    "maze": maze,
+    "single-obstacle": single_obstacle,
 }
 
 
