@@ -7,6 +7,16 @@ honoured there too.  The camera returns its newest frame (latest wins) and a fra
 until cleared), any exception in the loop (then the runner recovers to idle), a robot lost for
 more than N frames, a camera timeout or fault, a serial fault and shutdown, and every one of
 these is an event (:mod:`backend.loop.safety`).
+
+The state changes only through :meth:`Runner._set_state`, against the transition table and
+diagram of :class:`backend.loop.status.RunState`.  :meth:`Runner.step_once` runs one cycle on
+the caller's thread, so tests (and tools) can drive the runner without a live worker thread.
+
+The loop never waits on I/O: telemetry and events go to the store's writer thread through
+bounded in-memory queues (:mod:`backend.recording.writer`), and the run's frames go to the
+observer.  When recording fails the run goes on (the rule is written in
+:mod:`backend.recording.writer`): ``RunnerStatus.recording_ok`` turns False with the reason,
+and one event marks each change.
 """
 
 from __future__ import annotations
@@ -22,8 +32,9 @@ from typing import Any, TypeVar
 
 from backend.loop.actions import ActionQueue
 from backend.loop.contract import FramePipeline, LoopParams, StepOutput
-from backend.loop.safety import SafetyPaths
+from backend.loop.safety import Fault, SafetyPaths
 from backend.loop.status import (
+    ACTIVE,
     ActionRejected,
     NullObserver,
     Point,
@@ -31,6 +42,7 @@ from backend.loop.status import (
     RunnerObserver,
     RunnerStatus,
     RunState,
+    check_transition,
 )
 from backend.loop.telemetry_message import FpsMeter, params_dict, robot_of, telemetry_message
 from backend.messages import Event, EventKind, ExitStatus, Severity
@@ -43,7 +55,9 @@ T = TypeVar("T")
 #: Telemetry keys streamed to clients but not stored per frame: the message envelope, and the
 #: obstacle list (live view only: the dashboard maps inflation clicks to obstacle ids).
 NOT_RECORDED = frozenset({"op", "seq", "t_capture", "obstacles"})
-ACTIVE = (RunState.RUNNING, RunState.PAUSED, RunState.STOPPING)
+#: ``backend.messages.EventKind`` has no recording kinds yet; until it gains them, a recording
+#: fault is logged as these two kinds with ``data["recording"]`` saying which it is.
+RECORDING_DEGRADED, RECORDING_RECOVERED = EventKind.LOOP_EXCEPTION, EventKind.RECOVERED
 
 
 class Runner:
@@ -73,6 +87,7 @@ class Runner:
         self._fps = FpsMeter()
         self.cycle_ms: deque[float] = deque(maxlen=100_000)  # frame in → command out + publish
         self._thread = threading.Thread(target=self._main, name="runner", daemon=True)
+        self._finished = False
 
     # -- lifecycle ------------------------------------------------------------------------
 
@@ -84,7 +99,19 @@ class Runner:
         self._shutdown.set()
         if self._thread.is_alive():
             self._thread.join(timeout)
+        elif not self._finished:  # never started (driven by step_once): finish here
+            self._finish()
         self._safety.zero()  # again, from this thread, in case the worker was stuck
+
+    def step_once(self) -> None:
+        """Run one cycle on the calling thread: pending actions, one camera read, one frame.
+
+        For tests and tools that drive the runner without its worker thread (never call it
+        while the thread runs).  A loop exception is handled as on the worker, without the
+        pause that follows it there."""
+        if self._thread.is_alive():
+            raise RuntimeError("step_once() drives a runner whose worker thread is not started")
+        self._guarded_cycle()
 
     @property
     def status(self) -> RunnerStatus:
@@ -146,7 +173,7 @@ class Runner:
     def stop_run(self, reason: str = "operator stop") -> Future[None]:
         with self._lock:
             if self._status.state in (RunState.RUNNING, RunState.PAUSED):
-                self._update(state=RunState.STOPPING)
+                self._set_state(RunState.STOPPING)
         return self.submit(lambda: self._end_run(ExitStatus.ABORT, reason, EventKind.RUN_STOPPED))
 
     def pause(self) -> Future[None]:
@@ -189,10 +216,20 @@ class Runner:
         client: str | None = None,
         **data: Any,
     ) -> Event:
-        """Store an event (tagged with the active run) and send it to the observer."""
-        ev = self.store.add_event(
-            self._status.run_id, kind, severity, message, client, data or None
-        )
+        """Store an event (tagged with the active run) and send it to the observer; the store
+        only queues it, so this never waits on the disk."""
+        return self._event_for(self._status.run_id, kind, severity, message, client, **data)
+
+    def _event_for(
+        self,
+        run_id: int | None,
+        kind: EventKind,
+        severity: Severity,
+        message: str,
+        client: str | None = None,
+        **data: Any,
+    ) -> Event:
+        ev = self.store.add_event(run_id, kind, severity, message, client, data or None)
         self.observer.on_event(ev)
         log.log(
             logging.ERROR if severity is Severity.ERROR else logging.INFO, "%s: %s", kind, message
@@ -219,6 +256,9 @@ class Runner:
             raise ActionRejected("select the robot first")
         if not st.targets:
             raise ActionRejected("add at least one target first")
+        refusal = self.store.refuse_recording()  # a cached check: no I/O here
+        if refusal is not None:
+            raise ActionRejected(f"cannot record a run: {refusal}")
         self.pipeline.reset_run()
         run_id = self.store.create_run(
             RunStart(
@@ -231,34 +271,46 @@ class Runner:
             )
         )
         self._safety.reset_run()
-        self._update(state=RunState.RUNNING, run_id=run_id, last_error=None)
-        self.observer.on_run(run_id)
+        self._notify_run(run_id)
+        self._set_state(RunState.RUNNING, run_id=run_id, last_error=None)
         self.event(EventKind.RUN_STARTED, Severity.INFO, f"run {run_id} started", operator)
         return run_id
+
+    def _notify_run(self, run_id: int | None) -> None:
+        """Tell the observer a run started or ended; its failure degrades the recording and
+        never the run (the coils do not depend on it)."""
+        try:
+            self.observer.on_run(run_id)
+        except Exception as exc:
+            log.exception("the observer failed to %s recording", "start" if run_id else "stop")
+            self.store.report_sink("observer", run_id, f"{type(exc).__name__}: {exc}")
 
     def _end_run(
         self, status: ExitStatus, reason: str, kind: EventKind, severity: Severity = Severity.INFO
     ) -> None:
-        """Zero the coils and close the active run (no-op when none is active)."""
+        """Zero the coils and close the active run (no-op when none is active).  The status
+        leaves the run first, so nothing after this point is filed under it."""
         self._safety.zero()
         run_id = self._status.run_id
         if run_id is None:
             if self._status.state in ACTIVE:
-                self._update(state=RunState.IDLE)
+                self._set_state(RunState.IDLE)
             return
+        self._set_state(RunState.IDLE, run_id=None)
         self.store.end_run(run_id, status, reason)
-        self.event(kind, severity, f"run {run_id} ended: {status}: {reason}", run=run_id)
-        self.observer.on_run(None)
-        self._update(state=RunState.IDLE, run_id=None)
+        self._notify_run(None)
+        self._event_for(
+            run_id, kind, severity, f"run {run_id} ended: {status}: {reason}", run=run_id
+        )
 
     def _pause(self, pause: bool) -> None:
         state = self._status.state
         if pause and state == RunState.RUNNING:
             self._safety.zero()
-            self._update(state=RunState.PAUSED)
+            self._set_state(RunState.PAUSED)
             self.event(EventKind.RUN_PAUSED, Severity.INFO, "run paused; coils at zero")
         elif not pause and state == RunState.PAUSED:
-            self._update(state=RunState.RUNNING)
+            self._set_state(RunState.RUNNING)
             self.event(EventKind.RUN_RESUMED, Severity.INFO, "run resumed")
         else:
             raise ActionRejected(f"cannot {'pause' if pause else 'resume'} while {state}")
@@ -269,23 +321,56 @@ class Runner:
         try:
             self.pipeline.set_params(self._status.params)
         except Exception as exc:
-            self._safety.on_exception(exc)
+            self._fault(exc)
         while not self._shutdown.is_set():
-            try:
-                self._cycle()
-            except Exception as exc:  # any fault in the loop: zero, record, recover to idle
-                self._safety.on_exception(exc)
+            pause = self._guarded_cycle()
+            if pause > 0:
+                self._shutdown.wait(pause)
+        self._finish()
+
+    def _finish(self) -> None:
+        self._finished = True
         self._safety.on_shutdown()
         self._actions.reject_pending()
 
+    def _guarded_cycle(self) -> float:
+        """One cycle; any fault in it zeroes, is recorded and enters ``error``.  Returns the
+        pause [s] before the next cycle (0 after a good one)."""
+        try:
+            self._cycle()
+        except Exception as exc:  # any fault in the loop: zero, record, recover to idle
+            return self._fault(exc).backoff_s
+        streak = self._safety.cycle_ok()
+        if streak is not None:
+            n = streak.repeats + 1
+            self.event(EventKind.RECOVERED, Severity.INFO, f"runner recovered to idle ({n} faults)")
+        return 0.0
+
+    def _fault(self, exc: Exception) -> Fault:
+        fault = self._safety.on_exception(exc)
+        self._set_state(RunState.ERROR, last_error=fault.reason)
+        return fault
+
     def _cycle(self) -> None:
         if self._status.state == RunState.ERROR:
-            self._update(state=RunState.IDLE)
-            self.event(EventKind.RECOVERED, Severity.INFO, "runner recovered to idle")
+            self._set_state(RunState.IDLE)
         self._actions.run_pending()
+        self._watch_recording()
         frame = self._safety.read(self.config.camera_timeout_s)
         if frame is not None:
             self._step(frame)
+
+    def _watch_recording(self) -> None:
+        """Mirror the store's health in the status, with one event per change."""
+        health, st = self.store.health, self._status
+        if health.ok == st.recording_ok:
+            return
+        self._update(recording_ok=health.ok, recording_error=health.reason)
+        if health.ok:
+            self.event(RECORDING_RECOVERED, Severity.INFO, "recording works again", recording="ok")
+        else:
+            what = f"recording degraded: {health.reason}; the run goes on"
+            self.event(RECORDING_DEGRADED, Severity.ERROR, what, recording="degraded")
 
     def _step(self, frame: Frame) -> None:
         t0 = time.perf_counter()
@@ -297,10 +382,10 @@ class Runner:
             self._safety.drive(out, stale)
         t2 = time.perf_counter()
         message = self._telemetry(frame, out, stale, {"pipeline": t1 - t0, "coils": t2 - t1})
-        run_id = self._status.run_id
-        if run_id is not None:
+        st = self._status
+        if st.run_id is not None and st.state in ACTIVE:  # idle frames are never filed
             row = {k: v for k, v in message.items() if k not in NOT_RECORDED}
-            self.store.add_telemetry(run_id, frame.seq, message["t_capture"], row)
+            self.store.add_telemetry(st.run_id, frame.seq, message["t_capture"], row)
         self.observer.on_frame(out.annotated, frame, message)
         for ev in out.events:
             self.event(ev.kind, ev.severity, ev.message)
@@ -328,7 +413,19 @@ class Runner:
             return 0.0
         return time.monotonic() - frame.t_capture
 
+    def _set_state(self, state: RunState, **changes: Any) -> None:
+        """The one place the state changes; :data:`~backend.loop.status.TRANSITIONS` says
+        which changes are allowed (anything else is a bug: :class:`IllegalTransition`)."""
+        with self._lock:
+            check_transition(self._status.state, state)
+            self._status = replace(self._status, state=state, **changes)
+            status = self._status
+        self.observer.on_state(status)
+
     def _update(self, **changes: Any) -> None:
+        """Replace fields of the status other than ``state`` and publish it."""
+        if "state" in changes:
+            raise TypeError("the state changes only through _set_state")
         with self._lock:
             self._status = replace(self._status, **changes)
             status = self._status

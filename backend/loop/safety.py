@@ -15,18 +15,34 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 from backend.loop.contract import StepOutput
-from backend.loop.status import RunnerStatus, RunState
+from backend.loop.status import RunnerStatus
 from backend.messages import Event, EventKind, ExitStatus, Severity
 from hardware.protocols import Camera, CameraTimeout, CoilDriver, DeviceFault, FieldCommand, Frame
 
 log = logging.getLogger(__name__)
 #: Pause after a loop exception [s]: a persistent fault must not spin the CPU.
 EXCEPTION_BACKOFF_S = 0.05
+#: The same fault repeating: the pause doubles up to this [s], with one event per streak.
+MAX_BACKOFF_S = 1.0
+REPEAT_WINDOW_S = 30.0
 #: Longest the E-stop waits for a coil command in flight before leaving the zero to its sender [s].
 ESTOP_LOCK_WAIT_S = 0.05
+
+
+@dataclass(frozen=True, slots=True)
+class Fault:
+    """What a loop exception did: its kind and reason, how many identical faults came just
+    before it, the pause [s] before the next cycle and when it happened [monotonic s]."""
+
+    kind: EventKind
+    reason: str
+    repeats: int
+    backoff_s: float
+    t: float
 
 
 class Update(Protocol):
@@ -70,6 +86,7 @@ class SafetyPaths:
         self._coil_lock = threading.Lock()
         self.lost = 0  # consecutive frames of the active run without the robot
         self._stale_streak = 0
+        self._last_fault: Fault | None = None
 
     def reset_run(self) -> None:
         """A new run starts with no lost frames."""
@@ -185,19 +202,37 @@ class SafetyPaths:
 
     # -- loop faults -----------------------------------------------------------------------
 
-    def on_exception(self, exc: Exception) -> None:
-        """Any exception in the loop: zero, fail the active run, enter ``error`` (then idle)."""
-        log.exception("exception in the loop")
+    def on_exception(self, exc: Exception) -> Fault:
+        """Any exception in the loop: zero, fail the active run, and say what happened (the
+        runner enters ``error``, then idle).  The same fault again within ``REPEAT_WINDOW_S``
+        logs no traceback and records no event, and its pause doubles (up to
+        ``MAX_BACKOFF_S``): a persistent fault must neither spin nor flood the log."""
         self.zero()
         reason = f"exception: {type(exc).__name__}: {exc}"
+        now = time.monotonic()
+        last = self._last_fault
+        repeat = last is not None and last.reason == reason and now - last.t < REPEAT_WINDOW_S
+        repeats = last.repeats + 1 if repeat and last is not None else 0
+        backoff = min(EXCEPTION_BACKOFF_S * 2**repeats, MAX_BACKOFF_S)
+        fault = Fault(EventKind.LOOP_EXCEPTION, reason, repeats, backoff, now)
+        self._last_fault = fault
         had_run = self._status().run_id is not None
+        if repeat and not had_run:
+            log.debug("the same loop exception again (%d in a row): %s", repeats + 1, reason)
+            return fault
+        log.exception("exception in the loop")
         with contextlib.suppress(Exception):
             self._end_run(ExitStatus.FAIL, reason, EventKind.LOOP_EXCEPTION, Severity.ERROR)
         with contextlib.suppress(Exception):
             if not had_run:
                 self._event(EventKind.LOOP_EXCEPTION, Severity.ERROR, reason)
-        self._update(state=RunState.ERROR, last_error=reason)
-        time.sleep(EXCEPTION_BACKOFF_S)
+        return fault
+
+    def cycle_ok(self) -> Fault | None:
+        """A cycle finished without an exception: the fault streak (if any) is over; returns
+        the fault it ended, so the runner records one recovery per streak."""
+        fault, self._last_fault = self._last_fault, None
+        return fault
 
     def on_shutdown(self) -> None:
         """Shutdown: zero, end the active run ``abort: shutdown``, record the event."""

@@ -15,11 +15,58 @@ Point = tuple[float, float]
 
 
 class RunState(StrEnum):
+    """The runner's state; every change goes through :meth:`Runner._set_state`, which checks
+    it against :data:`TRANSITIONS`::
+
+                   start_run               stop_run
+        ┌──────┐ ────────────► ┌─────────┐ ──────────► ┌──────────┐
+        │ idle │ ◄──────────── │ running │             │ stopping │
+        └──────┘   run ends    └─────────┘   ┌───────► └──────────┘
+          ▲ ▲ ▲               pause │  ▲ resume  │ stop_run   │
+          │ │ │                     ▼  │         │            │
+          │ │ │   run ends     ┌────────┐ ───────┘            │
+          │ │ └─────────────── │ paused │                     │
+          │ │                  └────────┘                     │
+          │ └─────────────────── run ends ────────────────────┘
+          │
+        ┌───────┐  next cycle        any state ── loop exception ──► error
+        │ error │ ─────────────► idle
+        └───────┘
+
+    "Run ends" is every exit: success, operator stop, E-stop, a fault or shutdown.
+    The E-stop is not a state but a latch beside it (``RunnerStatus.estop``): it ends the active
+    run (→ idle) and refuses ``start_run`` until cleared.
+    """
+
     IDLE = "idle"
     RUNNING = "running"
     PAUSED = "paused"
     STOPPING = "stopping"
     ERROR = "error"
+
+
+#: Allowed state changes (a state may always stay what it is).
+TRANSITIONS: dict[RunState, frozenset[RunState]] = {
+    RunState.IDLE: frozenset({RunState.RUNNING, RunState.ERROR}),
+    RunState.RUNNING: frozenset(
+        {RunState.PAUSED, RunState.STOPPING, RunState.IDLE, RunState.ERROR}
+    ),
+    RunState.PAUSED: frozenset(
+        {RunState.RUNNING, RunState.STOPPING, RunState.IDLE, RunState.ERROR}
+    ),
+    RunState.STOPPING: frozenset({RunState.IDLE, RunState.ERROR}),
+    RunState.ERROR: frozenset({RunState.IDLE}),
+}
+ACTIVE = frozenset({RunState.RUNNING, RunState.PAUSED, RunState.STOPPING})
+
+
+class IllegalTransition(RuntimeError):
+    """A state change the table does not allow: a bug in the runner, never an operator error."""
+
+
+def check_transition(old: RunState, new: RunState) -> None:
+    if new != old and new not in TRANSITIONS[old]:
+        raise IllegalTransition(f"runner state {old} cannot become {new}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,6 +87,8 @@ class RunnerStatus:
     camera_ok: bool = True
     coils_ok: bool = True
     coils_active: bool = False  # the last command sent drives the coils (not zero/off)
+    recording_ok: bool = True  # every write of telemetry, events, frames and video succeeds
+    recording_error: str | None = None  # why not, while ``recording_ok`` is False
     last_error: str | None = None
     frame_size: tuple[int, int] | None = None  # (width, height) [px]
 

@@ -13,6 +13,13 @@ then one for its record, so every record the kernel holds points at bytes it alr
 A killed process loses only the frames still queued (at most ``queue_size``); power loss is
 bounded by an ``fsync`` every ``fsync_s`` seconds.  The reader stops at the first torn or
 out-of-range record, so everything before it stays readable.
+
+Torn writes cost one frame: when a write fails part-way (a full disk), both files are cut
+back to the last whole frame, so the next frame's record points at its own bytes, not at
+the torn remains of the one before.  A frame whose own bytes are bad (a truncated JPEG) is
+"damaged" on its own; its neighbours read as before.  The files are created on the writer's
+thread at the first frame, so starting a run never touches the disk on the caller's thread;
+every failure (and the first success after one) goes to ``on_fault``.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ import os
 import struct
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -63,24 +71,34 @@ def _write_all(fd: io.FileIO, data: bytes) -> None:
         view = view[n:]
 
 
+FaultSink = Callable[[str | None], None]  # a failure's reason, or None when writes work again
+
+
 class FrameArchiveWriter:
     """Appends ``(seq, t_capture, jpeg)`` frames on its own thread; ``submit`` never blocks."""
 
     def __init__(
-        self, directory: Path, queue_size: int = 64, fsync_s: float = 2.0, max_fps: float = 0.0
+        self,
+        directory: Path,
+        queue_size: int = 64,
+        fsync_s: float = 2.0,
+        max_fps: float = 0.0,
+        on_fault: FaultSink | None = None,
     ) -> None:
-        directory.mkdir(parents=True, exist_ok=True)
         self.directory = directory
         self.written = 0
+        self.failed = 0  # frames lost to a failed write (each costs only itself)
         self.skipped = 0  # above ``max_fps`` [Hz] (0 = keep every frame)
         self._min_dt = 1.0 / max_fps if max_fps > 0 else 0.0
         self._last_t = -float("inf")
         self._fsync_s = fsync_s
         self._last_sync = time.monotonic()
-        self._offset = 0
-        self._data = io.FileIO(directory / DATA_NAME, "w")  # unbuffered: one write() per call
-        self._index = io.FileIO(directory / INDEX_NAME, "w")
-        _write_all(self._index, HEADER.pack(MAGIC, VERSION, RECORD.size))
+        self._offset = 0  # bytes of whole frames in the data file
+        self._index_size = HEADER.size  # bytes of whole records (and the header) in the index
+        self._data: io.FileIO | None = None
+        self._index: io.FileIO | None = None
+        self._on_fault = on_fault
+        self._fault: str | None = None
         self._drain: Drain[_Item] = Drain("frame-archive", queue_size, self._handle, self._finish)
 
     @property
@@ -106,20 +124,51 @@ class FrameArchiveWriter:
     def _handle(self, item: _Item) -> None:
         try:
             self.write(*item)
-        except OSError:  # a full disk must not kill the thread; later frames retry
-            log.exception("archive frame %d not written", item[0])
+        except OSError as exc:  # a full disk must not kill the thread; later frames retry
+            self.failed += 1
+            self._report(f"frame {item[0]} not archived: {exc}")
+            return
+        self._report(None)
+
+    def _report(self, fault: str | None) -> None:
+        if (fault is None) == (self._fault is None):
+            return  # only changes are reported (and logged)
+        self._fault = fault
+        if fault is not None:
+            log.error("frame archive %s: %s", self.directory, fault)
+        if self._on_fault is not None:
+            self._on_fault(fault)
 
     def _finish(self) -> None:
+        if self._data is None or self._index is None:
+            return
         self.sync()
         self._data.close()
         self._index.close()
 
+    def _open(self) -> tuple[io.FileIO, io.FileIO]:
+        if self._data is None or self._index is None:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            data = io.FileIO(self.directory / DATA_NAME, "w")  # unbuffered: one write() per call
+            index = io.FileIO(self.directory / INDEX_NAME, "w")
+            _write_all(index, HEADER.pack(MAGIC, VERSION, RECORD.size))
+            self._data, self._index = data, index
+        return self._data, self._index
+
     def write(self, seq: int, t_capture: float, jpeg: bytes, width: int, height: int) -> None:
-        """Append one frame: its JPEG first, then its index record (both unbuffered)."""
-        _write_all(self._data, jpeg)
+        """Append one frame: its JPEG first, then its index record (both unbuffered); a
+        failed write cuts both files back to the last whole frame and raises."""
+        data, index = self._open()
         record = RECORD.pack(seq, self._offset, len(jpeg), t_capture, width, height)
+        try:
+            _write_all(data, jpeg)
+            _write_all(index, record)
+        except OSError:
+            _cut(data, self._offset)
+            _cut(index, self._index_size)
+            raise
         self._offset += len(jpeg)
-        _write_all(self._index, record)
+        self._index_size += RECORD.size
         self.written += 1
         if self._fsync_s > 0 and time.monotonic() - self._last_sync >= self._fsync_s:
             self.sync()
@@ -127,10 +176,21 @@ class FrameArchiveWriter:
     def sync(self) -> None:
         self._last_sync = time.monotonic()
         for f in (self._data, self._index):  # data before index: records never lead their bytes
+            if f is None:
+                continue
             try:
                 os.fsync(f.fileno())
             except (OSError, ValueError):
                 log.warning("fsync of %s failed", f.name)
+
+
+def _cut(f: io.FileIO, size: int) -> None:
+    """Truncate ``f`` to ``size`` bytes and write on from there (a torn write's remains go)."""
+    try:
+        os.ftruncate(f.fileno(), size)
+    except OSError:
+        log.exception("cannot cut %s back to %d bytes", f.name, size)
+    f.seek(size)
 
 
 class FrameNotFound(LookupError):

@@ -1,18 +1,26 @@
 """Embedded run store: SQLite in WAL mode (runs, events, per-frame telemetry, video segments).
 
 Run records follow the bluesky run-stop schema: every run ends with ``status`` ``success``,
-``abort`` or ``fail`` and a ``reason``.  Telemetry rows are buffered and committed in batches
-(every ``batch_rows`` rows or ``flush_s`` seconds); events commit at once.  Times are Unix
-epoch [s]; a telemetry row is keyed by the camera frame ``seq``, which also indexes video.
-A run that a crash left ``running`` becomes ``fail: interrupted`` when the store opens, and
-keeps its data.
-All methods are thread-safe (one connection behind a lock).
+``abort`` or ``fail`` and a ``reason``; ``recording`` says whether everything the run produced
+was kept (``ok``) or some of it was dropped (``degraded``).  Times are Unix epoch [s]; a
+telemetry row is keyed by the camera frame ``seq``, which also indexes video.
+
+**Nothing here waits on the disk for its caller.**  Run and event ids are assigned in memory
+(seeded from the database when the store opens), so :meth:`Store.create_run` and
+:meth:`Store.add_event` return at once; every write is queued to the writer thread
+(:mod:`backend.recording.writer`, which says what happens when writes fail).  Reads go through
+read-only connections of their own; they first give the writer a moment to commit what was
+queued before them (read-your-writes), and never wait longer while writes are failing.  The
+runs this store started overlay their in-memory end state, so a stopped run never reads as
+``running`` because its end is still queued behind a locked database.
+
+A run that a crash left ``running`` becomes ``fail: interrupted`` when the store opens, with
+``ended_at`` its last telemetry time (its start when it has none), and keeps its data; video
+segments still open then are marked ``unreadable``.
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import sqlite3
 import threading
@@ -23,6 +31,14 @@ from pathlib import Path
 from typing import Any
 
 from backend.messages import Event, EventKind, ExitStatus, Severity
+from backend.recording.export import (
+    flatten,
+    iter_telemetry_csv,
+    open_read_only,
+    telemetry_chunks,
+)
+from backend.recording.retention import DiskGuard
+from backend.recording.writer import Write, Writer, WriterHealth, open_write_connection
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -50,8 +66,21 @@ CREATE TABLE IF NOT EXISTS video_segments (
     PRIMARY KEY (run_id, idx)
 );
 """
-
+#: Columns added after the first schema (table, column, declaration).
+MIGRATIONS = (
+    ("runs", "recording", "TEXT NOT NULL DEFAULT 'ok'"),
+    ("runs", "pinned", "INTEGER NOT NULL DEFAULT 0"),
+    ("video_segments", "status", "TEXT NOT NULL DEFAULT 'finalised'"),
+)
 EXIT_STATUSES = tuple(ExitStatus)
+#: Video segment states: being written, closed cleanly (playable), or cut off by a crash.
+SEGMENT_STATES = ("recording", "finalised", "unreadable")
+#: Longest a read waits for the writer to commit what was queued before it [s].
+READ_SYNC_S = 2.0
+END_RUN = (
+    "UPDATE runs SET status=?, reason=?, ended_at=?, "
+    "n_frames=(SELECT COUNT(*) FROM telemetry WHERE run_id=?) WHERE id=?"
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,80 +96,148 @@ class RunStart:
 
 
 class Store:
-    """The SQLite store; open with :meth:`open`, close with :meth:`close`."""
+    """The SQLite store; open with the constructor, close with :meth:`close`."""
 
-    def __init__(self, path: Path, batch_rows: int = 50, flush_s: float = 1.0) -> None:
+    def __init__(
+        self, path: Path, batch_rows: int = 50, flush_s: float = 1.0, max_queue: int = 20_000
+    ) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
-        self._db = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
-        self._db.row_factory = sqlite3.Row
-        self._lock = threading.RLock()
-        self._pending: list[tuple[int, int, float, str]] = []
-        self._last_flush = time.monotonic()
-        self._batch_rows = batch_rows
-        self._flush_s = flush_s
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=NORMAL")
-        self._db.executescript(SCHEMA)
-        self.recovered = self._recover_interrupted()
+        db = open_write_connection(path)
+        db.executescript(SCHEMA)
+        _migrate(db)
+        self.recovered = _recover_interrupted(db)
+        self._next_run = _next_id(db, "runs")
+        self._next_event = _next_id(db, "events")
+        self._ids = threading.Lock()  # id counters only; never held across I/O
+        self._ended: dict[int, tuple[str, str, float]] = {}  # run → (status, reason, ended_at)
+        self._started: dict[int, dict[str, Any]] = {}
+        self._local = threading.local()
+        self._readers: list[sqlite3.Connection] = []
+        self._sink_faults: dict[str, str] = {}
+        self.disk_guard: DiskGuard | None = None  # the free-space floor, when one is set
+        self._writer = Writer(db, batch_rows, flush_s, max_queue, max_queue)
+
+    # -- health ----------------------------------------------------------------------------
+
+    @property
+    def health(self) -> WriterHealth:
+        """The writer's health, with the run sinks' faults (frame archive, video) folded in."""
+        h = self._writer.health
+        if h.ok and self._sink_faults:
+            return WriterHealth(
+                False, next(iter(self._sink_faults.values())), h.dropped, h.failures
+            )
+        return h
+
+    def report_sink(self, sink: str, run_id: int | None, reason: str | None) -> None:
+        """A run sink (``frames``, ``video``) failed (``reason``) or works again (None)."""
+        if reason is None:
+            self._sink_faults.pop(sink, None)
+            return
+        self._sink_faults[sink] = f"{sink}: {reason}"
+        if run_id is not None:
+            self._writer.mark_degraded(run_id, f"{sink}: {reason}")
+
+    def refuse_recording(self) -> str | None:
+        """Why no recording may start or go on now (the disk below its floor), or None; a
+        cached value, never a disk access."""
+        guard = self.disk_guard
+        return guard.refusal if guard is not None else None
+
+    def recording_degraded(self, run_id: int) -> bool:
+        return run_id in self._writer.degraded_runs
+
+    def sync(self, timeout: float = READ_SYNC_S) -> bool:
+        """Wait (≤ ``timeout`` s) until everything queued so far is committed."""
+        return self._writer.sync(timeout)
+
+    def flush(self) -> None:
+        """Commit queued telemetry now (waits ≤ ``READ_SYNC_S``; never raises)."""
+        self.sync()
+
+    def _settle(self) -> None:
+        """Read-your-writes: let the writer commit what was queued before this read."""
+        if self._writer.health.ok and self._writer.pending:
+            self._writer.sync(READ_SYNC_S)
+
+    def _read(self) -> sqlite3.Connection:
+        db: sqlite3.Connection | None = getattr(self._local, "db", None)
+        if db is None:
+            db = self._local.db = open_read_only(self.path)
+            db.row_factory = sqlite3.Row
+            self._readers.append(db)
+        return db
 
     # -- runs -----------------------------------------------------------------------------
 
-    def _recover_interrupted(self) -> list[int]:
-        """Mark runs a crash left ``running`` as ``fail: interrupted`` (data kept)."""
-        with self._lock:
-            ids = [r["id"] for r in self._db.execute("SELECT id FROM runs WHERE status='running'")]
-            for run_id in ids:
-                self._db.execute(
-                    "UPDATE runs SET status='fail', reason='interrupted', ended_at=?, "
-                    "n_frames=(SELECT COUNT(*) FROM telemetry WHERE run_id=?) WHERE id=?",
-                    (time.time(), run_id, run_id),
-                )
-                self._insert_event(
-                    run_id, EventKind.RUN_INTERRUPTED, Severity.ERROR, "run left by a crash"
-                )
-            return ids
-
     def create_run(self, start: RunStart) -> int:
-        with self._lock:
-            cur = self._db.execute(
-                "INSERT INTO runs (started_at, status, params, rig, software_version, targets, "
-                "waypoints, operator) VALUES (?, 'running', ?, ?, ?, ?, ?, ?)",
+        """Assign the run's id and queue its record; returns at once."""
+        with self._ids:
+            run_id, self._next_run = self._next_run, self._next_run + 1
+        row = {
+            "id": run_id, "started_at": time.time(), "ended_at": None, "status": "running",
+            "reason": None, "params": start.params, "rig": start.rig,
+            "software_version": start.software_version, "targets": start.targets,
+            "waypoints": start.waypoints, "operator": start.operator, "n_frames": 0,
+            "recording": "ok", "pinned": 0,
+        }  # fmt: skip
+        self._started[run_id] = row
+        self._writer.put_record(
+            Write(
+                "INSERT INTO runs (id, started_at, status, params, rig, software_version, "
+                "targets, waypoints, operator) VALUES (?, ?, 'running', ?, ?, ?, ?, ?, ?)",
                 (
-                    time.time(),
+                    run_id,
+                    row["started_at"],
                     json.dumps(start.params),
                     json.dumps(start.rig),
                     start.software_version,
                     json.dumps(start.targets),
                     json.dumps(start.waypoints),
                     start.operator,
-                ),
+                ),  # fmt: skip
+                run_id,
             )
-            assert cur.lastrowid is not None
-            return cur.lastrowid
+        )
+        return run_id
 
     def end_run(self, run_id: int, status: ExitStatus, reason: str) -> None:
+        """Queue the run's end (with the rows queued before it); returns at once."""
         if status not in EXIT_STATUSES:
             raise ValueError(f"exit status must be one of {EXIT_STATUSES}, not {status!r}")
-        with self._lock:
-            self.flush()
-            self._db.execute(
-                "UPDATE runs SET status=?, reason=?, ended_at=?, "
-                "n_frames=(SELECT COUNT(*) FROM telemetry WHERE run_id=?) WHERE id=?",
-                (status, reason, time.time(), run_id, run_id),
-            )
+        ended_at = time.time()
+        self._ended[run_id] = (str(status), reason, ended_at)
+        self._writer.put_record(
+            Write(END_RUN, (str(status), reason, ended_at, run_id, run_id), run_id),
+            flush_rows=True,
+        )
 
     def get_run(self, run_id: int) -> dict[str, Any] | None:
-        with self._lock:
-            row = self._db.execute("SELECT * FROM runs WHERE id=?", (run_id,)).fetchone()
-        return _run_dict(row) if row else None
+        self._settle()
+        row = self._read().execute("SELECT * FROM runs WHERE id=?", (run_id,)).fetchone()
+        return self._overlay(_run_dict(row) if row else None, run_id)
 
     def list_runs(self, limit: int = 100, offset: int = 0) -> list[dict[str, Any]]:
-        with self._lock:
-            rows = self._db.execute(
-                "SELECT * FROM runs ORDER BY id DESC LIMIT ? OFFSET ?", (limit, offset)
-            ).fetchall()
-        return [_run_dict(r) for r in rows]
+        self._settle()
+        rows = (
+            self._read()
+            .execute("SELECT * FROM runs ORDER BY id DESC LIMIT ? OFFSET ?", (limit, offset))
+            .fetchall()
+        )
+        return [r for r in (self._overlay(_run_dict(row), row["id"]) for row in rows) if r]
+
+    def _overlay(self, run: dict[str, Any] | None, run_id: int) -> dict[str, Any] | None:
+        """The database's record, with what this process knows and has not committed yet."""
+        if run is None and run_id in self._started:
+            run = dict(self._started[run_id])
+        if run is None:
+            return None
+        if run_id in self._ended and run["status"] == "running":
+            run["status"], run["reason"], run["ended_at"] = self._ended[run_id]
+        if self.recording_degraded(run_id):
+            run["recording"] = "degraded"
+        return run
 
     # -- events ---------------------------------------------------------------------------
 
@@ -153,125 +250,144 @@ class Store:
         client: str | None = None,
         data: dict[str, Any] | None = None,
     ) -> Event:
-        """Record one event (committed at once) and return it."""
-        with self._lock:
-            return self._insert_event(run_id, kind, severity, message, client, data)
-
-    def _insert_event(
-        self,
-        run_id: int | None,
-        kind: EventKind,
-        severity: Severity,
-        message: str,
-        client: str | None = None,
-        data: dict[str, Any] | None = None,
-    ) -> Event:
-        t = time.time()
-        blob = json.dumps(data) if data is not None else None
-        cur = self._db.execute(
-            "INSERT INTO events (run_id, t, kind, severity, message, client, data) "
-            "VALUES (?, ?, ?, ?, ?, ?, ?)",
-            (run_id, t, kind, severity, message, client, blob),
-        )
-        assert cur.lastrowid is not None
-        return Event(cur.lastrowid, run_id, t, kind, severity, message, client, data)
+        """Queue one event and return it at once (its id is assigned here)."""
+        with self._ids:
+            event_id, self._next_event = self._next_event, self._next_event + 1
+        ev = Event(event_id, run_id, time.time(), kind, severity, message, client, data)
+        self._writer.put_record(Write(*_event_insert(ev), run_id))
+        return ev
 
     def events(self, run_id: int | None = None, limit: int = 1000) -> list[Event]:
+        self._settle()
         query = "SELECT * FROM events" + (" WHERE run_id=?" if run_id is not None else "")
         args: tuple[Any, ...] = (run_id,) if run_id is not None else ()
-        with self._lock:
-            rows = self._db.execute(query + " ORDER BY id LIMIT ?", (*args, limit)).fetchall()
+        rows = self._read().execute(query + " ORDER BY id LIMIT ?", (*args, limit)).fetchall()
         return [_event(r) for r in rows]
 
     def recent_events(self, limit: int = 200, after_id: int = 0) -> list[Event]:
         """The newest ``limit`` events with id > ``after_id``, oldest first (all runs)."""
-        with self._lock:
-            rows = self._db.execute(
+        self._settle()
+        rows = (
+            self._read()
+            .execute(
                 "SELECT * FROM events WHERE id > ? ORDER BY id DESC LIMIT ?", (after_id, limit)
-            ).fetchall()
+            )
+            .fetchall()
+        )
         return [_event(r) for r in rows][::-1]
 
     # -- telemetry ------------------------------------------------------------------------
 
     def add_telemetry(self, run_id: int, seq: int, t_capture: float, data: dict[str, Any]) -> None:
-        """Buffer one row; commits when the batch is full or ``flush_s`` has passed."""
-        with self._lock:
-            self._pending.append((run_id, seq, t_capture, json.dumps(data)))
-            due = time.monotonic() - self._last_flush >= self._flush_s
-            if len(self._pending) >= self._batch_rows or due:
-                self.flush()
-
-    def flush(self) -> None:
-        """Commit buffered telemetry rows in one transaction."""
-        with self._lock:
-            self._last_flush = time.monotonic()
-            if not self._pending:
-                return
-            rows, self._pending = self._pending, []
-            self._db.execute("BEGIN")
-            self._db.executemany("INSERT INTO telemetry VALUES (?, ?, ?, ?)", rows)
-            self._db.execute("COMMIT")
+        """Queue one row; the writer commits rows in batches (``batch_rows``, ``flush_s``)."""
+        self._writer.put_row(Write("", (run_id, seq, t_capture, json.dumps(data)), run_id))
 
     def telemetry(self, run_id: int) -> list[dict[str, Any]]:
         return list(self.iter_telemetry(run_id))
 
     def iter_telemetry(self, run_id: int) -> Iterator[dict[str, Any]]:
-        with self._lock:
-            rows = self._db.execute(
-                "SELECT seq, t_capture, data FROM telemetry WHERE run_id=? ORDER BY rowid",
-                (run_id,),
-            ).fetchall()
-        for r in rows:
-            yield {"seq": r["seq"], "t_capture": r["t_capture"], **json.loads(r["data"])}
+        """The run's rows by ``seq``, read in chunks (no statement stays open between them)."""
+        self._settle()
+        db = self._read()
+        last = db.execute("SELECT MAX(rowid) FROM telemetry WHERE run_id=?", (run_id,))
+        for rows in telemetry_chunks(db, run_id, last.fetchone()[0] or 0):
+            for _, seq, t_capture, data in rows:
+                yield {"seq": seq, "t_capture": t_capture, **json.loads(data)}
 
     def count_telemetry(self, run_id: int) -> int:
-        with self._lock:
-            row = self._db.execute("SELECT COUNT(*) FROM telemetry WHERE run_id=?", (run_id,))
-            return int(row.fetchone()[0])
+        self._settle()
+        row = self._read().execute("SELECT COUNT(*) FROM telemetry WHERE run_id=?", (run_id,))
+        return int(row.fetchone()[0])
+
+    def iter_telemetry_csv(self, run_id: int) -> Iterator[str]:
+        """The run's CSV in chunks, from a read-only connection of its own (bounded memory)."""
+        self._settle()
+        return iter_telemetry_csv(self.path, run_id)
 
     def telemetry_csv(self, run_id: int) -> str:
         """Telemetry as CSV; nested values are flattened to dotted columns (``robot.x``)."""
-        flat = [_flatten(row) for row in self.iter_telemetry(run_id)]
-        columns: dict[str, None] = {"seq": None, "t_capture": None}
-        for row in flat:
-            columns.update(dict.fromkeys(row))
-        out = io.StringIO()
-        writer = csv.DictWriter(out, fieldnames=list(columns), extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(flat)
-        return out.getvalue()
+        return "".join(self.iter_telemetry_csv(run_id))
 
     # -- video ----------------------------------------------------------------------------
 
-    def add_video_segment(self, run_id: int, idx: int, path: str, meta: dict[str, Any]) -> None:
-        """Record (or update) one video segment's file and its frame-sequence range."""
-        with self._lock:
-            self._db.execute(
-                "INSERT OR REPLACE INTO video_segments VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (
-                    run_id,
-                    idx,
-                    path,
-                    meta["first_seq"],
-                    meta["last_seq"],
-                    meta["n_frames"],
-                    meta["fps"],
-                    meta["width"],
-                    meta["height"],
-                ),
+    def add_video_segment(
+        self, run_id: int, idx: int, path: str, meta: dict[str, Any], status: str = "finalised"
+    ) -> None:
+        """Record (or update) one video segment: its file, frame-sequence range and state."""
+        if status not in SEGMENT_STATES:
+            raise ValueError(f"segment status must be one of {SEGMENT_STATES}, not {status!r}")
+        keys = ("first_seq", "last_seq", "n_frames", "fps", "width", "height")
+        self._writer.put_record(
+            Write(
+                "INSERT OR REPLACE INTO video_segments (run_id, idx, path, first_seq, last_seq, "
+                "n_frames, fps, width, height, status) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (run_id, idx, path, *(meta[k] for k in keys), status),
+                run_id,
             )
+        )
 
     def video_segments(self, run_id: int) -> list[dict[str, Any]]:
-        with self._lock:
-            rows = self._db.execute(
-                "SELECT * FROM video_segments WHERE run_id=? ORDER BY idx", (run_id,)
-            ).fetchall()
+        self._settle()
+        rows = (
+            self._read()
+            .execute("SELECT * FROM video_segments WHERE run_id=? ORDER BY idx", (run_id,))
+            .fetchall()
+        )
         return [dict(r) for r in rows]
 
-    def close(self) -> None:
-        with self._lock:
-            self.flush()
-            self._db.close()
+    def close(self, timeout: float = 5.0) -> None:
+        """Commit what is queued (≤ ``timeout`` s), then close every connection."""
+        if self.disk_guard is not None:
+            self.disk_guard.close()
+        self._writer.close(timeout)
+        for db in self._readers:
+            db.close()
+        self._readers.clear()
+
+
+def _migrate(db: sqlite3.Connection) -> None:
+    for table, column, decl in MIGRATIONS:
+        have = {r[1] for r in db.execute(f"PRAGMA table_info({table})")}
+        if column not in have:
+            db.execute(f"ALTER TABLE {table} ADD COLUMN {column} {decl}")
+
+
+def _next_id(db: sqlite3.Connection, table: str) -> int:
+    """One more than any id the table ever used (AUTOINCREMENT never reuses one)."""
+    used = db.execute(f"SELECT MAX(id) FROM {table}").fetchone()[0] or 0
+    seq = db.execute("SELECT seq FROM sqlite_sequence WHERE name=?", (table,)).fetchone()
+    return max(used, seq[0] if seq else 0) + 1
+
+
+def _recover_interrupted(db: sqlite3.Connection) -> list[int]:
+    """Mark runs a crash left ``running`` as ``fail: interrupted`` (data kept); their
+    ``ended_at`` is their last telemetry time.  Segments left open are ``unreadable``."""
+    ids = [r[0] for r in db.execute("SELECT id FROM runs WHERE status='running'")]
+    db.execute("BEGIN IMMEDIATE")
+    for run_id in ids:
+        db.execute(
+            "UPDATE runs SET status='fail', reason='interrupted', "
+            "ended_at=COALESCE((SELECT MAX(t_capture) FROM telemetry WHERE run_id=?), started_at), "
+            "n_frames=(SELECT COUNT(*) FROM telemetry WHERE run_id=?) WHERE id=?",
+            (run_id, run_id, run_id),
+        )
+        db.execute(
+            "INSERT INTO events (run_id, t, kind, severity, message) VALUES (?, ?, ?, ?, ?)",
+            (run_id, time.time(), str(EventKind.RUN_INTERRUPTED), str(Severity.ERROR),
+             "run left by a crash"),
+        )  # fmt: skip
+    db.execute("UPDATE video_segments SET status='unreadable' WHERE status='recording'")
+    db.execute("COMMIT")
+    return ids
+
+
+def _event_insert(ev: Event) -> tuple[str, tuple[Any, ...]]:
+    blob = json.dumps(ev.data) if ev.data is not None else None
+    return (
+        "INSERT INTO events (id, run_id, t, kind, severity, message, client, data) "
+        "VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+        (ev.id, ev.run_id, ev.t, str(ev.kind), str(ev.severity), ev.message, ev.client, blob),
+    )
 
 
 def _run_dict(row: sqlite3.Row) -> dict[str, Any]:
@@ -281,23 +397,12 @@ def _run_dict(row: sqlite3.Row) -> dict[str, Any]:
     return run
 
 
-def _flatten(value: Any, prefix: str = "") -> dict[str, Any]:
-    """``{"robot": {"x": 1}}`` → ``{"robot.x": 1}``; lists become ``key.0``, ``key.1`` …"""
-    if isinstance(value, dict):
-        items: Any = value.items()
-    elif isinstance(value, list | tuple):
-        items = enumerate(value)
-    else:
-        return {prefix: value}
-    out: dict[str, Any] = {}
-    for key, item in items:
-        out.update(_flatten(item, f"{prefix}.{key}" if prefix else str(key)))
-    return out
-
-
 def _event(row: sqlite3.Row) -> Event:
     data = json.loads(row["data"]) if row["data"] else None
     kind, severity = EventKind(row["kind"]), Severity(row["severity"])
     return Event(
         row["id"], row["run_id"], row["t"], kind, severity, row["message"], row["client"], data
     )
+
+
+__all__ = ["RunStart", "Store", "WriterHealth", "flatten"]

@@ -4,6 +4,12 @@ Writing happens on the recorder's own thread behind a small bounded queue, so a 
 drops video frames (counted in ``dropped``) and never delays the control loop.  A segment is
 closed every ``segment_frames`` frames, and its ``first_seq..last_seq`` range is stored so a
 replay can find the video frame for any telemetry row.
+
+Every segment is recorded with a state: ``recording`` while it is written, ``finalised`` once
+its writer is released (only then is the file playable: an mp4 gets its index at the end),
+``unreadable`` when releasing it failed.  A segment a killed process left ``recording`` is
+marked ``unreadable`` when the store opens again.  The directory is created on the
+recorder's thread at the first frame; failures go to ``on_fault``, once per change.
 """
 
 from __future__ import annotations
@@ -23,7 +29,8 @@ log = logging.getLogger(__name__)
 
 CODECS: dict[str, tuple[str, str]] = {"mp4v": ("mp4v", ".mp4"), "vp80": ("VP80", ".webm")}
 
-SegmentSink = Callable[[int, str, dict[str, Any]], None]  # (idx, path, meta)
+SegmentSink = Callable[[int, str, dict[str, Any], str], None]  # (idx, path, meta, state)
+FaultSink = Callable[[str | None], None]  # a failure's reason, or None when writes work again
 
 
 @dataclass(slots=True)
@@ -49,11 +56,13 @@ class VideoRecorder:
         segment_frames: int = 1500,
         codec: str = "mp4v",
         queue_size: int = 16,
+        on_fault: FaultSink | None = None,
     ) -> None:
         if codec not in CODECS:
             raise ValueError(f"video codec must be one of {sorted(CODECS)}, not {codec!r}")
-        directory.mkdir(parents=True, exist_ok=True)
         self.directory = directory
+        self._on_fault = on_fault
+        self._fault: str | None = None
         self._on_segment = on_segment
         self._fps = fps
         self._segment_frames = segment_frames
@@ -80,8 +89,19 @@ class VideoRecorder:
     def _handle(self, item: tuple[NDArray[np.uint8], int]) -> None:
         try:
             self._write(*item)
-        except Exception:  # a broken writer must not kill the recorder thread
-            log.exception("video frame %d not written", item[1])
+        except Exception as exc:  # a broken writer must not kill the recorder thread
+            self._report(f"video frame {item[1]} not written: {type(exc).__name__}: {exc}")
+            return
+        self._report(None)
+
+    def _report(self, fault: str | None) -> None:
+        if (fault is None) == (self._fault is None):
+            return
+        self._fault = fault
+        if fault is not None:
+            log.error("video %s: %s", self.directory, fault)
+        if self._on_fault is not None:
+            self._on_fault(fault)
 
     def _write(self, image: NDArray[np.uint8], seq: int) -> None:
         seg = self._segment
@@ -98,6 +118,7 @@ class VideoRecorder:
     def _open_segment(self, width: int, height: int, seq: int) -> _Segment:
         import cv2
 
+        self.directory.mkdir(parents=True, exist_ok=True)
         path = self.directory / f"seg_{self._next_idx:05d}{self._ext}"
         writer = cv2.VideoWriter(
             str(path), cv2.VideoWriter.fourcc(*self._fourcc), self._fps, (width, height)
@@ -106,15 +127,20 @@ class VideoRecorder:
             raise OSError(f"cannot open video writer {path}")
         seg = _Segment(self._next_idx, path, writer, width, height, seq, seq)
         self._next_idx += 1
-        self._on_segment(seg.idx, str(path), self._meta(seg))
+        self._on_segment(seg.idx, str(path), self._meta(seg), "recording")
         return seg
 
     def _close_segment(self) -> None:
         seg, self._segment = self._segment, None
         if seg is None:
             return
-        seg.writer.release()
-        self._on_segment(seg.idx, str(seg.path), self._meta(seg))
+        try:
+            seg.writer.release()
+        except Exception as exc:
+            self._report(f"video segment {seg.path.name} not finalised: {exc}")
+            self._on_segment(seg.idx, str(seg.path), self._meta(seg), "unreadable")
+            return
+        self._on_segment(seg.idx, str(seg.path), self._meta(seg), "finalised")
 
     def _meta(self, seg: _Segment) -> dict[str, Any]:
         return {

@@ -1,6 +1,10 @@
 """The runner's observer in the service: frames to the encoder, messages to the WebSocket
 broadcaster, a run's frames to its video recorder and its frame archive (the stream's JPEGs,
-for browser replay).  Every method returns in microseconds."""
+for browser replay).  Every method returns in microseconds: it touches no file (the sinks
+open theirs on their own threads) and no database (the store only queues).  A sink that
+fails reports it to the store, which marks the run's recording degraded; the run goes on.
+While the store refuses recording (the disk below its free-space floor) a run's frames are
+not recorded at all, and the run is marked degraded."""
 
 from __future__ import annotations
 
@@ -36,8 +40,14 @@ class LiveHub:
         self.archive: FrameArchiveWriter | None = None
         self._last_key: tuple[Any, ...] | None = None
         self._closers: list[threading.Thread] = []
+        self._run_id: int | None = None
 
     def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
+        if self._run_id is not None and (self.recorder or self.archive):
+            refusal = self.store.refuse_recording()
+            if refusal is not None:  # the disk runs low: stop recording, not the run
+                self._stop_sinks()
+                self.store.report_sink("frames", self._run_id, f"recording stopped: {refusal}")
         self.encoder.submit(image, frame.seq, float(message["t_capture"]))
         self.broadcaster.publish_json_threadsafe(message)
 
@@ -57,13 +67,10 @@ class LiveHub:
         self.broadcaster.publish_json_threadsafe(lease_message(holder, since))
 
     def on_run(self, run_id: int | None) -> None:
-        old = [s for s in (self.recorder, self.archive) if s is not None]
-        self.recorder, self.archive = None, None
-        self.encoder.sinks = RunSinks()
-        for sink in old:  # flush their queues off the worker thread
-            closer = threading.Thread(target=sink.close, name="run-sink-close", daemon=True)
-            closer.start()
-            self._closers = [t for t in self._closers if t.is_alive()] + [closer]
+        self._stop_sinks()
+        for name in ("frames", "video", "observer"):  # the last run's faults end with it
+            self.store.report_sink(name, None, None)
+        self._run_id = run_id
         if run_id is None:
             return
         if self.settings.record_frames:
@@ -72,16 +79,30 @@ class LiveHub:
                 queue_size=self.settings.frame_archive_queue,
                 fsync_s=self.settings.frame_archive_fsync_s,
                 max_fps=self.settings.frame_archive_max_fps,
+                on_fault=lambda reason: self.store.report_sink("frames", run_id, reason),
             )
         if self.settings.record_video:
             self.recorder = VideoRecorder(
                 self.settings.video_dir / f"run_{run_id:06d}",
-                lambda idx, path, meta: self.store.add_video_segment(run_id, idx, path, meta),
+                lambda idx, path, meta, state: self.store.add_video_segment(
+                    run_id, idx, path, meta, state
+                ),
                 fps=self.settings.video_fps,
                 segment_frames=self.settings.video_segment_frames,
                 codec=self.settings.video_codec,
+                on_fault=lambda reason: self.store.report_sink("video", run_id, reason),
             )
         self.encoder.sinks = RunSinks(video=self.recorder, archive=self.archive)
+
+    def _stop_sinks(self) -> None:
+        """Detach the run's sinks and flush their queues off the worker thread."""
+        old = [s for s in (self.recorder, self.archive) if s is not None]
+        self.recorder, self.archive = None, None
+        self.encoder.sinks = RunSinks()
+        for sink in old:
+            closer = threading.Thread(target=sink.close, name="run-sink-close", daemon=True)
+            closer.start()
+            self._closers = [t for t in self._closers if t.is_alive()] + [closer]
 
     def close(self) -> None:
         self.on_run(None)

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Query, Response
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, StreamingResponse
 
 from backend.messages import Event
 from backend.recording.frame_archive import FrameArchiveReader, FrameNotFound
@@ -79,13 +79,14 @@ def get_run(run_id: int, service: ServiceDep) -> dict[str, Any]:
     return {**run, "n_telemetry": service.store.count_telemetry(run_id)}
 
 
-@router.get("/{run_id}/telemetry.csv")
-def telemetry_csv(run_id: int, service: ServiceDep) -> Response:
+@router.get("/{run_id}/telemetry.csv", response_class=StreamingResponse)
+def telemetry_csv(run_id: int, service: ServiceDep) -> StreamingResponse:
+    """The run's telemetry, streamed in chunks from a read-only connection of its own: memory
+    stays bounded whatever the run's length, and the loop and the writer never wait on it."""
     _run_or_404(service, run_id)
-    if service.runner.status.run_id == run_id:
-        service.store.flush()
     headers = {"Content-Disposition": f'attachment; filename="run_{run_id}_telemetry.csv"'}
-    return Response(service.store.telemetry_csv(run_id), media_type="text/csv", headers=headers)
+    chunks = service.store.iter_telemetry_csv(run_id)
+    return StreamingResponse(chunks, media_type="text/csv", headers=headers)
 
 
 @router.get("/{run_id}/events")
@@ -98,7 +99,8 @@ def run_events(
 
 @router.get("/{run_id}/video")
 def video_manifest(run_id: int, service: ServiceDep) -> dict[str, Any]:
-    """Segments with their frame-sequence ranges; each file is at ``url``."""
+    """Finalised (playable) segments with their frame-sequence ranges, each file at ``url``;
+    ``unfinished`` lists the segments still being written or left ``unreadable`` by a crash."""
     _run_or_404(service, run_id)
     segments = service.store.video_segments(run_id)
     return {
@@ -106,6 +108,12 @@ def video_manifest(run_id: int, service: ServiceDep) -> dict[str, Any]:
         "segments": [
             {**{k: v for k, v in s.items() if k != "path"}, "url": _segment_url(run_id, s)}
             for s in segments
+            if s["status"] == "finalised"
+        ],
+        "unfinished": [
+            {k: v for k, v in s.items() if k != "path"}
+            for s in segments
+            if s["status"] != "finalised"
         ],
     }
 
@@ -122,7 +130,8 @@ def video_segment(run_id: int, name: str, service: ServiceDep) -> FileResponse:
     idx = int(stem)
     for seg in service.store.video_segments(run_id):
         path = Path(seg["path"])
-        if seg["idx"] == idx and path.suffix == f".{suffix}" and path.is_file():
+        playable = seg["status"] == "finalised" and path.is_file()
+        if seg["idx"] == idx and path.suffix == f".{suffix}" and playable:
             return FileResponse(path, media_type=MEDIA.get(path.suffix, "video/mp4"))
     raise HTTPException(404, f"no video segment {name} for run {run_id}")
 

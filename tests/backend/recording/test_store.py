@@ -5,6 +5,9 @@ from __future__ import annotations
 import csv
 import io
 import sqlite3
+import subprocess
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +15,8 @@ import pytest
 
 from backend.messages import EventKind, Severity
 from backend.recording.store import RunStart, Store
+from backend.settings import REPO_ROOT
+from tests.backend.support import wait_until
 
 START = RunStart({"alpha": 6.0}, {"rig": "sim"}, "0.1.0", [(1.0, 2.0)], [], "op@host")
 
@@ -47,34 +52,126 @@ def test_telemetry_commits_in_batches(tmp_path: Path) -> None:
     reader = sqlite3.connect(tmp_path / "s.db")
 
     def committed() -> int:
-        return reader.execute("SELECT COUNT(*) FROM telemetry").fetchone()[0]
+        return int(reader.execute("SELECT COUNT(*) FROM telemetry").fetchone()[0])
 
+    wait_until(lambda: reader.execute("SELECT COUNT(*) FROM runs").fetchone()[0], what="run")
+    before = store._writer.transactions
     for seq in range(9):
         store.add_telemetry(run_id, seq, float(seq), {"d": seq})
-    assert committed() == 0
     store.add_telemetry(run_id, 9, 9.0, {"d": 9})
-    assert committed() == 10
+    wait_until(lambda: committed() == 10, what="the batch")
+    assert store._writer.transactions == before + 1  # ten rows, one transaction
     store.add_telemetry(run_id, 10, 10.0, {"d": 10})
-    store.end_run(run_id, "abort", "operator stop")
-    assert committed() == 11 and _get(store, run_id)["n_frames"] == 11
+    store.end_run(run_id, "abort", "operator stop")  # commits the rows queued before it
+    assert _get(store, run_id)["n_frames"] == 11 and committed() == 11
     store.close()
 
 
-def test_crash_leaves_run_failed_interrupted_with_data(tmp_path: Path) -> None:
-    store = Store(tmp_path / "s.db", batch_rows=5)
+CRASH = """
+import os, sys
+from pathlib import Path
+from backend.messages import EventKind, Severity
+from backend.recording.store import RunStart, Store
+store = Store(Path(sys.argv[1]), batch_rows=5)
+run_id = store.create_run(RunStart({}, {}, "0", [], []))
+for seq in range(12):
+    store.add_telemetry(run_id, seq, 1000.0 + seq, {"d": seq})
+store.add_event(run_id, EventKind.TARGET_REACHED, Severity.INFO, "t0")
+assert store.sync(30)
+os._exit(0)  # killed: no close(), the run is left 'running'
+"""
+
+
+def test_crash_leaves_run_failed_interrupted_with_data_ended_at_its_last_row(
+    tmp_path: Path,
+) -> None:
+    db = tmp_path / "s.db"
+    subprocess.run([sys.executable, "-c", CRASH, str(db)], check=True, cwd=REPO_ROOT, timeout=60)
+    time.sleep(0.01)  # the restart happens later than the last frame
+    reopened = Store(db)
+    assert reopened.recovered == [1]
+    run = _get(reopened, 1)
+    assert (run["status"], run["reason"], run["n_frames"]) == ("fail", "interrupted", 12)
+    assert run["ended_at"] == 1011.0  # the last telemetry time, not the restart time
+    assert [r["d"] for r in reopened.telemetry(1)] == list(range(12))
+    assert [e.kind for e in reopened.events(1)] == ["target_reached", "run_interrupted"]
+    reopened.close()
+    again = Store(db)
+    assert again.recovered == []
+    assert again.add_event(None, EventKind.CONTROL, Severity.INFO, "x").id == 3  # ids go on
+    again.close()
+
+
+def test_writes_return_at_once_while_another_process_holds_the_write_lock(
+    tmp_path: Path,
+) -> None:
+    store = Store(tmp_path / "s.db", batch_rows=5, flush_s=0.05)
     run_id = store.create_run(START)
-    for seq in range(12):
+    assert store.sync(10)
+    blocker = sqlite3.connect(tmp_path / "s.db", timeout=0, isolation_level=None)
+    blocker.execute("BEGIN EXCLUSIVE")
+    try:
+        t0 = time.perf_counter()
+        ids = [
+            store.add_event(run_id, EventKind.CONTROL, Severity.INFO, str(i)).id for i in range(5)
+        ]
+        for seq in range(100):
+            store.add_telemetry(run_id, seq, float(seq), {"d": seq})
+        store.end_run(run_id, "abort", "operator stop")
+        took = time.perf_counter() - t0
+        wait_until(lambda: store.health.failures > 0, what="a failed commit")
+        assert not store.health.ok and "locked" in str(store.health.reason)
+        assert _get(store, run_id)["status"] == "abort"  # the end is known while queued
+    finally:
+        blocker.execute("ROLLBACK")
+        blocker.close()
+    print(f"106 writes queued in {took * 1e3:.2f} ms with the database locked")
+    assert took < 1.0  # generous: queued in memory, while one locked commit takes 200 ms
+    assert ids == sorted(ids) and len(set(ids)) == 5
+    assert store.sync(30) and store.health.ok and store.health.dropped == 0
+    run = _get(store, run_id)
+    assert (run["status"], run["n_frames"], run["recording"]) == ("abort", 100, "ok")
+    assert [e.id for e in store.events(run_id)] == ids  # nothing lost while locked
+    store.close()
+
+
+def _fill_the_disk(store: Store) -> None:
+    """From the next commit on, the database cannot grow: a real ``SQLITE_FULL``."""
+    db = store._writer._db
+
+    def full() -> None:
+        pages = db.execute("PRAGMA page_count").fetchone()[0]
+        db.execute(f"PRAGMA max_page_count={pages}")
+        store._writer.before_commit = None
+
+    store._writer.before_commit = full
+
+
+def test_a_full_disk_degrades_the_recording_and_the_run_still_ends_cleanly(
+    tmp_path: Path,
+) -> None:
+    store = Store(tmp_path / "s.db", batch_rows=5, flush_s=0.05, max_queue=50)
+    run_id = store.create_run(START)
+    for seq in range(10):
         store.add_telemetry(run_id, seq, float(seq), {"d": seq})
-    store.add_event(run_id, EventKind.TARGET_REACHED, Severity.INFO, "t0")
-    del store  # no close(): the process "died" with 2 rows still buffered
+    assert store.sync(10)
+    _fill_the_disk(store)
+    for seq in range(10, 400):  # more than the queue holds: the newest are dropped
+        store.add_telemetry(run_id, seq, float(seq), {"pad": "x" * 500})
+    wait_until(lambda: store.health.failures > 0, what="a failed commit")
+    assert not store.health.ok and "full" in str(store.health.reason)
+    assert store.health.dropped > 0 and _get(store, run_id)["recording"] == "degraded"
+    store.end_run(run_id, "abort", "operator stop")
+    assert _get(store, run_id)["status"] == "abort"
+    store._writer._db.execute("PRAGMA max_page_count=1073741823")  # space comes back
+    assert store.sync(30) and store.health.ok
+    run = _get(store, run_id)
+    assert (run["status"], run["recording"]) == ("abort", "degraded")
+    assert [r["seq"] for r in store.telemetry(run_id)][:10] == list(range(10))  # before the fault
+    store.close()
     reopened = Store(tmp_path / "s.db")
-    assert reopened.recovered == [run_id]
-    run = _get(reopened, run_id)
-    assert (run["status"], run["reason"], run["n_frames"]) == ("fail", "interrupted", 10)
-    assert [r["d"] for r in reopened.telemetry(run_id)] == list(range(10))
-    kinds = [e.kind for e in reopened.events(run_id)]
-    assert kinds == ["target_reached", "run_interrupted"]
-    assert Store(tmp_path / "s.db").recovered == []
+    assert reopened.recovered == [] and _get(reopened, run_id)["recording"] == "degraded"
+    reopened.close()
 
 
 def test_csv_flattens_nested_telemetry(tmp_path: Path) -> None:
@@ -82,7 +179,6 @@ def test_csv_flattens_nested_telemetry(tmp_path: Path) -> None:
     run_id = store.create_run(START)
     store.add_telemetry(run_id, 3, 1.5, {"robot": {"x": 1.0, "y": 2.0}, "target": [5, 6]})
     store.add_telemetry(run_id, 4, 1.54, {"robot": {"x": 1.5, "y": 2.5}, "mode": "escape"})
-    store.flush()
     rows = list(csv.DictReader(io.StringIO(store.telemetry_csv(run_id))))
     assert rows[0] == {
         "seq": "3", "t_capture": "1.5", "robot.x": "1.0", "robot.y": "2.0",
@@ -114,6 +210,7 @@ def test_an_unknown_event_kind_in_the_database_is_an_error_not_a_silent_string(
 ) -> None:
     store = Store(tmp_path / "s.db")
     store.add_event(None, EventKind.CONTROL, Severity.INFO, "ok")
+    assert store.sync(10)
     with sqlite3.connect(tmp_path / "s.db") as db:
         db.execute("UPDATE events SET kind='no_such_kind'")
     with pytest.raises(ValueError, match="no_such_kind"):

@@ -1,0 +1,89 @@
+"""Storage bounds: the free-space floor and the retention policy (``PARKOUR_RETENTION``).
+
+:class:`DiskGuard` measures the data disk's free space on a thread of its own every
+``period_s`` seconds, so the control loop and the request handlers only read a cached number.
+Below the floor, a new recording is refused (the run is not started, so the coils are never
+driven for a run nobody can record), and a running run stops being recorded (the run goes on,
+its recording is marked ``degraded``): see :mod:`backend.recording.writer` for the rule.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+GB = 1e9
+
+
+@dataclass(frozen=True, slots=True)
+class RetentionPolicy:
+    """``max_gb`` and ``max_age_days`` bound the recordings (0 = no bound); pinned runs are
+    kept whatever their size or age when ``keep_pinned``; ``min_free_gb`` is the floor."""
+
+    max_gb: float = 0.0
+    max_age_days: float = 0.0
+    keep_pinned: bool = True
+    min_free_gb: float = 1.0
+
+    @classmethod
+    def parse(cls, text: str, min_free_gb: float = 1.0) -> RetentionPolicy:
+        """``"max_gb=200,max_age_days=30,keep_pinned=true"`` (any subset; empty = no bound)."""
+        fields: dict[str, float | bool] = {}
+        for pair in filter(None, (p.strip() for p in text.split(","))):
+            key, sep, value = pair.partition("=")
+            key = key.strip()
+            if not sep or key not in ("max_gb", "max_age_days", "keep_pinned"):
+                raise ValueError(
+                    "PARKOUR_RETENTION takes max_gb=N, max_age_days=N and keep_pinned=true|false"
+                )
+            if key == "keep_pinned":
+                fields[key] = value.strip().lower() in ("1", "true", "yes")
+            else:
+                number = float(value)
+                if not number >= 0 or number == float("inf"):
+                    raise ValueError(f"PARKOUR_RETENTION {key} must be a finite number >= 0")
+                fields[key] = number
+        return cls(min_free_gb=min_free_gb, **fields)  # type: ignore[arg-type]
+
+
+class DiskGuard:
+    """The free space of ``path``'s disk, measured every ``period_s`` s on its own thread."""
+
+    def __init__(self, path: Path, min_free_bytes: float, period_s: float = 2.0) -> None:
+        self.path = path
+        self.min_free_bytes = min_free_bytes
+        self.free_bytes: float | None = None
+        self._period_s = period_s
+        self._stop = threading.Event()
+        self.refresh()
+        self._thread = threading.Thread(target=self._work, name="disk-guard", daemon=True)
+        self._thread.start()
+
+    @property
+    def refusal(self) -> str | None:
+        """Why a recording cannot start (or go on) now, or None."""
+        free = self.free_bytes
+        if free is None or free >= self.min_free_bytes:
+            return None
+        return (
+            f"the data disk has {free / GB:.2f} GB free, "
+            f"below the {self.min_free_bytes / GB:.2f} GB floor"
+        )
+
+    def refresh(self) -> None:
+        try:
+            self.free_bytes = float(shutil.disk_usage(self.path).free)
+        except OSError as exc:
+            log.warning("cannot measure the free space of %s: %s", self.path, exc)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
+
+    def _work(self) -> None:
+        while not self._stop.wait(self._period_s):
+            self.refresh()
