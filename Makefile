@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet $(PIP_LOCAL) "torch==2.13.0"
-	$(PY) -m pip install --quiet $(PIP_LOCAL) -e ".[test,train]"
+	$(PY) -m pip install --quiet $(PIP_LOCAL) -e ".[test,train,batch]"
 	@# The benchmarks (and the tests' helpers) stay out of the wheel; the dev venv sees the checkout.
 	$(PY) -c 'import site, pathlib; pathlib.Path(site.getsitepackages()[0], "vascular_parkour_checkout.pth").write_text("$(CURDIR)\n")'
 	@touch $(STAMP)

@@ -1,0 +1,255 @@
+"""The sweep file of ``parkour sweep SPEC.toml``, validated with pydantic.
+
+A sweep is scenario families × controllers × (a parameter grid × random draws) × seeds::
+
+    name = "fig6a-alpha"
+    scenarios = ["dense-fixed-target", "moving-target"]
+    controllers = ["rule", "rl"]
+    seeds = { first = 0, count = 50 }      # or a list: seeds = [0, 1, 2]
+
+    [fixed]                                # held for every configuration
+    frame_budget_ms = 0                    # 0 = no CPU budget per frame
+
+    [grid]                                 # every combination
+    alpha = [4.0, 6.0, 8.0]
+    replan_every = [1, 10]
+
+    [random]                               # draws, the same for every scenario and controller
+    draws = 8
+    seed = 0
+    params.arrival_radius = { low = 10.0, high = 30.0 }
+    params.plan_window = { choices = [300.0, 600.0, "all"] }
+
+The parameters are those of :class:`Params` (their units are in its docstring).  A bad file
+is answered by :class:`SpecError` with one line: the file, where in it, and what is wrong.
+"""
+
+from __future__ import annotations
+
+import itertools
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+PositiveInt = Annotated[int, Field(gt=0)]
+PositiveFloat = Annotated[float, Field(gt=0)]
+ControllerName = Literal["none", "rule", "rl"]
+
+
+class SpecError(ValueError):
+    """A sweep or tune file that cannot be run; the message is one line."""
+
+
+class Params(BaseModel):
+    """Every parameter a configuration may set; absent ones keep the scenario's or the
+    navigator's default.
+
+    ``use_global`` False = local-only (no AGP); ``veto`` the navigator's collision veto;
+    ``mode`` oracle or pipeline; ``max_frames`` the frame budget; ``alpha`` AGP α;
+    ``arrival_radius`` γ [px]; ``wall_grid`` g [px]; ``replan_every`` [frames] a plan may be
+    kept; ``plan_window`` [px] or "all"; ``frame_budget_ms`` [ms CPU] per frame, 0 = none;
+    ``rl_filter`` the DQN controller's one-step collision filter.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    use_global: bool | None = None
+    veto: bool | None = None
+    mode: Literal["oracle", "pipeline"] | None = None
+    max_frames: PositiveInt | None = None
+    alpha: PositiveFloat | None = None
+    arrival_radius: PositiveFloat | None = None
+    wall_grid: PositiveInt | None = None
+    replan_every: PositiveInt | None = None
+    plan_window: PositiveFloat | Literal["all"] | None = None
+    frame_budget_ms: Annotated[float, Field(ge=0)] | None = None
+    rl_filter: bool | None = None
+
+    def given(self) -> dict[str, Any]:
+        return self.model_dump(exclude_none=True)
+
+
+PARAM_NAMES = tuple(Params.model_fields)
+#: Parameters a random draw may sample from a range (the others take ``choices``).
+NUMERIC = {
+    "max_frames",
+    "alpha",
+    "arrival_radius",
+    "wall_grid",
+    "replan_every",
+    "plan_window",
+    "frame_budget_ms",
+}
+
+
+def check_param(name: str, value: Any) -> Any:
+    """``value`` validated as parameter ``name`` (ValueError naming the parameter)."""
+    if name not in Params.model_fields:
+        raise ValueError(f"unknown parameter {name!r}; known: {', '.join(PARAM_NAMES)}")
+    try:
+        return getattr(Params.model_validate({name: value}), name)
+    except ValidationError as exc:
+        raise ValueError(f"{name} = {value!r}: {_message(exc.errors()[0])}") from None
+
+
+class Seeds(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    first: Annotated[int, Field(ge=0)] = 0
+    count: PositiveInt
+
+    def values(self) -> list[int]:
+        return list(range(self.first, self.first + self.count))
+
+
+class Range(BaseModel):
+    """A uniform draw in [low, high] (``log``: log-uniform; ``integer``: rounded)."""
+
+    model_config = ConfigDict(extra="forbid")
+    low: float
+    high: float
+    log: bool = False
+    integer: bool = False
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Range:
+        if not self.low < self.high:
+            raise ValueError(f"low ({self.low}) must be below high ({self.high})")
+        if self.log and self.low <= 0:
+            raise ValueError("a log range needs low > 0")
+        return self
+
+    def draw(self, rng: np.random.Generator) -> float | int:
+        if self.log:
+            x = float(np.exp(rng.uniform(np.log(self.low), np.log(self.high))))
+        else:
+            x = float(rng.uniform(self.low, self.high))
+        return int(round(x)) if self.integer else x
+
+
+class Choices(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    choices: Annotated[list[Any], Field(min_length=1)]
+
+    def draw(self, rng: np.random.Generator) -> Any:
+        return self.choices[int(rng.integers(len(self.choices)))]
+
+
+class RandomDraws(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    draws: PositiveInt
+    seed: int = 0
+    params: Annotated[dict[str, Range | Choices], Field(min_length=1)]
+
+    @field_validator("params")
+    @classmethod
+    def _known(cls, params: dict[str, Range | Choices]) -> dict[str, Range | Choices]:
+        for name, dist in params.items():
+            if isinstance(dist, Range):
+                if name not in NUMERIC:
+                    raise ValueError(f"{name} takes choices = [...], not a range")
+                check_param(name, dist.low)
+                check_param(name, dist.high)
+            else:
+                for value in dist.choices:
+                    check_param(name, value)
+        return params
+
+    def points(self) -> list[dict[str, Any]]:
+        rng = np.random.default_rng(self.seed)
+        return [
+            {k: check_param(k, d.draw(rng)) for k, d in sorted(self.params.items())}
+            for _ in range(self.draws)
+        ]
+
+
+class SweepSpec(BaseModel):
+    """A validated sweep file (see the module docstring)."""
+
+    model_config = ConfigDict(extra="forbid")
+    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9._-]+$")]
+    scenarios: Annotated[list[str], Field(min_length=1)]
+    controllers: Annotated[list[ControllerName], Field(min_length=1)] = ["rule"]
+    seeds: Seeds | Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)]
+    fixed: Params = Params()
+    grid: dict[str, Annotated[list[Any], Field(min_length=1)]] = {}
+    random: RandomDraws | None = None
+
+    @field_validator("scenarios")
+    @classmethod
+    def _scenarios(cls, names: list[str]) -> list[str]:
+        from backend.scenarios.registry import SCENARIOS
+
+        for name in names:
+            if name not in SCENARIOS:
+                raise ValueError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}")
+        return names
+
+    @field_validator("grid")
+    @classmethod
+    def _grid(cls, grid: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        return {k: [check_param(k, v) for v in values] for k, values in grid.items()}
+
+    @model_validator(mode="after")
+    def _disjoint(self) -> SweepSpec:
+        drawn = set(self.random.params) if self.random else set()
+        for name in sorted(set(self.grid) & drawn):
+            raise ValueError(f"{name} is both in [grid] and in [random.params]")
+        for name in sorted(set(self.fixed.given()) & (set(self.grid) | drawn)):
+            raise ValueError(f"{name} is both fixed and swept")
+        return self
+
+    def seed_list(self) -> list[int]:
+        return self.seeds.values() if isinstance(self.seeds, Seeds) else list(self.seeds)
+
+    def points(self) -> list[dict[str, Any]]:
+        """The parameter sets swept over (fixed ∪ one grid point ∪ one random draw)."""
+        keys = list(self.grid)
+        grid = [
+            dict(zip(keys, combo, strict=True))
+            for combo in itertools.product(*(self.grid[k] for k in keys))
+        ]
+        draws = self.random.points() if self.random else [{}]
+        return [{**self.fixed.given(), **g, **d} for g in grid for d in draws]
+
+
+def _message(error: Any) -> str:
+    msg = str(error["msg"])
+    return msg.removeprefix("Value error, ")
+
+
+def format_error(path: Path | str, exc: ValidationError) -> str:
+    """One line: the file, the location of the first error and its message."""
+    errors = exc.errors()
+    first = errors[0]
+    loc = ".".join(str(p) for p in first["loc"] if not str(p).startswith(("function-", "union")))
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    where = f"{loc}: " if loc else ""
+    return f"{path}: {where}{_message(first)}{more}"
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """The TOML file as a dict (SpecError for a missing or malformed file)."""
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SpecError(f"{path}: no such file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SpecError(f"{path}: not valid TOML: {exc}") from None
+
+
+def load_sweep(path: Path) -> SweepSpec:
+    """The validated sweep file at ``path`` (SpecError with one line otherwise)."""
+    try:
+        return SweepSpec.model_validate(read_toml(path))
+    except ValidationError as exc:
+        raise SpecError(format_error(path, exc)) from None

@@ -1,0 +1,41 @@
+"""Small sweeps for the batch tests: a few seeds of a short frame budget, no CPU budget per
+frame (so that outcomes depend on the seed alone, not on how busy the machine is)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from backend.batch.jobs import TIMING_FIELDS
+from backend.batch.spec import SweepSpec
+from backend.batch.store import SCHEMA
+
+TINY = """
+name = "tiny"
+scenarios = ["dense-fixed-target"]
+controllers = ["rule", "none"]
+seeds = {{ first = 0, count = {count} }}
+[fixed]
+max_frames = 40
+frame_budget_ms = 0
+[grid]
+alpha = [4.0, 8.0]
+"""
+
+#: The columns that must agree between two runs of the same cells (everything but timings).
+OUTCOME_COLUMNS = [n for n in SCHEMA.names if n not in TIMING_FIELDS]
+
+
+def write_spec(folder: Path, text: str, name: str = "spec.toml") -> Path:
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+def tiny(count: int = 2) -> SweepSpec:
+    import tomllib
+
+    return SweepSpec.model_validate(tomllib.loads(TINY.format(count=count)))
+
+
+def outcome_rows(table) -> list[dict]:
+    return sorted(table.select(OUTCOME_COLUMNS).to_pylist(), key=lambda r: r["cell_id"])
