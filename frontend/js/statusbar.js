@@ -76,8 +76,9 @@ export function renderStatus(s) {
     : server.state === "running" ? "ok" : "", state);
   const holder = s.lease?.holder;
   const mine = holder && holder === s.you;
-  stat("st-lease", `lease ${holder ? (mine ? "you" : holder) : "free"}`, mine ? "ok" : holder ? "warn" : "",
-    freshness(s, "lease", now));
+  const who = holder ? (mine ? "you" : holder.split("@")[0]) : "free"; // the host is in the title
+  stat("st-lease", `lease ${who}`, mine ? "ok" : holder ? "warn" : "", freshness(s, "lease", now),
+    `lease ${holder ? `${holder}${mine ? " (you)" : ""}` : "free"}`);
   renderCoils(s, state);
   renderBanners(s, now);
 }

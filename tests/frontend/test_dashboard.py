@@ -247,7 +247,7 @@ def test_second_context_is_read_only(
         expect(vpg.locator("#lease-take")).to_be_disabled()
         expect(vpg.locator("#run-start")).to_be_disabled()
         expect(vpg.locator("#p-alpha")).to_be_disabled()
-        expect(vpg.locator("#st-lease")).to_contain_text(holder)
+        expect(vpg.locator("#st-lease")).to_have_text(f"lease {holder.split('@')[0]}")
         before = server.state()["targets"]
         viewer.mode("t")
         viewer.click_frame(1000, 1000)

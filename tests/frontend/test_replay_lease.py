@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import time
 from typing import Any
 
 import pytest
@@ -33,8 +34,16 @@ def a_recorded_run(server: Server) -> dict[str, Any]:
     http.delete("/api/targets", headers=REST)
     assert http.post("/api/targets", json={"x": 1800, "y": 1800}, headers=REST).is_success
     run_id = http.post("/api/runs", json={}, headers=REST).json()["run_id"]
-    wait_for(lambda: server.state()["seq"] > 0 and _n_frames(server, run_id) >= 60, 20, "frames")
-    http.post("/api/runs/current/stop", headers=REST)
+    beat = [time.monotonic()]
+
+    def recorded() -> bool:  # renew the lease meanwhile: a silent holder loses it (and the run)
+        if time.monotonic() - beat[0] > 2:
+            beat[0] = time.monotonic()
+            http.post("/api/lease", json={"takeover": True}, headers=REST)
+        return server.state()["seq"] > 0 and _n_frames(server, run_id) >= 60
+
+    wait_for(recorded, 20, "frames")
+    assert http.post("/api/runs/current/stop", headers=REST).is_success
     wait_for(lambda: http.get(f"/api/runs/{run_id}").json()["status"] != "running", 10)
     return dict(http.get(f"/api/runs/{run_id}").json())
 
@@ -111,7 +120,8 @@ def test_lease_changes_reach_another_browser_at_once(
         operator.take_control()
         holder = server.state()["lease"]["holder"]
         # well inside the 15 s fallback poll: only the /ws push can be this quick
-        expect(vpg.locator("#st-lease")).to_have_text(f"lease {holder}", timeout=3000)
+        expect(vpg.locator("#st-lease")).to_have_text(f"lease {holder.split('@')[0]}", timeout=3000)
+        expect(vpg.locator("#st-lease")).to_have_attribute("title", re.compile(re.escape(holder)))
         assert pushed[-1]["holder"] == holder and math.isfinite(pushed[-1]["since"])
         pg.click("#lease-release")
         expect(vpg.locator("#st-lease")).to_have_text("lease free", timeout=3000)
