@@ -21,6 +21,17 @@ frame_budget_ms = 0
 alpha = [4.0, 8.0]
 """
 
+#: One configuration of the tiny sweep, for the tests that run it more than once.
+SINGLE = """
+name = "single"
+scenarios = ["dense-fixed-target"]
+controllers = ["rule"]
+seeds = {{ first = 0, count = {count} }}
+[fixed]
+max_frames = 25
+frame_budget_ms = 0
+"""
+
 #: The columns that must agree between two runs of the same cells (everything but timings).
 OUTCOME_COLUMNS = [n for n in SCHEMA.names if n not in TIMING_FIELDS]
 
@@ -31,10 +42,10 @@ def write_spec(folder: Path, text: str, name: str = "spec.toml") -> Path:
     return path
 
 
-def tiny(count: int = 2) -> SweepSpec:
+def tiny(count: int = 2, text: str = TINY) -> SweepSpec:
     import tomllib
 
-    return SweepSpec.model_validate(tomllib.loads(TINY.format(count=count)))
+    return SweepSpec.model_validate(tomllib.loads(text.format(count=count)))
 
 
 def outcome_rows(table) -> list[dict]:

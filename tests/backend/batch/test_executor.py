@@ -1,0 +1,83 @@
+"""The executor on an embedded local Ray (2 CPUs, 127.0.0.1, a temporary session directory)
+against the in-process loop: the same cells give the same rows."""
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import pytest
+
+from backend.batch.executor import Executor, ExecutorConfig, ExecutorError
+from backend.batch.jobs import EpisodeJob, run_episode
+from backend.batch.store import read_table
+from backend.batch.sweep import run_sweep
+
+from .support import outcome_rows, tiny
+
+
+def square(x: int) -> int:
+    return x * x
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    temp = tempfile.mkdtemp(prefix="rayt", dir="/tmp")  # short: Ray's socket paths are bounded
+    ex = Executor(ExecutorConfig(workers=2, temp_dir=temp))
+    try:
+        with ex:
+            yield ex
+    finally:
+        shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_modes_follow_workers_and_address(monkeypatch):
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    assert ExecutorConfig(workers=1).mode == "in-process"
+    assert ExecutorConfig(workers=3).mode == "local"
+    assert ExecutorConfig(workers=None, address="10.0.0.1:6379").mode == "cluster"
+    monkeypatch.setenv("RAY_ADDRESS", "10.0.0.1:6379")
+    assert ExecutorConfig(workers=None).mode == "cluster"
+    assert ExecutorConfig(workers=1).mode == "in-process"  # --workers 1 always means no Ray
+    with pytest.raises(ExecutorError, match="in-process"):
+        _ = ExecutorConfig(workers=1, address="10.0.0.1:6379").mode
+    with pytest.raises(ExecutorError):
+        _ = ExecutorConfig(workers=0).mode
+
+
+def test_in_process_never_imports_ray():
+    code = (
+        "import sys\n"
+        "from backend.batch import Executor, ExecutorConfig, EpisodeJob, run_episode\n"
+        "with Executor(ExecutorConfig(workers=1)) as ex:\n"
+        "    [r] = ex.map(run_episode, [EpisodeJob('single-obstacle', 0, max_frames=3)])\n"
+        "assert r.frames == 3, r\n"
+        "assert 'ray' not in sys.modules, 'ray was imported'\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+
+
+def test_ray_returns_results_in_job_order(local_ray):
+    assert local_ray.mode == "local" and local_ray.cpus == 2
+    seen = []
+    out = local_ray.map(square, list(range(25)), on_result=lambda i, r: seen.append(i))
+    assert out == [x * x for x in range(25)]
+    assert sorted(seen) == list(range(25))
+
+
+def test_a_failing_job_raises_its_own_exception(local_ray):
+    with pytest.raises(KeyError, match="unknown scenario"):
+        local_ray.map(run_episode, [EpisodeJob("nowhere", 0)])
+
+
+def test_a_two_worker_ray_sweep_equals_the_in_process_one_seed_for_seed(
+    local_ray, inproc_tiny, tmp_path
+):
+    run_sweep(tiny(2), tmp_path, local_ray, progress=False, flush_every=3)
+    a, b = inproc_tiny, read_table(tmp_path)
+    assert a.num_rows == b.num_rows == 8
+    assert outcome_rows(a) == outcome_rows(b)
+    assert len({r["path_length"] for r in outcome_rows(a)}) > 1  # the seeds really differ
