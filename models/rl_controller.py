@@ -44,12 +44,20 @@ def one_step_clearance(
 class RLEscapeController:
     """Greedy DQN policy with a one-step collision filter; stateless between frames.
 
-    ``config`` supplies the training normalisation (D_max, v_c,max) and δ.
+    ``config`` supplies the training normalisation (D_max, v_c,max) and δ.  With
+    ``collision_filter=False`` it is the paper's policy exactly: the unfiltered arg max Q_θ
+    (``parkour sim --paper``).
     """
 
-    def __init__(self, policy: QMLP | Path | str = SHIPPED, config: EscapeEnvConfig | None = None):
+    def __init__(
+        self,
+        policy: QMLP | Path | str = SHIPPED,
+        config: EscapeEnvConfig | None = None,
+        collision_filter: bool = True,
+    ):
         self.policy = policy if isinstance(policy, QMLP) else load_policy(policy)
         self.config = config or EscapeEnvConfig()
+        self.collision_filter = collision_filter
         self.last_action = 0
 
     def reset(self) -> None:
@@ -63,13 +71,14 @@ class RLEscapeController:
         safety_radii: FloatArray,
         velocities: FloatArray,
     ) -> int:
-        """Best-Q action that avoids a predicted collision next frame; 0 if none does."""
+        """Best-Q action that avoids a predicted collision next frame (0 if none does); the
+        plain arg max Q without the filter."""
         cfg = self.config
         obs = build_observation(
             robot_pos, centres, safety_radii, velocities, cfg.d_max, cfg.v_c_max, cfg.n_nearest
         )
         q = self.policy.q_values(obs)
-        if len(centres) == 0:
+        if len(centres) == 0 or not self.collision_filter:
             return int(np.argmax(q))
         clear = one_step_clearance(
             robot_pos, robot_speed, centres, safety_radii, velocities, cfg.delta

@@ -22,8 +22,9 @@ class ControllerUnavailable(RuntimeError):
     """The requested escape controller cannot be built here (e.g. no DQN weights)."""
 
 
-def make_escape(controller: Controller | str) -> EscapeController | None:
-    """The escape controller for ``none`` / ``rule`` / ``rl`` (None for ``none``)."""
+def make_escape(controller: Controller | str, rl_filter: bool = True) -> EscapeController | None:
+    """The escape controller for ``none`` / ``rule`` / ``rl`` (None for ``none``); ``rl_filter``
+    off gives the paper's unfiltered DQN policy."""
     choice = Controller(controller)
     if choice is Controller.NONE:
         return None
@@ -31,7 +32,7 @@ def make_escape(controller: Controller | str) -> EscapeController | None:
         return RuleEscapeController(hold_frames=RULE_HOLD_FRAMES)
     try:
         module = importlib.import_module("models.rl_controller")
-        escape: EscapeController = module.RLEscapeController()
+        escape: EscapeController = module.RLEscapeController(collision_filter=rl_filter)
     except (ImportError, AttributeError, OSError, ValueError) as exc:
         raise ControllerUnavailable(f"the rl controller is unavailable: {exc}") from exc
     return escape

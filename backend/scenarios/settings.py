@@ -3,8 +3,7 @@ the same for both drivers (oracle and pipeline), so ``--paper`` means one thing.
 
 from __future__ import annotations
 
-from backend.loop.contract import Controller
-from backend.loop.controllers import ControllerUnavailable, make_escape
+from backend.loop.controllers import make_escape
 from backend.scenarios.registry import ScenarioSpec
 from backend.scenarios.types import RunConfig
 from planners.escape.types import EscapeController
@@ -36,11 +35,4 @@ def nav_config(spec: ScenarioSpec, cfg: RunConfig, base: NavConfig | None = None
 def escape_controller(cfg: RunConfig) -> EscapeController | None:
     """The run's escape controller; the DQN without its collision filter when
     ``cfg.nav.rl_filter`` is off (raises :class:`ControllerUnavailable` without weights)."""
-    if cfg.controller is not Controller.RL or cfg.nav.rl_filter:
-        return make_escape(cfg.controller)
-    try:
-        from backend.scenarios.greedy_rl import GreedyRLEscape
-
-        return GreedyRLEscape()
-    except (ImportError, OSError, ValueError) as exc:
-        raise ControllerUnavailable(f"the rl controller is unavailable: {exc}") from exc
+    return make_escape(cfg.controller, rl_filter=cfg.nav.rl_filter)

@@ -13,7 +13,6 @@ from backend.loop.contract import Controller
 from backend.scenarios import episode
 from backend.scenarios import registry as scenarios
 from backend.scenarios.episode import OracleDriver, run_scenario
-from backend.scenarios.greedy_rl import GreedyRLEscape
 from backend.scenarios.pipeline_mode import PipelineDriver
 from backend.scenarios.settings import escape_controller
 from backend.scenarios.types import NavSettings, RunConfig
@@ -54,13 +53,14 @@ def test_both_drivers_build_the_paper_navigator(driver: type) -> None:
     )
     assert nav.config.replan.replan_every == 1 and nav.cache.policy.replan_every == 1
     assert nav.config.plan_window is None and nav.config.frame_budget_ms is None
-    assert not nav.config.safety_filter and isinstance(nav.escape, GreedyRLEscape)
+    assert not nav.config.safety_filter and isinstance(nav.escape, RLEscapeController)
+    assert not nav.escape.collision_filter
     product = RunConfig(Controller.RL)
     assert type(escape_controller(product)) is RLEscapeController
 
 
 def test_greedy_rl_takes_arg_max_q_where_the_filter_refuses() -> None:
-    filtered, greedy = RLEscapeController(), GreedyRLEscape()
+    filtered, greedy = RLEscapeController(), RLEscapeController(collision_filter=False)
     cfg = greedy.config
     m = np.array([500.0, 500.0])
     for angle in np.linspace(0.0, 2 * np.pi, 8, endpoint=False):
