@@ -1,10 +1,10 @@
 """AGP on the paper's six arenas against the exact optimum, plus random property scenes.
 
-Per arena and planner (agp, agp-refined, optimal): median elapsed over ``--runs`` runs
-[ms], path length [px], ratio to the optimum, status and validity (exact segment–circle
-check against every zone).  Then ``--scenes`` random property-distribution scenes count
-exact / repaired / failed / invalid AGP results (agp-refined on the first
-``--refined-scenes``).  Writes CSV, JSON and a PNG panel of the six solutions.
+Per arena and planner (agp, optimal): median elapsed over ``--runs`` runs [ms], path length
+[px], ratio to the optimum, status and validity (exact segment–circle check against every
+zone).  Then ``--scenes`` random property-distribution scenes count exact / repaired / failed
+/ invalid AGP results.  Writes CSV, JSON and a PNG panel of the six solutions (AGP solid, the
+optimum dashed).
 """
 
 from __future__ import annotations
@@ -17,15 +17,12 @@ from pathlib import Path
 from typing import Any
 
 HELP = "AGP vs the exact optimum on the six paper arenas and random scenes"
-PLANNERS = ("agp", "agp-refined", "optimal")
+PLANNERS = ("agp", "optimal")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs", type=int, default=20, help="runs per arena and planner")
     parser.add_argument("--scenes", type=int, default=10_000, help="random property scenes")
-    parser.add_argument(
-        "--refined-scenes", type=int, default=1000, help="of those, for agp-refined"
-    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the random scenes")
     parser.add_argument("--out", default="out/bench-agp", help="output directory")
 
@@ -41,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     _write_rows(rows, out)
     _print_table(rows)
     _panel(plans, out / "arenas.png")
-    counts = _random_counts(args.scenes, args.refined_scenes, args.seed)
+    counts = _random_counts(args.scenes, args.seed)
     (out / "random.json").write_text(json.dumps(counts, indent=1) + "\n")
     _print_counts(counts)
     print(f"wrote {out}/arenas.csv, arenas.json, arenas.png, random.json")
@@ -78,7 +75,7 @@ def _arena_rows(runs: int) -> tuple[list[dict[str, Any]], dict[int, Any]]:
                     "nodes": len(plan.nodes),
                 }
             )
-        plans[count] = (scene, results["agp"][0], results["agp-refined"][0])
+        plans[count] = (scene, results["agp"][0], results["optimal"][0])
     return rows, plans
 
 
@@ -108,28 +105,27 @@ def _panel(plans: dict[int, Any], path: Path) -> None:
     items = [
         (
             scene,
-            refined,
-            f"arena {n}: agp {agp.length:.0f} px (pink), refined {refined.length:.0f} px",
+            agp,
+            f"arena {n}: agp {agp.length:.0f} px, optimum {best.length:.0f} px (pink)",
         )
-        for n, (scene, agp, refined) in plans.items()
+        for n, (scene, agp, best) in plans.items()
     ]
-    plot_panel(items, path, references=[agp for _, agp, _ in plans.values()])
+    plot_panel(items, path, references=[best for _, _, best in plans.values()])
 
 
-def _random_counts(scenes: int, refined_scenes: int, seed: int) -> dict[str, Any]:
+def _random_counts(scenes: int, seed: int) -> dict[str, Any]:
     """Status counts over random property scenes; 'invalid' = ok status but not clear."""
     import numpy as np
 
     from benchmarks.generators import random_problem
     from planners.agp.agp2d import plan_agp
-    from planners.agp.refined import plan_agp_refined
     from planners.exact.optimal import plan_optimal
     from planners.geometry import path_is_valid
 
     rng = np.random.default_rng(seed)
-    counts: dict[str, Counter[str]] = {"agp": Counter(), "agp-refined": Counter()}
+    counts: dict[str, Counter[str]] = {"agp": Counter()}
     repairs: Counter[str] = Counter()
-    for k in range(scenes):
+    for _ in range(scenes):
         problem = random_problem(rng)
         plan = plan_agp(problem)
         _count(counts["agp"], plan, problem, path_is_valid)
@@ -137,8 +133,6 @@ def _random_counts(scenes: int, refined_scenes: int, seed: int) -> dict[str, Any
         if not plan.ok:  # does any path exist at all?
             exists = plan_optimal(problem).ok
             counts["agp"]["failed_but_path_exists" if exists else "failed_no_path_exists"] += 1
-        if k < refined_scenes:
-            _count(counts["agp-refined"], plan_agp_refined(problem), problem, path_is_valid)
     return {
         "scenes": scenes,
         "seed": seed,
@@ -155,6 +149,5 @@ def _count(counter: Counter[str], plan: Any, problem: Any, is_valid: Any) -> Non
 
 def _print_counts(counts: dict[str, Any]) -> None:
     print(f"random property scenes (seed {counts['seed']}):")
-    for name in ("agp", "agp-refined"):
-        print(f"  {name:<12} {json.dumps(counts[name], sort_keys=True)}")
+    print(f"  agp          {json.dumps(counts['agp'], sort_keys=True)}")
     print(f"  agp repairs  {json.dumps(counts['agp_repairs'], sort_keys=True)}")

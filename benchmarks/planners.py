@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 HELP = "AGP vs optimal, WA*, PSO, RRT and OMPL peers on the six paper arenas (Fig. 3)"
-CORE = ("agp", "agp-refined", "optimal", "wastar", "pso", "rrt")
+CORE = ("agp", "optimal", "wastar", "pso", "rrt")
 ROW_KEYS = ("arena", "obstacles", "method", "run", "length", "elapsed_ms", "valid")
 Job = tuple[int, str, int]  # (obstacle count, method, run)
 

@@ -28,7 +28,7 @@ DEFAULT_N = (10, 30, 60, 100, 200, 500, 1000)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n", type=int, nargs="+", default=list(DEFAULT_N), help="zone counts")
     parser.add_argument("--arenas", type=int, default=200, help="generated scenes per n")
-    parser.add_argument("--planners", nargs="+", default=["agp", "agp-refined", "optimal"])
+    parser.add_argument("--planners", nargs="+", default=["agp", "optimal"])
     parser.add_argument("--baseline", default=None, help="also time this commit's AGP")
     parser.add_argument("--seed", type=int, default=0, help="first scene seed")
     parser.add_argument("--out", default="out/bench-scaling.png", help="plot file (PNG/SVG)")

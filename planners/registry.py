@@ -28,7 +28,6 @@ class PlannerOptions:
 PLANNERS: dict[str, str] = {
     "agp": "planners.agp.agp2d",
     "agp3d": "planners.agp.agp3d",
-    "agp-refined": "planners.agp.refined",
     "optimal": "planners.exact.optimal",
     "wastar": "planners.baselines.wastar",
     "pso": "planners.baselines.pso",

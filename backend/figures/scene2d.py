@@ -3,7 +3,7 @@
 Obstacles are grey discs of their physical radius; safety zones are green circles, solid
 for obstacles kept by AGP's pruning (blue centre dots) and dashed for pruned ones; the ideal
 line S→E is dotted orange; nodes are black squares, waypoints a blue line (an optional
-reference plan, e.g. plain AGP under agp-refined, is dashed pink); start red, goal yellow.
+reference plan, e.g. the optimum under AGP, is dashed pink); start red, goal yellow.
 Coordinates are image pixels [px] (y down).
 """
 

@@ -1,1 +1,1 @@
-"""The Analytic Geometry-based Planner: 2D (Algorithm 3), 3D (Algorithm 4) and a refined variant."""
+"""The Analytic Geometry-based Planner: 2D (Algorithm 3) and 3D (Algorithm 4)."""

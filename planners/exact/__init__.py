@@ -1,1 +1,1 @@
-"""Exact references: the tangent visibility graph, the optimal 2D planner and the taut string."""
+"""Exact references: the tangent visibility graph and the optimal 2D planner."""

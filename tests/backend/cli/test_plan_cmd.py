@@ -20,7 +20,7 @@ def write(tmp_path, data, name="scene.json"):
     return str(path)
 
 
-@pytest.mark.parametrize("planner", ["agp", "agp-refined", "optimal"])
+@pytest.mark.parametrize("planner", ["agp", "optimal"])
 def test_plan_prints_the_contract_object(tmp_path, capsys, planner):
     assert main(["plan", write(tmp_path, SCENE), "--planner", planner]) == 0
     out = json.loads(capsys.readouterr().out)

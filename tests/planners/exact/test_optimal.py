@@ -6,7 +6,6 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from planners.agp.agp2d import plan_agp
-from planners.agp.refined import plan_agp_refined
 from planners.exact.optimal import arc_vertices, make, plan_optimal
 from planners.exact.visibility import segments_free
 from planners.geometry import (
@@ -263,6 +262,6 @@ def test_a_circle_touching_both_borders_blocks_a_bounded_corridor():
 @settings(max_examples=60, deadline=None)
 @given(problems(max_circles=40))
 def test_agp_family_and_optimal_stay_in_bounds(problem):
-    for plan in (plan_optimal(problem), plan_agp(problem), plan_agp_refined(problem)):
+    for plan in (plan_optimal(problem), plan_agp(problem)):
         if plan.ok:
             assert stays_in_bounds(plan.waypoints, problem), plan.planner
