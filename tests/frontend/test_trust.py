@@ -188,9 +188,11 @@ def test_phone_shows_estop_status_and_the_latest_frame(server: Server, browser: 
 
 
 def _fake_run(run_id: int) -> dict[str, Any]:
-    return {"id": run_id, "status": "success", "reason": "all targets reached", "started_at": 1.7e9,
-            "ended_at": 1.7e9 + 5, "operator": "op", "software_version": "test", "n_telemetry": 2,
-            "n_frames": 2, "targets": [[1, 2]], "waypoints": [], "params": {"alpha": 6}}  # fmt: skip
+    return {
+        "id": run_id, "status": "success", "reason": "all targets reached", "started_at": 1.7e9,
+        "ended_at": 1.7e9 + 5, "operator": "op", "software_version": "test", "n_telemetry": 2,
+        "n_frames": 2, "targets": [[1, 2]], "waypoints": [], "params": {"alpha": 6},
+    }  # fmt: skip
 
 
 def test_run_detail_ignores_a_late_answer_and_reports_a_failed_csv(
