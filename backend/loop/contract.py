@@ -46,6 +46,28 @@ class LoopParams:
     loop_targets: bool = False
 
 
+@dataclass(frozen=True, slots=True)
+class NavSettings:
+    """The navigator settings of the product loop (``parkour serve``) and of ``parkour sim``,
+    product defaults first, so that what ``parkour sim`` measures is what the operator runs.
+
+    ``replan_every`` [frames] a valid plan may be kept (1 = replan every frame, the paper);
+    ``plan_window`` [px] plans around zones within that distance only (None = every zone, the
+    paper); ``frame_budget_ms`` [ms of thread CPU time] per navigator step (None = unbounded,
+    the paper); ``rl_filter`` the DQN controller's one-step collision filter (off = the
+    paper's greedy policy).  :meth:`paper` is the paper's exact setting.
+    """
+
+    replan_every: int = 10
+    plan_window: float | None = 600.0
+    frame_budget_ms: float | None = 15.0
+    rl_filter: bool = True
+
+    @classmethod
+    def paper(cls) -> NavSettings:
+        return cls(replan_every=1, plan_window=None, frame_budget_ms=None, rl_filter=False)
+
+
 class OperatorError(Exception):
     """An operator request the loop cannot honour, with a reason for the operator.  Only these
     (and :class:`backend.loop.status.ActionRejected`) become 4xx answers; any other exception

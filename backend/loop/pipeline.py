@@ -31,6 +31,7 @@ import numpy as np
 
 from backend.loop.contract import (
     LoopParams,
+    NavSettings,
     PipelineContext,
     SelectionError,
     StepEvent,
@@ -46,6 +47,7 @@ from backend.vision.perceive import Perceiver
 from backend.vision.types import Perception, RobotState, VisionError
 from hardware.protocols import FieldCommand, Frame
 from planners.navigation.navigator import Navigator
+from planners.navigation.replan import ReplanPolicy
 from planners.navigation.types import Mode, NavConfig, NavDecision, NavObservation
 
 _SQRT2 = math.sqrt(2.0)
@@ -98,7 +100,7 @@ class VisionPipeline:
         perception: PerceptionConfig | None = None,
         *,
         robot_speed_px: float | None = None,
-        plan_window: float | None = 600.0,
+        nav: NavSettings | None = None,
         safety_filter: bool = True,
         speed_model: Callable[[float], float] | None = None,
         annotate_width: int | None = 1024,
@@ -111,7 +113,7 @@ class VisionPipeline:
         self.robot_speed_px = robot_speed_px
         self.speed_model = speed_model
         self.annotate_width = annotate_width
-        self.plan_window = plan_window
+        self.nav = nav or NavSettings()
         self.safety_filter = safety_filter
         self.targets: list[tuple[float, float]] = []
         self.waypoints: list[tuple[float, float]] = []
@@ -126,10 +128,13 @@ class VisionPipeline:
             arrival_radius=p.arrival_radius,
             use_global=p.use_global,
             loop_targets=p.loop_targets,
-            plan_window=self.plan_window,
+            plan_window=self.nav.plan_window,
             safety_filter=self.safety_filter,
+            replan=ReplanPolicy(replan_every=self.nav.replan_every),
+            frame_budget_ms=self.nav.frame_budget_ms,
         )
-        nav = Navigator(make_global_planner(p.alpha, p.use_global), make_escape(p.controller), cfg)
+        planner = make_global_planner(p.alpha, p.use_global)
+        nav = Navigator(planner, make_escape(p.controller, rl_filter=self.nav.rl_filter), cfg)
         nav.set_targets(self.targets)
         nav.set_waypoints(self.waypoints)
         return nav

@@ -14,7 +14,6 @@ from dataclasses import replace
 from backend.loop.contract import LoopParams
 from backend.loop.pipeline import VisionPipeline
 from backend.scenarios.registry import ScenarioSpec
-from backend.scenarios.settings import escape_controller, nav_config
 from backend.scenarios.types import DriverStep, RunConfig
 from backend.vision.config import PerceptionConfig, RobotConfig
 from hardware.protocols import Frame
@@ -44,14 +43,9 @@ class PipelineDriver:
             self.params,
             perception,
             robot_speed_px=scene.speeds_px[0],
-            plan_window=cfg.nav.plan_window,
+            nav=cfg.nav,
             safety_filter=cfg.safety_filter,
         )
-        # the pipeline builds its navigator from LoopParams; the run's replanning, budget and
-        # escape settings (e.g. --paper) are applied on top, identically to oracle mode
-        nav = self.pipeline.navigator
-        nav.reconfigure(nav_config(spec, cfg, nav.config))
-        nav.escape = escape_controller(cfg)
         self.index = 0
         self._selected = False
 

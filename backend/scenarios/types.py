@@ -6,32 +6,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
-from backend.loop.contract import AnnotatedImage, Controller
+from backend.loop.contract import AnnotatedImage, Controller, NavSettings
 from hardware.protocols import FieldCommand
 from hardware.sim.world import WorldSnapshot
 
+__all__ = ["Driver", "DriverMode", "DriverStep", "NavSettings", "RunConfig"]
+
 DriverMode = Literal["oracle", "pipeline"]
-
-
-@dataclass(frozen=True, slots=True)
-class NavSettings:
-    """The navigator settings ``parkour sim`` exposes, product defaults first.
-
-    ``replan_every`` [frames] a valid plan may be kept (1 = replan every frame, the paper);
-    ``plan_window`` [px] plans around zones within that distance only (None = every zone, the
-    paper); ``frame_budget_ms`` [ms of thread CPU time] per navigator step (None = unbounded,
-    the paper); ``rl_filter`` the DQN controller's one-step collision filter (off = the
-    paper's greedy policy).  :meth:`paper` is the paper's exact setting.
-    """
-
-    replan_every: int = 10
-    plan_window: float | None = 600.0
-    frame_budget_ms: float | None = 15.0
-    rl_filter: bool = True
-
-    @classmethod
-    def paper(cls) -> NavSettings:
-        return cls(replan_every=1, plan_window=None, frame_budget_ms=None, rl_filter=False)
 
 
 @dataclass(frozen=True, slots=True)
