@@ -102,6 +102,29 @@ def check_param(name: str, value: Any) -> Any:
         raise ValueError(f"{name} = {value!r}: {_message(exc.errors()[0])}") from None
 
 
+def check_space(params: dict[str, Range | Choices]) -> dict[str, Range | Choices]:
+    """Every drawn parameter known, ranges only for numbers, every value valid."""
+    for name, dist in params.items():
+        if isinstance(dist, Range):
+            if name not in NUMERIC:
+                raise ValueError(f"{name} takes choices = [...], not a range")
+            check_param(name, dist.low)
+            check_param(name, dist.high)
+        else:
+            for value in dist.choices:
+                check_param(name, value)
+    return params
+
+
+def check_scenarios(names: list[str]) -> list[str]:
+    from backend.scenarios.registry import SCENARIOS
+
+    for name in names:
+        if name not in SCENARIOS:
+            raise ValueError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}")
+    return names
+
+
 class Seeds(BaseModel):
     model_config = ConfigDict(extra="forbid")
     first: Annotated[int, Field(ge=0)] = 0
@@ -150,19 +173,7 @@ class RandomDraws(BaseModel):
     seed: int = 0
     params: Annotated[dict[str, Range | Choices], Field(min_length=1)]
 
-    @field_validator("params")
-    @classmethod
-    def _known(cls, params: dict[str, Range | Choices]) -> dict[str, Range | Choices]:
-        for name, dist in params.items():
-            if isinstance(dist, Range):
-                if name not in NUMERIC:
-                    raise ValueError(f"{name} takes choices = [...], not a range")
-                check_param(name, dist.low)
-                check_param(name, dist.high)
-            else:
-                for value in dist.choices:
-                    check_param(name, value)
-        return params
+    _known = field_validator("params")(lambda params: check_space(params))
 
     def points(self) -> list[dict[str, Any]]:
         rng = np.random.default_rng(self.seed)
@@ -184,15 +195,7 @@ class SweepSpec(BaseModel):
     grid: dict[str, Annotated[list[Any], Field(min_length=1)]] = {}
     random: RandomDraws | None = None
 
-    @field_validator("scenarios")
-    @classmethod
-    def _scenarios(cls, names: list[str]) -> list[str]:
-        from backend.scenarios.registry import SCENARIOS
-
-        for name in names:
-            if name not in SCENARIOS:
-                raise ValueError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}")
-        return names
+    _scenarios = field_validator("scenarios")(lambda names: check_scenarios(names))
 
     @field_validator("grid")
     @classmethod

@@ -133,3 +133,16 @@ def test_dry_run_counts_the_cells(tmp_path, capsys):
     path = write_spec(tmp_path, GOOD)
     assert main(["sweep", str(path), "--dry-run", "--out", str(tmp_path / "o")]) == 0
     assert "48 configurations × 2 seeds = 96 cells" in capsys.readouterr().out
+
+
+def test_a_bad_tune_spec_exits_2_before_ray_starts(tmp_path, capsys):
+    text = (
+        "name = 't'\ntrials = 4\n"
+        "train = { scenarios = ['maze'], seeds = { count = 2 } }\n"
+        "heldout = { scenarios = ['maze'], seeds = { first = 9, count = 2 } }\n"
+        "[space]\nalpha = { low = 5.0, high = 1.0 }\n"
+    )
+    path = write_spec(tmp_path, text)
+    assert main(["tune", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "space.alpha" in err and "must be below high" in err
