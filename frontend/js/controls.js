@@ -18,18 +18,27 @@ export async function estop(store) {
   store.refresh?.();
 }
 
-async function action(store, path, what) {
+async function action(store, path, what, body = {}) {
+  let ok = true;
   try {
-    await post(path);
+    await post(path, body);
   } catch (err) {
+    ok = false;
     toast(`${what} rejected: ${err.detail || err.message}`);
   }
   store.refresh?.();
+  return ok;
+}
+
+/** Start, with the operator's note (kept in the field if the start is refused). */
+async function start(store) {
+  const note = $("run-note").value.trim();
+  if (await action(store, "/api/runs", "Start", note ? { note } : {})) $("run-note").value = "";
 }
 
 export function bindRunPanel(store) {
   $("estop").addEventListener("click", () => estop(store));
-  $("run-start").addEventListener("click", () => action(store, "/api/runs", "Start"));
+  $("run-start").addEventListener("click", () => start(store));
   $("run-stop").addEventListener("click", () => action(store, "/api/runs/current/stop", "Stop"));
   $("run-pause").addEventListener("click", () => {
     const paused = store.get().server?.state === "paused";
@@ -60,7 +69,7 @@ export function renderRunPanel(s) {
   $("estop-clear").title = s.canControl ? "Clear the latched E-stop" : "Take control to clear the E-stop";
   $("estop").dataset.latched = server.estop ? "true" : "false";
   for (const el of document.querySelectorAll("#params-form input, #params-form select,"
-    + " #targets-clear, #waypoints-clear, #inflate-delta")) {
+    + " #targets-clear, #waypoints-clear, #inflate-delta, #run-note")) {
     el.disabled = !s.canControl;
   }
   renderParams(s);
@@ -154,6 +163,7 @@ export function bindAccess(store) {
   $("token-form").addEventListener("submit", (e) => {
     e.preventDefault();
     setToken($("token-input").value.trim());
+    store.set({ token: getToken() }); // the access panel depends on it (see its keys in main.js)
     toast(getToken() ? "Token saved for this tab" : "Token cleared", "info", 2000);
     store.refresh?.();
   });

@@ -1,16 +1,19 @@
 // Dashboard entry: wires the live stream, the view, modes, panels and the two routes.
 
-import { get, getToken } from "./api.js";
+import { get, getText, getToken } from "./api.js";
 import {
   bindAccess, bindRunPanel, estop, renderAccess, renderRunPanel, showDisplaced, startHeartbeat,
 } from "./controls.js";
-import { esc } from "./dom.js";
+import { parseCsv } from "./csv.js";
+import { ageText, clock, esc } from "./dom.js";
 import { EventLog } from "./eventlog.js";
 import { estopKey, isTextEntry } from "./keys.js";
 import { MODES, Modes } from "./modes.js";
 import { drawOverlay, robotOf } from "./overlay.js";
+import { noteForEvent, noteForLinkLost, noteForRun, Notifier } from "./notify.js";
 import { LivePlots } from "./plots.js";
 import { RunsPage } from "./runs.js";
+import { reachedShown, renderProgress, RunTracker } from "./runstatus.js";
 import { freshness, renderNow, renderStatus } from "./statusbar.js";
 import { createStore } from "./store.js";
 import { LiveView } from "./view.js";
@@ -20,9 +23,9 @@ const $ = (id) => document.getElementById(id);
 const store = createStore({
   mode: "robot", pending: [], conn: "connecting", retryMs: 0, server: null, telemetry: null,
   info: null, lease: null, you: null, canControl: false, streamFps: NaN, latencyMs: NaN,
-  speedUm: NaN, robot: null, inflatePreview: null,
+  speedUm: NaN, robot: null, inflatePreview: null, progress: null,
   // liveness: when each kind of data last arrived [epoch ms], and when the link last opened
-  seen: {}, openedAt: Infinity, linkUp: false, now: Date.now(),
+  seen: {}, openedAt: Infinity, linkUp: false, now: Date.now(), token: getToken(),
 });
 const seen = (source) => (store.get().seen[source] = Date.now());
 
@@ -35,13 +38,31 @@ const view = new LiveView($("live-canvas"), {
     $("inflate-delta").value = store.get().inflatePreview.delta;
     return true;
   },
-  drawOverlay: (ctx, t) => drawOverlay(ctx, t, store.get()),
+  drawOverlay: (ctx, t) => drawOverlay(ctx, t, { ...store.get(), reached: reachedShown(store.get()) }),
   onViewChange: (t) => ($("zoom-label").textContent = `${Math.round(t.zoom * 100)}%`),
 });
 const modes = new Modes(store, view);
 const log = new EventLog($("event-log"));
 const plots = new LivePlots($("live-plots"), $("plot-window"));
 const runs = new RunsPage(store);
+const notifier = new Notifier($("notify-toggle"));
+const tracker = new RunTracker(store, {
+  onJoin: (runId, joined) => joined && backfillPlots(runId),
+  onOutcome: (run) => notifier.show(noteForRun(run)),
+});
+
+/** A viewer who joins mid-run: the run's stored telemetry and events onto the live plots. */
+async function backfillPlots(runId) {
+  try {
+    const [csv, events] = await Promise.all([getText(`/api/runs/${runId}/telemetry.csv`),
+      get(`/api/runs/${runId}/events?limit=2000`)]);
+    const s = store.get();
+    plots.backfill(parseCsv(csv), s.info?.um_per_px ?? s.umPerPx ?? 1);
+    for (const ev of events) plots.mark(ev);
+  } catch {
+    /* the live samples still arrive */
+  }
+}
 
 // -- server state --------------------------------------------------------------------------
 
@@ -57,10 +78,17 @@ function controlAllowed(s) {
 }
 
 function setState(patch) {
+  const wasUp = store.get().linkUp;
   store.set(patch);
   const up = linkUp(store.get());
   store.set({ linkUp: up });
   store.set({ canControl: controlAllowed(store.get()) });
+  if (wasUp && !up) {
+    const last = store.get().seen.msg;
+    notifier.show(noteForLinkLost(Number.isFinite(last)
+      ? `Last data at ${clock(last)} (${ageText(Date.now() - last)} ago).` : ""));
+  }
+  if (patch.server) tracker.onState(store.get().server);
 }
 
 /** A lease change; the operator who held it and lost it to someone else is told who. */
@@ -71,7 +99,8 @@ function setLease(lease, reason) {
     showDisplaced(lease.holder, reason ?? lease.reason);
   }
   seen("lease");
-  setState({ lease: { holder: lease.holder, since: lease.since } });
+  const same = s.lease && s.lease.holder === lease.holder && s.lease.since === lease.since;
+  if (!same) setState({ lease: { holder: lease.holder, since: lease.since } }); // same: no redraw
 }
 
 store.refresh = async () => {
@@ -138,6 +167,7 @@ function onTelemetry(tel) {
   const distanceUm = Number.isFinite(tel.distance) ? tel.distance * um : NaN;
   plots.push(tel, { speedUm, distanceUm, streamFps: s.streamFps });
   store.set({ telemetry: tel, speedUm, robot: r ?? s.server?.robot ?? null });
+  tracker.onTelemetry(tel, speedUm);
   view.dirty = true;
 }
 
@@ -159,6 +189,9 @@ function onJson(msg) {
     setLease(msg); // pushed on connect and on every change
   } else if (msg.op === "event") {
     log.add([msg]);
+    plots.mark(msg);
+    tracker.onEvent(msg);
+    notifier.show(noteForEvent(msg));
     if (msg.kind === "lease_takeover" && msg.reason && !$("lease-notice").hidden) {
       $("lease-notice-reason").textContent = `Reason: ${msg.reason}.`;
     }
@@ -167,7 +200,9 @@ function onJson(msg) {
 
 async function loadEvents() {
   try {
-    log.add(await get(`/api/events?limit=300&after_id=${log.lastId}`));
+    const events = await get(`/api/events?limit=300&after_id=${log.lastId}`);
+    log.add(events);
+    for (const ev of events) plots.mark(ev);
   } catch {
     /* retried on the next connect */
   }
@@ -175,6 +210,7 @@ async function loadEvents() {
 
 const link = connectLive({
   onOpen: () => {
+    tracker.relink();
     setState({ conn: "open", openedAt: Date.now() });
     store.refresh();
     loadEvents();
@@ -190,29 +226,38 @@ setInterval(() => store.get().conn === "open" && store.refresh(), 15000);
 
 // -- rendering -----------------------------------------------------------------------------
 
+// Each panel redraws only when its slice of the state changed (store.renders counts them):
+// a telemetry message redraws "Now", the progress strip and the overlay, not the controls.
+const LIVENESS = ["now", "conn", "retryMs", "openedAt", "linkUp"];
+store.subscribe(renderStatus, { name: "status", keys: [...LIVENESS, "server", "info", "lease", "you"] });
+store.subscribe(renderAccess, { name: "access", keys: ["linkUp", "canControl", "lease", "you", "info", "token"] });
+store.subscribe(renderRunPanel, { name: "runPanel", keys: ["server", "canControl"] });
+store.subscribe(renderNow, { name: "now", keys: ["now", "telemetry", "robot", "speedUm", "info", "umPerPx"] });
+store.subscribe(renderPoints, { name: "points", keys: ["server", "pending", "progress"] });
+store.subscribe(renderProgress, { name: "progress", keys: ["now", "server", "progress", "robot", "info"] });
+store.subscribe(() => (view.dirty = true), { name: "overlay", keys: ["progress"] });
 store.subscribe((s) => {
-  renderStatus(s);
-  renderAccess(s);
-  renderRunPanel(s);
-  renderNow(s);
-  renderPoints(s);
   for (const b of document.querySelectorAll(".toolbar .mode")) {
     b.setAttribute("aria-pressed", String(b.dataset.mode === s.mode));
   }
   $("inflate-ctl").hidden = !(s.mode === "inflate" && s.inflatePreview);
   if (s.inflatePreview) $("inflate-value").textContent = `${s.inflatePreview.delta} px (#${s.inflatePreview.id})`;
-});
+}, { name: "toolbar", keys: ["mode", "inflatePreview"] });
 
 function renderPoints(s) {
-  const fill = (id, pts, pending, prefix) => {
+  const reached = reachedShown(s);
+  const fill = (id, pts, pending, prefix, done) => {
     const at = (x, y) => esc(`${Math.round(x)}, ${Math.round(y)}`);
-    const items = (pts || []).map(([x, y], i) => `<li>${prefix}${i + 1}: ${at(x, y)}</li>`);
+    const items = (pts || []).map(([x, y], i) => (i < done
+      ? `<li data-reached="true">${prefix}${i + 1}: ${at(x, y)} <span class="reached">✓ reached</span></li>`
+      : `<li>${prefix}${i + 1}: ${at(x, y)}</li>`));
     for (const p of pending) items.push(`<li data-pending="true">${at(p.x, p.y)} (pending)</li>`);
     const html = items.join("");
     if ($(id).innerHTML !== html) $(id).innerHTML = html;
   };
-  fill("target-list", s.server?.targets, s.pending.filter((p) => p.kind === "target"), "T");
-  fill("waypoint-list", s.server?.waypoints, s.pending.filter((p) => p.kind === "waypoint"), "W");
+  fill("target-list", s.server?.targets, s.pending.filter((p) => p.kind === "target"), "T", reached.targets);
+  fill("waypoint-list", s.server?.waypoints, s.pending.filter((p) => p.kind === "waypoint"), "W",
+    reached.waypoints);
 }
 
 // -- input ---------------------------------------------------------------------------------
@@ -267,4 +312,4 @@ function route() {
 window.addEventListener("hashchange", route);
 route();
 
-window.parkour = { store, view, link }; // for the console, debugging and the browser tests
+window.parkour = { store, view, link, plots, tracker, notifier }; // for the console, debugging and the browser tests

@@ -1,6 +1,7 @@
 // Client-side markers drawn over the frame (screen space, so they stay crisp at any zoom):
 // robot, numbered targets with their arrival circle γ, waypoints, obstacle safety zones with
-// inflation δ, and pending clicks (dashed) until the server confirms or rejects them.
+// inflation δ, and pending clicks (dashed) until the server confirms or rejects them.  Reached
+// targets and waypoints are filled with a check mark (`s.reached`), the current target is bold.
 
 const COLORS = {
   robot: "#3fb950", target: "#ffb000", waypoint: "#b48cff", inflate: "#ff6b6b",
@@ -39,24 +40,28 @@ function circle(ctx, x, y, r, color, { dash = null, width = 2, fill = null } = {
   ctx.setLineDash([]);
 }
 
-function label(ctx, x, y, text, color) {
+function label(ctx, x, y, text, color, halo = "#000") {
   ctx.font = "bold 13px system-ui, sans-serif";
   ctx.textAlign = "center";
   ctx.textBaseline = "middle";
   ctx.lineWidth = 3;
-  ctx.strokeStyle = "#000";
+  ctx.strokeStyle = halo;
   ctx.strokeText(text, x, y);
   ctx.fillStyle = color;
   ctx.fillText(text, x, y);
 }
 
-function diamond(ctx, x, y, s, color, dash) {
+function diamond(ctx, x, y, s, color, dash, fill = null) {
   ctx.beginPath();
   ctx.moveTo(x, y - s);
   ctx.lineTo(x + s, y);
   ctx.lineTo(x, y + s);
   ctx.lineTo(x - s, y);
   ctx.closePath();
+  if (fill) {
+    ctx.fillStyle = fill;
+    ctx.fill();
+  }
   ctx.setLineDash(dash || []);
   ctx.lineWidth = 2;
   ctx.strokeStyle = color;
@@ -64,19 +69,30 @@ function diamond(ctx, x, y, s, color, dash) {
   ctx.setLineDash([]);
 }
 
-function drawTargets(ctx, t, targets, gamma) {
+/** Targets: reached ones filled with a check mark, the current one with a thick ring. */
+function drawTargets(ctx, t, targets, gamma, reached, active) {
   targets.forEach(([x, y], i) => {
     const [sx, sy] = t.toScreen(x, y);
-    circle(ctx, sx, sy, gamma * t.scale, COLORS.target, { dash: [4, 4], width: 1 });
-    circle(ctx, sx, sy, 11, COLORS.target, { fill: "rgba(0,0,0,.55)" });
-    label(ctx, sx, sy, String(i + 1), COLORS.target);
+    const done = i < reached;
+    const current = active && i === reached;
+    circle(ctx, sx, sy, gamma * t.scale, COLORS.target, { dash: done ? null : [4, 4], width: current ? 2 : 1 });
+    if (done) {
+      circle(ctx, sx, sy, 11, "#000", { fill: COLORS.target, width: 1 });
+      label(ctx, sx, sy, "✓", "#000", "#ffb000");
+      label(ctx, sx + 18, sy - 12, String(i + 1), COLORS.target);
+    } else {
+      circle(ctx, sx, sy, current ? 13 : 11, COLORS.target, { fill: "rgba(0,0,0,.55)", width: current ? 4 : 2 });
+      label(ctx, sx, sy, String(i + 1), COLORS.target);
+    }
   });
 }
 
-function drawWaypoints(ctx, t, waypoints) {
+function drawWaypoints(ctx, t, waypoints, reached) {
   waypoints.forEach(([x, y], i) => {
     const [sx, sy] = t.toScreen(x, y);
-    diamond(ctx, sx, sy, 9, COLORS.waypoint);
+    const done = i < reached;
+    diamond(ctx, sx, sy, 9, COLORS.waypoint, null, done ? COLORS.waypoint : null);
+    if (done) label(ctx, sx, sy, "✓", "#000", COLORS.waypoint);
     label(ctx, sx + 16, sy - 10, `w${i + 1}`, COLORS.waypoint);
   });
 }
@@ -128,8 +144,10 @@ export function drawOverlay(ctx, t, s) {
   const params = server.params || {};
   const R = params.robot_radius ?? 0;
   drawZones(ctx, t, obstaclesOf(s.telemetry), server.inflation || {}, R, s.inflatePreview);
-  drawWaypoints(ctx, t, server.waypoints || []);
-  drawTargets(ctx, t, server.targets || [], params.arrival_radius ?? 0);
+  const reached = s.reached || { targets: 0, waypoints: 0 };
+  drawWaypoints(ctx, t, server.waypoints || [], reached.waypoints);
+  drawTargets(ctx, t, server.targets || [], params.arrival_radius ?? 0, reached.targets,
+    ["running", "paused"].includes(server.state));
   const robot = s.robot;
   if (robot) {
     const [sx, sy] = t.toScreen(robot[0], robot[1]);

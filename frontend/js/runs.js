@@ -10,6 +10,23 @@ import { $, esc } from "./dom.js";
 import { Replay, SPEEDS } from "./replay.js";
 import { toast } from "./toast.js";
 
+const CONTROLLERS = { none: "AGP only", rule: "AGP + rule", rl: "AGP + RL" };
+
+/** Download names: run-7-telemetry.csv, run-7-segment-2.mp4 (segments counted from 1). */
+export const csvName = (runId) => `run-${runId}-telemetry.csv`;
+export function segmentName(runId, seg) {
+  const ext = String(seg.url || "").split(".").pop() || "mp4";
+  return `run-${runId}-segment-${seg.idx + 1}.${ext}`;
+}
+
+/** Runs with `status` ("" = any) whose reason, note, controller or operator contain `text`. */
+export function filterRuns(runs, status, text) {
+  const needle = (text || "").trim().toLowerCase();
+  return runs.filter((r) => (!status || r.status === status) && (!needle
+    || [r.reason, r.note, r.params?.controller, CONTROLLERS[r.params?.controller], r.operator]
+      .some((v) => String(v ?? "").toLowerCase().includes(needle))));
+}
+
 const when = (t) => (t ? new Date(t * 1000).toLocaleString() : "—");
 const fmt = (v, d = 0) => (v === null || v === undefined || !Number.isFinite(v) ? "—" : v.toFixed(d));
 
@@ -19,7 +36,11 @@ export class RunsPage {
     this.charts = [];
     this.replay = null;
     this.loading = null; // AbortController of the run detail being fetched
-    $("runs-refresh").addEventListener("click", () => this.list());
+    this.runs = [];
+    this.selected = null;
+    $("runs-refresh").addEventListener("click", () => this.list(this.selected));
+    $("runs-status").addEventListener("change", () => this.renderList());
+    $("runs-text").addEventListener("input", () => this.renderList());
   }
 
   async show(runId) {
@@ -33,26 +54,40 @@ export class RunsPage {
   }
 
   async list(selected) {
-    let runs;
+    this.selected = selected ?? null;
     try {
-      runs = await get("/api/runs?limit=200");
+      this.runs = await get("/api/runs?limit=200");
     } catch (err) {
       toast(`Runs: ${err.detail}`);
       return;
     }
-    const body = $("runs-table").querySelector("tbody");
-    body.replaceChildren(...runs.map((r) => this.row(r, selected)));
+    this.renderList();
+  }
+
+  renderList() {
+    const shown = filterRuns(this.runs, $("runs-status").value, $("runs-text").value);
+    $("runs-table").querySelector("tbody").replaceChildren(...shown.map((r) => this.row(r, this.selected)));
+    $("runs-count").textContent = shown.length === this.runs.length ? `${shown.length} runs`
+      : `${shown.length} of ${this.runs.length} runs`;
   }
 
   row(r, selected) {
     const tr = document.createElement("tr");
     tr.dataset.runId = r.id;
+    tr.dataset.status = r.status;
     tr.tabIndex = 0;
     tr.setAttribute("aria-selected", String(Number(selected) === r.id));
-    tr.setAttribute("aria-label", `Run ${r.id}, ${r.status}`);
+    tr.setAttribute("aria-label", `Run ${r.id}, ${r.status}${r.reason ? `: ${r.reason}` : ""}`);
     const dur = r.ended_at ? `${(r.ended_at - r.started_at).toFixed(1)} s` : "running";
+    const pts = (r.targets || []).map(([x, y]) => `(${Math.round(x)}, ${Math.round(y)})`).join(" → ");
+    const n = (r.targets || []).length;
+    const wp = (r.waypoints || []).length;
     tr.innerHTML = `<td>${esc(r.id)}</td><td>${esc(when(r.started_at))}</td><td>${esc(dur)}</td>`
-      + `<td class="status-${esc(r.status)}" title="${esc(r.reason)}">${esc(r.status)}</td>`
+      + `<td class="status-${esc(r.status)}">${esc(r.status)}</td>`
+      + `<td class="clip" data-col="reason" title="${esc(r.reason)}">${esc(r.reason ?? "")}</td>`
+      + `<td data-col="controller">${esc(CONTROLLERS[r.params?.controller] ?? r.params?.controller)}</td>`
+      + `<td data-col="targets" title="${esc(pts || "none")}">${esc(n)}${wp ? ` <span class="muted">+${esc(wp)} wp</span>` : ""}</td>`
+      + `<td class="clip" data-col="note" title="${esc(r.note ?? "")}">${esc(r.note ?? "")}</td>`
       + `<td>${esc(r.n_frames)}</td>`;
     const open = () => (location.hash = `#/runs/${r.id}`);
     tr.addEventListener("click", open);
@@ -103,6 +138,10 @@ export class RunsPage {
     this.series();
     this.plot(box.querySelector(".run-plots"));
     this.setupReplay(run.id, archive);
+    $("csv-download").addEventListener("click", (e) => {
+      e.preventDefault();
+      downloadCsv(run.id);
+    });
     box.dataset.shown = String(run.id);
   }
 
@@ -113,7 +152,7 @@ export class RunsPage {
     const evs = events.slice(-200).map((e) => `<li data-severity="${esc(e.severity)}">`
       + `<span class="sev sev-${esc(e.severity)}">${esc(e.severity)}</span>${esc(e.kind)}: ${esc(e.message)}</li>`).join("");
     const segs = video.segments.filter((s) => s.n_frames > 0).map((s) => `<li><a class="download"
-        href="${esc(s.url)}" download>Segment ${esc(s.idx + 1)}</a> frames ${esc(s.first_seq)}–${esc(s.last_seq)}
+        href="${esc(s.url)}" download="${esc(segmentName(run.id, s))}">Segment ${esc(s.idx + 1)}</a> frames ${esc(s.first_seq)}–${esc(s.last_seq)}
         (${esc(s.n_frames)}, ${esc(s.width)}×${esc(s.height)} px, ${esc(s.url.split(".").pop())})</li>`).join("");
     const n = Math.max(0, this.rows.length - 1);
     const noFrames = archive && archive.count ? ""
@@ -122,13 +161,14 @@ export class RunsPage {
       <div class="run-detail-grid">
         <div>
           <dl class="kv"><dt>Exit</dt><dd>${esc(run.status)}: ${esc(run.reason)}</dd>
+            <dt>Note</dt><dd>${esc(run.note ?? "none")}</dd>
             <dt>Started</dt><dd>${esc(when(run.started_at))}</dd><dt>Ended</dt><dd>${esc(when(run.ended_at))}</dd>
             <dt>Operator</dt><dd>${esc(run.operator)}</dd><dt>Software</dt><dd>${esc(run.software_version)}</dd>
             <dt>Frames</dt><dd>${esc(run.n_telemetry)}${archive?.count ? ` telemetry rows, ${archive.count} archived images` : ""}</dd>
             <dt>Targets</dt><dd>${esc(pts(run.targets))}</dd><dt>Waypoints</dt><dd>${esc(pts(run.waypoints) || "none")}</dd>
             ${params}</dl>
           <a class="download" id="csv-download" href="/api/runs/${esc(run.id)}/telemetry.csv"
-             download="run_${esc(run.id)}_telemetry.csv">Download telemetry CSV</a>
+             download="${esc(csvName(run.id))}">Download telemetry CSV</a>
           <h3>Video segments (download)</h3>
           ${segs ? `<ul class="segments" id="video-segments">${segs}</ul>`
             : '<p class="muted">No video segment written (yet).</p>'}
@@ -224,6 +264,27 @@ export class RunsPage {
       this.charts.push(chart);
     }
   }
+}
+
+/**
+ * Save the run's CSV as run-<id>-telemetry.csv: fetched (a failed answer is reported, never
+ * saved) and handed over as a blob, since the server's Content-Disposition name would win over
+ * the link's download attribute.
+ */
+async function downloadCsv(runId) {
+  let text;
+  try {
+    text = await getText(`/api/runs/${runId}/telemetry.csv`);
+  } catch (err) {
+    toast(`CSV download failed: ${err.detail || err.message}`);
+    return;
+  }
+  const url = URL.createObjectURL(new Blob([text], { type: "text/csv" }));
+  const a = Object.assign(document.createElement("a"), { href: url, download: csvName(runId) });
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10000);
 }
 
 function speedAt(rows, i, um) {
