@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from backend.batch.options import add_executor_arguments
 from backend.cli.errors import EXIT_OK, UsageError
 
 
@@ -67,6 +68,7 @@ def register(sub: Any) -> None:
     p.add_argument("--plot", type=Path, help="distance/trajectory plot of every controller")
     p.add_argument("--json", action="store_true", help="print one JSON summary object")
     p.add_argument("--out", type=Path, help="directory for summary.json, runs.csv, traces")
+    add_executor_arguments(p, default_workers=1)
     p.set_defaults(func=run)
 
 
@@ -123,9 +125,11 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
+    from backend.batch.executor import Executor, ExecutorError
+    from backend.batch.options import executor_config
     from backend.loop.contract import Controller
     from backend.loop.controllers import ControllerUnavailable
-    from backend.scenarios.episode import run_scenario
+    from backend.scenarios.episode import SeedJob, run_scenario, run_seed
     from backend.scenarios.report import VideoSink, summarise, write_outputs
     from backend.scenarios.types import RunConfig
 
@@ -138,18 +142,27 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
         nav_settings(args),
     )
     results = []
-    seeds = range(args.seed, args.seed + args.seeds)
-    bar = tqdm(seeds, desc=spec.name, unit="run", disable=args.seeds < 2, file=sys.stderr)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    bar = tqdm(
+        total=len(seeds), desc=spec.name, unit="run", disable=args.seeds < 2, file=sys.stderr
+    )
     try:
-        for seed in bar:
-            sink = VideoSink(args.video) if args.video and seed == args.seed else None
-            results.append(run_scenario(spec, seed, cfg, sink, render=sink is not None))
-            if sink is not None:
+        if args.video:  # the first seed renders its video here, the rest go to the executor
+            sink = VideoSink(args.video)
+            try:
+                results.append(run_scenario(spec, seeds.pop(0), cfg, sink, render=True))
+            finally:
                 sink.close()
-            done = results[-1]
-            bar.set_postfix(reached=done.reached, collisions=done.collisions)
+            bar.update()
+        jobs = [SeedJob(spec.name, seed, cfg) for seed in seeds]
+        with Executor(executor_config(args)) as ex:
+            results += ex.map(run_seed, jobs, on_result=lambda i, r: bar.update())
     except ControllerUnavailable as exc:
         raise UsageError(str(exc)) from exc
+    except ExecutorError as exc:
+        raise UsageError(str(exc)) from exc
+    finally:
+        bar.close()
     summary = summarise(
         results,
         spec.name,

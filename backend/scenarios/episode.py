@@ -137,6 +137,22 @@ class OracleDriver:
         return DriverStep(cmd, str(d.mode), nav.target_index, d.mode is Mode.ARRIVED, stages, image)
 
 
+@dataclass(frozen=True, slots=True)
+class SeedJob:
+    """One seed of a scenario, as a picklable job for the batch executor."""
+
+    scenario: str
+    seed: int
+    cfg: RunConfig
+
+
+def run_seed(job: SeedJob) -> RunResult:
+    """:func:`run_scenario` for one :class:`SeedJob` (no video; runs in any worker)."""
+    from backend.scenarios.registry import get_scenario
+
+    return run_scenario(get_scenario(job.scenario), job.seed, job.cfg)
+
+
 def make_driver(scene: Scene, spec: ScenarioSpec, cfg: RunConfig, render: bool = False) -> Driver:
     """The oracle or pipeline driver for ``cfg.mode``."""
     if cfg.mode == "oracle":

@@ -109,3 +109,22 @@ def test_plot_and_video(tiny_registered: None, tmp_path) -> None:
     code = main(["sim", "tiny", "--max-frames", "8", "--plot", str(png), "--video", str(mp4)])
     assert code == 0
     assert png.stat().st_size > 1000 and mp4.stat().st_size > 1000
+
+
+def test_the_video_seed_and_the_executor_seeds_make_one_ordered_batch(
+    tiny_registered: None, tmp_path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = ["sim", "tiny", "--seed", "4", "--seeds", "3", "--max-frames", "6", "--json"]
+    assert main(args) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert main([*args, "--video", str(tmp_path / "first.mp4")]) == 0
+    with_video = json.loads(capsys.readouterr().out)
+    assert [r["seed"] for r in with_video["per_run"]] == [4, 5, 6]
+    keep = ("seed", "reached", "collisions", "frames")
+    for a, b in zip(plain["per_run"], with_video["per_run"], strict=True):
+        assert set(keep) <= set(a) and {k: a[k] for k in keep} == {k: b[k] for k in keep}
+    assert (tmp_path / "first.mp4").stat().st_size > 1000
+
+
+def test_workers_and_address_conflict_is_a_usage_error(tiny_registered: None) -> None:
+    assert main(["sim", "tiny", "--workers", "1", "--address", "127.0.0.1:1"]) == 2
