@@ -92,7 +92,7 @@ def _setup(problem: Problem, planner_class: str, seed: int) -> tuple[Any, tuple[
         p = np.array([coords(state)])
         return bool(point_clearance(p, centers, radii)[0] >= -CLEARANCE_TOL)
 
-    class ZoneMotionValidator(ob.MotionValidator):
+    class ZoneMotionValidator(ob.MotionValidator):  # type: ignore[misc]  # OMPL is untyped
         def checkMotion(self, s1: Any, s2: Any, *_: Any) -> bool:  # noqa: N802 (OMPL API)
             a, b = np.array([coords(s1)]), np.array([coords(s2)])
             return not bool(segments_blocked(a, b, centers, radii)[0])

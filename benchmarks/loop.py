@@ -65,7 +65,9 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _bench_size(settings: Any, size: tuple[int, int], seconds: float, clients: int) -> dict:
+def _bench_size(
+    settings: Any, size: tuple[int, int], seconds: float, clients: int
+) -> dict[str, Any]:
     import numpy as np
     import uvicorn
 

@@ -9,6 +9,7 @@ its observation stay exactly the paper's, and the runtime MLP applies the same v
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import torch as th
@@ -20,7 +21,7 @@ from models.derived import DERIVED_DIM, EPS, N_ROWS
 class ScaledFlatten(BaseFeaturesExtractor):
     """features = flatten(obs) · scale (a constant buffer, saved with the model)."""
 
-    def __init__(self, observation_space: gym.Space, scale: Sequence[float]) -> None:
+    def __init__(self, observation_space: gym.Space[Any], scale: Sequence[float]) -> None:
         n = int(observation_space.shape[0])  # type: ignore[index]
         super().__init__(observation_space, n)
         if len(scale) != n:
@@ -43,7 +44,7 @@ class DerivedFlatten(ScaledFlatten):
     The torch twin of :func:`models.derived.derive` (same formula, float32).
     """
 
-    def __init__(self, observation_space: gym.Space, scale: Sequence[float]) -> None:
+    def __init__(self, observation_space: gym.Space[Any], scale: Sequence[float]) -> None:
         super().__init__(observation_space, scale)
         self._features_dim = DERIVED_DIM
 
