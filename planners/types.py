@@ -130,13 +130,23 @@ class Planner(Protocol):
     def plan(self, problem: Problem) -> Plan: ...
 
 
+@runtime_checkable
+class TerminationCondition(Protocol):
+    """When a planner must give up (cf. OMPL's ``PlannerTerminationCondition``): planners ask
+    ``expired()`` at their natural checkpoints and answer TIMEOUT once it is True."""
+
+    def expired(self) -> bool: ...
+
+
 @dataclass(frozen=True, slots=True)
 class Deadline:
     """A planner termination condition (cf. OMPL's ``timedPlannerTerminationCondition``):
-    the moment ``at`` [s] on the calling thread's CPU clock (``time.thread_time``), so other
-    processes competing for the cores do not eat the budget."""
+    the moment ``at`` [s] on ``clock``, by default the calling thread's CPU clock
+    (``time.thread_time``), so other processes competing for the cores do not eat the
+    budget.  Tests pass a fake clock."""
 
     at: float
+    clock: Callable[[], float] = field(default=time.thread_time, compare=False, repr=False)
 
     @classmethod
     def after_ms(cls, ms: float, start: float | None = None) -> Deadline:
@@ -144,21 +154,22 @@ class Deadline:
         return cls((time.thread_time() if start is None else start) + ms * 1e-3)
 
     def remaining_ms(self) -> float:
-        return (self.at - time.thread_time()) * 1e3
+        return (self.at - self.clock()) * 1e3
 
     def expired(self) -> bool:
-        return time.thread_time() >= self.at
+        return self.clock() >= self.at
 
 
 @runtime_checkable
 class BudgetedPlanner(Protocol):
-    """A planner that stops at a :class:`Deadline` with status TIMEOUT (the navigator calls
-    ``plan_until`` when a planner has it, else ``plan`` and checks the clock after)."""
+    """A planner that stops when a :class:`TerminationCondition` (usually a
+    :class:`Deadline`) expires, with status TIMEOUT and never a partial path (the navigator
+    calls ``plan_until`` when a planner has it, else ``plan`` and checks the clock after)."""
 
     @property
     def name(self) -> str: ...
 
-    def plan_until(self, problem: Problem, deadline: Deadline) -> Plan: ...
+    def plan_until(self, problem: Problem, deadline: TerminationCondition) -> Plan: ...
 
 
 def failed_plan(name: str, problem: Problem, status: PlanStatus, elapsed_ms: float) -> Plan:

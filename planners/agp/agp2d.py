@@ -19,7 +19,13 @@ so every result is validated against *all* safety zones by exact segment–circl
    with a 4·N budget cost seconds at n = 200 before the optimal repair ran anyway);
    (b) re-plan only the offending stretch of the first construction with
    :func:`planners.exact.optimal.plan_optimal`; (c) the optimal planner for the whole leg;
-3. ``failed``: nothing valid was found; ``start_/goal_in_collision`` for endpoints inside
+3. ``infeasible``: before the optimal repairs (b, c) the separation test
+   (:mod:`planners.separation`) proves that zones cut S from E, so the exact searches that
+   would fail are not run;
+4. ``timeout``: :meth:`AGPPlanner.plan_until`'s termination condition expired (asked at
+   every construction step, before each repair and inside the exact planner); no path is
+   returned, never a partial one;
+5. ``failed``: nothing valid was found; ``start_/goal_in_collision`` for endpoints inside
    a zone (planners.geometry.endpoint_status).
 
 The output is deterministic (no randomness, stable sorts).  AGP 3D plans its slices through
@@ -34,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.agp.construct import Construction, construct, order_all, prune, step_budget
+from planners.exact.optimal import plan_optimal
 from planners.geometry import (
     CLEARANCE_TOL,
     endpoint_status,
@@ -43,19 +50,35 @@ from planners.geometry import (
     segment_clearances,
 )
 from planners.registry import PlannerOptions
+from planners.separation import proves_infeasible
 from planners.sequential import plan_through_via
-from planners.types import FloatArray, Plan, PlanStatus, Problem, failed_plan, stopwatch
+from planners.types import (
+    FloatArray,
+    Plan,
+    PlanStatus,
+    Problem,
+    TerminationCondition,
+    failed_plan,
+    stopwatch,
+)
 
 NAME = "agp"
 
 
-def plan_agp(problem: Problem, *, alpha: float = 6.0, spacing: float = 10.0) -> Plan:
-    """Plan S→(via…)→E with AGP 2D; see the module docstring for statuses."""
+def plan_agp(
+    problem: Problem,
+    *,
+    alpha: float = 6.0,
+    spacing: float = 10.0,
+    until: TerminationCondition | None = None,
+) -> Plan:
+    """Plan S→(via…)→E with AGP 2D; see the module docstring for statuses.  ``until`` stops
+    the planner with TIMEOUT once it expires."""
     if problem.dim != 2:
         raise ValueError("plan_agp is the 2D planner; 3D scenes need AGP 3D")
     if alpha <= 0 or spacing <= 0:
         raise ValueError("alpha and spacing must be positive")
-    return plan_through_via(problem, NAME, lambda leg: _plan_leg(leg, alpha, spacing))
+    return plan_through_via(problem, NAME, lambda leg: _plan_leg(leg, alpha, spacing, until))
 
 
 def kept_obstacles(problem: Problem, alpha: float = 6.0) -> np.ndarray:
@@ -64,20 +87,23 @@ def kept_obstacles(problem: Problem, alpha: float = 6.0) -> np.ndarray:
     return idx
 
 
-def _plan_leg(problem: Problem, alpha: float, spacing: float) -> Plan:
+def _plan_leg(
+    problem: Problem, alpha: float, spacing: float, stop: TerminationCondition | None
+) -> Plan:
     with stopwatch() as elapsed:
         bad = endpoint_status(problem)
         if bad is not None:
             return failed_plan(NAME, problem, bad, elapsed())
-        nodes, path, status, info = _solve(problem, alpha, spacing)
+        nodes, path, status, info = _solve(problem, alpha, spacing, stop=stop)
         if nodes is None:
-            return failed_plan(NAME, problem, PlanStatus.FAILED, elapsed())
+            return failed_plan(NAME, problem, status, elapsed())
         waypoints = insert_waypoints(nodes, spacing) if path is None else path
         length = polyline_length(waypoints)
     return Plan(NAME, status, nodes, waypoints, length, elapsed(), info)
 
 
-#: (nodes or None when failed, waypoints or None for "insert them along the nodes", status, info)
+#: (nodes or None when failed, waypoints or None for "insert them along the nodes", status,
+#: info); the status of a failure is FAILED, INFEASIBLE or TIMEOUT
 Solution = tuple[FloatArray | None, FloatArray | None, PlanStatus, dict[str, float | int | str]]
 
 
@@ -107,25 +133,36 @@ def _solve(
     optimal_repair: bool = True,
     *,
     lean: bool = False,
+    stop: TerminationCondition | None = None,
 ) -> Solution:
     s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
     idx, t = prune(s, e, c, r, alpha)
     info: dict[str, float | int | str] = {"kept": len(idx)}
     if float(np.dot(e - s, e - s)) == 0.0:
         return np.vstack([s, e]), None, PlanStatus.EXACT, info
-    first = construct(s, e, c[idx], r[idx], t, (c, r), problem.bounds)
+    first = construct(s, e, c[idx], r[idx], t, (c, r), problem.bounds, stop=stop)
+    if first.stopped:
+        return None, None, PlanStatus.TIMEOUT, info
     if first.complete if lean else _valid(first, problem):
         info["repair"] = "none"
         return first.nodes, None, PlanStatus.EXACT, info
     idx_all, t_all = order_all(s, e, c)
     steps = step_budget(len(idx))  # the first run's budget: a dead end is not searched twice
-    restored = construct(s, e, c[idx_all], r[idx_all], t_all, (c, r), problem.bounds, steps)
+    restored = construct(
+        s, e, c[idx_all], r[idx_all], t_all, (c, r), problem.bounds, steps, stop=stop
+    )
+    if restored.stopped:
+        return None, None, PlanStatus.TIMEOUT, info
     if restored.complete if lean else _valid(restored, problem):
         info["repair"] = "restore-pruned"
         return restored.nodes, None, PlanStatus.REPAIRED, info
     if not optimal_repair:
         return None, None, PlanStatus.FAILED, info
-    return _repair_with_optimal(problem, first, spacing, info)
+    if stop is not None and stop.expired():
+        return None, None, PlanStatus.TIMEOUT, info
+    if proves_infeasible(problem):  # the exact repairs below would search in vain
+        return None, None, PlanStatus.INFEASIBLE, info
+    return _repair_with_optimal(problem, first, spacing, info, stop)
 
 
 def _valid(result: Construction, problem: Problem) -> bool:
@@ -137,20 +174,23 @@ def _valid(result: Construction, problem: Problem) -> bool:
 
 
 def _repair_with_optimal(
-    problem: Problem, first: Construction, spacing: float, info: dict[str, float | int | str]
+    problem: Problem,
+    first: Construction,
+    spacing: float,
+    info: dict[str, float | int | str],
+    stop: TerminationCondition | None,
 ) -> Solution:
-    """Re-plan the offending stretch with the exact planner, else the whole leg."""
-    try:
-        from planners.exact.optimal import plan_optimal
-    except ImportError:
-        return None, None, PlanStatus.FAILED, info
+    """Re-plan the offending stretch with the exact planner, else the whole leg (the caller
+    has ruled out a separated leg, so the whole-leg search skips the separation test)."""
     stretch = _offending_stretch(first, problem)
     if stretch is not None:
         a, b = stretch
         head = first.nodes[: a + 1]
         tail = first.nodes[b:] if b < len(first.nodes) else problem.goal[None, :]
         sub = Problem(head[-1], tail[0], problem.centers, problem.radii, problem.bounds)
-        mid = plan_optimal(sub, spacing=spacing)
+        mid = plan_optimal(sub, spacing=spacing, until=stop)
+        if mid.status is PlanStatus.TIMEOUT:
+            return None, None, PlanStatus.TIMEOUT, info
         if mid.ok:
             v = np.vstack([head[:-1], mid.nodes, tail[1:]])
             w = np.vstack(
@@ -163,9 +203,10 @@ def _repair_with_optimal(
             if segment_clearances(w, problem.centers, problem.radii).min() >= -CLEARANCE_TOL:
                 info["repair"] = "optimal-stretch"
                 return v, w, PlanStatus.REPAIRED, info
-    whole = plan_optimal(problem, spacing=spacing)
+    whole = plan_optimal(problem, spacing=spacing, until=stop, prove_infeasible=False)
     if not whole.ok:
-        return None, None, PlanStatus.FAILED, info
+        status = PlanStatus.TIMEOUT if whole.status is PlanStatus.TIMEOUT else PlanStatus.FAILED
+        return None, None, status, info
     info["repair"] = "optimal"
     return whole.nodes, whole.waypoints, PlanStatus.REPAIRED, info
 
@@ -196,7 +237,8 @@ def _offending_stretch(first: Construction, problem: Problem) -> tuple[int, int]
 
 @dataclass(frozen=True, slots=True)
 class AGPPlanner:
-    """AGP 2D as a :class:`planners.types.Planner`."""
+    """AGP 2D as a :class:`planners.types.Planner` and a
+    :class:`planners.types.BudgetedPlanner`."""
 
     alpha: float = 6.0
     spacing: float = 10.0
@@ -204,6 +246,9 @@ class AGPPlanner:
 
     def plan(self, problem: Problem) -> Plan:
         return plan_agp(problem, alpha=self.alpha, spacing=self.spacing)
+
+    def plan_until(self, problem: Problem, deadline: TerminationCondition) -> Plan:
+        return plan_agp(problem, alpha=self.alpha, spacing=self.spacing, until=deadline)
 
 
 def make(options: PlannerOptions) -> AGPPlanner:

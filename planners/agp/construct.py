@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planners.agp.scalar import Circles, TangentRays
-from planners.types import FloatArray
+from planners.types import FloatArray, TerminationCondition
 
 _EPS_T = 1e-12
 _MAX_SKIP = 3
@@ -50,10 +50,13 @@ _DEAD_RADIUS = 4.0  # [px] a candidate this close to a dead end on its line is s
 
 @dataclass(frozen=True, slots=True)
 class Construction:
-    """Nodes V of one AGP run and whether the loop reached E (no ``break``)."""
+    """Nodes V of one AGP run, whether the loop reached E (no ``break``), and whether a
+    termination condition stopped it first (``stopped``: the nodes are then the deepest
+    partial chain, never a path)."""
 
     nodes: FloatArray
     complete: bool
+    stopped: bool = False
 
 
 def prune(
@@ -135,10 +138,13 @@ def construct(
     every: tuple[FloatArray, FloatArray],
     bounds: FloatArray | None = None,
     steps: int | None = None,
+    stop: TerminationCondition | None = None,
 ) -> Construction:
     """Algorithm 1's while-loop over retained circles (already sorted by t).
 
-    ``steps`` caps the loop (default :func:`step_budget` of the retained circles).
+    ``steps`` caps the loop (default :func:`step_budget` of the retained circles); ``stop``
+    is asked at every step (advance or backtrack) and ends the loop, ``stopped``, once it
+    has expired.
 
     ``centers, radii, t`` are the retained circles that drive the advancement; ``every``
     holds all safety circles, against which candidates and the finishing test are checked.
@@ -165,6 +171,8 @@ def construct(
     deepest = [s]
     dead_ends: dict[float, list[tuple[float, float]]] = {}  # line t_j → dead nodes on it
     for _ in range(step_budget(len(sc.rl)) if steps is None else steps):
+        if stop is not None and stop.expired():
+            return Construction(np.array(deepest), False, True)
         top = stack[-1]
         if sc.circles.clear_xy(top.v[0], top.v[1], gx, gy):
             return Construction(np.array([f.v for f in stack] + [(gx, gy)]), True)

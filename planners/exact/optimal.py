@@ -15,6 +15,13 @@ graph optimum with true arcs [px] (the polyline exceeds it by ≈ r·Δθ²/12 p
 The workspace ``bounds`` are enforced when S and E lie inside them (the path stays in the
 frame, as AGP's does); otherwise the free space is the unbounded plane.  Deterministic: the
 same input gives bit-identical output.
+
+Statuses: ``exact`` (the optimum), ``start_/goal_in_collision``; ``infeasible`` when the first
+search bound finds nothing and the separation test (:mod:`planners.separation`) proves that
+zones cut S from E (so the graph is not rebuilt at the larger bounds); ``timeout`` when the
+caller's :class:`planners.types.TerminationCondition` expires (asked before each bound's
+graph build and inside it); ``failed`` when no bound gives a valid path (e.g. a pinch
+narrower than the sampled arcs' bulge).
 """
 
 from __future__ import annotations
@@ -40,8 +47,17 @@ from planners.geometry import (
     segments_blocked,
 )
 from planners.registry import PlannerOptions
+from planners.separation import proves_infeasible
 from planners.sequential import plan_through_via
-from planners.types import FloatArray, Plan, PlanStatus, Problem, failed_plan, stopwatch
+from planners.types import (
+    FloatArray,
+    Plan,
+    PlanStatus,
+    Problem,
+    TerminationCondition,
+    failed_plan,
+    stopwatch,
+)
 
 NAME = "optimal"
 #: Largest angular step between arc polygon vertices [rad] (length excess ≈ 2e-4 on arcs).
@@ -101,7 +117,9 @@ def _straight(problem: Problem, spacing: float, elapsed_ms: float) -> Plan:
     return Plan(NAME, PlanStatus.EXACT, nodes, waypoints, length, elapsed_ms, {"optimum": length})
 
 
-def _plan_leg(problem: Problem, spacing: float) -> Plan:
+def _plan_leg(
+    problem: Problem, spacing: float, stop: TerminationCondition | None, prove: bool
+) -> Plan:
     with stopwatch() as elapsed:
         status = endpoint_status(problem)
         if status is not None:
@@ -125,7 +143,14 @@ def _plan_leg(problem: Problem, spacing: float) -> Plan:
             if best is None or best.circles != int(near.sum()):
                 if best is not None and best.optimum > bound:
                     continue  # fewer circles already need a longer path than this bound
-                best = _shortest(problem, centers[near], radii[near], spacing, box)
+                if best is not None and prove:  # a bound found no path: before a rebuild,
+                    prove = False  # rule out (once) that zones cut S from E
+                    if proves_infeasible(problem):
+                        return failed_plan(NAME, problem, PlanStatus.INFEASIBLE, elapsed())
+                found = _shortest(problem, centers[near], radii[near], spacing, box, stop)
+                if found is None:
+                    return failed_plan(NAME, problem, PlanStatus.TIMEOUT, elapsed())
+                best = found
             if best.found is not None and best.optimum <= bound:
                 nodes, waypoints, info = best.found
                 info["ellipse_factor"] = factor
@@ -150,17 +175,23 @@ def _shortest(
     radii: FloatArray,
     spacing: float,
     box: FloatArray | None,
-) -> Candidate:
+    stop: TerminationCondition | None = None,
+) -> Candidate | None:
     """Shortest path among a subset of the circles (focal-ellipse pruning, exact), inside
     ``box`` (:func:`planners.geometry.binding_bounds`) when it is given.
 
     Every S→E path of length ≤ L lies inside the focal ellipse ‖p − S‖ + ‖p − E‖ ≤ L, so
     circles with ‖c − S‖ + ‖c − E‖ − 2r > L cannot touch it: an optimum ≤ L found without
     them is the optimum of the whole scene, and an optimum > L is a lower bound on it.
+    None when ``stop`` expires before the search ends.
     """
+    if stop is not None and stop.expired():
+        return None
     s, e = problem.start, problem.goal
     steps = arc_steps(radii, spacing)
-    graph = build_graph(s, e, centers, radii, steps, box)
+    graph = build_graph(s, e, centers, radii, steps, box, stop)
+    if graph is None:
+        return None
     dist, pred = dijkstra(graph.matrix(), directed=True, indices=0, return_predecessors=True)
     optimum = float(dist[1])
     if not np.isfinite(optimum):
@@ -177,24 +208,49 @@ def _shortest(
     return Candidate(len(radii), optimum, (graph.points[path], waypoints, info))
 
 
-def plan_optimal(problem: Problem, *, spacing: float = 10.0) -> Plan:
-    """Shortest valid path S→(via…)→E with waypoint spacing ≤ ``spacing`` [px]; 2D only."""
+def plan_optimal(
+    problem: Problem,
+    *,
+    spacing: float = 10.0,
+    until: TerminationCondition | None = None,
+    prove_infeasible: bool = True,
+) -> Plan:
+    """Shortest valid path S→(via…)→E with waypoint spacing ≤ ``spacing`` [px]; 2D only.
+
+    ``until`` stops the search (TIMEOUT) at the checkpoints of :func:`_plan_leg` and
+    :func:`planners.exact.visibility.build_graph`.  With ``prove_infeasible`` a leg whose
+    first search bound finds nothing is given the separation test
+    (:mod:`planners.separation`) before the graph is rebuilt: INFEASIBLE when zones cut
+    it off.
+    """
     if problem.dim != 2:
         raise ValueError("the optimal planner supports 2D scenes only")
     if not spacing > 0:
         raise ValueError("waypoint spacing must be positive")
-    return plan_through_via(problem, NAME, lambda leg: _plan_leg(leg, spacing))
+    return plan_through_via(
+        problem, NAME, lambda leg: _plan_leg(leg, spacing, until, prove_infeasible)
+    )
 
 
 @dataclass(slots=True)
 class OptimalPlanner:
-    """:class:`planners.types.Planner` wrapper around :func:`plan_optimal`."""
+    """:class:`planners.types.Planner` and :class:`planners.types.BudgetedPlanner` around
+    :func:`plan_optimal` (``prove_infeasible`` False: the search alone, for tests)."""
 
     spacing: float = 10.0
+    prove_infeasible: bool = True
     name: str = NAME
 
     def plan(self, problem: Problem) -> Plan:
-        return plan_optimal(problem, spacing=self.spacing)
+        return plan_optimal(problem, spacing=self.spacing, prove_infeasible=self.prove_infeasible)
+
+    def plan_until(self, problem: Problem, deadline: TerminationCondition) -> Plan:
+        return plan_optimal(
+            problem,
+            spacing=self.spacing,
+            until=deadline,
+            prove_infeasible=self.prove_infeasible,
+        )
 
 
 def make(options: PlannerOptions) -> OptimalPlanner:

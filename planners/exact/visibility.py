@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
 from planners.geometry import CLEARANCE_TOL
-from planners.types import FloatArray
+from planners.types import FloatArray, TerminationCondition
 
 IntArray = NDArray[np.int64]
 TWO_PI = 2.0 * np.pi
@@ -110,14 +110,24 @@ def segments_free(a: FloatArray, b: FloatArray, c: FloatArray, r: FloatArray) ->
     line; only pairs closer than r + 1 px to that line get the exact segment distance.
     Rows are processed in cache-sized chunks.
     """
+    free = _segments_free_until(a, b, c, r, None)
+    assert free is not None
+    return free
+
+
+def _segments_free_until(
+    a: FloatArray, b: FloatArray, c: FloatArray, r: FloatArray, stop: TerminationCondition | None
+) -> NDArray[np.bool_] | None:
+    """:func:`segments_free`, or None when ``stop`` expires between two chunks."""
     if len(c) == 0 or len(a) == 0:
         return np.ones(len(a), dtype=bool)
     origin = c.mean(axis=0)
     chunk = max(1, _CHUNK_ELEMENTS // len(c))
-    parts = [
-        _chunk_free(a[k : k + chunk], b[k : k + chunk], c, r, origin)
-        for k in range(0, len(a), chunk)
-    ]
+    parts = []
+    for k in range(0, len(a), chunk):
+        if stop is not None and stop.expired():
+            return None
+        parts.append(_chunk_free(a[k : k + chunk], b[k : k + chunk], c, r, origin))
     return np.concatenate(parts)
 
 
@@ -255,8 +265,11 @@ def build_graph(
     radii: FloatArray,
     arc_step: FloatArray,
     bounds: FloatArray | None = None,
-) -> TangentGraph:
-    """Tangent visibility graph for S→E among circles (``radii`` > 0).
+    stop: TerminationCondition | None = None,
+) -> TangentGraph | None:
+    """Tangent visibility graph for S→E among circles (``radii`` > 0); None when ``stop``
+    expires first (it is asked between the build's phases and between chunks of the segment
+    test, so a build overruns a deadline by at most one chunk or phase).
 
     ``arc_step`` (N,) [rad] is the caller's polygon step per circle (:func:`arc_vertices`).
     An arc is kept when no other zone grown by the polygon's bulge touches it, or else when
@@ -284,7 +297,11 @@ def build_graph(
             pa[inside],
             pb[inside],
         )
-    free = segments_free(pa, pb, centers, radii)
+    if stop is not None and stop.expired():
+        return None
+    free = _segments_free_until(pa, pb, centers, radii, stop)
+    if free is None or (stop is not None and stop.expired()):
+        return None
     ca, ta, cb, tb, pa, pb = ca[free], ta[free], cb[free], tb[free], pa[free], pb[free]
     k = len(ca)
     # Node ids: 0 = S, 1 = E, then endpoint a of segment q is 2 + q and b is 2 + k + q.
@@ -298,6 +315,8 @@ def build_graph(
     if bounds is not None:
         ok &= _arcs_in_box(centers, radii, circle[au], angle[au], aspan, bounds)
     au, av, aspan = au[ok], av[ok], aspan[ok]
+    if stop is not None and stop.expired():
+        return None
     seg_len = np.linalg.norm(pb - pa, axis=1)
     return TangentGraph(
         points=points,

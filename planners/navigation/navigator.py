@@ -23,7 +23,7 @@ validation" and Supplementary Algorithm 5):
    :mod:`planners.navigation.replan` allows).  The robot steers at the first plan waypoint beyond
    γ.  If the plan fails, nothing is known to be safe and the navigator HOLDs (field off,
    f = 0).  Before a fresh plan the exact separation test
-   (:mod:`planners.navigation.separation`) answers a blocked lumen INFEASIBLE without a
+   (:mod:`planners.separation`) answers a blocked lumen INFEASIBLE without a
    search.  With ``frame_budget_ms`` a plan that arrives after the frame's deadline is kept
    for the next frame but not acted on: HOLD this frame (a budgeted planner stops at the
    deadline with TIMEOUT and HOLDs too).  Without a planner (``use_global=False``:
@@ -47,7 +47,6 @@ import numpy as np
 
 from planners.escape.types import EscapeController, EscapeDecision
 from planners.navigation.replan import PlanCache
-from planners.navigation.separation import blocked_leg
 from planners.navigation.steering import (
     away_from_deepest,
     bearing,
@@ -58,6 +57,7 @@ from planners.navigation.steering import (
 )
 from planners.navigation.types import Mode, NavConfig, NavDecision, NavObservation
 from planners.navigation.veto import veto
+from planners.separation import blocked_leg
 from planners.types import (
     BudgetedPlanner,
     Deadline,

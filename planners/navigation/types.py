@@ -155,7 +155,7 @@ class NavConfig:
     step: a planner with ``plan_until`` is stopped at the deadline (TIMEOUT), any other plan
     that arrives after it is kept for the next frame but not acted on (HOLD this frame, event
     ``over_budget``; None: no budget, as in the paper); ``infeasibility_test`` runs the exact
-    separation test (:mod:`planners.navigation.separation`) before each fresh plan, so a
+    separation test (:mod:`planners.separation`) before each fresh plan, so a
     blocked lumen is answered INFEASIBLE in about a millisecond instead of an exhaustive search.
     """
 

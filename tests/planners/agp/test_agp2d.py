@@ -83,10 +83,10 @@ def test_endpoint_statuses():
     assert not np.isfinite(plan_agp(p).length)
 
 
-def test_enclosed_goal_fails():
+def test_enclosed_goal_is_infeasible():
     ring = [(500 + 100 * np.cos(a), 500 + 100 * np.sin(a)) for a in np.linspace(0, 2 * np.pi, 13)]
     p = Problem.create((0, 0), (500, 500), ring, [40.0] * 13)
-    assert plan_agp(p).status is PlanStatus.FAILED
+    assert plan_agp(p).status is PlanStatus.INFEASIBLE  # proved before the exact repairs
 
 
 def test_pruned_obstacle_is_still_avoided():

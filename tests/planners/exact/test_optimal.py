@@ -128,8 +128,10 @@ def test_endpoint_statuses_and_no_path():
     ring = np.stack([200 * np.cos(theta), 200 * np.sin(theta)], axis=1)
     trapped = Problem.create([0, 0], [500, 0], ring, np.full(24, 40.0))
     plan = plan_optimal(trapped)
-    assert plan.status is PlanStatus.FAILED
+    assert plan.status is PlanStatus.INFEASIBLE  # the ring is proved closed, no rebuilds
     assert not plan.ok and len(plan.waypoints) == 0
+    searched = plan_optimal(trapped, prove_infeasible=False)  # the search alone finds nothing
+    assert searched.status is PlanStatus.FAILED and len(searched.waypoints) == 0
 
 
 def test_overlapping_wall_is_passed_around_its_ends():

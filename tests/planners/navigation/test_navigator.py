@@ -289,7 +289,8 @@ def test_a_blocked_frame_holds_as_infeasible_without_calling_the_planner() -> No
     searching = Navigator(planner, None, NavConfig(safety_filter=False, infeasibility_test=False))
     searching.set_targets([(900.0, 300.0)])
     d = searching.step(obs((100.0, 300.0), WALL, [40.0] * 10, bounds=(1000.0, 600.0)))
-    assert d.plan is not None and d.plan.status is PlanStatus.FAILED and planner.calls == 1
+    # without the navigator's test, AGP proves it itself (before its exact repairs)
+    assert d.plan is not None and d.plan.status is PlanStatus.INFEASIBLE and planner.calls == 1
 
 
 class SlowPlanner(CountingPlanner):

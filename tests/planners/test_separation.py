@@ -6,11 +6,14 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planners.navigation.separation import blocked_leg, proves_infeasible
+from planners.exact.optimal import OptimalPlanner
+from planners.geometry import CLEARANCE_TOL, path_is_valid
 from planners.registry import make_planner
+from planners.separation import SHRINK, blocked_leg, proves_infeasible
 from planners.types import PlanStatus, Problem
 
 FRAME = (1000.0, 600.0)
+SEARCH_ONLY = OptimalPlanner(prove_infeasible=False)  # the exact search, without this test
 
 
 def column(x: float, ys: list[float], r: float = 40.0) -> tuple[list[tuple[float, float]], list]:
@@ -21,7 +24,9 @@ def test_a_wall_of_zones_from_edge_to_edge_blocks_the_frame() -> None:
     centers, radii = column(500.0, [70.0 * k for k in range(10)])
     blocked = Problem.create((100, 300), (900, 300), centers, radii, bounds=FRAME)
     assert blocked_leg(blocked) == 0
-    assert make_planner("optimal").plan(blocked).status is PlanStatus.FAILED
+    assert SEARCH_ONLY.plan(blocked).status is PlanStatus.FAILED
+    assert make_planner("optimal").plan(blocked).status is PlanStatus.INFEASIBLE
+    assert make_planner("agp").plan(blocked).status is PlanStatus.INFEASIBLE
     # one zone fewer leaves a gap (70 px between neighbours 140 px apart): not blocked
     gap = Problem.create((100, 300), (900, 300), centers[:4] + centers[5:], radii[1:],
                          bounds=FRAME)  # fmt: skip
@@ -76,22 +81,70 @@ def test_zones_that_only_touch_leave_a_passable_gap() -> None:
     assert not proves_infeasible(touching)
 
 
+def test_a_pinch_the_validity_check_accepts_is_never_called_closed() -> None:
+    # neighbours overlap by 1.5 CLEARANCE_TOL: the straight line through the overlap grazes
+    # both zones by 0.75 CLEARANCE_TOL, which every planner's validity check accepts
+    overlap = 1.5 * CLEARANCE_TOL
+    ys = [0.0, 80.0 - overlap, 160.0 - 2 * overlap, 240.0 - 3 * overlap]
+    centers, radii = column(500.0, ys)
+    pinch_y = 40.0 - overlap / 2
+    p = Problem.create((100, pinch_y), (900, pinch_y), centers, radii, bounds=(1000.0, 270.0))
+    assert path_is_valid(np.array([p.start, p.goal]), p)
+    assert blocked_leg(p) is None
+    # a little more overlap (past 2 SHRINK) and the pinch is a wall
+    deeper = 2.5 * SHRINK
+    centers, radii = column(500.0, [0.0, 80.0 - deeper, 160.0 - 2 * deeper, 240.0 - 3 * deeper])
+    closed = Problem.create((100, 40), (900, 40), centers, radii, bounds=(1000.0, 270.0))
+    assert not path_is_valid(np.array([closed.start, closed.goal]), closed)
+    assert blocked_leg(closed) == 0
+
+
+def test_one_zone_across_the_whole_frame_is_a_wall() -> None:
+    # a single zone reaching past the top and the bottom edge (cf. a vessel wall cell)
+    p = Problem.create((100, 300), (900, 300), [(500.0, 300.0)], [320.0], bounds=FRAME)
+    assert blocked_leg(p) == 0
+    assert SEARCH_ONLY.plan(p).status is PlanStatus.FAILED
+    beside = Problem.create((100, 300), (100, 500), [(500.0, 300.0)], [320.0], bounds=FRAME)
+    assert blocked_leg(beside) is None
+
+
 scenes = st.tuples(
     st.integers(0, 2**32 - 1), st.integers(3, 30), st.floats(15.0, 80.0, allow_nan=False)
 )
 
 
-@settings(max_examples=150)
+@settings(max_examples=150, deadline=None)
 @given(scenes)
-def test_infeasible_exactly_when_the_optimal_planner_finds_nothing(scene) -> None:
+def test_infeasible_exactly_when_the_exact_search_finds_nothing(scene) -> None:
     seed, n, r_max = scene
     rng = np.random.default_rng(seed)
     centers = rng.uniform(0.0, 400.0, (n, 2))
     radii = rng.uniform(10.0, r_max, n)
     start, goal = rng.uniform(1.0, 399.0, (2, 2))
     p = Problem.create(start, goal, centers, radii, bounds=(400.0, 400.0))
-    plan = make_planner("optimal").plan(p)
+    plan = SEARCH_ONLY.plan(p)
     if plan.status in (PlanStatus.START_IN_COLLISION, PlanStatus.GOAL_IN_COLLISION):
         assert blocked_leg(p) is None
         return
     assert proves_infeasible(p) == (not plan.ok)
+    checked = make_planner("optimal").plan(p)  # the same answer, with the test inside
+    assert checked.ok == plan.ok
+    assert checked.status is (plan.status if plan.ok else PlanStatus.INFEASIBLE)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(20.0, 80.0), st.floats(0.0, 4.0), st.integers(1, 3))
+def test_a_grazing_path_through_a_wall_is_never_called_infeasible(r, depth, gap) -> None:
+    """A wall of zones whose neighbours overlap by 0–4 CLEARANCE_TOL; the straight path runs
+    through pinch number ``gap``.  Whenever the test says infeasible, that path must be
+    invalid (it grazes both zones by about half the overlap)."""
+    overlap = depth * CLEARANCE_TOL
+    ys = np.arange(0.0, 400.0 + 2 * r, 2 * r - overlap)
+    centers = np.stack([np.full(len(ys), 200.0), ys], axis=1)
+    y = float(ys[gap - 1] + r - overlap / 2)
+    p = Problem.create((50.0, y), (350.0, y), centers, np.full(len(ys), r), bounds=(400.0, 400.0))
+    straight = np.array([p.start, p.goal])
+    if proves_infeasible(p):
+        assert not path_is_valid(straight, p)
+    if depth < 1.9:
+        assert not proves_infeasible(p)
