@@ -16,19 +16,19 @@ validation" and Supplementary Algorithm 5):
 3. *ESCAPE.*  The controller steers (rule-based Case I/II, the DQN policy, anything that
    implements :class:`EscapeController`) until the zone test fails (plus
    ``handback_frames`` of hysteresis); then AGP takes back control.  A controller that
-   holds, or returns no direction, means HOLD.
+   holds, or returns no direction, means HOLD (:mod:`planners.navigation.handoff`).
 4. *GLOBAL.*  The injected planner replans robot → remaining waypoints → current target
    (zones containing one of those points are shrunk, :mod:`planners.navigation.steering`; only
    zones within ``plan_window`` of the robot; last frame's plan is kept while the policy of
    :mod:`planners.navigation.replan` allows).  The robot steers at the first plan waypoint beyond
    γ.  If the plan fails, nothing is known to be safe and the navigator HOLDs (field off,
-   f = 0).  Before a fresh plan the exact separation test
-   (:mod:`planners.separation`) answers a blocked lumen INFEASIBLE without a
-   search.  With ``frame_budget_ms`` a plan that arrives after the frame's deadline is kept
-   for the next frame but not acted on: HOLD this frame (a budgeted planner stops at the
-   deadline with TIMEOUT and HOLDs too).  Without a planner (``use_global=False``:
-   local-only mode; the straight-line baseline when there is no controller either) the robot
-   steers straight at the next waypoint or target.
+   f = 0).  Before a fresh plan the exact separation test (:mod:`planners.separation`)
+   answers a blocked lumen INFEASIBLE without a search (:mod:`.global_plan`).  With
+   ``frame_budget_ms`` a plan that arrives after the frame's deadline is kept for the next
+   frame but not acted on: HOLD this frame (a budgeted planner, AGP 2D or the exact one,
+   stops at the deadline with TIMEOUT and HOLDs too).  Without a planner
+   (``use_global=False``: local-only mode; the straight-line baseline when there is no
+   controller either) the robot steers straight at the next waypoint or target.
 5. *Veto* (``safety_filter``, not in the paper): the chosen heading is checked against a
    constant-velocity forecast and replaced by the closest safe one if it would collide
    within ``filter_horizon`` frames (:mod:`planners.navigation.veto`).
@@ -46,29 +46,13 @@ from dataclasses import replace
 import numpy as np
 
 from planners.escape.types import EscapeController, EscapeDecision
+from planners.navigation.global_plan import frame_plan
+from planners.navigation.handoff import escape_decision, escape_motion, motion_heading
 from planners.navigation.replan import PlanCache
-from planners.navigation.steering import (
-    away_from_deepest,
-    bearing,
-    first_unreached,
-    replanning_problem,
-    steer_point,
-    zone_triggered,
-)
+from planners.navigation.steering import bearing, first_unreached, steer_point
 from planners.navigation.types import Mode, NavConfig, NavDecision, NavObservation
 from planners.navigation.veto import veto
-from planners.separation import blocked_leg
-from planners.types import (
-    BudgetedPlanner,
-    Deadline,
-    FloatArray,
-    Plan,
-    Planner,
-    PlanStatus,
-    Problem,
-    failed_plan,
-    stopwatch,
-)
+from planners.types import Deadline, FloatArray, Plan, Planner, stopwatch
 
 
 def _points(points: Sequence[Sequence[float]] | FloatArray) -> FloatArray:
@@ -219,40 +203,14 @@ class Navigator:
                 events.append(("targets_complete", "every target reached"))
         return tuple(events)
 
-    def _motion_heading(self, obs: NavObservation, target: FloatArray) -> float:
-        """ĥ for the escape controller's arrow tip: the last commanded rolling direction
-        (what the robot does next frame), else the measured velocity, else the target bearing."""
-        if self.heading is not None:
-            return self.heading
-        v = obs.robot_velocity
-        if float(np.hypot(v[0], v[1])) > 1e-9:
-            return float(np.arctan2(v[1], v[0]))
-        return bearing(obs.robot, target)
-
     def _escape_decision(self, obs: NavObservation, target: FloatArray) -> EscapeDecision | None:
-        """The controller's decision when it steers this frame, else None (AGP steers).
-
-        It steers while the zone test holds and for ``handback_frames`` frames after (only
-        while it still reports an active case); then AGP takes back control.
-        """
+        """The controller's decision when it steers this frame (:mod:`.handoff`), else None."""
         if self.escape is None:
             return None
-        heading = self._motion_heading(obs, target)
-        if self.config.wall_zones:
-            obs = obs.with_walls()
-        ahead = obs.predicted(self.config.predict_frames)
-        if zone_triggered(obs, heading) or zone_triggered(ahead, heading):
-            self._handback = self.config.handback_frames
-        elif self.escaping and self._handback > 0:
-            self._handback -= 1
-        else:
-            return None
-        ahead = obs.predicted(self.config.predict_frames)
-        decision = self.escape.step(
-            obs.robot, heading, obs.robot_speed, ahead.centers, ahead.radii, ahead.velocities
+        heading = motion_heading(self.heading, obs, target)
+        decision, self._handback = escape_decision(
+            self.escape, obs, heading, self.config, self.escaping, self._handback
         )
-        if not decision.active and not zone_triggered(obs, heading):
-            return None
         return decision
 
     def _escape_step(
@@ -266,16 +224,10 @@ class Navigator:
         if not self.escaping:
             events += (("escape_enter", "local escape controller took over"),)
         self.escaping = True
-        direction = None if decision.hold else decision.direction
-        if direction is None and not decision.active:  # in a zone, controller has no case
-            direction = away_from_deepest(obs)
-        heading = None if direction is None else float(np.arctan2(direction[1], direction[0]))
+        heading, point = escape_motion(obs, decision)
         if heading is not None:
             self.heading = heading
         mode = Mode.HOLD if heading is None else Mode.ESCAPE
-        point = decision.target
-        if point is None and direction is not None:
-            point = obs.robot + obs.robot_speed * direction
         return NavDecision(
             mode,
             heading,
@@ -356,48 +308,12 @@ class Navigator:
         )
 
     def _replan(self, obs: NavObservation, target: FloatArray) -> Plan:
-        """Last frame's plan if the replanning policy keeps it, else a fresh plan."""
+        """This frame's plan (:mod:`planners.navigation.global_plan`)."""
         assert self.planner is not None
         via = self.remaining_waypoints
-        # each moving zone is planned a frame of its motion larger (at most ReplanPolicy.slack)
-        speed = np.hypot(obs.velocities[:, 0], obs.velocities[:, 1])
-        problem, true_radii = replanning_problem(
-            obs.robot,
-            target,
-            via,
-            obs.centers,
-            obs.radii,
-            obs.bounds,
-            self.config.clamp_margin,
-            self.config.plan_window,
-            np.minimum(speed, self.cache.policy.slack),
-        )
-        # checked against the true zones (shrunk where they contain the robot), so a robot
-        # on a zone boundary does not throw away a valid plan every frame
-        kept = self.cache.reuse(obs.robot, target, len(via), problem.centers, true_radii)
-        if kept is not None:
-            self.last_plan = kept
-            return kept
-        plan = self._fresh_plan(self.planner, problem)
-        if plan.status is PlanStatus.TIMEOUT:
-            self.cache.clear()  # not known to be blocked: try again next frame
-        else:
-            self.cache.store(plan, target.copy(), len(via))
+        plan = frame_plan(self.planner, self.cache, obs, target, via, self.config, self._deadline)
         self.last_plan = plan
         return plan
-
-    def _fresh_plan(self, planner: Planner, problem: Problem) -> Plan:
-        """INFEASIBLE when zones provably separate the robot from a goal, else the planner's
-        answer (stopped at the frame's deadline when it takes one)."""
-        if self.config.infeasibility_test:
-            with stopwatch() as elapsed:
-                leg = blocked_leg(problem)
-            if leg is not None:
-                plan = failed_plan(planner.name, problem, PlanStatus.INFEASIBLE, elapsed())
-                return replace(plan, info={"leg": leg})
-        if self._deadline is not None and isinstance(planner, BudgetedPlanner):
-            return planner.plan_until(problem, self._deadline)
-        return planner.plan(problem)
 
     @staticmethod
     def _dist(obs: NavObservation, target: FloatArray) -> float:

@@ -1,0 +1,86 @@
+"""The GLOBAL stage's plan for one frame: reuse last frame's plan, else a fresh one.
+
+The replanning problem runs robot → remaining operator waypoints → current target around
+the observed zones (:func:`planners.navigation.steering.replanning_problem`: contained points
+shrink their zones, only zones within ``plan_window``, each moving zone grown by its speed up
+to ``ReplanPolicy.slack``).  Last frame's plan is kept while :mod:`planners.navigation.replan`
+allows.  A fresh plan is answered INFEASIBLE without a search when the exact separation test
+(:mod:`planners.separation`) proves the robot cut off from a goal; otherwise the planner runs,
+stopped at the frame's :class:`planners.types.Deadline` when it is a
+:class:`planners.types.BudgetedPlanner` (TIMEOUT).  A TIMEOUT is not stored (the next frame
+tries again); any other answer, a failure included, is kept under the replanning policy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from planners.navigation.replan import PlanCache
+from planners.navigation.steering import replanning_problem
+from planners.navigation.types import NavConfig, NavObservation
+from planners.separation import blocked_leg
+from planners.types import (
+    BudgetedPlanner,
+    Deadline,
+    FloatArray,
+    Plan,
+    Planner,
+    PlanStatus,
+    Problem,
+    failed_plan,
+    stopwatch,
+)
+
+
+def frame_plan(
+    planner: Planner,
+    cache: PlanCache,
+    obs: NavObservation,
+    target: FloatArray,
+    via: FloatArray,
+    config: NavConfig,
+    deadline: Deadline | None,
+) -> Plan:
+    """Last frame's plan if the replanning policy keeps it, else a fresh plan (stored)."""
+    # each moving zone is planned a frame of its motion larger (at most ReplanPolicy.slack)
+    speed = np.hypot(obs.velocities[:, 0], obs.velocities[:, 1])
+    problem, true_radii = replanning_problem(
+        obs.robot,
+        target,
+        via,
+        obs.centers,
+        obs.radii,
+        obs.bounds,
+        config.clamp_margin,
+        config.plan_window,
+        np.minimum(speed, cache.policy.slack),
+    )
+    # checked against the true zones (shrunk where they contain the robot), so a robot
+    # on a zone boundary does not throw away a valid plan every frame
+    kept = cache.reuse(obs.robot, target, len(via), problem.centers, true_radii)
+    if kept is not None:
+        return kept
+    plan = fresh_plan(planner, problem, config.infeasibility_test, deadline)
+    if plan.status is PlanStatus.TIMEOUT:
+        cache.clear()  # not known to be blocked: try again next frame
+    else:
+        cache.store(plan, target.copy(), len(via))
+    return plan
+
+
+def fresh_plan(
+    planner: Planner, problem: Problem, separation: bool, deadline: Deadline | None
+) -> Plan:
+    """INFEASIBLE when zones provably separate the robot from a goal (with ``separation``),
+    else the planner's answer (stopped at ``deadline`` when it takes one)."""
+    if separation:
+        with stopwatch() as elapsed:
+            leg = blocked_leg(problem)
+        if leg is not None:
+            plan = failed_plan(planner.name, problem, PlanStatus.INFEASIBLE, elapsed())
+            return replace(plan, info={"leg": leg})
+    if deadline is not None and isinstance(planner, BudgetedPlanner):
+        return planner.plan_until(problem, deadline)
+    return planner.plan(problem)
