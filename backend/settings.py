@@ -7,14 +7,18 @@ FastAPI reads them through the overridable :func:`get_settings` dependency; test
 from __future__ import annotations
 
 import ipaddress
+import re
 from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, SecretStr
+from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+#: Loopback names, plus Starlette's TestClient host (a dotless name no public DNS can rebind).
+LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "::1", "testserver")
+TOKEN_NAME = re.compile(r"^[A-Za-z0-9_.-]{1,32}$")
 
 
 class Settings(BaseSettings):
@@ -45,6 +49,20 @@ class Settings(BaseSettings):
     ws_max_message_bytes: int = Field(default=4096, ge=256)
     max_request_bytes: int = Field(default=65536, ge=1024)
     cors_origins: list[str] = Field(default_factory=list)
+    allowed_hosts: list[str] = Field(
+        default_factory=lambda: list(LOOPBACK_HOSTS),
+        description='Host names the service answers (DNS-rebinding guard); "*" = any',
+    )
+    tokens: SecretStr | None = Field(
+        default=None, description="named operator tokens: name=token pairs, comma-separated"
+    )
+    ws_max_clients: int = Field(default=64, ge=1, le=10_000)
+    ws_messages_per_s: float = Field(default=5.0, gt=0, description="per /ws client [Hz]")
+    ws_message_burst: int = Field(default=20, ge=1, description="messages [n]")
+    lease_ttl_s: float = Field(
+        default=10.0, gt=0, le=3600, description="a silent holder loses the lease; run pauses"
+    )
+    auth_failures_per_min: float = Field(default=10.0, gt=0, description="per client address")
 
     lost_robot_frames: int = Field(default=25, ge=1, le=10000)
     camera_timeout_s: float = Field(default=1.0, gt=0, le=60)
@@ -91,6 +109,53 @@ class Settings(BaseSettings):
     def token_value(self) -> str | None:
         return self.token.get_secret_value() if self.token else None
 
+    @property
+    def named_tokens(self) -> dict[str, str]:
+        """``PARKOUR_TOKENS`` as {token: name}: the name is the holder's identity."""
+        return _parse_tokens(self.tokens.get_secret_value()) if self.tokens else {}
+
+    @property
+    def auth_required(self) -> bool:
+        return self.token_value is not None or bool(self.named_tokens)
+
+    @field_validator("token")
+    @classmethod
+    def _token_not_blank(cls, token: SecretStr | None) -> SecretStr | None:
+        if token is not None and _blank(token.get_secret_value()):
+            raise ValueError(TOKEN_BLANK.format("PARKOUR_TOKEN"))
+        return token
+
+    @field_validator("tokens")
+    @classmethod
+    def _tokens_parse(cls, tokens: SecretStr | None) -> SecretStr | None:
+        if tokens is not None:
+            _parse_tokens(tokens.get_secret_value())
+        return tokens
+
+
+TOKEN_BLANK = "{} is blank or has surrounding whitespace: nobody could send it"
+
+
+def _blank(token: str) -> bool:
+    return not token.strip() or token != token.strip()
+
+
+def _parse_tokens(text: str) -> dict[str, str]:
+    """``alice=tok1,bob=tok2`` → {token: name}; names are 1-32 of [A-Za-z0-9_.-], unique."""
+    by_token: dict[str, str] = {}
+    for pair in filter(None, (p.strip() for p in text.split(","))):
+        name, sep, token = pair.partition("=")
+        if not sep or not TOKEN_NAME.match(name):
+            raise ValueError("PARKOUR_TOKENS must be name=token pairs (names: [A-Za-z0-9_.-])")
+        if _blank(token):
+            raise ValueError(TOKEN_BLANK.format(f"PARKOUR_TOKENS entry {name!r}"))
+        if token in by_token or name in by_token.values():
+            raise ValueError(f"PARKOUR_TOKENS repeats a name or a token ({name!r})")
+        by_token[token] = name
+    if not by_token:
+        raise ValueError("PARKOUR_TOKENS is set but names no token")
+    return by_token
+
 
 class BindRefused(ValueError):
     """Binding a non-loopback interface without a configured token."""
@@ -108,7 +173,7 @@ def is_loopback(host: str) -> bool:
 
 def check_bind(settings: Settings) -> None:
     """Refuse to listen beyond loopback unless a bearer token protects the control endpoints."""
-    if not is_loopback(settings.host) and not settings.token_value:
+    if not is_loopback(settings.host) and not settings.auth_required:
         raise BindRefused(
             f"refusing to bind {settings.host}: set PARKOUR_TOKEN to serve other interfaces"
         )

@@ -32,13 +32,19 @@ def run(args: argparse.Namespace) -> int:
     try:
         settings = Settings(**{k: v for k, v in given.items() if v is not None})
         check_bind(settings)
-    except (ValidationError, BindRefused) as exc:
-        raise UsageError(str(exc).splitlines()[0]) from exc
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"]) or "settings"
+        raise UsageError(f"invalid setting {where}: {first['msg']}") from exc
+    except BindRefused as exc:
+        raise UsageError(str(exc)) from exc
+    check_data_dir(settings.data_dir)
     if settings.rig != "sim" and not Path(settings.rig).is_file():
         raise UsageError(f"rig config {settings.rig} not found (use --rig sim)")
 
     from backend.rig import build_rig, load_factory
     from backend.service import create_app
+    from backend.service.ws import AbortableWebSockets
     from hardware.protocols import DeviceFault
 
     try:
@@ -58,7 +64,21 @@ def run(args: argparse.Namespace) -> int:
         port=settings.port,
         ws_max_size=settings.ws_max_message_bytes,
         ws_per_message_deflate=False,  # deflating JPEG frames per client costs ms, saves nothing
+        ws=AbortableWebSockets,  # a client that stops reading is reset, not left open
         timeout_graceful_shutdown=3,
         log_level="info",
     )
     return 0
+
+
+def check_data_dir(data_dir: Path) -> None:
+    """The data dir must exist (or be creatable) and take a file: else one line, exit 2."""
+    import tempfile
+
+    try:
+        data_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=data_dir):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise UsageError(f"data dir {data_dir} is not writable: {reason}") from exc

@@ -11,24 +11,30 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.openapi.docs import get_swagger_ui_html
-from fastapi.responses import HTMLResponse
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.loop.runner import Runner, RunnerConfig
+from backend.loop.status import RunState
 from backend.messages import EventKind, Severity
 from backend.recording.store import Store
 from backend.rig import Rig, build_rig, software_version
 from backend.service import routes_control, routes_runs, ws
 from backend.service.broadcast import Broadcaster
 from backend.service.core import Service
-from backend.service.lease import ControlLease
-from backend.service.limits import BodySizeLimit, OriginGuard
+from backend.service.lease import ControlLease, LeaseWatchdog
+from backend.service.limits import BodySizeLimit, FailureThrottle, HostOriginGuard
 from backend.service.live import LiveHub
 from backend.settings import Settings, get_settings
 
@@ -49,9 +55,12 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         service = _start(settings, rig, asyncio.get_running_loop())
         app.state.service = service
+        watchdog = LeaseWatchdog(service.lease, lambda who, s: _lease_expired(service, who, s))
+        watchdog.start()
         try:
             yield
         finally:
+            watchdog.close()
             _stop(service)
 
     app = FastAPI(
@@ -63,12 +72,14 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
         redoc_url=None,
     )
     app.dependency_overrides[get_settings] = lambda: settings
+    app.state.auth_throttle = FailureThrottle(settings.auth_failures_per_min)
+    _add_error_handlers(app)
     app.include_router(routes_control.router)
     app.include_router(routes_runs.router)
     app.include_router(ws.router)
     _add_docs(app)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
-    app.add_middleware(OriginGuard, allowed=settings.cors_origins)
+    app.add_middleware(HostOriginGuard, hosts=settings.allowed_hosts, origins=settings.cors_origins)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,
@@ -76,9 +87,62 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
             allow_methods=["GET", "POST", "PUT", "DELETE"],
             allow_headers=["Authorization", "Content-Type", "X-Client-Id"],
         )
-    if (settings.frontend_dir / "index.html").is_file():
-        app.mount("/", StaticFiles(directory=settings.frontend_dir, html=True), name="frontend")
+    _mount_frontend(app, settings.frontend_dir)
     return app
+
+
+#: What the dashboard is made of; the rest of ``frontend/`` (package.json, build.sh,
+#: node_modules/, README) is never served.
+FRONTEND_DIRS = ("css", "js", "vendor")
+
+
+def _mount_frontend(app: FastAPI, root: Path) -> None:
+    index = root / "index.html"
+    if not index.is_file():
+        return
+
+    @app.get("/", include_in_schema=False)
+    @app.get("/index.html", include_in_schema=False)
+    async def dashboard() -> FileResponse:
+        return FileResponse(index, media_type="text/html")
+
+    for name in FRONTEND_DIRS:
+        if (root / name).is_dir():
+            app.mount(f"/{name}", StaticFiles(directory=root / name), name=f"frontend-{name}")
+
+
+def _add_error_handlers(app: FastAPI) -> None:
+    """Every 4xx body is plain JSON: the echoed input of a 422 is made JSON-safe (NaN,
+    Infinity, lone surrogates become text), and an integer too large for SQLite is a 422."""
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
+        return JSONResponse({"detail": _json_safe(list(exc.errors()))}, status_code=422)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(request: Request, exc: StarletteHTTPException) -> Response:
+        if exc.status_code in (204, 304):
+            return Response(status_code=exc.status_code, headers=exc.headers)
+        body = {"detail": _json_safe(exc.detail)}
+        return JSONResponse(body, status_code=exc.status_code, headers=exc.headers)
+
+    @app.exception_handler(OverflowError)
+    async def overflow(request: Request, exc: OverflowError) -> JSONResponse:
+        return JSONResponse({"detail": f"a number is out of range: {exc}"}, status_code=422)
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    if isinstance(value, str):
+        return value.encode("utf-8", "backslashreplace").decode("utf-8")
+    if isinstance(value, dict):
+        return {str(_json_safe(k)): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    if value is None or isinstance(value, bool | int | float):
+        return value
+    return _json_safe(str(value))
 
 
 def _add_docs(app: FastAPI) -> None:
@@ -115,9 +179,22 @@ def _start(settings: Settings, rig: Rig | None, loop: asyncio.AbstractEventLoop)
     runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)
     runner.start()
     runner.event(EventKind.STARTUP, Severity.INFO, f"service started on rig {rig.name}")
-    lease = ControlLease()
+    lease = ControlLease(settings.lease_ttl_s)
     lease.watch(hub.on_lease)  # lease changes reach every WebSocket client at once
     return Service(settings, rig, store, runner, hub, broadcaster, lease)
+
+
+def _lease_expired(service: Service, holder: str, silent_s: float) -> None:
+    """A silent holder lost the lease: a running run pauses (coils at zero), and says why."""
+    runner = service.runner
+    running = runner.status.state == RunState.RUNNING
+    if running:
+        runner.pause()  # zeroes the coils between cycles on the worker thread
+    run_id = runner.status.run_id
+    what = f"run {run_id} paused, coils at zero" if running else "no run was active"
+    reason = f"no heartbeat for {silent_s:.1f} s (lease TTL {service.lease.ttl_s:g} s): {what}"
+    service.log_control(holder, "lease_expired", reason=reason, run=run_id if running else None)
+    log.warning("control lease of %s expired: %s", holder, reason)
 
 
 def _stop(service: Service) -> None:

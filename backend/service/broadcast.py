@@ -131,6 +131,17 @@ class Broadcaster:
         self.loop = loop
         self.send_timeout = send_timeout
         self.clients: set[ClientMailbox] = set()
+        self.connections = 0  # admitted, from before the handshake to the end
+
+    def admit(self, cap: int) -> bool:
+        """Count one more connection unless ``cap`` are open (call :meth:`leave` after)."""
+        if self.connections >= cap:
+            return False
+        self.connections += 1
+        return True
+
+    def leave(self) -> None:
+        self.connections -= 1
 
     def _call(self, fn: Callable[..., None], *args: Any) -> None:
         with contextlib.suppress(RuntimeError):  # loop already closed at shutdown

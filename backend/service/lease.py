@@ -1,17 +1,25 @@
 """The single control lease: one operator controls at a time; a takeover is explicit.
 
+The lease has a TTL: every request the holder makes with control (and ``POST /api/lease``, the
+heartbeat) renews it.  :class:`LeaseWatchdog`, a thread of its own so a busy event loop cannot
+delay it, expires a holder silent for ``ttl_s`` and calls ``on_expire(holder, silent_s)`` (the
+app pauses a running run there, coils at zero, and logs why).
+
 Watchers (e.g. :meth:`backend.service.live.LiveHub.on_lease`, which pushes ``op: lease`` to every
-browser) are called after each change (taken, released, taken over), outside the lock.
+browser) are called after each change (taken, released, taken over, expired), outside the lock.
 """
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+log = logging.getLogger(__name__)
 LeaseWatcher = Callable[[str | None, float | None], None]  # (holder, since [epoch s])
+ExpiryHandler = Callable[[str, float], None]  # (expired holder, silent for [s])
 
 
 @dataclass(frozen=True, slots=True)
@@ -27,9 +35,12 @@ class LeaseHeld(Exception):
 class ControlLease:
     """Thread-safe holder of the lease; callers log every change."""
 
-    def __init__(self) -> None:
+    def __init__(self, ttl_s: float = 10.0, clock: Callable[[], float] = time.monotonic) -> None:
+        self.ttl_s = ttl_s
+        self._clock = clock
         self._lock = threading.Lock()
         self._state = LeaseState(None, None)
+        self._seen = 0.0  # monotonic [s] of the holder's last heartbeat
         self._watchers: list[LeaseWatcher] = []
 
     @property
@@ -45,8 +56,22 @@ class ControlLease:
     def holds(self, client: str) -> bool:
         return self._state.holder == client
 
+    def touch(self, client: str) -> bool:
+        """Heartbeat: renew the TTL if ``client`` holds the lease."""
+        with self._lock:
+            if self._state.holder != client:
+                return False
+            self._seen = self._clock()
+            return True
+
+    def expires_in(self) -> float | None:
+        """Seconds until a silent holder loses the lease (None when free)."""
+        if self._state.holder is None:
+            return None
+        return max(0.0, self._seen + self.ttl_s - self._clock())
+
     def acquire(self, client: str, takeover: bool = False) -> str | None:
-        """Take the lease; returns the previous holder when this was a takeover."""
+        """Take (or renew) the lease; returns the previous holder when this was a takeover."""
         with self._lock:
             previous = self._state.holder
             if previous not in (None, client) and not takeover:
@@ -54,6 +79,7 @@ class ControlLease:
             changed = previous != client
             if changed:
                 self._state = LeaseState(client, time.time())
+            self._seen = self._clock()
         if changed:
             self._notify()
         return previous if previous not in (None, client) else None
@@ -66,7 +92,45 @@ class ControlLease:
         self._notify()
         return True
 
+    def expire(self) -> tuple[str, float] | None:
+        """Free the lease if its holder has been silent for ``ttl_s``: (holder, silent [s])."""
+        with self._lock:
+            holder, silent = self._state.holder, self._clock() - self._seen
+            if holder is None or silent < self.ttl_s:
+                return None
+            self._state = LeaseState(None, None)
+        self._notify()
+        return holder, silent
+
     def _notify(self) -> None:
         state = self._state
         for watcher in list(self._watchers):
             watcher(state.holder, state.since)
+
+
+class LeaseWatchdog:
+    """Checks the lease a few times per TTL on its own thread and expires a silent holder."""
+
+    def __init__(self, lease: ControlLease, on_expire: ExpiryHandler) -> None:
+        self.lease = lease
+        self.on_expire = on_expire
+        self.period_s = min(0.5, lease.ttl_s / 4)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._work, name="lease-watchdog", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+    def _work(self) -> None:
+        while not self._stop.wait(self.period_s):
+            expired = self.lease.expire()
+            if expired is None:
+                continue
+            try:
+                self.on_expire(*expired)
+            except Exception:  # the watchdog must outlive a failing handler
+                log.exception("lease expiry of %s not fully handled", expired[0])

@@ -20,9 +20,11 @@ from backend.service.schemas import (
     LeaseIn,
     OrderIn,
     ParamsIn,
+    PathId,
     PointAdd,
     PointIn,
     PointsIn,
+    QueryOffset,
 )
 
 log = logging.getLogger(__name__)
@@ -51,7 +53,7 @@ def get_state(service: ServiceDep, client: ClientDep) -> dict[str, Any]:
 def recent_events(
     service: ServiceDep,
     limit: Annotated[int, Query(ge=1, le=10_000)] = 200,
-    after_id: Annotated[int, Query(ge=0)] = 0,
+    after_id: QueryOffset = 0,
 ) -> list[Event]:
     """The event log across runs (newest ``limit``, oldest first); poll with ``after_id``."""
     return service.store.recent_events(limit, after_id)
@@ -59,12 +61,22 @@ def recent_events(
 
 @router.get("/lease")
 def get_lease(service: ServiceDep) -> dict[str, Any]:
+    """The holder, since when [epoch s], and how long a silent holder keeps it [s]."""
     lease = service.lease.state
-    return {"holder": lease.holder, "since": lease.since}
+    return {
+        "holder": lease.holder,
+        "since": lease.since,
+        "ttl_s": service.lease.ttl_s,
+        "expires_in_s": service.lease.expires_in(),
+    }
 
 
 @router.post("/lease")
 def acquire_lease(body: LeaseIn, service: ServiceDep, client: AuthedDep) -> dict[str, Any]:
+    """Take the lease, or renew it: the holder's heartbeat (every few seconds; a holder silent
+    for ``ttl_s`` loses it, and a running run pauses with the coils at zero)."""
+    if service.lease.touch(client) and not body.takeover:
+        return get_lease(service)  # a heartbeat: no event
     try:
         previous = service.lease.acquire(client, body.takeover)
     except LeaseHeld as exc:
@@ -124,7 +136,7 @@ def _point_routes(name: str) -> None:
         )
 
     @router.delete(f"/{name}/{{index}}", name=f"remove_{name}")
-    async def remove(index: int, service: ServiceDep, client: ControlDep) -> Any:
+    async def remove(index: PathId, service: ServiceDep, client: ControlDep) -> Any:
         def fn(pts: list[Point]) -> list[Point]:
             if not 0 <= index < len(pts):
                 raise InvalidEdit(f"no {name[:-1]} {index}: there are {len(pts)}")
@@ -153,7 +165,7 @@ _point_routes("waypoints")
 
 @router.put("/obstacles/{obstacle_id}/inflation")
 async def set_inflation(
-    obstacle_id: int, body: InflationIn, service: ServiceDep, client: ControlDep
+    obstacle_id: PathId, body: InflationIn, service: ServiceDep, client: ControlDep
 ) -> dict[str, Any]:
     service.log_control(client, "set_inflation", obstacle=obstacle_id, delta=body.delta)
     with http_errors():

@@ -1,16 +1,39 @@
-"""Request bodies with bounds: out-of-range values get a 422 naming the field and the bound."""
+"""Request bodies with bounds: out-of-range values get a 422 naming the field and the bound.
+
+No float field takes NaN or ±Infinity (``1e309`` parses as Infinity), every integer is bounded
+(ids and indices fit SQLite's signed 64 bits), and no string holds a lone surrogate (it could
+be neither stored nor sent back as UTF-8).
+"""
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+from typing import Annotated
+
+from fastapi import Path, Query
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 from backend.loop.contract import Controller
 
+INT64_MAX = 2**63 - 1
 COORD = Field(ge=0.0, le=100_000.0, description="image coordinate [px]")
+#: Path and query integers (ids, offsets, indices): ``0 ≤ n < 2**63``.
+PathId = Annotated[int, Path(ge=0, le=INT64_MAX)]
+QueryOffset = Annotated[int, Query(ge=0, le=INT64_MAX)]
+
+
+def no_surrogates(text: str) -> str:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise ValueError("text must be valid Unicode (no lone surrogates)") from exc
+    return text
+
+
+Text = Annotated[str, AfterValidator(no_surrogates)]
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class PointIn(Strict):
@@ -19,7 +42,9 @@ class PointIn(Strict):
 
 
 class PointAdd(PointIn):
-    index: int | None = Field(default=None, ge=0, description="insert position (default: append)")
+    index: int | None = Field(
+        default=None, ge=0, le=INT64_MAX, description="insert position (default: append)"
+    )
 
 
 class PointsIn(Strict):
@@ -27,7 +52,9 @@ class PointsIn(Strict):
 
 
 class OrderIn(Strict):
-    order: list[int] = Field(max_length=256, description="a permutation of the current indices")
+    order: list[Annotated[int, Field(ge=0, le=INT64_MAX)]] = Field(
+        max_length=256, description="a permutation of the current indices"
+    )
 
 
 class InflationIn(Strict):
@@ -39,7 +66,7 @@ class LeaseIn(Strict):
 
 
 class RunIn(Strict):
-    note: str | None = Field(default=None, max_length=500)
+    note: Text | None = Field(default=None, max_length=500)
 
 
 class ParamsIn(Strict):
