@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
-from backend.vision.synthetic import Ellipse, Renderer, Scene, Wall
+from backend.vision.synthetic import Ellipse, Renderer, Scene, Truth, Wall
 
 
 def still_scene(seed: int = 3) -> Scene:
@@ -24,7 +25,7 @@ def still_scene(seed: int = 3) -> Scene:
 
 
 @pytest.fixture
-def still() -> tuple[Scene, np.ndarray, object]:
+def still() -> tuple[Scene, NDArray[np.uint8], Truth]:
     scene = still_scene()
     image, truth = Renderer(scene).frame(0)
     return scene, image, truth

@@ -1,14 +1,17 @@
 import numpy as np
+from numpy.typing import NDArray
 
 from backend.vision import Overlay, Perceiver, RobotState, annotate
 from backend.vision.annotate import GREEN, YELLOW, hud_lines
 from hardware.protocols import Frame
 
 
-def _has_colour(image, colour, region):
+def _has_colour(
+    image: NDArray[np.uint8], colour: tuple[int, int, int], region: tuple[int, int, int, int]
+) -> bool:
     x0, y0, x1, y1 = region
     patch = image[y0:y1, x0:x1].astype(int)
-    return (np.abs(patch - np.array(colour)).sum(axis=2) < 60).any()
+    return bool((np.abs(patch - np.array(colour)).sum(axis=2) < 60).any())
 
 
 def test_annotation_draws_on_a_copy(still):

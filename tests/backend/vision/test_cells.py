@@ -4,22 +4,31 @@ import cv2
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.typing import NDArray
 
-from backend.vision import CellConfig, Perceiver, PerceptionConfig, RobotConfig
+from backend.vision import (
+    CellConfig,
+    Obstacle,
+    Perceiver,
+    Perception,
+    PerceptionConfig,
+    RobotConfig,
+    SegmentConfig,
+)
 from backend.vision.cells import discretise, select_for_cells
-from backend.vision.segment import Segmentation, SegmentConfig, find_blobs
+from backend.vision.segment import Segmentation, find_blobs
 from hardware.protocols import Frame
 
 G = 16
 
 
-def _squares(centres, g):
+def _squares(centres: NDArray[np.float64], g: int) -> tuple[NDArray[np.int_], NDArray[np.int_]]:
     """Integer pixel ranges [x0, x1) × [y0, y1) of cells of side g centred at ``centres``."""
     lo = np.round(centres - (g - 1) / 2.0).astype(int)
     return lo, lo + g
 
 
-def _wall(out):
+def _wall(out: Perception) -> Obstacle:
     walls = [ob for ob in out.obstacles if ob.touches_border and ob.bbox[2] > 600]
     assert len(walls) == 1
     return walls[0]
@@ -93,7 +102,7 @@ def test_cells_cover_the_boundary_and_each_touches_the_blob(points, g):
     big = max(contours, key=cv2.contourArea)
     blob = np.zeros_like(mask)
     cv2.drawContours(blob, [big], -1, 1, cv2.FILLED)
-    cells = discretise(big, 1, CellConfig(g=g))
+    cells = discretise(np.asarray(big, np.int32), 1, CellConfig(g=g))
     lo, hi = _squares(cells.centers, g)
     covered = np.zeros(mask.shape, bool)
     for (x0, y0), (x1, y1) in zip(lo, hi, strict=True):

@@ -1,25 +1,29 @@
 import json
+from pathlib import Path
 
 import cv2
 import pytest
 
 from backend.cli.main import main
-from backend.vision.synthetic import Renderer
+from backend.vision.synthetic import Renderer, Truth
 
 from .conftest import still_scene
 
 
 @pytest.fixture
-def image_file(tmp_path):
+def image_file(tmp_path: Path) -> tuple[Path, Truth]:
     image, truth = Renderer(still_scene()).frame(0)
     path = tmp_path / "frame.png"
     cv2.imwrite(str(path), image)
     return path, truth
 
 
-def test_detect_json_with_robot_and_annotation(image_file, tmp_path, capsys):
+def test_detect_json_with_robot_and_annotation(
+    image_file: tuple[Path, Truth], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     path, truth = image_file
     out_png = tmp_path / "annotated.png"
+    assert truth.robot is not None
     x, y = truth.robot
     code = main(["detect", str(path), "--robot", f"{x},{y}", "--out", str(out_png), "--json"])
     assert code == 0
@@ -27,10 +31,14 @@ def test_detect_json_with_robot_and_annotation(image_file, tmp_path, capsys):
     assert data["robot"]["state"] == "tracking"
     assert abs(data["robot"]["position"][0] - x) < 1.0
     assert len(data["obstacles"]) == len(truth.centers) + 1  # cells + wall
-    assert cv2.imread(str(out_png)).shape == (480, 640, 3)
+    annotated = cv2.imread(str(out_png))
+    assert annotated is not None
+    assert annotated.shape == (480, 640, 3)
 
 
-def test_detect_text_summary(image_file, capsys):
+def test_detect_text_summary(
+    image_file: tuple[Path, Truth], capsys: pytest.CaptureFixture[str]
+) -> None:
     path, _ = image_file
     assert main(["detect", str(path)]) == 0
     assert "obstacles in" in capsys.readouterr().out
@@ -45,14 +53,21 @@ def test_detect_text_summary(image_file, capsys):
         (["--grid", "1"], "bad option"),
     ],
 )
-def test_detect_bad_input_exits_2(image_file, capsys, extra, words):
+def test_detect_bad_input_exits_2(
+    image_file: tuple[Path, Truth],
+    capsys: pytest.CaptureFixture[str],
+    extra: list[str],
+    words: str,
+) -> None:
     path, _ = image_file
     assert main(["detect", str(path), *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert words in err and "\n" not in err
 
 
-def test_detect_unreadable_image_exits_2(tmp_path, capsys):
+def test_detect_unreadable_image_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bad = tmp_path / "bad.png"
     bad.write_bytes(b"not an image")
     assert main(["detect", str(bad)]) == 2

@@ -1,14 +1,17 @@
+from collections.abc import Sequence
+
 import cv2
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
-from backend.vision import Perceiver, PerceptionConfig, SegmentConfig, VisionError
+from backend.vision import Obstacle, Perceiver, PerceptionConfig, SegmentConfig, VisionError
 from backend.vision.config import CellConfig, Polarity, ThresholdMethod
 from backend.vision.segment import check_image, find_blobs, foreground_mask, to_gray
 from hardware.protocols import Frame
 
 
-def _match(obstacles, centre):
+def _match(obstacles: Sequence[Obstacle], centre: NDArray[np.float64]) -> tuple[Obstacle, float]:
     d = [np.hypot(ob.center[0] - centre[0], ob.center[1] - centre[1]) for ob in obstacles]
     i = int(np.argmin(d))
     return obstacles[i], d[i]
@@ -93,10 +96,11 @@ def test_automatic_downscale_only_for_large_frames():
         ([[1, 2], [3, 4]], "numpy"),
     ],
 )
-def test_bad_images_raise_clear_errors(image, words):
+def test_bad_images_raise_clear_errors(image: object, words: str) -> None:
     with pytest.raises(VisionError, match=words):
         check_image(image)
     with pytest.raises(VisionError, match=words):
+        # deliberately not a uint8 array: Perceiver must reject it at run time
         Perceiver().process(Frame(image, 0.0, 0))  # type: ignore[arg-type]
 
 

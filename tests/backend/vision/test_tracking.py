@@ -1,14 +1,28 @@
+from collections.abc import Iterator
+
 import numpy as np
 import pytest
 
-from backend.vision import Perceiver, PerceptionConfig, RobotConfig, RobotState, VisionError
-from backend.vision.synthetic import Ellipse, Renderer, Scene
+from backend.vision import (
+    Obstacle,
+    Perceiver,
+    Perception,
+    PerceptionConfig,
+    RobotConfig,
+    RobotState,
+    VisionError,
+)
+from backend.vision.synthetic import Ellipse, Renderer, Scene, Truth
 from hardware.protocols import Frame
 
 from .video import CELLS, FRAMES, ROBOT, isolated, video_scene
 
+VideoRun = list[tuple[int, Truth, Perception]]
 
-def _run_video(config: PerceptionConfig, halo: bool = True):
+
+def _run_video(
+    config: PerceptionConfig, halo: bool = True
+) -> Iterator[tuple[int, Truth, Perception]]:
     renderer = Renderer(video_scene(halo))
     perceiver = Perceiver(config)
     perceiver.select_robot(ROBOT.at(0))
@@ -18,7 +32,7 @@ def _run_video(config: PerceptionConfig, halo: bool = True):
 
 
 @pytest.fixture(scope="module", params=[True, False], ids=["halos", "merging"])
-def video_run(request):
+def video_run(request: pytest.FixtureRequest) -> VideoRun:
     cfg = PerceptionConfig(robot=RobotConfig(dark_threshold=70))
     return list(_run_video(cfg, halo=request.param))
 
@@ -29,6 +43,7 @@ def test_robot_coasts_through_merged_blobs_without_a_dark_threshold():
     for _, truth, out in _run_video(cfg, halo=False):
         r = out.robot
         assert r.state is RobotState.TRACKING
+        assert r.position is not None and truth.robot is not None
         assert np.hypot(r.position[0] - truth.robot[0], r.position[1] - truth.robot[1]) < 3.0
         coasted += not r.measured
     assert coasted >= 10  # the crossings really merged the robot with cells
@@ -46,7 +61,7 @@ def test_robot_is_tracked_through_every_crossing(video_run):
             assert np.hypot(vx - 2.0, vy - 0.3) <= 0.1 * np.hypot(2.0, 0.3)
 
 
-def _isolated_matches(video_run):
+def _isolated_matches(video_run: VideoRun) -> Iterator[tuple[int, int, Obstacle]]:
     """(t, cell index, obstacle) for every isolated truth cell and its detection."""
     for t, truth, out in video_run:
         iso = isolated(truth, out.shape)
@@ -140,6 +155,7 @@ def test_robot_lost_after_n_frames_and_reacquired():
     image, truth = renderer.frame(3)  # the robot reappears near where it was lost
     back = perceiver.process(Frame(image, 0.0, 7)).robot
     assert back.state is RobotState.TRACKING and back.measured
+    assert back.position is not None and truth.robot is not None
     assert np.hypot(back.position[0] - truth.robot[0], back.position[1] - truth.robot[1]) < 1.5
 
 
@@ -154,6 +170,7 @@ def test_robot_short_loss_is_bridged_by_the_filter():
         r = perceiver.process(Frame(image, 0.0, t)).robot
         assert r.state is RobotState.TRACKING
     assert r.measured
+    assert r.position is not None and truth.robot is not None
     assert np.hypot(r.position[0] - truth.robot[0], r.position[1] - truth.robot[1]) < 2.0
 
 
@@ -163,6 +180,7 @@ def test_default_mask_tracking_without_dark_threshold(still):
     perceiver.select_robot((truth.robot[0] + 5, truth.robot[1] - 5))
     out = perceiver.process(Frame(image, 0.0, 0))
     assert out.robot.state is RobotState.TRACKING
+    assert out.robot.position is not None
     assert (
         np.hypot(out.robot.position[0] - truth.robot[0], out.robot.position[1] - truth.robot[1])
         < 1.0

@@ -4,6 +4,7 @@ edge and one leaves at another."""
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from backend.vision.synthetic import Ellipse, Scene, Truth, Wall
 
@@ -27,7 +28,7 @@ def video_scene(halo: bool = True) -> Scene:
     return Scene(640, 480, CELLS, ROBOT, wall, noise=4.0, blur=1.0, seed=11, halo=halo)
 
 
-def isolated(truth: Truth, shape: tuple[int, int], margin: float = 6.0) -> np.ndarray:
+def isolated(truth: Truth, shape: tuple[int, int], margin: float = 6.0) -> NDArray[np.bool_]:
     """(N,) cells fully inside the frame and clear of every other cell and the robot."""
     h, w = shape
     c, ext = truth.centers, truth.half_extents
@@ -41,4 +42,5 @@ def isolated(truth: Truth, shape: tuple[int, int], margin: float = 6.0) -> np.nd
     dr = np.hypot(c[:, 0] - truth.robot[0], c[:, 1] - truth.robot[1])
     wall_rows = np.flatnonzero(truth.wall_mask.any(axis=1))
     off_wall = c[:, 1] - rad > wall_rows.max() + margin
-    return inside & clear & off_wall & (dr > rad + ROBOT.axes[0] + 3 + margin)
+    keep: NDArray[np.bool_] = inside & clear & off_wall & (dr > rad + ROBOT.axes[0] + 3 + margin)
+    return keep
