@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from numpy.typing import ArrayLike, NDArray
 
 from hardware.sim.disks import Disks
 from models.escape_env import DIRECTIONS, ENV_ID, EscapeEnv, EscapeEnvConfig
@@ -16,7 +18,12 @@ CFG = EscapeEnvConfig()
 ZONE_PAD = CFG.robot_radius + CFG.delta  # r_sim - r_i = R + δ = 43 px
 
 
-def disks(pos, radius, vel=None, static=None) -> Disks:
+def disks(
+    pos: Sequence[ArrayLike],
+    radius: ArrayLike,
+    vel: ArrayLike | None = None,
+    static: NDArray[np.bool_] | None = None,
+) -> Disks:
     n = len(pos)
     vel = np.zeros((n, 2)) if vel is None else vel
     static = np.zeros(n, dtype=bool) if static is None else static
@@ -32,7 +39,7 @@ def test_check_env_passes_without_warnings() -> None:
 
 
 def test_seeded_rollouts_are_identical() -> None:
-    def rollout(seed: int) -> list[tuple]:
+    def rollout(seed: int) -> list[tuple[float, ...]]:
         env = EscapeEnv()
         obs, _ = env.reset(seed=seed)
         out = [tuple(obs)]

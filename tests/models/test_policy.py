@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,7 +30,7 @@ def sb3_model() -> DQN:
     )
 
 
-def test_numpy_inference_equals_sb3_predict(sb3_model: DQN, tmp_path) -> None:
+def test_numpy_inference_equals_sb3_predict(sb3_model: DQN, tmp_path: Path) -> None:
     export_npz(sb3_model, tmp_path / "w.npz", {"preset": "test"})
     net = load_policy(tmp_path / "w.npz")
     obs = np.stack([sb3_model.observation_space.sample() for _ in range(2000)])
@@ -39,7 +40,7 @@ def test_numpy_inference_equals_sb3_predict(sb3_model: DQN, tmp_path) -> None:
     assert net.meta["preset"] == "test" and (net.n_inputs, net.n_actions) == (16, 9)
 
 
-def test_numpy_inference_equals_sb3_with_input_scale(tmp_path) -> None:
+def test_numpy_inference_equals_sb3_with_input_scale(tmp_path: Path) -> None:
     model = DQN(
         "MlpPolicy",
         EscapeEnv(),
@@ -57,7 +58,7 @@ def test_numpy_inference_equals_sb3_with_input_scale(tmp_path) -> None:
     np.testing.assert_array_equal(net.act_batch(obs), expected)
 
 
-def test_loading_rejects_pickled_objects(tmp_path) -> None:
+def test_loading_rejects_pickled_objects(tmp_path: Path) -> None:
     path = tmp_path / "evil.npz"
     w = np.zeros((9, 16), np.float32)
     np.savez(path, W0=np.array([w], dtype=object), b0=np.zeros(9, np.float32))
@@ -65,7 +66,7 @@ def test_loading_rejects_pickled_objects(tmp_path) -> None:
         load_policy(path)
 
 
-def test_save_load_round_trip(tmp_path) -> None:
+def test_save_load_round_trip(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     ws = [rng.normal(size=(8, 16)).astype(np.float32), rng.normal(size=(9, 8)).astype(np.float32)]
     bs = [rng.normal(size=8).astype(np.float32), rng.normal(size=9).astype(np.float32)]
@@ -117,7 +118,7 @@ def test_shipped_weights_load() -> None:
     assert {"preset", "seed", "steps"} <= set(net.meta)
 
 
-def test_numpy_inference_equals_sb3_with_derived_features(tmp_path) -> None:
+def test_numpy_inference_equals_sb3_with_derived_features(tmp_path: Path) -> None:
     preset = replace(STRONG, derived_features=True)
     model = DQN(
         "MlpPolicy",

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from stable_baselines3 import DQN
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -24,12 +27,16 @@ class RecordingEnv(EscapeEnv):
         self.seen: dict[bytes, float] = {}
         self.agent_steps = 0
 
-    def reset(self, **kw: Any):  # type: ignore[override]
-        obs, info = super().reset(**kw)
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        obs, info = super().reset(seed=seed, options=options)
         self.seen[obs.tobytes()] = self.phi
         return obs, info
 
-    def step(self, action):  # type: ignore[override]
+    def step(
+        self, action: np.int64 | int
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         out = super().step(action)
         self.agent_steps += 1
         if not (out[2] or out[3]):
@@ -37,9 +44,14 @@ class RecordingEnv(EscapeEnv):
         return out
 
 
+def _returning(env: RecordingEnv) -> Callable[[], RecordingEnv]:
+    """An env factory for DummyVecEnv that hands back this very instance."""
+    return lambda: env
+
+
 def test_global_phase_never_reaches_replay_buffer() -> None:
     envs = [RecordingEnv() for _ in range(2)]
-    vec = DummyVecEnv([lambda e=e: e for e in envs])
+    vec = DummyVecEnv([_returning(e) for e in envs])
     vec.seed(5)
     model = DQN("MlpPolicy", vec, buffer_size=2000, learning_starts=10**6, seed=5, device="cpu")
     model.learn(total_timesteps=150)
@@ -56,7 +68,7 @@ def test_global_phase_never_reaches_replay_buffer() -> None:
         assert all(envs[a].seen[o.astype(np.float32).tobytes()] < 0.0 for o in nxt[live])
 
 
-def test_smoke_training_saves_loads_and_predicts(tmp_path) -> None:
+def test_smoke_training_saves_loads_and_predicts(tmp_path: Path) -> None:
     tiny = replace(
         PAPER,
         name="smoke",
