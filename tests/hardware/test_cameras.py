@@ -23,7 +23,7 @@ from hardware.protocols import Camera, CameraTimeout, DeviceFault
 
 
 def write_clip(path: Path, n: int, fps: float) -> Path:
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, (64, 48))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"MJPG"), fps, (64, 48))
     assert writer.isOpened()
     for i in range(n):
         writer.write(np.full((48, 64, 3), 10 + 12 * i, np.uint8))

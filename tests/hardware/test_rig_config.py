@@ -79,7 +79,7 @@ def test_missing_file_is_an_error(tmp_path):
 
 def test_file_camera_from_config(tmp_path):
     clip = tmp_path / "clip.avi"
-    writer = cv2.VideoWriter(str(clip), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (32, 24))
+    writer = cv2.VideoWriter(str(clip), cv2.VideoWriter.fourcc(*"MJPG"), 10.0, (32, 24))
     for _ in range(2):
         writer.write(np.zeros((24, 32, 3), np.uint8))
     writer.release()

@@ -8,6 +8,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -82,7 +83,9 @@ class Recorder:
             self.events.append(event)
             self.cond.notify_all()
 
-    def wait_for(self, kind: EventKind, fault: FaultCode | None = None, timeout: float = 3.0):
+    def wait_for(
+        self, kind: EventKind, fault: FaultCode | None = None, timeout: float = 3.0
+    ) -> CoilEvent | None:
         def match() -> CoilEvent | None:
             for e in self.events:
                 if e.kind is kind and (fault is None or e.fault is fault):
@@ -95,7 +98,7 @@ class Recorder:
 
 
 @pytest.fixture
-def board(host_sim: Path):
+def board(host_sim: Path) -> Iterator[SimBoard]:
     b = SimBoard(host_sim)
     b.plug()
     yield b
@@ -103,13 +106,13 @@ def board(host_sim: Path):
 
 
 @pytest.fixture
-def coils(board: SimBoard):
+def coils(board: SimBoard) -> Iterator[ArduinoCoils]:
     driver = ArduinoCoils(board.resolve, timing=FAST)
     yield driver
     driver.close()
 
 
-def test_handshake_reports_the_banner(coils: ArduinoCoils):
+def test_handshake_reports_the_banner(coils: ArduinoCoils) -> None:
     assert isinstance(coils, CoilDriver)
     assert coils.connected
     ready = coils.ready
@@ -120,7 +123,7 @@ def test_handshake_reports_the_banner(coils: ArduinoCoils):
     assert not status.flags & StatusFlag.ACTIVE
 
 
-def test_set_field_is_synthesised_by_the_firmware(coils: ArduinoCoils):
+def test_set_field_is_synthesised_by_the_firmware(coils: ArduinoCoils) -> None:
     cmd = FieldCommand(alpha=0.6, beta=1.2, frequency=20.0, amplitude=2.0)
     coils.apply(cmd)
     n = rotation_axis(cmd.alpha, cmd.beta)
@@ -140,7 +143,7 @@ def test_set_field_is_synthesised_by_the_firmware(coils: ArduinoCoils):
     assert not s.flags & StatusFlag.ACTIVE and not any(s.field)
 
 
-def test_host_clamps_before_sending(coils: ArduinoCoils):
+def test_host_clamps_before_sending(coils: ArduinoCoils) -> None:
     rec = Recorder()
     coils.subscribe(rec)
     coils.apply(FieldCommand.roll_toward(0.0, frequency=500.0, amplitude=80.0))
@@ -151,7 +154,7 @@ def test_host_clamps_before_sending(coils: ArduinoCoils):
     assert rec.wait_for(EventKind.FIRMWARE_FAULT, FaultCode.CLAMPED, timeout=0.3) is None
 
 
-def test_estop_latches_until_cleared(coils: ArduinoCoils):
+def test_estop_latches_until_cleared(coils: ArduinoCoils) -> None:
     rec = Recorder()
     coils.subscribe(rec)
     coils.apply(FieldCommand.roll_toward(1.0, 10.0, 1.0))
@@ -165,7 +168,7 @@ def test_estop_latches_until_cleared(coils: ArduinoCoils):
     assert coils.status().flags & StatusFlag.ACTIVE
 
 
-def test_heartbeat_keeps_the_field_alive(coils: ArduinoCoils):
+def test_heartbeat_keeps_the_field_alive(coils: ArduinoCoils) -> None:
     coils.apply(FieldCommand.roll_toward(0.5, 10.0, 1.0))
     before = coils.heartbeats_sent
     time.sleep(0.8)  # four watchdog periods without any command
@@ -174,7 +177,7 @@ def test_heartbeat_keeps_the_field_alive(coils: ArduinoCoils):
     assert s.flags & StatusFlag.ACTIVE and not s.flags & StatusFlag.WATCHDOG
 
 
-def test_watchdog_fires_when_the_host_stalls(coils: ArduinoCoils):
+def test_watchdog_fires_when_the_host_stalls(coils: ArduinoCoils) -> None:
     rec = Recorder()
     coils.subscribe(rec)
     coils.apply(FieldCommand.roll_toward(0.5, 10.0, 1.0))
@@ -188,7 +191,7 @@ def test_watchdog_fires_when_the_host_stalls(coils: ArduinoCoils):
     assert not any(s.field)
 
 
-def test_unplug_mid_run_reports_zeroes_and_reconnects(board: SimBoard, coils: ArduinoCoils):
+def test_unplug_mid_run_reports_zeroes_and_reconnects(board: SimBoard, coils: ArduinoCoils) -> None:
     rec = Recorder()
     coils.subscribe(rec)
     stop = threading.Event()
@@ -231,7 +234,7 @@ def test_unplug_mid_run_reports_zeroes_and_reconnects(board: SimBoard, coils: Ar
     assert coils.status().flags & StatusFlag.ACTIVE
 
 
-def test_close_zeroes_and_refuses_further_commands(board: SimBoard):
+def test_close_zeroes_and_refuses_further_commands(board: SimBoard) -> None:
     driver = ArduinoCoils(board.resolve, timing=FAST)
     driver.apply(FieldCommand.roll_toward(0.0, 10.0, 1.0))
     rec = Recorder()
@@ -243,7 +246,7 @@ def test_close_zeroes_and_refuses_further_commands(board: SimBoard):
         driver.apply(FieldCommand.roll_toward(0.0, 10.0, 1.0))
 
 
-def test_missing_board_fails_cleanly():
+def test_missing_board_fails_cleanly() -> None:
     def nowhere() -> str:
         raise DeviceFault("no port")
 
@@ -253,12 +256,12 @@ def test_missing_board_fails_cleanly():
     assert time.monotonic() - start < 3.0
 
 
-def test_heartbeat_rate_below_10_hz_is_rejected():
+def test_heartbeat_rate_below_10_hz_is_rejected() -> None:
     with pytest.raises(ValueError):
         LinkTiming(heartbeat_hz=5.0)
 
 
-def test_garbage_on_the_live_link_in_both_directions(board: SimBoard, coils: ArduinoCoils):
+def test_garbage_on_the_live_link_in_both_directions(board: SimBoard, coils: ArduinoCoils) -> None:
     rec = Recorder()
     coils.subscribe(rec)
     rng = np.random.default_rng(7)
@@ -285,7 +288,7 @@ print("active" if coils.status().flags & 1 else "idle", flush=True)
 """
 
 
-def test_interpreter_exit_zeroes_the_coils(board: SimBoard):
+def test_interpreter_exit_zeroes_the_coils(board: SimBoard) -> None:
     proc = subprocess.run(
         [sys.executable, "-c", EXIT_SCRIPT, board.path],
         capture_output=True,

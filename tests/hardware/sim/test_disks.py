@@ -5,13 +5,15 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.typing import NDArray
 
 from hardware.sim.disks import Disks, random_disks, step_disks
 
 
-def _momentum(d: Disks) -> np.ndarray:
+def _momentum(d: Disks) -> NDArray[np.float64]:
     m = d.radius**2
-    return (m[:, None] * d.vel).sum(axis=0)
+    p: NDArray[np.float64] = (m[:, None] * d.vel).sum(axis=0)
+    return p
 
 
 def _energy(d: Disks) -> float:
@@ -26,7 +28,13 @@ def _energy(d: Disks) -> float:
     v2=st.tuples(st.floats(-8, 8), st.floats(-8, 8)),
     offset=st.floats(-0.9, 0.9),
 )
-def test_pair_collision_conserves_momentum_and_energy(r1, r2, v1, v2, offset) -> None:
+def test_pair_collision_conserves_momentum_and_energy(
+    r1: float,
+    r2: float,
+    v1: tuple[float, float],
+    v2: tuple[float, float],
+    offset: float,
+) -> None:
     # Oblique approach in free space (no walls): same vy, so the pair always meets.
     gap = r1 + r2 + 2.0
     pos = np.array([[0.0, 0.0], [gap, offset * (r1 + r2)]])

@@ -78,7 +78,9 @@ def _assert_same(a: Disks, b: Disks) -> None:
     frac=st.sampled_from([0.25, 0.5]),
     walls=st.booleans(),
 )
-def test_step_matches_all_pairs_reference(seed, n_dynamic, n_static, dt, frac, walls) -> None:
+def test_step_matches_all_pairs_reference(
+    seed: int, n_dynamic: int, n_static: int, dt: float, frac: float, walls: bool
+) -> None:
     bounds = (900.0, 700.0)
     fast = random_disks(np.random.default_rng(seed), n_dynamic, n_static, (8, 30), (2, 12), bounds)
     ref = fast.copy()

@@ -12,10 +12,10 @@ from hardware.protocols import Camera, CameraTimeout, CoilDriver, DeviceFault, F
 from hardware.sim.camera import SimCamera
 from hardware.sim.coils import SimCoils
 from hardware.sim.render import RenderConfig, Renderer
-from hardware.sim.scenes import open_field, vascular_phantom
+from hardware.sim.scenes import Scene, open_field, vascular_phantom
 
 
-def _small_scene(seed: int = 0):  # 400×300 px arena, a few cells
+def _small_scene(seed: int = 0) -> Scene:  # 400×300 px arena, a few cells
     return open_field(seed, size=(400, 300), n_dynamic=6, n_static=1, radius_range=(10, 20),
                       robot_radius=10.0, robot_speed=4.0)  # fmt: skip
 
