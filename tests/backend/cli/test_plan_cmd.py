@@ -1,4 +1,6 @@
 import json
+from collections.abc import Mapping
+from pathlib import Path
 
 import pytest
 
@@ -14,14 +16,16 @@ SCENE = {
 }
 
 
-def write(tmp_path, data, name="scene.json"):
+def write(tmp_path: Path, data: str | Mapping[str, object], name: str = "scene.json") -> str:
     path = tmp_path / name
     path.write_text(data if isinstance(data, str) else json.dumps(data))
     return str(path)
 
 
 @pytest.mark.parametrize("planner", ["agp", "optimal"])
-def test_plan_prints_the_contract_object(tmp_path, capsys, planner):
+def test_plan_prints_the_contract_object(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], planner: str
+) -> None:
     assert main(["plan", write(tmp_path, SCENE), "--planner", planner]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {"planner", "status", "length", "elapsed_ms", "nodes", "waypoints"}
@@ -30,7 +34,7 @@ def test_plan_prints_the_contract_object(tmp_path, capsys, planner):
     assert out["length"] > 900
 
 
-def test_options_and_plot(tmp_path, capsys):
+def test_options_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     png = tmp_path / "out.png"
     code = main(
         ["plan", write(tmp_path, SCENE), "--alpha", "3", "--spacing", "25", "--plot", str(png)]
@@ -45,7 +49,7 @@ def test_options_and_plot(tmp_path, capsys):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_no_path_exits_3(tmp_path, capsys):
+def test_no_path_exits_3(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     blocked = dict(SCENE, goal=[500, 310])
     assert main(["plan", write(tmp_path, blocked)]) == 3
     assert json.loads(capsys.readouterr().out)["status"] == "goal_in_collision"
@@ -60,7 +64,9 @@ BAD = {
 
 
 @pytest.mark.parametrize("case", sorted(BAD))
-def test_bad_input_exits_2_with_one_line(tmp_path, capsys, case):
+def test_bad_input_exits_2_with_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], case: str
+) -> None:
     assert main(["plan", write(tmp_path, BAD[case])]) == 2
     captured = capsys.readouterr()
     assert captured.out == ""
@@ -70,7 +76,9 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, case):
 @pytest.mark.parametrize(
     "args", [["--planner", "nope"], ["--spacing", "0"], ["--alpha", "nan"], ["--missing-file"]]
 )
-def test_bad_options_exit_2(tmp_path, capsys, args):
+def test_bad_options_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str]
+) -> None:
     scene = write(tmp_path, SCENE)
     argv = (
         ["plan", str(tmp_path / "absent.json")]
@@ -93,7 +101,9 @@ SCENE_3D = {
 }
 
 
-def test_3d_scene_goes_to_agp3d_and_plots(tmp_path, capsys):
+def test_3d_scene_goes_to_agp3d_and_plots(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     png = tmp_path / "scene3d.png"
     assert main(["plan", write(tmp_path, SCENE_3D), "--planes", "8", "--plot", str(png)]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -102,7 +112,9 @@ def test_3d_scene_goes_to_agp3d_and_plots(tmp_path, capsys):
     assert png.stat().st_size > 10_000
 
 
-def test_2d_only_planner_on_3d_scene_exits_2(tmp_path, capsys):
+def test_2d_only_planner_on_3d_scene_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["plan", write(tmp_path, SCENE_3D), "--planner", "optimal"]) == 2
     assert "2D" in capsys.readouterr().err
 
@@ -115,7 +127,9 @@ def test_2d_only_planner_on_3d_scene_exits_2(tmp_path, capsys):
         ({"waypoints": [[400, 100], [500, 700]]}, "waypoints.1"),
     ],
 )
-def test_point_outside_the_frame_exits_2(tmp_path, capsys, patch, name):
+def test_point_outside_the_frame_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], patch: dict[str, object], name: str
+) -> None:
     assert main(["plan", write(tmp_path, dict(SCENE, **patch))]) == 2
     captured = capsys.readouterr()
     assert captured.out == ""
@@ -123,7 +137,9 @@ def test_point_outside_the_frame_exits_2(tmp_path, capsys, patch, name):
 
 
 @pytest.mark.parametrize("planner", ["agp", "optimal", "wastar"])
-def test_waypoint_in_a_zone_names_its_index(tmp_path, capsys, planner):
+def test_waypoint_in_a_zone_names_its_index(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], planner: str
+) -> None:
     # waypoint 0 is clear, waypoint 1 lies inside the obstacle's zone
     scene = dict(SCENE, waypoints=[[300, 100], [500, 330]])
     assert main(["plan", write(tmp_path, scene), "--planner", planner]) == 3
@@ -131,7 +147,9 @@ def test_waypoint_in_a_zone_names_its_index(tmp_path, capsys, planner):
     assert out["status"] == "waypoint_in_collision" and out["waypoint_index"] == 1
 
 
-def test_clear_waypoints_are_visited_and_carry_no_index(tmp_path, capsys):
+def test_clear_waypoints_are_visited_and_carry_no_index(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     scene = dict(SCENE, waypoints=[[300, 100], [700, 500]])
     assert main(["plan", write(tmp_path, scene)]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -20,7 +21,7 @@ REPO = Path(__file__).resolve().parents[3]
 
 
 @pytest.fixture
-def board(host_sim: Path):  # noqa: F811
+def board(host_sim: Path) -> Iterator[SimBoard]:  # noqa: F811
     b = SimBoard(host_sim)
     b.plug()
     yield b
@@ -42,7 +43,9 @@ def firmware_state(board: SimBoard) -> StatusFlag:
         coils.close()
 
 
-def test_rig_check_handshakes_and_prints_calibration(board, rig_toml, capsys):
+def test_rig_check_handshakes_and_prints_calibration(
+    board: SimBoard, rig_toml: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     code = main(["rig", "check", "--config", str(rig_toml), "--port", board.path, "--no-camera",
                  "--watchdog"])  # fmt: skip
     out = capsys.readouterr().out
@@ -53,7 +56,9 @@ def test_rig_check_handshakes_and_prints_calibration(board, rig_toml, capsys):
     assert "12.7268 mT/A" in out and "5.0892 mT/A" in out and "2.9758 mT/A" in out
 
 
-def test_rig_check_fails_without_a_board(rig_toml, tmp_path, capsys):
+def test_rig_check_fails_without_a_board(
+    rig_toml: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     missing = tmp_path / "ttyNONE"
     toml = rig_toml.read_text().replace("3.0", "0.2")
     rig_toml.write_text(toml)
@@ -62,7 +67,9 @@ def test_rig_check_fails_without_a_board(rig_toml, tmp_path, capsys):
     assert "FAILED" in capsys.readouterr().out
 
 
-def test_rig_field_runs_and_ends_at_zero(board, rig_toml, capsys):
+def test_rig_field_runs_and_ends_at_zero(
+    board: SimBoard, rig_toml: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     args = ["rig", "field", "--config", str(rig_toml), "--port", board.path]
     code = main([*args, "--alpha", "30", "--freq", "20", "--amplitude", "1.5", "--seconds", "0.6"])
     out = capsys.readouterr().out
@@ -74,7 +81,7 @@ def test_rig_field_runs_and_ends_at_zero(board, rig_toml, capsys):
     assert not flags & StatusFlag.ACTIVE and not flags & StatusFlag.WATCHDOG
 
 
-def test_rig_field_ends_at_zero_on_ctrl_c(board, rig_toml):
+def test_rig_field_ends_at_zero_on_ctrl_c(board: SimBoard, rig_toml: Path) -> None:
     cmd = [sys.executable, "-m", "backend.cli.main", "rig", "field", "--config", str(rig_toml),
            "--port", board.path, "--alpha", "0", "--freq", "10", "--amplitude", "1",
            "--seconds", "20"]  # fmt: skip
@@ -95,7 +102,7 @@ def test_rig_field_ends_at_zero_on_ctrl_c(board, rig_toml):
     assert not flags & StatusFlag.ACTIVE and not flags & StatusFlag.WATCHDOG
 
 
-def test_rig_field_rejects_bad_input(capsys):
+def test_rig_field_rejects_bad_input(capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["rig", "field", "--alpha", "0", "--freq", "-1", "--amplitude", "1"])
     assert code == 2
     assert "--freq" in capsys.readouterr().err
