@@ -3,7 +3,8 @@
 For every n of ``--n`` it draws ``--arenas`` scenes from :mod:`benchmarks.scenes` (the five
 families in turn, seeds ``--seed`` + k) and plans each with every planner of ``--planners``,
 interleaved per scene so that machine drift hits all planners alike.  With ``--baseline REV``
-the AGP of commit REV (:mod:`benchmarks._baseline`) runs in the same loop as ``agp@REV``.
+every planner of ``--planners`` at commit REV (:mod:`benchmarks._baseline`) runs in the same
+loop, as ``agp@REV``, ``optimal@REV`` ….
 
 Printed per n and planner: wall time p50, p95, p99 and max [ms]; the mean length ratio to
 the optimum (scenes where both succeed); statuses; and the count of *invalid* paths, i.e. an
@@ -29,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n", type=int, nargs="+", default=list(DEFAULT_N), help="zone counts")
     parser.add_argument("--arenas", type=int, default=200, help="generated scenes per n")
     parser.add_argument("--planners", nargs="+", default=["agp", "optimal"])
-    parser.add_argument("--baseline", default=None, help="also time this commit's AGP")
+    parser.add_argument("--baseline", default=None, help="also time these planners at this commit")
     parser.add_argument("--seed", type=int, default=0, help="first scene seed")
     parser.add_argument("--out", default="out/bench-scaling.png", help="plot file (PNG/SVG)")
 
@@ -62,7 +63,8 @@ def _runners(names: list[str], baseline: str | None) -> dict[str, Any]:
         from benchmarks._baseline import Baseline
 
         old = Baseline(baseline)
-        runners[f"agp@{baseline}"] = lambda problem: old.plan("agp", problem)
+        for name in names:
+            runners[f"{name}@{baseline}"] = lambda problem, name=name: old.plan(name, problem)
     return runners
 
 
