@@ -79,6 +79,12 @@ class Settings(BaseSettings):
         default="mp4v", description='"vp80" (WebM) plays in browsers; "mp4v" does not'
     )
 
+    recording_min_free_gb: float = Field(
+        default=1.0,
+        ge=0,
+        description="free-space floor of the data disk [GB]: below it no run starts, and a "
+        "running run stops being recorded (0 = no floor)",
+    )
     record_frames: bool = Field(
         default=True, description="keep each run's stream JPEGs for browser replay"
     )

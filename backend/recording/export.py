@@ -7,19 +7,34 @@ statement stays open between chunks, memory is one chunk whatever the run's leng
 writer, the control loop and other readers never wait on the export (WAL readers take no write
 lock).  Both passes stop at the last row present when the export began, so a live run's CSV
 is a consistent snapshot.
+
+The service runs the export in a child process (:func:`stream_telemetry_csv`, which runs this
+module as ``python -m backend.recording.export DB RUN_ID`` at a lower CPU priority): parsing
+300 k JSON rows in the server's own interpreter would hold its GIL for most of a minute and
+triple the control loop's p99.  The child's output is relayed in 64 kB reads, so the server's
+memory stays bounded too; a client that goes away kills the child.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
+import os
+import re
 import sqlite3
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 CHUNK_ROWS = 2000
+#: A row's shape: its JSON with every number removed and every string (keys too) kept, so two
+#: rows of one shape have the same columns; the first pass parses one row per shape only.
+_SHAPE = re.compile(r'("(?:[^"\\]|\\.)*")|-?\d+(?:\.\d+)?(?:[eE][+-]?\d+)?')
+MAX_SHAPES = 10_000
 
 
 def open_read_only(path: Path) -> sqlite3.Connection:
@@ -31,16 +46,24 @@ def open_read_only(path: Path) -> sqlite3.Connection:
 
 def flatten(value: Any, prefix: str = "") -> dict[str, Any]:
     """``{"robot": {"x": 1}}`` → ``{"robot.x": 1}``; lists become ``key.0``, ``key.1`` …"""
-    if isinstance(value, dict):
-        items: Any = value.items()
-    elif isinstance(value, list | tuple):
-        items = enumerate(value)
-    else:
-        return {prefix: value}
     out: dict[str, Any] = {}
-    for key, item in items:
-        out.update(flatten(item, f"{prefix}.{key}" if prefix else str(key)))
+    _flatten_into(out, value, prefix)
     return out
+
+
+def _flatten_into(out: dict[str, Any], value: Any, prefix: str) -> None:
+    if isinstance(value, dict):
+        for key, item in value.items():
+            name = f"{prefix}.{key}" if prefix else str(key)
+            if isinstance(item, dict | list | tuple):
+                _flatten_into(out, item, name)
+            else:
+                out[name] = item
+    elif isinstance(value, list | tuple):
+        for i, item in enumerate(value):
+            _flatten_into(out, item, f"{prefix}.{i}" if prefix else str(i))
+    else:
+        out[prefix] = value
 
 
 def telemetry_chunks(
@@ -64,7 +87,9 @@ def telemetry_chunks(
 
 
 def _row(seq: int, t_capture: float, data: str) -> dict[str, Any]:
-    return flatten({"seq": seq, "t_capture": t_capture, **json.loads(data)})
+    out: dict[str, Any] = {"seq": seq, "t_capture": t_capture}
+    _flatten_into(out, json.loads(data), "")
+    return out
 
 
 def iter_telemetry_csv(path: Path, run_id: int, chunk_rows: int = CHUNK_ROWS) -> Iterator[str]:
@@ -74,9 +99,15 @@ def iter_telemetry_csv(path: Path, run_id: int, chunk_rows: int = CHUNK_ROWS) ->
         last = db.execute("SELECT MAX(rowid) FROM telemetry WHERE run_id=?", (run_id,))
         last_rowid = last.fetchone()[0] or 0
         columns: dict[str, None] = {"seq": None, "t_capture": None}
+        seen: set[str] = set()  # row shapes already parsed
         for rows in telemetry_chunks(db, run_id, last_rowid, chunk_rows):
             for _, seq, t, data in rows:
-                columns.update(dict.fromkeys(_row(seq, t, data)))
+                shape = _SHAPE.sub(r"\1", data)
+                if shape not in seen:
+                    columns.update(dict.fromkeys(_row(seq, t, data)))
+                    if len(seen) >= MAX_SHAPES:  # bounded memory, whatever the run
+                        seen.clear()
+                    seen.add(shape)
         out = io.StringIO()
         writer = csv.DictWriter(out, fieldnames=list(columns), extrasaction="ignore")
         writer.writeheader()
@@ -93,3 +124,44 @@ def _take(out: io.StringIO) -> str:
     out.seek(0)
     out.truncate()
     return text
+
+
+#: The export child's CPU priority increment (``nice``): the control loop wins the CPU.
+CHILD_NICE = 10
+READ_BYTES = 65536
+
+
+class ExportFailed(RuntimeError):
+    """The export child exited with an error (the streamed response is cut short)."""
+
+
+def stream_telemetry_csv(path: Path, run_id: int) -> Iterator[bytes]:
+    """The run's CSV as UTF-8 bytes, produced by a child process (see the module docstring)."""
+    cmd = [sys.executable, "-m", "backend.recording.export", str(path), str(run_id)]
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE)
+    stdout = cast(io.BufferedReader, proc.stdout)
+    try:
+        while chunk := stdout.read1(READ_BYTES):
+            yield chunk
+        if proc.wait() != 0:
+            raise ExportFailed(f"the CSV export of run {run_id} exited with {proc.returncode}")
+    finally:
+        if proc.poll() is None:  # the client went away: stop the child
+            proc.kill()
+            proc.wait()
+        stdout.close()
+
+
+def main(argv: list[str]) -> int:
+    """``python -m backend.recording.export DB RUN_ID``: the run's CSV on stdout."""
+    with contextlib.suppress(OSError):
+        os.nice(CHILD_NICE)
+    out = sys.stdout.buffer
+    for text in iter_telemetry_csv(Path(argv[0]), int(argv[1])):
+        out.write(text.encode())
+    out.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -35,6 +35,7 @@ from backend.recording.export import (
     flatten,
     iter_telemetry_csv,
     open_read_only,
+    stream_telemetry_csv,
     telemetry_chunks,
 )
 from backend.recording.retention import DiskGuard
@@ -303,6 +304,11 @@ class Store:
         """The run's CSV in chunks, from a read-only connection of its own (bounded memory)."""
         self._settle()
         return iter_telemetry_csv(self.path, run_id)
+
+    def stream_telemetry_csv(self, run_id: int) -> Iterator[bytes]:
+        """The run's CSV as bytes from an export child process (the server's GIL stays free)."""
+        self._settle()
+        return stream_telemetry_csv(self.path, run_id)
 
     def telemetry_csv(self, run_id: int) -> str:
         """Telemetry as CSV; nested values are flattened to dotted columns (``robot.x``)."""

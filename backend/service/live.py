@@ -16,6 +16,7 @@ from backend.loop.contract import AnnotatedImage
 from backend.loop.status import RunnerStatus
 from backend.messages import Event
 from backend.recording.frame_archive import FrameArchiveWriter
+from backend.recording.retention import GB, DiskGuard
 from backend.recording.store import Store
 from backend.recording.video import VideoRecorder
 from backend.service.broadcast import Broadcaster, FrameEncoder, RunSinks
@@ -41,6 +42,8 @@ class LiveHub:
         self._last_key: tuple[Any, ...] | None = None
         self._closers: list[threading.Thread] = []
         self._run_id: int | None = None
+        if settings.recording_min_free_gb > 0 and store.disk_guard is None:
+            store.disk_guard = DiskGuard(settings.data_dir, settings.recording_min_free_gb * GB)
 
     def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
         if self._run_id is not None and (self.recorder or self.archive):

@@ -81,11 +81,12 @@ def get_run(run_id: int, service: ServiceDep) -> dict[str, Any]:
 
 @router.get("/{run_id}/telemetry.csv", response_class=StreamingResponse)
 def telemetry_csv(run_id: int, service: ServiceDep) -> StreamingResponse:
-    """The run's telemetry, streamed in chunks from a read-only connection of its own: memory
-    stays bounded whatever the run's length, and the loop and the writer never wait on it."""
+    """The run's telemetry, streamed in chunks by an export process over a read-only
+    connection (:mod:`backend.recording.export`): memory stays bounded whatever the run's
+    length, and the loop, the writer and the server's interpreter never wait on it."""
     _run_or_404(service, run_id)
     headers = {"Content-Disposition": f'attachment; filename="run_{run_id}_telemetry.csv"'}
-    chunks = service.store.iter_telemetry_csv(run_id)
+    chunks = service.store.stream_telemetry_csv(run_id)
     return StreamingResponse(chunks, media_type="text/csv", headers=headers)
 
 

@@ -176,4 +176,39 @@ def make_rig(settings: Settings, world: World | None = None, mode: str = "paced"
     )
 
 
-__all__ = ["DeviceFault", "FaultyCamera", "StraightLinePipeline", "build_pipeline", "make_rig"]
+class RecordingObserver:
+    """A :class:`backend.loop.status.RunnerObserver` that keeps what it is told, in memory."""
+
+    def __init__(self) -> None:
+        self.events: list[Any] = []
+        self.states: list[Any] = []
+        self.frames = 0
+        self.runs: list[int | None] = []
+        self.fail_on_run: Exception | None = None
+
+    def on_frame(self, image: Any, frame: Frame, message: dict[str, Any]) -> None:
+        self.frames += 1
+
+    def on_event(self, event: Any) -> None:
+        self.events.append(event)
+
+    def on_state(self, status: Any) -> None:
+        self.states.append(status)
+
+    def on_run(self, run_id: int | None) -> None:
+        self.runs.append(run_id)
+        if self.fail_on_run is not None and run_id is not None:
+            raise self.fail_on_run
+
+    def kinds(self) -> list[str]:
+        return [str(e.kind) for e in self.events]
+
+
+__all__ = [
+    "DeviceFault",
+    "FaultyCamera",
+    "RecordingObserver",
+    "StraightLinePipeline",
+    "build_pipeline",
+    "make_rig",
+]

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import errno
+import io
 import os
 import signal
 import subprocess
@@ -15,6 +17,7 @@ import cv2
 import numpy as np
 import pytest
 
+from backend.recording import frame_archive
 from backend.recording.frame_archive import (
     DATA_NAME,
     HEADER,
@@ -129,6 +132,79 @@ def test_damaged_frame_bytes_are_reported_not_served(tmp_path: Path) -> None:
     assert r.at_or_before(1).seq == 1
     with pytest.raises(FrameNotFound, match="damaged"):
         r.at_or_before(2)
+
+
+class TornWrites:
+    """Makes the n-th ``write`` of a file put down only part of its bytes, then fail."""
+
+    def __init__(self, fail_at: int, keep: int) -> None:
+        self.calls, self.fail_at, self.keep = 0, fail_at, keep
+        self.real = frame_archive._write_all
+
+    def __call__(self, fd: io.FileIO, data: bytes) -> None:
+        self.calls += 1
+        if self.calls == self.fail_at:
+            fd.write(bytes(data)[: self.keep])  # what reached the disk before it filled up
+            raise OSError(errno.ENOSPC, "No space left on device")
+        self.real(fd, data)
+
+
+@pytest.mark.parametrize(
+    ("which", "keep"), [("jpeg", 100), ("record", 13)], ids=["torn-jpeg", "torn-record"]
+)
+def test_a_torn_write_costs_one_frame_not_the_rest_of_the_archive(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, which: str, keep: int
+) -> None:
+    # writes: 1 = header, then jpeg, record per frame; frame 3 (seq 12) is the torn one
+    torn = TornWrites(fail_at=1 + 2 * 3 + (1 if which == "jpeg" else 2), keep=keep)
+    monkeypatch.setattr(frame_archive, "_write_all", torn)
+    faults: list[str | None] = []
+    w = FrameArchiveWriter(tmp_path, fsync_s=0, on_fault=faults.append)
+    for seq in range(10, 20):
+        w.submit(seq, 1000.0 + seq / 25, jpeg(seq * 10), 64, 48)
+    w.close()
+    assert (w.written, w.failed) == (9, 1)
+    assert len(faults) == 2 and "13" in str(faults[0]) and faults[1] is None  # fault, then ok
+    r = FrameArchiveReader(tmp_path)
+    assert r.records["seq"].tolist() == [10, 11, 12, 14, 15, 16, 17, 18, 19]
+    for seq in r.records["seq"].tolist():  # every other frame is whole, none "damaged"
+        frame = r.at_or_before(seq)
+        img = cv2.imdecode(np.frombuffer(frame.jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
+        assert frame.seq == seq and abs(int(img.mean()) - seq * 10 % 256) <= 2
+    assert r.at_or_before(13).seq == 12  # the lost frame answers with the one before it
+
+
+def test_a_truncated_jpeg_is_the_only_damaged_frame(tmp_path: Path) -> None:
+    w = FrameArchiveWriter(tmp_path, fsync_s=0)
+    for seq in range(10):
+        image = jpeg(seq * 10)
+        w.submit(seq, float(seq), image[: len(image) // 2] if seq == 4 else image, 64, 48)
+    w.close()
+    r = FrameArchiveReader(tmp_path)
+    with pytest.raises(FrameNotFound, match="frame 4 is damaged"):
+        r.at_or_before(4)
+    assert [r.at_or_before(s).seq for s in (0, 1, 2, 3, 5, 6, 7, 8, 9)] == [
+        0,
+        1,
+        2,
+        3,
+        5,
+        6,
+        7,
+        8,
+        9,
+    ]
+
+
+def test_folders_are_made_on_the_writer_thread_and_a_failure_is_reported(
+    tmp_path: Path,
+) -> None:
+    (tmp_path / "frames").write_text("a file where the folder should be")
+    faults: list[str | None] = []
+    w = FrameArchiveWriter(tmp_path / "frames" / "run_000001", on_fault=faults.append)
+    w.submit(1, 1.0, jpeg(1), 64, 48)  # returns at once: nothing was touched yet
+    w.close()
+    assert (w.written, w.failed) == (0, 1) and "not archived" in str(faults[0])
 
 
 def test_not_an_archive_is_rejected(tmp_path: Path) -> None:

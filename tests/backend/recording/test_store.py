@@ -16,7 +16,7 @@ import pytest
 from backend.messages import EventKind, Severity
 from backend.recording.store import RunStart, Store
 from backend.settings import REPO_ROOT
-from tests.backend.support import wait_until
+from tests.backend.support import fill_the_disk, space_comes_back, wait_until
 
 START = RunStart({"alpha": 6.0}, {"rig": "sim"}, "0.1.0", [(1.0, 2.0)], [], "op@host")
 
@@ -135,18 +135,6 @@ def test_writes_return_at_once_while_another_process_holds_the_write_lock(
     store.close()
 
 
-def _fill_the_disk(store: Store) -> None:
-    """From the next commit on, the database cannot grow: a real ``SQLITE_FULL``."""
-    db = store._writer._db
-
-    def full() -> None:
-        pages = db.execute("PRAGMA page_count").fetchone()[0]
-        db.execute(f"PRAGMA max_page_count={pages}")
-        store._writer.before_commit = None
-
-    store._writer.before_commit = full
-
-
 def test_a_full_disk_degrades_the_recording_and_the_run_still_ends_cleanly(
     tmp_path: Path,
 ) -> None:
@@ -155,7 +143,7 @@ def test_a_full_disk_degrades_the_recording_and_the_run_still_ends_cleanly(
     for seq in range(10):
         store.add_telemetry(run_id, seq, float(seq), {"d": seq})
     assert store.sync(10)
-    _fill_the_disk(store)
+    fill_the_disk(store)
     for seq in range(10, 400):  # more than the queue holds: the newest are dropped
         store.add_telemetry(run_id, seq, float(seq), {"pad": "x" * 500})
     wait_until(lambda: store.health.failures > 0, what="a failed commit")
@@ -163,7 +151,7 @@ def test_a_full_disk_degrades_the_recording_and_the_run_still_ends_cleanly(
     assert store.health.dropped > 0 and _get(store, run_id)["recording"] == "degraded"
     store.end_run(run_id, "abort", "operator stop")
     assert _get(store, run_id)["status"] == "abort"
-    store._writer._db.execute("PRAGMA max_page_count=1073741823")  # space comes back
+    space_comes_back(store)
     assert store.sync(30) and store.health.ok
     run = _get(store, run_id)
     assert (run["status"], run["recording"]) == ("abort", "degraded")
@@ -215,3 +203,21 @@ def test_an_unknown_event_kind_in_the_database_is_an_error_not_a_silent_string(
         db.execute("UPDATE events SET kind='no_such_kind'")
     with pytest.raises(ValueError, match="no_such_kind"):
         store.events()
+
+
+def test_a_segment_a_crash_left_open_is_unreadable_and_a_closed_one_finalised(
+    tmp_path: Path,
+) -> None:
+    store = Store(tmp_path / "s.db")
+    run_id = store.create_run(START)
+    meta = {"first_seq": 0, "last_seq": 9, "n_frames": 10, "fps": 25.0, "width": 8, "height": 6}
+    store.add_video_segment(run_id, 0, "/x/seg_00000.mp4", meta, "recording")
+    store.add_video_segment(run_id, 0, "/x/seg_00000.mp4", meta, "finalised")
+    store.add_video_segment(run_id, 1, "/x/seg_00001.mp4", meta, "recording")
+    assert [s["status"] for s in store.video_segments(run_id)] == ["finalised", "recording"]
+    with pytest.raises(ValueError, match="segment status"):
+        store.add_video_segment(run_id, 2, "/x/seg_00002.mp4", meta, "playable")
+    store._writer.close()  # killed: the run and its open segment are left as they were
+    reopened = Store(tmp_path / "s.db")
+    assert [s["status"] for s in reopened.video_segments(run_id)] == ["finalised", "unreadable"]
+    reopened.close()

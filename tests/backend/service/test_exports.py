@@ -1,0 +1,119 @@
+"""Exports stream in bounded memory from a read-only connection, with no effect on the loop
+(issue: two CSV downloads of a 300 k-row run froze the loop ≈ 10 s and grew RSS by 1.8 GB)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import sqlite3
+import statistics
+import threading
+from pathlib import Path
+
+import pytest
+
+from tests.backend.service.support import client_for, service
+
+ROWS = 300_000  # ≈ 3.3 h at 25 fps
+ROW = {
+    "robot_state": "tracking", "robot": {"x": 101.5, "y": 202.25, "vx": 0.5, "vy": -0.25},
+    "speed_px_frame": 0.56, "speed_um_s": 120.4, "mode": "global", "case": None,
+    "target": [300.0, 220.0], "target_index": 0, "distance": 123.45,
+    "steer_point": [150.0, 120.0], "plan_status": "exact", "vetoed": False,
+    "command": {"alpha": 1.23456, "beta": 1.5708, "frequency": 35.0, "amplitude": 1.0},
+    "n_obstacles": 12, "run_id": 1, "state": "running", "stale": False, "lost_frames": 0,
+    "fps": 25.0, "stage_ms": {"segment": 3.2, "track": 0.4, "plan": 1.1, "pipeline": 5.0},
+}  # fmt: skip
+
+
+def rss_kb() -> int:
+    """Resident set size [kB] (``VmRSS`` in /proc/self/status)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    raise AssertionError("no VmRSS")
+
+
+class PeakRss(threading.Thread):
+    """Samples ``VmRSS`` every 5 ms until stopped; ``peak`` [kB]."""
+
+    def __init__(self) -> None:
+        super().__init__(daemon=True)
+        self.peak = rss_kb()
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        while not self.stop.wait(0.005):
+            self.peak = max(self.peak, rss_kb())
+
+
+def insert_run(db_path: Path, run_id: int, rows: int) -> None:
+    """A finished run of ``rows`` telemetry rows, written straight into the database."""
+    data = json.dumps(ROW)
+    db = sqlite3.connect(db_path, isolation_level=None)
+    db.execute("BEGIN")
+    db.execute(
+        "INSERT INTO runs (id, started_at, ended_at, status, reason, params, rig, "
+        "software_version, targets, waypoints) VALUES (?, 1.7e9, 1.7e9, 'success', 'x', "
+        "'{}', '{}', 'test', '[]', '[]')",
+        (run_id,),
+    )
+    db.executemany(
+        "INSERT INTO telemetry VALUES (?, ?, ?, ?)",
+        ((run_id, seq, 1.7e9 + seq / 25, data) for seq in range(rows)),
+    )
+    db.execute("COMMIT")
+    db.close()
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)  # the export child runs at nice 10: on a loaded 2-core box, ~1.5 min
+def test_a_300k_row_csv_streams_in_bounded_memory_while_the_loop_runs(tmp_path: Path) -> None:
+    with client_for(tmp_path, record_video=False, record_frames=False) as c:
+        svc = service(c)
+        insert_run(svc.store.path, 900, ROWS)
+        n_quiet = len(svc.runner.cycle_ms)
+        poll_until = svc.runner.status.seq + 50
+        while svc.runner.status.seq < poll_until:  # a quiet reference: 50 loop cycles
+            threading.Event().wait(0.02)
+        quiet = list(svc.runner.cycle_ms)[n_quiet:]
+        sampler = PeakRss()
+        base = rss_kb()
+        sampler.start()
+        seqs: list[int] = []
+        n_before, lines, header = len(svc.runner.cycle_ms), 0, ""
+        with c.stream("GET", "/api/runs/900/telemetry.csv") as r:
+            assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
+            for i, text in enumerate(r.iter_text()):
+                if i == 0:
+                    header = text
+                lines += text.count("\n")
+                if i % 20 == 0:
+                    seqs.append(svc.runner.status.seq)
+        sampler.stop.set()
+        sampler.join()
+        during = list(svc.runner.cycle_ms)[n_before:]
+    growth_mb = (sampler.peak - base) / 1024
+    p99 = lambda xs: statistics.quantiles(xs, n=100)[98]  # noqa: E731
+    print(
+        f"\n{ROWS} rows: RSS {base / 1024:.0f} MB → peak {sampler.peak / 1024:.0f} MB "
+        f"(+{growth_mb:.1f} MB); loop p99 {p99(quiet):.2f} ms quiet, {p99(during):.2f} ms "
+        f"during the export ({len(during)} cycles)"
+    )
+    assert lines == ROWS + 1
+    columns = next(csv.reader(io.StringIO(header)))
+    assert columns[:3] == ["seq", "t_capture", "robot_state"] and "command.alpha" in columns
+    assert growth_mb < 50
+    assert len(seqs) > 3 and all(b > a for a, b in zip(seqs, seqs[1:], strict=False))  # frames
+
+
+def test_a_live_runs_csv_is_a_snapshot_of_the_rows_so_far(tmp_path: Path) -> None:
+    with client_for(tmp_path, record_video=False, record_frames=False) as c:
+        svc = service(c)
+        insert_run(svc.store.path, 901, 4500)
+        r = c.get("/api/runs/901/telemetry.csv")
+        rows = list(csv.DictReader(io.StringIO(r.text)))
+        assert [int(x["seq"]) for x in rows] == list(range(4500))  # across chunks, in order
+        assert rows[0]["robot.x"] == "101.5" and rows[-1]["command.frequency"] == "35.0"
+        assert c.get("/api/runs/999/telemetry.csv").status_code == 404
