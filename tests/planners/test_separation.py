@@ -16,7 +16,9 @@ FRAME = (1000.0, 600.0)
 SEARCH_ONLY = OptimalPlanner(prove_infeasible=False)  # the exact search, without this test
 
 
-def column(x: float, ys: list[float], r: float = 40.0) -> tuple[list[tuple[float, float]], list]:
+def column(
+    x: float, ys: list[float], r: float = 40.0
+) -> tuple[list[tuple[float, float]], list[float]]:
     return [(x, y) for y in ys], [r] * len(ys)
 
 
@@ -115,7 +117,9 @@ scenes = st.tuples(
 
 @settings(max_examples=150, deadline=None)
 @given(scenes)
-def test_infeasible_exactly_when_the_exact_search_finds_nothing(scene) -> None:
+def test_infeasible_exactly_when_the_exact_search_finds_nothing(
+    scene: tuple[int, int, float],
+) -> None:
     seed, n, r_max = scene
     rng = np.random.default_rng(seed)
     centers = rng.uniform(0.0, 400.0, (n, 2))
@@ -134,7 +138,9 @@ def test_infeasible_exactly_when_the_exact_search_finds_nothing(scene) -> None:
 
 @settings(max_examples=100, deadline=None)
 @given(st.floats(20.0, 80.0), st.floats(0.0, 4.0), st.integers(1, 3))
-def test_a_grazing_path_through_a_wall_is_never_called_infeasible(r, depth, gap) -> None:
+def test_a_grazing_path_through_a_wall_is_never_called_infeasible(
+    r: float, depth: float, gap: int
+) -> None:
     """A wall of zones whose neighbours overlap by 0–4 CLEARANCE_TOL; the straight path runs
     through pinch number ``gap``.  Whenever the test says infeasible, that path must be
     invalid (it grazes both zones by about half the overlap)."""
