@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -58,7 +59,9 @@ def test_local_only_and_agp_only_run() -> None:
     assert agp.distance[-1] < agp.distance[0] and local.distance[-1] < local.distance[0]
 
 
-def test_json_contract(tiny_registered: None, capsys: pytest.CaptureFixture[str], tmp_path) -> None:
+def test_json_contract(
+    tiny_registered: None, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     code = main(
         [
             "sim",
@@ -104,7 +107,7 @@ def test_unknown_scenario_and_missing_rl_exit_2(
     assert "rl controller is unavailable" in capsys.readouterr().err
 
 
-def test_plot_and_video(tiny_registered: None, tmp_path) -> None:
+def test_plot_and_video(tiny_registered: None, tmp_path: Path) -> None:
     png, mp4 = tmp_path / "cmp.png", tmp_path / "run.mp4"
     code = main(["sim", "tiny", "--max-frames", "8", "--plot", str(png), "--video", str(mp4)])
     assert code == 0
@@ -112,7 +115,7 @@ def test_plot_and_video(tiny_registered: None, tmp_path) -> None:
 
 
 def test_the_video_seed_and_the_executor_seeds_make_one_ordered_batch(
-    tiny_registered: None, tmp_path, capsys: pytest.CaptureFixture[str]
+    tiny_registered: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     args = ["sim", "tiny", "--seed", "4", "--seeds", "3", "--max-frames", "6", "--json"]
     assert main(args) == 0

@@ -10,6 +10,7 @@ import pytest
 from backend.cli.main import build_parser, main
 from backend.cli.sim_cmd import nav_settings
 from backend.loop.contract import Controller
+from backend.loop.controllers import make_global_planner
 from backend.scenarios import episode
 from backend.scenarios import registry as scenarios
 from backend.scenarios.episode import OracleDriver, run_scenario
@@ -23,7 +24,8 @@ from tests.backend.sim_fixtures import TINY
 
 
 def settings_of(*argv: str) -> NavSettings:
-    return nav_settings(build_parser().parse_args(["sim", "tiny", *argv]))
+    settings: NavSettings = nav_settings(build_parser().parse_args(["sim", "tiny", *argv]))
+    return settings
 
 
 def test_switches_resolve_over_the_product_or_the_paper_defaults() -> None:
@@ -86,7 +88,7 @@ def test_paper_run_replans_every_frame_and_reports_its_settings(
     }  # fmt: skip
     assert {"compute_ms_max", "compute_cpu_ms_max"} <= set(summary)
     calls: list[str] = []
-    make = episode.make_global_planner
+    make = make_global_planner  # what episode calls (it imports it from backend.loop.controllers)
 
     class Counting:
         def __init__(self, inner: Planner) -> None:
@@ -96,7 +98,12 @@ def test_paper_run_replans_every_frame_and_reports_its_settings(
             calls.append(running[0])
             return self.inner.plan(problem)
 
-    monkeypatch.setattr(episode, "make_global_planner", lambda *a: Counting(make(*a)))
+    def counting(alpha: float, use_global: bool = True) -> Counting:
+        inner = make(alpha, use_global)
+        assert inner is not None  # these runs plan globally
+        return Counting(inner)
+
+    monkeypatch.setattr(episode, "make_global_planner", counting)
     running = [""]
     for running[0], nav in (("product", NavSettings()), ("paper", NavSettings.paper())):
         run_scenario(TINY, 1, RunConfig(Controller.RULE, max_frames=20, nav=nav))

@@ -33,10 +33,12 @@ def test_the_single_obstacle_crosses_the_diagonal_near_the_robot() -> None:
 def test_maze_and_moving_phantom_target_stay_in_the_lumen() -> None:
     maze = SCENES["maze"](0).world
     s = maze.snapshot()
+    assert maze.phantom is not None
     lumen = maze.phantom.contact
     assert (lumen.distance(np.vstack([s.robot_pos, s.targets])) > s.robot_radius).all()
     assert len(s.obstacle_pos) == 0
     moving = SCENES["phantom-moving-target"](0).world
+    assert moving.phantom is not None
     first = moving.snapshot().targets[1].copy()
     for _ in range(50):
         snap = moving.step()
