@@ -61,6 +61,7 @@ class EventKind(StrEnum):
     TARGETS_COMPLETE = "targets_complete"
     ESCAPE_ENTER = "escape_enter"
     ESCAPE_EXIT = "escape_exit"
+    OVER_BUDGET = "over_budget"
     NAVIGATION = "navigation"  # a navigator event this version does not name (kind in data)
 
     @classmethod

@@ -114,3 +114,24 @@ def test_speed_in_um_per_s_uses_the_camera_frame_rate() -> None:
     assert px25 == px50 and isinstance(px25, float) and px25 > 0  # same frames [px/frame]
     assert isinstance(um25, float) and isinstance(um50, float)
     assert um50 == pytest.approx(2 * um25, rel=1e-3)  # twice the frame rate, twice the µm/s
+
+
+def test_every_navigator_event_name_has_its_own_event_kind() -> None:
+    """The navigator's event names (planners cannot import the backend's enum) each map to a
+    kind of their own, so none reaches the log as the catch-all ``navigation``."""
+    import ast
+    import inspect
+
+    from backend.messages import EventKind
+    from planners.navigation import global_plan, handoff, navigator
+
+    names = set()
+    for module in (navigator, global_plan, handoff):
+        for node in ast.walk(ast.parse(inspect.getsource(module))):
+            if isinstance(node, ast.Tuple) and len(node.elts) == 2:
+                first = node.elts[0]
+                if isinstance(first, ast.Constant) and isinstance(first.value, str):
+                    if isinstance(node.elts[1], ast.Constant | ast.JoinedStr | ast.Name):
+                        names.add(first.value)
+    assert {"target_reached", "escape_enter", "hold", "over_budget"} <= names
+    assert all(EventKind.of_navigator(n) is not EventKind.NAVIGATION for n in names), names
