@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pyarrow as pa
+
 from backend.batch.jobs import TIMING_FIELDS
 from backend.batch.spec import SweepSpec
 from backend.batch.store import SCHEMA
@@ -48,5 +50,16 @@ def tiny(count: int = 2, text: str = TINY) -> SweepSpec:
     return SweepSpec.model_validate(tomllib.loads(text.format(count=count)))
 
 
-def outcome_rows(table) -> list[dict]:
-    return sorted(table.select(OUTCOME_COLUMNS).to_pylist(), key=lambda r: r["cell_id"])
+#: One stored episode row as pyarrow's ``to_pylist`` gives it (the Python types of SCHEMA).
+Row = dict[str, str | int | float | bool | list[int] | None]
+
+
+def _cell_id(row: Row) -> str:
+    cell_id = row["cell_id"]
+    assert isinstance(cell_id, str)
+    return cell_id
+
+
+def outcome_rows(table: pa.Table) -> list[Row]:
+    rows: list[Row] = table.select(OUTCOME_COLUMNS).to_pylist()
+    return sorted(rows, key=_cell_id)

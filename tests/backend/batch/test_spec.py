@@ -108,7 +108,9 @@ BAD = [
 
 
 @pytest.mark.parametrize(("text", "message"), BAD)
-def test_a_bad_spec_exits_2_with_one_clear_line(tmp_path, capsys, text, message):
+def test_a_bad_spec_exits_2_with_one_clear_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, message: str
+) -> None:
     path = write_spec(tmp_path, text)
     assert main(["sweep", str(path), "--workers", "1", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
@@ -118,24 +120,28 @@ def test_a_bad_spec_exits_2_with_one_clear_line(tmp_path, capsys, text, message)
     assert not (tmp_path / "o").exists()
 
 
-def test_a_missing_spec_exits_2(tmp_path: Path, capsys):
+def test_a_missing_spec_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["sweep", str(tmp_path / "none.toml"), "--workers", "1"]) == 2
     assert "no such file" in capsys.readouterr().err
 
 
-def test_workers_1_cannot_join_a_cluster(tmp_path, capsys):
+def test_workers_1_cannot_join_a_cluster(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = write_spec(tmp_path, GOOD)
     assert main(["sweep", str(path), "--workers", "1", "--address", "127.0.0.1:1"]) == 2
     assert "in-process" in capsys.readouterr().err
 
 
-def test_dry_run_counts_the_cells(tmp_path, capsys):
+def test_dry_run_counts_the_cells(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = write_spec(tmp_path, GOOD)
     assert main(["sweep", str(path), "--dry-run", "--out", str(tmp_path / "o")]) == 0
     assert "48 configurations × 2 seeds = 96 cells" in capsys.readouterr().out
 
 
-def test_a_bad_tune_spec_exits_2_before_ray_starts(tmp_path, capsys):
+def test_a_bad_tune_spec_exits_2_before_ray_starts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     text = (
         "name = 't'\ntrials = 4\n"
         "train = { scenarios = ['maze'], seeds = { count = 2 } }\n"

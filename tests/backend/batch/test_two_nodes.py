@@ -10,7 +10,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -29,7 +31,7 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def node(*args: str, temp: str) -> subprocess.Popen:
+def node(*args: str, temp: str) -> subprocess.Popen[bytes]:
     ports = ["--dashboard-agent-listen-port", str(free_port()), "--dashboard-agent-grpc-port",
              str(free_port()), "--runtime-env-agent-port", str(free_port()),
              "--metrics-export-port", str(free_port())]  # fmt: skip
@@ -40,7 +42,7 @@ def node(*args: str, temp: str) -> subprocess.Popen:
         return subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, start_new_session=True)
 
 
-def wait_for_port(port: int, proc: subprocess.Popen, seconds: float = 90.0) -> None:
+def wait_for_port(port: int, proc: subprocess.Popen[bytes], seconds: float = 90.0) -> None:
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         assert proc.poll() is None, "the head node exited"
@@ -51,7 +53,7 @@ def wait_for_port(port: int, proc: subprocess.Popen, seconds: float = 90.0) -> N
     raise AssertionError(f"the head never listened on {port}")
 
 
-def stop(proc: subprocess.Popen) -> None:
+def stop(proc: subprocess.Popen[bytes]) -> None:
     if proc.poll() is None:
         proc.terminate()  # ray start --block stops its node's processes on SIGTERM
         try:
@@ -62,10 +64,10 @@ def stop(proc: subprocess.Popen) -> None:
 
 
 @pytest.fixture
-def two_nodes():
+def two_nodes() -> Iterator[str]:
     temp = tempfile.mkdtemp(prefix="ray2", dir="/tmp")
     port = free_port()
-    procs = []
+    procs: list[subprocess.Popen[bytes]] = []
     try:
         procs.append(node("--head", f"--port={port}", "--include-dashboard=false",
                           f"--temp-dir={temp}", temp=temp))  # fmt: skip
@@ -78,12 +80,12 @@ def two_nodes():
         shutil.rmtree(temp, ignore_errors=True)
 
 
-def alive_nodes(ray) -> int:
+def alive_nodes(ray: ModuleType) -> int:
     return sum(bool(n["Alive"]) for n in ray.nodes())
 
 
 @pytest.mark.slow
-def test_a_sweep_on_two_nodes_equals_the_in_process_one(two_nodes, tmp_path):
+def test_a_sweep_on_two_nodes_equals_the_in_process_one(two_nodes: str, tmp_path: Path) -> None:
     spec = tiny(4, SINGLE)
     with Executor(ExecutorConfig(workers=1)) as inproc:
         run_sweep(spec, tmp_path / "one", inproc, progress=False)
