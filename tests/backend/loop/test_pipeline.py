@@ -128,10 +128,11 @@ def test_every_navigator_event_name_has_its_own_event_kind() -> None:
     names = set()
     for module in (navigator, global_plan, handoff):
         for node in ast.walk(ast.parse(inspect.getsource(module))):
-            if isinstance(node, ast.Tuple) and len(node.elts) == 2:
-                first = node.elts[0]
-                if isinstance(first, ast.Constant) and isinstance(first.value, str):
-                    if isinstance(node.elts[1], ast.Constant | ast.JoinedStr | ast.Name):
-                        names.add(first.value)
+            if not (isinstance(node, ast.Tuple) and len(node.elts) == 2):
+                continue
+            first, second = node.elts
+            is_name = isinstance(first, ast.Constant) and isinstance(first.value, str)
+            if is_name and isinstance(second, ast.Constant | ast.JoinedStr | ast.Name):
+                names.add(first.value)
     assert {"target_reached", "escape_enter", "hold", "over_budget"} <= names
     assert all(EventKind.of_navigator(n) is not EventKind.NAVIGATION for n in names), names
