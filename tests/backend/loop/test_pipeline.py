@@ -131,8 +131,9 @@ def test_every_navigator_event_name_has_its_own_event_kind() -> None:
             if not (isinstance(node, ast.Tuple) and len(node.elts) == 2):
                 continue
             first, second = node.elts
-            is_name = isinstance(first, ast.Constant) and isinstance(first.value, str)
-            if is_name and isinstance(second, ast.Constant | ast.JoinedStr | ast.Name):
+            if not (isinstance(first, ast.Constant) and isinstance(first.value, str)):
+                continue
+            if isinstance(second, ast.Constant | ast.JoinedStr | ast.Name):
                 names.add(first.value)
     assert {"target_reached", "escape_enter", "hold", "over_budget"} <= names
     assert all(EventKind.of_navigator(n) is not EventKind.NAVIGATION for n in names), names
