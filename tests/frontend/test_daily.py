@@ -136,9 +136,9 @@ def test_a_watched_run_shows_progress_reached_points_markers_and_its_outcome(
     choices = stages.locator(".stage-pick input[type=checkbox]")
     assert choices.count() >= 10
     unticked = stages.locator(".stage-pick input:not(:checked)").first
-    name = unticked.get_attribute("data-stage")
+    stage = unticked.get_attribute("data-stage")
     unticked.check()
-    expect(stages.locator(".u-legend .u-series:not(.u-off)", has_text=str(name))).to_have_count(1)
+    expect(stages.locator(".u-legend .u-series:not(.u-off)", has_text=str(stage))).to_have_count(1)
     assert console.errors == []
 
     # the runs page: the run's controller, targets, reason and note; filters; file names
@@ -196,7 +196,9 @@ def test_a_late_viewer_gets_backfilled_plots_and_opt_in_notifications_for_estop_
         expect(late.locator("#pg-elapsed")).not_to_have_text("elapsed 0:00", timeout=5000)
         older = """() => parkour.plots.rows
           .filter((r) => !r.gap && r.t < parkour.plots.firstLive).length"""
-        wait_for(lambda: late.evaluate(older) >= 15, 10, "stored rows before the first live one", late)
+        wait_for(
+            lambda: late.evaluate(older) >= 15, 10, "stored rows before the first live one", late
+        )
         assert late.evaluate("parkour.plots.markers.some((m) => m.kind === 'run_started')")
     finally:
         late_ctx.close()

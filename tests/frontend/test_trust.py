@@ -79,7 +79,11 @@ def test_a_field_being_typed_in_keeps_its_value_and_is_sent(
     for name in ("alpha", "robot_radius"):  # leave the shared server as it was
         pg.fill(f"#p-{name}", f"{before[name]:g}")
         pg.press(f"#p-{name}", "Enter")
-        wait_for(lambda n=name: server.state()["params"][n] == before[n], 5, name, pg)
+
+        def restored(n: str = name) -> bool:
+            return bool(server.state()["params"][n] == before[n])
+
+        wait_for(restored, 5, name, pg)
 
 
 def test_estop_keys_leave_controls_their_keys_and_viewers_can_press_it(
