@@ -48,6 +48,8 @@ class EventKind(StrEnum):
     SERIAL_FAULT = "serial_fault"
     LOOP_EXCEPTION = "loop_exception"
     RECOVERED = "recovered"
+    RECORDING_DEGRADED = "recording_degraded"
+    RECORDING_RECOVERED = "recording_recovered"
     # service
     STARTUP = "startup"
     SHUTDOWN = "shutdown"

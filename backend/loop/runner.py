@@ -55,9 +55,6 @@ T = TypeVar("T")
 #: Telemetry keys streamed to clients but not stored per frame: the message envelope, and the
 #: obstacle list (live view only: the dashboard maps inflation clicks to obstacle ids).
 NOT_RECORDED = frozenset({"op", "seq", "t_capture", "obstacles"})
-#: ``backend.messages.EventKind`` has no recording kinds yet; until it gains them, a recording
-#: fault is logged as these two kinds with ``data["recording"]`` saying which it is.
-RECORDING_DEGRADED, RECORDING_RECOVERED = EventKind.LOOP_EXCEPTION, EventKind.RECOVERED
 
 
 class Runner:
@@ -367,10 +364,15 @@ class Runner:
             return
         self._update(recording_ok=health.ok, recording_error=health.reason)
         if health.ok:
-            self.event(RECORDING_RECOVERED, Severity.INFO, "recording works again", recording="ok")
+            self.event(
+                EventKind.RECORDING_RECOVERED,
+                Severity.INFO,
+                "recording works again",
+                recording="ok",
+            )
         else:
             what = f"recording degraded: {health.reason}; the run goes on"
-            self.event(RECORDING_DEGRADED, Severity.ERROR, what, recording="degraded")
+            self.event(EventKind.RECORDING_DEGRADED, Severity.ERROR, what, recording="degraded")
 
     def _step(self, frame: Frame) -> None:
         t0 = time.perf_counter()

@@ -153,6 +153,7 @@ def test_recording_folders_that_cannot_be_made_start_the_run_degraded(rig: Stepp
     rig.steps(3)
     assert rig.coils.last_command.is_off is False
     assert not rig.runner.status.recording_ok and len(_recording_events(rig, "degraded")) == 1
+    assert _recording_events(rig, "degraded")[0].kind == "recording_degraded"
     assert _run(rig, run_id)["recording"] == "degraded"
     assert [e.kind for e in _observer(rig).events].count("run_started") == 1
 
