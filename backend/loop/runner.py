@@ -164,8 +164,8 @@ class Runner:
 
         return self.submit(act)
 
-    def start_run(self, operator: str | None = None) -> Future[int]:
-        return self.submit(lambda: self._begin_run(operator))
+    def start_run(self, operator: str | None = None, note: str | None = None) -> Future[int]:
+        return self.submit(lambda: self._begin_run(operator, note))
 
     def stop_run(self, reason: str = "operator stop") -> Future[None]:
         with self._lock:
@@ -243,7 +243,7 @@ class Runner:
             self.pipeline.set_waypoints(pts)
         self._update(**{name: tuple(pts)})
 
-    def _begin_run(self, operator: str | None) -> int:
+    def _begin_run(self, operator: str | None, note: str | None = None) -> int:
         st = self._status
         if st.estop:
             raise ActionRejected("E-stop is latched: clear it first")
@@ -265,6 +265,7 @@ class Runner:
                 targets=list(st.targets),
                 waypoints=list(st.waypoints),
                 operator=operator,
+                note=note,
             )
         )
         self._safety.reset_run()

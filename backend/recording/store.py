@@ -71,6 +71,7 @@ CREATE TABLE IF NOT EXISTS video_segments (
 MIGRATIONS = (
     ("runs", "recording", "TEXT NOT NULL DEFAULT 'ok'"),
     ("runs", "pinned", "INTEGER NOT NULL DEFAULT 0"),
+    ("runs", "note", "TEXT"),
     ("video_segments", "status", "TEXT NOT NULL DEFAULT 'finalised'"),
 )
 EXIT_STATUSES = tuple(ExitStatus)
@@ -94,6 +95,7 @@ class RunStart:
     targets: list[tuple[float, float]]
     waypoints: list[tuple[float, float]]
     operator: str | None = None
+    note: str | None = None  # the operator's note at the start
 
 
 class Store:
@@ -181,13 +183,13 @@ class Store:
             "reason": None, "params": start.params, "rig": start.rig,
             "software_version": start.software_version, "targets": start.targets,
             "waypoints": start.waypoints, "operator": start.operator, "n_frames": 0,
-            "recording": "ok", "pinned": 0,
+            "recording": "ok", "pinned": 0, "note": start.note,
         }  # fmt: skip
         self._started[run_id] = row
         self._writer.put_record(
             Write(
                 "INSERT INTO runs (id, started_at, status, params, rig, software_version, "
-                "targets, waypoints, operator) VALUES (?, ?, 'running', ?, ?, ?, ?, ?, ?)",
+                "targets, waypoints, operator, note) VALUES (?, ?, 'running', ?, ?, ?, ?, ?, ?, ?)",
                 (
                     run_id,
                     row["started_at"],
@@ -197,6 +199,7 @@ class Store:
                     json.dumps(start.targets),
                     json.dumps(start.waypoints),
                     start.operator,
+                    start.note,
                 ),  # fmt: skip
                 run_id,
             )

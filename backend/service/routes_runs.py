@@ -33,7 +33,7 @@ def _run_or_404(service: Service, run_id: int) -> dict[str, Any]:
 async def start_run(body: RunIn, service: ServiceDep, client: ControlDep) -> dict[str, Any]:
     service.log_control(client, "run_start", note=body.note)
     with http_errors():
-        run_id = await service.wait(service.runner.start_run(client))
+        run_id = await service.wait(service.runner.start_run(client, body.note))
     return {"run_id": run_id}
 
 
@@ -85,7 +85,7 @@ def telemetry_csv(run_id: int, service: ServiceDep) -> StreamingResponse:
     connection (:mod:`backend.recording.export`): memory stays bounded whatever the run's
     length, and the loop, the writer and the server's interpreter never wait on it."""
     _run_or_404(service, run_id)
-    headers = {"Content-Disposition": f'attachment; filename="run_{run_id}_telemetry.csv"'}
+    headers = {"Content-Disposition": f'attachment; filename="run-{run_id}-telemetry.csv"'}
     chunks = service.store.stream_telemetry_csv(run_id)
     return StreamingResponse(chunks, media_type="text/csv", headers=headers)
 

@@ -22,10 +22,12 @@ def test_full_run_reaches_target_and_has_telemetry_csv(tmp_path: Path) -> None:
         run_id = r.json()["run_id"]
         run = poll(lambda: (x := c.get(f"/api/runs/{run_id}").json())["status"] != "running" and x)
         assert (run["status"], run["reason"]) == ("success", "all targets reached")
+        assert run["note"] == "first"  # the note sent with the start is on the run record
         assert run["n_telemetry"] == run["n_frames"] > 5
         assert [x["id"] for x in c.get("/api/runs").json()] == [run_id]
         r = c.get(f"/api/runs/{run_id}/telemetry.csv")
         assert r.headers["content-type"].startswith("text/csv")
+        assert f'filename="run-{run_id}-telemetry.csv"' in r.headers["content-disposition"]
         rows = list(csv.DictReader(io.StringIO(r.text)))
         assert len(rows) == run["n_frames"] and float(rows[-1]["distance"]) <= 20.0
         kinds = [e["kind"] for e in c.get(f"/api/runs/{run_id}/events").json()]
