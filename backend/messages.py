@@ -55,6 +55,8 @@ class EventKind(StrEnum):
     SHUTDOWN = "shutdown"
     CONTROL = "control"
     LEASE_TAKEOVER = "lease_takeover"
+    RUN_DELETED = "run_deleted"
+    RETENTION = "retention"
     # perception and navigation (the navigator's own event names, paper Algorithm 2)
     VISION_ERROR = "vision_error"
     HOLD = "hold"

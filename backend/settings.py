@@ -15,6 +15,8 @@ from typing import Literal
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from backend.recording.retention import RetentionPolicy
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 #: Loopback names, plus Starlette's TestClient host (a dotless name no public DNS can rebind).
 LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "::1", "testserver")
@@ -85,6 +87,11 @@ class Settings(BaseSettings):
         description="free-space floor of the data disk [GB]: below it no run starts, and a "
         "running run stops being recorded (0 = no floor)",
     )
+    retention: str = Field(
+        default="",
+        description="bounds on the recordings, e.g. max_gb=200,max_age_days=30,keep_pinned=true "
+        "(empty = keep everything); the oldest unpinned runs go first",
+    )
     record_frames: bool = Field(
         default=True, description="keep each run's stream JPEGs for browser replay"
     )
@@ -123,6 +130,12 @@ class Settings(BaseSettings):
     @property
     def auth_required(self) -> bool:
         return self.token_value is not None or bool(self.named_tokens)
+
+    @field_validator("retention")
+    @classmethod
+    def _retention_parses(cls, retention: str) -> str:
+        RetentionPolicy.parse(retention)  # a ValueError names the keys it takes
+        return retention
 
     @field_validator("token")
     @classmethod

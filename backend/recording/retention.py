@@ -50,6 +50,51 @@ class RetentionPolicy:
         return cls(min_free_gb=min_free_gb, **fields)  # type: ignore[arg-type]
 
 
+@dataclass(frozen=True, slots=True)
+class RunUsage:
+    """One finished run as retention sees it: id, start [epoch s], pinned, bytes on disk."""
+
+    run_id: int
+    started_at: float
+    pinned: bool
+    size_bytes: int
+
+
+def runs_to_prune(runs: list[RunUsage], policy: RetentionPolicy, now: float) -> list[int]:
+    """The runs to delete, oldest first: every unpinned run older than ``max_age_days``, then
+    the oldest unpinned ones until the recordings fit in ``max_gb`` (0 = no bound)."""
+    ordered = sorted(runs, key=lambda r: r.started_at)
+
+    def protected(r: RunUsage) -> bool:
+        return r.pinned and policy.keep_pinned
+
+    doomed: set[int] = set()
+    if policy.max_age_days > 0:
+        cutoff = now - policy.max_age_days * 86_400
+        doomed |= {r.run_id for r in ordered if r.started_at < cutoff and not protected(r)}
+    if policy.max_gb > 0:
+        total = sum(r.size_bytes for r in ordered if r.run_id not in doomed)
+        for r in ordered:
+            if total <= policy.max_gb * GB:
+                break
+            if r.run_id in doomed or protected(r):
+                continue
+            doomed.add(r.run_id)
+            total -= r.size_bytes
+    return [r.run_id for r in ordered if r.run_id in doomed]
+
+
+def tree_bytes(paths: list[Path]) -> int:
+    """Bytes of the files at or under ``paths`` (missing ones count 0)."""
+    total = 0
+    for path in paths:
+        if path.is_file():
+            total += path.stat().st_size
+        elif path.is_dir():
+            total += sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+    return total
+
+
 class DiskGuard:
     """The free space of ``path``'s disk, measured every ``period_s`` s on its own thread."""
 

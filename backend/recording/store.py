@@ -75,6 +75,13 @@ MIGRATIONS = (
     ("video_segments", "status", "TEXT NOT NULL DEFAULT 'finalised'"),
 )
 EXIT_STATUSES = tuple(ExitStatus)
+#: What deleting a run removes, children first (table, column naming the run).
+DELETE_RUN = (
+    ("telemetry", "run_id"),
+    ("events", "run_id"),
+    ("video_segments", "run_id"),
+    ("runs", "id"),
+)
 #: Video segment states: being written, closed cleanly (playable), or cut off by a crash.
 SEGMENT_STATES = ("recording", "finalised", "unreadable")
 #: Longest a read waits for the writer to commit what was queued before it [s].
@@ -242,6 +249,21 @@ class Store:
         if self.recording_degraded(run_id):
             run["recording"] = "degraded"
         return run
+
+    def set_pinned(self, run_id: int, pinned: bool) -> None:
+        """Pin a run (retention never deletes a pinned run) or unpin it; returns at once."""
+        if run_id in self._started:
+            self._started[run_id]["pinned"] = int(pinned)
+        self._writer.put_record(Write("UPDATE runs SET pinned=? WHERE id=?", (int(pinned), run_id)))
+
+    def delete_run(self, run_id: int) -> None:
+        """Forget a finished run: its record, events, telemetry and segment rows (the caller
+        deletes its files).  Waits for the writer, so a read after it no longer sees the run."""
+        for table, column in DELETE_RUN:
+            self._writer.put_record(Write(f"DELETE FROM {table} WHERE {column}=?", (run_id,)))
+        self._started.pop(run_id, None)
+        self._ended.pop(run_id, None)
+        self.sync()
 
     # -- events ---------------------------------------------------------------------------
 

@@ -36,6 +36,7 @@ from backend.service.core import Service
 from backend.service.lease import ControlLease, LeaseWatchdog
 from backend.service.limits import BodySizeLimit, FailureThrottle, HostOriginGuard
 from backend.service.live import LiveHub
+from backend.service.retention import Pruner
 from backend.settings import Settings, get_settings
 
 log = logging.getLogger(__name__)
@@ -181,7 +182,10 @@ def _start(settings: Settings, rig: Rig | None, loop: asyncio.AbstractEventLoop)
     runner.event(EventKind.STARTUP, Severity.INFO, f"service started on rig {rig.name}")
     lease = ControlLease(settings.lease_ttl_s)
     lease.watch(hub.on_lease)  # lease changes reach every WebSocket client at once
-    return Service(settings, rig, store, runner, hub, broadcaster, lease)
+    pruner = Pruner(settings, store, lambda: runner.status.run_id)
+    hub.on_run_end = pruner.request
+    pruner.request()
+    return Service(settings, rig, store, runner, hub, broadcaster, lease, pruner)
 
 
 def _lease_expired(service: Service, holder: str, silent_s: float) -> None:

@@ -14,6 +14,7 @@ from backend.rig import Rig
 from backend.service.broadcast import Broadcaster
 from backend.service.lease import ControlLease
 from backend.service.live import LiveHub
+from backend.service.retention import Pruner
 from backend.settings import Settings
 
 T = TypeVar("T")
@@ -29,6 +30,7 @@ class Service:
     hub: LiveHub
     broadcaster: Broadcaster
     lease: ControlLease
+    pruner: Pruner
 
     def log_control(self, client: str, action: str, **payload: Any) -> None:
         """Every control action is an event carrying the client identity."""

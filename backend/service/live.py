@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from backend.loop.contract import AnnotatedImage
@@ -42,6 +43,7 @@ class LiveHub:
         self._last_key: tuple[Any, ...] | None = None
         self._closers: list[threading.Thread] = []
         self._run_id: int | None = None
+        self.on_run_end: Callable[[], None] | None = None  # e.g. a retention pass
         if settings.recording_min_free_gb > 0 and store.disk_guard is None:
             store.disk_guard = DiskGuard(settings.data_dir, settings.recording_min_free_gb * GB)
 
@@ -75,6 +77,8 @@ class LiveHub:
             self.store.report_sink(name, None, None)
         self._run_id = run_id
         if run_id is None:
+            if self.on_run_end is not None:
+                self.on_run_end()
             return
         if self.settings.record_frames:
             self.archive = FrameArchiveWriter(

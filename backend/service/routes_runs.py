@@ -11,12 +11,13 @@ from typing import Annotated, Any
 from fastapi import APIRouter, HTTPException, Query, Response
 from fastapi.responses import FileResponse, StreamingResponse
 
-from backend.messages import Event
+from backend.messages import Event, EventKind, Severity
 from backend.recording.frame_archive import FrameArchiveReader, FrameNotFound
 from backend.service.core import Service
 from backend.service.deps import ControlDep, ServiceDep
 from backend.service.errors import http_errors
-from backend.service.schemas import RunIn
+from backend.service.retention import RunActive, delete_run
+from backend.service.schemas import PathId, PinIn, RunIn
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 MEDIA = {".mp4": "video/mp4", ".webm": "video/webm"}
@@ -96,6 +97,28 @@ def run_events(
 ) -> list[Event]:
     _run_or_404(service, run_id)
     return service.store.events(run_id, limit)
+
+
+@router.delete("/{run_id}")
+def remove_run(run_id: PathId, service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    """Delete a finished run: its record, events, telemetry, frame archive and videos."""
+    _run_or_404(service, run_id)
+    try:
+        freed = delete_run(service.settings, service.store, run_id, service.runner.status.run_id)
+    except RunActive as exc:
+        raise HTTPException(409, str(exc)) from exc
+    message = f"{client} deleted run {run_id} ({freed / 1e6:.1f} MB)"
+    service.runner.event(EventKind.RUN_DELETED, Severity.WARNING, message, client, run=run_id)
+    return {"run_id": run_id, "deleted": True, "freed_bytes": freed}
+
+
+@router.put("/{run_id}/pin")
+def pin_run(run_id: PathId, body: PinIn, service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+    """Pin a run (retention never deletes it) or unpin it."""
+    _run_or_404(service, run_id)
+    service.store.set_pinned(run_id, body.pinned)
+    service.log_control(client, "pin_run", run=run_id, pinned=body.pinned)
+    return {"run_id": run_id, "pinned": body.pinned}
 
 
 @router.get("/{run_id}/video")

@@ -65,6 +65,10 @@ class LeaseIn(Strict):
     takeover: bool = False
 
 
+class PinIn(Strict):
+    pinned: bool
+
+
 class RunIn(Strict):
     note: Text | None = Field(default=None, max_length=500)
 
