@@ -81,6 +81,22 @@ class Server:
     def state(self) -> dict[str, Any]:
         return dict(self.http.get("/api/state").json())
 
+    def reset(self) -> None:
+        """The operator state a test may leave behind, gone: no run, no E-stop, no targets or
+        waypoints, the lease free (the server is shared by the whole session)."""
+        op = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "test-reset"}
+        assert self.http.post("/api/lease", json={"takeover": True}, headers=op).is_success
+        if self.state()["run_id"] is not None:
+            self.http.post("/api/runs/current/stop", headers=op)
+        self.http.post("/api/estop/clear", headers=op)
+        for name in ("targets", "waypoints"):
+            assert self.http.delete(f"/api/{name}", headers=op).is_success
+        deadline = time.monotonic() + 30
+        while self.state()["run_id"] is not None:
+            assert time.monotonic() < deadline, "the run did not stop"
+            time.sleep(0.05)
+        assert self.http.delete("/api/lease", headers=op).is_success
+
     def stop(self) -> None:
         self.http.close()
         if self.proc.poll() is None:
@@ -98,6 +114,14 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     srv = Server(tmp_path_factory.mktemp("dashboard"))
     yield srv
     srv.stop()
+
+
+@pytest.fixture(autouse=True)
+def _fresh_operator_state(request: pytest.FixtureRequest) -> None:
+    """Every test that uses the shared server starts from the same operator state."""
+    if "server" in request.fixturenames:
+        server: Server = request.getfixturevalue("server")
+        server.reset()
 
 
 @pytest.fixture(scope="session")

@@ -77,7 +77,7 @@ def test_a_watched_run_shows_progress_reached_points_markers_and_its_outcome(
 ) -> None:
     pg, console = page
     server.restart()  # a fresh sim world: the robot where the scene puts it
-    dash = Dash(pg, server).open()
+    Dash(pg, server).open()
     rest_setup(server, {"waypoints": [(210, 110)], "targets": [(260, 160), (360, 310)]})
     strip = pg.locator("#progress")
     expect(strip).to_contain_text("2 targets set")

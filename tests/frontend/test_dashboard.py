@@ -47,6 +47,7 @@ def test_page_loads_without_console_errors_and_frames_change_the_canvas(
 
 def test_zoom_keeps_clicks_exact(page: tuple[Page, Console], server: Server) -> None:
     pg, _ = page
+    server.restart()  # no robot selected yet (there is no API to unselect one)
     dash = Dash(pg, server).open()
     dash.take_control()
     dash.mode("t")
@@ -215,6 +216,7 @@ def test_estop_stops_the_run_and_zeroes_the_coils(
     wait_for(lambda: server.state()["state"] == "running", 5, "running")
     wait_for(lambda: math.dist(server.state()["robot"], start) > 40, 10, "the robot to roll")
     assert server.state()["coils_active"] is True
+    pressed_before = pg.locator("#event-log li[data-kind='estop']").count()  # earlier tests'
     pg.locator("#live-canvas").focus()
     pg.keyboard.press("Space")
     st = wait_for(lambda: (s := server.state())["estop"] and s["state"] == "idle" and s, 5)
@@ -225,7 +227,7 @@ def test_estop_stops_the_run_and_zeroes_the_coils(
     assert server.state()["coils_active"] is False
     expect(pg.locator("#st-run")).to_have_text("run E-STOP latched")
     expect(pg.locator("#run-start")).to_be_disabled()
-    expect(pg.locator("#event-log li[data-kind='estop']")).to_have_count(1)
+    expect(pg.locator("#event-log li[data-kind='estop']")).to_have_count(pressed_before + 1)
     shot(pg, "08-estop")
     pg.click("#estop-clear")
     wait_for(lambda: not server.state()["estop"], 5, "E-stop cleared")
