@@ -20,6 +20,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from backend.scenarios.report import CSV_FIELDS
+
 DriverMode = Literal["oracle", "pipeline"]
 
 #: Scenario settings a job may override (fields of :class:`ScenarioSpec`).
@@ -102,19 +104,8 @@ class EpisodeOutcome:
         return {**self.params, **self.outcome(), **timing}
 
 
-OUTCOME_FIELDS = (
-    "seed",
-    "reached",
-    "collision_free",
-    "targets_reached",
-    "frames",
-    "frames_to_target",
-    "collisions",
-    "wall_collisions",
-    "contact_frames",
-    "path_length",
-    "min_clearance",
-)
+#: A run's outcome columns: the same as ``parkour sim``'s runs.csv.
+OUTCOME_FIELDS = CSV_FIELDS
 TIMING_FIELDS = ("nav_ms_p50", "nav_ms_p99", "nav_ms_max", "nav_ms_hist", "cpu_ms_max", "episode_s")
 
 
