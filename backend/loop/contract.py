@@ -18,6 +18,8 @@ from numpy.typing import NDArray
 
 from backend.messages import EventKind, Severity
 from hardware.protocols import FieldCommand, Frame
+from planners.navigation.replan import ReplanPolicy
+from planners.navigation.types import NavConfig
 
 
 class Controller(StrEnum):
@@ -62,6 +64,21 @@ class NavSettings:
     plan_window: float | None = 600.0
     frame_budget_ms: float | None = 15.0
     rl_filter: bool = True
+
+    def nav_config(
+        self, *, arrival_radius: float, use_global: bool, loop_targets: bool, safety_filter: bool
+    ) -> NavConfig:
+        """The navigator's settings: these, with the run's arrival radius γ [px], global or
+        local-only mode, loop-targets mode and collision veto; the rest are its defaults."""
+        return NavConfig(
+            arrival_radius=arrival_radius,
+            use_global=use_global,
+            loop_targets=loop_targets,
+            safety_filter=safety_filter,
+            plan_window=self.plan_window,
+            replan=ReplanPolicy(replan_every=self.replan_every),
+            frame_budget_ms=self.frame_budget_ms,
+        )
 
     @classmethod
     def paper(cls) -> NavSettings:

@@ -47,8 +47,7 @@ from backend.vision.perceive import Perceiver
 from backend.vision.types import Perception, RobotState, VisionError
 from hardware.protocols import FieldCommand, Frame
 from planners.navigation.navigator import Navigator
-from planners.navigation.replan import ReplanPolicy
-from planners.navigation.types import Mode, NavConfig, NavDecision, NavObservation
+from planners.navigation.types import Mode, NavDecision, NavObservation
 
 _SQRT2 = math.sqrt(2.0)
 
@@ -124,14 +123,11 @@ class VisionPipeline:
 
     def _build_navigator(self) -> Navigator:
         p = self.params
-        cfg = NavConfig(
+        cfg = self.nav.nav_config(
             arrival_radius=p.arrival_radius,
             use_global=p.use_global,
             loop_targets=p.loop_targets,
-            plan_window=self.nav.plan_window,
             safety_filter=self.safety_filter,
-            replan=ReplanPolicy(replan_every=self.nav.replan_every),
-            frame_budget_ms=self.nav.frame_budget_ms,
         )
         planner = make_global_planner(p.alpha, p.use_global)
         nav = Navigator(planner, make_escape(p.controller, rl_filter=self.nav.rl_filter), cfg)

@@ -7,28 +7,17 @@ from backend.loop.controllers import make_escape
 from backend.scenarios.registry import ScenarioSpec
 from backend.scenarios.types import RunConfig
 from planners.escape.types import EscapeController
-from planners.navigation.replan import ReplanPolicy
 from planners.navigation.types import NavConfig
 
 
-def nav_config(spec: ScenarioSpec, cfg: RunConfig, base: NavConfig | None = None) -> NavConfig:
-    """``base`` (default: the navigator's defaults) with the scenario's arrival radius and the
-    run's global/local, veto, replanning, window and budget settings."""
-    base = base or NavConfig()
-    return NavConfig(
+def nav_config(spec: ScenarioSpec, cfg: RunConfig) -> NavConfig:
+    """The navigator's settings for a run of ``spec``: its arrival radius, the run's
+    global/local and veto switches, and the run's :class:`NavSettings`."""
+    return cfg.nav.nav_config(
         arrival_radius=spec.arrival_radius,
         use_global=cfg.use_global,
-        loop_targets=base.loop_targets,
-        handback_frames=base.handback_frames,
-        clamp_margin=base.clamp_margin,
-        predict_frames=base.predict_frames,
-        wall_zones=base.wall_zones,
+        loop_targets=False,
         safety_filter=cfg.safety_filter,
-        plan_window=cfg.nav.plan_window,
-        filter_horizon=base.filter_horizon,
-        replan=ReplanPolicy(replan_every=cfg.nav.replan_every),
-        frame_budget_ms=cfg.nav.frame_budget_ms,
-        infeasibility_test=base.infeasibility_test,
     )
 
 
