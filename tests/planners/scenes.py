@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planners.types import Problem
+from planners.types import FloatArray, Problem
 
 ARENA_COUNTS = (10, 20, 30, 40, 50, 60)
 ARENA_DIR = Path(__file__).resolve().parents[2] / "benchmarks" / "arenas"
@@ -90,7 +90,7 @@ def sphere_scene(spheres: int, seed: int, layout: str = "uniform") -> Problem:
     return Problem.create(start, goal, centres[:spheres], radii[:spheres], box)
 
 
-def _cylinder(rng: np.random.Generator, k: int, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+def _cylinder(rng: np.random.Generator, k: int, start: FloatArray, goal: FloatArray) -> FloatArray:
     """Centres uniform in a cylinder of radius 200 px around S→E [px]."""
     d = (goal - start) / np.linalg.norm(goal - start)
     a = np.cross(d, [1.0, 0.0, 0.0])
@@ -98,5 +98,5 @@ def _cylinder(rng: np.random.Generator, k: int, start: np.ndarray, goal: np.ndar
     b = np.cross(d, a)
     t = rng.uniform(0.05, 0.95, k)
     rho, ang = 200.0 * np.sqrt(rng.uniform(0.0, 1.0, k)), rng.uniform(0.0, 2 * np.pi, k)
-    off = rho[:, None] * (np.cos(ang)[:, None] * a + np.sin(ang)[:, None] * b)
+    off: FloatArray = rho[:, None] * (np.cos(ang)[:, None] * a + np.sin(ang)[:, None] * b)
     return start + t[:, None] * (goal - start) + off

@@ -1,19 +1,19 @@
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 
-from backend.scene_io import parse_scene
+from backend.scene_io import SceneModel, parse_scene
 from planners.agp.agp2d import AGPPlanner, kept_obstacles, make, plan_agp
 from planners.exact.optimal import plan_optimal
 from planners.geometry import path_is_valid, point_clearance, polyline_length
 from planners.registry import PlannerOptions, make_planner
-from planners.types import PlanStatus, Problem
+from planners.types import Plan, PlanStatus, Problem
 from tests.planners.strategies import problems
 
 H = 10.0
 FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
-def assert_valid_plan(plan, problem, spacing=H):
+def assert_valid_plan(plan: Plan, problem: Problem, spacing: float = H) -> None:
     assert plan.ok
     assert path_is_valid(plan.waypoints, problem)
     np.testing.assert_array_equal(plan.waypoints[0], problem.start)
@@ -117,7 +117,7 @@ def test_pruning_by_projection_and_strip():
     assert kept_obstacles(p, 7.0).tolist() == [1, 2]
 
 
-def scene(inflate):
+def scene(inflate: float) -> SceneModel:
     return parse_scene(
         {
             "width": 2000,
@@ -142,8 +142,9 @@ def test_inflation_raises_clearance_only_near_that_obstacle():
     assert_valid_plan(fat, inflated_scene.to_problem())
     p = base_scene.to_problem()
 
-    def clearance(plan, i):
-        return point_clearance(plan.waypoints, p.centers[i : i + 1], p.radii[i : i + 1]).min()
+    def clearance(plan: Plan, i: int) -> float:
+        zone = slice(i, i + 1)
+        return float(point_clearance(plan.waypoints, p.centers[zone], p.radii[zone]).min())
 
     assert clearance(fat, 1) >= 60 - 1e-6 > clearance(base, 1) + 50
     assert abs(clearance(fat, 0) - clearance(base, 0)) < 1e-9

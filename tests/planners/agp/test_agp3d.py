@@ -21,7 +21,7 @@ from planners.geometry import (
     segment_distances,
 )
 from planners.registry import PlannerOptions
-from planners.types import PlanStatus, Problem
+from planners.types import Plan, PlanStatus, Problem
 
 S, E = np.zeros(3), np.array([1000.0, 0.0, 0.0])
 
@@ -32,7 +32,7 @@ def exact_clearance(points: np.ndarray, problem: Problem) -> float:
     return float(d.min())
 
 
-def assert_honest(plan, problem: Problem, spacing: float = 10.0) -> None:
+def assert_honest(plan: Plan, problem: Problem, spacing: float = 10.0) -> None:
     assert plan.ok
     assert np.allclose(plan.waypoints[0], problem.start)
     assert np.allclose(plan.waypoints[-1], problem.goal)
@@ -191,13 +191,13 @@ PROPERTY = settings(max_examples=40, deadline=None, suppress_health_check=[Healt
 
 @PROPERTY
 @given(scenes(), st.sampled_from([1, 4, 8, 16]))
-def test_property_valid_in_3d(problem: Problem, n_planes: int):
+def test_property_valid_in_3d(problem: Problem, n_planes: int) -> None:
     check_honest_and_deterministic(problem, n_planes)
 
 
 @PROPERTY
 @given(scenes(axis_aligned=True), st.sampled_from([4, 8]))
-def test_property_axis_aligned_and_reversed(problem: Problem, n_planes: int):
+def test_property_axis_aligned_and_reversed(problem: Problem, n_planes: int) -> None:
     check_honest_and_deterministic(problem, n_planes)
     reverse = Problem.create(problem.goal, problem.start, problem.centers, problem.radii)
     check_honest_and_deterministic(reverse, n_planes)

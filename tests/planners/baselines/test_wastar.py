@@ -15,7 +15,7 @@ from planners.types import PlanStatus, Problem
 from tests.planners.seeded_arenas import arena
 
 
-def grid_dijkstra(free: np.ndarray, start, goal) -> float:
+def grid_dijkstra(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> float:
     """Reference: scipy Dijkstra over the same 8-connected grid (costs 1 and √2)."""
     nx, ny = free.shape
     gi, gj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")

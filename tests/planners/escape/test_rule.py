@@ -7,15 +7,23 @@ import math
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.typing import ArrayLike
 
 from planners.escape.rule import RuleEscapeController, arrow_tip, classify
-from planners.escape.types import EscapeCase, EscapeController
+from planners.escape.types import EscapeCase, EscapeController, EscapeDecision
 
 M = np.array([100.0, 100.0])
 STILL = np.zeros((1, 2))
 
 
-def step(ctrl: RuleEscapeController, centres, radii, heading=0.0, speed=10.0, vel=None):
+def step(
+    ctrl: RuleEscapeController,
+    centres: ArrayLike,
+    radii: ArrayLike,
+    heading: float = 0.0,
+    speed: float = 10.0,
+    vel: ArrayLike | None = None,
+) -> EscapeDecision:
     c = np.array(centres, float).reshape(-1, 2)
     v = np.zeros_like(c) if vel is None else np.array(vel, float)
     return ctrl.step(M, heading, speed, c, np.array(radii, float), v)
@@ -29,6 +37,7 @@ def test_case_i_reflects_arrow_tip_through_centre() -> None:
     # obstacle ahead (+x): m outside its zone, tip a = m + (v_m + v_c,max)·ĥ = m + (10+5)·x̂
     dec = step(RuleEscapeController(1), [[140.0, 100.0]], [30.0], vel=[[0.0, 5.0]])
     assert dec.case is EscapeCase.CASE_I
+    assert dec.target is not None and dec.direction is not None
     np.testing.assert_allclose(dec.target, 2 * M - (M + [15.0, 0.0]))
     np.testing.assert_allclose(dec.direction, [-1.0, 0.0])
 
@@ -47,6 +56,7 @@ def test_case_ii_reflects_nearest_obstacle_centre() -> None:
     centres = [[130.0, 100.0], [100.0, 60.0]]  # both zones contain m; the first is nearer
     dec = step(RuleEscapeController(1), centres, [50.0, 45.0])
     assert dec.case is EscapeCase.CASE_II
+    assert dec.target is not None
     np.testing.assert_allclose(dec.target, 2 * M - centres[0])
 
 

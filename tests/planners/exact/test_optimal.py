@@ -6,8 +6,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from planners.agp.agp2d import plan_agp
-from planners.exact.optimal import arc_vertices, make, plan_optimal
-from planners.exact.visibility import segments_free
+from planners.exact.optimal import make, plan_optimal
+from planners.exact.visibility import arc_vertices, segments_free
 from planners.geometry import (
     BOUNDS_TOL,
     CLEARANCE_TOL,
@@ -19,17 +19,17 @@ from planners.geometry import (
     stays_in_bounds,
 )
 from planners.registry import PlannerOptions, make_planner
-from planners.types import PlanStatus, Problem
+from planners.types import FloatArray, Plan, PlanStatus, Problem
 from tests.planners.strategies import problems
 
 
-def tangent_arc_tangent(s, e, c, r):
+def tangent_arc_tangent(s: FloatArray, e: FloatArray, c: FloatArray, r: float) -> float:
     """Closed-form shortest path around one circle that blocks the segment s→e."""
     ds, de = np.linalg.norm(s - c), np.linalg.norm(e - c)
     cos_gamma = np.dot(s - c, e - c) / (ds * de)
     gamma = np.arccos(np.clip(cos_gamma, -1.0, 1.0))
     arc = gamma - np.arccos(r / ds) - np.arccos(r / de)
-    return np.sqrt(ds**2 - r**2) + np.sqrt(de**2 - r**2) + r * arc
+    return float(np.sqrt(ds**2 - r**2) + np.sqrt(de**2 - r**2) + r * arc)
 
 
 def grid_shortest(problem: Problem, step: float) -> tuple[float, np.ndarray]:
@@ -70,7 +70,7 @@ def grid_shortest(problem: Problem, step: float) -> tuple[float, np.ndarray]:
     return float(dist[1]), nodes[path[::-1]]
 
 
-def assert_valid_plan(plan, problem, spacing=10.0):
+def assert_valid_plan(plan: Plan, problem: Problem, spacing: float = 10.0) -> None:
     assert plan.status is PlanStatus.EXACT
     w = plan.waypoints
     np.testing.assert_array_equal(w[0], problem.start)
@@ -78,7 +78,7 @@ def assert_valid_plan(plan, problem, spacing=10.0):
     assert path_clearance(w, problem.centers, problem.radii) >= -CLEARANCE_TOL
     assert np.linalg.norm(np.diff(w, axis=0), axis=1).max(initial=0.0) <= spacing + 1e-9
     assert plan.length == pytest.approx(polyline_length(w))
-    assert plan.info["optimum"] <= plan.length + 1e-9
+    assert float(plan.info["optimum"]) <= plan.length + 1e-9
 
 
 def test_empty_scene_is_the_straight_line():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import TypedDict, Unpack
 
 import numpy as np
 from hypothesis import given, settings
@@ -44,7 +45,31 @@ class CountingPlanner:
         return self.inner.plan(problem)
 
 
-def obs(robot, centers=(), radii=(), velocities=None, speed=10.0, **kw) -> NavObservation:
+class ObsExtras(TypedDict, total=False):
+    """The keyword-only fields of :meth:`NavObservation.create` the tests set."""
+
+    robot_velocity: object
+    bounds: object
+    body_radii: object
+    robot_radius: float
+
+
+class Obstacles(TypedDict):
+    """The obstacle fields of :func:`obs`, passed as keywords."""
+
+    centers: object
+    radii: object
+    velocities: object
+
+
+def obs(
+    robot: object,
+    centers: object = (),
+    radii: object = (),
+    velocities: object | None = None,
+    speed: float = 10.0,
+    **kw: Unpack[ObsExtras],
+) -> NavObservation:
     return NavObservation.create(robot, speed, centers, radii, velocities, **kw)
 
 
@@ -176,7 +201,7 @@ def test_plan_is_reused_only_while_valid() -> None:
 
 
 def test_veto_turns_away_from_a_forecast_collision() -> None:
-    kw = {"centers": [(40.0, 0.0)], "radii": [70.0], "velocities": [(-5.0, 0.0)]}
+    kw: Obstacles = {"centers": [(40.0, 0.0)], "radii": [70.0], "velocities": [(-5.0, 0.0)]}
     nav = Navigator(None, None, NavConfig(use_global=False))
     nav.set_targets([(500.0, 0.0)])
     d = nav.step(obs((0.0, 0.0), body_radii=[30.0], **kw))
@@ -205,7 +230,9 @@ coord = st.floats(-500.0, 500.0, allow_nan=False)
     pts=st.lists(st.tuples(coord, coord), min_size=1, max_size=4),
     zones=st.lists(st.tuples(coord, coord, st.floats(1.0, 300.0)), min_size=1, max_size=8),
 )
-def test_clamped_zones_never_contain_the_points(pts, zones) -> None:
+def test_clamped_zones_never_contain_the_points(
+    pts: list[tuple[float, float]], zones: list[tuple[float, float, float]]
+) -> None:
     p = np.array(pts, dtype=np.float64)
     c = np.array([z[:2] for z in zones], dtype=np.float64)
     r = np.array([z[2] for z in zones], dtype=np.float64)
@@ -218,7 +245,7 @@ def test_image_border_is_a_zone_for_the_escape_controller() -> None:
     cfg = NavConfig(use_global=False, safety_filter=False)
     nav = Navigator(None, RuleEscapeController(hold_frames=1), cfg)
     nav.set_targets([(0.0, 50.0)])
-    kw = {"bounds": (500.0, 500.0), "robot_radius": 10.0, "body_radii": [30.0]}
+    kw: ObsExtras = {"bounds": (500.0, 500.0), "robot_radius": 10.0, "body_radii": [30.0]}
     d = nav.step(obs((20.0, 250.0), [(400.0, 100.0)], [48.0], **kw))
     assert d.mode is Mode.ESCAPE and d.case == "case_ii"
     assert d.heading is not None and abs(d.heading) < 1e-9  # straight off the wall
@@ -235,7 +262,7 @@ def test_veto_sees_the_border_and_dodges_a_faster_chaser() -> None:
     nav = Navigator(None, None, NavConfig(use_global=False))
     nav.set_targets([(250.0, 0.0)])
     # a chaser at 14 px/frame from below, robot fleeing upward at 10 px/frame into the border
-    kw = {"bounds": (500.0, 500.0), "robot_radius": 10.0, "body_radii": [40.0]}
+    kw: ObsExtras = {"bounds": (500.0, 500.0), "robot_radius": 10.0, "body_radii": [40.0]}
     d = nav.step(obs((250.0, 60.0), [(250.0, 130.0)], [58.0], [(0.0, -14.0)], **kw))
     assert d.vetoed and d.heading is not None
     assert abs(math.cos(d.heading)) > 0.7  # sideways, not up into the border
