@@ -1,5 +1,6 @@
 import argparse
 import json
+from pathlib import Path
 
 import pytest
 
@@ -8,7 +9,7 @@ from benchmarks import planners as bench
 from benchmarks._ompl_peers import parse_method, peer_methods
 
 
-def _args(tmp_path, **kw):
+def _args(tmp_path: Path, **kw: object) -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     bench.add_arguments(parser)
     argv = ["--runs", "2", "--arenas", "10", "--out", str(tmp_path), "--json"]

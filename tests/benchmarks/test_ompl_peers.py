@@ -19,7 +19,7 @@ def test_2d_peer_plans_a_valid_path_and_simplification_never_lengthens_it():
     assert raw.exact and raw.valid and simplified.valid
     assert path_is_valid(raw.waypoints, problem) and path_is_valid(simplified.waypoints, problem)
     assert simplified.length <= raw.length + 1e-6
-    assert simplified.length >= plan_optimal(problem).info["optimum"] - 1e-6
+    assert simplified.length >= float(plan_optimal(problem).info["optimum"]) - 1e-6
 
 
 def test_optimising_peer_honours_its_budget_and_reports_honestly():
