@@ -10,7 +10,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 import pytest
@@ -18,10 +18,18 @@ import pytest
 from backend.loop.contract import StepOutput
 from backend.loop.safety import ESTOP_LOCK_WAIT_S, SafetyPaths
 from backend.loop.status import RunnerStatus
+from backend.messages import Event, EventKind, Severity
 from hardware.protocols import FieldCommand
 from tests.backend.support import Bench, wait_until
 
 DRIVE = FieldCommand.roll_toward(0.0, frequency=10.0, amplitude=1.0)
+
+
+def unstored_event(
+    kind: EventKind, severity: Severity, message: str, client: str | None = None, **data: Any
+) -> Event:
+    """A :class:`~backend.loop.safety.RecordEvent` that stores nothing (no run, id 0)."""
+    return Event(0, None, time.time(), kind, severity, message, client, data or None)
 
 
 class GatedCoils:
@@ -63,7 +71,7 @@ def test_estop_during_a_command_in_flight_returns_and_the_sender_zeroes() -> Non
         coils=coils,
         status=lambda: status[0],
         update=update,
-        event=lambda *a, **k: {},
+        event=unstored_event,
         end_run=lambda *a, **k: None,
     )
     out = StepOutput(DRIVE, np.zeros((2, 2, 3), np.uint8), {})
@@ -85,12 +93,20 @@ def test_estop_latches_and_zeroes_when_the_event_store_fails(bench: Bench) -> No
     bench.start()
     wait_until(lambda: bench.coils.apply_count > 2, what="driving")
 
-    def disk_full(*args: Any, **kwargs: Any) -> dict[str, Any]:
+    def disk_full(
+        run_id: int | None,
+        kind: EventKind,
+        severity: Severity,
+        message: str,
+        client: str | None = None,
+        data: dict[str, Any] | None = None,
+    ) -> NoReturn:
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    bench.store.add_event = disk_full  # type: ignore[method-assign]
+    bench.store.add_event = disk_full  # type: ignore[method-assign]  # a failing store, on purpose
     bench.runner.estop("tester")
     assert bench.runner.status.estop
+    assert bench.rig.world is not None
     assert bench.coils.last_command.is_off and bench.rig.world.robot.command.is_off
 
 

@@ -36,6 +36,7 @@ def _ended(bench: Bench, run_id: int) -> dict[str, Any]:
 def _coils_zeroed(bench: Bench, zeros_before: int) -> None:
     assert bench.coils.zero_count > zeros_before
     assert bench.coils.last_command.is_off
+    assert bench.rig.world is not None
     assert bench.rig.world.robot.command.is_off
 
 

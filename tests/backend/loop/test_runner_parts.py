@@ -24,11 +24,16 @@ def bench(tmp_path: Path) -> Iterator[Bench]:
 def test_action_queue_runs_in_order_and_reports_errors_to_the_caller() -> None:
     queue = ActionQueue(threading.Event())
     done: list[int] = []
-    first = queue.submit(lambda: done.append(1) or 1)
+
+    def record(n: int) -> int:
+        done.append(n)
+        return n
+
+    first = queue.submit(lambda: record(1))
     failing = queue.submit(lambda: 1 / 0)
     cancelled = queue.submit(lambda: done.append(3))
     assert cancelled.cancel()
-    last = queue.submit(lambda: done.append(4) or 4)
+    last = queue.submit(lambda: record(4))
     queue.run_pending()
     assert done == [1, 4] and (first.result(0), last.result(0)) == (1, 4)
     assert isinstance(failing.exception(0), ZeroDivisionError)

@@ -27,6 +27,11 @@ def rig(tmp_path: Path) -> Iterator[Stepped]:
     s.close()
 
 
+def current_state(rig: Stepped) -> RunState:
+    """The runner's state now (a call, so mypy does not keep an earlier comparison's narrowing)."""
+    return rig.runner.status.state
+
+
 def test_the_table_names_every_state_and_its_diagram_shows_them() -> None:
     assert set(TRANSITIONS) == set(RunState)
     for state in RunState:
@@ -49,12 +54,12 @@ def test_state_changes_only_through_the_checked_method(rig: Stepped) -> None:
 def test_step_once_drives_a_whole_run_without_a_worker_thread(rig: Stepped) -> None:
     assert not rig.runner.alive
     run_id = rig.start()
-    assert rig.runner.status.state == RunState.RUNNING
+    assert current_state(rig) == RunState.RUNNING
     for _ in range(2000):
         rig.runner.step_once()
-        if rig.runner.status.state == RunState.IDLE:
+        if current_state(rig) == RunState.IDLE:
             break
-    assert rig.runner.status.state == RunState.IDLE and not rig.runner.alive
+    assert current_state(rig) == RunState.IDLE and not rig.runner.alive
     assert rig.store.sync(10)
     run = rig.store.get_run(run_id)
     assert run is not None and (run["status"], run["reason"]) == ("success", "all targets reached")
@@ -89,10 +94,10 @@ def test_a_loop_exception_enters_error_then_idle_on_the_next_cycle(rig: Stepped)
     run_id = rig.start()
     rig.pipeline.raise_next = RuntimeError("boom")
     rig.runner.step_once()
-    assert rig.runner.status.state == RunState.ERROR and rig.runner.status.run_id is None
+    assert current_state(rig) == RunState.ERROR and rig.runner.status.run_id is None
     assert rig.coils.last_command.is_off
     rig.runner.step_once()
-    assert rig.runner.status.state == RunState.IDLE
+    assert current_state(rig) == RunState.IDLE
     assert observer.kinds().count("loop_exception") == 1 and "recovered" in observer.kinds()
     assert rig.store.sync(10)
     run = rig.store.get_run(run_id)
