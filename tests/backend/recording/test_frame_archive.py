@@ -170,6 +170,7 @@ def test_a_torn_write_costs_one_frame_not_the_rest_of_the_archive(
     for seq in r.records["seq"].tolist():  # every other frame is whole, none "damaged"
         frame = r.at_or_before(seq)
         img = cv2.imdecode(np.frombuffer(frame.jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
+        assert img is not None  # cv2 returns None for an undecodable buffer
         assert frame.seq == seq and abs(int(img.mean()) - seq * 10 % 256) <= 2
     assert r.at_or_before(13).seq == 12  # the lost frame answers with the one before it
 

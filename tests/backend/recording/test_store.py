@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from backend.messages import EventKind, Severity
+from backend.messages import EventKind, ExitStatus, Severity
 from backend.recording.store import RunStart, Store
 from backend.settings import REPO_ROOT
 from tests.backend.support import fill_the_disk, space_comes_back, wait_until
@@ -31,7 +31,7 @@ def test_wal_mode_and_run_lifecycle(tmp_path: Path) -> None:
     store = Store(tmp_path / "s.db")
     run_id = store.create_run(START)
     assert _get(store, run_id)["status"] == "running"
-    store.end_run(run_id, "success", "all targets reached")
+    store.end_run(run_id, ExitStatus.SUCCESS, "all targets reached")
     run = _get(store, run_id)
     assert (run["status"], run["reason"], run["params"]) == (
         "success",
@@ -42,7 +42,7 @@ def test_wal_mode_and_run_lifecycle(tmp_path: Path) -> None:
     mode = sqlite3.connect(tmp_path / "s.db").execute("PRAGMA journal_mode").fetchone()[0]
     assert mode == "wal"
     with pytest.raises(ValueError, match="exit status"):
-        store.end_run(run_id, "done", "x")
+        store.end_run(run_id, "done", "x")  # type: ignore[arg-type]  # not a status, on purpose
     store.close()
 
 
@@ -62,7 +62,7 @@ def test_telemetry_commits_in_batches(tmp_path: Path) -> None:
     wait_until(lambda: committed() == 10, what="the batch")
     assert store._writer.transactions == before + 1  # ten rows, one transaction
     store.add_telemetry(run_id, 10, 10.0, {"d": 10})
-    store.end_run(run_id, "abort", "operator stop")  # commits the rows queued before it
+    store.end_run(run_id, ExitStatus.ABORT, "operator stop")  # commits the rows queued before it
     assert _get(store, run_id)["n_frames"] == 11 and committed() == 11
     store.close()
 
@@ -117,7 +117,7 @@ def test_writes_return_at_once_while_another_process_holds_the_write_lock(
         ]
         for seq in range(100):
             store.add_telemetry(run_id, seq, float(seq), {"d": seq})
-        store.end_run(run_id, "abort", "operator stop")
+        store.end_run(run_id, ExitStatus.ABORT, "operator stop")
         took = time.perf_counter() - t0
         wait_until(lambda: store.health.failures > 0, what="a failed commit")
         assert not store.health.ok and "locked" in str(store.health.reason)
@@ -149,7 +149,7 @@ def test_a_full_disk_degrades_the_recording_and_the_run_still_ends_cleanly(
     wait_until(lambda: store.health.failures > 0, what="a failed commit")
     assert not store.health.ok and "full" in str(store.health.reason)
     assert store.health.dropped > 0 and _get(store, run_id)["recording"] == "degraded"
-    store.end_run(run_id, "abort", "operator stop")
+    store.end_run(run_id, ExitStatus.ABORT, "operator stop")
     assert _get(store, run_id)["status"] == "abort"
     space_comes_back(store)
     assert store.sync(30) and store.health.ok
