@@ -38,7 +38,7 @@ $(CHROMIUM):
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(VENV)/bin/mypy planners models hardware backend benchmarks
+	$(VENV)/bin/mypy planners models hardware backend benchmarks tests
 	$(VENV)/bin/lint-imports
 
 serve: $(STAMP) frontend

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import functools
 import threading
 import time
 
@@ -89,7 +90,7 @@ def test_encoder_draws_lazy_frames_on_its_own_thread_and_skips_dropped_ones() ->
         return np.zeros((100, 200, 3), np.uint8)
 
     for seq in range(1, 21):
-        enc.submit(lambda seq=seq: draw(seq), seq, 0.0)
+        enc.submit(functools.partial(draw, seq), seq, 0.0)
     release.set()
     assert done.wait(5)
     enc.close()

@@ -95,7 +95,10 @@ def test_a_300k_row_csv_streams_in_bounded_memory_while_the_loop_runs(tmp_path: 
         sampler.join()
         during = list(svc.runner.cycle_ms)[n_before:]
     growth_mb = (sampler.peak - base) / 1024
-    p99 = lambda xs: statistics.quantiles(xs, n=100)[98]  # noqa: E731
+
+    def p99(xs: list[float]) -> float:
+        return statistics.quantiles(xs, n=100)[98]
+
     print(
         f"\n{ROWS} rows: RSS {base / 1024:.0f} MB → peak {sampler.peak / 1024:.0f} MB "
         f"(+{growth_mb:.1f} MB); loop p99 {p99(quiet):.2f} ms quiet, {p99(during):.2f} ms "

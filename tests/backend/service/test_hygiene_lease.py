@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from pydantic import ValidationError
+from pydantic import SecretStr, ValidationError
 
 from backend.service.lease import ControlLease
 from backend.settings import Settings
@@ -37,7 +37,9 @@ def test_the_lease_expires_unless_the_holder_heartbeats() -> None:
     clock.now += 9.9
     assert lease.expire() is None
     clock.now += 0.2
-    assert lease.expire() == ("alice", pytest.approx(10.1))
+    expired = lease.expire()
+    assert expired is not None and expired[0] == "alice"
+    assert expired[1] == pytest.approx(10.1)
     assert lease.state.holder is None and lease.expires_in() is None
     assert changes == ["alice", None]
     assert lease.expire() is None
@@ -120,11 +122,15 @@ def test_wrong_tokens_are_throttled_with_one_event(tmp_path: Path) -> None:
 def test_blank_tokens_are_refused(field: str, value: str) -> None:
     text = value if field == "token" else f"alice={value}"
     with pytest.raises(ValidationError, match="blank or has surrounding whitespace"):
-        Settings(**{field: text})
+        if field == "token":
+            Settings(token=SecretStr(text))
+        else:
+            Settings(tokens=SecretStr(text))
 
 
 def test_malformed_named_tokens_are_refused() -> None:
     for text in ("alice", "al ice=t", "a@b=t", "alice=t,bob=t", "alice=t,alice=u", ","):
         with pytest.raises(ValidationError):
-            Settings(tokens=text)
-    assert Settings(tokens="alice=t1, bob=t2").named_tokens == {"t1": "alice", "t2": "bob"}
+            Settings(tokens=SecretStr(text))
+    named = Settings(tokens=SecretStr("alice=t1, bob=t2")).named_tokens
+    assert named == {"t1": "alice", "t2": "bob"}

@@ -6,6 +6,7 @@ import csv
 import io
 import sqlite3
 from pathlib import Path
+from typing import NoReturn
 
 from pydantic import SecretStr
 
@@ -112,7 +113,7 @@ def test_token_lease_and_takeover(tmp_path: Path) -> None:
         assert takeover[0].message == "bob@testclient took control from alice@testclient"
         control = [e for e in store.events() if e.kind == "control"]
         assert {e.client for e in control} == {"alice@testclient", "bob@testclient"}
-        assert any(e.data["action"] == "estop" for e in control)
+        assert any((e.data or {}).get("action") == "estop" for e in control)
         log = c.get("/api/events", params={"limit": 3}).json()
         assert len(log) == 3 and log[0]["id"] < log[-1]["id"]
         assert c.get("/api/events", params={"limit": 0}).status_code == 422
@@ -180,7 +181,7 @@ def test_a_viewer_without_a_token_can_estop_but_not_clear(tmp_path: Path) -> Non
 def test_rest_estop_latches_even_when_the_event_store_fails(tmp_path: Path) -> None:
     with client_for(tmp_path) as c:
 
-        def locked(*args: object, **kwargs: object) -> dict[str, object]:
+        def locked(*args: object, **kwargs: object) -> NoReturn:
             raise sqlite3.OperationalError("database is locked")
 
         service(c).store.add_event = locked  # type: ignore[method-assign]

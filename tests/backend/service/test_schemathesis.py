@@ -5,11 +5,14 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 import schemathesis
 from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
+from pydantic import SecretStr
+from requests.structures import CaseInsensitiveDict
 
 from backend.service import create_app
 from backend.settings import Settings
@@ -24,15 +27,17 @@ HEADERS = auth(TOKEN, "fuzz")
 def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
     tmp: Path = tmp_path_factory.mktemp("fuzz")
     # a long TTL: the fuzzer's own pace must not expire the lease between examples
-    config = Settings(data_dir=tmp, frontend_dir=tmp / "none", token=TOKEN, lease_ttl_s=3600)
+    config = Settings(
+        data_dir=tmp, frontend_dir=tmp / "none", token=SecretStr(TOKEN), lease_ttl_s=3600
+    )
     with TestClient(create_app(config, make_rig(config))) as c:
         yield c
 
 
-def call(client: TestClient, case: schemathesis.Case) -> None:
+def call(client: TestClient, case: schemathesis.Case[Any]) -> None:
     if client.get("/api/lease").json()["holder"] != "fuzz":  # the fuzzer may release it
         client.post("/api/lease", json={"takeover": True}, headers=HEADERS)
-    case.headers = {**(case.headers or {}), **HEADERS}
+    case.headers = CaseInsensitiveDict({**dict(case.headers or {}), **HEADERS})
     kwargs = case.as_transport_kwargs(base_url="http://testserver")
     kwargs.pop("cookies", None)  # the API uses none
     response = client.request(**kwargs)
@@ -50,7 +55,7 @@ def test_no_input_gives_a_500(client: TestClient) -> None:
         derandomize=True,
         database=None,
     )
-    operations = [result.ok() for result in schema.get_all_operations()]
+    operations = [result.ok() for result in schema.get_all_operations()]  # type: ignore[union-attr]  # an Err would raise here, which is the failure we want
     assert len(operations) > 20
     for operation in operations:
         fuzz(given(operation.as_strategy())(lambda case: call(client, case)))()

@@ -87,7 +87,7 @@ def test_stalled_client_does_not_starve_others(server: tuple[str, object]) -> No
         stalled.extend(service.broadcaster.clients)
         encoded0 = service.hub.encoder.encoded
         await asyncio.gather(*(_reader(uri, window, s) for s in seqs))
-        produced = service.hub.encoder.encoded - encoded0
+        produced: int = service.hub.encoder.encoded - encoded0
         await stall
         return produced
 
