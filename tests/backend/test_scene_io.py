@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +17,7 @@ SCENE = {
 }
 
 
-def test_safety_radius_is_r_plus_robot_plus_inflate():
+def test_safety_radius_is_r_plus_robot_plus_inflate() -> None:
     problem = parse_scene(SCENE).to_problem()
     np.testing.assert_allclose(problem.radii, [85.0])
     np.testing.assert_allclose(problem.via, [[900, 200]])
@@ -32,14 +33,14 @@ def test_safety_radius_is_r_plus_robot_plus_inflate():
         ({"bogus": 1}, "bogus"),
     ],
 )
-def test_bad_scenes_give_one_line_reasons(patch, needle):
+def test_bad_scenes_give_one_line_reasons(patch: dict[str, object], needle: str) -> None:
     with pytest.raises(SceneError) as err:
         parse_scene({**SCENE, **patch})
     assert needle in str(err.value)
     assert "\n" not in str(err.value)
 
 
-def test_nan_and_malformed_json_are_rejected(tmp_path):
+def test_nan_and_malformed_json_are_rejected(tmp_path: Path) -> None:
     bad = tmp_path / "nan.json"
     bad.write_text(json.dumps(SCENE).replace("400", "NaN"))
     with pytest.raises(SceneError, match="non-finite"):

@@ -1,3 +1,4 @@
+import pyarrow as pa
 import pytest
 
 from backend.batch.executor import Executor, ExecutorConfig
@@ -8,7 +9,7 @@ from .support import tiny
 
 
 @pytest.fixture(scope="session")
-def inproc_tiny(tmp_path_factory):
+def inproc_tiny(tmp_path_factory: pytest.TempPathFactory) -> pa.Table:
     """The tiny sweep run once in-process: its table (the reference of the Ray runs)."""
     out = tmp_path_factory.mktemp("inproc")
     with Executor(ExecutorConfig(workers=1)) as ex:

@@ -6,7 +6,10 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterator
+from pathlib import Path
 
+import pyarrow as pa
 import pytest
 
 from backend.batch.executor import Executor, ExecutorConfig, ExecutorError
@@ -22,7 +25,7 @@ def square(x: int) -> int:
 
 
 @pytest.fixture(scope="module")
-def local_ray():
+def local_ray() -> Iterator[Executor]:
     temp = tempfile.mkdtemp(prefix="rayt", dir="/tmp")  # short: Ray's socket paths are bounded
     ex = Executor(ExecutorConfig(workers=2, temp_dir=temp))
     try:
@@ -32,7 +35,7 @@ def local_ray():
         shutil.rmtree(temp, ignore_errors=True)
 
 
-def test_modes_follow_workers_and_address(monkeypatch):
+def test_modes_follow_workers_and_address(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
     assert ExecutorConfig(workers=1).mode == "in-process"
     assert ExecutorConfig(workers=3).mode == "local"
@@ -46,7 +49,7 @@ def test_modes_follow_workers_and_address(monkeypatch):
         _ = ExecutorConfig(workers=0).mode
 
 
-def test_in_process_never_imports_ray():
+def test_in_process_never_imports_ray() -> None:
     code = (
         "import sys\n"
         "from backend.batch import Executor, ExecutorConfig, EpisodeJob, run_episode\n"
@@ -60,7 +63,7 @@ def test_in_process_never_imports_ray():
     assert done.returncode == 0, done.stderr
 
 
-def test_ray_returns_results_in_job_order(local_ray):
+def test_ray_returns_results_in_job_order(local_ray: Executor) -> None:
     assert local_ray.mode == "local" and local_ray.cpus == 2
     seen = []
     out = local_ray.map(square, list(range(25)), on_result=lambda i, r: seen.append(i))
@@ -68,14 +71,14 @@ def test_ray_returns_results_in_job_order(local_ray):
     assert sorted(seen) == list(range(25))
 
 
-def test_a_failing_job_raises_its_own_exception(local_ray):
+def test_a_failing_job_raises_its_own_exception(local_ray: Executor) -> None:
     with pytest.raises(KeyError, match="unknown scenario"):
         local_ray.map(run_episode, [EpisodeJob("nowhere", 0)])
 
 
 def test_a_two_worker_ray_sweep_equals_the_in_process_one_seed_for_seed(
-    local_ray, inproc_tiny, tmp_path
-):
+    local_ray: Executor, inproc_tiny: pa.Table, tmp_path: Path
+) -> None:
     run_sweep(tiny(2), tmp_path, local_ray, progress=False, flush_every=3)
     a, b = inproc_tiny, read_table(tmp_path)
     assert a.num_rows == b.num_rows == 8

@@ -30,12 +30,12 @@ def spec(text: str) -> SweepSpec:
     return SweepSpec.model_validate(tomllib.loads(text))
 
 
-def test_every_navigator_setting_is_a_sweep_parameter():
+def test_every_navigator_setting_is_a_sweep_parameter() -> None:
     # A field added to NavSettings must be given a validated parameter here as well.
     assert set(nav_params()) <= set(PARAM_NAMES)
 
 
-def test_grid_times_draws_times_scenarios_times_seeds():
+def test_grid_times_draws_times_scenarios_times_seeds() -> None:
     s = spec(GOOD)
     assert len(s.points()) == 2 * 3 * 4
     cells = plan_cells(s)
@@ -44,7 +44,7 @@ def test_grid_times_draws_times_scenarios_times_seeds():
     assert {c.job.seed for c in cells} == {3, 5}
 
 
-def test_random_draws_are_reproducible_and_in_range():
+def test_random_draws_are_reproducible_and_in_range() -> None:
     a, b = spec(GOOD).points(), spec(GOOD).points()
     assert a == b
     assert all(10.0 <= p["arrival_radius"] <= 30.0 for p in a)
@@ -53,7 +53,7 @@ def test_random_draws_are_reproducible_and_in_range():
     assert [p["arrival_radius"] for p in other] != [p["arrival_radius"] for p in a]
 
 
-def test_a_job_maps_the_spec_spellings_to_the_navigator():
+def test_a_job_maps_the_spec_spellings_to_the_navigator() -> None:
     job = make_job(
         "maze",
         "rl",
@@ -71,7 +71,7 @@ def test_a_job_maps_the_spec_spellings_to_the_navigator():
     assert (job.veto, job.controller, job.seed) == (False, "rl", 9)
 
 
-def test_config_ids_depend_on_parameters_not_on_the_sweep():
+def test_config_ids_depend_on_parameters_not_on_the_sweep() -> None:
     a = {c.config_id for c in plan_cells(tiny(2))}
     b = {c.config_id for c in plan_cells(tiny(5))}
     assert len(a) == 4 and a == b

@@ -1,4 +1,8 @@
 import math
+from pathlib import Path
+
+import pyarrow as pa
+import pytest
 
 from backend.batch.executor import Executor, ExecutorConfig
 from backend.batch.jobs import (
@@ -16,7 +20,7 @@ from backend.cli.main import main
 from .support import SINGLE, tiny, write_spec
 
 
-def test_resolved_parameters_are_the_scenarios_and_the_navigators_with_overrides():
+def test_resolved_parameters_are_the_scenarios_and_the_navigators_with_overrides() -> None:
     p = resolved_params(
         EpisodeJob("maze", 1, scenario_params={"alpha": 3.0}, nav_params={"replan_every": 1})
     )
@@ -25,7 +29,7 @@ def test_resolved_parameters_are_the_scenarios_and_the_navigators_with_overrides
     assert p["plan_window"] == 600.0  # the navigator's default
 
 
-def test_pooled_histogram_quantiles_land_in_the_right_bin():
+def test_pooled_histogram_quantiles_land_in_the_right_bin() -> None:
     ms = [0.5] * 98 + [20.0, 900.0]
     hist = __import__("numpy").asarray(histogram(ms))
     assert hist.sum() == 100
@@ -36,14 +40,14 @@ def test_pooled_histogram_quantiles_land_in_the_right_bin():
     assert histogram([1e9])[-1] == 1 and len(histogram([])) == len(HIST_EDGES_MS)
 
 
-def test_wilson_interval_known_values():
+def test_wilson_interval_known_values() -> None:
     lo, hi = wilson(0, 2)
     assert lo == 0.0 and math.isclose(hi, 0.6576, abs_tol=1e-4)
     lo, hi = wilson(45, 50)
     assert math.isclose(lo, 0.7864, abs_tol=1e-3) and math.isclose(hi, 0.9565, abs_tol=1e-3)
 
 
-def test_a_rerun_skips_finished_cells_and_runs_only_new_seeds(tmp_path):
+def test_a_rerun_skips_finished_cells_and_runs_only_new_seeds(tmp_path: Path) -> None:
     with Executor(ExecutorConfig(workers=1)) as ex:
         first = run_sweep(tiny(2, SINGLE), tmp_path, ex, progress=False)
         again = run_sweep(tiny(2, SINGLE), tmp_path, ex, progress=False)
@@ -57,7 +61,9 @@ def test_a_rerun_skips_finished_cells_and_runs_only_new_seeds(tmp_path):
     assert len(list(episodes_dir(tmp_path).glob("part-*.parquet"))) == 2
 
 
-def test_rows_carry_every_parameter_and_the_report_one_line_per_configuration(inproc_tiny):
+def test_rows_carry_every_parameter_and_the_report_one_line_per_configuration(
+    inproc_tiny: pa.Table,
+) -> None:
     rows = inproc_tiny.to_pylist()
     assert {r["alpha"] for r in rows} == {4.0, 8.0}
     assert {r["controller"] for r in rows} == {"rule", "none"}
@@ -67,7 +73,9 @@ def test_rows_carry_every_parameter_and_the_report_one_line_per_configuration(in
     assert len(summaries) == 4 and all(s.episodes == 2 for s in summaries)
 
 
-def test_the_command_runs_writes_the_report_and_resumes(tmp_path, capsys):
+def test_the_command_runs_writes_the_report_and_resumes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     spec = write_spec(tmp_path, SINGLE.format(count=1))
     out = tmp_path / "out"
     args = ["sweep", str(spec), "--workers", "1", "--out", str(out), "--no-progress"]

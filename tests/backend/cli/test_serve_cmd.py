@@ -3,12 +3,16 @@
 import re
 from pathlib import Path
 
+import pytest
+
 from backend.cli.main import main
 
 EXAMPLE = Path(__file__).resolve().parents[3] / "hardware" / "rig.example.toml"
 
 
-def test_missing_camera_is_one_clear_line_and_exit_2(tmp_path, capsys):
+def test_missing_camera_is_one_clear_line_and_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     text = EXAMPLE.read_text()
     text = re.sub(r'(?m)^kind = "spinnaker".*$', 'kind = "file"', text, count=1)
     clip = tmp_path / "no-such-clip.avi"

@@ -3,7 +3,11 @@ from numpy.typing import NDArray
 
 from backend.vision import Overlay, Perceiver, RobotState, annotate
 from backend.vision.annotate import GREEN, YELLOW, hud_lines
+from backend.vision.synthetic import Scene, Truth
 from hardware.protocols import Frame
+
+#: What the ``still`` fixture (conftest.py) gives: the scene, its rendered frame, the truth.
+Still = tuple[Scene, NDArray[np.uint8], Truth]
 
 
 def _has_colour(
@@ -14,8 +18,9 @@ def _has_colour(
     return bool((np.abs(patch - np.array(colour)).sum(axis=2) < 60).any())
 
 
-def test_annotation_draws_on_a_copy(still):
+def test_annotation_draws_on_a_copy(still: Still) -> None:
     _, image, truth = still
+    assert truth.robot is not None
     perceiver = Perceiver()
     perceiver.select_robot(truth.robot)
     perc = perceiver.process(Frame(image, 0.0, 0))
@@ -43,7 +48,7 @@ def test_annotation_draws_on_a_copy(still):
     assert any("contours" in s for s in lines)
 
 
-def test_annotating_a_gray_frame_gives_bgr(still):
+def test_annotating_a_gray_frame_gives_bgr(still: Still) -> None:
     _, image, _ = still
     gray = image[:, :, 0].copy()
     perc = Perceiver().process(Frame(gray, 0.0, 0))
@@ -51,7 +56,7 @@ def test_annotating_a_gray_frame_gives_bgr(still):
     assert out.shape == (*gray.shape, 3)
 
 
-def test_max_width_downscales_and_draws_at_scaled_coordinates(still):
+def test_max_width_downscales_and_draws_at_scaled_coordinates(still: Still) -> None:
     _, image, truth = still
     perc = Perceiver().process(Frame(image, 0.0, 0))
     target = (60.0, 440.0)

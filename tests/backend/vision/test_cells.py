@@ -17,7 +17,11 @@ from backend.vision import (
 )
 from backend.vision.cells import discretise, select_for_cells
 from backend.vision.segment import Segmentation, find_blobs
+from backend.vision.synthetic import Scene, Truth
 from hardware.protocols import Frame
+
+#: What the ``still`` fixture (conftest.py) gives: the scene, its rendered frame, the truth.
+Still = tuple[Scene, NDArray[np.uint8], Truth]
 
 G = 16
 
@@ -34,11 +38,12 @@ def _wall(out: Perception) -> Obstacle:
     return walls[0]
 
 
-def test_wall_cells_lie_on_the_wall_and_cover_its_contour(still):
+def test_wall_cells_lie_on_the_wall_and_cover_its_contour(still: Still) -> None:
     _, image, truth = still
     cfg = PerceptionConfig(cells=CellConfig(g=G), robot=RobotConfig(radius=7.0))
     wall = _wall(Perceiver(cfg).process(Frame(image, 0.0, 0)))
     assert wall.cell_radius == math.sqrt(2) / 2 * G + 7.0
+    assert truth.wall_mask is not None
     true_wall = truth.wall_mask.astype(np.uint8)
     near_wall = cv2.dilate(true_wall, np.ones((5, 5), np.uint8)).astype(bool)  # ±2 px
     lo, hi = _squares(wall.cells, G)
@@ -53,7 +58,7 @@ def test_wall_cells_lie_on_the_wall_and_cover_its_contour(still):
     assert set(wall.cell_groups.tolist()) == {0}
 
 
-def test_small_round_cells_stay_circles(still):
+def test_small_round_cells_stay_circles(still: Still) -> None:
     _, image, _ = still
     out = Perceiver(PerceptionConfig(cells=CellConfig(elongated=False))).process(
         Frame(image, 0.0, 0)
@@ -65,7 +70,7 @@ def test_small_round_cells_stay_circles(still):
     assert radii.shape == (centres.shape[0],)
 
 
-def test_selection_by_aspect_area_and_border():
+def test_selection_by_aspect_area_and_border() -> None:
     mask = np.zeros((200, 300), np.uint8)
     cv2.rectangle(mask, (20, 20), (120, 30), 255, -1)  # elongated 101×11
     cv2.circle(mask, (200, 100), 40, 255, -1)  # large disk
@@ -82,7 +87,7 @@ def test_selection_by_aspect_area_and_border():
     assert not select_for_cells(blobs, none).any()
 
 
-def test_two_separate_strokes_form_two_groups():
+def test_two_separate_strokes_form_two_groups() -> None:
     contour = np.array([[0, 0], [100, 0], [100, 60], [0, 60]], np.int32).reshape(-1, 1, 2)
     cells = discretise(contour, 1, CellConfig(g=10, filled=False))
     assert len(set(cells.groups.tolist())) == 1  # a closed rectangle outline is one ring
@@ -95,7 +100,9 @@ def test_two_separate_strokes_form_two_groups():
     st.lists(st.tuples(st.integers(0, 120), st.integers(0, 90)), min_size=3, max_size=8),
     st.integers(3, 20),
 )
-def test_cells_cover_the_boundary_and_each_touches_the_blob(points, g):
+def test_cells_cover_the_boundary_and_each_touches_the_blob(
+    points: list[tuple[int, int]], g: int
+) -> None:
     mask = np.zeros((100, 130), np.uint8)
     cv2.fillPoly(mask, [np.array(points, np.int32)], 255)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
@@ -113,8 +120,9 @@ def test_cells_cover_the_boundary_and_each_touches_the_blob(points, g):
     assert covered[edge].all()
 
 
-def test_perception_builds_a_planning_problem(still):
+def test_perception_builds_a_planning_problem(still: Still) -> None:
     _, image, truth = still
+    assert truth.robot is not None
     perceiver = Perceiver(PerceptionConfig(cells=CellConfig(g=G)))
     perceiver.select_robot(truth.robot)
     out = perceiver.process(Frame(image, 0.0, 0))

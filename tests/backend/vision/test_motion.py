@@ -11,7 +11,9 @@ speed = st.floats(-5, 5, allow_nan=False)
 
 @settings(max_examples=50, deadline=None)
 @given(speed, speed, st.lists(st.integers(0, 40), min_size=2, max_size=15, unique=True))
-def test_window_velocity_is_exact_on_straight_motion_with_gaps(vx, vy, frames):
+def test_window_velocity_is_exact_on_straight_motion_with_gaps(
+    vx: float, vy: float, frames: list[int]
+) -> None:
     w = WindowVelocity(15)
     for t in sorted(frames):
         w.add(t, (3.0 + vx * t, -2.0 + vy * t))
@@ -19,7 +21,7 @@ def test_window_velocity_is_exact_on_straight_motion_with_gaps(vx, vy, frames):
     assert v == pytest.approx((vx, vy), abs=1e-9)
 
 
-def test_window_keeps_only_the_last_samples():
+def test_window_keeps_only_the_last_samples() -> None:
     w = WindowVelocity(3)
     for t in range(10):
         w.add(t, (float(t * t), 0.0))  # accelerating: the fit sees only the last 3
@@ -27,7 +29,7 @@ def test_window_keeps_only_the_last_samples():
     assert len(w) == 3
 
 
-def test_alpha_beta_converges_to_constant_velocity():
+def test_alpha_beta_converges_to_constant_velocity() -> None:
     rng = np.random.default_rng(0)
     f = AlphaBeta((0.0, 0.0), alpha=0.85, beta=0.3)
     for t in range(1, 80):
@@ -36,14 +38,14 @@ def test_alpha_beta_converges_to_constant_velocity():
     np.testing.assert_allclose(f.predict(), [160.0, -80.0], atol=1.0)
 
 
-def test_um_per_px():
+def test_um_per_px() -> None:
     assert um_per_px(3.45, 4.0) == pytest.approx(0.8625)
     assert um_per_px(3.45, 4.0, binning=2) == pytest.approx(1.725)
     with pytest.raises(VisionError):
         um_per_px(0.0, 4.0)
 
 
-def test_window_velocity_stays_exact_over_a_long_track():
+def test_window_velocity_stays_exact_over_a_long_track() -> None:
     w = WindowVelocity(15)
     w._REBASE = 100  # exercise re-basing of the running sums
     for t in range(0, 5000, 3):

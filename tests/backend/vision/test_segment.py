@@ -8,7 +8,11 @@ from numpy.typing import NDArray
 from backend.vision import Obstacle, Perceiver, PerceptionConfig, SegmentConfig, VisionError
 from backend.vision.config import CellConfig, Polarity, ThresholdMethod
 from backend.vision.segment import check_image, find_blobs, foreground_mask, to_gray
+from backend.vision.synthetic import Scene, Truth
 from hardware.protocols import Frame
+
+#: What the ``still`` fixture (conftest.py) gives: the scene, its rendered frame, the truth.
+Still = tuple[Scene, NDArray[np.uint8], Truth]
 
 
 def _match(obstacles: Sequence[Obstacle], centre: NDArray[np.float64]) -> tuple[Obstacle, float]:
@@ -18,11 +22,13 @@ def _match(obstacles: Sequence[Obstacle], centre: NDArray[np.float64]) -> tuple[
 
 
 @pytest.mark.parametrize("method", ["otsu", "fixed", "adaptive"])
-def test_centres_within_1px_and_safety_radii_within_2px(still, method):
+def test_centres_within_1px_and_safety_radii_within_2px(still: Still, method: str) -> None:
     scene, image, truth = still
     R = 9.0
     cfg = PerceptionConfig(
-        segment=SegmentConfig(method=method, threshold=150, adaptive_block=101, adaptive_c=25),
+        segment=SegmentConfig(
+            method=ThresholdMethod(method), threshold=150, adaptive_block=101, adaptive_c=25
+        ),
         cells=CellConfig(elongated=False),
     )
     cfg = cfg.model_copy(update={"robot": cfg.robot.model_copy(update={"radius": R})})
@@ -35,7 +41,7 @@ def test_centres_within_1px_and_safety_radii_within_2px(still, method):
         assert ob.radius == pytest.approx(0.5 * np.hypot(*ob.bbox[2:]) + R)
 
 
-def test_bright_on_dark_fluorescence(still):
+def test_bright_on_dark_fluorescence(still: Still) -> None:
     _, image, truth = still
     inverted = 255 - image
     cfg = PerceptionConfig(segment=SegmentConfig(polarity=Polarity.BRIGHT_ON_DARK))
@@ -44,7 +50,7 @@ def test_bright_on_dark_fluorescence(still):
         assert _match(out.obstacles, centre)[1] <= 1.0
 
 
-def test_hsv_range_finds_only_dyed_cells():
+def test_hsv_range_finds_only_dyed_cells() -> None:
     image = np.full((200, 300, 3), 220, np.uint8)
     cv2.circle(image, (80, 100), 20, (40, 40, 200), -1)  # red dyed cell (BGR)
     cv2.circle(image, (200, 100), 20, (90, 90, 90), -1)  # unstained gray cell
@@ -55,7 +61,7 @@ def test_hsv_range_finds_only_dyed_cells():
     np.testing.assert_allclose(blobs.centers[0], [80, 100], atol=0.5)
 
 
-def test_holes_are_not_obstacles_and_area_limits_apply():
+def test_holes_are_not_obstacles_and_area_limits_apply() -> None:
     image = np.full((300, 300), 230, np.uint8)
     cv2.circle(image, (150, 150), 60, 40, 12)  # a ring: one external contour, hole ignored
     cv2.circle(image, (30, 30), 2, 40, -1)  # speck below min_area
@@ -68,7 +74,9 @@ def test_holes_are_not_obstacles_and_area_limits_apply():
 
 
 @pytest.mark.parametrize(("refine", "centre_tol"), [(True, 1.0), (False, 2.0)])
-def test_downscaled_mask_with_full_resolution_refinement(still, refine, centre_tol):
+def test_downscaled_mask_with_full_resolution_refinement(
+    still: Still, refine: bool, centre_tol: float
+) -> None:
     _, image, truth = still
     cfg = PerceptionConfig(segment=SegmentConfig(downscale=2, refine=refine))
     out = Perceiver(cfg).process(Frame(image, 0.0, 0))
@@ -78,7 +86,7 @@ def test_downscaled_mask_with_full_resolution_refinement(still, refine, centre_t
         assert ob.radius == pytest.approx(0.5 * np.hypot(2 * hw, 2 * hh), abs=2.0)
 
 
-def test_automatic_downscale_only_for_large_frames():
+def test_automatic_downscale_only_for_large_frames() -> None:
     seg = SegmentConfig()
     assert seg.scale_for((480, 640)) == 1
     assert seg.scale_for((2048, 2448)) == 2
@@ -104,13 +112,13 @@ def test_bad_images_raise_clear_errors(image: object, words: str) -> None:
         Perceiver().process(Frame(image, 0.0, 0))  # type: ignore[arg-type]
 
 
-def test_gray_input_is_accepted(still):
+def test_gray_input_is_accepted(still: Still) -> None:
     _, image, truth = still
     out = Perceiver().process(Frame(to_gray(image), 0.0, 0))
     assert _match(out.obstacles, truth.centers[0])[1] <= 1.0
 
 
-def test_config_rejects_bad_values():
+def test_config_rejects_bad_values() -> None:
     with pytest.raises(ValueError):
         SegmentConfig(adaptive_block=50)
     with pytest.raises(ValueError):

@@ -2,6 +2,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 from backend.vision import (
     Obstacle,
@@ -16,6 +17,9 @@ from backend.vision.synthetic import Ellipse, Renderer, Scene, Truth
 from hardware.protocols import Frame
 
 from .video import CELLS, FRAMES, ROBOT, isolated, video_scene
+
+#: What the ``still`` fixture (conftest.py) gives: the scene, its rendered frame, the truth.
+Still = tuple[Scene, NDArray[np.uint8], Truth]
 
 VideoRun = list[tuple[int, Truth, Perception]]
 
@@ -37,7 +41,7 @@ def video_run(request: pytest.FixtureRequest) -> VideoRun:
     return list(_run_video(cfg, halo=request.param))
 
 
-def test_robot_coasts_through_merged_blobs_without_a_dark_threshold():
+def test_robot_coasts_through_merged_blobs_without_a_dark_threshold() -> None:
     cfg = PerceptionConfig(robot=RobotConfig(lost_after=30))
     coasted = 0
     for _, truth, out in _run_video(cfg, halo=False):
@@ -49,10 +53,11 @@ def test_robot_coasts_through_merged_blobs_without_a_dark_threshold():
     assert coasted >= 10  # the crossings really merged the robot with cells
 
 
-def test_robot_is_tracked_through_every_crossing(video_run):
+def test_robot_is_tracked_through_every_crossing(video_run: VideoRun) -> None:
     for t, truth, out in video_run:
         r = out.robot
         assert r.state is RobotState.TRACKING, f"frame {t}"
+        assert r.position is not None and truth.robot is not None
         assert np.hypot(r.position[0] - truth.robot[0], r.position[1] - truth.robot[1]) < 2.0
         for ob in out.obstacles:  # the robot is never an obstacle
             assert np.hypot(ob.center[0] - truth.robot[0], ob.center[1] - truth.robot[1]) > 8
@@ -72,7 +77,7 @@ def _isolated_matches(video_run: VideoRun) -> Iterator[tuple[int, int, Obstacle]
             yield t, int(k), out.obstacles[j]
 
 
-def test_ids_are_stable_without_swaps(video_run):
+def test_ids_are_stable_without_swaps(video_run: VideoRun) -> None:
     ids: dict[int, set[int]] = {}
     for _, k, ob in _isolated_matches(video_run):
         ids.setdefault(k, set()).add(ob.id)
@@ -82,7 +87,7 @@ def test_ids_are_stable_without_swaps(video_run):
     assert len(set(owners)) == len(owners)
 
 
-def test_velocities_within_ten_percent(video_run):
+def test_velocities_within_ten_percent(video_run: VideoRun) -> None:
     run: dict[int, int] = {}
     checked = 0
     last_t: dict[int, int] = {}
@@ -98,7 +103,7 @@ def test_velocities_within_ten_percent(video_run):
     assert checked > 400
 
 
-def test_births_and_deaths_at_the_frame_edge():
+def test_births_and_deaths_at_the_frame_edge() -> None:
     enter = Ellipse((-14.0, 60.0), (12.0, 12.0), 0.0, (2.0, 0.0))
     leave = Ellipse((200.0, 160.0), (12.0, 10.0), 0.0, (2.5, 0.0))
     renderer = Renderer(Scene(320, 240, (enter, leave), None, None, seed=2))
@@ -121,7 +126,7 @@ def test_births_and_deaths_at_the_frame_edge():
     assert gone_at is not None
 
 
-def test_inflation_sticks_to_the_moving_cell():
+def test_inflation_sticks_to_the_moving_cell() -> None:
     renderer = Renderer(video_scene())
     perceiver = Perceiver()
     target = None
@@ -141,7 +146,7 @@ def test_inflation_sticks_to_the_moving_cell():
     assert all(ob.inflation == 0.0 for ob in out.obstacles if ob.id != target)
 
 
-def test_robot_lost_after_n_frames_and_reacquired():
+def test_robot_lost_after_n_frames_and_reacquired() -> None:
     renderer = Renderer(video_scene())
     perceiver = Perceiver(PerceptionConfig(robot=RobotConfig(lost_after=4, dark_threshold=70)))
     perceiver.select_robot(ROBOT.at(0))
@@ -159,7 +164,7 @@ def test_robot_lost_after_n_frames_and_reacquired():
     assert np.hypot(back.position[0] - truth.robot[0], back.position[1] - truth.robot[1]) < 1.5
 
 
-def test_robot_short_loss_is_bridged_by_the_filter():
+def test_robot_short_loss_is_bridged_by_the_filter() -> None:
     renderer = Renderer(video_scene())
     perceiver = Perceiver(PerceptionConfig(robot=RobotConfig(dark_threshold=70)))
     perceiver.select_robot(ROBOT.at(0))
@@ -174,8 +179,9 @@ def test_robot_short_loss_is_bridged_by_the_filter():
     assert np.hypot(r.position[0] - truth.robot[0], r.position[1] - truth.robot[1]) < 2.0
 
 
-def test_default_mask_tracking_without_dark_threshold(still):
+def test_default_mask_tracking_without_dark_threshold(still: Still) -> None:
     _, image, truth = still
+    assert truth.robot is not None
     perceiver = Perceiver()
     perceiver.select_robot((truth.robot[0] + 5, truth.robot[1] - 5))
     out = perceiver.process(Frame(image, 0.0, 0))
@@ -198,7 +204,9 @@ def test_default_mask_tracking_without_dark_threshold(still):
         ((320.0, 470.0), "no blob"),
     ],
 )
-def test_bad_clicks_raise_and_keep_state(still, click, words):
+def test_bad_clicks_raise_and_keep_state(
+    still: Still, click: tuple[float, float], words: str
+) -> None:
     _, image, _ = still
     perceiver = Perceiver()
     perceiver.select_robot(click)
@@ -207,7 +215,7 @@ def test_bad_clicks_raise_and_keep_state(still, click, words):
     assert perceiver.process(Frame(image, 0.0, 1)).robot.state is RobotState.UNSELECTED
 
 
-def test_planning_problem_needs_a_tracked_robot(still):
+def test_planning_problem_needs_a_tracked_robot(still: Still) -> None:
     _, image, _ = still
     out = Perceiver().process(Frame(image, 0.0, 0))
     with pytest.raises(VisionError, match="no tracked robot"):
