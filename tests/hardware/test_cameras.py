@@ -35,7 +35,7 @@ def brightness_index(frame_image: np.ndarray) -> int:
     return round((float(frame_image.mean()) - 10) / 12)
 
 
-def test_fast_replay_delivers_every_frame_with_recorded_timestamps(tmp_path):
+def test_fast_replay_delivers_every_frame_with_recorded_timestamps(tmp_path: Path) -> None:
     clip = write_clip(tmp_path / "clip.avi", n=12, fps=5.0)  # 2.4 s of recording
     cam = FileCamera(clip, pace="fast")
     assert isinstance(cam, Camera)
@@ -52,7 +52,7 @@ def test_fast_replay_delivers_every_frame_with_recorded_timestamps(tmp_path):
     assert elapsed < 1.5  # faster than real time
 
 
-def test_recorded_pace_replays_at_the_recorded_rate(tmp_path):
+def test_recorded_pace_replays_at_the_recorded_rate(tmp_path: Path) -> None:
     clip = write_clip(tmp_path / "clip.avi", n=6, fps=10.0)
     cam = FileCamera(clip)
     frames = [cam.read(timeout=2.0)]
@@ -72,7 +72,7 @@ def test_recorded_pace_replays_at_the_recorded_rate(tmp_path):
         assert f.t_capture == pytest.approx(frames[0].t_capture + 0.1 * f.seq, abs=1e-6)
 
 
-def test_latest_frame_wins(tmp_path):
+def test_latest_frame_wins(tmp_path: Path) -> None:
     clip = write_clip(tmp_path / "clip.avi", n=20, fps=20.0)
     cam = FileCamera(clip)
     first = cam.read(timeout=2.0)
@@ -82,7 +82,7 @@ def test_latest_frame_wins(tmp_path):
     assert newest.seq >= first.seq + 4
 
 
-def test_frame_timeout_fires_on_a_stalled_source(tmp_path):
+def test_frame_timeout_fires_on_a_stalled_source(tmp_path: Path) -> None:
     clip = write_clip(tmp_path / "slow.avi", n=3, fps=2.0)  # a frame every 500 ms
     cam = FileCamera(clip)
     cam.read(timeout=2.0)
@@ -109,7 +109,7 @@ class BlockingCamera(CaptureCamera):
         return np.zeros((4, 4), np.uint8), time.monotonic()
 
 
-def test_capture_thread_stall_times_out_and_recovers():
+def test_capture_thread_stall_times_out_and_recovers() -> None:
     cam = BlockingCamera()
     with pytest.raises(CameraTimeout):
         cam.read(timeout=0.1)
@@ -131,14 +131,14 @@ class FailingCamera(CaptureCamera):
         raise RuntimeError("USB transfer error")
 
 
-def test_capture_errors_become_device_faults():
+def test_capture_errors_become_device_faults() -> None:
     cam = FailingCamera()
     with pytest.raises(DeviceFault, match="USB transfer error"):
         cam.read(timeout=1.0)
     cam.close()
 
 
-def test_opencv_camera_reads_a_url_or_path(tmp_path):
+def test_opencv_camera_reads_a_url_or_path(tmp_path: Path) -> None:
     clip = write_clip(tmp_path / "clip.avi", n=4, fps=50.0)
     cam = OpenCVCamera(str(clip), max_failures=1, lockstep=True)
     frame = cam.read(timeout=2.0)
@@ -148,12 +148,12 @@ def test_opencv_camera_reads_a_url_or_path(tmp_path):
     cam.close()
 
 
-def test_opencv_camera_reports_unopenable_sources(tmp_path):
+def test_opencv_camera_reports_unopenable_sources(tmp_path: Path) -> None:
     with pytest.raises(CameraUnavailable):
         OpenCVCamera(str(tmp_path / "missing.avi"))
 
 
-def test_spinnaker_without_sdk_says_what_to_install():
+def test_spinnaker_without_sdk_says_what_to_install() -> None:
     with pytest.raises(CameraUnavailable, match="Spinnaker SDK") as info:
         SpinnakerCamera()
     assert "PySpin" in str(info.value) and "spinnaker_python" in str(info.value)

@@ -9,7 +9,7 @@ from pathlib import Path
 FIRMWARE = Path(__file__).resolve().parents[2] / "hardware" / "firmware"
 
 
-def test_cpp_core_unit_tests_pass():
+def test_cpp_core_unit_tests_pass() -> None:
     proc = subprocess.run(
         ["make", "-s", "-C", str(FIRMWARE), "test"], capture_output=True, text=True, timeout=110
     )
@@ -20,7 +20,7 @@ def test_cpp_core_unit_tests_pass():
     assert "FAIL" not in proc.stdout
 
 
-def test_core_builds_warning_free_as_strict_cpp17():
+def test_core_builds_warning_free_as_strict_cpp17() -> None:
     """The core alone compiles with -std=c++17 -Wall -Wextra -Werror -pedantic (no STL)."""
     core = FIRMWARE / "vp_coils" / "src" / "vp_core"
     for source in ("protocol.cpp", "core.cpp", "config.cpp"):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -13,11 +15,11 @@ from hardware.rig_config import EXAMPLE, RigConfig, load_rig_config
 
 
 @pytest.fixture(autouse=True)
-def _clean_env(monkeypatch):
+def _clean_env(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("PARKOUR_RIG_CONFIG", raising=False)
 
 
-def test_example_describes_the_paper_rig():
+def test_example_describes_the_paper_rig() -> None:
     cfg = load_rig_config(EXAMPLE)
     assert cfg.camera.kind == "spinnaker"
     assert cfg.serial.port == "auto" and cfg.serial.heartbeat_hz >= 10
@@ -31,11 +33,11 @@ def test_example_describes_the_paper_rig():
     assert timing.boot_wait == 2.0 and timing.heartbeat_hz == 20.0
 
 
-def test_defaults_match_the_example_calibration():
+def test_defaults_match_the_example_calibration() -> None:
     assert RigConfig().helmholtz() == load_rig_config(EXAMPLE).helmholtz()
 
 
-def test_env_overrides_the_file(monkeypatch):
+def test_env_overrides_the_file(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("PARKOUR_RIG_SERIAL__PORT", "/dev/ttyACM7")
     monkeypatch.setenv("PARKOUR_RIG_CONFIG", str(EXAMPLE))
     cfg = load_rig_config()
@@ -43,7 +45,7 @@ def test_env_overrides_the_file(monkeypatch):
     assert cfg.serial.baudrate == 115200  # the rest still comes from the file
 
 
-def test_measured_calibration_and_axis_mapping(tmp_path):
+def test_measured_calibration_and_axis_mapping(tmp_path: Path) -> None:
     path = tmp_path / "rig.toml"
     path.write_text(
         '[calibration]\naxes = ["-y", "+x", "+z"]\nmT_per_A = [5.0, 3.0, 12.5]\n'
@@ -65,19 +67,19 @@ def test_measured_calibration_and_axis_mapping(tmp_path):
         "[serial]\nbaud = 9600\n",
     ],
 )
-def test_invalid_files_are_rejected(tmp_path, text):
+def test_invalid_files_are_rejected(tmp_path: Path, text: str) -> None:
     path = tmp_path / "rig.toml"
     path.write_text(text)
     with pytest.raises(ValidationError):
         load_rig_config(path)
 
 
-def test_missing_file_is_an_error(tmp_path):
+def test_missing_file_is_an_error(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError):
         load_rig_config(tmp_path / "nope.toml")
 
 
-def test_file_camera_from_config(tmp_path):
+def test_file_camera_from_config(tmp_path: Path) -> None:
     clip = tmp_path / "clip.avi"
     writer = cv2.VideoWriter(str(clip), cv2.VideoWriter.fourcc(*"MJPG"), 10.0, (32, 24))
     for _ in range(2):

@@ -16,6 +16,7 @@ from hardware.coils.wire import (
     Decoder,
     Fault,
     FaultCode,
+    Message,
     MsgType,
     ProtocolError,
     Ready,
@@ -62,12 +63,12 @@ messages = st.one_of(
 )
 
 
-def test_crc_is_ccitt_false():
+def test_crc_is_ccitt_false() -> None:
     assert crc16_ccitt_false(b"123456789") == 0x29B1
     assert crc16_ccitt_false(b"") == 0xFFFF
 
 
-def test_frame_layout_is_little_endian():
+def test_frame_layout_is_little_endian() -> None:
     frame = encode(SetField(1.0, 2.0, 3.0, 4.0, (5.0, 6.0, 7.0)))
     assert frame[:4] == bytes((START, 1, MsgType.SET_FIELD, 29))
     assert struct.unpack_from("<4fB3f", frame, 4) == (1.0, 2.0, 3.0, 4.0, 1, 5.0, 6.0, 7.0)
@@ -77,7 +78,7 @@ def test_frame_layout_is_little_endian():
 
 @settings(max_examples=150, deadline=None)
 @given(msg=messages)
-def test_every_message_round_trips(msg):
+def test_every_message_round_trips(msg: Message) -> None:
     (back,) = Decoder().feed(encode(msg))
     assert back == msg
 
@@ -88,7 +89,9 @@ def test_every_message_round_trips(msg):
     garbage=st.lists(st.binary(max_size=40), min_size=7, max_size=7),
     cuts=st.lists(st.integers(1, 16), max_size=30),
 )
-def test_garbage_between_frames_and_arbitrary_chunking(msgs, garbage, cuts):
+def test_garbage_between_frames_and_arbitrary_chunking(
+    msgs: list[Message], garbage: list[bytes], cuts: list[int]
+) -> None:
     stream = garbage[0] + b"".join(encode(m) + g for m, g in zip(msgs, garbage[1:], strict=False))
     decoder, out, i = Decoder(), [], 0
     for cut in cuts:
@@ -102,7 +105,9 @@ def test_garbage_between_frames_and_arbitrary_chunking(msgs, garbage, cuts):
 
 @settings(max_examples=100, deadline=None)
 @given(msg=messages, data=st.data())
-def test_corrupted_frames_are_rejected_and_the_next_frame_survives(msg, data):
+def test_corrupted_frames_are_rejected_and_the_next_frame_survives(
+    msg: Message, data: st.DataObject
+) -> None:
     frame = bytearray(encode(msg))
     pos = data.draw(st.integers(1, len(frame) - 1), label="pos")
     bit = data.draw(st.integers(0, 7), label="bit")
@@ -117,7 +122,7 @@ def test_corrupted_frames_are_rejected_and_the_next_frame_survives(msg, data):
     assert decoder.crc_errors + decoder.bad_frames + decoder.garbage_bytes > 0
 
 
-def test_counts_crc_errors():
+def test_counts_crc_errors() -> None:
     frame = bytearray(encode(Simple(MsgType.ZERO)))
     frame[-1] ^= 0xFF
     decoder = Decoder()
@@ -125,7 +130,7 @@ def test_counts_crc_errors():
     assert decoder.crc_errors == 1
 
 
-def test_valid_crc_with_bad_payload_is_dropped_not_raised():
+def test_valid_crc_with_bad_payload_is_dropped_not_raised() -> None:
     decoder = Decoder()
     junk = encode_frame(0x42, b"\x01") + encode_frame(MsgType.SET_FIELD, b"\x00" * 3)
     assert decoder.feed(junk + encode(Simple(MsgType.ZERO))) == [Simple(MsgType.ZERO)]
@@ -134,12 +139,12 @@ def test_valid_crc_with_bad_payload_is_dropped_not_raised():
         decode(MsgType.HEARTBEAT, b"\x00")
 
 
-def test_oversized_payload_is_refused():
+def test_oversized_payload_is_refused() -> None:
     with pytest.raises(ProtocolError):
         encode_frame(MsgType.STATUS, bytes(MAX_PAYLOAD + 1))
 
 
-def test_nan_survives_the_wire_for_unsensed_currents():
+def test_nan_survives_the_wire_for_unsensed_currents() -> None:
     status = Status(StatusFlag.ACTIVE, FaultCode.NONE, (1.0, 0.0, 0.0), (math.nan,) * 3, 0, 5)
     (back,) = Decoder().feed(encode(status))
     assert isinstance(back, Status) and all(math.isnan(c) for c in back.currents)

@@ -20,7 +20,7 @@ from hardware.magnetics.helmholtz import (
 from hardware.protocols import FieldCommand
 
 
-def test_paper_pairs_match_table_s4():
+def test_paper_pairs_match_table_s4() -> None:
     small, medium, large = (PAPER_PAIRS[k] for k in ("small", "medium", "large"))
     assert (small.turns, medium.turns, large.turns) == (368, 368, 260)
     assert (small.separation, small.radius) == (0.026, 0.026)
@@ -30,7 +30,7 @@ def test_paper_pairs_match_table_s4():
 
 
 @pytest.mark.parametrize("name", ["small", "medium", "large"])
-def test_centre_field_matches_numerical_biot_savart(name):
+def test_centre_field_matches_numerical_biot_savart(name: str) -> None:
     pair = PAPER_PAIRS[name]
     numeric = biot_savart_field(pair, [0.0, 0.0, 0.0], current=1.0)
     assert abs(numeric[0]) < 1e-9 and abs(numeric[1]) < 1e-9
@@ -38,21 +38,21 @@ def test_centre_field_matches_numerical_biot_savart(name):
 
 
 @pytest.mark.parametrize("name", ["small", "medium", "large"])
-def test_on_axis_profile_matches_numerical_biot_savart(name):
+def test_on_axis_profile_matches_numerical_biot_savart(name: str) -> None:
     pair = PAPER_PAIRS[name]
     for z in (-0.4 * pair.separation, 0.005, 0.3 * pair.separation):
         numeric = biot_savart_field(pair, [0.0, 0.0, z])
         assert numeric[2] == pytest.approx(float(pair.on_axis_field_per_amp(z)), rel=1e-5)
 
 
-def test_small_pair_is_a_true_helmholtz_pair_with_a_flat_centre():
+def test_small_pair_is_a_true_helmholtz_pair_with_a_flat_centre() -> None:
     small = PAPER_PAIRS["small"]  # H = R: the second derivative vanishes at the centre
     b = small.on_axis_field_per_amp(np.array([0.0, 0.002]))
     assert abs(b[1] / b[0] - 1) < 1e-3
     assert 12.0 < small.center_mT_per_A < 13.5
 
 
-def test_currents_and_field_are_inverse_with_axis_mapping():
+def test_currents_and_field_are_inverse_with_axis_mapping() -> None:
     rig = HelmholtzRig(axes=("+y", "-x", "+z"))
     field = np.array([1.0, -2.0, 0.5])
     amps = rig.currents_for(field)
@@ -60,7 +60,7 @@ def test_currents_and_field_are_inverse_with_axis_mapping():
     np.testing.assert_allclose(rig.field_for(amps), field)
 
 
-def test_bad_axis_mapping_is_rejected():
+def test_bad_axis_mapping_is_rejected() -> None:
     with pytest.raises(ValueError):
         HelmholtzRig(axes=("+x", "+x", "+z"))
     with pytest.raises(ValueError):
@@ -74,8 +74,11 @@ def test_bad_axis_mapping_is_rejected():
     axes=st.permutations(["x", "y", "z"]),
     signs=st.lists(st.sampled_from("+-"), min_size=3, max_size=3),
 )
-def test_channel_frame_rotates_about_the_mapped_axis(alpha, beta, axes, signs):
-    rig = HelmholtzRig(axes=tuple(s + a for s, a in zip(signs, axes, strict=True)))
+def test_channel_frame_rotates_about_the_mapped_axis(
+    alpha: float, beta: float, axes: list[str], signs: list[str]
+) -> None:
+    x, y, z = (s + a for s, a in zip(signs, axes, strict=True))
+    rig = HelmholtzRig(axes=(x, y, z))
     cmd = FieldCommand(alpha, beta, 10.0, 1.0)
     ch = rig.to_channels(cmd)
     t = np.linspace(0, 0.1, 33)
@@ -95,7 +98,9 @@ def test_channel_frame_rotates_about_the_mapped_axis(alpha, beta, axes, signs):
     b0=st.floats(-5.0, 50.0),
     u=st.tuples(*[st.floats(-10.0, 10.0)] * 3) | st.none(),
 )
-def test_clamped_commands_respect_every_limit(alpha, beta, f, b0, u):
+def test_clamped_commands_respect_every_limit(
+    alpha: float, beta: float, f: float, b0: float, u: tuple[float, float, float] | None
+) -> None:
     rig = HelmholtzRig(limits=CoilLimits(max_current=(0.5, 0.8, 0.3), max_field=6.0))
     out = clamp_command(FieldCommand(alpha, beta, f, b0, u), rig).command
     assert 0.0 <= out.frequency <= rig.limits.max_frequency
@@ -105,7 +110,7 @@ def test_clamped_commands_respect_every_limit(alpha, beta, f, b0, u):
     assert np.all(amps <= np.array(rig.limits.max_current) + 1e-9)
 
 
-def test_clamp_reports_reasons_and_keeps_safe_commands():
+def test_clamp_reports_reasons_and_keeps_safe_commands() -> None:
     rig = HelmholtzRig()
     safe = FieldCommand.roll_toward(0.3, 20.0, 1.0)
     assert clamp_command(safe, rig) == clamp_command(safe, rig)
