@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 
 from backend.scene_io import load_scene
@@ -12,13 +14,13 @@ from benchmarks.generators import (
 from planners.geometry import point_clearance
 
 
-def test_stored_arenas_match_the_generator(tmp_path):
+def test_stored_arenas_match_the_generator(tmp_path: Path) -> None:
     written = write_arenas(tmp_path)
     for path, count in zip(written, ARENA_COUNTS, strict=True):
         assert path.read_text() == arena_path(count).read_text()
 
 
-def test_arenas_follow_the_paper():
+def test_arenas_follow_the_paper() -> None:
     arenas = load_arenas()
     assert sorted(arenas) == [10, 20, 30, 40, 50, 60]
     for count, scene in arenas.items():
@@ -32,13 +34,13 @@ def test_arenas_follow_the_paper():
         assert point_clearance(np.stack([p.start, p.goal]), p.centers, p.radii).min() > 0
 
 
-def test_generator_is_seeded():
+def test_generator_is_seeded() -> None:
     assert make_arena(20) == make_arena(20)
     assert make_arena(20, seed=1) != make_arena(20, seed=2)
     assert load_scene(arena_path(10)) == make_arena(10)
 
 
-def test_random_scenes_cover_every_direction():
+def test_random_scenes_cover_every_direction() -> None:
     problems = random_problems(400, seed=3)
     again = random_problems(400, seed=3)
     assert all(np.array_equal(a.centers, b.centers) for a, b in zip(problems, again, strict=True))

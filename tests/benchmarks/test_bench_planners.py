@@ -19,7 +19,7 @@ def _args(tmp_path: Path, **kw: object) -> argparse.Namespace:
     return args
 
 
-def test_json_rows_contract_and_outputs(tmp_path, capsys):
+def test_json_rows_contract_and_outputs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert bench.run(_args(tmp_path)) == 0
     rows = json.loads(capsys.readouterr().out)
     assert len(rows) == 3 * 2
@@ -36,14 +36,14 @@ def test_json_rows_contract_and_outputs(tmp_path, capsys):
     assert "| 10 | wastar | 2/2 |" in (tmp_path / "report.md").read_text()
 
 
-def test_unknown_method_and_bad_arena_are_usage_errors(tmp_path):
+def test_unknown_method_and_bad_arena_are_usage_errors(tmp_path: Path) -> None:
     with pytest.raises(UsageError, match="unknown method"):
         bench.run(_args(tmp_path, methods=["dijkstra"]))
     with pytest.raises(UsageError, match="--arenas"):
         bench.run(_args(tmp_path, arenas=[15]))
 
 
-def test_ompl_method_names_round_trip():
+def test_ompl_method_names_round_trip() -> None:
     names = peer_methods()
     assert names[0] == "ompl-rrtconnect" and len(names) == 1 + 3 * 3
     assert parse_method("ompl-informed-rrtstar-0.05s") == ("informed-rrtstar", 0.05)

@@ -13,7 +13,7 @@ def _wall_2d() -> Problem:
     return Problem.create([100, 500], [900, 500], centres, [75.0] * len(centres), [1000, 1000])
 
 
-def test_2d_peer_plans_a_valid_path_and_simplification_never_lengthens_it():
+def test_2d_peer_plans_a_valid_path_and_simplification_never_lengthens_it() -> None:
     problem = _wall_2d()
     raw, simplified = _ompl_peers.solve_peer(problem, "ompl-rrtconnect", seed=1)
     assert raw.exact and raw.valid and simplified.valid
@@ -22,7 +22,7 @@ def test_2d_peer_plans_a_valid_path_and_simplification_never_lengthens_it():
     assert simplified.length >= float(plan_optimal(problem).info["optimum"]) - 1e-6
 
 
-def test_optimising_peer_honours_its_budget_and_reports_honestly():
+def test_optimising_peer_honours_its_budget_and_reports_honestly() -> None:
     """A 50 ms wall-clock budget may end before RRT* finds a path on a busy machine, so the
     check is the contract, not luck: the call returns near its budget, and the result is either
     a valid path that clears every zone or a failure with no path."""
@@ -35,7 +35,7 @@ def test_optimising_peer_honours_its_budget_and_reports_honestly():
         assert len(raw.waypoints) == 0 and raw.length == float("inf")
 
 
-def test_3d_reference_clears_every_sphere():
+def test_3d_reference_clears_every_sphere() -> None:
     centres = np.array([[500.0, 500.0, 500.0], [300.0, 320.0, 280.0]])
     problem = Problem.create([10, 10, 10], [900, 900, 900], centres, [80.0, 60.0], [1000] * 3)
     ref = _ompl3d.solve_reference(problem, budget_s=0.3, seed=0)

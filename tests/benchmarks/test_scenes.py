@@ -1,6 +1,7 @@
 import argparse
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from planners.geometry import point_clearance, segment_distances
 
 @pytest.mark.parametrize("family", FAMILIES)
 @pytest.mark.parametrize("n", [10, 120, 1000])
-def test_scenes_are_seeded_free_at_the_ends_and_blocked(family, n):
+def test_scenes_are_seeded_free_at_the_ends_and_blocked(family: str, n: int) -> None:
     a, b = generate(family, n, 5).problem, generate(family, n, 5).problem
     np.testing.assert_array_equal(a.centers, b.centers)
     np.testing.assert_array_equal(a.start, b.start)
@@ -24,7 +25,7 @@ def test_scenes_are_seeded_free_at_the_ends_and_blocked(family, n):
     assert np.linalg.norm(a.goal - a.start) >= MIN_SPAN * 0.7  # corridor ends are placed
 
 
-def test_every_family_blocks_the_straight_line_and_covers_every_direction():
+def test_every_family_blocks_the_straight_line_and_covers_every_direction() -> None:
     scenes = scene_set(200, 100, seed=11)
     assert {s.family for s in scenes} == set(FAMILIES)
     blocked = [
@@ -40,14 +41,14 @@ def test_every_family_blocks_the_straight_line_and_covers_every_direction():
     assert (d[:, 0] < 0).any() and (d[:, 1] < 0).any() and (d[:, 0] > 0).any()
 
 
-def test_radii_shrink_with_n_like_a_fixed_coverage():
+def test_radii_shrink_with_n_like_a_fixed_coverage() -> None:
     r60 = np.median([np.median(generate("uniform", 60, k).problem.radii) for k in range(20)])
     r1000 = np.median([np.median(generate("uniform", 1000, k).problem.radii) for k in range(20)])
     assert 55.0 < r60 < 95.0  # the paper's arenas: 75 px
     assert r60 / r1000 == pytest.approx(math.sqrt(1000 / 60), rel=0.25)
 
 
-def test_cells_are_grid_cells_and_chains_overlap():
+def test_cells_are_grid_cells_and_chains_overlap() -> None:
     cells = generate("cells", 300, 2).problem
     r = float(cells.radii[0])
     g = (r - 25.0) / (0.5 * math.sqrt(2.0))
@@ -60,14 +61,16 @@ def test_cells_are_grid_cells_and_chains_overlap():
     assert np.mean(gap.min(axis=1) < 0.0) > 0.9
 
 
-def test_unknown_family_and_bad_n():
+def test_unknown_family_and_bad_n() -> None:
     with pytest.raises(ValueError):
         generate("maze", 10, 0)
     with pytest.raises(ValueError):
         generate("uniform", 0, 0)
 
 
-def test_scaling_bench_reports_every_quantile_and_no_invalid_path(tmp_path, capsys):
+def test_scaling_bench_reports_every_quantile_and_no_invalid_path(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     parser = argparse.ArgumentParser()
     scaling.add_arguments(parser)
     out = tmp_path / "scaling.png"
@@ -90,7 +93,7 @@ def test_scaling_bench_reports_every_quantile_and_no_invalid_path(tmp_path, caps
     assert set(summary["slopes"]) == {"agp", "optimal"}
 
 
-def test_baseline_imports_a_commits_planners_beside_todays():
+def test_baseline_imports_a_commits_planners_beside_todays() -> None:
     from benchmarks._baseline import Baseline
     from planners.agp.agp2d import plan_agp
 

@@ -1,9 +1,13 @@
 import json
 
+import pytest
+
 from backend.cli.main import main
 
 
-def test_bench_vision_prints_figures_for_both_sensor_sizes(capsys):
+def test_bench_vision_prints_figures_for_both_sensor_sizes(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     assert main(["bench", "vision", "--frames", "2", "--cells", "10", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     sizes = [(r["width"], r["height"]) for r in data["sizes"]]
@@ -14,6 +18,6 @@ def test_bench_vision_prints_figures_for_both_sensor_sizes(capsys):
         assert 0 < r["min_ms"] <= r["median_ms"]
 
 
-def test_bench_vision_rejects_bad_arguments(capsys):
+def test_bench_vision_rejects_bad_arguments(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "vision", "--frames", "0"]) == 2
     assert "--frames" in capsys.readouterr().err

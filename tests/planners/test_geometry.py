@@ -13,21 +13,23 @@ from planners.geometry import (
 coord = st.floats(-1000, 1000, allow_nan=False)
 
 
-def test_segment_distance_known_values():
+def test_segment_distance_known_values() -> None:
     a = np.array([[0.0, 0.0]])
     b = np.array([[10.0, 0.0]])
     c = np.array([[5.0, 3.0], [-4.0, 3.0], [13.0, -4.0]])
     np.testing.assert_allclose(segment_distances(a, b, c)[0], [3.0, 5.0, 5.0])
 
 
-def test_degenerate_segment_is_a_point():
+def test_degenerate_segment_is_a_point() -> None:
     a = np.array([[1.0, 1.0]])
     np.testing.assert_allclose(segment_distances(a, a, np.array([[4.0, 5.0]])), [[5.0]])
 
 
 @settings(max_examples=200)
 @given(st.lists(st.tuples(coord, coord), min_size=2, max_size=6), st.tuples(coord, coord))
-def test_segment_distance_matches_dense_sampling(pts, c):
+def test_segment_distance_matches_dense_sampling(
+    pts: list[tuple[float, float]], c: tuple[float, float]
+) -> None:
     p = np.array(pts)
     center = np.array([c])
     exact = path_clearance(p, center, np.zeros(1))
@@ -41,7 +43,7 @@ def test_segment_distance_matches_dense_sampling(pts, c):
 
 @settings(max_examples=200)
 @given(st.lists(st.tuples(coord, coord), min_size=2, max_size=6), st.floats(0.5, 200))
-def test_insert_waypoints_keeps_nodes_and_spacing(pts, h):
+def test_insert_waypoints_keeps_nodes_and_spacing(pts: list[tuple[float, float]], h: float) -> None:
     nodes = np.array(pts)
     w = insert_waypoints(nodes, h)
     assert np.linalg.norm(np.diff(w, axis=0), axis=1).max() <= h + 1e-9

@@ -25,7 +25,7 @@ def assert_valid_plan(plan: Plan, problem: Problem, spacing: float = H) -> None:
 
 @FAST
 @given(problems())
-def test_valid_paths_clear_every_zone(problem):
+def test_valid_paths_clear_every_zone(problem: Problem) -> None:
     plan = plan_agp(problem, spacing=H)
     assert plan.status is not PlanStatus.START_IN_COLLISION
     if plan.ok:
@@ -37,7 +37,7 @@ def test_valid_paths_clear_every_zone(problem):
 
 @FAST
 @given(problems())
-def test_optimal_never_longer_than_valid_agp(problem):
+def test_optimal_never_longer_than_valid_agp(problem: Problem) -> None:
     agp = plan_agp(problem)
     if agp.ok:
         best = plan_optimal(problem)
@@ -47,14 +47,14 @@ def test_optimal_never_longer_than_valid_agp(problem):
 
 @settings(max_examples=30, deadline=None)
 @given(problems())
-def test_deterministic(problem):
+def test_deterministic(problem: Problem) -> None:
     a, b = plan_agp(problem), plan_agp(problem)
     assert a.status is b.status
     np.testing.assert_array_equal(a.nodes, b.nodes)
     np.testing.assert_array_equal(a.waypoints, b.waypoints)
 
 
-def test_empty_scene_is_the_straight_line():
+def test_empty_scene_is_the_straight_line() -> None:
     p = Problem.create((10, 20), (310, 420))
     plan = plan_agp(p, spacing=7.0)
     assert plan.status is PlanStatus.EXACT
@@ -63,7 +63,7 @@ def test_empty_scene_is_the_straight_line():
     assert_valid_plan(plan, p, 7.0)
 
 
-def test_every_direction_around_one_circle():
+def test_every_direction_around_one_circle() -> None:
     for s, g in [((100, 100), (100, 900)), ((100, 500), (900, 500)), ((900, 300), (100, 700))]:
         for order in (1, -1):
             a, b = (s, g) if order == 1 else (g, s)
@@ -75,7 +75,7 @@ def test_every_direction_around_one_circle():
             assert len(plan.nodes) >= 3
 
 
-def test_endpoint_statuses():
+def test_endpoint_statuses() -> None:
     p = Problem.create((0, 0), (100, 0), [(0, 0)], [10.0])
     assert plan_agp(p).status is PlanStatus.START_IN_COLLISION
     p = Problem.create((0, 0), (100, 0), [(100, 5)], [10.0])
@@ -83,13 +83,13 @@ def test_endpoint_statuses():
     assert not np.isfinite(plan_agp(p).length)
 
 
-def test_enclosed_goal_is_infeasible():
+def test_enclosed_goal_is_infeasible() -> None:
     ring = [(500 + 100 * np.cos(a), 500 + 100 * np.sin(a)) for a in np.linspace(0, 2 * np.pi, 13)]
     p = Problem.create((0, 0), (500, 500), ring, [40.0] * 13)
     assert plan_agp(p).status is PlanStatus.INFEASIBLE  # proved before the exact repairs
 
 
-def test_pruned_obstacle_is_still_avoided():
+def test_pruned_obstacle_is_still_avoided() -> None:
     # the circle crosses the ideal line but its centre lies outside the strip α r (α = 0.5);
     # candidates are tested against every circle, so the construction stays valid
     p = Problem.create((0, 0), (1000, 0), [(500, 50)], [75.0])
@@ -99,7 +99,7 @@ def test_pruned_obstacle_is_still_avoided():
     assert_valid_plan(plan, p)
 
 
-def test_dead_end_is_repaired_by_restoring_pruned_obstacles():
+def test_dead_end_is_repaired_by_restoring_pruned_obstacles() -> None:
     # two overlapping circles wall off the goal side; the pruned construction runs dry
     c = [(912.8, 381.2), (610.4, 1500.4), (849.7, 159.3)]
     p = Problem.create(
@@ -111,7 +111,7 @@ def test_dead_end_is_repaired_by_restoring_pruned_obstacles():
     assert_valid_plan(plan, p)
 
 
-def test_pruning_by_projection_and_strip():
+def test_pruning_by_projection_and_strip() -> None:
     p = Problem.create((0, 0), (1000, 0), [(-50, 0), (500, 400), (500, 500), (1100, 0)], [80.0] * 4)
     np.testing.assert_array_equal(kept_obstacles(p, 6.0), [1])  # t ∉ [0,1] and 500 > 6·80
     assert kept_obstacles(p, 7.0).tolist() == [1, 2]
@@ -133,7 +133,7 @@ def scene(inflate: float) -> SceneModel:
     )
 
 
-def test_inflation_raises_clearance_only_near_that_obstacle():
+def test_inflation_raises_clearance_only_near_that_obstacle() -> None:
     base_scene, inflated_scene = scene(0), scene(60)
     assert inflated_scene.to_problem().radii.tolist() == [75.0, 135.0]
     base = plan_agp(base_scene.to_problem())
@@ -152,7 +152,7 @@ def test_inflation_raises_clearance_only_near_that_obstacle():
     np.testing.assert_array_equal(fat.waypoints[: first_half.sum()], base.waypoints[first_half])
 
 
-def test_operator_waypoints_visited_in_order():
+def test_operator_waypoints_visited_in_order() -> None:
     via = [(300, 800), (900, 200), (1500, 800)]
     p = Problem.create((50, 50), (1950, 950), [(600, 500), (1200, 500)], [100.0, 100.0], via=via)
     plan = plan_agp(p)
@@ -162,13 +162,13 @@ def test_operator_waypoints_visited_in_order():
     assert hits == sorted(hits) and hits[0] > 0
 
 
-def test_via_inside_a_zone_is_reported():
+def test_via_inside_a_zone_is_reported() -> None:
     p = Problem.create((0, 0), (1000, 0), [(500, 500)], [50.0], via=[(500, 510)])
     plan = plan_agp(p)
     assert plan.status is PlanStatus.WAYPOINT_IN_COLLISION and plan.info["waypoint_index"] == 0
 
 
-def test_registry_and_planner_protocol():
+def test_registry_and_planner_protocol() -> None:
     planner = make_planner("agp", PlannerOptions(alpha=3.0, spacing=5.0))
     assert isinstance(planner, AGPPlanner) and planner.name == "agp"
     assert make(PlannerOptions()).alpha == 6.0
@@ -176,7 +176,7 @@ def test_registry_and_planner_protocol():
     assert planner.plan(p).waypoints.shape == (21, 2)
 
 
-def test_lean_slice_entry_agrees_with_plan_agp():
+def test_lean_slice_entry_agrees_with_plan_agp() -> None:
     # solve_slice (used by AGP 3D per slice) gives plan_agp's nodes and status, and leaves
     # out the optimal-planner repairs unless asked for them
     from planners.agp.agp2d import solve_slice

@@ -44,7 +44,7 @@ def assert_honest(plan: Plan, problem: Problem, spacing: float = 10.0) -> None:
     assert plan.length == pytest.approx(steps.sum())
 
 
-def test_empty_scene_is_the_straight_line():
+def test_empty_scene_is_the_straight_line() -> None:
     problem = Problem.create(S, E, np.zeros((0, 3)), [])
     plan = plan_agp3d(problem)
     assert plan.status is PlanStatus.EXACT
@@ -54,7 +54,7 @@ def test_empty_scene_is_the_straight_line():
     assert np.allclose(plan.waypoints[:, 1:], 0.0)
 
 
-def test_sphere_on_the_line_forces_a_detour():
+def test_sphere_on_the_line_forces_a_detour() -> None:
     problem = Problem.create(S, E, [[500.0, 0.0, 0.0]], [100.0])
     plan = plan_agp3d(problem)
     assert_honest(plan, problem)
@@ -67,7 +67,7 @@ def test_sphere_on_the_line_forces_a_detour():
     assert np.abs(plan.waypoints[:, 1:]).max() >= 100.0 - 1e-6
 
 
-def test_lifted_waypoints_lie_on_the_chosen_plane():
+def test_lifted_waypoints_lie_on_the_chosen_plane() -> None:
     rng = np.random.default_rng(3)
     centres = np.column_stack([rng.uniform(150, 850, 25), rng.uniform(-150, 150, (25, 2))])
     problem = Problem.create(S, E, centres, rng.uniform(30, 70, 25))
@@ -83,7 +83,7 @@ def test_lifted_waypoints_lie_on_the_chosen_plane():
     assert np.allclose(sl.normal @ sl.e1, 0.0)
 
 
-def test_slice_circles_match_the_spheres():
+def test_slice_circles_match_the_spheres() -> None:
     """In-plane clearance to the circle and 3D clearance to its sphere have the same sign."""
     rng = np.random.default_rng(5)
     centres = rng.uniform(-200, 200, (30, 3)) + [500, 0, 0]
@@ -106,7 +106,7 @@ def funnel_problem() -> Problem:
     return Problem.create(S, E, centres, np.r_[np.full(16, 59.5), 150.0])
 
 
-def test_span_filter_miss_is_repaired_in_3d():
+def test_span_filter_miss_is_repaired_in_3d() -> None:
     problem = funnel_problem()
     sl = slice_spheres(problem, 16)
     paper = [
@@ -120,7 +120,7 @@ def test_span_filter_miss_is_repaired_in_3d():
     assert_honest(plan, problem)
 
 
-def test_detour_bound_never_exceeds_the_planned_length():
+def test_detour_bound_never_exceeds_the_planned_length() -> None:
     problem = Problem.create(S, E, [[500.0, 30.0, -20.0], [700.0, -40.0, 10.0]], [90.0, 60.0])
     sl = slice_spheres(problem, 16)
     assert blocking(problem).tolist() == [0, 1]
@@ -131,7 +131,7 @@ def test_detour_bound_never_exceeds_the_planned_length():
     assert bounds.min() > 1000.0
 
 
-def test_endpoints_in_collision_and_via_points():
+def test_endpoints_in_collision_and_via_points() -> None:
     inside = Problem.create(S, E, [[0.0, 5.0, 0.0]], [20.0])
     assert plan_agp3d(inside).status is PlanStatus.START_IN_COLLISION
     reverse = Problem.create(E, S, [[0.0, 5.0, 0.0]], [20.0])
@@ -142,7 +142,7 @@ def test_endpoints_in_collision_and_via_points():
     assert np.min(np.linalg.norm(plan.waypoints - via.via[0], axis=1)) < 1e-9
 
 
-def test_registry_factory_and_dimension_check():
+def test_registry_factory_and_dimension_check() -> None:
     planner = make(PlannerOptions(spacing=5.0))
     problem = Problem.create(S, E, [[500.0, 0.0, 0.0]], [100.0])
     plan = planner.plan(problem)
@@ -203,7 +203,7 @@ def test_property_axis_aligned_and_reversed(problem: Problem, n_planes: int) -> 
     check_honest_and_deterministic(reverse, n_planes)
 
 
-def test_optimal_repairs_only_when_no_plane_succeeds_cheaply():
+def test_optimal_repairs_only_when_no_plane_succeeds_cheaply() -> None:
     # a crowded corridor scene whose single plane needs AGP 2D's optimal-planner repair:
     # the first (cheap) pass finds nothing, the second pass repairs, honestly
     from tests.planners.scenes import sphere_scene

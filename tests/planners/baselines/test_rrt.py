@@ -9,7 +9,7 @@ from tests.planners.seeded_arenas import arena
 
 
 @pytest.mark.parametrize(("n", "seed"), [(10, 0), (30, 1), (60, 2)])
-def test_valid_paths_with_edges_within_the_step(n, seed):
+def test_valid_paths_with_edges_within_the_step(n: int, seed: int) -> None:
     problem = arena(n, seed=n)
     plan = make_planner("rrt", PlannerOptions(seed=seed)).plan(problem)
     assert plan.status is PlanStatus.EXACT
@@ -21,7 +21,7 @@ def test_valid_paths_with_edges_within_the_step(n, seed):
     assert np.linalg.norm(np.diff(plan.waypoints, axis=0), axis=1).max() <= 10.0 + 1e-9
 
 
-def test_step_and_tolerance_are_parameters():
+def test_step_and_tolerance_are_parameters() -> None:
     problem = arena(20, seed=5)
     cfg = RRTConfig(step=20.0, goal_tolerance=30.0)
     path, iterations, size = grow(problem, cfg, seed=1)
@@ -30,7 +30,7 @@ def test_step_and_tolerance_are_parameters():
     assert edges[:-1].max() <= 20.0 + 1e-9 and edges[-1] <= 30.0 + 1e-9
 
 
-def test_seeded_and_deterministic():
+def test_seeded_and_deterministic() -> None:
     problem = arena(30, seed=3)
     a = RRTPlanner(seed=11).plan(problem)
     b = RRTPlanner(seed=11).plan(problem)
@@ -39,7 +39,7 @@ def test_seeded_and_deterministic():
     assert not np.array_equal(a.nodes, c.nodes)
 
 
-def test_statuses():
+def test_statuses() -> None:
     zone = ([[200, 200]], [60.0])
     bounds = [400, 400]
     assert RRTPlanner().plan(Problem.create([200, 210], [0, 0], *zone, bounds)).status is (

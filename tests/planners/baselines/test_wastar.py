@@ -42,7 +42,7 @@ def grid_dijkstra(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int
     st.floats(0.0, 0.45),
     st.integers(0, 2**31 - 1),
 )
-def test_w1_equals_grid_dijkstra(nx, ny, density, seed):
+def test_w1_equals_grid_dijkstra(nx: int, ny: int, density: float, seed: int) -> None:
     rng = np.random.default_rng(seed)
     free = rng.random((nx, ny)) >= density
     start = (int(rng.integers(nx)), int(rng.integers(ny)))
@@ -59,7 +59,7 @@ def test_w1_equals_grid_dijkstra(nx, ny, density, seed):
         assert cost - 1e-9 <= weighted <= 1.5 * cost + 1e-9
 
 
-def test_occupancy_uses_the_chord_safe_radius():
+def test_occupancy_uses_the_chord_safe_radius() -> None:
     problem = Problem.create([0, 0], [400, 300], [[150, 120], [260, 200]], [75, 40])
     grid = build_grid(problem, 10.0)
     nx, ny = grid.free.shape
@@ -71,7 +71,7 @@ def test_occupancy_uses_the_chord_safe_radius():
 
 
 @pytest.mark.parametrize("n", [10, 30, 60])
-def test_valid_on_seeded_arenas_and_not_shorter_than_optimal(n):
+def test_valid_on_seeded_arenas_and_not_shorter_than_optimal(n: int) -> None:
     problem = arena(n, seed=n)
     plan = make_planner("wastar", PlannerOptions()).plan(problem)
     assert plan.status is PlanStatus.EXACT
@@ -83,7 +83,7 @@ def test_valid_on_seeded_arenas_and_not_shorter_than_optimal(n):
     np.testing.assert_array_equal(plan.waypoints, again.waypoints)
 
 
-def test_any_direction_and_statuses():
+def test_any_direction_and_statuses() -> None:
     zone = ([[200, 200]], [60.0])
     for s, e in [([400, 210], [0, 190]), ([200, 0], [200, 400]), ([0, 200], [400, 200])]:
         problem = Problem.create(s, e, *zone)

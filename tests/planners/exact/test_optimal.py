@@ -81,7 +81,7 @@ def assert_valid_plan(plan: Plan, problem: Problem, spacing: float = 10.0) -> No
     assert float(plan.info["optimum"]) <= plan.length + 1e-9
 
 
-def test_empty_scene_is_the_straight_line():
+def test_empty_scene_is_the_straight_line() -> None:
     problem = Problem.create([10, 20], [310, -380])
     plan = plan_optimal(problem, spacing=7.0)
     assert_valid_plan(plan, problem, spacing=7.0)
@@ -97,7 +97,9 @@ def test_empty_scene_is_the_straight_line():
         ([500, 900], [480, 100], [470, 520], 120.0),  # nearly vertical, upwards
     ],
 )
-def test_one_circle_on_the_line_gives_the_analytic_optimum(s, e, c, r):
+def test_one_circle_on_the_line_gives_the_analytic_optimum(
+    s: list[int], e: list[int], c: list[int], r: float
+) -> None:
     problem = Problem.create(s, e, [c], [r])
     plan = plan_optimal(problem)
     assert_valid_plan(plan, problem)
@@ -107,7 +109,7 @@ def test_one_circle_on_the_line_gives_the_analytic_optimum(s, e, c, r):
     assert plan.length >= expected - 1e-9
 
 
-def test_arc_polygon_chords_stay_outside_the_circle():
+def test_arc_polygon_chords_stay_outside_the_circle() -> None:
     verts = arc_vertices(np.array([3.0, -2.0]), 50.0, 0.3, -2.1, 0.1)
     start = np.array([3.0, -2.0]) + 50.0 * np.array([np.cos(0.3), np.sin(0.3)])
     end = np.array([3.0, -2.0]) + 50.0 * np.array([np.cos(-1.8), np.sin(-1.8)])
@@ -116,7 +118,7 @@ def test_arc_polygon_chords_stay_outside_the_circle():
     assert clearance == pytest.approx(0.0, abs=1e-9)
 
 
-def test_endpoint_statuses_and_no_path():
+def test_endpoint_statuses_and_no_path() -> None:
     zone = ([[0, 0]], [50.0])
     assert plan_optimal(Problem.create([10, 0], [200, 0], *zone)).status is (
         PlanStatus.START_IN_COLLISION
@@ -134,7 +136,7 @@ def test_endpoint_statuses_and_no_path():
     assert searched.status is PlanStatus.FAILED and len(searched.waypoints) == 0
 
 
-def test_overlapping_wall_is_passed_around_its_ends():
+def test_overlapping_wall_is_passed_around_its_ends() -> None:
     centers = [[0, -120], [0, -40], [0, 40], [0, 120]]
     problem = Problem.create([-300, 10], [300, -10], centers, [60, 60, 60, 60])
     plan = plan_optimal(problem)
@@ -144,7 +146,7 @@ def test_overlapping_wall_is_passed_around_its_ends():
     assert np.abs(plan.waypoints[:, 1]).max() >= 180 - 1e-6  # around the end of the wall
 
 
-def test_via_points_are_visited_in_order():
+def test_via_points_are_visited_in_order() -> None:
     centers = [[200, 0], [400, 50]]
     problem = Problem.create([0, 0], [600, 0], centers, [60, 60], via=[[300, 200], [500, -150]])
     plan = plan_optimal(problem)
@@ -154,7 +156,7 @@ def test_via_points_are_visited_in_order():
     assert path_is_valid(plan.waypoints, problem)
 
 
-def test_deterministic_and_registered():
+def test_deterministic_and_registered() -> None:
     rng = np.random.default_rng(3)
     problem = Problem.create([60, 60], [1940, 1940], rng.uniform(0, 2000, (40, 2)), np.full(40, 75))
     a, b = plan_optimal(problem), make(PlannerOptions()).plan(problem)
@@ -163,7 +165,7 @@ def test_deterministic_and_registered():
     assert make_planner("optimal").name == "optimal"
 
 
-def test_rejects_3d():
+def test_rejects_3d() -> None:
     with pytest.raises(ValueError, match="2D"):
         plan_optimal(Problem.create([0, 0, 0], [1, 1, 1]))
 
@@ -173,7 +175,7 @@ point = st.tuples(coord, coord)
 
 
 @st.composite
-def scenes(draw):
+def scenes(draw: st.DrawFn) -> Problem:
     n = draw(st.integers(0, 10))
     centers = draw(st.lists(point, min_size=n, max_size=n))
     radii = draw(st.lists(st.floats(5, 80), min_size=n, max_size=n))
@@ -196,7 +198,7 @@ def scenes(draw):
 
 @settings(max_examples=40, deadline=None)
 @given(scenes())
-def test_never_longer_than_a_dense_grid_path(problem):
+def test_never_longer_than_a_dense_grid_path(problem: Problem) -> None:
     plan = plan_optimal(problem)
     grid_len, grid_path = grid_shortest(problem, 10.0)
     if not np.isfinite(grid_len):
@@ -211,7 +213,9 @@ def test_never_longer_than_a_dense_grid_path(problem):
 
 @settings(max_examples=80, deadline=None)
 @given(scenes(), st.lists(point, min_size=1, max_size=20))
-def test_never_longer_than_any_valid_detour(problem, detours):
+def test_never_longer_than_any_valid_detour(
+    problem: Problem, detours: list[tuple[float, float]]
+) -> None:
     plan = plan_optimal(problem)
     for p in detours:
         path = np.vstack([problem.start, p, problem.goal])
@@ -224,7 +228,7 @@ def test_never_longer_than_any_valid_detour(problem, detours):
         np.testing.assert_array_equal(plan.waypoints, again.waypoints)
 
 
-def test_fast_segment_test_matches_geometry():
+def test_fast_segment_test_matches_geometry() -> None:
     rng = np.random.default_rng(5)
     centers, radii = rng.uniform(0, 100, (30, 2)), rng.uniform(1, 15, 30)
     a = rng.uniform(-10, 110, (400, 2))
@@ -233,7 +237,7 @@ def test_fast_segment_test_matches_geometry():
     np.testing.assert_array_equal(segments_free(a, b, centers, radii), expected)
 
 
-def test_notch_between_nearly_concentric_zones_is_bridged():
+def test_notch_between_nearly_concentric_zones_is_bridged() -> None:
     # Regression: arcs ending within the polygon bulge of the other zone must stay usable.
     problem = Problem.create([50, 50], [1231, 50], [[1163, 50], [1164, 50]], [64, 64])
     plan = plan_optimal(problem)
@@ -242,7 +246,7 @@ def test_notch_between_nearly_concentric_zones_is_bridged():
     assert plan.length <= grid_len
 
 
-def test_bounds_close_the_gap_between_a_circle_and_the_border():
+def test_bounds_close_the_gap_between_a_circle_and_the_border() -> None:
     # the circle crosses the top border, so the short way over it leaves the frame
     box = (400.0, 300.0)
     problem = Problem.create([100, 25], [300, 25], [[200, 40]], [60], bounds=box)
@@ -256,14 +260,14 @@ def test_bounds_close_the_gap_between_a_circle_and_the_border():
     assert free.length < plan.length
 
 
-def test_a_circle_touching_both_borders_blocks_a_bounded_corridor():
+def test_a_circle_touching_both_borders_blocks_a_bounded_corridor() -> None:
     problem = Problem.create([50, 100], [350, 100], [[200, 100]], [100.5], bounds=(400, 200))
     assert plan_optimal(problem).status is PlanStatus.FAILED
 
 
 @settings(max_examples=60, deadline=None)
 @given(problems(max_circles=40))
-def test_agp_family_and_optimal_stay_in_bounds(problem):
+def test_agp_family_and_optimal_stay_in_bounds(problem: Problem) -> None:
     for plan in (plan_optimal(problem), plan_agp(problem)):
         if plan.ok:
             assert stays_in_bounds(plan.waypoints, problem), plan.planner
