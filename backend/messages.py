@@ -55,6 +55,8 @@ class EventKind(StrEnum):
     SHUTDOWN = "shutdown"
     CONTROL = "control"
     LEASE_TAKEOVER = "lease_takeover"
+    LEASE_EXPIRED = "lease_expired"
+    AUTH_THROTTLED = "auth_throttled"
     RUN_DELETED = "run_deleted"
     RETENTION = "retention"
     # perception and navigation (the navigator's own event names, paper Algorithm 2)

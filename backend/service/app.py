@@ -197,7 +197,8 @@ def _lease_expired(service: Service, holder: str, silent_s: float) -> None:
     run_id = runner.status.run_id
     what = f"run {run_id} paused, coils at zero" if running else "no run was active"
     reason = f"no heartbeat for {silent_s:.1f} s (lease TTL {service.lease.ttl_s:g} s): {what}"
-    service.log_control(holder, "lease_expired", reason=reason, run=run_id if running else None)
+    run = run_id if running else None
+    service.runner.event(EventKind.LEASE_EXPIRED, Severity.WARNING, reason, holder, run=run)
     log.warning("control lease of %s expired: %s", holder, reason)
 
 

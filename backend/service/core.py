@@ -57,7 +57,7 @@ class Service:
             "um_per_px": self.rig.um_per_px,
             "fps": self.rig.fps,
             "binary": {"frame": {"opcode": 1, "header": "<BIdd", "fields": FRAME_FIELDS}},
-            "token_required": self.settings.token_value is not None,
+            "token_required": self.settings.auth_required,
         }
 
 

@@ -16,6 +16,7 @@ from typing import Annotated
 
 from fastapi import Depends, Header, HTTPException, Request, status
 
+from backend.messages import EventKind, Severity
 from backend.service.core import Service
 from backend.service.limits import FailureThrottle
 from backend.settings import Settings, get_settings
@@ -116,7 +117,7 @@ def _log_throttled(request: Request, remote: str, per_min: float) -> None:
     message = f"wrong bearer tokens from {remote}: throttled (over {per_min:g}/min)"
     try:
         service = get_service(request)
-        service.log_control(remote, "auth_throttled", reason=message)
+        service.runner.event(EventKind.AUTH_THROTTLED, Severity.WARNING, message, remote)
         log.warning("%s", message)
     except Exception as exc:  # a failing event log never lets the guessing through
         log.error("%s (event not stored: %s)", message, exc)

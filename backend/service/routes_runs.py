@@ -17,7 +17,7 @@ from backend.service.core import Service
 from backend.service.deps import ControlDep, ServiceDep
 from backend.service.errors import http_errors
 from backend.service.retention import RunActive, delete_run
-from backend.service.schemas import PathId, PinIn, RunIn
+from backend.service.schemas import PathId, PinIn, QueryOffset, RunIn
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 MEDIA = {".mp4": "video/mp4", ".webm": "video/webm"}
@@ -69,19 +69,19 @@ async def resume_run(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
 def list_runs(
     service: ServiceDep,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: QueryOffset = 0,
 ) -> list[dict[str, Any]]:
     return service.store.list_runs(limit, offset)
 
 
 @router.get("/{run_id}")
-def get_run(run_id: int, service: ServiceDep) -> dict[str, Any]:
+def get_run(run_id: PathId, service: ServiceDep) -> dict[str, Any]:
     run = _run_or_404(service, run_id)
     return {**run, "n_telemetry": service.store.count_telemetry(run_id)}
 
 
 @router.get("/{run_id}/telemetry.csv", response_class=StreamingResponse)
-def telemetry_csv(run_id: int, service: ServiceDep) -> StreamingResponse:
+def telemetry_csv(run_id: PathId, service: ServiceDep) -> StreamingResponse:
     """The run's telemetry, streamed in chunks by an export process over a read-only
     connection (:mod:`backend.recording.export`): memory stays bounded whatever the run's
     length, and the loop, the writer and the server's interpreter never wait on it."""
@@ -93,7 +93,7 @@ def telemetry_csv(run_id: int, service: ServiceDep) -> StreamingResponse:
 
 @router.get("/{run_id}/events")
 def run_events(
-    run_id: int, service: ServiceDep, limit: Annotated[int, Query(ge=1, le=100_000)] = 10_000
+    run_id: PathId, service: ServiceDep, limit: Annotated[int, Query(ge=1, le=100_000)] = 10_000
 ) -> list[Event]:
     _run_or_404(service, run_id)
     return service.store.events(run_id, limit)
@@ -122,7 +122,7 @@ def pin_run(run_id: PathId, body: PinIn, service: ServiceDep, client: ControlDep
 
 
 @router.get("/{run_id}/video")
-def video_manifest(run_id: int, service: ServiceDep) -> dict[str, Any]:
+def video_manifest(run_id: PathId, service: ServiceDep) -> dict[str, Any]:
     """Finalised (playable) segments with their frame-sequence ranges, each file at ``url``;
     ``unfinished`` lists the segments still being written or left ``unreadable`` by a crash."""
     _run_or_404(service, run_id)
@@ -147,7 +147,7 @@ def _segment_url(run_id: int, segment: dict[str, Any]) -> str:
 
 
 @router.get("/{run_id}/video/{name}")
-def video_segment(run_id: int, name: str, service: ServiceDep) -> FileResponse:
+def video_segment(run_id: PathId, name: str, service: ServiceDep) -> FileResponse:
     stem, _, suffix = name.partition(".")
     if not stem.isdecimal():
         raise HTTPException(422, f"a video segment is <index>.<suffix>, not {name!r}")
@@ -187,14 +187,14 @@ def _archive(service: Service, run_id: int) -> FrameArchiveReader:
 
 
 @router.get("/{run_id}/frames")
-def frames_manifest(run_id: int, service: ServiceDep) -> dict[str, Any]:
+def frames_manifest(run_id: PathId, service: ServiceDep) -> dict[str, Any]:
     """Archived stream frames: count, seq range, capture times [epoch s], fps, size [px]."""
     manifest = _archive(service, run_id).manifest()
     return {"run_id": run_id, **manifest, "url": f"/api/runs/{run_id}/frames/{{seq}}.jpg"}
 
 
 @router.get("/{run_id}/frames/{seq}.jpg", response_class=Response)
-def frame_jpeg(run_id: int, seq: int, service: ServiceDep) -> Response:
+def frame_jpeg(run_id: PathId, seq: PathId, service: ServiceDep) -> Response:
     """The newest archived frame at or before ``seq`` (its own seq in ``X-Frame-Seq``)."""
     try:
         frame = _archive(service, run_id).at_or_before(seq)

@@ -60,7 +60,7 @@ async def live(websocket: WebSocket) -> None:
 async def _serve(websocket: WebSocket, service: Service, settings: Settings) -> None:
     await websocket.accept()
     lease = service.lease.state
-    info = {**service.server_info(), "token_required": settings.auth_required}
+    info = service.server_info()
     first = [
         json.dumps(info),
         json.dumps({"op": "state", "t": time.time(), **service.runner.status.to_dict()}),

@@ -45,12 +45,13 @@ def test_the_lease_expires_unless_the_holder_heartbeats() -> None:
     assert lease.expire() is None
 
 
-def control_events(c: Any, action: str) -> list[Any]:
-    def data(e: Any) -> dict[str, Any]:
-        return dict((e["data"] if isinstance(e, dict) else e.data) or {})
-
+def events_of(c: Any, kind: str) -> list[Any]:
     events = c.get("/api/events", params={"limit": 10_000}).json()
-    return [e for e in events if e["kind"] == "control" and data(e).get("action") == action]
+    return [e for e in events if e["kind"] == kind]
+
+
+def control_events(c: Any, action: str) -> list[Any]:
+    return [e for e in events_of(c, "control") if (e["data"] or {}).get("action") == action]
 
 
 def test_a_silent_holder_pauses_the_run_with_coils_at_zero(tmp_path: Path) -> None:
@@ -65,8 +66,9 @@ def test_a_silent_holder_pauses_the_run_with_coils_at_zero(tmp_path: Path) -> No
         poll(lambda: c.get("/api/state").json()["state"] == "paused", timeout=30)
         assert coils.last_command.is_off
         assert c.get("/api/lease").json()["holder"] is None
-        [expired] = poll(lambda: control_events(c, "lease_expired"), timeout=30)
-        reason = (expired["data"] or {})["reason"]
+        [expired] = poll(lambda: events_of(c, "lease_expired"), timeout=30)
+        reason = expired["message"]
+        assert expired["severity"] == "warning" and expired["data"]["run"] == run_id
         assert f"run {run_id} paused, coils at zero" in reason and "no heartbeat" in reason
         assert c.get(f"/api/runs/{run_id}").json()["status"] == "running"  # paused, not ended
         r = c.post("/api/runs/current/resume", headers=OP)
@@ -112,8 +114,8 @@ def test_wrong_tokens_are_throttled_with_one_event(tmp_path: Path) -> None:
         assert r.status_code == 429 and r.headers["retry-after"] == "60"
         for _ in range(20):
             assert c.post("/api/lease", json={}, headers=auth("guess")).status_code == 429
-        [event] = control_events(c, "auth_throttled")
-        assert event["client"] == "testclient" and "throttled" in event["data"]["reason"]
+        [event] = events_of(c, "auth_throttled")
+        assert event["client"] == "testclient" and "throttled" in event["message"]
         assert c.post("/api/estop", headers=OP).status_code == 200  # the E-stop stays open
 
 
