@@ -15,6 +15,7 @@ from backend.service.core import Service
 from backend.service.deps import AuthedDep, ClientDep, ControlDep, ServiceDep
 from backend.service.errors import http_errors
 from backend.service.lease import LeaseHeld
+from backend.service.protocol import protocol_schema
 from backend.service.schemas import (
     InflationIn,
     LeaseIn,
@@ -35,6 +36,12 @@ def check_in_frame(service: Service, x: float, y: float) -> None:
     width, height = service.runner.status.frame_size or service.rig.frame_size
     if not (0 <= x < width and 0 <= y < height):
         raise HTTPException(422, f"({x:g}, {y:g}) is outside the {width}×{height} px frame")
+
+
+@router.get("/protocol.schema.json")
+def ws_protocol_schema() -> dict[str, Any]:
+    """The JSON Schema of every message the server sends on ``/ws`` (docs/protocol.md)."""
+    return protocol_schema()
 
 
 @router.get("/state")

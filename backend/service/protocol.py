@@ -1,0 +1,150 @@
+"""The WebSocket protocol (``/ws``) as types: every JSON text message the server sends, one
+model per ``op`` (cf. foxglove ws-protocol), and the JSON Schema published at
+``GET /api/protocol.schema.json`` and in ``docs/protocol.schema.json``.
+
+Binary messages are frames: a ``<BIdd`` header (opcode 1, seq, t_capture, t_sent [epoch s])
+then the JPEG.  ``serverInfo`` describes them.  Models forbid unknown fields, except the
+telemetry message, whose pipeline part depends on the pipeline (``PARKOUR_PIPELINE``); its
+runner part is fixed.  Units: positions [px], times [epoch s], rates [Hz].
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
+
+from backend.messages import EventKind, Severity
+
+PROTOCOL = "parkour-ws"
+VERSION = 1
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Size(_Strict):
+    width: int
+    height: int
+
+
+class FrameLayout(_Strict):
+    opcode: int
+    header: str
+    fields: list[str]
+
+
+class Binary(_Strict):
+    frame: FrameLayout
+
+
+class ServerInfo(_Strict):
+    """Sent once on connect: the rig, the frame and stream sizes, the binary frame layout."""
+
+    op: Literal["serverInfo"]
+    protocol: Literal["parkour-ws"]
+    version: int
+    rig: str
+    frame: Size
+    stream: Size
+    um_per_px: float
+    fps: float
+    binary: Binary
+    token_required: bool
+
+
+class Params(_Strict):
+    alpha: float
+    robot_radius: float
+    arrival_radius: float
+    frequency: float
+    amplitude: float
+    controller: Literal["none", "rule", "rl"]
+    use_global: bool
+    loop_targets: bool
+
+
+class State(_Strict):
+    """The runner's status snapshot, sent when anything but the per-frame fields changes."""
+
+    op: Literal["state"]
+    t: float
+    state: Literal["idle", "running", "paused", "stopping", "error"]
+    run_id: int | None
+    estop: bool
+    robot: tuple[float, float] | None
+    targets: list[tuple[float, float]]
+    waypoints: list[tuple[float, float]]
+    inflation: dict[str, float]
+    params: Params
+    lost_robot_frames: int
+    seq: int
+    fps: float
+    camera_ok: bool
+    coils_ok: bool
+    coils_active: bool
+    recording_ok: bool
+    recording_error: str | None
+    last_error: str | None
+    frame_size: tuple[int, int] | None
+
+
+class Lease(_Strict):
+    """The control lease changed hands (``holder`` None: free)."""
+
+    op: Literal["lease"]
+    t: float
+    holder: str | None
+    since: float | None
+
+
+class EventMessage(_Strict):
+    """One stored event (:class:`backend.messages.Event`)."""
+
+    op: Literal["event"]
+    id: int
+    run_id: int | None
+    t: float
+    kind: EventKind
+    severity: Severity
+    message: str
+    client: str | None
+    data: dict[str, Any] | None
+
+
+class Telemetry(BaseModel):
+    """One processed frame: the runner's fields below, plus the pipeline's own (robot,
+    mode, case, target, distance, command, obstacles, …; see ``docs/protocol.md``)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    op: Literal["telemetry"]
+    seq: int
+    t_capture: float
+    run_id: int | None
+    state: str
+    stale: bool
+    lost_frames: int
+    fps: float
+    stage_ms: dict[str, float]
+
+
+class Pong(_Strict):
+    """The answer to a client's ``{"op": "ping"}``."""
+
+    op: Literal["pong"]
+    t: float
+
+
+Message = Annotated[
+    ServerInfo | State | Lease | EventMessage | Telemetry | Pong, Field(discriminator="op")
+]
+MESSAGE: TypeAdapter[Message] = TypeAdapter(Message)
+
+
+def protocol_schema() -> dict[str, Any]:
+    """The JSON Schema of every server message (a ``oneOf`` keyed by ``op``)."""
+    schema = MESSAGE.json_schema()
+    schema["title"] = f"{PROTOCOL} v{VERSION}: server messages on /ws"
+    return schema
