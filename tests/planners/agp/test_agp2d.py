@@ -30,8 +30,8 @@ def test_valid_paths_clear_every_zone(problem: Problem) -> None:
     assert plan.status is not PlanStatus.START_IN_COLLISION
     if plan.ok:
         assert_valid_plan(plan, problem)
-    else:
-        assert plan.status is PlanStatus.FAILED
+    else:  # proved blocked (the separation test) or not found: either way no path exists
+        assert plan.status in (PlanStatus.FAILED, PlanStatus.INFEASIBLE)
         assert not plan_optimal(problem).ok  # AGP only fails when no path exists
 
 
