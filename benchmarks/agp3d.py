@@ -1,4 +1,4 @@
-"""``parkour bench agp3d``: AGP 3D (paper Algorithm 2) on seeded random sphere scenes.
+"""``parkour bench agp3d``: AGP 3D (paper Algorithm 4) on seeded random sphere scenes.
 
 Scenes: a 1000³ px cube, S = (50, 50, 50), E = (950, 950, 950) (the space diagonal,
 1559 px), M ∈ {20, 40, 60, 80, 100} spheres with centres uniform in [100, 900]³ and safety

@@ -1,6 +1,6 @@
 """Seeded scene generators: the paper's six benchmark arenas and random property scenes.
 
-Arenas (paper, "Performance Evaluation of Global Planner", Fig. 4B): 2000×2000 px, 10–60
+Arenas (paper, "Performance Evaluation of Global Planner", Fig. 3B): 2000×2000 px, 10–60
 circular obstacles of radius 50 px, robot radius 25 px (safety radius 75 px), start near
 the upper-left and goal near the lower-right corner, both outside every safety zone.
 An arena is crowded like the paper's: at least ``max(2, count // 8)`` safety zones cross the

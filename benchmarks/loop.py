@@ -1,6 +1,6 @@
 """``parkour bench loop``: per-frame loop latency of the service with WebSocket clients.
 
-For each frame size a simulated dense scene at the paper's Fig. 4A obstacle density (50 dynamic
+For each frame size a simulated dense scene at the paper's Fig. 6A obstacle density (50 dynamic
 + 5 static obstacles per 2000² px, so the count scales with the frame area) is served by the
 real app (uvicorn on 127.0.0.1, random port) with ``--clients`` WebSocket viewers.  A run
 drives the robot toward the scene's goal; we report, per frame, the pipeline time
@@ -75,7 +75,7 @@ def _bench_size(
     from backend.service import create_app
     from hardware.sim.scenes import open_field
 
-    area = size[0] * size[1] / 2000.0**2  # Fig. 4A: 50 + 5 obstacles in 2000² px
+    area = size[0] * size[1] / 2000.0**2  # Fig. 6A: 50 + 5 obstacles in 2000² px
     n_dynamic, n_static = round(50 * area), max(1, round(5 * area))
     world = open_field(
         settings.sim_seed, name="dense-fixed-target", size=size, n_dynamic=n_dynamic,

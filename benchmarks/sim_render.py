@@ -1,6 +1,6 @@
 """``parkour bench sim-render``: simulated microscope render time and world step time.
 
-Renders the Fig. 4A dense field (55 obstacles) at 1024×1024 (2000² world px at scale 0.512)
+Renders the Fig. 6A dense field (55 obstacles) at 1024×1024 (2000² world px at scale 0.512)
 and at 2448×2048 (FLIR BFS-U3-50S5C, world of the same size at scale 1), plus the vascular
 phantom scene at 1200×800, and prints median / p95 render [ms/frame]; then times
 ``World.step`` [ms] for the dense field (robot rolling) and the phantom (advected cells);

@@ -26,7 +26,7 @@ def register(sub: Any) -> None:
     p.add_argument("scenario", help="scenario name (see --list)", nargs="?")
     p.add_argument("--list", action="store_true", help="list the scenarios and exit")
     p.add_argument("--controller", default="rule", choices=("none", "rule", "rl"))
-    p.add_argument("--no-global", action="store_true", help="local-only: no AGP (Fig. S8)")
+    p.add_argument("--no-global", action="store_true", help="local only, no AGP (Fig. S10)")
     p.add_argument("--seeds", type=int, default=1, help="number of runs N")
     p.add_argument("--seed", type=int, default=0, help="first seed S")
     p.add_argument("--mode", default="oracle", choices=("oracle", "pipeline"))

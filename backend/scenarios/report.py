@@ -86,7 +86,7 @@ def write_outputs(summary: dict[str, object], results: Sequence[RunResult], out:
 def plot_comparison(
     runs: dict[str, RunResult], path: Path, title: str, targets: np.ndarray | None = None
 ) -> None:
-    """Distance to target vs frame for every controller on one axis (Fig. 4C/D) and the
+    """Distance to target vs frame for every controller on one axis (Fig. 6C/D) and the
     trajectories beside it."""
     import matplotlib
 

@@ -2,7 +2,7 @@
 
 ``apply`` hands the rotating-field parameters to the shared :class:`World`, whose robot rolls
 according to them from the next step on (the firmware would synthesise the sinusoids of
-Algorithm 5; the world needs only α, β, f, B0).  ``zero`` switches the field off.  For safety
+Algorithm 2; the world needs only α, β, f, B0).  ``zero`` switches the field off.  For safety
 tests it records ``last_command``, counts ``zero_count`` and can be told to fail:
 ``fail_apply`` / ``fail_zero`` make the next calls raise :class:`DeviceFault` (a failing
 ``zero`` leaves the field as it was, as a dead serial link would).

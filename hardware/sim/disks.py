@@ -1,6 +1,6 @@
 """Elastic disk dynamics for simulated cells and obstacles (pure numpy, no I/O).
 
-The paper's dynamic scenes (its tables "Simulation environment parameters", Fig. 4A) move each
+The paper's dynamic scenes (its tables "Simulation environment parameters", Fig. 6A) move each
 obstacle at constant speed in one of 16 evenly spaced directions, with elastic collisions
 against the walls and against each other.  This module is that model and nothing else; the RL
 training env and :mod:`hardware.sim.world` both build on it.

@@ -1,4 +1,4 @@
-"""Vessel phantoms: wall masks, centrelines and wall contact (paper Fig. 4F, Figs. S1D/S4C–E).
+"""Vessel phantoms: wall masks, centrelines and wall contact (paper Fig. 6F, Figs. S5D/S7C–E).
 
 A phantom is a lumen (where fluid, cells and the robot live) bounded by a wall band.  The
 renderer draws the wall band dark, so the perception pipeline thresholds it like any other

@@ -1,6 +1,6 @@
 """Simulated bright-field microscope: world snapshot → BGR uint8 frame.
 
-The look follows the paper's bright-field frames (Figs. 3F, 5, S1): a bright, slightly
+The look follows the paper's bright-field frames (Figs. 7, 8F, S5): a bright, slightly
 uneven, slightly blurred background; cells as dark discs with a thin bright halo (phase
 ring) and a lighter centre; vessel walls as dark bands; the Janus bead half dark (Ni cap)
 and half bright (silica), the cap facing the rotation axis azimuth α.  Additive Gaussian

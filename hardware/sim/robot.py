@@ -1,4 +1,4 @@
-"""Rolling Janus microrobot driven by a rotating field (paper "Experimental Setup", Alg. 5).
+"""Rolling Janus microrobot driven by a rotating field (paper "Experimental Setup", Algorithm 2).
 
 Rolling model
 -------------
@@ -8,7 +8,7 @@ step-out frequency f_so the bead follows the field (f_eff = f).  Above it the ma
 can no longer balance viscous drag and the bead slips (asynchronous regime).  The mean
 rotation rate then follows the Adler equation φ̇ = ω − ω_so sin φ:
 ``f_eff = f − sqrt(f² − f_so²)``, continuous at f_so and dropping steeply above it (paper
-Fig. 3D).  The rolling direction is perpendicular to the in-plane rotation axis,
+Fig. 8D).  The rolling direction is perpendicular to the in-plane rotation axis,
 θ = α − π/2 (:attr:`FieldCommand.heading`); a tilted axis (β ≠ π/2) rolls at ``|sin β|``
 of the speed.  Zero amplitude or zero frequency means no rolling.
 
@@ -29,9 +29,9 @@ Presets (:data:`PRESETS`) — the paper's experiments disagree on κ, so each co
 
 * ``no-flow-35hz`` (default): 10 µm bead among obstacles at 35 Hz, 65 µm/s → κ = 0.0591.
 * ``flow-40hz``: 10 µm bead in ≈400 µm/s flow at 40 Hz, v_roll = 113 µm/s → κ = 0.0899.
-* ``characterisation``: Fig. 3D, ≈130 µm/s reached at step-out (≈60 Hz) → κ = 0.0690.
+* ``characterisation``: Fig. 8D, ≈130 µm/s reached at step-out (≈60 Hz) → κ = 0.0690.
 
-All presets use f_so = 60 Hz (Fig. 3D, "synchronous below ~60 Hz").  Brownian diffusion
+All presets use f_so = 60 Hz (Fig. 8D, "synchronous below ~60 Hz").  Brownian diffusion
 defaults to 0; Stokes–Einstein for a 5 µm-radius sphere in water at 25 °C gives
 D ≈ 0.044 µm²/s (negligible at 25 fps, but available for noise studies).
 """

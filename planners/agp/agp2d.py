@@ -1,9 +1,9 @@
-"""Analytic Geometry-based Planner, 2D (paper Algorithm 1 "2D Analytic Geometry Planner").
+"""Analytic Geometry-based Planner, 2D (paper Algorithm 3 "2D Analytic Geometry Planner").
 
 AGP prunes the safety circles by projection onto the ideal line S→E and a strip of
 half-width α·r_i (Eqs. 3–4), orders them by the projection parameter t, and advances nodes
 across the perpendicular family using tangents to the two nearest circles (Eq. 8).  The
-node construction and every choice made where Algorithm 1 is open are documented in
+node construction and every choice made where Algorithm 3 is open are documented in
 :mod:`planners.agp.construct`.  Waypoints are inserted with spacing h [px] (endpoints
 included); operator waypoints run as sequential AGP legs (Supplementary Text,
 "Modification of the AGP solution path"); per-obstacle inflation δ(i) is already part of

@@ -1,4 +1,4 @@
-"""Analytic Geometry-based Planner, 3D (paper Algorithm 2 "3D Analytic Geometry Planner").
+"""Analytic Geometry-based Planner, 3D (paper Algorithm 4 "3D Analytic Geometry Planner").
 
 The space is cut by n planes through S→E, rotated about d̂ by φ_i = 2π(i−1)/n
 (e1 = d̂, e2 = q_i, n_i = e1 × e2).  A sphere (C, r) with |δ| = |(C − S)·n_i| ≤ r meets
@@ -64,7 +64,7 @@ REACH_MARGIN = 1e-3
 
 @dataclass(frozen=True, slots=True)
 class Slices:
-    """All n cutting planes and their circles (Algorithm 2, lines 1–15).
+    """All n cutting planes and their circles (Algorithm 4, lines 1–15).
 
     ``e2``/``normal`` are (n, 3); ``u`` is (M,) (the same on every plane); ``v``, ``delta``
     and ``r_int`` are (n, M) [px]; ``hit`` (n, M) marks spheres that meet plane i and
@@ -101,7 +101,7 @@ def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 def slice_spheres(problem: Problem, n_planes: int) -> Slices:
-    """Cut every sphere with every plane at once (vectorised Algorithm 2, lines 1–15)."""
+    """Cut every sphere with every plane at once (vectorised Algorithm 4, lines 1–15)."""
     s, d = problem.start, problem.goal - problem.start
     length = float(np.linalg.norm(d))
     e1 = d / length
@@ -115,7 +115,7 @@ def slice_spheres(problem: Problem, n_planes: int) -> Slices:
     delta = normal @ rel.T  # (n, M)
     r = problem.radii[None, :]
     r_int = np.sqrt(np.maximum(r**2 - delta**2, 0.0))
-    # |δ| ≤ r (Algorithm 2, line 9); point-like circles (r_int ≤ tol) cannot be entered
+    # |δ| ≤ r (Algorithm 4, line 9); point-like circles (r_int ≤ tol) cannot be entered
     # by more than ~r_int²/2r in 3D, so they are left out of the slice.
     hit = (np.abs(delta) <= r) & (r_int > CLEARANCE_TOL)
     u = rel @ e1

@@ -1,6 +1,6 @@
-"""The node construction of AGP 2D (paper Algorithm 1, lines 2–33).
+"""The node construction of AGP 2D (paper Algorithm 3, lines 2–33).
 
-Choices where Algorithm 1 is open (each keeps the path short and valid):
+Choices where Algorithm 3 is open (each keeps the path short and valid):
 
 * Ordering is by the projection parameter t along S→E (never by x), so every direction
   works; the perpendicular family is the set of lines ``(x − c_j)·d = 0`` and the foot of
@@ -17,7 +17,7 @@ Choices where Algorithm 1 is open (each keeps the path short and valid):
 * If the two nearest give no valid intersection, the next ``_WIDEN`` near circles are
   tried (widened search); then the next ``_MAX_SKIP`` perpendicular lines and the line through E.
   ``ShorterTangentToLine`` is covered by the same rule (one circle: its shorter valid
-  tangent).  Only where Algorithm 1 would ``break`` does the loop backtrack to the previous
+  tangent).  Only where Algorithm 3 would ``break`` does the loop backtrack to the previous
   node and take its next-best candidate (budget ``_BUDGET_PER_CIRCLE`` · M steps), so the
   paper's greedy order is kept whenever it succeeds.  Backtracking skips what is known to
   fail: the parent's other candidates on the line where its child died, and any candidate
@@ -140,7 +140,7 @@ def construct(
     steps: int | None = None,
     stop: TerminationCondition | None = None,
 ) -> Construction:
-    """Algorithm 1's while-loop over retained circles (already sorted by t).
+    """Algorithm 3's while-loop over retained circles (already sorted by t).
 
     ``steps`` caps the loop (default :func:`step_budget` of the retained circles); ``stop``
     is asked at every step (advance or backtrack) and ends the loop, ``stopped``, once it
@@ -148,7 +148,7 @@ def construct(
 
     ``centers, radii, t`` are the retained circles that drive the advancement; ``every``
     holds all safety circles, against which candidates and the finishing test are checked.
-    Where Algorithm 1 would ``break``, the loop backtracks to the previous node and takes
+    Where Algorithm 3 would ``break``, the loop backtracks to the previous node and takes
     its next-best candidate (bounded budget), so a dead end does not end the construction.
     The loop runs on Python floats: its sets are a few circles, where numpy's per-call
     overhead dominates.
@@ -264,7 +264,7 @@ def _nearest(
 def _successors(
     sc: _Scene, v: tuple[float, float], tv: float, active: list[bool]
 ) -> Iterator[tuple[float, float, float]]:
-    """Candidate next nodes (x, y, t_j) in Algorithm 1's order of preference, lazily.
+    """Candidate next nodes (x, y, t_j) in Algorithm 3's order of preference, lazily.
 
     On L_j of the next foot: the perpendicular foot v̂, then the valid tangent intersections
     of the two nearest circles (shortest first), then those of the other nearby circles;

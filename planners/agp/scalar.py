@@ -1,4 +1,4 @@
-"""Scalar circle tests for the AGP 2D construction loop (paper Algorithm 1, Eq. 8).
+"""Scalar circle tests for the AGP 2D construction loop (paper Algorithm 3, Eq. 8).
 
 The loop works on a handful of circles per step, where numpy's per-call overhead would
 dominate, so these helpers run on Python floats.  Lengths [px].

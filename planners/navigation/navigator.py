@@ -1,7 +1,7 @@
 """Closed-loop navigator: global AGP replanning plus a local escape controller.
 
 Each frame (paper, "Simulation Results of Local Escape Controllers", "Experimental
-validation" and Supplementary Algorithm 5):
+validation" and Algorithm 2):
 
 1. *Targets.*  Operator waypoints and targets are visited in order; one is reached when the
    robot centre lies inside its arrival circle of radius γ.  After the last target the mode

@@ -34,7 +34,7 @@ class ReplanPolicy:
     slacks and horizon [px].  With ``slack`` > 0 each zone is planned larger than it is by
     its own speed [px/frame], at most ``slack`` (static zones not at all), and a kept plan is
     checked against the true zones, so a plan (tangent to its zones) survives about a frame
-    of obstacle motion.  Off by default: on Fig. 4A (100 seeds) slack 8 px raised AGP + rule
+    of obstacle motion.  Off by default: on Fig. 6A (100 seeds) slack 8 px raised AGP + rule
     from 96 to 97–98 % collision-free but lowered AGP + RL from 99 to 95 %, and it closes
     narrow lumens in the vascular phantom."""
 

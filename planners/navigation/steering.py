@@ -11,7 +11,7 @@ With an escape controller these frames are owned by the controller anyway (the r
 a zone); the shrink matters for controller ``none`` (AGP only, which the paper shows may
 collide) and for a target covered by a passing obstacle.
 
-Steering (Algorithm 5): the active waypoint is the first one outside the arrival circle of
+Steering (Algorithm 2): the active waypoint is the first one outside the arrival circle of
 radius γ around the robot; the bearing to it is θ = atan2(y_w − y_m, x_w − x_m).
 """
 

@@ -137,8 +137,8 @@ class NavObservation:
 class NavConfig:
     """Navigator settings.
 
-    ``arrival_radius`` γ [px] (Algorithm 5); ``use_global`` False is the local-only mode
-    (straight line toward the target, plus the escape controller if any: paper Fig. S8);
+    ``arrival_radius`` γ [px] (Algorithm 2); ``use_global`` False is the local-only mode
+    (straight line toward the target, plus the escape controller if any: paper Fig. S10);
     ``loop_targets`` restarts at the first target after the last; ``handback_frames`` keeps
     the escape controller in charge for that many frames after the robot has left every
     zone (hysteresis, 0 = the paper's immediate hand-back); ``clamp_margin`` [px] is how far
