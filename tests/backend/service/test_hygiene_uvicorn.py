@@ -15,7 +15,6 @@ from pathlib import Path
 
 import httpx
 import pytest
-import uvicorn
 import websockets
 from fastapi import FastAPI
 
@@ -24,6 +23,7 @@ from backend.service.ws import AbortableWebSockets
 from backend.settings import Settings
 from hardware.sim.coils import SimCoils
 from tests.backend.fakes import make_rig, small_world
+from tests.backend.service.support import uvicorn_in_thread
 
 ESTABLISHED_OR_CLOSING = {"01", "04", "05", "06", "08", "09", "0B"}  # /proc/net/tcp states
 
@@ -32,27 +32,9 @@ ESTABLISHED_OR_CLOSING = {"01", "04", "05", "06", "08", "09", "0B"}  # /proc/net
 def server(tmp_path: Path) -> Iterator[tuple[str, FastAPI]]:
     settings = Settings(data_dir=tmp_path, frontend_dir=tmp_path / "none")  # 5 s send timeout
     app = create_app(settings, make_rig(settings, small_world()))
-    config = uvicorn.Config(
-        app,
-        log_level="warning",
-        ws=AbortableWebSockets,
-        ws_max_size=settings.ws_max_message_bytes,
-        ws_per_message_deflate=False,
-    )
-    listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-    listener.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 32768)  # inherited: no autotuning
-    listener.bind(("127.0.0.1", 0))
-    srv = uvicorn.Server(config)
-    thread = threading.Thread(target=srv.run, kwargs={"sockets": [listener]}, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 30
-    while not srv.started and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert srv.started
-    yield f"127.0.0.1:{listener.getsockname()[1]}", app
-    srv.should_exit = True
-    thread.join(15)
-    listener.close()
+    ws = {"ws": AbortableWebSockets, "ws_max_size": settings.ws_max_message_bytes}
+    with uvicorn_in_thread(app, **ws) as address:
+        yield address, app
 
 
 def server_side_states(server_port: int, client_port: int) -> set[str]:

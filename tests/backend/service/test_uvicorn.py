@@ -6,7 +6,6 @@ from __future__ import annotations
 import asyncio
 import json
 import socket
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -14,37 +13,21 @@ from typing import Any
 
 import httpx
 import pytest
-import uvicorn
 import websockets
 
 from backend.service import create_app
 from backend.service.broadcast import FRAME_HEADER
 from backend.settings import Settings
 from tests.backend.fakes import make_rig, small_world
+from tests.backend.service.support import uvicorn_in_thread
 
 
 @pytest.fixture
 def server(tmp_path: Path) -> Iterator[tuple[str, object]]:
     settings = Settings(data_dir=tmp_path, frontend_dir=tmp_path / "none", ws_send_timeout_s=1.0)
     app = create_app(settings, make_rig(settings, small_world()))
-    config = uvicorn.Config(
-        app, log_level="warning", ws_max_size=4096, ws_per_message_deflate=False
-    )
-    listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-    listener.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 32768)  # inherited: no autotuning
-    listener.bind(("127.0.0.1", 0))
-    srv = uvicorn.Server(config)
-    thread = threading.Thread(target=srv.run, kwargs={"sockets": [listener]}, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 20
-    while not srv.started and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert srv.started
-    port = listener.getsockname()[1]
-    yield f"127.0.0.1:{port}", app
-    srv.should_exit = True
-    thread.join(10)
-    listener.close()
+    with uvicorn_in_thread(app, ws_max_size=4096) as address:
+        yield address, app
 
 
 async def _reader(uri: str, seconds: float, seqs: list[int]) -> None:
