@@ -276,26 +276,14 @@ class Navigator:
         late = self._deadline is not None and self._deadline.expired()
         if late and plan.ok:
             events += (("over_budget", f"planning took {ms:.1f} ms; plan kept, held a frame"),)
-        if late or not plan.ok or len(plan.waypoints) == 0:
-            return NavDecision(
-                Mode.HOLD,
-                None,
-                None,
-                target,
-                self.target_index,
-                plan,
-                None,
-                self._dist(obs, target),
-                ms,
-                escape_ms,
-                events,
-                over_budget=late,
-            )
-        point = steer_point(plan.waypoints, obs.robot, self.config.arrival_radius)
-        self.heading = bearing(obs.robot, point)
+        mode, heading, point = Mode.HOLD, None, None
+        if not (late or not plan.ok or len(plan.waypoints) == 0):
+            point = steer_point(plan.waypoints, obs.robot, self.config.arrival_radius)
+            mode, heading = Mode.GLOBAL, bearing(obs.robot, point)
+            self.heading = heading
         return NavDecision(
-            Mode.GLOBAL,
-            self.heading,
+            mode,
+            heading,
             point,
             target,
             self.target_index,
@@ -305,6 +293,7 @@ class Navigator:
             ms,
             escape_ms,
             events,
+            over_budget=late,
         )
 
     def _replan(self, obs: NavObservation, target: FloatArray) -> Plan:
