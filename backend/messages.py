@@ -1,14 +1,47 @@
 """The typed messages every part of the backend shares: event kinds, severities, how a run
-ends, and the event record itself (cf. bluesky's ``run_stop`` document and pymmcore-plus'
-``FinishReason``).  The enums are ``StrEnum``s, so they are stored, sent and compared as their
-plain string values; an unknown kind is a ``ValueError`` at the boundary, never a silent typo.
+ends, the runner's state, and the event record itself (cf. bluesky's ``run_stop`` document
+and pymmcore-plus' ``FinishReason``).  The enums are ``StrEnum``s, so they are stored, sent
+and compared as their plain string values; an unknown kind is a ``ValueError`` at the
+boundary, never a silent typo.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any
+
+from pydantic import JsonValue
+
+
+class RunState(StrEnum):
+    """The runner's state; every change goes through ``Runner._set_state``, which checks it
+    against :data:`backend.loop.status.TRANSITIONS`::
+
+                   start_run               stop_run
+        ┌──────┐ ────────────► ┌─────────┐ ──────────► ┌──────────┐
+        │ idle │ ◄──────────── │ running │             │ stopping │
+        └──────┘   run ends    └─────────┘   ┌───────► └──────────┘
+          ▲ ▲ ▲               pause │  ▲ resume  │ stop_run   │
+          │ │ │                     ▼  │         │            │
+          │ │ │   run ends     ┌────────┐ ───────┘            │
+          │ │ └─────────────── │ paused │                     │
+          │ │                  └────────┘                     │
+          │ └─────────────────── run ends ────────────────────┘
+          │
+        ┌───────┐  next cycle        any state ── loop exception ──► error
+        │ error │ ─────────────► idle
+        └───────┘
+
+    "Run ends" is every exit: success, operator stop, E-stop, a fault or shutdown.
+    The E-stop is not a state but a latch beside it (``RunnerStatus.estop``): it ends the active
+    run (→ idle) and refuses ``start_run`` until cleared.
+    """
+
+    IDLE = "idle"
+    RUNNING = "running"
+    PAUSED = "paused"
+    STOPPING = "stopping"
+    ERROR = "error"
 
 
 class Severity(StrEnum):
@@ -79,6 +112,10 @@ class EventKind(StrEnum):
             return cls.NAVIGATION
 
 
+#: An event's structured data: named JSON values (ids, counts, coordinates [px], reasons).
+EventData = dict[str, JsonValue]
+
+
 @dataclass(frozen=True, slots=True)
 class Event:
     """One stored event: id, the run it belongs to (if any), wall time [s since the epoch],
@@ -91,9 +128,9 @@ class Event:
     severity: Severity
     message: str
     client: str | None = None
-    data: dict[str, Any] | None = None
+    data: EventData | None = None
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, JsonValue]:
         """The event as sent to clients and REST (``op: event`` adds the envelope)."""
         return {
             "id": self.id,

@@ -100,7 +100,7 @@ def _bench_size(
         cycles = np.array(list(runner.cycle_ms)[-counts["frames"] :] or [0.0])
         rows = app.state.service.store.telemetry(counts["run_id"])
         run = app.state.service.store.get_run(counts["run_id"]) or {}
-        pipe = np.array([r["stage_ms"]["pipeline"] for r in rows] or [0.0])
+        pipe = np.array([r.stage_ms["pipeline"] for r in rows] or [0.0])
         encoded, dropped = encoder.encoded - enc0, encoder.dropped - drop0
     finally:
         server.should_exit = True

@@ -15,6 +15,7 @@ from typing import Any
 
 from backend.cli.errors import UsageError
 from backend.messages import Event, EventKind
+from backend.telemetry import TelemetryMessage
 
 
 def register(sub: Any) -> None:
@@ -44,9 +45,9 @@ class _Counter:
         self.run_frames = 0
         self.recorder: Any = None
 
-    def on_frame(self, annotated: Any, frame: Any, message: dict[str, Any]) -> None:
-        self.run_frames += message["run_id"] is not None
-        self.encoder.submit(annotated, frame.seq, float(message["t_capture"]))
+    def on_frame(self, annotated: Any, frame: Any, message: TelemetryMessage) -> None:
+        self.run_frames += message.run_id is not None
+        self.encoder.submit(annotated, frame.seq, message.t_capture)
 
     def on_event(self, event: Event) -> None:
         return None

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from backend.messages import EventKind, Severity
+from backend.telemetry import FrameTelemetry
 from hardware.protocols import FieldCommand, Frame
 from planners.navigation.replan import ReplanPolicy
 from planners.navigation.types import NavConfig
@@ -132,15 +133,16 @@ class StepOutput:
 
     ``command`` drives the coils (``FieldCommand.off()`` when holding or idle); ``robot_lost``
     tells the runner to zero the coils; ``finished`` that every target was reached.
-    ``telemetry`` is JSON-able (robot x/y/vx/vy, mode, case, target, distance, speed_um_s,
-    command, n_obstacles, stage_ms, ...).  ``annotated`` is the BGR frame with overlays, or a
-    function drawing it: the runner drives the coils first and the stream encoder draws it on
-    its own thread, so drawing is never on the control path (:meth:`image` resolves it).
+    ``telemetry`` is the frame's :class:`~backend.telemetry.FrameTelemetry` (robot, mode,
+    case, target, distance, command, obstacles, stage times, ...).  ``annotated`` is the BGR
+    frame with overlays, or a function drawing it: the runner drives the coils first and the
+    stream encoder draws it on its own thread, so drawing is never on the control path
+    (:meth:`image` resolves it).
     """
 
     command: FieldCommand
     annotated: AnnotatedImage
-    telemetry: dict[str, object]
+    telemetry: FrameTelemetry
     events: list[StepEvent] = field(default_factory=list)
     robot_lost: bool = False
     finished: bool = False

@@ -46,6 +46,7 @@ from backend.vision.config import PerceptionConfig
 from backend.vision.perceive import Perceiver
 from backend.vision.types import Perception, RobotState, VisionError
 from hardware.protocols import FieldCommand, Frame
+from planners.escape.types import EscapeCase
 from planners.navigation.navigator import Navigator
 from planners.navigation.types import Mode, NavDecision, NavObservation
 
@@ -231,7 +232,7 @@ class VisionPipeline:
         plan = decision.plan if decision is not None else None
         path = plan.waypoints if plan is not None and plan.ok else None
         case = decision.case if decision is not None else None
-        label = None if case in (None, "none") else str(case).replace("_", " ").upper()
+        label = None if case in (None, EscapeCase.NONE) else str(case).replace("_", " ").upper()
         mode = {"mode": str(decision.mode)} if decision is not None else {}
         return Overlay(
             path=path,

@@ -30,6 +30,8 @@ from concurrent.futures import Future
 from dataclasses import replace
 from typing import Any, TypeVar
 
+from pydantic import JsonValue
+
 from backend.loop.actions import ActionQueue
 from backend.loop.contract import FramePipeline, LoopParams, StepOutput
 from backend.loop.safety import Fault, SafetyPaths
@@ -41,20 +43,17 @@ from backend.loop.status import (
     RunnerConfig,
     RunnerObserver,
     RunnerStatus,
-    RunState,
     check_transition,
 )
-from backend.loop.telemetry_message import FpsMeter, params_dict, robot_of, telemetry_message
-from backend.messages import Event, EventKind, ExitStatus, Severity
+from backend.loop.telemetry_message import FpsMeter, params_dict, telemetry_message
+from backend.messages import Event, EventKind, ExitStatus, RunState, Severity
 from backend.recording.store import RunStart, Store
+from backend.telemetry import TelemetryMessage
 from hardware.protocols import Camera, CoilDriver, Frame
 
 log = logging.getLogger(__name__)
 __all__ = ["ActionRejected", "Runner", "RunnerConfig", "RunnerStatus", "RunState"]
 T = TypeVar("T")
-#: Telemetry keys streamed to clients but not stored per frame: the message envelope, and the
-#: obstacle list (live view only: the dashboard maps inflation clicks to obstacle ids).
-NOT_RECORDED = frozenset({"op", "seq", "t_capture", "obstacles"})
 
 
 class Runner:
@@ -211,7 +210,7 @@ class Runner:
         severity: Severity,
         message: str,
         client: str | None = None,
-        **data: Any,
+        **data: JsonValue,
     ) -> Event:
         """Store an event (tagged with the active run) and send it to the observer; the store
         only queues it, so this never waits on the disk."""
@@ -224,7 +223,7 @@ class Runner:
         severity: Severity,
         message: str,
         client: str | None = None,
-        **data: Any,
+        **data: JsonValue,
     ) -> Event:
         ev = self.store.add_event(run_id, kind, severity, message, client, data or None)
         self.observer.on_event(ev)
@@ -387,8 +386,7 @@ class Runner:
         message = self._telemetry(frame, out, stale, {"pipeline": t1 - t0, "coils": t2 - t1})
         st = self._status
         if st.run_id is not None and st.state in ACTIVE:  # idle frames are never filed
-            row = {k: v for k, v in message.items() if k not in NOT_RECORDED}
-            self.store.add_telemetry(st.run_id, frame.seq, message["t_capture"], row)
+            self.store.add_telemetry(st.run_id, message)
         self.observer.on_frame(out.annotated, frame, message)
         for ev in out.events:
             self.event(ev.kind, ev.severity, ev.message)
@@ -398,15 +396,15 @@ class Runner:
 
     def _telemetry(
         self, frame: Frame, out: StepOutput, stale: bool, seconds: dict[str, float]
-    ) -> dict[str, Any]:
+    ) -> TelemetryMessage:
         fps = self._fps.tick(time.monotonic())
         height, width = frame.image.shape[:2]
-        robot = robot_of(out)
+        robot = out.telemetry.robot_xy
         extra = {"robot": robot} if robot is not None else {}
         self._update(seq=frame.seq, fps=fps, frame_size=(width, height), **extra)
         st = self._status
         return telemetry_message(
-            frame, out, age_s=self._age(frame), run_id=st.run_id, state=str(st.state),
+            frame, out, age_s=self._age(frame), run_id=st.run_id, state=st.state,
             stale=stale, lost_frames=self._safety.lost, fps=fps, seconds=seconds,
         )  # fmt: skip
 

@@ -18,6 +18,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from pydantic import JsonValue
+
 from backend.loop.contract import StepOutput
 from backend.loop.status import RunnerStatus
 from backend.messages import Event, EventKind, ExitStatus, Severity
@@ -57,7 +59,7 @@ class RecordEvent(Protocol):
         severity: Severity,
         message: str,
         client: str | None = None,
-        **data: Any,
+        **data: JsonValue,
     ) -> Event:
         """Store an event and send it to the observer."""
 

@@ -4,45 +4,14 @@ plus the small protocol through which the runner reports frames, events and stat
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from enum import StrEnum
 from typing import Any, Protocol
 
 from backend.loop.contract import AnnotatedImage, LoopParams
-from backend.messages import Event
+from backend.messages import Event, RunState
+from backend.telemetry import TelemetryMessage
 from hardware.protocols import Frame
 
 Point = tuple[float, float]
-
-
-class RunState(StrEnum):
-    """The runner's state; every change goes through :meth:`Runner._set_state`, which checks
-    it against :data:`TRANSITIONS`::
-
-                   start_run               stop_run
-        ┌──────┐ ────────────► ┌─────────┐ ──────────► ┌──────────┐
-        │ idle │ ◄──────────── │ running │             │ stopping │
-        └──────┘   run ends    └─────────┘   ┌───────► └──────────┘
-          ▲ ▲ ▲               pause │  ▲ resume  │ stop_run   │
-          │ │ │                     ▼  │         │            │
-          │ │ │   run ends     ┌────────┐ ───────┘            │
-          │ │ └─────────────── │ paused │                     │
-          │ │                  └────────┘                     │
-          │ └─────────────────── run ends ────────────────────┘
-          │
-        ┌───────┐  next cycle        any state ── loop exception ──► error
-        │ error │ ─────────────► idle
-        └───────┘
-
-    "Run ends" is every exit: success, operator stop, E-stop, a fault or shutdown.
-    The E-stop is not a state but a latch beside it (``RunnerStatus.estop``): it ends the active
-    run (→ idle) and refuses ``start_run`` until cleared.
-    """
-
-    IDLE = "idle"
-    RUNNING = "running"
-    PAUSED = "paused"
-    STOPPING = "stopping"
-    ERROR = "error"
 
 
 #: Allowed state changes (a state may always stay what it is).
@@ -120,7 +89,7 @@ class ActionRejected(Exception):
 class RunnerObserver(Protocol):
     """Receives everything the runner produces; every method must return quickly."""
 
-    def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
+    def on_frame(self, image: AnnotatedImage, frame: Frame, message: TelemetryMessage) -> None:
         """One processed frame and its telemetry message (``op: telemetry``); ``image`` is the
         annotated frame or the function drawing it (:func:`backend.loop.contract.drawn`;
         resolve it off the control thread, at most once per frame)."""
@@ -138,7 +107,7 @@ class RunnerObserver(Protocol):
 class NullObserver:
     """Observer that discards everything (headless use and tests)."""
 
-    def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
+    def on_frame(self, image: AnnotatedImage, frame: Frame, message: TelemetryMessage) -> None:
         return None
 
     def on_event(self, event: Event) -> None:

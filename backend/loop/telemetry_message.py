@@ -7,6 +7,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from backend.loop.contract import LoopParams, StepOutput
+from backend.messages import RunState
+from backend.telemetry import TelemetryMessage
 from hardware.protocols import Frame
 
 
@@ -31,40 +33,26 @@ def telemetry_message(
     *,
     age_s: float,
     run_id: int | None,
-    state: str,
+    state: RunState,
     stale: bool,
     lost_frames: int,
     fps: float,
     seconds: dict[str, float],
-) -> dict[str, Any]:
-    """The pipeline's telemetry plus the runner's fields; ``t_capture`` is Unix epoch [s] and
+) -> TelemetryMessage:
+    """The pipeline's report plus the runner's fields; ``t_capture`` is Unix epoch [s] and
     ``stage_ms`` merges the pipeline's stages with the runner's (``pipeline``, ``coils``)."""
-    stage_ms = dict(as_dict(out.telemetry.get("stage_ms")))
-    stage_ms.update({k: round(v * 1e3, 3) for k, v in seconds.items()})
-    return {
-        **out.telemetry,
-        "op": "telemetry",
-        "seq": frame.seq,
-        "t_capture": time.time() - age_s,
-        "run_id": run_id,
-        "state": state,
-        "stale": stale,
-        "lost_frames": lost_frames,
-        "fps": round(fps, 2),
-        "stage_ms": stage_ms,
-    }
-
-
-def as_dict(value: object) -> dict[str, Any]:
-    return dict(value) if isinstance(value, dict) else {}
-
-
-def robot_of(out: StepOutput) -> tuple[float, float] | None:
-    """The tracked robot position from the pipeline's telemetry, when it reports one."""
-    robot = as_dict(out.telemetry.get("robot"))
-    if robot.get("x") is None or robot.get("y") is None:
-        return None
-    return (float(robot["x"]), float(robot["y"]))
+    report = out.telemetry
+    stage_ms = {**report.stage_ms, **{k: round(v * 1e3, 3) for k, v in seconds.items()}}
+    return TelemetryMessage(
+        **{**dict(report), "stage_ms": stage_ms},  # the report's fields, already validated
+        seq=frame.seq,
+        t_capture=time.time() - age_s,
+        run_id=run_id,
+        state=state,
+        stale=stale,
+        lost_frames=lost_frames,
+        fps=round(fps, 2),
+    )
 
 
 def params_dict(params: LoopParams) -> dict[str, Any]:

@@ -30,6 +30,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, cast
 
+from pydantic import JsonValue
+
 CHUNK_ROWS = 2000
 #: A row's shape: its JSON with every number removed and every string (keys too) kept, so two
 #: rows of one shape have the same columns; the first pass parses one row per shape only.
@@ -44,14 +46,18 @@ def open_read_only(path: Path) -> sqlite3.Connection:
     return db
 
 
-def flatten(value: Any, prefix: str = "") -> dict[str, Any]:
+#: One CSV cell before formatting.
+Cell = str | int | float | bool | None
+
+
+def flatten(value: JsonValue, prefix: str = "") -> dict[str, Cell]:
     """``{"robot": {"x": 1}}`` → ``{"robot.x": 1}``; lists become ``key.0``, ``key.1`` …"""
-    out: dict[str, Any] = {}
+    out: dict[str, Cell] = {}
     _flatten_into(out, value, prefix)
     return out
 
 
-def _flatten_into(out: dict[str, Any], value: Any, prefix: str) -> None:
+def _flatten_into(out: dict[str, Cell], value: JsonValue, prefix: str) -> None:
     if isinstance(value, dict):
         for key, item in value.items():
             name = f"{prefix}.{key}" if prefix else str(key)
@@ -86,8 +92,9 @@ def telemetry_chunks(
         after = (rows[-1][1], rows[-1][0])
 
 
-def _row(seq: int, t_capture: float, data: str) -> dict[str, Any]:
-    out: dict[str, Any] = {"seq": seq, "t_capture": t_capture}
+def _row(seq: int, t_capture: float, data: str) -> dict[str, Cell]:
+    """One filed frame (:class:`backend.telemetry.TelemetryMessage` JSON) as CSV cells."""
+    out: dict[str, Cell] = {"seq": seq, "t_capture": t_capture}
     _flatten_into(out, json.loads(data), "")
     return out
 

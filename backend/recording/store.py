@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from backend.messages import Event, EventKind, ExitStatus, Severity
+from backend.messages import Event, EventData, EventKind, ExitStatus, Severity
 from backend.recording.export import (
     flatten,
     iter_telemetry_csv,
@@ -40,6 +40,7 @@ from backend.recording.export import (
 )
 from backend.recording.retention import DiskGuard
 from backend.recording.writer import Write, Writer, WriterHealth, open_write_connection
+from backend.telemetry import NOT_RECORDED, TelemetryMessage
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -274,7 +275,7 @@ class Store:
         severity: Severity,
         message: str,
         client: str | None = None,
-        data: dict[str, Any] | None = None,
+        data: EventData | None = None,
     ) -> Event:
         """Queue one event and return it at once (its id is assigned here)."""
         with self._ids:
@@ -304,21 +305,25 @@ class Store:
 
     # -- telemetry ------------------------------------------------------------------------
 
-    def add_telemetry(self, run_id: int, seq: int, t_capture: float, data: dict[str, Any]) -> None:
-        """Queue one row; the writer commits rows in batches (``batch_rows``, ``flush_s``)."""
-        self._writer.put_row(Write("", (run_id, seq, t_capture, json.dumps(data)), run_id))
+    def add_telemetry(self, run_id: int, message: TelemetryMessage) -> None:
+        """Queue one frame's row (the message less :data:`~backend.telemetry.NOT_RECORDED`);
+        the writer commits rows in batches (``batch_rows``, ``flush_s``)."""
+        data = message.model_dump_json(exclude=set(NOT_RECORDED))
+        self._writer.put_row(Write("", (run_id, message.seq, message.t_capture, data), run_id))
 
-    def telemetry(self, run_id: int) -> list[dict[str, Any]]:
+    def telemetry(self, run_id: int) -> list[TelemetryMessage]:
         return list(self.iter_telemetry(run_id))
 
-    def iter_telemetry(self, run_id: int) -> Iterator[dict[str, Any]]:
-        """The run's rows by ``seq``, read in chunks (no statement stays open between them)."""
+    def iter_telemetry(self, run_id: int) -> Iterator[TelemetryMessage]:
+        """The run's filed frames by ``seq`` (with no obstacles), read in chunks (no statement
+        stays open between them)."""
         self._settle()
         db = self._read()
         last = db.execute("SELECT MAX(rowid) FROM telemetry WHERE run_id=?", (run_id,))
         for rows in telemetry_chunks(db, run_id, last.fetchone()[0] or 0):
             for _, seq, t_capture, data in rows:
-                yield {"seq": seq, "t_capture": t_capture, **json.loads(data)}
+                row = {**json.loads(data), "seq": seq, "t_capture": t_capture}
+                yield TelemetryMessage.model_validate(row)
 
     def count_telemetry(self, run_id: int) -> int:
         self._settle()

@@ -61,11 +61,11 @@ class PipelineDriver:
         else:
             self.pipeline.move_targets([(float(x), float(y)) for x, y in snap.targets])
         out = self.pipeline.process(frame, active=True)
-        self._follow_target(out.telemetry.get("target_index"))
-        stages = {k: float(v) for k, v in out.telemetry["stage_ms"].items()}  # type: ignore[attr-defined]
+        self._follow_target(out.telemetry.target_index)
+        stages = dict(out.telemetry.stage_ms)
         stages["nav"] = stages.get("plan", 0.0) + stages.get("escape", 0.0)
         stages["render"] = render_ms
-        mode = str(out.telemetry["mode"])
+        mode = str(out.telemetry.mode)
         return DriverStep(
             out.command,
             mode,
@@ -75,9 +75,9 @@ class PipelineDriver:
             out.annotated,  # drawn only if the runner's sink asks for it
         )
 
-    def _follow_target(self, index: object) -> None:
+    def _follow_target(self, index: int | None) -> None:
         """Switch the rolling frequency/speed when the navigator moves to the next target."""
-        if not isinstance(index, int) or index == self.index:
+        if index is None or index == self.index:
             return
         k = min(index, len(self.scene.speeds_px) - 1)
         self.index = index

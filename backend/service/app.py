@@ -26,8 +26,7 @@ from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.loop.runner import Runner, RunnerConfig
-from backend.loop.status import RunState
-from backend.messages import EventKind, Severity
+from backend.messages import EventKind, RunState, Severity
 from backend.recording.store import Store
 from backend.rig import Rig, build_rig, software_version
 from backend.service import routes_control, routes_runs, ws

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import logging
 import struct
 import threading
@@ -31,6 +30,7 @@ from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import BaseModel
 
 from backend.loop.contract import AnnotatedImage, drawn
 
@@ -150,9 +150,9 @@ class Broadcaster:
     def publish_frame_threadsafe(self, frame: EncodedFrame) -> None:
         self._call(self._fan_frame, frame)
 
-    def publish_json_threadsafe(self, message: dict[str, Any]) -> None:
+    def publish_threadsafe(self, message: BaseModel) -> None:
         """Serialise once (in the caller's thread) and queue the text for every client."""
-        self._call(self._fan_text, json.dumps(message, default=_json_default))
+        self._call(self._fan_text, message.model_dump_json())
 
     def _fan_frame(self, frame: EncodedFrame) -> None:
         for client in self.clients:
@@ -176,14 +176,6 @@ class Broadcaster:
             await client.run()
         finally:
             self.clients.discard(client)
-
-
-def _json_default(value: object) -> object:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
 class FrameSink(Protocol):

@@ -5,7 +5,9 @@ from __future__ import annotations
 import asyncio
 from concurrent.futures import Future
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import TypeVar
+
+from pydantic import JsonValue
 
 from backend.loop.runner import Runner
 from backend.messages import EventKind, Severity
@@ -14,6 +16,7 @@ from backend.rig import Rig
 from backend.service.broadcast import Broadcaster
 from backend.service.lease import ControlLease
 from backend.service.live import LiveHub
+from backend.service.protocol import PROTOCOL, VERSION, Binary, FrameLayout, ServerInfo, Size
 from backend.service.retention import Pruner
 from backend.settings import Settings
 
@@ -32,7 +35,7 @@ class Service:
     lease: ControlLease
     pruner: Pruner
 
-    def log_control(self, client: str, action: str, **payload: Any) -> None:
+    def log_control(self, client: str, action: str, **payload: JsonValue) -> None:
         """Every control action is an event carrying the client identity."""
         message = f"{client}: {action}"
         self.runner.event(
@@ -43,22 +46,23 @@ class Service:
         """Await a runner action (applied between cycles on the worker thread)."""
         return await asyncio.wait_for(asyncio.wrap_future(fut), ACTION_TIMEOUT_S)
 
-    def server_info(self) -> dict[str, Any]:
+    def server_info(self) -> ServerInfo:
+        """What a ``/ws`` client is told first: the rig, frame and stream sizes [px], the scale
+        [µm/px], the camera rate [Hz] and the binary frame layout."""
         width, height = self.rig.frame_size
-        max_w = self.settings.stream_max_width
-        scale = min(1.0, max_w / width)
-        return {
-            "op": "serverInfo",
-            "protocol": "parkour-ws",
-            "version": 1,
-            "rig": self.rig.name,
-            "frame": {"width": width, "height": height},
-            "stream": {"width": round(width * scale), "height": round(height * scale)},
-            "um_per_px": self.rig.um_per_px,
-            "fps": self.rig.fps,
-            "binary": {"frame": {"opcode": 1, "header": "<BIdd", "fields": FRAME_FIELDS}},
-            "token_required": self.settings.auth_required,
-        }
+        scale = min(1.0, self.settings.stream_max_width / width)
+        return ServerInfo(
+            op="serverInfo",
+            protocol=PROTOCOL,
+            version=VERSION,
+            rig=self.rig.name,
+            frame=Size(width=width, height=height),
+            stream=Size(width=round(width * scale), height=round(height * scale)),
+            um_per_px=self.rig.um_per_px,
+            fps=self.rig.fps,
+            binary=Binary(frame=FrameLayout(opcode=1, header="<BIdd", fields=list(FRAME_FIELDS))),
+            token_required=self.settings.auth_required,
+        )
 
 
-FRAME_FIELDS = ["opcode:u8", "seq:u32", "t_capture:f64 epoch s", "t_sent:f64 epoch s"]
+FRAME_FIELDS = ("opcode:u8", "seq:u32", "t_capture:f64 epoch s", "t_sent:f64 epoch s")

@@ -21,7 +21,9 @@ from backend.recording.retention import GB, DiskGuard
 from backend.recording.store import Store
 from backend.recording.video import VideoRecorder
 from backend.service.broadcast import Broadcaster, FrameEncoder, RunSinks
+from backend.service.protocol import EventMessage, Lease, State
 from backend.settings import Settings
+from backend.telemetry import TelemetryMessage
 from hardware.protocols import Frame
 
 # Status fields that change every frame; a state message goes out only when others change.
@@ -47,17 +49,17 @@ class LiveHub:
         if settings.recording_min_free_gb > 0 and store.disk_guard is None:
             store.disk_guard = DiskGuard(settings.data_dir, settings.recording_min_free_gb * GB)
 
-    def on_frame(self, image: AnnotatedImage, frame: Frame, message: dict[str, Any]) -> None:
+    def on_frame(self, image: AnnotatedImage, frame: Frame, message: TelemetryMessage) -> None:
         if self._run_id is not None and (self.recorder or self.archive):
             refusal = self.store.refuse_recording()
             if refusal is not None:  # the disk runs low: stop recording, not the run
                 self._stop_sinks()
                 self.store.report_sink("frames", self._run_id, f"recording stopped: {refusal}")
-        self.encoder.submit(image, frame.seq, float(message["t_capture"]))
-        self.broadcaster.publish_json_threadsafe(message)
+        self.encoder.submit(image, frame.seq, message.t_capture)
+        self.broadcaster.publish_threadsafe(message)
 
     def on_event(self, event: Event) -> None:
-        self.broadcaster.publish_json_threadsafe({"op": "event", **event.to_json()})
+        self.broadcaster.publish_threadsafe(event_message(event))
 
     def on_state(self, status: RunnerStatus) -> None:
         data = status.to_dict()
@@ -65,11 +67,11 @@ class LiveHub:
         if key == self._last_key:
             return
         self._last_key = key
-        self.broadcaster.publish_json_threadsafe({"op": "state", "t": time.time(), **data})
+        self.broadcaster.publish_threadsafe(state_message(status))
 
     def on_lease(self, holder: str | None, since: float | None) -> None:
         """Push a lease change to every browser (``op: lease``) so status bars update at once."""
-        self.broadcaster.publish_json_threadsafe(lease_message(holder, since))
+        self.broadcaster.publish_threadsafe(lease_message(holder, since))
 
     def on_run(self, run_id: int | None) -> None:
         self._stop_sinks()
@@ -118,6 +120,16 @@ class LiveHub:
             closer.join(timeout=30)
 
 
-def lease_message(holder: str | None, since: float | None) -> dict[str, Any]:
-    """``{"op": "lease", "holder", "since"}``; ``since`` is Unix epoch [s] (None when free)."""
-    return {"op": "lease", "t": time.time(), "holder": holder, "since": since}
+def lease_message(holder: str | None, since: float | None) -> Lease:
+    """The lease's holder and since when it holds it, Unix epoch [s] (None when free)."""
+    return Lease(op="lease", t=time.time(), holder=holder, since=since)
+
+
+def state_message(status: RunnerStatus) -> State:
+    """The runner's status snapshot as sent to clients (``op: state``)."""
+    return State.model_validate({"op": "state", "t": time.time(), **status.to_dict()})
+
+
+def event_message(event: Event) -> EventMessage:
+    """A stored event as sent to clients (``op: event``)."""
+    return EventMessage.model_validate({"op": "event", **event.to_json()})

@@ -3,9 +3,10 @@ model per ``op`` (cf. foxglove ws-protocol), and the JSON Schema published at
 ``GET /api/protocol.schema.json`` and in ``docs/protocol.schema.json``.
 
 Binary messages are frames: a ``<BIdd`` header (opcode 1, seq, t_capture, t_sent [epoch s])
-then the JPEG.  ``serverInfo`` describes them.  Models forbid unknown fields, except the
-telemetry message, whose pipeline part depends on the pipeline (``PARKOUR_PIPELINE``); its
-runner part is fixed.  Units: positions [px], times [epoch s], rates [Hz].
+then the JPEG.  ``serverInfo`` describes them.  Models forbid unknown fields; the telemetry
+message is :class:`backend.telemetry.TelemetryMessage`, the one per-frame type that the
+store and the CSV export share, versioned by its ``v``.  Units: positions [px], times
+[epoch s], rates [Hz].
 """
 
 from __future__ import annotations
@@ -14,9 +15,10 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
-from backend.messages import EventKind, Severity
+from backend.messages import EventData, EventKind, RunState, Severity
+from backend.telemetry import TelemetryMessage
 
-PROTOCOL = "parkour-ws"
+PROTOCOL: Literal["parkour-ws"] = "parkour-ws"
 VERSION = 1
 
 
@@ -70,7 +72,7 @@ class State(_Strict):
 
     op: Literal["state"]
     t: float
-    state: Literal["idle", "running", "paused", "stopping", "error"]
+    state: RunState
     run_id: int | None
     estop: bool
     robot: tuple[float, float] | None
@@ -110,24 +112,7 @@ class EventMessage(_Strict):
     severity: Severity
     message: str
     client: str | None
-    data: dict[str, Any] | None
-
-
-class Telemetry(BaseModel):
-    """One processed frame: the runner's fields below, plus the pipeline's own (robot,
-    mode, case, target, distance, command, obstacles, …; see ``docs/protocol.md``)."""
-
-    model_config = ConfigDict(extra="allow")
-
-    op: Literal["telemetry"]
-    seq: int
-    t_capture: float
-    run_id: int | None
-    state: str
-    stale: bool
-    lost_frames: int
-    fps: float
-    stage_ms: dict[str, float]
+    data: EventData | None
 
 
 class Pong(_Strict):
@@ -138,7 +123,8 @@ class Pong(_Strict):
 
 
 Message = Annotated[
-    ServerInfo | State | Lease | EventMessage | Telemetry | Pong, Field(discriminator="op")
+    ServerInfo | State | Lease | EventMessage | TelemetryMessage | Pong,
+    Field(discriminator="op"),
 ]
 MESSAGE: TypeAdapter[Message] = TypeAdapter(Message)
 

@@ -13,6 +13,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from pydantic import JsonValue
+
 from backend.messages import EventKind, Severity
 from backend.recording.retention import RetentionPolicy, RunUsage, runs_to_prune, tree_bytes
 from backend.recording.store import Store
@@ -92,6 +94,6 @@ class Pruner:
             self.store.add_event(
                 None, EventKind.RETENTION, Severity.INFO,
                 f"retention deleted {len(doomed)} run(s), {freed / 1e9:.2f} GB",
-                data={"runs": doomed, "freed_bytes": freed},
+                data={"runs": list[JsonValue](doomed), "freed_bytes": freed},
             )  # fmt: skip
         return doomed

@@ -34,7 +34,8 @@ from uvicorn.protocols.websockets.websockets_sansio_impl import WebSocketsSansIO
 from backend.service.broadcast import ClientMailbox
 from backend.service.core import Service
 from backend.service.limits import CLOSE_POLICY, TokenBucket
-from backend.service.live import lease_message
+from backend.service.live import lease_message, state_message
+from backend.service.protocol import Pong
 from backend.settings import Settings
 
 router = APIRouter()
@@ -62,9 +63,9 @@ async def _serve(websocket: WebSocket, service: Service, settings: Settings) -> 
     lease = service.lease.state
     info = service.server_info()
     first = [
-        json.dumps(info),
-        json.dumps({"op": "state", "t": time.time(), **service.runner.status.to_dict()}),
-        json.dumps(lease_message(lease.holder, lease.since)),
+        info.model_dump_json(),
+        state_message(service.runner.status).model_dump_json(),
+        lease_message(lease.holder, lease.since).model_dump_json(),
     ]
     client = service.broadcaster.register(websocket, first)
     sender = asyncio.create_task(service.broadcaster.serve(client))
@@ -114,7 +115,7 @@ async def _receive(websocket: WebSocket, client: ClientMailbox, settings: Settin
                 await websocket.close(CLOSE_POLICY, f"more than {rate:g} messages/s")
                 return
             if _is_ping(data):
-                client.put_text(json.dumps({"op": "pong", "t": time.time()}))
+                client.put_text(Pong(op="pong", t=time.time()).model_dump_json())
     except WebSocketDisconnect:
         return
 

@@ -235,7 +235,7 @@ class Navigator:
             target,
             self.target_index,
             self.last_plan,
-            str(decision.case),
+            decision.case,
             self._dist(obs, target),
             0.0,
             ms,

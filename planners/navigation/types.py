@@ -11,6 +11,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from planners.escape.types import EscapeCase
 from planners.navigation.replan import ReplanPolicy
 from planners.types import FloatArray, Plan
 
@@ -181,8 +182,8 @@ class NavDecision:
     ``heading`` θ [rad] to roll toward, or None when the field must be off (HOLD, ARRIVED,
     IDLE).  ``steer_point`` is the point steered at (first waypoint beyond γ, the escape
     target, or the target itself).  ``plan`` is this frame's global plan (None in local-only
-    mode or while escaping without a plan).  ``case`` is the escape controller's label
-    (e.g. "case_i"/"case_ii" for the rule-based controller).  ``events`` are (kind, message)
+    mode or while escaping without a plan).  ``case`` is the escape controller's
+    :class:`~planners.escape.types.EscapeCase` (None while the global plan steers).  ``events`` are (kind, message)
     pairs.  ``plan_ms``/``escape_ms`` are wall times [ms]; ``cpu_ms`` is the thread CPU time
     of the whole step [ms] (unaffected by other processes competing for the cores).
     ``over_budget`` marks a frame whose plan arrived after ``NavConfig.frame_budget_ms``.
@@ -194,7 +195,7 @@ class NavDecision:
     target: FloatArray | None = None
     target_index: int = 0
     plan: Plan | None = None
-    case: str | None = None
+    case: EscapeCase | None = None
     distance: float = float("nan")
     plan_ms: float = 0.0
     escape_ms: float = 0.0

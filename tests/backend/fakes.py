@@ -23,9 +23,11 @@ from backend.loop.contract import (
     StepOutput,
     UnknownObstacle,
 )
-from backend.messages import EventKind
+from backend.messages import EventKind, RunState
 from backend.rig import Rig
 from backend.settings import Settings
+from backend.telemetry import FrameTelemetry, TelemetryMessage
+from backend.vision.types import RobotState
 from hardware.protocols import CameraTimeout, DeviceFault, FieldCommand, Frame
 from hardware.sim.camera import SimCamera
 from hardware.sim.coils import SimCoils
@@ -33,6 +35,7 @@ from hardware.sim.disks import Disks
 from hardware.sim.render import Renderer
 from hardware.sim.robot import PRESETS, RollingRobot, Scale
 from hardware.sim.world import World
+from planners.navigation.types import Mode
 
 START = (60.0, 60.0)
 GOAL = (300.0, 220.0)
@@ -73,35 +76,42 @@ class StraightLinePipeline:
             raise exc
         snap = self.world.snapshot()
         annotated = frame.image.copy()
-        telemetry: dict[str, Any] = {"mode": "global", "n_obstacles": len(snap.obstacle_pos)}
-        telemetry["stage_ms"] = {"oracle": 0.0}
+        report: dict[str, object] = {
+            "mode": Mode.GLOBAL, "n_obstacles": len(snap.obstacle_pos), "stage_ms": {"oracle": 0.0}
+        }  # fmt: skip
         if not self.selected or self.hide_robot:
-            return StepOutput(FieldCommand.off(), annotated, telemetry, robot_lost=self.hide_robot)
+            tel = FrameTelemetry.model_validate(report)
+            return StepOutput(FieldCommand.off(), annotated, tel, robot_lost=self.hide_robot)
         x, y = (float(v) for v in snap.robot_pos)
         vx, vy = (float(v) for v in snap.robot_vel)
-        telemetry["robot"] = {"x": x, "y": y, "vx": vx, "vy": vy}
+        report.update(robot_state=RobotState.TRACKING, robot={"x": x, "y": y, "vx": vx, "vy": vy})
         cv2.circle(annotated, (round(x), round(y)), 12, (0, 255, 0), 2)
         if not active or self.index >= len(self.targets):
-            return StepOutput(FieldCommand.off(), annotated, telemetry)
-        return self._drive(x, y, annotated, telemetry)
+            return StepOutput(FieldCommand.off(), annotated, FrameTelemetry.model_validate(report))
+        return self._drive(x, y, annotated, report)
 
-    def _drive(self, x: float, y: float, annotated: Any, telemetry: dict[str, Any]) -> StepOutput:
+    def _drive(self, x: float, y: float, annotated: Any, report: dict[str, object]) -> StepOutput:
         events: list[StepEvent] = []
         tx, ty = self.targets[self.index]
         distance = math.hypot(tx - x, ty - y)
-        telemetry.update(target=[tx, ty], target_index=self.index, distance=distance)
+        report.update(target=(tx, ty), target_index=self.index, distance=distance)
         if distance <= self.params.arrival_radius:
             events.append(StepEvent(EventKind.TARGET_REACHED, f"target {self.index} reached"))
             self.index += 1
             if self.index == len(self.targets) and self.params.loop_targets:
                 self.index = 0
             if self.index >= len(self.targets):
-                return StepOutput(FieldCommand.off(), annotated, telemetry, events, finished=True)
+                report["mode"] = Mode.ARRIVED
+                tel = FrameTelemetry.model_validate(report)
+                return StepOutput(FieldCommand.off(), annotated, tel, events, finished=True)
             tx, ty = self.targets[self.index]
         heading = math.atan2(ty - y, tx - x)
         cmd = FieldCommand.roll_toward(heading, self.params.frequency, self.params.amplitude)
-        telemetry["command"] = {"heading": heading, "frequency": cmd.frequency}
-        return StepOutput(cmd, annotated, telemetry, events)
+        report["command"] = {
+            "alpha": cmd.alpha, "beta": cmd.beta,
+            "frequency": cmd.frequency, "amplitude": cmd.amplitude,
+        }  # fmt: skip
+        return StepOutput(cmd, annotated, FrameTelemetry.model_validate(report), events)
 
     def select_robot(self, x: float, y: float) -> tuple[float, float]:
         rx, ry = (float(v) for v in self.world.snapshot().robot_pos)
@@ -186,7 +196,7 @@ class RecordingObserver:
         self.runs: list[int | None] = []
         self.fail_on_run: Exception | None = None
 
-    def on_frame(self, image: Any, frame: Frame, message: dict[str, Any]) -> None:
+    def on_frame(self, image: Any, frame: Frame, message: TelemetryMessage) -> None:
         self.frames += 1
 
     def on_event(self, event: Any) -> None:
@@ -202,6 +212,16 @@ class RecordingObserver:
 
     def kinds(self) -> list[str]:
         return [str(e.kind) for e in self.events]
+
+
+def telemetry_row(
+    seq: int, t_capture: float, run_id: int | None = 1, **fields: Any
+) -> TelemetryMessage:
+    """A running frame's message as the runner files it; ``fields`` set the pipeline's report."""
+    return TelemetryMessage(
+        seq=seq, t_capture=t_capture, run_id=run_id, state=RunState.RUNNING,
+        stale=False, lost_frames=0, fps=25.0, **fields,
+    )  # fmt: skip
 
 
 __all__ = [

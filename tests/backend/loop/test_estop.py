@@ -19,6 +19,7 @@ from backend.loop.contract import StepOutput
 from backend.loop.safety import ESTOP_LOCK_WAIT_S, SafetyPaths
 from backend.loop.status import RunnerStatus
 from backend.messages import Event, EventKind, Severity
+from backend.telemetry import FrameTelemetry
 from hardware.protocols import FieldCommand
 from tests.backend.support import Bench, wait_until
 
@@ -74,7 +75,7 @@ def test_estop_during_a_command_in_flight_returns_and_the_sender_zeroes() -> Non
         event=unstored_event,
         end_run=lambda *a, **k: None,
     )
-    out = StepOutput(DRIVE, np.zeros((2, 2, 3), np.uint8), {})
+    out = StepOutput(DRIVE, np.zeros((2, 2, 3), np.uint8), FrameTelemetry())
     sender = threading.Thread(target=safety.drive, args=(out, False))
     sender.start()
     assert coils.in_apply.wait(5)

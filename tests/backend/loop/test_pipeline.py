@@ -21,6 +21,7 @@ from backend.vision.config import PerceptionConfig, RobotConfig
 from hardware.protocols import FieldCommand, Frame
 from hardware.sim.render import Renderer
 from hardware.sim.scenes import Scene
+from planners.navigation.types import Mode
 from tests.backend.sim_fixtures import TINY
 
 
@@ -44,7 +45,7 @@ def test_selection_errors_and_inactive_frames() -> None:
         pipe.select_robot(10.0, 10.0)  # no frame yet
     snap = scene.world.snapshot()
     out = pipe.process(Frame(renderer.render(snap), 0.0, 0), active=False)
-    assert out.command.is_off and out.telemetry["mode"] == "idle"
+    assert out.command.is_off and out.telemetry.mode is Mode.IDLE
     assert out.image().shape == (500, 500, 3)
     with pytest.raises(SelectionError):
         pipe.select_robot(900.0, 10.0)
@@ -62,14 +63,14 @@ def test_active_frame_rolls_toward_the_plan() -> None:
     pipe.set_targets([(float(t[0]), float(t[1])) for t in snap.targets])
     out = pipe.process(frame, active=True)
     tel = out.telemetry
-    assert tel["mode"] in ("global", "escape") and not out.command.is_off
+    assert tel.mode in (Mode.GLOBAL, Mode.ESCAPE) and not out.command.is_off
     assert out.command.frequency == pytest.approx(scene.frequencies_hz[0])
     assert math.isclose(out.command.beta, math.pi / 2)
-    assert tel["n_obstacles"] >= 1 and "total" in tel["stage_ms"]  # type: ignore[operator]
+    assert tel.n_obstacles >= 1 and "total" in tel.stage_ms
     obs = observation(pipe._last, 8.0)  # type: ignore[arg-type]
     assert obs is not None and np.allclose(obs.robot, snap.robot_pos, atol=8.0)  # < R
-    if tel["mode"] == "global" and not tel["vetoed"]:
-        goal = np.asarray(tel["steer_point"]) - obs.robot
+    if tel.mode is Mode.GLOBAL and not tel.vetoed:
+        goal = np.asarray(tel.steer_point) - obs.robot
         assert abs(out.command.heading - math.atan2(goal[1], goal[0])) < 0.01  # rounded
 
 
@@ -109,7 +110,7 @@ def test_speed_in_um_per_s_uses_the_camera_frame_rate() -> None:
         pipe.process(frames[0], active=False)
         pipe.select_robot(float(start[0]), float(start[1]))
         tel = [pipe.process(frame, active=False).telemetry for frame in frames[1:]][-1]
-        speeds[fps] = (tel["speed_px_frame"], tel["speed_um_s"])
+        speeds[fps] = (tel.speed_px_frame, tel.speed_um_s)
     (px25, um25), (px50, um50) = speeds[25.0], speeds[50.0]
     assert px25 == px50 and isinstance(px25, float) and px25 > 0  # same frames [px/frame]
     assert isinstance(um25, float) and isinstance(um50, float)

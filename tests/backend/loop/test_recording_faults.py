@@ -14,7 +14,8 @@ from typing import Any
 
 import pytest
 
-from backend.loop.status import ActionRejected, RunState
+from backend.loop.status import ActionRejected
+from backend.messages import RunState
 from backend.recording.retention import DiskGuard
 from backend.recording.store import Store
 from tests.backend.fakes import RecordingObserver
@@ -94,7 +95,7 @@ def _full_disk(rig: Stepped) -> None:
     run_id = _start_forever(rig)
     rig.steps(5)
     assert rig.store.sync(10)
-    before = [r["seq"] for r in rig.store.telemetry(run_id)]
+    before = [r.seq for r in rig.store.telemetry(run_id)]
     fill_the_disk(rig.store)
     applied = rig.coils.apply_count
     for _ in range(40):
@@ -124,8 +125,8 @@ def _full_disk(rig: Stepped) -> None:
         "degraded",
     )
     rows = rig.store.telemetry(run_id)
-    assert {r["state"] for r in rows} <= {"running", "stopping"}
-    assert [r["seq"] for r in rows][: len(before)] == before  # every row before the fault
+    assert {r.state for r in rows} <= {"running", "stopping"}
+    assert [r.seq for r in rows][: len(before)] == before  # every row before the fault
     assert rig.store.health.dropped > 0
     kinds = [e.kind for e in rig.store.events(run_id)]
     assert kinds.count("run_started") == 1 and kinds.count("run_stopped") == 1

@@ -9,7 +9,8 @@ from typing import Any
 
 import pytest
 
-from backend.loop.status import ActionRejected, RunState
+from backend.loop.status import ActionRejected
+from backend.messages import RunState
 from hardware.protocols import CameraTimeout, DeviceFault
 from tests.backend.fakes import GOAL, START
 from tests.backend.support import Bench, wait_until
@@ -52,8 +53,9 @@ def test_run_reaches_target_and_records_telemetry(bench: Bench) -> None:
     assert (run["status"], run["reason"]) == ("success", "all targets reached")
     rows = bench.store.telemetry(run_id)
     assert len(rows) == run["n_frames"] > 5
-    assert rows[-1]["distance"] <= bench.pipeline.params.arrival_radius
-    assert {"pipeline", "coils", "oracle"} <= set(rows[0]["stage_ms"])
+    last = rows[-1].distance
+    assert last is not None and last <= bench.pipeline.params.arrival_radius
+    assert {"pipeline", "coils", "oracle"} <= set(rows[0].stage_ms)
     assert bench.coils.apply_count > 0 and bench.coils.last_command.is_off
     assert run["targets"] == [list(GOAL)] and run["params"]["lost_robot_frames"] == 5
 

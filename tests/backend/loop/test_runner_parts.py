@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from backend.loop.actions import ActionQueue
-from backend.loop.status import ActionRejected, RunState
-from backend.messages import Event
+from backend.loop.status import ActionRejected
+from backend.messages import Event, RunState
 from tests.backend.support import Bench, wait_until
 
 

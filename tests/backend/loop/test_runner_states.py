@@ -13,9 +13,9 @@ from backend.loop.status import (
     TRANSITIONS,
     ActionRejected,
     IllegalTransition,
-    RunState,
     check_transition,
 )
+from backend.messages import RunState
 from tests.backend.fakes import RecordingObserver
 from tests.backend.support import Stepped
 

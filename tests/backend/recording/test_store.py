@@ -16,6 +16,8 @@ import pytest
 from backend.messages import EventKind, ExitStatus, Severity
 from backend.recording.store import RunStart, Store
 from backend.settings import REPO_ROOT
+from planners.escape.types import EscapeCase
+from tests.backend.fakes import telemetry_row
 from tests.backend.support import fill_the_disk, space_comes_back, wait_until
 
 START = RunStart({"alpha": 6.0}, {"rig": "sim"}, "0.1.0", [(1.0, 2.0)], [], "op@host")
@@ -57,11 +59,11 @@ def test_telemetry_commits_in_batches(tmp_path: Path) -> None:
     wait_until(lambda: reader.execute("SELECT COUNT(*) FROM runs").fetchone()[0], what="run")
     before = store._writer.transactions
     for seq in range(9):
-        store.add_telemetry(run_id, seq, float(seq), {"d": seq})
-    store.add_telemetry(run_id, 9, 9.0, {"d": 9})
+        store.add_telemetry(run_id, telemetry_row(seq, float(seq), target_index=seq))
+    store.add_telemetry(run_id, telemetry_row(9, 9.0, target_index=9))
     wait_until(lambda: committed() == 10, what="the batch")
     assert store._writer.transactions == before + 1  # ten rows, one transaction
-    store.add_telemetry(run_id, 10, 10.0, {"d": 10})
+    store.add_telemetry(run_id, telemetry_row(10, 10.0, target_index=10))
     store.end_run(run_id, ExitStatus.ABORT, "operator stop")  # commits the rows queued before it
     assert _get(store, run_id)["n_frames"] == 11 and committed() == 11
     store.close()
@@ -72,10 +74,11 @@ import os, sys
 from pathlib import Path
 from backend.messages import EventKind, Severity
 from backend.recording.store import RunStart, Store
+from tests.backend.fakes import telemetry_row
 store = Store(Path(sys.argv[1]), batch_rows=5)
 run_id = store.create_run(RunStart({}, {}, "0", [], []))
 for seq in range(12):
-    store.add_telemetry(run_id, seq, 1000.0 + seq, {"d": seq})
+    store.add_telemetry(run_id, telemetry_row(seq, 1000.0 + seq, target_index=seq))
 store.add_event(run_id, EventKind.TARGET_REACHED, Severity.INFO, "t0")
 assert store.sync(30)
 os._exit(0)  # killed: no close(), the run is left 'running'
@@ -87,13 +90,12 @@ def test_crash_leaves_run_failed_interrupted_with_data_ended_at_its_last_row(
 ) -> None:
     db = tmp_path / "s.db"
     subprocess.run([sys.executable, "-c", CRASH, str(db)], check=True, cwd=REPO_ROOT, timeout=60)
-    time.sleep(0.01)  # the restart happens later than the last frame
     reopened = Store(db)
     assert reopened.recovered == [1]
     run = _get(reopened, 1)
     assert (run["status"], run["reason"], run["n_frames"]) == ("fail", "interrupted", 12)
     assert run["ended_at"] == 1011.0  # the last telemetry time, not the restart time
-    assert [r["d"] for r in reopened.telemetry(1)] == list(range(12))
+    assert [r.target_index for r in reopened.telemetry(1)] == list(range(12))
     assert [e.kind for e in reopened.events(1)] == ["target_reached", "run_interrupted"]
     reopened.close()
     again = Store(db)
@@ -116,7 +118,7 @@ def test_writes_return_at_once_while_another_process_holds_the_write_lock(
             store.add_event(run_id, EventKind.CONTROL, Severity.INFO, str(i)).id for i in range(5)
         ]
         for seq in range(100):
-            store.add_telemetry(run_id, seq, float(seq), {"d": seq})
+            store.add_telemetry(run_id, telemetry_row(seq, float(seq), target_index=seq))
         store.end_run(run_id, ExitStatus.ABORT, "operator stop")
         took = time.perf_counter() - t0
         wait_until(lambda: store.health.failures > 0, what="a failed commit")
@@ -141,11 +143,11 @@ def test_a_full_disk_degrades_the_recording_and_the_run_still_ends_cleanly(
     store = Store(tmp_path / "s.db", batch_rows=5, flush_s=0.05, max_queue=50)
     run_id = store.create_run(START)
     for seq in range(10):
-        store.add_telemetry(run_id, seq, float(seq), {"d": seq})
+        store.add_telemetry(run_id, telemetry_row(seq, float(seq), target_index=seq))
     assert store.sync(10)
     fill_the_disk(store)
     for seq in range(10, 400):  # more than the queue holds: the newest are dropped
-        store.add_telemetry(run_id, seq, float(seq), {"pad": "x" * 500})
+        store.add_telemetry(run_id, telemetry_row(seq, float(seq), stage_ms={"x" * 500: 0.0}))
     wait_until(lambda: store.health.failures > 0, what="a failed commit")
     assert not store.health.ok and "full" in str(store.health.reason)
     assert store.health.dropped > 0 and _get(store, run_id)["recording"] == "degraded"
@@ -155,7 +157,7 @@ def test_a_full_disk_degrades_the_recording_and_the_run_still_ends_cleanly(
     assert store.sync(30) and store.health.ok
     run = _get(store, run_id)
     assert (run["status"], run["recording"]) == ("abort", "degraded")
-    assert [r["seq"] for r in store.telemetry(run_id)][:10] == list(range(10))  # before the fault
+    assert [r.seq for r in store.telemetry(run_id)][:10] == list(range(10))  # before the fault
     store.close()
     reopened = Store(tmp_path / "s.db")
     assert reopened.recovered == [] and _get(reopened, run_id)["recording"] == "degraded"
@@ -165,14 +167,19 @@ def test_a_full_disk_degrades_the_recording_and_the_run_still_ends_cleanly(
 def test_csv_flattens_nested_telemetry(tmp_path: Path) -> None:
     store = Store(tmp_path / "s.db")
     run_id = store.create_run(START)
-    store.add_telemetry(run_id, 3, 1.5, {"robot": {"x": 1.0, "y": 2.0}, "target": [5, 6]})
-    store.add_telemetry(run_id, 4, 1.54, {"robot": {"x": 1.5, "y": 2.5}, "mode": "escape"})
+    robot = {"x": 1.0, "y": 2.0, "vx": 0.5, "vy": 0.0}
+    store.add_telemetry(run_id, telemetry_row(3, 1.5, robot=robot, target=(5, 6)))
+    store.add_telemetry(run_id, telemetry_row(4, 1.54, mode="escape", stage_ms={"plan": 1.25}))
     rows = list(csv.DictReader(io.StringIO(store.telemetry_csv(run_id))))
-    assert rows[0] == {
-        "seq": "3", "t_capture": "1.5", "robot.x": "1.0", "robot.y": "2.0",
-        "target.0": "5", "target.1": "6", "mode": "",
+    assert [r["seq"] for r in rows] == ["3", "4"] and rows[0]["t_capture"] == "1.5"
+    assert {k: rows[0][k] for k in ("robot.x", "robot.y", "target.0", "target.1")} == {
+        "robot.x": "1.0", "robot.y": "2.0", "target.0": "5.0", "target.1": "6.0",
     }  # fmt: skip
-    assert rows[1]["mode"] == "escape" and rows[1]["target.0"] == ""
+    assert (rows[0]["mode"], rows[1]["mode"]) == ("idle", "escape")
+    assert (
+        rows[1]["robot"] == "" and rows[1]["target.0"] == "" and rows[1]["stage_ms.plan"] == "1.25"
+    )
+    assert rows[0]["v"] == "1" and "obstacles" not in rows[0]  # versioned, obstacles never filed
 
 
 def test_video_segments_and_listing(tmp_path: Path) -> None:
@@ -221,3 +228,19 @@ def test_a_segment_a_crash_left_open_is_unreadable_and_a_closed_one_finalised(
     reopened = Store(tmp_path / "s.db")
     assert [s["status"] for s in reopened.video_segments(run_id)] == ["finalised", "unreadable"]
     reopened.close()
+
+
+def test_a_filed_frame_comes_back_as_the_message_less_its_obstacles(tmp_path: Path) -> None:
+    store = Store(tmp_path / "s.db")
+    run_id = store.create_run(START)
+    sent = telemetry_row(
+        7, 12.5, run_id, mode="escape", case="case_ii", target=(3.0, 4.0), distance=5.0,
+        command={"alpha": 0.5, "beta": 1.5708, "frequency": 35.0, "amplitude": 2.0},
+        obstacles=[{"id": 2, "center": (9.0, 9.0), "radius": 4.0}], n_obstacles=1,
+        stage_ms={"plan": 0.75},
+    )  # fmt: skip
+    store.add_telemetry(run_id, sent)
+    (back,) = store.telemetry(run_id)
+    assert back == sent.model_copy(update={"obstacles": ()}) and back.v == 1
+    assert sent.obstacles[0].radius == 4.0 and back.case is EscapeCase.CASE_II
+    store.close()

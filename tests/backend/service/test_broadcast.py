@@ -18,6 +18,7 @@ from backend.service.broadcast import (
     FrameEncoder,
     downscale,
 )
+from backend.service.protocol import Pong
 
 
 class Sink:
@@ -112,7 +113,7 @@ def test_stalled_client_neither_slows_nor_starves_others() -> None:
             for seq in range(n):
                 t0 = time.perf_counter()
                 bc.publish_frame_threadsafe(EncodedFrame(seq, 0.0, b"x" * 20000))
-                bc.publish_json_threadsafe({"op": "telemetry", "seq": seq})
+                bc.publish_threadsafe(Pong(op="pong", t=float(seq)))
                 worst = max(worst, time.perf_counter() - t0)
                 time.sleep(0.01)
 

@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planners.escape.rule import RuleEscapeController
+from planners.escape.types import EscapeCase
 from planners.geometry import point_clearance
 from planners.navigation.navigator import Navigator
 from planners.navigation.replan import ReplanPolicy
@@ -80,7 +81,7 @@ def test_global_escape_global_switching() -> None:
     assert far.mode is Mode.GLOBAL and far.plan is not None and far.plan.ok
     assert far.heading is not None and abs(far.heading) < 1e-6
     inside = nav.step(obs((0.0, 0.0), [(30.0, 0.0)], [60.0]))
-    assert inside.mode is Mode.ESCAPE and inside.case == "case_ii"
+    assert inside.mode is Mode.ESCAPE and inside.case is EscapeCase.CASE_II
     assert ("escape_enter", "local escape controller took over") in inside.events
     assert inside.heading is not None and abs(abs(inside.heading) - math.pi) < 1e-6  # away
     back = nav.step(obs((0.0, 0.0), [(500.0, 400.0)], [50.0]))
@@ -94,7 +95,7 @@ def test_arrow_tip_triggers_case_one() -> None:
     nav.step(obs((0.0, 0.0)))  # heading 0 established
     # centre outside the zone, tip m + (v_m + v_c,max)·ĥ = (14, 0) inside it
     d = nav.step(obs((0.0, 0.0), [(60.0, 0.0)], [50.0], velocities=[(-4.0, 0.0)]))
-    assert d.mode is Mode.ESCAPE and d.case == "case_i"
+    assert d.mode is Mode.ESCAPE and d.case is EscapeCase.CASE_I
     assert d.steer_point is not None and d.steer_point[0] < 0.0  # a' = 2m − a, behind
 
 
@@ -247,7 +248,7 @@ def test_image_border_is_a_zone_for_the_escape_controller() -> None:
     nav.set_targets([(0.0, 50.0)])
     kw: ObsExtras = {"bounds": (500.0, 500.0), "robot_radius": 10.0, "body_radii": [30.0]}
     d = nav.step(obs((20.0, 250.0), [(400.0, 100.0)], [48.0], **kw))
-    assert d.mode is Mode.ESCAPE and d.case == "case_ii"
+    assert d.mode is Mode.ESCAPE and d.case is EscapeCase.CASE_II
     assert d.heading is not None and abs(d.heading) < 1e-9  # straight off the wall
     no_walls = Navigator(
         None,

@@ -1,0 +1,118 @@
+"""Per-frame telemetry as one versioned type, shared by every part that touches it.
+
+The pipeline reports a :class:`FrameTelemetry` for each frame; the runner wraps it in a
+:class:`TelemetryMessage` (its own fields: frame ``seq``, capture time, run, state, staleness,
+loop rate).  That message is what ``/ws`` streams (``op: telemetry``), what the store files
+(less the obstacle list, :data:`NOT_RECORDED`), what ``GET /api/runs/{id}/telemetry.csv``
+flattens to columns and what the store gives back.  ``v`` is the format version: a field's
+meaning never changes within one version; a new field with a default does not need a new one.
+
+Units: positions [px] in the camera image, velocities [px/frame], angles [rad], frequencies
+[Hz], field amplitudes [mT], times [ms] per stage and [epoch s] for the capture time.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from backend.messages import RunState
+from backend.vision.types import RobotState
+from planners.escape.types import EscapeCase
+from planners.navigation.types import Mode
+from planners.types import PlanStatus
+
+TELEMETRY_VERSION: Literal[1] = 1
+
+Point = tuple[float, float]
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class RobotTelemetry(_Frozen):
+    """The tracked microrobot: centre [px] (None before selection) and the α–β filter's
+    velocity [px/frame]."""
+
+    x: float | None = None
+    y: float | None = None
+    vx: float = 0.0
+    vy: float = 0.0
+
+
+class CoilTelemetry(_Frozen):
+    """The rotating-field command sent this frame: heading α and tilt β [rad], rotation
+    frequency f [Hz] and amplitude B0 [mT] (Eq. 1)."""
+
+    alpha: float
+    beta: float
+    frequency: float
+    amplitude: float
+
+
+class ObstacleTelemetry(_Frozen):
+    """One tracked obstacle: stable track id, centre [px] and physical radius ½·d [px]."""
+
+    id: int
+    center: Point
+    radius: float
+
+
+class FrameTelemetry(_Frozen):
+    """What the pipeline reports for one frame (:attr:`backend.loop.contract.StepOutput.telemetry`).
+
+    ``speed_um_s`` is None while the scale [µm/px] is unknown; ``mode`` and ``case`` are the
+    navigator's (Algorithm 1) and the escape controller's (Algorithm 5 / the DQN); ``target``
+    and ``distance`` [px] the current target, ``steer_point`` [px] the point steered at,
+    ``plan_status`` this frame's AGP outcome, ``vetoed`` whether the collision veto changed
+    the heading; ``command`` is ``"off"`` while the coils are at zero.  ``stage_ms`` holds
+    the per-stage times [ms] (perception stages, plan, escape, total; the runner adds
+    ``pipeline`` and ``coils``)."""
+
+    v: Literal[1] = TELEMETRY_VERSION
+    robot_state: RobotState = RobotState.UNSELECTED
+    robot: RobotTelemetry | None = None
+    speed_px_frame: float | None = None
+    speed_um_s: float | None = None
+    mode: Mode = Mode.IDLE
+    case: EscapeCase | None = None
+    target: Point | None = None
+    target_index: int | None = None
+    distance: float | None = None
+    steer_point: Point | None = None
+    plan_status: PlanStatus | None = None
+    vetoed: bool = False
+    command: CoilTelemetry | Literal["off"] = "off"
+    n_obstacles: int = 0
+    obstacles: tuple[ObstacleTelemetry, ...] = ()
+    stage_ms: dict[str, float] = Field(default_factory=dict)
+
+    @property
+    def robot_xy(self) -> Point | None:
+        """The robot's centre [px], when it is tracked."""
+        r = self.robot
+        return None if r is None or r.x is None or r.y is None else (r.x, r.y)
+
+
+class TelemetryMessage(FrameTelemetry):
+    """One processed frame as streamed (``op: telemetry``) and filed: the pipeline's report
+    and the runner's fields.  ``t_capture`` [epoch s] is when the camera took the frame,
+    ``stale`` that it was older than the runner's limit, ``lost_frames`` how many frames in a
+    row the robot has been lost, ``fps`` the loop rate [Hz]; ``run_id`` is None outside a
+    run.  A filed frame comes back from the store with no obstacles."""
+
+    op: Literal["telemetry"] = "telemetry"
+    seq: int
+    t_capture: float
+    run_id: int | None
+    state: RunState
+    stale: bool
+    lost_frames: int
+    fps: float
+
+
+#: Fields streamed to clients but not filed per frame: the envelope (``seq`` and
+#: ``t_capture`` are the row's own columns) and the obstacle list.
+NOT_RECORDED = frozenset({"op", "seq", "t_capture", "obstacles"})
