@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Protocol, runtime_checkable
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -153,7 +153,6 @@ class StepOutput:
         return self.annotated
 
 
-@runtime_checkable
 class FramePipeline(Protocol):
     """The per-frame pipeline.  All methods are called on the worker thread."""
 

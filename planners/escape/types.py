@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Protocol, runtime_checkable
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,7 +48,6 @@ class EscapeDecision:
         return self.case is not EscapeCase.NONE
 
 
-@runtime_checkable
 class EscapeController(Protocol):
     """A per-frame local escape controller (stateful: it may hold a decision for Δ frames)."""
 

@@ -183,9 +183,10 @@ class NavDecision:
     IDLE).  ``steer_point`` is the point steered at (first waypoint beyond γ, the escape
     target, or the target itself).  ``plan`` is this frame's global plan (None in local-only
     mode or while escaping without a plan).  ``case`` is the escape controller's
-    :class:`~planners.escape.types.EscapeCase` (None while the global plan steers).  ``events`` are (kind, message)
-    pairs.  ``plan_ms``/``escape_ms`` are wall times [ms]; ``cpu_ms`` is the thread CPU time
-    of the whole step [ms] (unaffected by other processes competing for the cores).
+    :class:`~planners.escape.types.EscapeCase` (None while the global plan steers).
+    ``events`` are (kind, message) pairs.  ``plan_ms``/``escape_ms`` are wall times [ms];
+    ``cpu_ms`` is the thread CPU time of the whole step [ms] (unaffected by other processes
+    competing for the cores).
     ``over_budget`` marks a frame whose plan arrived after ``NavConfig.frame_budget_ms``.
     """
 

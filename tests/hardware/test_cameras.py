@@ -19,7 +19,7 @@ from hardware.cameras import (
     SpinnakerCamera,
 )
 from hardware.cameras.base import Grab
-from hardware.protocols import Camera, CameraTimeout, DeviceFault
+from hardware.protocols import CameraTimeout, DeviceFault
 
 
 def write_clip(path: Path, n: int, fps: float) -> Path:
@@ -38,7 +38,6 @@ def brightness_index(frame_image: np.ndarray) -> int:
 def test_fast_replay_delivers_every_frame_with_recorded_timestamps(tmp_path: Path) -> None:
     clip = write_clip(tmp_path / "clip.avi", n=12, fps=5.0)  # 2.4 s of recording
     cam = FileCamera(clip, pace="fast")
-    assert isinstance(cam, Camera)
     start = time.monotonic()
     frames = [cam.read(timeout=2.0) for _ in range(12)]
     elapsed = time.monotonic() - start

@@ -15,7 +15,7 @@ from models.policy import QMLP, SHIPPED, load_policy, save_weights
 from models.presets import STRONG
 from models.rl_controller import RLEscapeController
 from models.train import export_npz, policy_kwargs_for
-from planners.escape.types import EscapeCase, EscapeController
+from planners.escape.types import EscapeCase
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +87,6 @@ def _constant_policy(best: int) -> QMLP:
 def test_rl_controller_overrides_an_unsafe_greedy_action() -> None:
     cfg = EscapeEnvConfig()
     ctrl = RLEscapeController(_constant_policy(1), cfg)  # greedy: move +x
-    assert isinstance(ctrl, EscapeController)
     m = np.array([500.0, 500.0])
     c = np.array([[540.0, 500.0]])  # obstacle r=10 ahead: r + R = 35, r_sim = 53
     dec = ctrl.step(m, 0.0, 10.0, c, np.array([10.0 + 25 + cfg.delta]), np.zeros((1, 2)))

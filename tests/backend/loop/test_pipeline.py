@@ -9,7 +9,6 @@ import pytest
 
 from backend.loop.contract import (
     Controller,
-    FramePipeline,
     LoopParams,
     SelectionError,
     UnknownObstacle,
@@ -32,11 +31,6 @@ def _setup(seed: int = 1) -> tuple[VisionPipeline, Renderer, Scene]:
         params, PerceptionConfig(robot=RobotConfig(radius=10.0)), robot_speed_px=8.0
     )
     return pipe, Renderer.for_world(scene.world), scene
-
-
-def test_implements_the_contract() -> None:
-    pipe, _, _ = _setup()
-    assert isinstance(pipe, FramePipeline)
 
 
 def test_selection_errors_and_inactive_frames() -> None:

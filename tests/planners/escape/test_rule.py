@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from numpy.typing import ArrayLike
 
 from planners.escape.rule import RuleEscapeController, arrow_tip, classify
-from planners.escape.types import EscapeCase, EscapeController, EscapeDecision
+from planners.escape.types import EscapeCase, EscapeDecision
 
 M = np.array([100.0, 100.0])
 STILL = np.zeros((1, 2))
@@ -27,10 +27,6 @@ def step(
     c = np.array(centres, float).reshape(-1, 2)
     v = np.zeros_like(c) if vel is None else np.array(vel, float)
     return ctrl.step(M, heading, speed, c, np.array(radii, float), v)
-
-
-def test_satisfies_protocol() -> None:
-    assert isinstance(RuleEscapeController(), EscapeController)
 
 
 def test_case_i_reflects_arrow_tip_through_centre() -> None:
