@@ -15,7 +15,7 @@ def test_bench_vision_prints_figures_for_both_sensor_sizes(
     for r in data["sizes"]:
         assert r["robot"] == "tracking"
         assert r["obstacles"] >= 10  # cells + wall
-        assert 0 < r["min_ms"] <= r["median_ms"]
+        assert r["min_ms"] > 0 and r["frames"] == 2
 
 
 def test_bench_vision_rejects_bad_arguments(capsys: pytest.CaptureFixture[str]) -> None:

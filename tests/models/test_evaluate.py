@@ -39,13 +39,22 @@ def test_direction_to_action() -> None:
     assert direction_to_action(np.array([-0.6, -0.8])) == 6  # nearest to 225°
 
 
+#: Wilson 95 % intervals of k successes in 4 trials (z = 1.96; k = 2 gives 0.5 ± 0.35).
+WILSON_OF_4 = {
+    0: (0.0, 0.4899), 1: (0.0456, 0.6994), 2: (0.1500, 0.8500),
+    3: (0.3006, 0.9544), 4: (0.5101, 1.0),
+}  # fmt: skip
+
+
 def test_eval_json_contract(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["eval-escape", "--policy", "rule", "--episodes", "4", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert {"policy", "episodes", "success_rate", "success_ci95", "mean_return"} <= set(out)
     assert out["policy"] == "rule" and out["episodes"] == 4
     lo, hi = out["success_ci95"]
-    assert 0.0 <= lo <= out["success_rate"] <= hi <= 1.0
+    k = round(out["success_rate"] * 4)
+    assert out["success_rate"] == k / 4  # a count of the four episodes
+    assert (lo, hi) == pytest.approx(WILSON_OF_4[k], abs=1e-4)
 
 
 def test_eval_is_seeded() -> None:

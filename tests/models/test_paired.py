@@ -8,6 +8,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 from scipy import stats
+from scipy.stats import binomtest
 
 import models.evaluate as evaluate_mod
 from backend.cli.main import main
@@ -110,7 +111,9 @@ def test_compare_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
     (pair,) = doc["pairs"]
     assert pair["a"] == "rule" and pair["b"] == "random"
     assert pair["both_success"] + pair["only_a"] + pair["only_b"] + pair["neither"] == 5
-    assert 0.0 <= pair["mcnemar_p"] <= 1.0
+    discordant = pair["only_a"] + pair["only_b"]
+    expected = binomtest(pair["only_a"], discordant).pvalue if discordant else 1.0  # exact test
+    assert pair["mcnemar_p"] == pytest.approx(expected, abs=1e-3)
 
 
 def test_compare_cli_rejects_bad_lists() -> None:

@@ -82,9 +82,15 @@ def test_json_contract(
     assert all(k in summary for k in CONTRACT)
     assert summary["scenario"] == "tiny" and summary["controller"] == "rule"
     assert summary["runs"] == 2 and [r["seed"] for r in summary["per_run"]] == [5, 6]
-    assert 0.0 <= summary["collision_free_arrival_rate"] <= summary["arrival_rate"] <= 1.0
-    assert summary["compute_ms_p50"] <= summary["compute_ms_p99"]
-    run = summary["per_run"][0]
+    runs = summary["per_run"]
+    assert summary["arrival_rate"] == sum(r["reached"] for r in runs) / 2
+    free = sum(r["reached"] and r["collision_free"] for r in runs) / 2
+    assert summary["collision_free_arrival_rate"] == free
+    assert [r["collision_free"] for r in runs] == [
+        r["collisions"] == r["wall_collisions"] == 0 for r in runs
+    ]
+    assert summary["compute_ms_max"] == max(r["stage_ms"]["nav"]["max"] for r in runs) > 0
+    run = runs[0]
     assert {
         "reached",
         "collisions",
