@@ -30,7 +30,8 @@ ESTABLISHED_OR_CLOSING = {"01", "04", "05", "06", "08", "09", "0B"}  # /proc/net
 
 @pytest.fixture
 def server(tmp_path: Path) -> Iterator[tuple[str, FastAPI]]:
-    settings = Settings(data_dir=tmp_path, frontend_dir=tmp_path / "none")  # 5 s send timeout
+    # a 2 s send timeout (the default is 5 s): the same mechanism, 3 s sooner
+    settings = Settings(data_dir=tmp_path, frontend_dir=tmp_path / "none", ws_send_timeout_s=2.0)
     app = create_app(settings, make_rig(settings, small_world()))
     ws = {"ws": AbortableWebSockets, "ws_max_size": settings.ws_max_message_bytes}
     with uvicorn_in_thread(app, **ws) as address:
@@ -79,7 +80,7 @@ def test_a_client_that_stops_reading_is_really_gone(server: tuple[str, FastAPI])
     gone = wait_for(
         lambda: not server_side_states(int(port), client_port) & ESTABLISHED_OR_CLOSING, 30
     )
-    assert gone, server_side_states(int(port), client_port)  # the mechanism is 5 s
+    assert gone, server_side_states(int(port), client_port)  # the mechanism is 2 s here
     assert time.monotonic() - t0 > 1.0  # it was streaming first, not refused
     assert not service.broadcaster.clients and service.broadcaster.connections == 0
     sock.close()
@@ -101,6 +102,10 @@ def test_a_ping_flood_is_closed_and_the_estop_still_answers(
                 with contextlib.suppress(websockets.ConnectionClosed):
                     while True:
                         await ws.send(json.dumps({"op": "ping"}))
+                        # yield to the event loop (no wait): the client reads the server's
+                        # close frame at once instead of writing into a closed stream until
+                        # the TCP close (~10 s a connection); the flood is no slower
+                        await asyncio.sleep(0)
                 await asyncio.wait_for(ws.wait_closed(), 30)
                 codes.append(ws.close_code)
 
@@ -114,8 +119,8 @@ def test_a_ping_flood_is_closed_and_the_estop_still_answers(
     flooder.join(30)
     assert r.status_code == 200 and r.json() == {"estop": True}
     assert answered < 10.0  # was 9-37 s under a flood; generous on a busy 2-core machine
-    # the server closed the flooder, again and again (TestClient sees the 1008 itself; this
-    # client, busy writing, sees the TCP close before it reads the close frame)
-    assert len(codes) >= 2 and set(codes) <= {1008, 1006}
+    # the server closed the flooder, again and again, with 1008 (a client busy writing may
+    # see the TCP close before it reads the close frame: 1006)
+    assert len(codes) >= 2 and 1008 in codes and set(codes) <= {1008, 1006}
     coils = app.state.service.rig.coils
     assert isinstance(coils, SimCoils) and coils.last_command.is_off
