@@ -72,6 +72,8 @@ def client_identity(
 
 
 ClientDep = Annotated[str, Depends(client_identity)]
+#: What a route with :data:`ClientDep` may answer for it: a malformed ``X-Client-Id``.
+CLIENT_STATUSES = (422,)
 
 
 def _valid_token(settings: Settings, authorization: str | None) -> bool:
@@ -124,6 +126,8 @@ def _log_throttled(request: Request, remote: str, per_min: float) -> None:
 
 
 AuthedDep = Annotated[str, Depends(require_token)]
+#: What a route with :data:`AuthedDep` may answer for it: no or wrong token, throttled.
+AUTHED_STATUSES = (*CLIENT_STATUSES, 401, 429)
 
 
 def require_control(service: ServiceDep, client: AuthedDep) -> str:
@@ -140,3 +144,5 @@ def require_control(service: ServiceDep, client: AuthedDep) -> str:
 
 
 ControlDep = Annotated[str, Depends(require_control)]
+#: What a route with :data:`ControlDep` may answer for it: the token's, and no lease.
+CONTROL_STATUSES = (*AUTHED_STATUSES, 403)

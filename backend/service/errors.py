@@ -1,4 +1,5 @@
-"""Turn the loop's domain exceptions into HTTP errors with a clear reason.
+"""Turn the loop's domain exceptions into HTTP errors with a clear reason, and document every
+error status a route can answer (:func:`documented`, for ``responses=``).
 
 Only the loop's :class:`~backend.loop.contract.OperatorError`s, :class:`ActionRejected` and a
 runner that does not answer are mapped; any other exception is a programming error and reaches
@@ -9,11 +10,46 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 from fastapi import HTTPException
 
 from backend.loop.contract import OperatorError, SelectionError, UnknownObstacle
 from backend.loop.status import ActionRejected
+from backend.service.responses import ErrorBody, ValidationErrorBody
+
+#: What a runner action (:func:`http_errors`) may answer besides success.
+ACTION_STATUSES = (409, 422, 503)
+#: What every request may answer: the Host guard (``backend/service/limits.py``).
+GUARD_STATUSES = (400,)
+#: What a request with a body may answer besides its own statuses.
+BODY_STATUSES = (413, 422)
+#: What a state-changing request may answer: the cross-site guard, or the lease.
+WRITE_STATUSES = (403,)
+
+STATUS_DOCS: dict[int, str] = {
+    400: "The Host header names no host this server serves (PARKOUR_ALLOWED_HOSTS).",
+    401: "No or wrong bearer token (control needs one when a token is configured).",
+    403: "Another client holds the control lease, none is held, or a cross-site request.",
+    404: "No such run, obstacle, video segment, frame archive or frame.",
+    409: "Conflicts with the runner's state (E-stop latched, a run active or not, shutdown).",
+    413: "The request body is larger than PARKOUR_MAX_REQUEST_BYTES.",
+    422: "Invalid input: malformed, out of range, unknown fields, or not applicable now.",
+    429: "Too many wrong tokens from this address: retry after Retry-After [s].",
+    503: "The runner did not answer in time.",
+}
+
+
+def documented(*statuses: int) -> dict[int | str, dict[str, Any]]:
+    """``responses=`` for these error statuses: a description and the error body of each
+    (always ``{"detail": …}``; a 422 may list pydantic's issues)."""
+    return {
+        status: {
+            "model": ValidationErrorBody if status == 422 else ErrorBody,
+            "description": STATUS_DOCS[status],
+        }
+        for status in sorted(set(statuses))
+    }
 
 
 @contextmanager

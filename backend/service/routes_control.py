@@ -12,10 +12,37 @@ from backend.loop.contract import InvalidEdit
 from backend.loop.status import Point
 from backend.messages import Event, EventKind, Severity
 from backend.service.core import Service
-from backend.service.deps import AuthedDep, ClientDep, ControlDep, ServiceDep
-from backend.service.errors import http_errors
+from backend.service.deps import (
+    AUTHED_STATUSES,
+    CLIENT_STATUSES,
+    CONTROL_STATUSES,
+    AuthedDep,
+    ClientDep,
+    ControlDep,
+    ServiceDep,
+)
+from backend.service.errors import (
+    ACTION_STATUSES,
+    BODY_STATUSES,
+    GUARD_STATUSES,
+    WRITE_STATUSES,
+    documented,
+    http_errors,
+)
 from backend.service.lease import LeaseHeld
 from backend.service.protocol import protocol_schema
+from backend.service.responses import (
+    EstopOut,
+    InflationOut,
+    LeaseHolder,
+    LeaseOut,
+    ParamsOut,
+    ProtocolSchema,
+    RobotOut,
+    StateOut,
+    TargetsOut,
+    WaypointsOut,
+)
 from backend.service.schemas import (
     InflationIn,
     LeaseIn,
@@ -29,7 +56,9 @@ from backend.service.schemas import (
 )
 
 log = logging.getLogger(__name__)
-router = APIRouter(prefix="/api", tags=["control"])
+router = APIRouter(prefix="/api", tags=["control"], responses=documented(*GUARD_STATUSES))
+#: A runner action that changes something: its body, the token and lease, and the loop's answer.
+EDIT = documented(*BODY_STATUSES, *CONTROL_STATUSES, *ACTION_STATUSES)
 
 
 def check_in_frame(service: Service, x: float, y: float) -> None:
@@ -39,24 +68,27 @@ def check_in_frame(service: Service, x: float, y: float) -> None:
 
 
 @router.get("/protocol.schema.json")
-def ws_protocol_schema() -> dict[str, Any]:
+def ws_protocol_schema() -> ProtocolSchema:
     """The JSON Schema of every message the server sends on ``/ws`` (docs/protocol.md)."""
-    return protocol_schema()
+    return ProtocolSchema.model_validate(protocol_schema())
 
 
-@router.get("/state")
-def get_state(service: ServiceDep, client: ClientDep) -> dict[str, Any]:
+@router.get("/state", responses=documented(*CLIENT_STATUSES))
+def get_state(service: ServiceDep, client: ClientDep) -> StateOut:
+    """The runner's status, the lease, who you are, the rig and its scale [µm/px]."""
     lease = service.lease.state
-    return {
-        **service.runner.status.to_dict(),
-        "lease": {"holder": lease.holder, "since": lease.since},
-        "you": client,
-        "rig": service.rig.info,
-        "um_per_px": service.rig.um_per_px,
-    }
+    return StateOut.model_validate(
+        {
+            **service.runner.status.to_dict(),
+            "lease": LeaseHolder(holder=lease.holder, since=lease.since),
+            "you": client,
+            "rig": service.rig.info,
+            "um_per_px": service.rig.um_per_px,
+        }
+    )
 
 
-@router.get("/events")
+@router.get("/events", responses=documented(422))
 def recent_events(
     service: ServiceDep,
     limit: Annotated[int, Query(ge=1, le=10_000)] = 200,
@@ -67,19 +99,19 @@ def recent_events(
 
 
 @router.get("/lease")
-def get_lease(service: ServiceDep) -> dict[str, Any]:
+def get_lease(service: ServiceDep) -> LeaseOut:
     """The holder, since when [epoch s], and how long a silent holder keeps it [s]."""
     lease = service.lease.state
-    return {
-        "holder": lease.holder,
-        "since": lease.since,
-        "ttl_s": service.lease.ttl_s,
-        "expires_in_s": service.lease.expires_in(),
-    }
+    return LeaseOut(
+        holder=lease.holder,
+        since=lease.since,
+        ttl_s=service.lease.ttl_s,
+        expires_in_s=service.lease.expires_in(),
+    )
 
 
-@router.post("/lease")
-def acquire_lease(body: LeaseIn, service: ServiceDep, client: AuthedDep) -> dict[str, Any]:
+@router.post("/lease", responses=documented(*BODY_STATUSES, *AUTHED_STATUSES, *WRITE_STATUSES, 409))
+def acquire_lease(body: LeaseIn, service: ServiceDep, client: AuthedDep) -> LeaseOut:
     """Take the lease, or renew it: the holder's heartbeat (every few seconds; a holder silent
     for ``ttl_s`` loses it, and a running run pauses with the coils at zero)."""
     if service.lease.touch(client) and not body.takeover:
@@ -95,37 +127,42 @@ def acquire_lease(body: LeaseIn, service: ServiceDep, client: AuthedDep) -> dict
     return get_lease(service)
 
 
-@router.delete("/lease")
-def release_lease(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+@router.delete("/lease", responses=documented(*CONTROL_STATUSES))
+def release_lease(service: ServiceDep, client: ControlDep) -> LeaseOut:
     service.lease.release(client)
     service.log_control(client, "lease_release")
     return get_lease(service)
 
 
-@router.post("/robot")
-async def select_robot(body: PointIn, service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+@router.post("/robot", responses=EDIT)
+async def select_robot(body: PointIn, service: ServiceDep, client: ControlDep) -> RobotOut:
+    """Select the robot nearest the click [px]; its centre as the tracker found it."""
     check_in_frame(service, body.x, body.y)
     service.log_control(client, "select_robot", x=body.x, y=body.y)
     with http_errors():
         robot = await service.wait(service.runner.select_robot(body.x, body.y))
-    return {"robot": list(robot)}
+    return RobotOut(robot=robot)
 
 
-def _point_routes(name: str) -> None:
+PointsOut = TargetsOut | WaypointsOut
+
+
+def _point_routes(name: str, model: type[TargetsOut] | type[WaypointsOut]) -> None:
     """add / remove / clear / reorder / replace for ``targets`` and ``waypoints``."""
+    answer: dict[str, Any] = {"response_model": model, "responses": EDIT}
 
-    async def edit(service: Service, client: str, action: str, fn: Any, **log: Any) -> Any:
+    async def edit(service: Service, client: str, action: str, fn: Any, **log: Any) -> PointsOut:
         service.log_control(client, f"{name}_{action}", **log)
         with http_errors():
             points = await service.wait(service.runner.edit_points(name, fn))
-        return {name: [list(p) for p in points]}
+        return model.model_validate({name: points})
 
-    @router.get(f"/{name}", name=f"list_{name}")
-    def list_points(service: ServiceDep) -> dict[str, Any]:
-        return {name: [list(p) for p in getattr(service.runner.status, name)]}
+    @router.get(f"/{name}", name=f"list_{name}", response_model=model)
+    def list_points(service: ServiceDep) -> PointsOut:
+        return model.model_validate({name: getattr(service.runner.status, name)})
 
-    @router.post(f"/{name}", name=f"add_{name}")
-    async def add(body: PointAdd, service: ServiceDep, client: ControlDep) -> Any:
+    @router.post(f"/{name}", name=f"add_{name}", **answer)
+    async def add(body: PointAdd, service: ServiceDep, client: ControlDep) -> PointsOut:
         check_in_frame(service, body.x, body.y)
 
         def fn(pts: list[Point]) -> list[Point]:
@@ -134,16 +171,16 @@ def _point_routes(name: str) -> None:
 
         return await edit(service, client, "add", fn, x=body.x, y=body.y, index=body.index)
 
-    @router.put(f"/{name}", name=f"replace_{name}")
-    async def put(body: PointsIn, service: ServiceDep, client: ControlDep) -> Any:
+    @router.put(f"/{name}", name=f"replace_{name}", **answer)
+    async def put(body: PointsIn, service: ServiceDep, client: ControlDep) -> PointsOut:
         for x, y in body.points:
             check_in_frame(service, x, y)
         return await edit(
             service, client, "replace", lambda _: list(body.points), n=len(body.points)
         )
 
-    @router.delete(f"/{name}/{{index}}", name=f"remove_{name}")
-    async def remove(index: PathId, service: ServiceDep, client: ControlDep) -> Any:
+    @router.delete(f"/{name}/{{index}}", name=f"remove_{name}", **answer)
+    async def remove(index: PathId, service: ServiceDep, client: ControlDep) -> PointsOut:
         def fn(pts: list[Point]) -> list[Point]:
             if not 0 <= index < len(pts):
                 raise InvalidEdit(f"no {name[:-1]} {index}: there are {len(pts)}")
@@ -152,12 +189,12 @@ def _point_routes(name: str) -> None:
 
         return await edit(service, client, "remove", fn, index=index)
 
-    @router.delete(f"/{name}", name=f"clear_{name}")
-    async def clear(service: ServiceDep, client: ControlDep) -> Any:
+    @router.delete(f"/{name}", name=f"clear_{name}", **answer)
+    async def clear(service: ServiceDep, client: ControlDep) -> PointsOut:
         return await edit(service, client, "clear", lambda _: [])
 
-    @router.put(f"/{name}/order", name=f"reorder_{name}")
-    async def reorder(body: OrderIn, service: ServiceDep, client: ControlDep) -> Any:
+    @router.put(f"/{name}/order", name=f"reorder_{name}", **answer)
+    async def reorder(body: OrderIn, service: ServiceDep, client: ControlDep) -> PointsOut:
         def fn(pts: list[Point]) -> list[Point]:
             if sorted(body.order) != list(range(len(pts))):
                 raise InvalidEdit(f"order must be a permutation of 0..{len(pts) - 1}")
@@ -166,28 +203,29 @@ def _point_routes(name: str) -> None:
         return await edit(service, client, "reorder", fn, order=body.order)
 
 
-_point_routes("targets")
-_point_routes("waypoints")
+_point_routes("targets", TargetsOut)
+_point_routes("waypoints", WaypointsOut)
 
 
-@router.put("/obstacles/{obstacle_id}/inflation")
+@router.put("/obstacles/{obstacle_id}/inflation", responses={**EDIT, **documented(404)})
 async def set_inflation(
     obstacle_id: PathId, body: InflationIn, service: ServiceDep, client: ControlDep
-) -> dict[str, Any]:
+) -> InflationOut:
+    """Widen one obstacle's safety zone by δ [px] (404: no such obstacle in the last frame)."""
     service.log_control(client, "set_inflation", obstacle=obstacle_id, delta=body.delta)
     with http_errors():
         await service.wait(service.runner.set_inflation(obstacle_id, body.delta))
-    return {"obstacle": obstacle_id, "delta": body.delta}
+    return InflationOut(obstacle=obstacle_id, delta=body.delta)
 
 
 @router.get("/params")
-def get_params(service: ServiceDep) -> dict[str, Any]:
+def get_params(service: ServiceDep) -> ParamsOut:
     st = service.runner.status.to_dict()
-    return {**st["params"], "lost_robot_frames": st["lost_robot_frames"]}
+    return ParamsOut.model_validate({**st["params"], "lost_robot_frames": st["lost_robot_frames"]})
 
 
-@router.put("/params")
-async def put_params(body: ParamsIn, service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+@router.put("/params", responses=EDIT)
+async def put_params(body: ParamsIn, service: ServiceDep, client: ControlDep) -> ParamsOut:
     changes = body.model_dump(exclude_none=True)
     lost = changes.pop("lost_robot_frames", None)
     params = replace(service.runner.status.params, **changes)
@@ -197,8 +235,8 @@ async def put_params(body: ParamsIn, service: ServiceDep, client: ControlDep) ->
     return get_params(service)
 
 
-@router.post("/estop")
-def estop(service: ServiceDep, client: ClientDep) -> dict[str, Any]:
+@router.post("/estop", responses=documented(*CLIENT_STATUSES, *WRITE_STATUSES))
+def estop(service: ServiceDep, client: ClientDep) -> EstopOut:
     """E-stop: anyone who can see the rig may press it, with no token and no lease (clearing it
     needs control).  It latches and zeroes the coils first; the control event is logged after,
     and a failure to log never undoes the stop."""
@@ -207,11 +245,11 @@ def estop(service: ServiceDep, client: ClientDep) -> dict[str, Any]:
         service.log_control(client, "estop")
     except Exception as exc:
         log.error("E-stop by %s latched, but its control event was not stored: %s", client, exc)
-    return {"estop": True}
+    return EstopOut(estop=True)
 
 
-@router.post("/estop/clear")
-def clear_estop(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+@router.post("/estop/clear", responses=documented(*CONTROL_STATUSES))
+def clear_estop(service: ServiceDep, client: ControlDep) -> EstopOut:
     service.log_control(client, "estop_clear")
     service.runner.clear_estop(client)
-    return {"estop": False}
+    return EstopOut(estop=False)

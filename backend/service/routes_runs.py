@@ -14,13 +14,46 @@ from fastapi.responses import FileResponse, StreamingResponse
 from backend.messages import Event, EventKind, Severity
 from backend.recording.frame_archive import FrameArchiveReader, FrameNotFound
 from backend.service.core import Service
-from backend.service.deps import ControlDep, ServiceDep
-from backend.service.errors import http_errors
+from backend.service.deps import CONTROL_STATUSES, ControlDep, ServiceDep
+from backend.service.errors import (
+    ACTION_STATUSES,
+    BODY_STATUSES,
+    GUARD_STATUSES,
+    documented,
+    http_errors,
+)
+from backend.service.responses import (
+    EmptyFramesManifest,
+    FramesManifest,
+    RunDeleted,
+    RunOut,
+    RunPinned,
+    RunRecord,
+    RunStarted,
+    RunStateOut,
+    RunStopped,
+    UnfinishedSegment,
+    VideoManifest,
+    VideoSegment,
+)
 from backend.service.retention import RunActive, delete_run
 from backend.service.schemas import PathId, PinIn, QueryOffset, RunIn
 
-router = APIRouter(prefix="/api/runs", tags=["runs"])
+router = APIRouter(prefix="/api/runs", tags=["runs"], responses=documented(*GUARD_STATUSES))
 MEDIA = {".mp4": "video/mp4", ".webm": "video/webm"}
+#: A runner action on the current run: the token and lease, and the loop's answer.
+ACTION = documented(*CONTROL_STATUSES, *ACTION_STATUSES)
+#: A read of one run by id: no such run, or an id out of range.
+READ = documented(404, 422)
+
+
+def _file(description: str, *media_types: str) -> dict[int | str, dict[str, Any]]:
+    """``responses=`` for a file answer (no JSON body): its media types, and the read errors."""
+    binary = {"schema": {"type": "string", "format": "binary"}}
+    return {
+        200: {"description": description, "content": dict.fromkeys(media_types, binary)},
+        **READ,
+    }
 
 
 def _run_or_404(service: Service, run_id: int) -> dict[str, Any]:
@@ -30,57 +63,63 @@ def _run_or_404(service: Service, run_id: int) -> dict[str, Any]:
     return run
 
 
-@router.post("", status_code=201)
-async def start_run(body: RunIn, service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+@router.post("", status_code=201, responses={**ACTION, **documented(*BODY_STATUSES)})
+async def start_run(body: RunIn, service: ServiceDep, client: ControlDep) -> RunStarted:
+    """Start recording a run (409: E-stop latched, a run active, no robot or no target)."""
     service.log_control(client, "run_start", note=body.note)
     with http_errors():
         run_id = await service.wait(service.runner.start_run(client, body.note))
-    return {"run_id": run_id}
+    return RunStarted(run_id=run_id)
 
 
-@router.post("/current/stop")
-async def stop_run(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+@router.post("/current/stop", responses=ACTION)
+async def stop_run(service: ServiceDep, client: ControlDep) -> RunStopped:
     run_id = service.runner.status.run_id
     if run_id is None:
         raise HTTPException(409, "no run is active")
     service.log_control(client, "run_stop", run=run_id)
     with http_errors():
         await service.wait(service.runner.stop_run(f"operator stop by {client}"))
-    return {"run_id": run_id, "stopped": True}
+    return RunStopped(run_id=run_id, stopped=True)
 
 
-@router.post("/current/pause")
-async def pause_run(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+@router.post("/current/pause", responses=ACTION)
+async def pause_run(service: ServiceDep, client: ControlDep) -> RunStateOut:
     service.log_control(client, "run_pause")
     with http_errors():
         await service.wait(service.runner.pause())
-    return {"state": str(service.runner.status.state)}
+    return RunStateOut.model_validate({"state": str(service.runner.status.state)})
 
 
-@router.post("/current/resume")
-async def resume_run(service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+@router.post("/current/resume", responses=ACTION)
+async def resume_run(service: ServiceDep, client: ControlDep) -> RunStateOut:
     service.log_control(client, "run_resume")
     with http_errors():
         await service.wait(service.runner.resume())
-    return {"state": str(service.runner.status.state)}
+    return RunStateOut.model_validate({"state": str(service.runner.status.state)})
 
 
-@router.get("")
+@router.get("", responses=documented(422))
 def list_runs(
     service: ServiceDep,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: QueryOffset = 0,
-) -> list[dict[str, Any]]:
-    return service.store.list_runs(limit, offset)
+) -> list[RunRecord]:
+    """The runs, newest first."""
+    return [RunRecord.model_validate(run) for run in service.store.list_runs(limit, offset)]
 
 
-@router.get("/{run_id}")
-def get_run(run_id: PathId, service: ServiceDep) -> dict[str, Any]:
+@router.get("/{run_id}", responses=READ)
+def get_run(run_id: PathId, service: ServiceDep) -> RunOut:
     run = _run_or_404(service, run_id)
-    return {**run, "n_telemetry": service.store.count_telemetry(run_id)}
+    return RunOut.model_validate({**run, "n_telemetry": service.store.count_telemetry(run_id)})
 
 
-@router.get("/{run_id}/telemetry.csv", response_class=StreamingResponse)
+@router.get(
+    "/{run_id}/telemetry.csv",
+    response_class=StreamingResponse,
+    responses=_file("One row per frame; nested fields as dotted columns (robot.x).", "text/csv"),
+)
 def telemetry_csv(run_id: PathId, service: ServiceDep) -> StreamingResponse:
     """The run's telemetry, streamed in chunks by an export process over a read-only
     connection (:mod:`backend.recording.export`): memory stays bounded whatever the run's
@@ -91,7 +130,7 @@ def telemetry_csv(run_id: PathId, service: ServiceDep) -> StreamingResponse:
     return StreamingResponse(chunks, media_type="text/csv", headers=headers)
 
 
-@router.get("/{run_id}/events")
+@router.get("/{run_id}/events", responses=READ)
 def run_events(
     run_id: PathId, service: ServiceDep, limit: Annotated[int, Query(ge=1, le=100_000)] = 10_000
 ) -> list[Event]:
@@ -99,9 +138,10 @@ def run_events(
     return service.store.events(run_id, limit)
 
 
-@router.delete("/{run_id}")
-def remove_run(run_id: PathId, service: ServiceDep, client: ControlDep) -> dict[str, Any]:
-    """Delete a finished run: its record, events, telemetry, frame archive and videos."""
+@router.delete("/{run_id}", responses=documented(*CONTROL_STATUSES, 404, 409))
+def remove_run(run_id: PathId, service: ServiceDep, client: ControlDep) -> RunDeleted:
+    """Delete a finished run: its record, events, telemetry, frame archive and videos (409:
+    the run is active)."""
     _run_or_404(service, run_id)
     try:
         freed = delete_run(service.settings, service.store, run_id, service.runner.status.run_id)
@@ -109,44 +149,51 @@ def remove_run(run_id: PathId, service: ServiceDep, client: ControlDep) -> dict[
         raise HTTPException(409, str(exc)) from exc
     message = f"{client} deleted run {run_id} ({freed / 1e6:.1f} MB)"
     service.runner.event(EventKind.RUN_DELETED, Severity.WARNING, message, client, run=run_id)
-    return {"run_id": run_id, "deleted": True, "freed_bytes": freed}
+    return RunDeleted(run_id=run_id, deleted=True, freed_bytes=freed)
 
 
-@router.put("/{run_id}/pin")
-def pin_run(run_id: PathId, body: PinIn, service: ServiceDep, client: ControlDep) -> dict[str, Any]:
+@router.put("/{run_id}/pin", responses=documented(*BODY_STATUSES, *CONTROL_STATUSES, 404))
+def pin_run(run_id: PathId, body: PinIn, service: ServiceDep, client: ControlDep) -> RunPinned:
     """Pin a run (retention never deletes it) or unpin it."""
     _run_or_404(service, run_id)
     service.store.set_pinned(run_id, body.pinned)
     service.log_control(client, "pin_run", run=run_id, pinned=body.pinned)
-    return {"run_id": run_id, "pinned": body.pinned}
+    return RunPinned(run_id=run_id, pinned=body.pinned)
 
 
-@router.get("/{run_id}/video")
-def video_manifest(run_id: PathId, service: ServiceDep) -> dict[str, Any]:
+@router.get("/{run_id}/video", responses=READ)
+def video_manifest(run_id: PathId, service: ServiceDep) -> VideoManifest:
     """Finalised (playable) segments with their frame-sequence ranges, each file at ``url``;
     ``unfinished`` lists the segments still being written or left ``unreadable`` by a crash."""
     _run_or_404(service, run_id)
-    segments = service.store.video_segments(run_id)
-    return {
-        "run_id": run_id,
-        "segments": [
-            {**{k: v for k, v in s.items() if k != "path"}, "url": _segment_url(run_id, s)}
-            for s in segments
+    segments = [
+        (s, {k: v for k, v in s.items() if k != "path"})
+        for s in service.store.video_segments(run_id)
+    ]
+    return VideoManifest(
+        run_id=run_id,
+        segments=[
+            VideoSegment.model_validate({**shown, "url": _segment_url(run_id, s)})
+            for s, shown in segments
             if s["status"] == "finalised"
         ],
-        "unfinished": [
-            {k: v for k, v in s.items() if k != "path"}
-            for s in segments
+        unfinished=[
+            UnfinishedSegment.model_validate(shown)
+            for s, shown in segments
             if s["status"] != "finalised"
         ],
-    }
+    )
 
 
 def _segment_url(run_id: int, segment: dict[str, Any]) -> str:
     return f"/api/runs/{run_id}/video/{segment['idx']}{Path(segment['path']).suffix}"
 
 
-@router.get("/{run_id}/video/{name}")
+@router.get(
+    "/{run_id}/video/{name}",
+    response_class=FileResponse,
+    responses=_file("A finalised segment (``<idx>.<suffix>``).", *MEDIA.values()),
+)
 def video_segment(run_id: PathId, name: str, service: ServiceDep) -> FileResponse:
     stem, _, suffix = name.partition(".")
     if not stem.isdecimal():
@@ -186,14 +233,24 @@ def _archive(service: Service, run_id: int) -> FrameArchiveReader:
     return reader
 
 
-@router.get("/{run_id}/frames")
-def frames_manifest(run_id: PathId, service: ServiceDep) -> dict[str, Any]:
+@router.get("/{run_id}/frames", responses=READ)
+def frames_manifest(run_id: PathId, service: ServiceDep) -> FramesManifest | EmptyFramesManifest:
     """Archived stream frames: count, seq range, capture times [epoch s], fps, size [px]."""
     manifest = _archive(service, run_id).manifest()
-    return {"run_id": run_id, **manifest, "url": f"/api/runs/{run_id}/frames/{{seq}}.jpg"}
+    body = {"run_id": run_id, **manifest, "url": f"/api/runs/{run_id}/frames/{{seq}}.jpg"}
+    if manifest["count"] == 0:
+        return EmptyFramesManifest.model_validate(body)
+    return FramesManifest.model_validate(body)
 
 
-@router.get("/{run_id}/frames/{seq}.jpg", response_class=Response)
+@router.get(
+    "/{run_id}/frames/{seq}.jpg",
+    response_class=Response,
+    responses=_file(
+        "The JPEG; its own seq in X-Frame-Seq, its capture time [epoch s] in X-Frame-T-Capture.",
+        "image/jpeg",
+    ),
+)
 def frame_jpeg(run_id: PathId, seq: PathId, service: ServiceDep) -> Response:
     """The newest archived frame at or before ``seq`` (its own seq in ``X-Frame-Seq``)."""
     try:
