@@ -189,3 +189,26 @@ def test_rest_estop_latches_even_when_the_event_store_fails(tmp_path: Path) -> N
         assert service(c).runner.status.estop
         coils = service(c).rig.coils
         assert isinstance(coils, SimCoils) and coils.last_command.is_off
+
+
+def test_typed_answers_keep_the_fields_the_dashboard_reads(tmp_path: Path) -> None:
+    """The response models type the JSON; they rename, drop and coerce nothing (``pinned``
+    stays 0/1, points stay [x, y] lists)."""
+    with client_for(tmp_path) as c:
+        state = c.get("/api/state", headers=OP).json()
+        assert state["lease"] == {"holder": None, "since": None}
+        assert state["you"] == "op1@testclient" and state["rig"] == service(c).rig.info
+        assert {"state", "params", "frame_size", "um_per_px", "inflation"} <= set(state)
+        lease = c.post("/api/lease", json={}, headers=OP).json()
+        assert set(lease) == {"holder", "since", "ttl_s", "expires_in_s"}
+        assert set(c.get("/api/params").json()) == {*state["params"], "lost_robot_frames"}
+        arm(c)
+        r = c.put("/api/waypoints", json={"points": [[100, 50]]}, headers=OP)
+        assert r.json() == {"waypoints": [[100.0, 50.0]]}
+        run_id = c.post("/api/runs", json={}, headers=OP).json()["run_id"]
+        run = c.get(f"/api/runs/{run_id}").json()
+        assert run["pinned"] == 0 and run["pinned"] is not False and run["status"] == "running"
+        assert run["waypoints"] == [[100.0, 50.0]] and "n_telemetry" in run
+        assert c.get("/api/runs").json()[0]["id"] == run_id
+        stopped = c.post("/api/runs/current/stop", headers=OP).json()
+        assert stopped == {"run_id": run_id, "stopped": True}
