@@ -12,11 +12,10 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
-from backend.messages import ExitStatus
+from backend.messages import ExitStatus, RunState
 from backend.service.protocol import Params
 
 Point = tuple[float, float]
-RunStateName = Literal["idle", "running", "paused", "stopping", "error"]
 
 
 class _Body(BaseModel):
@@ -91,7 +90,7 @@ class StateOut(_Body):
     """The runner's status (the ``op: state`` message of ``/ws`` without its envelope), the
     lease, the caller's identity, the rig's description and its scale [µm/px]."""
 
-    state: RunStateName
+    state: RunState
     run_id: int | None
     estop: bool = Field(description="the E-stop latch")
     robot: Point | None = Field(description="the selected robot's centre [px]")
@@ -165,7 +164,7 @@ class RunStopped(_Body):
 class RunStateOut(_Body):
     """The runner's state after a pause or resume."""
 
-    state: RunStateName
+    state: RunState
 
 
 class RunRecord(_Body):

@@ -88,7 +88,7 @@ async def pause_run(service: ServiceDep, client: ControlDep) -> RunStateOut:
     service.log_control(client, "run_pause")
     with http_errors():
         await service.wait(service.runner.pause())
-    return RunStateOut.model_validate({"state": str(service.runner.status.state)})
+    return RunStateOut(state=service.runner.status.state)
 
 
 @router.post("/current/resume", responses=ACTION)
@@ -96,7 +96,7 @@ async def resume_run(service: ServiceDep, client: ControlDep) -> RunStateOut:
     service.log_control(client, "run_resume")
     with http_errors():
         await service.wait(service.runner.resume())
-    return RunStateOut.model_validate({"state": str(service.runner.status.state)})
+    return RunStateOut(state=service.runner.status.state)
 
 
 @router.get("", responses=documented(422))

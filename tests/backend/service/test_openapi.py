@@ -5,6 +5,8 @@ listed wherever they apply."""
 
 from __future__ import annotations
 
+import importlib
+import pkgutil
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -15,7 +17,8 @@ from fastapi.routing import APIRoute
 from fastapi.testclient import TestClient
 from pydantic import BaseModel, TypeAdapter
 
-from backend.service import create_app, routes_control, routes_runs
+import backend.service as service_package
+from backend.service import create_app
 from backend.service.deps import client_identity, require_control, require_token
 from backend.service.protocol import State
 from backend.service.responses import StateOut
@@ -120,9 +123,16 @@ def expected_statuses(route: APIRoute, method: str) -> set[str]:
     return expected
 
 
+def rest_routes() -> Iterator[APIRoute]:
+    """The routes of every ``backend/service/routes_*.py`` router."""
+    for info in pkgutil.iter_modules(service_package.__path__):
+        if info.name.startswith("routes_"):
+            router = importlib.import_module(f"backend.service.{info.name}").router
+            yield from (r for r in router.routes if isinstance(r, APIRoute))
+
+
 def test_the_guards_statuses_are_documented_wherever_they_apply(spec: Spec) -> None:
-    every = [*routes_control.router.routes, *routes_runs.router.routes]
-    routes = [r for r in every if isinstance(r, APIRoute) and r.include_in_schema]
+    routes = [r for r in rest_routes() if r.include_in_schema]
     missing = {}
     for route in routes:
         (method,) = route.methods or {"?"}
