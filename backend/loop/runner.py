@@ -8,6 +8,11 @@ until cleared), any exception in the loop (then the runner recovers to idle), a 
 more than N frames, a camera timeout or fault, a serial fault and shutdown, and every one of
 these is an event (:mod:`backend.loop.safety`).
 
+A run is ``auto`` (the navigator drives) or ``manual``: then the pipeline still perceives and
+tracks (``active=False``) and each frame drives the operator's latest unexpired command
+(:meth:`Runner.manual_drive`) through the same coil path, E-stop latch and faults; the
+:class:`~backend.loop.safety.Deadman` zeroes the coils when the command is not refreshed.
+
 The state changes only through :meth:`Runner._set_state`, against the transition table and
 diagram of :class:`backend.loop.status.RunState`.  :meth:`Runner.step_once` runs one cycle on
 the caller's thread, so tests (and tools) can drive the runner without a live worker thread.
@@ -34,12 +39,14 @@ from pydantic import JsonValue
 
 from backend.loop.actions import ActionQueue
 from backend.loop.contract import FramePipeline, LoopParams, StepOutput
-from backend.loop.safety import Fault, SafetyPaths
+from backend.loop.safety import Deadman, Fault, SafetyPaths
 from backend.loop.status import (
     ACTIVE,
     ActionRejected,
+    ManualCommand,
     NullObserver,
     Point,
+    RunKind,
     RunnerConfig,
     RunnerObserver,
     RunnerStatus,
@@ -48,8 +55,8 @@ from backend.loop.status import (
 from backend.loop.telemetry_message import FpsMeter, params_dict, telemetry_message
 from backend.messages import Event, EventKind, ExitStatus, RunState, Severity
 from backend.recording.store import RunStart, Store
-from backend.telemetry import TelemetryMessage
-from hardware.protocols import Camera, CoilDriver, Frame
+from backend.telemetry import CoilTelemetry, TelemetryMessage
+from hardware.protocols import Camera, CoilDriver, FieldCommand, Frame
 
 log = logging.getLogger(__name__)
 __all__ = ["ActionRejected", "Runner", "RunnerConfig", "RunnerStatus", "RunState"]
@@ -80,6 +87,7 @@ class Runner:
         self._safety = SafetyPaths(
             camera, coils, lambda: self._status, self._update, self.event, self._end_run
         )
+        self._deadman = Deadman(self._safety.zero_now)
         self._fps = FpsMeter()
         self.cycle_ms: deque[float] = deque(maxlen=100_000)  # frame in → command out + publish
         self._thread = threading.Thread(target=self._main, name="runner", daemon=True)
@@ -97,6 +105,7 @@ class Runner:
             self._thread.join(timeout)
         elif not self._finished:  # never started (driven by step_once): finish here
             self._finish()
+        self._deadman.close()
         self._safety.zero()  # again, from this thread, in case the worker was stuck
 
     def step_once(self) -> None:
@@ -116,6 +125,18 @@ class Runner:
     @property
     def alive(self) -> bool:
         return self._thread.is_alive()
+
+    @property
+    def deadman(self) -> Deadman:
+        """The manual command and its watchdog (the manual run it drives, if any)."""
+        return self._deadman
+
+    @property
+    def run_kind(self) -> RunKind | None:
+        """The active run's kind, or None when no run is active."""
+        if self._status.run_id is None:
+            return None
+        return RunKind.MANUAL if self._deadman.run_id is not None else RunKind.AUTO
 
     # -- operator actions (any thread) ----------------------------------------------------
 
@@ -163,8 +184,26 @@ class Runner:
 
         return self.submit(act)
 
-    def start_run(self, operator: str | None = None, note: str | None = None) -> Future[int]:
-        return self.submit(lambda: self._begin_run(operator, note))
+    def start_run(
+        self, operator: str | None = None, note: str | None = None, kind: RunKind = RunKind.AUTO
+    ) -> Future[int]:
+        return self.submit(lambda: self._begin_run(operator, note, kind))
+
+    def manual_drive(
+        self, heading: float, speed: float, client: str | None = None
+    ) -> ManualCommand:
+        """Refresh the operator's command (any thread, at once): roll toward ``heading`` [rad]
+        at ``speed`` × f (0..1; 0 zeroes the coils now).  It drives the coils from the next
+        frame for ``Deadman.ttl_s``; refused (:class:`ActionRejected`) while the E-stop is
+        latched or no manual run is running."""
+        st = self._status
+        if st.estop:
+            raise ActionRejected("E-stop is latched: clear it first")
+        if self._deadman.run_id is None:
+            raise ActionRejected("no manual run is active: start one (kind manual)")
+        if speed > 0.0 and st.state != RunState.RUNNING:
+            raise ActionRejected(f"cannot drive while {st.state}")
+        return self._deadman.refresh(heading, speed, client)
 
     def stop_run(self, reason: str = "operator stop") -> Future[None]:
         with self._lock:
@@ -242,7 +281,9 @@ class Runner:
             self.pipeline.set_waypoints(pts)
         self._update(**{name: tuple(pts)})
 
-    def _begin_run(self, operator: str | None, note: str | None = None) -> int:
+    def _begin_run(
+        self, operator: str | None, note: str | None = None, kind: RunKind = RunKind.AUTO
+    ) -> int:
         st = self._status
         if st.estop:
             raise ActionRejected("E-stop is latched: clear it first")
@@ -250,7 +291,7 @@ class Runner:
             raise ActionRejected(f"run {st.run_id} is already active")
         if st.robot is None:
             raise ActionRejected("select the robot first")
-        if not st.targets:
+        if kind is RunKind.AUTO and not st.targets:
             raise ActionRejected("add at least one target first")
         refusal = self.store.refuse_recording()  # a cached check: no I/O here
         if refusal is not None:
@@ -265,12 +306,16 @@ class Runner:
                 waypoints=list(st.waypoints),
                 operator=operator,
                 note=note,
+                kind=str(kind),
             )
         )
         self._safety.reset_run()
+        if kind is RunKind.MANUAL:
+            self._deadman.engage(run_id)
         self._notify_run(run_id)
         self._set_state(RunState.RUNNING, run_id=run_id, last_error=None)
-        self.event(EventKind.RUN_STARTED, Severity.INFO, f"run {run_id} started", operator)
+        what = f"{'manual ' if kind is RunKind.MANUAL else ''}run {run_id} started"
+        self.event(EventKind.RUN_STARTED, Severity.INFO, what, operator, run_kind=str(kind))
         return run_id
 
     def _notify_run(self, run_id: int | None) -> None:
@@ -287,6 +332,7 @@ class Runner:
     ) -> None:
         """Zero the coils and close the active run (no-op when none is active).  The status
         leaves the run first, so nothing after this point is filed under it."""
+        self._deadman.disengage()
         self._safety.zero()
         run_id = self._status.run_id
         if run_id is None:
@@ -376,11 +422,14 @@ class Runner:
 
     def _step(self, frame: Frame) -> None:
         t0 = time.perf_counter()
-        state = self._status.state
+        state, manual = self._status.state, self._deadman.run_id is not None
         stale = self._age(frame) > self.config.stale_frame_s
-        out = self.pipeline.process(frame, active=state == RunState.RUNNING)
+        out = self.pipeline.process(frame, active=state == RunState.RUNNING and not manual)
         t1 = time.perf_counter()
-        if state == RunState.RUNNING:
+        if state == RunState.RUNNING and manual:
+            self._manual_command(out)
+            self._safety.drive(out, stale, self._deadman.live)
+        elif state == RunState.RUNNING:
             self._safety.drive(out, stale)
         t2 = time.perf_counter()
         message = self._telemetry(frame, out, stale, {"pipeline": t1 - t0, "coils": t2 - t1})
@@ -393,6 +442,18 @@ class Runner:
         if out.finished and self._status.state == RunState.RUNNING:
             self._end_run(ExitStatus.SUCCESS, "all targets reached", EventKind.RUN_COMPLETE)
         self.cycle_ms.append((time.perf_counter() - t0) * 1e3)
+
+    def _manual_command(self, out: StepOutput) -> None:
+        """The frame's command is the operator's latest unexpired one (off when none),
+        clamped to the rig's limits; the telemetry carries it."""
+        cmd = self._deadman.current()
+        command = FieldCommand.off() if cmd is None else cmd.field(self._status.params)
+        out.command = command
+        sent = "off" if command.is_off else CoilTelemetry(
+            alpha=round(command.alpha, 5), beta=round(command.beta, 5),
+            frequency=command.frequency, amplitude=command.amplitude,
+        )  # fmt: skip
+        out.telemetry = out.telemetry.model_copy(update={"command": sent})
 
     def _telemetry(
         self, frame: Frame, out: StepOutput, stale: bool, seconds: dict[str, float]

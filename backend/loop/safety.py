@@ -5,7 +5,12 @@ camera timeout or fault, a serial fault, any exception in the loop and shutdown.
 latch (``RunnerStatus.estop``) is checked under the coil lock before and after every command, so a
 latched E-stop wins over a command already in flight.  A failing zero is logged and flagged in the
 status, never raised: these are fault paths.  Everything here runs on the worker thread, except
-:meth:`SafetyPaths.zero`, which any thread may call.
+:meth:`SafetyPaths.zero` and :meth:`SafetyPaths.zero_now`, which any thread may call.
+
+The :class:`Deadman` holds the operator's manual command: it drives the coils for at most
+``MANUAL_TTL_S`` after its last refresh, checked under the coil lock before and after each
+command like the E-stop latch, and its own watchdog thread zeroes the coils through
+:meth:`SafetyPaths.zero_now` when it expires, whether camera frames arrive or not.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import contextlib
 import logging
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -21,7 +27,7 @@ from typing import Any, Protocol
 from pydantic import JsonValue
 
 from backend.loop.contract import StepOutput
-from backend.loop.status import RunnerStatus
+from backend.loop.status import ActionRejected, ManualCommand, RunnerStatus
 from backend.messages import Event, EventKind, ExitStatus, Severity
 from hardware.protocols import Camera, CameraTimeout, CoilDriver, DeviceFault, FieldCommand, Frame
 
@@ -33,6 +39,10 @@ MAX_BACKOFF_S = 1.0
 REPEAT_WINDOW_S = 30.0
 #: Longest the E-stop waits for a coil command in flight before leaving the zero to its sender [s].
 ESTOP_LOCK_WAIT_S = 0.05
+#: A manual command drives the coils for this long after its refresh [s] ...
+MANUAL_TTL_S = 0.10
+#: ... so that the watchdog has them at zero within this bound of the last refresh [s].
+DEADMAN_S = 0.15
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,8 +132,9 @@ class SafetyPaths:
 
     # -- coils -----------------------------------------------------------------------------
 
-    def drive(self, out: StepOutput, stale: bool) -> None:
-        """Apply the frame's command, unless stale or the robot is lost (then zero)."""
+    def drive(self, out: StepOutput, stale: bool, live: Callable[[], bool] | None = None) -> None:
+        """Apply the frame's command, unless stale or the robot is lost (then zero); ``live``
+        (a manual command's deadman) is checked under the coil lock like the E-stop."""
         if stale:
             self._stale_streak += 1
             if self._stale_streak == 1:
@@ -145,18 +156,25 @@ class SafetyPaths:
                 self._end_run(ExitStatus.FAIL, reason, EventKind.ROBOT_LOST, Severity.ERROR)
             return
         self.lost = 0
-        self._apply(out.command)
+        self._apply(out.command, live)
 
-    def _apply(self, command: FieldCommand) -> None:
-        """Send ``command`` unless the E-stop is latched; a serial fault fails the run."""
+    def _apply(self, command: FieldCommand, live: Callable[[], bool] | None = None) -> None:
+        """Send ``command`` unless the E-stop is latched (or ``live`` says the command expired:
+        then zero); a serial fault fails the run."""
         try:
             with self._coil_lock:
                 if self._status().estop:
                     return
-                self.coils.apply(command)
-                if self._status().estop:  # latched while this command was in flight
+                expired = live is not None and not live()
+                if not expired:
+                    self.coils.apply(command)
+                    if self._status().estop:  # latched while this command was in flight
+                        self.coils.zero()
+                        return
+                    expired = live is not None and not live()  # expired or stopped meanwhile
+                if expired:
+                    command = FieldCommand.off()
                     self.coils.zero()
-                    return
         except DeviceFault as exc:
             self._update(coils_ok=False, last_error=f"serial fault: {exc}")
             self._end_run(
@@ -180,21 +198,22 @@ class SafetyPaths:
         if self._status().coils_active:
             self._update(coils_active=False)
 
-    def zero_now(self) -> None:
-        """The E-stop's zero, from any thread, waiting at most ``ESTOP_LOCK_WAIT_S`` for a
-        command in flight.
+    def zero_now(self, why: str = "E-stop") -> None:
+        """The E-stop's (and the deadman's) zero, from any thread, waiting at most
+        ``ESTOP_LOCK_WAIT_S`` for a command in flight.
 
-        The E-stop is latched before this is called, so a thread that still holds the coil lock
-        after that wait is inside ``coils.apply``; it checks the latch when the command is out
-        and zeroes the coils itself (:meth:`_apply`).  Skipping the zero here then loses
-        nothing; otherwise the coils go to zero at once."""
+        The E-stop is latched (the manual command cleared) before this is called, so a thread
+        that still holds the coil lock after that wait is inside ``coils.apply``; it checks the
+        latch (the deadman) when the command is out and zeroes the coils itself
+        (:meth:`_apply`).  Skipping the zero here then loses nothing; otherwise the coils go to
+        zero at once."""
         if not self._coil_lock.acquire(timeout=ESTOP_LOCK_WAIT_S):
-            log.warning("E-stop: a coil command is in flight; its sender zeroes the coils")
+            log.warning("%s: a coil command is in flight; its sender zeroes the coils", why)
             return
         try:
             self.coils.zero()
         except Exception as exc:
-            log.error("coils.zero() failed on E-stop: %s", exc)
+            log.error("coils.zero() failed on %s: %s", why, exc)
             self._update(coils_ok=False, last_error=f"zero failed: {exc}")
             return
         finally:
@@ -243,3 +262,108 @@ class SafetyPaths:
             self._end_run(ExitStatus.ABORT, "shutdown", EventKind.RUN_STOPPED)
         with contextlib.suppress(Exception):
             self._event(EventKind.SHUTDOWN, Severity.WARNING, "runner shut down; coils at zero")
+
+
+class Deadman:
+    """The operator's latest manual command, valid for ``ttl_s`` after each refresh.
+
+    :meth:`refresh` stores a command (only while a manual run is engaged), :meth:`stop` clears
+    it and zeroes at once; :meth:`live` is what the coil path checks under its lock.  The
+    watchdog thread (started with the first command) sleeps until the current command's
+    expiry and then clears it and calls ``zero`` (:meth:`SafetyPaths.zero_now`) from its own
+    thread, so an expired command is zeroed within ``DEADMAN_S`` of its refresh whatever the
+    camera does.  ``zeroes`` records each watchdog zero as (refresh, zeroed) [monotonic s].
+    """
+
+    def __init__(
+        self,
+        zero: Callable[[str], None],
+        ttl_s: float = MANUAL_TTL_S,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self._zero, self.ttl_s, self._clock = zero, ttl_s, clock
+        self._cond = threading.Condition()
+        self._run_id: int | None = None
+        self._command: ManualCommand | None = None
+        self._closed = False
+        self._thread: threading.Thread | None = None
+        self.zeroes: deque[tuple[float, float]] = deque(maxlen=1000)
+        self.zeroed = threading.Event()  # set at each watchdog zero (tests wait on it)
+
+    @property
+    def run_id(self) -> int | None:
+        """The manual run being driven, or None (no manual run is active)."""
+        return self._run_id
+
+    def engage(self, run_id: int) -> None:
+        with self._cond:
+            self._run_id, self._command = run_id, None
+
+    def disengage(self) -> None:
+        with self._cond:
+            self._run_id, self._command = None, None
+            self._cond.notify_all()
+
+    def refresh(self, heading: float, speed: float, client: str | None) -> ManualCommand:
+        """Store the operator's command (valid for ``ttl_s``); a zero speed is :meth:`stop`."""
+        if speed <= 0.0:
+            self.stop()
+            now = self._clock()
+            return ManualCommand(heading, 0.0, client, now, now)
+        with self._cond:
+            if self._run_id is None:
+                raise ActionRejected("no manual run is active: start one (kind manual)")
+            now = self._clock()
+            cmd = ManualCommand(heading, speed, client, now, now + self.ttl_s)
+            self._command = cmd
+            self._ensure_watchdog()
+            self._cond.notify_all()
+        return cmd
+
+    def stop(self) -> None:
+        """The operator let go: clear the command and zero the coils now."""
+        with self._cond:
+            had = self._command is not None
+            self._command = None
+            self._cond.notify_all()
+        if had:
+            self._zero("manual stop")
+
+    def current(self) -> ManualCommand | None:
+        """The command that may drive the coils now (None: none, or it expired)."""
+        cmd = self._command
+        return cmd if cmd is not None and self._clock() < cmd.expires else None
+
+    def live(self) -> bool:
+        return self.current() is not None
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed, self._run_id, self._command = True, None, None
+            self._cond.notify_all()
+            thread = self._thread
+        if thread is not None:
+            thread.join(5.0)
+
+    def _ensure_watchdog(self) -> None:
+        if self._thread is None and not self._closed:
+            self._thread = threading.Thread(target=self._watch, name="deadman", daemon=True)
+            self._thread.start()
+
+    def _watch(self) -> None:
+        while True:
+            with self._cond:
+                while not self._closed and self._command is None:
+                    self._cond.wait()
+                if self._closed:
+                    return
+                cmd = self._command
+                assert cmd is not None
+                left = cmd.expires - self._clock()
+                if left > 0:
+                    self._cond.wait(left)
+                    continue  # refreshed, stopped or closed meanwhile: look again
+                self._command = None
+            self._zero("deadman")
+            self.zeroes.append((cmd.t, self._clock()))
+            self.zeroed.set()

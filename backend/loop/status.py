@@ -3,13 +3,15 @@ plus the small protocol through which the runner reports frames, events and stat
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
+from enum import StrEnum
 from typing import Any, Protocol
 
 from backend.loop.contract import AnnotatedImage, LoopParams
 from backend.messages import Event, RunState
 from backend.telemetry import TelemetryMessage
-from hardware.protocols import Frame
+from hardware.protocols import FieldCommand, Frame
 
 Point = tuple[float, float]
 
@@ -27,6 +29,46 @@ TRANSITIONS: dict[RunState, frozenset[RunState]] = {
     RunState.ERROR: frozenset({RunState.IDLE}),
 }
 ACTIVE = frozenset({RunState.RUNNING, RunState.PAUSED, RunState.STOPPING})
+
+
+class RunKind(StrEnum):
+    """Who drives the coils in a run: the navigator (``auto``) or the operator (``manual``:
+    the pipeline still perceives and tracks, the command is the operator's latest unexpired
+    one, :class:`backend.loop.safety.Deadman`)."""
+
+    AUTO = "auto"
+    MANUAL = "manual"
+
+
+#: The rig's limits on every command, auto or manual (the REST ``ParamsIn`` bounds).
+MAX_FREQUENCY_HZ = 100.0
+MAX_AMPLITUDE_MT = 20.0
+
+
+@dataclass(frozen=True, slots=True)
+class ManualCommand:
+    """The operator's manual command: heading θ [rad] (image plane, from +x toward +y),
+    ``speed`` the fraction 0..1 of the run's frequency f, who sent it, and when it was
+    refreshed and expires [monotonic s]."""
+
+    heading: float
+    speed: float
+    client: str | None
+    t: float
+    expires: float
+
+    def field(self, params: LoopParams) -> FieldCommand:
+        """The coil command, clamped to the rig's limits: f = speed·f (0 < f ≤
+        ``MAX_FREQUENCY_HZ``), B0 ≤ ``MAX_AMPLITUDE_MT``, θ wrapped to [−π, π]; a zero speed
+        (or a non-finite value) is off."""
+        speed = min(max(self.speed, 0.0), 1.0) if math.isfinite(self.speed) else 0.0
+        values = (self.heading, params.frequency, params.amplitude)
+        if speed == 0.0 or not all(math.isfinite(v) for v in values):
+            return FieldCommand.off()
+        frequency = min(max(speed * params.frequency, 0.0), MAX_FREQUENCY_HZ)
+        amplitude = min(max(params.amplitude, 0.0), MAX_AMPLITUDE_MT)
+        heading = math.remainder(self.heading, 2.0 * math.pi)
+        return FieldCommand.roll_toward(heading, frequency, amplitude)
 
 
 class IllegalTransition(RuntimeError):

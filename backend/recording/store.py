@@ -14,6 +14,10 @@ queued before them (read-your-writes), and never wait longer while writes are fa
 runs this store started overlay their in-memory end state, so a stopped run never reads as
 ``running`` because its end is still queued behind a locked database.
 
+A run's ``kind`` is ``auto`` (the navigator drove) or ``manual`` (the operator drove); runs
+recorded before the column existed read as ``auto``.  :meth:`Store.run_kind` reads it; the
+record dicts leave it out (:data:`UNSERVED`) until the REST ``RunRecord`` carries it.
+
 A run that a crash left ``running`` becomes ``fail: interrupted`` when the store opens, with
 ``ended_at`` its last telemetry time (its start when it has none), and keeps its data; video
 segments still open then are marked ``unreadable``.
@@ -73,9 +77,12 @@ MIGRATIONS = (
     ("runs", "recording", "TEXT NOT NULL DEFAULT 'ok'"),
     ("runs", "pinned", "INTEGER NOT NULL DEFAULT 0"),
     ("runs", "note", "TEXT"),
+    ("runs", "kind", "TEXT NOT NULL DEFAULT 'auto'"),
     ("video_segments", "status", "TEXT NOT NULL DEFAULT 'finalised'"),
 )
 EXIT_STATUSES = tuple(ExitStatus)
+#: Run columns the record dicts (:meth:`Store.get_run`, :meth:`Store.list_runs`) leave out.
+UNSERVED = ("kind",)
 #: What deleting a run removes, children first (table, column naming the run).
 DELETE_RUN = (
     ("telemetry", "run_id"),
@@ -104,6 +111,7 @@ class RunStart:
     waypoints: list[tuple[float, float]]
     operator: str | None = None
     note: str | None = None  # the operator's note at the start
+    kind: str = "auto"  # who drives: "auto" (the navigator) or "manual" (the operator)
 
 
 class Store:
@@ -191,13 +199,14 @@ class Store:
             "reason": None, "params": start.params, "rig": start.rig,
             "software_version": start.software_version, "targets": start.targets,
             "waypoints": start.waypoints, "operator": start.operator, "n_frames": 0,
-            "recording": "ok", "pinned": 0, "note": start.note,
+            "recording": "ok", "pinned": 0, "note": start.note, "kind": start.kind,
         }  # fmt: skip
         self._started[run_id] = row
         self._writer.put_record(
             Write(
                 "INSERT INTO runs (id, started_at, status, params, rig, software_version, "
-                "targets, waypoints, operator, note) VALUES (?, ?, 'running', ?, ?, ?, ?, ?, ?, ?)",
+                "targets, waypoints, operator, note, kind) "
+                "VALUES (?, ?, 'running', ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     run_id,
                     row["started_at"],
@@ -208,6 +217,7 @@ class Store:
                     json.dumps(start.waypoints),
                     start.operator,
                     start.note,
+                    start.kind,
                 ),  # fmt: skip
                 run_id,
             )
@@ -249,7 +259,15 @@ class Store:
             run["status"], run["reason"], run["ended_at"] = self._ended[run_id]
         if self.recording_degraded(run_id):
             run["recording"] = "degraded"
-        return run
+        return {k: v for k, v in run.items() if k not in UNSERVED}
+
+    def run_kind(self, run_id: int) -> str | None:
+        """Who drove the run, ``auto`` or ``manual`` (None: no such run)."""
+        if run_id in self._started:
+            return str(self._started[run_id]["kind"])
+        self._settle()
+        row = self._read().execute("SELECT kind FROM runs WHERE id=?", (run_id,)).fetchone()
+        return None if row is None else str(row[0])
 
     def set_pinned(self, run_id: int, pinned: bool) -> None:
         """Pin a run (retention never deletes a pinned run) or unpin it; returns at once."""

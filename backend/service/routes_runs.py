@@ -66,9 +66,9 @@ def _run_or_404(service: Service, run_id: int) -> dict[str, Any]:
 @router.post("", status_code=201, responses={**ACTION, **documented(*BODY_STATUSES)})
 async def start_run(body: RunIn, service: ServiceDep, client: ControlDep) -> RunStarted:
     """Start recording a run (409: E-stop latched, a run active, no robot or no target)."""
-    service.log_control(client, "run_start", note=body.note)
+    service.log_control(client, "run_start", note=body.note, run_kind=str(body.kind))
     with http_errors():
-        run_id = await service.wait(service.runner.start_run(client, body.note))
+        run_id = await service.wait(service.runner.start_run(client, body.note, body.kind))
     return RunStarted(run_id=run_id)
 
 

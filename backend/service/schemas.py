@@ -13,6 +13,7 @@ from fastapi import Path, Query
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 from backend.loop.contract import Controller
+from backend.loop.status import MAX_AMPLITUDE_MT, MAX_FREQUENCY_HZ, RunKind
 
 INT64_MAX = 2**63 - 1
 COORD = Field(ge=0.0, le=100_000.0, description="image coordinate [px]")
@@ -71,6 +72,17 @@ class PinIn(Strict):
 
 class RunIn(Strict):
     note: Text | None = Field(default=None, max_length=500)
+    kind: RunKind = Field(
+        default=RunKind.AUTO,
+        description="auto: the navigator drives; manual: the operator drives (POST /api/manual)",
+    )
+
+
+class ManualIn(Strict):
+    """One manual-drive command, valid for the deadman's TTL (refresh it while driving)."""
+
+    heading: float = Field(description="rolling direction θ [rad], from +x toward +y (image)")
+    speed: float = Field(ge=0.0, le=1.0, description="fraction of f (0: coils to zero now)")
 
 
 class ParamsIn(Strict):
@@ -79,8 +91,10 @@ class ParamsIn(Strict):
     alpha: float | None = Field(default=None, ge=1.0, le=50.0, description="AGP strip factor α")
     robot_radius: float | None = Field(default=None, gt=0.0, le=500.0, description="R [px]")
     arrival_radius: float | None = Field(default=None, gt=0.0, le=1000.0, description="γ [px]")
-    frequency: float | None = Field(default=None, gt=0.0, le=100.0, description="f [Hz]")
-    amplitude: float | None = Field(default=None, gt=0.0, le=20.0, description="B0 [mT]")
+    frequency: float | None = Field(default=None, gt=0.0, le=MAX_FREQUENCY_HZ, description="f [Hz]")
+    amplitude: float | None = Field(
+        default=None, gt=0.0, le=MAX_AMPLITUDE_MT, description="B0 [mT]"
+    )
     controller: Controller | None = None
     use_global: bool | None = None
     loop_targets: bool | None = None

@@ -1,0 +1,74 @@
+"""Manual drive (issue #17): the operator's heading and speed, through the same coil guard as
+the autonomous loop.
+
+``POST /api/manual`` refreshes the command of a manual run (``POST /api/runs`` with
+``{"kind": "manual"}``); each frame drives the latest unexpired one, clamped to the rig's
+limits, and the deadman zeroes the coils when it is not refreshed for ``ttl_s``
+(:class:`backend.loop.safety.Deadman`).  It needs the token and the control lease (which it
+renews), like every control route.  Refreshes come many times a second, so they are not
+control events; the run's telemetry files each frame's command.
+"""
+
+from __future__ import annotations
+
+import time
+
+from fastapi import APIRouter, HTTPException
+from pydantic import BaseModel, ConfigDict, Field
+
+from backend.loop.safety import DEADMAN_S
+from backend.loop.status import ActionRejected
+from backend.service.core import Service
+from backend.service.deps import CONTROL_STATUSES, ControlDep, ServiceDep
+from backend.service.errors import BODY_STATUSES, GUARD_STATUSES, documented
+from backend.service.schemas import ManualIn
+
+router = APIRouter(prefix="/api/manual", tags=["manual"], responses=documented(*GUARD_STATUSES))
+
+
+class ManualOut(BaseModel):
+    """The manual drive now: the manual run (None: none active), whether a command drives
+    the coils, its heading [rad] and speed fraction, how long it still does [s], and the
+    deadman's TTL and bound [s]."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    run_id: int | None
+    driving: bool = Field(description="an unexpired command drives the coils")
+    heading: float | None = Field(description="[rad]")
+    speed: float = Field(description="fraction of f, 0..1")
+    expires_in_s: float = Field(description="until the deadman zeroes the coils [s]")
+    ttl_s: float = Field(description="a refresh drives the coils for this long [s]")
+    deadman_s: float = Field(description="the coils are at zero within this of the last refresh")
+
+
+def manual_out(service: Service) -> ManualOut:
+    deadman = service.runner.deadman
+    cmd = deadman.current()
+    left = 0.0 if cmd is None else max(0.0, cmd.expires - time.monotonic())
+    return ManualOut(
+        run_id=deadman.run_id,
+        driving=cmd is not None,
+        heading=None if cmd is None else cmd.heading,
+        speed=0.0 if cmd is None else cmd.speed,
+        expires_in_s=round(left, 4),
+        ttl_s=deadman.ttl_s,
+        deadman_s=DEADMAN_S,
+    )
+
+
+@router.get("")
+def get_manual(service: ServiceDep) -> ManualOut:
+    return manual_out(service)
+
+
+@router.post("", responses=documented(*BODY_STATUSES, *CONTROL_STATUSES, 409))
+def drive(body: ManualIn, service: ServiceDep, client: ControlDep) -> ManualOut:
+    """Drive by hand: roll toward ``heading`` at ``speed`` × f for the next ``ttl_s`` (refresh
+    it faster than that while driving; ``speed`` 0 zeroes the coils at once).  409: no manual
+    run is running, or the E-stop is latched."""
+    try:
+        service.runner.manual_drive(body.heading, body.speed, client)
+    except ActionRejected as exc:
+        raise HTTPException(409, str(exc)) from exc
+    return manual_out(service)
