@@ -43,8 +43,9 @@ async def _reader(uri: str, seconds: float, seqs: list[int]) -> None:
                 seqs.append(FRAME_HEADER.unpack(msg[: FRAME_HEADER.size])[1])
 
 
-async def _staller(address: str, seconds: float) -> None:
-    """Connects with a tiny receive buffer, then never reads: the server's sends block."""
+async def _staller(address: str, done: asyncio.Event) -> None:
+    """Connects with a tiny receive buffer, then never reads until ``done``: the server's sends
+    block."""
     host, port = address.split(":")
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
@@ -53,7 +54,7 @@ async def _staller(address: str, seconds: float) -> None:
     async with websockets.connect(
         f"ws://{address}/ws", sock=sock, max_queue=1, max_size=2**24, close_timeout=0.2
     ):
-        await asyncio.sleep(seconds)
+        await done.wait()
 
 
 def test_stalled_client_does_not_starve_others(server: tuple[str, object]) -> None:
@@ -65,12 +66,17 @@ def test_stalled_client_does_not_starve_others(server: tuple[str, object]) -> No
     stalled: list[Any] = []
 
     async def scenario() -> int:
-        stall = asyncio.create_task(_staller(address, window + 0.5))
-        await asyncio.sleep(0.5)
+        done = asyncio.Event()
+        stall = asyncio.create_task(_staller(address, done))
+        deadline = time.monotonic() + 30  # a busy machine may take a while to connect
+        while not service.broadcaster.clients:  # until the staller is registered
+            assert time.monotonic() < deadline and not stall.done()
+            await asyncio.sleep(0.02)
         stalled.extend(service.broadcaster.clients)
         encoded0 = service.hub.encoder.encoded
         await asyncio.gather(*(_reader(uri, window, s) for s in seqs))
         produced: int = service.hub.encoder.encoded - encoded0
+        done.set()
         await stall
         return produced
 
