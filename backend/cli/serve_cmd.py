@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         port=settings.port,
         ws_max_size=settings.ws_max_message_bytes,
         ws_per_message_deflate=False,  # deflating JPEG frames per client costs ms, saves nothing
-        ws=AbortableWebSockets,  # a client that stops reading is reset, not left open
+        ws=AbortableWebSockets.for_settings(settings),  # stalled or flooding clients are reset
         timeout_graceful_shutdown=3,
         log_level="info",
     )

@@ -109,6 +109,33 @@ class FailureThrottle:
             return bucket.available() < 1.0
 
 
+class PenaltyBox:
+    """Addresses barred for a while (e.g. a ``/ws`` flooder's, so that reconnecting in a loop
+    costs the server nothing).  Thread-safe, bounded in size: the oldest bars go first."""
+
+    MAX_KEYS = 4096
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+        self.clock = clock
+        self._until: OrderedDict[str, float] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def bar(self, key: str, seconds: float) -> None:
+        with self._lock:
+            self._until.pop(key, None)
+            self._until[key] = self.clock() + seconds
+            while len(self._until) > self.MAX_KEYS:
+                self._until.popitem(last=False)
+
+    def barred(self, key: str) -> bool:
+        with self._lock:
+            until = self._until.get(key)
+            if until is not None and until <= self.clock():
+                del self._until[key]
+                until = None
+            return until is not None
+
+
 def host_name(host_header: str) -> str:
     """``Host`` header → lower-case name without port or brackets (``[::1]:80`` → ``::1``)."""
     host = host_header.strip().lower()

@@ -62,7 +62,8 @@ OPEN_STATES = {"01", "04", "05", "06", "08", "09", "0B"}  # /proc/net/tcp: not y
 # The ping flood and the CSV export, from a child process: "ready" once imported, starts on one
 # line of stdin, stops flooding on the next and prints its counts as one JSON line.  The
 # flooder is the cheapest client there is (a raw socket writing pre-masked ping frames, never
-# reading), so the server does all the work; closed, it reconnects at once.
+# reading), so the server does all the work; closed, it reconnects at once (and is refused:
+# its address is barred from /ws for a while).
 ATTACKER = r"""
 import asyncio, json, os, socket, sys, threading
 import httpx
@@ -74,16 +75,21 @@ HANDSHAKE = (f"GET /ws HTTP/1.1\r\nHost: {address}\r\nUpgrade: websocket\r\n"
              "Sec-WebSocket-Version: 13\r\n\r\n").encode()
 PING, MASK = b'{"op": "ping"}', os.urandom(4)
 FRAME = bytes([0x81, 0x80 | len(PING)]) + MASK + bytes(b ^ MASK[i % 4] for i, b in enumerate(PING))
-counts = {"sent": 0, "closed": 0, "lines": 0}
+counts = {"sent": 0, "closed": 0, "refused": 0, "lines": 0}
 stop = threading.Event()
 
 def flood():
     blob = FRAME * 1000
     while not stop.is_set():
-        with socket.create_connection((host, int(port)), timeout=30) as s:
+        try:
+            s = socket.create_connection((host, int(port)), timeout=30)
             s.sendall(HANDSHAKE)
             if s.recv(12) != b"HTTP/1.1 101":
-                continue
+                raise ConnectionRefusedError("no upgrade")
+        except OSError:  # barred: reset before its handshake was parsed
+            counts["refused"] += 1
+            continue
+        with s:
             s.settimeout(1.0)  # the server stopped reading: go again
             try:
                 while not stop.is_set():
@@ -133,7 +139,10 @@ def served(tmp: Path) -> Iterator[tuple[str, Service]]:
     world = small_world()
     world.robot.scale = dataclasses.replace(world.robot.scale, dt_s=1 / CAMERA_FPS)
     app = create_app(settings, make_rig(settings, world))
-    ws = {"ws": AbortableWebSockets, "ws_max_size": settings.ws_max_message_bytes}
+    ws = {
+        "ws": AbortableWebSockets.for_settings(settings),
+        "ws_max_size": settings.ws_max_message_bytes,
+    }
     with uvicorn_in_thread(app, **ws) as address:
         yield address, app.state.service
 
@@ -333,14 +342,16 @@ def test_every_blocker_at_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) 
         f"\nloop p99 over {FRAMES} cycles at {CAMERA_FPS:g} fps: {p99(quiet):.2f} ms quiet, "
         f"{p99(busy):.2f} ms with every blocker ({p99(busy) / p99(quiet):.2f}×); median "
         f"{statistics.median(quiet):.2f} → {statistics.median(busy):.2f} ms",
-        f"\nping flood {attack['sent']} frames over {attack['closed']} connections; export "
+        f"\nping flood {attack['sent']} frames, {attack['closed']} connection(s) cut, "
+        f"{attack['refused']} reconnections refused; export "
         f"{attack['lines'] - 1} rows; {svc.store.health.dropped} items dropped; "
         f"{len(before)} rows filed before the faults",
     )
     assert latch_ms <= ESTOP_BOUND_MS
     assert p99(busy) <= 2 * p99(quiet)
     assert at["gone"] - at["stalled"] < STALL_S + 10  # reset by the send timeout, not by the test
-    assert attack["closed"] >= 2 and attack["lines"] == EXPORT_ROWS + 1
+    assert attack["closed"] >= 1 and attack["refused"] >= 1
+    assert attack["lines"] == EXPORT_ROWS + 1
     # no run in a wrong state: the runner is idle and latched, and the rows say so too
     assert (status.state, status.run_id, status.estop) == ("idle", None, True)
     assert (run["status"], run["reason"], run["recording"]) == ("abort", "E-stop", "degraded")

@@ -33,7 +33,10 @@ def server(tmp_path: Path) -> Iterator[tuple[str, FastAPI]]:
     # a 2 s send timeout (the default is 5 s): the same mechanism, 3 s sooner
     settings = Settings(data_dir=tmp_path, frontend_dir=tmp_path / "none", ws_send_timeout_s=2.0)
     app = create_app(settings, make_rig(settings, small_world()))
-    ws = {"ws": AbortableWebSockets, "ws_max_size": settings.ws_max_message_bytes}
+    ws = {
+        "ws": AbortableWebSockets.for_settings(settings),
+        "ws_max_size": settings.ws_max_message_bytes,
+    }
     with uvicorn_in_thread(app, **ws) as address:
         yield address, app
 
@@ -88,30 +91,33 @@ def test_a_client_that_stops_reading_is_really_gone(server: tuple[str, FastAPI])
     assert r.status_code == 200
 
 
-def test_a_ping_flood_is_closed_and_the_estop_still_answers(
+def test_a_ping_flood_is_closed_its_address_barred_and_the_estop_still_answers(
     server: tuple[str, FastAPI],
 ) -> None:
     address, app = server
     stop = threading.Event()
     codes: list[int | None] = []
+    refused: list[str] = []
 
     async def flood() -> None:
         while not stop.is_set():
             uri = f"ws://{address}/ws"
-            async with websockets.connect(uri, max_size=2**24, max_queue=None) as ws:
-                with contextlib.suppress(websockets.ConnectionClosed):
-                    while True:
-                        await ws.send(json.dumps({"op": "ping"}))
-                        # yield to the event loop (no wait): the client reads the server's
-                        # close frame at once instead of writing into a closed stream until
-                        # the TCP close (~10 s a connection); the flood is no slower
-                        await asyncio.sleep(0)
-                await asyncio.wait_for(ws.wait_closed(), 30)
-                codes.append(ws.close_code)
+            try:
+                async with websockets.connect(uri, max_size=2**24, max_queue=None) as ws:
+                    with contextlib.suppress(websockets.ConnectionClosed):
+                        while True:
+                            await ws.send(json.dumps({"op": "ping"}))
+                            # yield to the event loop (no wait): the client reads the server's
+                            # close frame at once; the flood is no slower
+                            await asyncio.sleep(0)
+                    await asyncio.wait_for(ws.wait_closed(), 30)
+                    codes.append(ws.close_code)
+            except (OSError, EOFError, websockets.exceptions.WebSocketException) as exc:
+                refused.append(type(exc).__name__)  # barred: held unanswered, then reset
 
     flooder = threading.Thread(target=lambda: asyncio.run(flood()), daemon=True)
     flooder.start()
-    assert wait_for(lambda: len(codes) >= 2, 30)
+    assert wait_for(lambda: codes and refused, 30)
     t0 = time.monotonic()
     r = httpx.post(f"http://{address}/api/estop", timeout=30)
     answered = time.monotonic() - t0
@@ -119,8 +125,8 @@ def test_a_ping_flood_is_closed_and_the_estop_still_answers(
     flooder.join(30)
     assert r.status_code == 200 and r.json() == {"estop": True}
     assert answered < 10.0  # was 9-37 s under a flood; generous on a busy 2-core machine
-    # the server closed the flooder, again and again, with 1008 (a client busy writing may
-    # see the TCP close before it reads the close frame: 1006)
-    assert len(codes) >= 2 and 1008 in codes and set(codes) <= {1008, 1006}
+    # the server closed the flooder with 1008 (a client busy writing may see the TCP close
+    # before it reads the close frame: 1006); its reconnection got no answer, then a reset
+    assert codes[0] in (1008, 1006) and refused
     coils = app.state.service.rig.coils
     assert isinstance(coils, SimCoils) and coils.last_command.is_off
