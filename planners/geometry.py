@@ -1,9 +1,18 @@
 """Vectorised geometry shared by every planner: clearance, validity and resampling.
 
 All functions work in 2D and 3D on float64 arrays [px]; none divides by a slope.
+
+They work on one coordinate at a time: a broadcast whose innermost axis is the coordinate
+(length 2 or 3) runs numpy's inner loop on 2–3 elements per call, 10–30 times slower than on
+the (K, N) planes used here.  Sums of squares are formed in the order x, y(, z), as
+``linalg.norm`` forms them; the dot products of :func:`segment_distances` run per coordinate
+in 2D only (``einsum`` sums three terms in another order), so every result is the same to
+the last bit as the (K, N, dim) broadcast's.
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,7 +28,8 @@ def polyline_length(points: FloatArray) -> float:
     """Sum of segment lengths of a (J, dim) polyline [px]."""
     if len(points) < 2:
         return 0.0
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    steps = _sum_sq(points[1:, k] - points[:-1, k] for k in range(points.shape[1]))
+    return float(np.sqrt(steps, out=steps).sum())
 
 
 def point_clearance(points: FloatArray, centers: FloatArray, radii: FloatArray) -> FloatArray:
@@ -27,12 +37,39 @@ def point_clearance(points: FloatArray, centers: FloatArray, radii: FloatArray) 
     pts = np.atleast_2d(points)
     if len(centers) == 0:
         return np.full(len(pts), np.inf)
-    d = np.linalg.norm(pts[:, None, :] - centers[None, :, :], axis=2) - radii[None, :]
+    d = np.sqrt(_sum_sq(centers[None, :, k] - pts[:, k, None] for k in range(pts.shape[1])))
+    d -= radii[None, :]
     return d.min(axis=1)
+
+
+def _sum_sq(parts: Iterable[FloatArray]) -> FloatArray:
+    """x² + y² (+ z²) of coordinate arrays, summed in that order (a new array)."""
+    it = iter(parts)
+    first = next(it)
+    out = first * first
+    for part in it:
+        out += part * part
+    return out
 
 
 def segment_distances(a: FloatArray, b: FloatArray, centers: FloatArray) -> FloatArray:
     """Exact distance from every centre to every segment a_k→b_k, shape (K, N) [px]."""
+    if a.shape[1] != 2:
+        return _segment_distances_nd(a, b, centers)
+    abx, aby = (b[:, 0] - a[:, 0])[:, None], (b[:, 1] - a[:, 1])[:, None]  # (K, 1)
+    acx, acy = centers[None, :, 0] - a[:, 0, None], centers[None, :, 1] - a[:, 1, None]
+    denom = abx * abx + aby * aby
+    safe = np.where(denom > 0.0, denom, 1.0)
+    t = (acx * abx + acy * aby) / safe
+    t = np.clip(np.where(denom > 0.0, t, 0.0), 0.0, 1.0)
+    # c − foot = c − (a + t·ab), formed as the (K, N, dim) version forms it
+    fx = centers[None, :, 0] - (a[:, 0, None] + t * abx)
+    fy = centers[None, :, 1] - (a[:, 1, None] + t * aby)
+    return np.sqrt(_sum_sq((fx, fy)))
+
+
+def _segment_distances_nd(a: FloatArray, b: FloatArray, centers: FloatArray) -> FloatArray:
+    """:func:`segment_distances` as one (K, N, dim) broadcast (3D)."""
     ab = b - a  # (K, dim)
     ac = centers[None, :, :] - a[:, None, :]  # (K, N, dim)
     denom = np.einsum("kd,kd->k", ab, ab)
@@ -124,10 +161,13 @@ def insert_waypoints(nodes: FloatArray, spacing: float) -> FloatArray:
     if len(nodes) < 2:
         return nodes.copy()
     seg = np.diff(nodes, axis=0)
-    lengths = np.linalg.norm(seg, axis=1)
+    lengths = np.sqrt(_sum_sq(seg[:, k] for k in range(seg.shape[1])))
     pieces = np.maximum(np.ceil(lengths / spacing), 1).astype(np.int64)
     starts = np.repeat(np.arange(len(seg)), pieces)
     offsets = np.arange(pieces.sum()) - np.repeat(np.cumsum(pieces) - pieces, pieces)
     frac = offsets / np.repeat(pieces, pieces)
-    out = nodes[starts] + frac[:, None] * seg[starts]
-    return np.vstack([out, nodes[-1:]])
+    out = np.empty((len(frac) + 1, nodes.shape[1]))
+    for k in range(nodes.shape[1]):
+        out[:-1, k] = nodes[starts, k] + frac * seg[starts, k]
+    out[-1] = nodes[-1]
+    return out

@@ -52,3 +52,37 @@ def test_insert_waypoints_keeps_nodes_and_spacing(pts: list[tuple[float, float]]
     assert abs(polyline_length(w) - polyline_length(nodes)) <= 1e-6 * max(1, polyline_length(nodes))
     for n in nodes:
         assert np.min(np.linalg.norm(w - n, axis=1)) < 1e-9
+
+
+def _broadcast_distances(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The (K, N, dim) broadcast that segment_distances replaced, as a reference."""
+    ab = b - a
+    ac = c[None, :, :] - a[:, None, :]
+    denom = np.einsum("kd,kd->k", ab, ab)
+    t = np.einsum("knd,kd->kn", ac, ab) / np.where(denom > 0.0, denom, 1.0)[:, None]
+    t = np.clip(np.where(denom[:, None] > 0.0, t, 0.0), 0.0, 1.0)
+    return np.asarray(np.linalg.norm(c[None] - (a[:, None] + t[..., None] * ab[:, None]), axis=2))
+
+
+def test_per_coordinate_forms_equal_the_broadcast_ones_bit_for_bit() -> None:
+    # validity verdicts sit on CLEARANCE_TOL: the fast forms must not move them by one ulp
+    rng = np.random.default_rng(3)
+    for k in range(200):
+        dim = 2 if k % 4 else 3
+        a = rng.uniform(-10.0, 2000.0, (int(rng.integers(1, 20)), dim))
+        b = a + rng.normal(0.0, 300.0, a.shape) * (rng.random((len(a), 1)) > 0.2)  # some zero
+        c = rng.uniform(-10.0, 2000.0, (int(rng.integers(1, 60)), dim))
+        r = rng.uniform(1.0, 150.0, len(c))
+        np.testing.assert_array_equal(segment_distances(a, b, c), _broadcast_distances(a, b, c))
+        near = np.linalg.norm(a[:, None, :] - c[None, :, :], axis=2) - r[None, :]
+        np.testing.assert_array_equal(point_clearance(a, c, r), near.min(axis=1))
+        steps = np.linalg.norm(np.diff(a, axis=0), axis=1)
+        assert polyline_length(a) == float(steps.sum())
+        if len(a) > 1:
+            dense = insert_waypoints(a, 7.0)
+            pieces = np.maximum(np.ceil(steps / 7.0), 1).astype(np.int64)
+            seg = np.repeat(np.diff(a, axis=0), pieces, axis=0)
+            starts = np.repeat(a[:-1], pieces, axis=0)
+            frac = np.concatenate([np.arange(p) / p for p in pieces])
+            np.testing.assert_array_equal(dense[:-1], starts + frac[:, None] * seg)
+            np.testing.assert_array_equal(dense[-1], a[-1])
