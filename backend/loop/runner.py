@@ -190,12 +190,13 @@ class Runner:
         return self.submit(lambda: self._begin_run(operator, note, kind))
 
     def manual_drive(
-        self, heading: float, speed: float, client: str | None = None
-    ) -> ManualCommand:
+        self, heading: float, speed: float, client: str | None = None, seq: int | None = None
+    ) -> ManualCommand | None:
         """Refresh the operator's command (any thread, at once): roll toward ``heading`` [rad]
-        at ``speed`` × f (0..1; 0 zeroes the coils now).  It drives the coils from the next
-        frame for ``Deadman.ttl_s``; refused (:class:`ActionRejected`) while the E-stop is
-        latched or no manual run is running."""
+        at ``speed`` × f (0..1; 0 zeroes the coils now) for ``Deadman.ttl_s``, on every frame
+        and at once when the last frame was fresh and saw the robot
+        (:meth:`SafetyPaths.drive_now`).  Refused (:class:`ActionRejected`) while the E-stop
+        is latched or no manual run is running; a late ``seq`` is ignored (None)."""
         st = self._status
         if st.estop:
             raise ActionRejected("E-stop is latched: clear it first")
@@ -203,7 +204,17 @@ class Runner:
             raise ActionRejected("no manual run is active: start one (kind manual)")
         if speed > 0.0 and st.state != RunState.RUNNING:
             raise ActionRejected(f"cannot drive while {st.state}")
-        return self._deadman.refresh(heading, speed, client)
+        cmd = self._deadman.refresh(heading, speed, client, seq)
+        if (
+            cmd is not None and speed > 0.0
+        ):  # at once, not at the next frame (gated by the last frame's checks)
+            self._safety.drive_now(cmd.field(st.params), self._manual_live)
+        return cmd
+
+    def _manual_live(self) -> bool:
+        """A manual command may drive the coils: unexpired, and the run is running (checked
+        under the coil lock; pause and stop change the state before they zero)."""
+        return self._deadman.live() and self._status.state == RunState.RUNNING
 
     def stop_run(self, reason: str = "operator stop") -> Future[None]:
         with self._lock:
@@ -349,8 +360,8 @@ class Runner:
     def _pause(self, pause: bool) -> None:
         state = self._status.state
         if pause and state == RunState.RUNNING:
+            self._set_state(RunState.PAUSED)  # first: a manual command sees it under the lock
             self._safety.zero()
-            self._set_state(RunState.PAUSED)
             self.event(EventKind.RUN_PAUSED, Severity.INFO, "run paused; coils at zero")
         elif not pause and state == RunState.PAUSED:
             self._set_state(RunState.RUNNING)
@@ -428,7 +439,7 @@ class Runner:
         t1 = time.perf_counter()
         if state == RunState.RUNNING and manual:
             self._manual_command(out)
-            self._safety.drive(out, stale, self._deadman.live)
+            self._safety.drive(out, stale, self._manual_live)
         elif state == RunState.RUNNING:
             self._safety.drive(out, stale)
         t2 = time.perf_counter()

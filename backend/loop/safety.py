@@ -22,7 +22,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 from pydantic import JsonValue
 
@@ -99,10 +99,12 @@ class SafetyPaths:
         self.lost = 0  # consecutive frames of the active run without the robot
         self._stale_streak = 0
         self._last_fault: Fault | None = None
+        self._gate_open = False  # the last frame was fresh and saw the robot
 
     def reset_run(self) -> None:
-        """A new run starts with no lost frames."""
+        """A new run starts with no lost frames (and drives nothing before its first frame)."""
         self.lost = 0
+        self._gate_open = False
 
     # -- camera ----------------------------------------------------------------------------
 
@@ -135,6 +137,7 @@ class SafetyPaths:
     def drive(self, out: StepOutput, stale: bool, live: Callable[[], bool] | None = None) -> None:
         """Apply the frame's command, unless stale or the robot is lost (then zero); ``live``
         (a manual command's deadman) is checked under the coil lock like the E-stop."""
+        self._gate_open = False
         if stale:
             self._stale_streak += 1
             if self._stale_streak == 1:
@@ -156,7 +159,30 @@ class SafetyPaths:
                 self._end_run(ExitStatus.FAIL, reason, EventKind.ROBOT_LOST, Severity.ERROR)
             return
         self.lost = 0
+        self._gate_open = True
         self._apply(out.command, live)
+
+    def drive_now(self, command: FieldCommand, live: Callable[[], bool]) -> None:
+        """A fresh manual command, from any thread, without waiting for the next frame: sent
+        only while the last frame was fresh and saw the robot, under the coil lock with the
+        E-stop and deadman checks of :meth:`_apply`.  A serial fault here zeroes and is left
+        to the worker, whose next frame meets it and fails the run."""
+        if not self._gate_open:
+            return
+        try:
+            with self._coil_lock:
+                if self._status().estop or not live():
+                    return
+                self.coils.apply(command)
+                if self._status().estop or not live():
+                    self.coils.zero()
+                    return
+        except DeviceFault as exc:
+            log.error("manual command failed: %s", exc)
+            self.zero()
+            return
+        if not self._status().coils_active and not command.is_off:
+            self._update(coils_active=True)
 
     def _apply(self, command: FieldCommand, live: Callable[[], bool] | None = None) -> None:
         """Send ``command`` unless the E-stop is latched (or ``live`` says the command expired:
@@ -264,6 +290,19 @@ class SafetyPaths:
             self._event(EventKind.SHUTDOWN, Severity.WARNING, "runner shut down; coils at zero")
 
 
+ZeroReason = Literal["manual stop", "deadman"]
+
+
+@dataclass(frozen=True, slots=True)
+class ManualZero:
+    """The coils' last zero by the manual drive: why (``manual stop`` or ``deadman``), when
+    [epoch s], and how long after the last refresh the deadman saw [s]."""
+
+    reason: ZeroReason
+    t: float
+    after_refresh_s: float
+
+
 class Deadman:
     """The operator's latest manual command, valid for ``ttl_s`` after each refresh.
 
@@ -288,6 +327,9 @@ class Deadman:
         self._closed = False
         self._thread: threading.Thread | None = None
         self.zeroes: deque[tuple[float, float]] = deque(maxlen=1000)
+        self.last_zero: ManualZero | None = None
+        self._last_refresh: float | None = None  # [monotonic s]
+        self._seqs: dict[str | None, int] = {}  # the newest command seq per client
         self.zeroed = threading.Event()  # set at each watchdog zero (tests wait on it)
 
     @property
@@ -304,8 +346,14 @@ class Deadman:
             self._run_id, self._command = None, None
             self._cond.notify_all()
 
-    def refresh(self, heading: float, speed: float, client: str | None) -> ManualCommand:
-        """Store the operator's command (valid for ``ttl_s``); a zero speed is :meth:`stop`."""
+    def refresh(
+        self, heading: float, speed: float, client: str | None, seq: int | None = None
+    ) -> ManualCommand | None:
+        """Store the operator's command (valid for ``ttl_s``); a zero speed is :meth:`stop`.
+        A ``seq`` not above the client's newest is a late arrival (a refresh overtaken by the
+        stop sent after it): ignored, returns None."""
+        if not self._newest(client, seq):
+            return None
         if speed <= 0.0:
             self.stop()
             now = self._clock()
@@ -315,10 +363,21 @@ class Deadman:
                 raise ActionRejected("no manual run is active: start one (kind manual)")
             now = self._clock()
             cmd = ManualCommand(heading, speed, client, now, now + self.ttl_s)
-            self._command = cmd
+            self._command, self._last_refresh = cmd, now
             self._ensure_watchdog()
             self._cond.notify_all()
         return cmd
+
+    def _newest(self, client: str | None, seq: int | None) -> bool:
+        if seq is None:
+            return True
+        with self._cond:
+            if seq <= self._seqs.get(client, -1):
+                return False
+            if len(self._seqs) > 64:
+                self._seqs.clear()
+            self._seqs[client] = seq
+            return True
 
     def stop(self) -> None:
         """The operator let go: clear the command and zero the coils now."""
@@ -328,6 +387,7 @@ class Deadman:
             self._cond.notify_all()
         if had:
             self._zero("manual stop")
+            self._record("manual stop")
 
     def current(self) -> ManualCommand | None:
         """The command that may drive the coils now (None: none, or it expired)."""
@@ -366,4 +426,10 @@ class Deadman:
                 self._command = None
             self._zero("deadman")
             self.zeroes.append((cmd.t, self._clock()))
+            self._record("deadman")
             self.zeroed.set()
+
+    def _record(self, reason: ZeroReason) -> None:
+        last = self._last_refresh
+        after = 0.0 if last is None else self._clock() - last
+        self.last_zero = ManualZero(reason, time.time(), after)

@@ -12,6 +12,7 @@ control events; the run's telemetry files each frame's command.
 from __future__ import annotations
 
 import time
+from typing import Literal
 
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
@@ -40,11 +41,16 @@ class ManualOut(BaseModel):
     expires_in_s: float = Field(description="until the deadman zeroes the coils [s]")
     ttl_s: float = Field(description="a refresh drives the coils for this long [s]")
     deadman_s: float = Field(description="the coils are at zero within this of the last refresh")
+    zeroed_at: float | None = Field(description="the last manual zero (stop or deadman) [epoch s]")
+    zero_reason: Literal["manual stop", "deadman"] | None
+    zero_after_refresh_s: float | None = Field(
+        description="how long after the last refresh that zero came [s]"
+    )
 
 
 def manual_out(service: Service) -> ManualOut:
     deadman = service.runner.deadman
-    cmd = deadman.current()
+    cmd, zero = deadman.current(), deadman.last_zero
     left = 0.0 if cmd is None else max(0.0, cmd.expires - time.monotonic())
     return ManualOut(
         run_id=deadman.run_id,
@@ -54,6 +60,9 @@ def manual_out(service: Service) -> ManualOut:
         expires_in_s=round(left, 4),
         ttl_s=deadman.ttl_s,
         deadman_s=DEADMAN_S,
+        zeroed_at=None if zero is None else zero.t,
+        zero_reason=None if zero is None else zero.reason,
+        zero_after_refresh_s=None if zero is None else round(zero.after_refresh_s, 4),
     )
 
 
@@ -63,12 +72,14 @@ def get_manual(service: ServiceDep) -> ManualOut:
 
 
 @router.post("", responses=documented(*BODY_STATUSES, *CONTROL_STATUSES, 409))
-def drive(body: ManualIn, service: ServiceDep, client: ControlDep) -> ManualOut:
+async def drive(body: ManualIn, service: ServiceDep, client: ControlDep) -> ManualOut:
     """Drive by hand: roll toward ``heading`` at ``speed`` × f for the next ``ttl_s`` (refresh
-    it faster than that while driving; ``speed`` 0 zeroes the coils at once).  409: no manual
-    run is running, or the E-stop is latched."""
+    it faster than that while driving; ``speed`` 0 zeroes the coils at once; a ``seq`` below
+    the client's newest is a late arrival and is ignored).  409: no manual
+    run is running, or the E-stop is latched.  Answered on the event loop, not a worker
+    thread: it never blocks longer than a command in flight (at most ``ESTOP_LOCK_WAIT_S``)."""
     try:
-        service.runner.manual_drive(body.heading, body.speed, client)
+        service.runner.manual_drive(body.heading, body.speed, client, body.seq)
     except ActionRejected as exc:
         raise HTTPException(409, str(exc)) from exc
     return manual_out(service)

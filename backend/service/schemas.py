@@ -83,6 +83,12 @@ class ManualIn(Strict):
 
     heading: float = Field(description="rolling direction θ [rad], from +x toward +y (image)")
     speed: float = Field(ge=0.0, le=1.0, description="fraction of f (0: coils to zero now)")
+    seq: int | None = Field(
+        default=None,
+        ge=0,
+        le=INT64_MAX,
+        description="increasing per client: a command older than one already seen is ignored",
+    )
 
 
 class ParamsIn(Strict):

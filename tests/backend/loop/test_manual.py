@@ -39,7 +39,10 @@ def rig(tmp_path: Path) -> Iterator[Stepped]:
     s.close()
 
 
-def manual_run(s: Stepped) -> int:
+def manual_run(s: Stepped, ttl_s: float = 60.0) -> int:
+    """A manual run; its commands live ``ttl_s`` (long by default: tests that are not about
+    the deadman must not depend on how fast this machine steps)."""
+    s.runner.deadman.ttl_s = ttl_s
     s.act(s.runner.select_robot(*START))
     return s.act(s.runner.start_run("driver", kind=RunKind.MANUAL))
 
@@ -51,7 +54,7 @@ def driving(s: Stepped) -> bool:
 def test_the_deadman_zeroes_the_coils_within_its_bound_with_no_frame_arriving(
     rig: Stepped, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    manual_run(rig)
+    manual_run(rig, MANUAL_TTL_S)
     zeroed_at: list[float] = []
     real_zero = rig.coils.zero
 
@@ -61,10 +64,9 @@ def test_the_deadman_zeroes_the_coils_within_its_bound_with_no_frame_arriving(
 
     monkeypatch.setattr(rig.coils, "zero", zero)
     cmd = rig.runner.manual_drive(RIGHT, 1.0, "driver")
-    rig.steps(1)  # one frame drives the command ...
-    assert driving(rig) and rig.runner.status.coils_active
-    zeroed_at.clear()
-    # ... and then no frame arrives: only the watchdog can zero the coils
+    assert cmd is not None
+    assert driving(rig) and rig.runner.status.coils_active  # at once, the last frame was good
+    # and no frame arrives: only the watchdog can zero the coils
     assert rig.runner.deadman.zeroed.wait(5.0)
     refreshed, watchdog_zero = rig.runner.deadman.zeroes[-1]
     assert refreshed == cmd.t
@@ -75,7 +77,7 @@ def test_the_deadman_zeroes_the_coils_within_its_bound_with_no_frame_arriving(
 
 
 def test_an_expired_command_never_drives_a_later_frame(rig: Stepped) -> None:
-    run_id = manual_run(rig)
+    run_id = manual_run(rig, MANUAL_TTL_S)
     rig.runner.manual_drive(DOWN, 1.0)
     assert rig.runner.deadman.zeroed.wait(5.0)
     applied, zeroed = rig.coils.apply_count, rig.coils.zero_count
@@ -230,7 +232,7 @@ def test_the_deadman_on_a_fake_clock_expires_after_its_ttl() -> None:
             deadman.refresh(RIGHT, 1.0, None)
         deadman.engage(7)
         cmd = deadman.refresh(RIGHT, 1.0, "op")
-        assert cmd.expires == pytest.approx(100.1)
+        assert cmd is not None and cmd.expires == pytest.approx(100.1)
         now[0] = 100.099
         assert deadman.live() and deadman.current() is cmd
         now[0] = 100.1
@@ -266,3 +268,27 @@ def test_every_manual_command_is_clamped_to_the_rigs_limits(
     wrapped = math.remainder(heading, 2.0 * math.pi)
     assert -math.pi <= wrapped <= math.pi
     assert field.heading == pytest.approx(wrapped, abs=1e-9)  # the same direction, wrapped
+
+
+def test_a_refresh_drives_at_once_only_while_the_last_frame_saw_the_robot(rig: Stepped) -> None:
+    manual_run(rig)  # its first frame was fresh and saw the robot
+    rig.runner.manual_drive(RIGHT, 1.0)
+    assert driving(rig) and rig.runner.status.coils_active  # no frame needed
+    rig.runner.manual_drive(RIGHT, 0.0)
+    rig.pipeline.hide_robot = True
+    rig.steps(1)  # the robot is not found: the gate closes, the coils stay at zero
+    rig.runner.manual_drive(RIGHT, 1.0)
+    assert rig.coils.last_command.is_off and not rig.runner.status.coils_active
+    rig.pipeline.hide_robot = False
+    rig.steps(1)
+    assert driving(rig)  # seen again: the frame drives the live command
+
+
+def test_a_refresh_overtaken_by_the_stop_is_ignored(rig: Stepped) -> None:
+    manual_run(rig)
+    assert rig.runner.manual_drive(RIGHT, 1.0, "tab", seq=10) is not None
+    assert rig.runner.manual_drive(RIGHT, 0.0, "tab", seq=12) is not None  # the stop
+    assert rig.runner.manual_drive(RIGHT, 1.0, "tab", seq=11) is None  # sent before it
+    assert rig.coils.last_command.is_off and rig.runner.deadman.current() is None
+    assert rig.runner.manual_drive(RIGHT, 1.0, "other", seq=1) is not None  # per client
+    assert driving(rig)
