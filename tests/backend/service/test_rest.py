@@ -5,9 +5,12 @@ from __future__ import annotations
 import csv
 import io
 import sqlite3
+from collections.abc import Iterator
 from pathlib import Path
 from typing import NoReturn
 
+import pytest
+from fastapi.testclient import TestClient
 from pydantic import SecretStr
 
 from backend.settings import BindRefused, Settings, check_bind
@@ -40,37 +43,51 @@ def test_full_run_reaches_target_and_has_telemetry_csv(tmp_path: Path) -> None:
         assert state["state"] == "idle" and state["lease"]["holder"] == "op1@testclient"
 
 
-def test_bad_inputs_get_reasons_and_the_loop_keeps_running(tmp_path: Path) -> None:
-    with client_for(tmp_path) as c:
+BAD_INPUTS = [
+    ("put", "/api/params", {"alpha": 0.1}, 422, "greater than or equal to 1"),
+    ("put", "/api/params", {"frequency": 500}, 422, "less than or equal to 100"),
+    ("put", "/api/params", {"controller": "magic"}, 422, "'none', 'rule' or 'rl'"),
+    ("put", "/api/params", {"bogus": 1}, 422, "Extra inputs are not permitted"),
+    ("post", "/api/robot", {"x": 5000, "y": 10}, 422, "outside the 400×300 px frame"),
+    ("post", "/api/robot", {"x": 390, "y": 290}, 422, "no robot near"),
+    ("post", "/api/robot", {"x": "left"}, 422, "valid number"),
+    ("delete", "/api/targets/3", None, 422, "no target 3: there are 0"),
+    ("put", "/api/targets/order", {"order": [1]}, 422, "permutation"),
+    ("put", "/api/obstacles/99/inflation", {"delta": 5}, 404, "unknown obstacle id 99"),
+    ("put", "/api/obstacles/0/inflation", {"delta": -1}, 422, "greater than or equal"),
+    ("post", "/api/runs", {}, 409, "select the robot first"),
+    ("post", "/api/runs/current/stop", None, 409, "no run is active"),
+]
+
+
+@pytest.fixture(scope="module")
+def operator(tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
+    """One idle server for the bad-input cases, its lease held by ``op1``, no robot chosen."""
+    with client_for(tmp_path_factory.mktemp("bad")) as c:
         assert c.post("/api/lease", json={}, headers=OP).status_code == 200
-        seq0 = poll(lambda: c.get("/api/state").json()["seq"] > 0 and c.get("/api/state").json())
-        cases = [
-            ("put", "/api/params", {"alpha": 0.1}, 422, "greater than or equal to 1"),
-            ("put", "/api/params", {"frequency": 500}, 422, "less than or equal to 100"),
-            ("put", "/api/params", {"controller": "magic"}, 422, "'none', 'rule' or 'rl'"),
-            ("put", "/api/params", {"bogus": 1}, 422, "Extra inputs are not permitted"),
-            ("post", "/api/robot", {"x": 5000, "y": 10}, 422, "outside the 400×300 px frame"),
-            ("post", "/api/robot", {"x": 390, "y": 290}, 422, "no robot near"),
-            ("post", "/api/robot", {"x": "left"}, 422, "valid number"),
-            ("delete", "/api/targets/3", None, 422, "no target 3: there are 0"),
-            ("put", "/api/targets/order", {"order": [1]}, 422, "permutation"),
-            ("put", "/api/obstacles/99/inflation", {"delta": 5}, 404, "unknown obstacle id 99"),
-            ("put", "/api/obstacles/0/inflation", {"delta": -1}, 422, "greater than or equal"),
-            ("post", "/api/runs", {}, 409, "select the robot first"),
-            ("post", "/api/runs/current/stop", None, 409, "no run is active"),
-        ]
-        for method, url, body, code, reason in cases:
-            r = c.request(method, url, json=body, headers=OP)
-            assert r.status_code == code, (url, body, r.text)
-            assert reason in r.text, (url, r.text)
-        r = c.post("/api/robot", content=b"{not json", headers=OP | {"content-type": "json"})
-        assert r.status_code == 422
-        state = c.get("/api/state").json()
-        assert state["seq"] > seq0["seq"] and state["state"] == "idle"
-        r = c.put("/api/params", json={"alpha": 8, "controller": "none"}, headers=OP)
-        assert r.json()["alpha"] == 8 and r.json()["controller"] == "none"
-        assert c.put("/api/obstacles/1/inflation", json={"delta": 7.5}, headers=OP).is_success
-        assert c.get("/api/state").json()["inflation"] == {"1": 7.5}
+        poll(lambda: c.get("/api/state").json()["seq"] > 0)
+        yield c
+
+
+@pytest.mark.parametrize(("method", "url", "body", "code", "reason"), BAD_INPUTS)
+def test_a_bad_input_gets_its_status_and_a_plain_reason(
+    operator: TestClient, method: str, url: str, body: object, code: int, reason: str
+) -> None:
+    seq = operator.get("/api/state").json()["seq"]
+    r = operator.request(method, url, json=body, headers=OP)
+    assert r.status_code == code, r.text
+    assert reason in r.text
+    state = poll(lambda: (s := operator.get("/api/state").json())["seq"] > seq and s)
+    assert state["state"] == "idle"  # the loop kept running, nothing started
+
+
+def test_malformed_json_is_a_422_and_good_edits_still_apply(operator: TestClient) -> None:
+    r = operator.post("/api/robot", content=b"{not json", headers=OP | {"content-type": "json"})
+    assert r.status_code == 422
+    r = operator.put("/api/params", json={"alpha": 8, "controller": "none"}, headers=OP)
+    assert r.json()["alpha"] == 8 and r.json()["controller"] == "none"
+    assert operator.put("/api/obstacles/1/inflation", json={"delta": 7.5}, headers=OP).is_success
+    assert operator.get("/api/state").json()["inflation"] == {"1": 7.5}
 
 
 def test_target_and_waypoint_editing(tmp_path: Path) -> None:
