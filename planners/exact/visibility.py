@@ -106,9 +106,10 @@ def bitangents(
 def segments_free(a: FloatArray, b: FloatArray, c: FloatArray, r: FloatArray) -> NDArray[np.bool_]:
     """Boolean (K,) — does segment a_k→b_k clear every zone (same rule as segments_blocked)?
 
-    A (K, N) matrix product gives every centre's distance to each segment's supporting
-    line; only pairs closer than r + 1 px to that line get the exact segment distance.
-    Rows are processed in cache-sized chunks.
+    Two (K, N) matrix products give every centre's offset across and along each segment;
+    only pairs within r + 1 px of the segment's supporting line *and* of its extent along
+    it get the exact segment distance, the others are clear by more than 1 px.  Rows are
+    processed in cache-sized chunks.
     """
     free = _segments_free_until(a, b, c, r, None)
     assert free is not None
@@ -136,23 +137,35 @@ def _chunk_free(
 ) -> NDArray[np.bool_]:
     a0, c0 = a - origin, c - origin
     ab = b - a
+    length = np.sqrt(ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1])
+    reach = np.multiply.outer(length, r + 1.0)  # |ab|·(r + 1)
     normal = np.stack([-ab[:, 1], ab[:, 0]], axis=1)  # |normal| = |ab|
     line = normal @ c0.T
-    line -= np.einsum("kd,kd->k", normal, a0)[:, None]
+    line -= (normal[:, 0] * a0[:, 0] + normal[:, 1] * a0[:, 1])[:, None]
     np.abs(line, out=line)
-    near = line <= np.multiply.outer(np.linalg.norm(ab, axis=1), r + 1.0)  # ≤: zero-length too
+    near = line <= reach  # ≤: zero-length segments too
+    # and not beyond either end by more than r + 1: along = ab·(c − a) ∈ [−reach, |ab|² + reach]
+    along = ab @ c0.T
+    along -= (ab[:, 0] * a0[:, 0] + ab[:, 1] * a0[:, 1])[:, None]
+    near &= along >= -reach
+    reach += (length * length)[:, None]
+    near &= along <= reach
     ka, na = np.nonzero(near)
     hit = _pair_distances(a[ka], b[ka], c[na]) < r[na] - CLEARANCE_TOL
     return np.bincount(ka[hit], minlength=len(a)) == 0
 
 
 def _pair_distances(a: FloatArray, b: FloatArray, c: FloatArray) -> FloatArray:
-    """Exact distance from c_k to segment a_k→b_k, row-wise (K,) [px]."""
-    ab = b - a
-    den = np.einsum("kd,kd->k", ab, ab)
-    t = np.einsum("kd,kd->k", c - a, ab) / np.where(den > 0.0, den, 1.0)
+    """Exact distance from c_k to segment a_k→b_k, row-wise (K,) [px] (per coordinate, the
+    same to the last bit as the (K, 2) form with ``einsum`` and ``linalg.norm``)."""
+    abx, aby = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    acx, acy = c[:, 0] - a[:, 0], c[:, 1] - a[:, 1]
+    den = abx * abx + aby * aby
+    t = (acx * abx + acy * aby) / np.where(den > 0.0, den, 1.0)
     t = np.clip(t, 0.0, 1.0)
-    return np.linalg.norm(c - (a + t[:, None] * ab), axis=1)
+    fx = c[:, 0] - (a[:, 0] + t * abx)
+    fy = c[:, 1] - (a[:, 1] + t * aby)
+    return np.sqrt(fx * fx + fy * fy)
 
 
 def _endpoint_coords(
