@@ -9,8 +9,11 @@ included); operator waypoints run as sequential AGP legs (Supplementary Text,
 "Modification of the AGP solution path"); per-obstacle inflation δ(i) is already part of
 ``Problem.radii`` (r_i' = r_i + δ(i)).
 
-Statuses.  The construction can ``break`` early and can cut circles the strip pruned away,
-so every result is validated against *all* safety zones by exact segment–circle distance:
+Statuses.  The construction can ``break`` early, and pruning only selects the circles that
+drive it: every segment it accepts (and the last one, to E) passes the exact segment–circle
+test against *all* safety zones (:class:`planners.agp.scalar.Circles`, the predicate of
+:func:`planners.geometry.segments_blocked`), so a complete construction is valid as it stands
+and is not tested a second time (the stitched path of an exact-planner repair is):
 
 1. ``exact``: the construction with pruning is complete and valid as it stands;
 2. ``repaired``: a repair made it valid, tried in this order —
@@ -115,12 +118,10 @@ def solve_slice(
     No endpoint test (the caller decides it in 3D), no waypoint insertion, no Plan; the
     statuses and repairs are those of :func:`plan_agp`, except that the optimal-planner
     repairs run only with ``optimal_repair`` (else such a leg counts as failed).  ``path`` is
-    the polyline to validate and lift (the nodes, or the repaired arc-sampled path).  A
-    complete construction is accepted without the second, exact 2D check (each of its
-    segments already passed the loop's segment test against every circle): the caller must
-    validate ``path`` exactly, as AGP 3D does against every sphere.
+    the polyline to validate and lift (the nodes, or the repaired arc-sampled path); the
+    caller must validate it exactly in 3D, as AGP 3D does against every sphere.
     """
-    nodes, path, status, info = _solve(problem, alpha, np.inf, optimal_repair, lean=True)
+    nodes, path, status, info = _solve(problem, alpha, np.inf, optimal_repair)
     if nodes is None:
         return None
     return nodes, nodes if path is None else path, status, str(info.get("repair", "none"))
@@ -132,7 +133,6 @@ def _solve(
     spacing: float,
     optimal_repair: bool = True,
     *,
-    lean: bool = False,
     stop: TerminationCondition | None = None,
 ) -> Solution:
     s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
@@ -143,7 +143,7 @@ def _solve(
     first = construct(s, e, c[idx], r[idx], t, (c, r), problem.bounds, stop=stop)
     if first.stopped:
         return None, None, PlanStatus.TIMEOUT, info
-    if first.complete if lean else _valid(first, problem):
+    if first.complete:  # every segment passed the loop's exact test against every zone
         info["repair"] = "none"
         return first.nodes, None, PlanStatus.EXACT, info
     idx_all, t_all = order_all(s, e, c)
@@ -153,7 +153,7 @@ def _solve(
     )
     if restored.stopped:
         return None, None, PlanStatus.TIMEOUT, info
-    if restored.complete if lean else _valid(restored, problem):
+    if restored.complete:
         info["repair"] = "restore-pruned"
         return restored.nodes, None, PlanStatus.REPAIRED, info
     if not optimal_repair:
@@ -163,14 +163,6 @@ def _solve(
     if proves_infeasible(problem):  # the exact repairs below would search in vain
         return None, None, PlanStatus.INFEASIBLE, info
     return _repair_with_optimal(problem, first, spacing, info, stop)
-
-
-def _valid(result: Construction, problem: Problem) -> bool:
-    if not result.complete:
-        return False
-    return bool(
-        segment_clearances(result.nodes, problem.centers, problem.radii).min() >= -CLEARANCE_TOL
-    )
 
 
 def _repair_with_optimal(
