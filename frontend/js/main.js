@@ -8,6 +8,7 @@ import { parseCsv } from "./csv.js";
 import { ageText, clock, esc } from "./dom.js";
 import { EventLog } from "./eventlog.js";
 import { estopKey, isTextEntry } from "./keys.js";
+import { ManualDrive } from "./manual.js";
 import { MODES, Modes } from "./modes.js";
 import { drawOverlay, robotOf } from "./overlay.js";
 import { noteForEvent, noteForLinkLost, noteForRun, Notifier } from "./notify.js";
@@ -23,7 +24,7 @@ const $ = (id) => document.getElementById(id);
 const store = createStore({
   mode: "robot", pending: [], conn: "connecting", retryMs: 0, server: null, telemetry: null,
   info: null, lease: null, you: null, canControl: false, streamFps: NaN, latencyMs: NaN,
-  speedUm: NaN, robot: null, inflatePreview: null, progress: null,
+  speedUm: NaN, robot: null, inflatePreview: null, progress: null, manualRun: null,
   // liveness: when each kind of data last arrived [epoch ms], and when the link last opened
   seen: {}, openedAt: Infinity, linkUp: false, now: Date.now(), token: getToken(),
 });
@@ -45,6 +46,7 @@ const modes = new Modes(store, view);
 const log = new EventLog($("event-log"));
 const plots = new LivePlots($("live-plots"), $("plot-window"));
 const runs = new RunsPage(store);
+const manual = new ManualDrive(store);
 const notifier = new Notifier($("notify-toggle"));
 const tracker = new RunTracker(store, {
   onJoin: (runId, joined) => joined && backfillPlots(runId),
@@ -232,6 +234,7 @@ const LIVENESS = ["now", "conn", "retryMs", "openedAt", "linkUp"];
 store.subscribe(renderStatus, { name: "status", keys: [...LIVENESS, "server", "info", "lease", "you"] });
 store.subscribe(renderAccess, { name: "access", keys: ["linkUp", "canControl", "lease", "you", "info", "token"] });
 store.subscribe(renderRunPanel, { name: "runPanel", keys: ["server", "canControl"] });
+store.subscribe((s) => manual.render(s), { name: "manual", keys: ["server", "canControl", "manualRun"] });
 store.subscribe(renderNow, { name: "now", keys: ["now", "telemetry", "robot", "speedUm", "info", "umPerPx"] });
 store.subscribe(renderPoints, { name: "points", keys: ["server", "pending", "progress"] });
 store.subscribe(renderProgress, { name: "progress", keys: ["now", "server", "progress", "robot", "info"] });
@@ -278,6 +281,7 @@ document.addEventListener("keydown", (e) => {
 
 document.addEventListener("keydown", (e) => {
   if (isTextEntry(e.target) || e.target.closest?.("dialog") || e.ctrlKey || e.metaKey || e.altKey) return;
+  if (manual.handlesKey(e)) return; // WASD and the arrows drive during a manual run
   const key = e.key.toLowerCase();
   if (MODES[key] && !$("view-live").hidden) {
     modes.set(MODES[key]);
@@ -312,4 +316,4 @@ function route() {
 window.addEventListener("hashchange", route);
 route();
 
-window.parkour = { store, view, link, plots, tracker, notifier }; // for the console, debugging and the browser tests
+window.parkour = { store, view, link, plots, tracker, notifier, manual }; // for the console, debugging and the browser tests
