@@ -15,8 +15,7 @@ runs this store started overlay their in-memory end state, so a stopped run neve
 ``running`` because its end is still queued behind a locked database.
 
 A run's ``kind`` is ``auto`` (the navigator drove) or ``manual`` (the operator drove); runs
-recorded before the column existed read as ``auto``.  :meth:`Store.run_kind` reads it; the
-record dicts leave it out (:data:`UNSERVED`) until the REST ``RunRecord`` carries it.
+recorded before the column existed read as ``auto``.
 
 A run that a crash left ``running`` becomes ``fail: interrupted`` when the store opens, with
 ``ended_at`` its last telemetry time (its start when it has none), and keeps its data; video
@@ -82,7 +81,6 @@ MIGRATIONS = (
 )
 EXIT_STATUSES = tuple(ExitStatus)
 #: Run columns the record dicts (:meth:`Store.get_run`, :meth:`Store.list_runs`) leave out.
-UNSERVED = ("kind",)
 #: What deleting a run removes, children first (table, column naming the run).
 DELETE_RUN = (
     ("telemetry", "run_id"),
@@ -259,7 +257,7 @@ class Store:
             run["status"], run["reason"], run["ended_at"] = self._ended[run_id]
         if self.recording_degraded(run_id):
             run["recording"] = "degraded"
-        return {k: v for k, v in run.items() if k not in UNSERVED}
+        return run
 
     def run_kind(self, run_id: int) -> str | None:
         """Who drove the run, ``auto`` or ``manual`` (None: no such run)."""

@@ -12,6 +12,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
+from backend.loop.status import RunKind
 from backend.messages import ExitStatus, RunState
 from backend.service.protocol import Params
 
@@ -188,6 +189,7 @@ class RunRecord(_Body):
     recording: Literal["ok", "degraded"]
     pinned: Literal[0, 1] = Field(description="1: retention never deletes the run")
     note: str | None
+    kind: RunKind = Field(description="who drove: the navigator (auto) or the operator (manual)")
 
 
 class RunOut(RunRecord):

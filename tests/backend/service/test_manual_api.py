@@ -50,8 +50,9 @@ def test_a_manual_run_is_driven_by_hand_and_recorded(tmp_path: Path) -> None:
         assert not c.get("/api/state").json()["coils_active"]  # zero at once on letting go
         assert c.post("/api/runs/current/stop", headers=OP).is_success
         run = poll(lambda: (x := c.get(f"/api/runs/{run_id}").json())["status"] != "running" and x)
-        assert (run["status"], run["note"]) == ("abort", "by hand")
+        assert (run["status"], run["note"], run["kind"]) == ("abort", "by hand", "manual")
         assert service(c).store.run_kind(run_id) == "manual"
+        assert [r["kind"] for r in c.get("/api/runs").json()] == ["manual"]
         rows = list(csv.DictReader(io.StringIO(c.get(f"/api/runs/{run_id}/telemetry.csv").text)))
         driven = [row for row in rows if row.get("command.frequency")]
         assert len(driven) >= 10 and float(driven[0]["robot.x"]) < float(driven[-1]["robot.x"])
