@@ -22,7 +22,6 @@ import csv
 import io
 import json
 import os
-import re
 import sqlite3
 import subprocess
 import sys
@@ -33,10 +32,6 @@ from typing import Any, cast
 from pydantic import JsonValue
 
 CHUNK_ROWS = 2000
-#: A row's shape: its JSON with every number removed and every string (keys too) kept, so two
-#: rows of one shape have the same columns; the first pass parses one row per shape only.
-_SHAPE = re.compile(r'("(?:[^"\\]|\\.)*")|-?\d+(?:\.\d+)?(?:[eE][+-]?\d+)?')
-MAX_SHAPES = 10_000
 
 
 def open_read_only(path: Path) -> sqlite3.Connection:
@@ -106,15 +101,9 @@ def iter_telemetry_csv(path: Path, run_id: int, chunk_rows: int = CHUNK_ROWS) ->
         last = db.execute("SELECT MAX(rowid) FROM telemetry WHERE run_id=?", (run_id,))
         last_rowid = last.fetchone()[0] or 0
         columns: dict[str, None] = {"seq": None, "t_capture": None}
-        seen: set[str] = set()  # row shapes already parsed
         for rows in telemetry_chunks(db, run_id, last_rowid, chunk_rows):
             for _, seq, t, data in rows:
-                shape = _SHAPE.sub(r"\1", data)
-                if shape not in seen:
-                    columns.update(dict.fromkeys(_row(seq, t, data)))
-                    if len(seen) >= MAX_SHAPES:  # bounded memory, whatever the run
-                        seen.clear()
-                    seen.add(shape)
+                columns.update(dict.fromkeys(_row(seq, t, data)))
         out = io.StringIO()
         writer = csv.DictWriter(out, fieldnames=list(columns), extrasaction="ignore")
         writer.writeheader()
