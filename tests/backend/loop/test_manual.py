@@ -240,7 +240,10 @@ def test_the_deadman_on_a_fake_clock_expires_after_its_ttl() -> None:
         deadman.refresh(DOWN, 0.5, "op")  # a refresh revives it
         assert deadman.live()
         deadman.refresh(DOWN, 0.0, "op")  # speed 0 is a stop: cleared, zeroed now
-        assert not deadman.live() and zeroes == ["manual stop"]
+        # the watchdog waits in real time, so on a slow machine it may also have zeroed the
+        # command that had expired on the fake clock (at 100.1): that is its job
+        assert not deadman.live() and zeroes[-1] == "manual stop"
+        assert set(zeroes[:-1]) <= {"deadman"}
     finally:
         deadman.close()
 
