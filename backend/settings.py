@@ -18,8 +18,8 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 from backend.recording.retention import RetentionPolicy
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-#: Loopback names, plus Starlette's TestClient host (a dotless name no public DNS can rebind).
-LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "::1", "testserver")
+#: The host names served by default: loopback only.
+LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "::1")
 TOKEN_NAME = re.compile(r"^[A-Za-z0-9_.-]{1,32}$")
 
 

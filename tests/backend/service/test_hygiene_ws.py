@@ -107,3 +107,13 @@ def test_dns_rebinding_host_gets_neither_stream_nor_control(tmp_path: Path) -> N
     for host in ("localhost:8000", "127.0.0.1:8000", "[::1]:8000"):
         with TestClient(create_app(settings, make_rig(settings)), base_url=f"http://{host}") as c:
             assert c.post("/api/lease", json={}).status_code == 200, host
+
+
+def test_by_default_only_loopback_names_are_served(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.delenv("PARKOUR_ALLOWED_HOSTS")  # the suite serves TestClient's name too
+    settings = Settings(data_dir=tmp_path, frontend_dir=tmp_path / "none")
+    with TestClient(create_app(settings, make_rig(settings))) as c:  # Host: testserver
+        r = c.get("/api/state")
+        assert r.status_code == 400 and "testserver" in r.json()["detail"]
