@@ -108,6 +108,8 @@ def send(
         case.headers.pop("Authorization", None)  # a viewer's generated header stays out too
     kwargs = case.as_transport_kwargs(base_url="http://testserver")
     kwargs.pop("cookies", None)  # the API uses none
+    if isinstance(kwargs.get("data"), bytes | str):  # a raw body is httpx's ``content``
+        kwargs["content"] = kwargs.pop("data")
     return schemathesis.Response.from_any(client.request(**kwargs))
 
 
@@ -140,8 +142,11 @@ def ready(client: TestClient) -> None:
 
 def test_call_sequences_answer_as_documented(client: TestClient, schema: OpenApiSchema) -> None:
     # What a run has recorded so far (frames, video, CSV) depends on the loop's timing, and
-    # a sequence must replay alike: those reads are fuzzed above, not chained here.
-    workflow = schema.exclude(path_regex=r"/(frames|video|telemetry\.csv)").as_state_machine()
+    # a sequence must replay alike: those reads are fuzzed above, not chained here.  Nor is
+    # manual drive: its commands need a manual run, and they took the draws the sequences
+    # need to start an auto run (the stateless fuzz above covers them).
+    excluded = r"/(frames|video|telemetry\.csv)|^/api/manual"
+    workflow = schema.exclude(path_regex=excluded).as_state_machine()
     linked = [name for name in dir(workflow) if name.startswith("POST_api_runs___201_")]
     assert linked, "no link from a started run's id: the response models name no ids"
     answers: list[tuple[str, int]] = []
