@@ -16,9 +16,21 @@ from typing import Any
 
 import httpx
 import pytest
-from playwright.sync_api import Browser, ConsoleMessage, Page, Playwright, sync_playwright
+from playwright.sync_api import (
+    Browser,
+    ConsoleMessage,
+    Page,
+    Playwright,
+    expect,
+    sync_playwright,
+)
 
 from backend.settings import REPO_ROOT
+
+# Every `expect` waits on the page's own state, and returns as soon as it holds; on a CI
+# machine with CPU hogs the dashboard can take longer than Playwright's default 5 s to get
+# there, so the suite waits up to 15 s.
+expect.set_options(timeout=15_000)
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [

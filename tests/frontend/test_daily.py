@@ -192,8 +192,10 @@ def test_a_late_viewer_gets_backfilled_plots_and_opt_in_notifications_for_estop_
     try:
         late = late_ctx.new_page()
         Dash(late, server).open()
-        expect(late.locator("#pg-run")).to_have_text(f"Run {run_id}")
-        expect(late.locator("#pg-elapsed")).not_to_have_text("elapsed 0:00", timeout=5000)
+        # a page that opens on a busy machine takes a while to get its first state: wait for
+        # it (20 s) as long as the other waits here, not Playwright's default 5 s
+        expect(late.locator("#pg-run")).to_have_text(f"Run {run_id}", timeout=20_000)
+        expect(late.locator("#pg-elapsed")).not_to_have_text("elapsed 0:00", timeout=20_000)
         older = """() => parkour.plots.rows
           .filter((r) => !r.gap && r.t < parkour.plots.firstLive).length"""
         wait_for(
