@@ -70,8 +70,8 @@ def test_retention_deletes_the_oldest_unpinned_run_and_keeps_the_pinned(tmp_path
             pruner.prune()  # the pass after the run's end may still be running: run one more
             assert time.monotonic() < deadline, "retention never deleted the unpinned run"
         assert c.get(f"/api/runs/{first}").status_code == 200  # pinned: kept over the cap
-        kinds = [e.kind for e in service(c).store.events()]
-        assert "retention" in kinds
+        # the pass logs its event after its deletions: the 404 above can come first
+        poll(lambda: "retention" in [e.kind for e in service(c).store.events()], timeout=30)
 
 
 def test_a_bad_retention_setting_is_refused_with_its_keys(tmp_path: Path) -> None:
