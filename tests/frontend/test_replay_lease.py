@@ -85,9 +85,10 @@ def test_replay_plays_frames_in_sync_with_the_plots(
     assert seq_at_row - int(img.get_attribute("data-seq") or -1) < 10  # the nearest earlier one
 
     n = int(scrub.get_attribute("max") or 0)
-    scrub.fill(str(n // 2))  # scrub back to the middle: image, cursor and values follow
+    middle = n // 2 if n // 2 != row else n // 2 - 1  # a row other than the paused one
+    scrub.fill(str(middle))  # scrub to the middle: image, cursor and values follow
     mid_seq = int(pg.locator("#replay-now dd[data-key='Frame']").inner_text())
-    assert n // 2 < row or mid_seq != seq_at_row
+    assert mid_seq != seq_at_row
     wait_for(lambda: cursor.get_attribute("data-cursor-seq") == str(mid_seq), 5, "cursor", pg)
     wait_for(lambda: img.get_attribute("data-seq") not in (None, str(shown)), 5, "new image", pg)
     a = server.http.get(f"/api/runs/{run['id']}/frames/{first}.jpg").content
