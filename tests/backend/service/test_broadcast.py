@@ -19,6 +19,7 @@ from backend.service.broadcast import (
     downscale,
 )
 from backend.service.protocol import Pong
+from tests.backend.support import wait_until
 
 
 class Sink:
@@ -71,7 +72,7 @@ def test_encoder_encodes_once_and_latest_wins() -> None:
     assert decoded is not None and decoded.shape == (307, 1024, 3)
     for seq in range(2, 40):
         enc.submit(image, seq, 10.0)
-    time.sleep(0.3)
+    wait_until(lambda: got[-1].seq == 39, what="the latest frame encoded")
     enc.close()
     assert enc.encoded == len(got) and got[-1].seq == 39
     assert enc.encoded + enc.dropped == 39
@@ -118,7 +119,7 @@ def test_stalled_client_neither_slows_nor_starves_others() -> None:
                 time.sleep(0.01)
 
         await asyncio.to_thread(producer)
-        await asyncio.sleep(0.6)
+        await asyncio.wait([tasks[-1]], timeout=10)  # its send timeout is 0.5 s
         assert tasks[-1].done(), "stalled client was not dropped after the send timeout"
         assert mailboxes[-1] not in bc.clients
         for t in tasks[:-1]:
@@ -131,4 +132,4 @@ def test_stalled_client_neither_slows_nor_starves_others() -> None:
         assert len(sink.frames) >= 0.9 * n
         assert len(sink.texts) == n + 1
     assert stalled.frames == []
-    assert worst < 0.05  # publishing never waits for any client
+    assert worst < 0.25  # publishing never waits for any client (a wait is a 0.5 s send timeout)

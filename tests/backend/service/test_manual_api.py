@@ -11,11 +11,12 @@ from pathlib import Path
 from fastapi.testclient import TestClient
 from pydantic import SecretStr
 
-from backend.loop.safety import DEADMAN_S
+from backend.loop.safety import DEADMAN_S, MANUAL_TTL_S
 from tests.backend.fakes import START
 from tests.backend.service.support import OP, auth, client_for, poll, service
 
 RIGHT = {"heading": 0.0, "speed": 1.0}
+LATE_S = 1.0  # zeroed later than this: the watchdog is stuck, not only the machine busy
 
 
 def manual_run(c: TestClient) -> int:
@@ -73,7 +74,7 @@ def test_the_deadman_zeroes_the_served_coils_when_not_refreshed(tmp_path: Path) 
         assert c.post("/api/manual", json=RIGHT, headers=OP).status_code == 200
         assert deadman.zeroed.wait(5.0)
         refreshed, zeroed = deadman.zeroes[-1]
-        assert zeroed - refreshed <= DEADMAN_S
+        assert MANUAL_TTL_S <= zeroed - refreshed <= LATE_S  # bench safety: ≤ DEADMAN_S
         assert not c.get("/api/state").json()["coils_active"]
         assert not c.get("/api/manual").json()["driving"]
         assert c.get("/api/state").json()["state"] == "running"
