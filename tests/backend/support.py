@@ -12,6 +12,8 @@ from backend.loop.runner import Runner, RunnerConfig
 from backend.loop.status import RunnerObserver
 from backend.recording.store import Store
 from backend.settings import Settings
+from benchmarks._blockers import fill_the_disk as fill_the_disk  # shared with the bench
+from benchmarks._blockers import space_comes_back as space_comes_back
 from hardware.sim.coils import SimCoils
 from tests.backend.fakes import FaultyCamera, StraightLinePipeline, make_rig
 
@@ -101,26 +103,3 @@ class Stepped:
         self.runner.close()
         self.rig.close()
         self.store.close()
-
-
-def fill_the_disk(store: Store) -> None:
-    """From the store's next commit on, its database cannot grow: a real ``SQLITE_FULL``
-    ("database or disk is full"), set on the writer's own thread."""
-    writer = store._writer
-
-    def full() -> None:
-        pages = writer._db.execute("PRAGMA page_count").fetchone()[0]
-        writer._db.execute(f"PRAGMA max_page_count={pages}")
-        writer.before_commit = None
-
-    writer.before_commit = full
-
-
-def space_comes_back(store: Store) -> None:
-    writer = store._writer
-
-    def room() -> None:
-        writer._db.execute("PRAGMA max_page_count=1073741823")
-        writer.before_commit = None
-
-    writer.before_commit = room
