@@ -59,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     from backend.cli.errors import UsageError
     from backend.loop.safety import DEADMAN_S
 
-    sizes = {k: getattr(args, k) or (QUICK if args.quick else FULL)[k] for k in FULL}
+    default = QUICK if args.quick else FULL
+    sizes = {k: default[k] if getattr(args, k) is None else getattr(args, k) for k in FULL}
     if not (10 <= sizes["frames"] <= 100_000 and 1 <= sizes["presses"] <= 1000):
         raise UsageError("need 10 ≤ --frames ≤ 100000 and 1 ≤ --presses ≤ 1000")
     if not (1 <= sizes["refreshes"] <= 1000 and 1 <= sizes["clients"] <= 1000):
