@@ -185,27 +185,36 @@ def run(http: httpx.Client, **body: Any) -> int:
 
 
 def insert_run(store: Store, rows: int) -> int:
-    """An old finished run of ``rows`` telemetry rows (for the export), filed through the
-    store; returns its id once it is committed."""
+    """An old finished run of ``rows`` telemetry rows (for the export); returns its id once
+    it is committed.  The run's record goes through the store, its rows (one row as the store
+    files it, repeated) straight into the database: 30 k rows through the writer would cost
+    the loop seconds of CPU before the quiet window."""
     from backend.messages import ExitStatus, RunState
     from backend.recording.store import RunStart
-    from backend.telemetry import TelemetryMessage
+    from backend.telemetry import NOT_RECORDED, TelemetryMessage
 
     run_id = store.create_run(RunStart({}, {}, "scenario", [(300.0, 220.0)], []))
-    row = {
+    message = TelemetryMessage.model_validate({
         "robot_state": "tracking", "robot": {"x": 101.5, "y": 202.25, "vx": 0.5, "vy": -0.25},
         "mode": "global", "target": (300.0, 220.0), "target_index": 0, "distance": 123.45,
         "command": {"alpha": 1.23456, "beta": 1.5708, "frequency": 35.0, "amplitude": 1.0},
-        "stage_ms": {"segment": 3.2, "track": 0.4, "plan": 1.1, "pipeline": 5.0},
-        "run_id": run_id, "state": RunState.RUNNING, "stale": False, "lost_frames": 0, "fps": 25.0,
-    }  # fmt: skip
-    for seq in range(rows):
-        message = TelemetryMessage.model_validate(row | {"seq": seq, "t_capture": 1.7e9 + seq / 25})
-        store.add_telemetry(run_id, message)
-        if seq % 5000 == 4999:  # stay well inside the writer's queue
-            assert store.sync(60), "the store did not commit the old run"
+        "stage_ms": {"segment": 3.2, "track": 0.4, "plan": 1.1, "pipeline": 5.0}, "seq": 0,
+        "t_capture": 1.7e9, "run_id": run_id, "state": RunState.RUNNING, "stale": False,
+        "lost_frames": 0, "fps": 25.0,
+    })  # fmt: skip
+    data = message.model_dump_json(exclude=set(NOT_RECORDED))
+    assert store.sync(60), "the store did not commit the old run's record"
+    db = sqlite3.connect(store.path, timeout=30)
+    try:
+        with db:
+            db.executemany(
+                "INSERT INTO telemetry (run_id, seq, t_capture, data) VALUES (?, ?, ?, ?)",
+                ((run_id, seq, 1.7e9 + seq / 25, data) for seq in range(rows)),
+            )
+    finally:
+        db.close()
     store.end_run(run_id, ExitStatus.SUCCESS, "scenario")
-    assert store.sync(60), "the store did not commit the old run"
+    assert store.sync(60), "the store did not commit the old run's end"
     return run_id
 
 

@@ -106,9 +106,10 @@ def measure(tmp: Path, sizes: dict[str, int], seed: int = 0) -> dict[str, Any]:
         blockers.stop_attack()
         blockers.clear()
         blockers.hang_up()
-        deadman = deadman_zeroes(svc, http, sizes["refreshes"])
-        attack = blockers.counts()
+        attack = blockers.counts()  # once the export in progress has ended
         dropped = svc.store.health.dropped
+        scenario.poll(lambda: svc.broadcaster.connections == 0, 30, "the /ws clients to go")
+        deadman = deadman_zeroes(svc, http, sizes["refreshes"])
     return {
         "rig": {"frame": list(svc.rig.frame_size), "camera_fps": svc.rig.fps,
                 "pipeline": svc.rig.settings.pipeline},

@@ -69,7 +69,7 @@ def oracle_rig(settings: Settings) -> Rig:
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(90)  # 42 s measured at load average 13 on 2 cores (aim: 30 s)
+@pytest.mark.timeout(180)  # 31–92 s measured at load average 14–22 on 2 cores (aim: 30 s)
 def test_every_blocker_at_once(tmp_path: Path) -> None:
     at = {"start": time.monotonic()}
     with ExitStack() as stack:
