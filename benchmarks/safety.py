@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import tempfile
 from contextlib import ExitStack
 from pathlib import Path
@@ -72,8 +73,10 @@ def run(args: argparse.Namespace) -> int:
         "estop_ms": args.estop_target_ms, "loop_p99_ratio": args.loop_ratio_target,
         "deadman_ms": deadman_ms,
     }  # fmt: skip
+    load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         result = measure(Path(tmp), sizes, args.seed)
+    result["load_average"] = [load, os.getloadavg()[0]]
     result["targets"] = targets
     result["verdicts"] = verdicts(result, targets)
     print(json.dumps(result) if args.json else report(result))
@@ -197,7 +200,7 @@ def report(r: dict[str, Any]) -> str:
         f"({'all' if b['stalled_held'] else 'not all'} held to the end), ping flood "
         f"({b['sent']} frames, {b['closed']} cut, {b['refused']} refused), CSV export of "
         f"{s['export_rows']} rows ({b['exports']} done); {b['store_dropped']} store items dropped",
-        f"{'figure':<40}{'p50':>9}{'p99':>9}{'max':>9}  {'target':<18}",
+        f"{'figure':<40}{'p50':>9}{'p99':>9}{'max':>9}  target",
         _row(f"E-stop latched, {s['presses']} presses [ms]", r["estop_latch_ms"],
              f"max ≤ {t['estop_ms']:g} ms", word[v["estop_latch"]]),
         _row("E-stop answered [ms]", r["estop_answer_ms"], f"max ≤ {t['estop_ms']:g} ms",
@@ -208,7 +211,9 @@ def report(r: dict[str, Any]) -> str:
              word[v["loop_p99"]]),
         _row(f"deadman refresh → zero, {s['refreshes']} [ms]", r["deadman_ms"],
              f"max ≤ {t['deadman_ms']:g} ms", word[v["deadman"]]),
-        f"loop rate: quiet {quiet['fps']:.1f} fps, every blocker {busy['fps']:.1f} fps",
+        f"loop rate: quiet {quiet['fps']:.1f} fps, every blocker {busy['fps']:.1f} fps; "
+        f"load average (1 min) {r['load_average'][0]:.1f} at the start, "
+        f"{r['load_average'][1]:.1f} at the end",
     ]  # fmt: skip
     return "\n".join(lines)
 

@@ -49,6 +49,7 @@ def test_the_bench_reports_every_figure_and_check_fails_on_an_impossible_target(
     # every blocker was in place: the flood was sent and the export was read
     blockers = r["blockers"]
     assert blockers["sent"] > 0 and blockers["exports"] >= 1 and blockers["stalled_held"]
+    assert len(r["load_average"]) == 2
     text = safety.report(r)
     assert "MISS" in text and text.count("max ≤ 0 ms") == 2
 
