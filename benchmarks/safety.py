@@ -136,6 +136,7 @@ def estop_presses(svc: Any, http: Any, viewer: Any, n: int) -> list[Press]:
         for i in range(n):
             if i:
                 assert http.post("/api/estop/clear").status_code == 200
+                scenario.select_robot(http, svc)
                 scenario.run(http)
                 scenario.cycles_during(svc, 5)
             press = scenario.press_estop(viewer, zeroes, wait_s=10.0)
@@ -150,6 +151,7 @@ def deadman_zeroes(svc: Any, http: Any, n: int) -> list[float]:
     from benchmarks import _served as scenario
 
     assert http.post("/api/estop/clear").status_code == 200
+    scenario.select_robot(http, svc)
     scenario.run(http, kind="manual")
     deadman, after = svc.runner.deadman, []
     for i in range(n):
@@ -158,7 +160,8 @@ def deadman_zeroes(svc: Any, http: Any, n: int) -> list[float]:
         if r.status_code != 200:
             raise RuntimeError(f"manual command refused: {r.text}")
         if not deadman.zeroed.wait(10.0):
-            raise RuntimeError("the deadman did not zero the coils within 10 s")
+            state = http.get("/api/state").json()["state"]
+            raise RuntimeError(f"the deadman did not zero the coils within 10 s (run {state})")
         refreshed, zeroed = deadman.zeroes[-1]
         after.append((zeroed - refreshed) * 1e3)
     http.post("/api/runs/current/stop")
