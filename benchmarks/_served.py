@@ -79,7 +79,8 @@ def at_fps(world: World, fps: float = CAMERA_FPS) -> World:
 
 def small_world(seed: int = 0) -> World:
     """A 400×300 px open field at :data:`CAMERA_FPS`: robot R = 8 px upper left, the goal lower
-    right, two static cells (drifting ones run into the idle robot and the tracker loses it)."""
+    right, two static cells (with two drifting ones, the product tracker lost the robot for
+    good in one bench run)."""
     from hardware.sim.scenes import open_field
 
     scene = open_field(
