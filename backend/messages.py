@@ -92,6 +92,10 @@ class EventKind(StrEnum):
     AUTH_THROTTLED = "auth_throttled"
     RUN_DELETED = "run_deleted"
     RETENTION = "retention"
+    OPERATOR_STATE_RESTORED = "operator_state_restored"
+    OPERATOR_STATE_REFUSED = "operator_state_refused"  # a bad saved file, put aside
+    OPERATOR_STATE_UNSAVED = "operator_state_unsaved"  # a write failed; kept in memory
+    OPERATOR_STATE_SAVED = "operator_state_saved"  # writes work again
     # perception and navigation (the navigator's own event names, paper Algorithm 2)
     VISION_ERROR = "vision_error"
     HOLD = "hold"

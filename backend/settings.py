@@ -115,6 +115,11 @@ class Settings(BaseSettings):
         return self.data_dir / "parkour.sqlite3"
 
     @property
+    def operator_state_path(self) -> Path:
+        """The operator's state across restarts (:mod:`backend.service.operator_state`)."""
+        return self.data_dir / "operator_state.json"
+
+    @property
     def video_dir(self) -> Path:
         return self.data_dir / "video"
 

@@ -2,7 +2,10 @@
 
 The lifespan builds the rig (unless one is given), the store, the live hub and the runner, and
 keeps them on ``app.state.service``; on exit the runner stops (coils to zero, the active run
-ends ``abort: shutdown``).  uvicorn turns SIGTERM into that same lifespan exit.  ``/docs``
+ends ``abort: shutdown``).  uvicorn turns SIGTERM into that same lifespan exit.  The operator's
+state (targets, waypoints, inflation, robot selection, loop parameters) is restored at start
+and saved while the service runs (:mod:`backend.service.operator_state`); the lease is not,
+and no run is resumed.  ``/docs``
 (Swagger UI) loads its script and style from ``frontend/vendor/`` (``frontend/build.sh``), never
 from a CDN, so it works offline; ReDoc is disabled.
 """
@@ -35,6 +38,8 @@ from backend.service.core import Service
 from backend.service.lease import ControlLease, LeaseWatchdog
 from backend.service.limits import BodySizeLimit, FailureThrottle, HostOriginGuard
 from backend.service.live import LiveHub
+from backend.service.operator_state import Loaded, OperatorState, StateSaver, load_state
+from backend.service.restore import Restorer, restored_config
 from backend.service.retention import Pruner
 from backend.settings import Settings, get_settings
 
@@ -53,7 +58,7 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        service = _start(settings, rig, asyncio.get_running_loop())
+        service, restorer = _start(settings, rig, asyncio.get_running_loop())
         app.state.service = service
         watchdog = LeaseWatchdog(service.lease, lambda who, s: _lease_expired(service, who, s))
         watchdog.start()
@@ -61,6 +66,8 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
             yield
         finally:
             watchdog.close()
+            if restorer is not None:
+                restorer.close()
             _stop(service)
 
     app = FastAPI(
@@ -162,13 +169,16 @@ def _add_docs(app: FastAPI) -> None:
         )
 
 
-def _start(settings: Settings, rig: Rig | None, loop: asyncio.AbstractEventLoop) -> Service:
+def _start(
+    settings: Settings, rig: Rig | None, loop: asyncio.AbstractEventLoop
+) -> tuple[Service, Restorer | None]:
     rig = rig or build_rig(settings)
     store = Store(settings.db_path, settings.telemetry_batch_rows, settings.telemetry_flush_s)
     for run_id in store.recovered:
         log.warning("run %d was interrupted by a crash: marked fail: interrupted", run_id)
     broadcaster = Broadcaster(loop, settings.ws_send_timeout_s)
     hub = LiveHub(broadcaster, settings, store)
+    loaded = load_state(settings.operator_state_path)
     config = RunnerConfig(
         lost_robot_frames=settings.lost_robot_frames,
         camera_timeout_s=settings.camera_timeout_s,
@@ -177,15 +187,53 @@ def _start(settings: Settings, rig: Rig | None, loop: asyncio.AbstractEventLoop)
         rig=rig.info,
         software_version=software_version(),
     )
+    config = restored_config(config, loaded.state)
     runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)
     runner.start()
     runner.event(EventKind.STARTUP, Severity.INFO, f"service started on rig {rig.name}")
+    if loaded.problem is not None:
+        _state_refused(runner, loaded)
     lease = ControlLease(settings.lease_ttl_s)
     lease.watch(hub.on_lease)  # lease changes reach every WebSocket client at once
     pruner = Pruner(settings, store, lambda: runner.status.run_id)
     hub.on_run_end = pruner.request
     pruner.request()
-    return Service(settings, rig, store, runner, hub, broadcaster, lease, pruner)
+    saver = StateSaver(
+        settings.operator_state_path,
+        lambda: runner.status,
+        hub.obstacle_centres,
+        lambda ok, why: _state_health(runner, ok, why),
+    )
+    service = Service(settings, rig, store, runner, hub, broadcaster, lease, pruner, saver)
+    return service, _restore(service, loaded.state)
+
+
+def _restore(service: Service, state: OperatorState | None) -> Restorer | None:
+    """Put the saved operator state back (on a thread of its own); the saver starts after it,
+    or at once when nothing was saved."""
+    if state is None:
+        service.saver.start()
+        return None
+    restorer = Restorer(
+        service.runner, state, service.rig.frame_size, service.hub.obstacles, service.saver.start
+    )
+    restorer.start()
+    return restorer
+
+
+def _state_refused(runner: Runner, loaded: Loaded) -> None:
+    aside = f"; kept as {loaded.kept_as.name}" if loaded.kept_as is not None else ""
+    message = f"operator state not restored: {loaded.problem}{aside}; starting empty"
+    log.warning("%s", message)
+    runner.event(EventKind.OPERATOR_STATE_REFUSED, Severity.WARNING, message)
+
+
+def _state_health(runner: Runner, ok: bool, why: str | None) -> None:
+    if ok:
+        runner.event(EventKind.OPERATOR_STATE_SAVED, Severity.INFO, "operator state saved again")
+    else:
+        message = f"operator state not saved: {why}; kept in memory and retried"
+        runner.event(EventKind.OPERATOR_STATE_UNSAVED, Severity.WARNING, message)
 
 
 def _lease_expired(service: Service, holder: str, silent_s: float) -> None:
@@ -204,6 +252,7 @@ def _lease_expired(service: Service, holder: str, silent_s: float) -> None:
 
 def _stop(service: Service) -> None:
     service.runner.close()
+    service.saver.close()  # the final state, after the runner's last change
     service.hub.close()
     service.rig.close()
     service.store.close()

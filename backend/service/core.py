@@ -16,6 +16,7 @@ from backend.rig import Rig
 from backend.service.broadcast import Broadcaster
 from backend.service.lease import ControlLease
 from backend.service.live import LiveHub
+from backend.service.operator_state import StateSaver
 from backend.service.protocol import PROTOCOL, VERSION, Binary, FrameLayout, ServerInfo, Size
 from backend.service.retention import Pruner
 from backend.settings import Settings
@@ -34,6 +35,7 @@ class Service:
     broadcaster: Broadcaster
     lease: ControlLease
     pruner: Pruner
+    saver: StateSaver  # the operator's state across restarts
 
     def log_control(self, client: str, action: str, **payload: JsonValue) -> None:
         """Every control action is an event carrying the client identity."""

@@ -6,7 +6,12 @@ delay it, expires a holder silent for ``ttl_s`` and calls ``on_expire(holder, si
 app pauses a running run there, coils at zero, and logs why).
 
 Watchers (e.g. :meth:`backend.service.live.LiveHub.on_lease`, which pushes ``op: lease`` to every
-browser) are called after each change (taken, released, taken over, expired), outside the lock.
+browser) are called with the new :class:`LeaseState` after each change (taken, released, taken
+over, expired), outside the lock.  A takeover keeps who was displaced and the taker's reason
+with the lease, so the displaced operator's browser can say who took control and why.
+
+The lease lives in memory only: a restarted service starts with it free, so control never
+passes to a tab that may be gone (:mod:`backend.service.operator_state` restores the rest).
 """
 
 from __future__ import annotations
@@ -18,14 +23,19 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 log = logging.getLogger(__name__)
-LeaseWatcher = Callable[[str | None, float | None], None]  # (holder, since [epoch s])
+LeaseWatcher = Callable[["LeaseState"], None]
 ExpiryHandler = Callable[[str, float], None]  # (expired holder, silent for [s])
 
 
 @dataclass(frozen=True, slots=True)
 class LeaseState:
+    """The holder (None: free), since when [epoch s], whom a takeover displaced and the
+    reason the holder gave (both None unless given)."""
+
     holder: str | None
     since: float | None  # Unix epoch [s]
+    previous: str | None = None
+    reason: str | None = None
 
 
 class LeaseHeld(Exception):
@@ -48,7 +58,7 @@ class ControlLease:
         return self._state
 
     def watch(self, watcher: LeaseWatcher) -> None:
-        """Call ``watcher(holder, since)`` after every change (idempotent per watcher)."""
+        """Call ``watcher(state)`` after every change (idempotent per watcher)."""
         with self._lock:
             if watcher not in self._watchers:
                 self._watchers.append(watcher)
@@ -70,15 +80,16 @@ class ControlLease:
             return None
         return max(0.0, self._seen + self.ttl_s - self._clock())
 
-    def acquire(self, client: str, takeover: bool = False) -> str | None:
-        """Take (or renew) the lease; returns the previous holder when this was a takeover."""
+    def acquire(self, client: str, takeover: bool = False, reason: str | None = None) -> str | None:
+        """Take (or renew) the lease, ``reason`` kept with it when it changes hands; returns
+        the previous holder when this was a takeover."""
         with self._lock:
             previous = self._state.holder
             if previous not in (None, client) and not takeover:
                 raise LeaseHeld(f"control lease held by {previous}; use takeover=true")
             changed = previous != client
             if changed:
-                self._state = LeaseState(client, time.time())
+                self._state = LeaseState(client, time.time(), previous, reason)
             self._seen = self._clock()
         if changed:
             self._notify()
@@ -105,7 +116,7 @@ class ControlLease:
     def _notify(self) -> None:
         state = self._state
         for watcher in list(self._watchers):
-            watcher(state.holder, state.since)
+            watcher(state)
 
 
 class LeaseWatchdog:

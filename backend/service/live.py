@@ -21,9 +21,10 @@ from backend.recording.retention import GB, DiskGuard
 from backend.recording.store import Store
 from backend.recording.video import VideoRecorder
 from backend.service.broadcast import Broadcaster, FrameEncoder, RunSinks
+from backend.service.lease import LeaseState
 from backend.service.protocol import EventMessage, Lease, State
 from backend.settings import Settings
-from backend.telemetry import TelemetryMessage
+from backend.telemetry import ObstacleTelemetry, TelemetryMessage
 from hardware.protocols import Frame
 
 # Status fields that change every frame; a state message goes out only when others change.
@@ -46,6 +47,7 @@ class LiveHub:
         self._closers: list[threading.Thread] = []
         self._run_id: int | None = None
         self.on_run_end: Callable[[], None] | None = None  # e.g. a retention pass
+        self.latest: TelemetryMessage | None = None  # the last frame's (one reference swap)
         if settings.recording_min_free_gb > 0 and store.disk_guard is None:
             store.disk_guard = DiskGuard(settings.data_dir, settings.recording_min_free_gb * GB)
 
@@ -55,8 +57,18 @@ class LiveHub:
             if refusal is not None:  # the disk runs low: stop recording, not the run
                 self._stop_sinks()
                 self.store.report_sink("frames", self._run_id, f"recording stopped: {refusal}")
+        self.latest = message
         self.encoder.submit(image, frame.seq, message.t_capture)
         self.broadcaster.publish_threadsafe(message)
+
+    def obstacles(self) -> tuple[ObstacleTelemetry, ...] | None:
+        """The last frame's obstacles (None before the first frame)."""
+        latest = self.latest
+        return None if latest is None else latest.obstacles
+
+    def obstacle_centres(self) -> dict[int, tuple[float, float]]:
+        """The last frame's obstacle centres [px] by track id."""
+        return {o.id: o.center for o in self.obstacles() or ()}
 
     def on_event(self, event: Event) -> None:
         self.broadcaster.publish_threadsafe(event_message(event))
@@ -69,9 +81,11 @@ class LiveHub:
         self._last_key = key
         self.broadcaster.publish_threadsafe(state_message(status))
 
-    def on_lease(self, holder: str | None, since: float | None) -> None:
-        """Push a lease change to every browser (``op: lease``) so status bars update at once."""
-        self.broadcaster.publish_threadsafe(lease_message(holder, since))
+    def on_lease(self, lease: LeaseState) -> None:
+        """Push a lease change to every browser (``op: lease``) so status bars update at once;
+        after a takeover it names the displaced holder and the taker's reason."""
+        message = lease_message(lease.holder, lease.since, lease.previous, lease.reason)
+        self.broadcaster.publish_threadsafe(message)
 
     def on_run(self, run_id: int | None) -> None:
         self._stop_sinks()
@@ -120,9 +134,17 @@ class LiveHub:
             closer.join(timeout=30)
 
 
-def lease_message(holder: str | None, since: float | None) -> Lease:
-    """The lease's holder and since when it holds it, Unix epoch [s] (None when free)."""
-    return Lease(op="lease", t=time.time(), holder=holder, since=since)
+def lease_message(
+    holder: str | None,
+    since: float | None,
+    previous: str | None = None,
+    reason: str | None = None,
+) -> Lease:
+    """The lease's holder and since when it holds it, Unix epoch [s] (None when free); after
+    a takeover, whom it displaced and why."""
+    return Lease(
+        op="lease", t=time.time(), holder=holder, since=since, previous=previous, reason=reason
+    )
 
 
 def state_message(status: RunnerStatus) -> State:

@@ -93,12 +93,16 @@ class State(_Strict):
 
 
 class Lease(_Strict):
-    """The control lease changed hands (``holder`` None: free)."""
+    """The control lease changed hands (``holder`` None: free).  After a takeover,
+    ``previous`` is the operator it displaced and ``reason`` what the taker gave (None when
+    none was given), so the displaced operator can be told who took control and why."""
 
     op: Literal["lease"]
     t: float
     holder: str | None
     since: float | None
+    previous: str | None = None
+    reason: str | None = None
 
 
 class EventMessage(_Strict):

@@ -65,10 +65,13 @@ class ProtocolSchema(BaseModel):
 
 
 class LeaseHolder(_Body):
-    """Who holds the control lease (None: free), and since when [epoch s]."""
+    """Who holds the control lease (None: free), and since when [epoch s]; after a takeover,
+    whom it displaced and the reason the taker gave."""
 
     holder: str | None
     since: float | None
+    previous: str | None = Field(default=None, description="the holder a takeover displaced")
+    reason: str | None = Field(default=None, description="the reason the holder gave")
 
 
 class LeaseOut(LeaseHolder):
@@ -89,7 +92,8 @@ class ParamsOut(Params):
 
 class StateOut(_Body):
     """The runner's status (the ``op: state`` message of ``/ws`` without its envelope), the
-    lease, the caller's identity, the rig's description and its scale [µm/px]."""
+    lease, whether the operator's state is being saved, the caller's identity, the rig's
+    description and its scale [µm/px]."""
 
     state: RunState
     run_id: int | None
@@ -110,6 +114,11 @@ class StateOut(_Body):
     last_error: str | None
     frame_size: tuple[int, int] | None = Field(description="(width, height) [px]")
     lease: LeaseHolder
+    operator_state_saved: bool = Field(
+        description="the last save of targets, waypoints, inflation, robot and parameters "
+        "(kept across restarts) succeeded"
+    )
+    operator_state_error: str | None = Field(description="why not, while it failed")
     you: str = Field(description="the caller's identity (token name or ``id@host``)")
     rig: dict[str, JsonValue] = Field(
         description="the rig's description (kind, scene or config, pipeline), as the rig sets it"

@@ -75,12 +75,14 @@ def ws_protocol_schema() -> ProtocolSchema:
 
 @router.get("/state", responses=documented(*CLIENT_STATUSES))
 def get_state(service: ServiceDep, client: ClientDep) -> StateOut:
-    """The runner's status, the lease, who you are, the rig and its scale [µm/px]."""
-    lease = service.lease.state
+    """The runner's status, the lease, whether the operator's state is saved (it survives a
+    restart; the lease does not), who you are, the rig and its scale [µm/px]."""
     return StateOut.model_validate(
         {
             **service.runner.status.to_dict(),
-            "lease": LeaseHolder(holder=lease.holder, since=lease.since),
+            "lease": _holder(service),
+            "operator_state_saved": service.saver.ok,
+            "operator_state_error": service.saver.error,
             "you": client,
             "rig": service.rig.info,
             "um_per_px": service.rig.um_per_px,
@@ -98,13 +100,19 @@ def recent_events(
     return service.store.recent_events(limit, after_id)
 
 
+def _holder(service: Service) -> LeaseHolder:
+    lease = service.lease.state
+    return LeaseHolder(
+        holder=lease.holder, since=lease.since, previous=lease.previous, reason=lease.reason
+    )
+
+
 @router.get("/lease")
 def get_lease(service: ServiceDep) -> LeaseOut:
-    """The holder, since when [epoch s], and how long a silent holder keeps it [s]."""
-    lease = service.lease.state
+    """The holder, since when [epoch s], whom a takeover displaced and why, and how long a
+    silent holder keeps it [s]."""
     return LeaseOut(
-        holder=lease.holder,
-        since=lease.since,
+        **_holder(service).model_dump(),
         ttl_s=service.lease.ttl_s,
         expires_in_s=service.lease.expires_in(),
     )
@@ -113,17 +121,23 @@ def get_lease(service: ServiceDep) -> LeaseOut:
 @router.post("/lease", responses=documented(*BODY_STATUSES, *AUTHED_STATUSES, *WRITE_STATUSES, 409))
 def acquire_lease(body: LeaseIn, service: ServiceDep, client: AuthedDep) -> LeaseOut:
     """Take the lease, or renew it: the holder's heartbeat (every few seconds; a holder silent
-    for ``ttl_s`` loses it, and a running run pauses with the coils at zero)."""
+    for ``ttl_s`` loses it, and a running run pauses with the coils at zero).  A takeover's
+    ``reason`` goes into its event and to the displaced operator (``op: lease`` on ``/ws``).
+    The lease is never restored after a restart: take it again."""
     if service.lease.touch(client) and not body.takeover:
         return get_lease(service)  # a heartbeat: no event
     try:
-        previous = service.lease.acquire(client, body.takeover)
+        previous = service.lease.acquire(client, body.takeover, body.reason)
     except LeaseHeld as exc:
         raise HTTPException(409, str(exc)) from exc
     if previous is not None:
-        message = f"{client} took control from {previous}"
-        service.runner.event(EventKind.LEASE_TAKEOVER, Severity.WARNING, message, client)
-    service.log_control(client, "lease_acquire", takeover=body.takeover)
+        why = f": {body.reason}" if body.reason else ""
+        message = f"{client} took control from {previous}{why}"
+        service.runner.event(
+            EventKind.LEASE_TAKEOVER, Severity.WARNING, message, client,
+            previous=previous, reason=body.reason,
+        )  # fmt: skip
+    service.log_control(client, "lease_acquire", takeover=body.takeover, reason=body.reason)
     return get_lease(service)
 
 

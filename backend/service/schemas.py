@@ -16,6 +16,8 @@ from backend.loop.contract import Controller
 from backend.loop.status import MAX_AMPLITUDE_MT, MAX_FREQUENCY_HZ, RunKind
 
 INT64_MAX = 2**63 - 1
+#: The most points one ``PUT`` replaces a list with.
+MAX_POINTS = 256
 COORD = Field(ge=0.0, le=100_000.0, description="image coordinate [px]")
 #: Path and query integers (ids, offsets, indices): ``0 ≤ n < 2**63``.
 PathId = Annotated[int, Path(ge=0, le=INT64_MAX)]
@@ -49,12 +51,12 @@ class PointAdd(PointIn):
 
 
 class PointsIn(Strict):
-    points: list[tuple[float, float]] = Field(max_length=256)
+    points: list[tuple[float, float]] = Field(max_length=MAX_POINTS)
 
 
 class OrderIn(Strict):
     order: list[Annotated[int, Field(ge=0, le=INT64_MAX)]] = Field(
-        max_length=256, description="a permutation of the current indices"
+        max_length=MAX_POINTS, description="a permutation of the current indices"
     )
 
 
@@ -64,6 +66,11 @@ class InflationIn(Strict):
 
 class LeaseIn(Strict):
     takeover: bool = False
+    reason: Text | None = Field(
+        default=None,
+        max_length=200,
+        description="why you take control: logged, and shown to the operator you displace",
+    )
 
 
 class PinIn(Strict):

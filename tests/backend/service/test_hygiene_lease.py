@@ -27,7 +27,7 @@ def test_the_lease_expires_unless_the_holder_heartbeats() -> None:
     clock = Clock()
     lease = ControlLease(ttl_s=10.0, clock=clock)
     changes: list[str | None] = []
-    lease.watch(lambda holder, since: changes.append(holder))
+    lease.watch(lambda state: changes.append(state.holder))
     lease.acquire("alice")
     for _ in range(5):  # 25 s of heartbeats every 5 s
         clock.now += 5.0

@@ -177,10 +177,12 @@ def shape(model: type[BaseModel], name: str) -> Spec:
 
 
 def test_rest_state_has_the_fields_of_the_ws_state_message() -> None:
-    """``GET /api/state`` is the ``op: state`` message (less the envelope) plus lease, you,
-    rig and scale: a field added to one and not the other, or typed apart, fails here."""
+    """``GET /api/state`` is the ``op: state`` message (less the envelope) plus lease, the
+    operator state's save health, you, rig and scale: a field added to one and not the
+    other, or typed apart, fails here."""
     ws = [k for k in State.model_fields if k not in ("op", "t")]
     assert {k: shape(StateOut, k) for k in ws if k in StateOut.model_fields} == {
         k: shape(State, k) for k in ws
     }
-    assert set(StateOut.model_fields) - set(ws) == {"lease", "you", "rig", "um_per_px"}
+    extra = {"lease", "operator_state_saved", "operator_state_error", "you", "rig", "um_per_px"}
+    assert set(StateOut.model_fields) - set(ws) == extra
