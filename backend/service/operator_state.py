@@ -83,9 +83,7 @@ def snapshot(status: RunnerStatus, seen: dict[int, Point]) -> OperatorState:
         }
     )
     inflation = [
-        SavedInflation(
-            obstacle=i, delta=d, at=None if i not in seen else PointIn(x=seen[i][0], y=seen[i][1])
-        )
+        SavedInflation(obstacle=i, delta=d, at=_on_image(seen.get(i)))
         for i, d in status.inflation
         if d > 0.0
     ]
@@ -94,18 +92,18 @@ def snapshot(status: RunnerStatus, seen: dict[int, Point]) -> OperatorState:
         targets=[PointIn(x=x, y=y) for x, y in status.targets],
         waypoints=[PointIn(x=x, y=y) for x, y in status.waypoints],
         inflation=inflation,
-        robot=_robot(status.robot),
+        robot=_on_image(status.robot),
         params=params,
     )
 
 
-def _robot(robot: Point | None) -> PointIn | None:
-    """The robot's position, or None when there is none or it lies off the image (a filter
-    coasting past the edge)."""
-    if robot is None:
+def _on_image(p: Point | None) -> PointIn | None:
+    """A tracked position, or None when there is none or it lies off the image (a filter
+    coasting past the edge, a cell half out of view)."""
+    if p is None:
         return None
     try:
-        return PointIn(x=robot[0], y=robot[1])
+        return PointIn(x=p[0], y=p[1])
     except ValidationError:
         return None
 
@@ -224,24 +222,33 @@ class StateSaver:
         self._stop.set()
         if started:
             self._thread.join(timeout=10)
-            self.save(force=True)
+            try:
+                self.save(force=True)
+            except Exception:  # shutdown goes on: the last periodic save is on disk
+                log.exception("the final save of the operator state failed")
 
     def _work(self) -> None:
         while not self._stop.wait(self.period_s):
             try:
                 self.save()
                 self._failing = False
-            except Exception:  # the saver must outlive a bug in one pass
+            except Exception as exc:  # a defect: the saver outlives it, and says so once
                 if not self._failing:
                     log.exception("saving the operator state failed")
+                    self._health(False, f"{type(exc).__name__}: {exc}")
                 self._failing = True
 
     def save(self, force: bool = False) -> bool:
         """Write the current state if it changed (``force``: robot moves too); True if
         written or unchanged, False if the write failed."""
         with self._lock:
-            self._seen |= self.obstacles()
-            state = snapshot(self.status(), self._seen)
+            status = self.status()
+            inflated = {i for i, _ in status.inflation}
+            seen = {i: c for i, c in (self._seen | self.obstacles()).items() if i in inflated}
+            self._seen = seen  # the inflated obstacles' last centres, and no others
+            state = snapshot(status, seen)
+            if state.robot is None and status.robot is not None and self.saved is not None:
+                state = state.model_copy(update={"robot": self.saved.robot})  # last on image
             if not self._due(state, force):
                 return True
             try:

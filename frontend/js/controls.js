@@ -150,11 +150,15 @@ export function startHeartbeat(store) {
   }, 500);
 }
 
-/** The operator in control lost it to someone else: a notice that stays until dismissed. */
+/**
+ * The operator in control lost it to someone else: a notice that stays until dismissed, with
+ * who and why (`previous`/`reason` of the server's `op: lease`; the taker's own words, quoted).
+ */
 export function showDisplaced(by, reason, at = Date.now()) {
+  const why = String(reason ?? "").trim().replace(/[.!?]+$/, "");
   $("lease-notice-who").textContent = by;
   $("lease-notice-when").textContent = clock(at);
-  $("lease-notice-reason").textContent = reason ? `Reason: ${reason}.` : "";
+  $("lease-notice-reason").textContent = why ? `Reason: “${why}”.` : "No reason given.";
   $("lease-notice").hidden = false;
 }
 

@@ -85,9 +85,13 @@ class Server:
             time.sleep(0.2)
         raise AssertionError(f"server did not start:\n{self.log.read_text()}")
 
-    def restart(self) -> None:
-        """SIGTERM, then a fresh process on the same port and data directory."""
+    def restart(self, keep_operator_state: bool = False) -> None:
+        """SIGTERM, then a fresh process on the same port and data directory; without
+        ``keep_operator_state`` the saved targets, robot and parameters are deleted first, so
+        the new process starts as a fresh one would (no robot selected)."""
         self.stop()
+        if not keep_operator_state:
+            (self.data / "operator_state.json").unlink(missing_ok=True)
         self.__init__(self.data, self.port)  # type: ignore[misc]
 
     def state(self) -> dict[str, Any]:

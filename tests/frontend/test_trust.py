@@ -1,6 +1,7 @@
 """What an operator must be able to trust (issue 16): an edit is never overwritten, the E-STOP
-keys never steal a control's keys, a takeover is confirmed and announced, the phone layout shows
-the E-STOP, the status and the frame, and a late run-detail answer never replaces a newer one."""
+keys never steal a control's keys, a takeover is confirmed and announced with its reason, the
+operator's targets come back after a restart, the phone layout shows the E-STOP, the status and
+the frame, and a late run-detail answer never replaces a newer one."""
 
 from __future__ import annotations
 
@@ -169,12 +170,38 @@ def test_takeover_asks_for_a_reason_and_tells_the_displaced_operator_who(
         expect(notice).to_be_visible(timeout=3000)
         expect(notice).to_have_attribute("role", "alert")
         expect(pg.locator("#lease-notice-who")).to_have_text(taker)
+        expect(pg.locator("#lease-notice-reason")).to_have_text("Reason: “bench check”.")
         expect(pg.locator("#access-mode")).to_have_text("read-only")
         shot(pg, "13-displaced-notice")
         pg.click("#lease-notice-ok")
         expect(notice).to_be_hidden()
     finally:
         ctx.close()
+
+
+def test_the_dashboard_shows_the_restored_targets_after_a_restart(
+    page: tuple[Page, Console], server: Server
+) -> None:
+    """Targets, waypoints and α come back after a restart; the lease does not."""
+    http = server.http
+    assert http.post("/api/lease", json={}, headers=REST).is_success
+    targets = [[420.0, 380.0], [1500.0, 1200.0]]
+    assert http.put("/api/targets", json={"points": targets}, headers=REST).is_success
+    assert http.put("/api/waypoints", json={"points": [[900, 800]]}, headers=REST).is_success
+    alpha = 7.0 if server.state()["params"]["alpha"] != 7.0 else 8.0
+    assert http.put("/api/params", json={"alpha": alpha}, headers=REST).is_success
+    server.restart(keep_operator_state=True)
+    wait_for(lambda: server.state()["targets"] == targets, 10, "targets restored")
+    assert server.state()["lease"]["holder"] is None  # a restart hands control to no one
+    pg, console = page
+    Dash(pg, server).open()
+    expect(pg.locator("#target-list li")).to_have_text(["T1: 420, 380", "T2: 1500, 1200"])
+    expect(pg.locator("#waypoint-list li")).to_have_text(["W1: 900, 800"])
+    expect(pg.locator("#p-alpha")).to_have_value(f"{alpha:g}")
+    expect(pg.locator("#event-log")).to_contain_text("restored 2 targets, 1 waypoint")
+    expect(pg.locator("#access-mode")).to_have_text(re.compile("read-only"))
+    shot(pg, "14-restored-after-restart")
+    assert console.errors == []
 
 
 def test_phone_shows_estop_status_and_the_latest_frame(server: Server, browser: Browser) -> None:

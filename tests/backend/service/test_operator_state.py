@@ -89,6 +89,22 @@ def test_the_operator_state_survives_a_restart_and_the_lease_does_not(tmp_path: 
         assert pipeline.params.alpha == 9.0 and pipeline.targets == [GOAL]
 
 
+def test_what_is_saved_while_running_restores_as_after_a_crash(tmp_path: Path) -> None:
+    """No shutdown save: a second service starts from a copy of the file the first one keeps
+    writing while it runs (as a killed process would leave it)."""
+    crashed = tmp_path / "crashed"
+    crashed.mkdir()
+    with client_for(tmp_path / "live") as c:
+        set_everything(c)
+        file = tmp_path / "live" / STATE_FILE
+        poll(lambda: file.is_file() and saved_targets(file) == [PointIn(x=GOAL[0], y=GOAL[1])])
+        poll(lambda: (load_state(file).state or OperatorState()).params.alpha == 9.0)
+        (crashed / STATE_FILE).write_bytes(file.read_bytes())
+    with client_for(crashed) as c:
+        assert "restored 1 target, 1 waypoint, 1 inflation" in restored(c)["message"]
+        assert c.get("/api/params").json()["alpha"] == 9.0
+
+
 def test_a_run_active_at_shutdown_ends_and_is_not_resumed(tmp_path: Path) -> None:
     with client_for(tmp_path) as c:
         arm(c)
@@ -219,6 +235,21 @@ def test_the_saver_writes_changes_only_and_robot_moves_sparingly(tmp_path: Path)
     assert saver.save(force=True) and saver.saved is not first[1]  # ... or the final save
     status[0] = RunnerStatus(robot=(12.0, 10.0), targets=((5.0, 5.0),))
     assert saver.save() and saver.saved is not None and saver.saved.robot == PointIn(x=12, y=10)
+
+
+def test_the_saver_keeps_last_positions_on_the_image(tmp_path: Path) -> None:
+    status = [RunnerStatus(robot=(10.0, 10.0), inflation=((1, 2.0),))]
+    frame = [{1: (50.0, 60.0), 2: (70.0, 80.0)}]
+    saver = StateSaver(
+        tmp_path / STATE_FILE, lambda: status[0], lambda: frame[0], lambda ok, why: None
+    )
+    assert saver.save() and saver.saved is not None
+    assert saver.saved.inflation[0].at == PointIn(x=50, y=60)
+    status[0] = RunnerStatus(robot=(-3.0, 10.0), inflation=((1, 2.0),), targets=((1.0, 1.0),))
+    frame[0] = {2: (-5.0, 80.0)}  # obstacle 1 out of view; 2 half out of the image
+    assert saver.save() and saver.saved.targets == [PointIn(x=1, y=1)]
+    assert saver.saved.robot == PointIn(x=10, y=10)  # the filter coasted off the image
+    assert saver.saved.inflation[0].at == PointIn(x=50, y=60)  # where it was last seen
 
 
 def test_an_inflation_follows_its_obstacle_to_its_new_id() -> None:

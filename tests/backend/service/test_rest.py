@@ -213,11 +213,12 @@ def test_typed_answers_keep_the_fields_the_dashboard_reads(tmp_path: Path) -> No
     stays 0/1, points stay [x, y] lists)."""
     with client_for(tmp_path) as c:
         state = c.get("/api/state", headers=OP).json()
-        assert state["lease"] == {"holder": None, "since": None}
+        free = {"holder": None, "since": None, "previous": None, "reason": None}
+        assert state["lease"] == free
         assert state["you"] == "op1@testclient" and state["rig"] == service(c).rig.info
         assert {"state", "params", "frame_size", "um_per_px", "inflation"} <= set(state)
         lease = c.post("/api/lease", json={}, headers=OP).json()
-        assert set(lease) == {"holder", "since", "ttl_s", "expires_in_s"}
+        assert set(lease) == {*free, "ttl_s", "expires_in_s"}
         assert set(c.get("/api/params").json()) == {*state["params"], "lost_robot_frames"}
         arm(c)
         r = c.put("/api/waypoints", json={"points": [[100, 50]]}, headers=OP)
