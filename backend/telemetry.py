@@ -3,9 +3,10 @@
 The pipeline reports a :class:`FrameTelemetry` for each frame; the runner wraps it in a
 :class:`TelemetryMessage` (its own fields: frame ``seq``, capture time, run, state, staleness,
 loop rate).  That message is what ``/ws`` streams (``op: telemetry``), what the store files
-(less the obstacle list, :data:`NOT_RECORDED`), what ``GET /api/runs/{id}/telemetry.csv``
-flattens to columns and what the store gives back.  ``v`` is the format version: a field's
-meaning never changes within one version; a new field with a default does not need a new one.
+(less the obstacles and the path, :data:`NOT_RECORDED`), what
+``GET /api/runs/{id}/telemetry.csv`` flattens to columns and what the store gives back.
+``v`` is the format version: a field's meaning never changes within one version; a new field
+with a default does not need a new one.
 
 Units: positions [px] in the camera image, velocities [px/frame], angles [rad], frequencies
 [Hz], field amplitudes [mT], times [ms] per stage and [epoch s] for the capture time.
@@ -60,6 +61,24 @@ class ObstacleTelemetry(_Frozen):
     radius: float
 
 
+class ZoneTelemetry(_Frozen):
+    """The safety zone that put the robot in escape: centre [px], safety radius
+    r_i = ½·d_i + R + δ_i [px] (Eq. 2; a grid cell's ½·√2·g + R + δ_i) and the track id of the
+    obstacle it belongs to."""
+
+    center: Point
+    radius: float
+    obstacle_id: int
+
+
+class SelectionTelemetry(_Frozen):
+    """A robot selection tried on this frame: the operator's click [px] and, when it failed,
+    the reason (None: the robot is tracked from this frame on)."""
+
+    click: Point
+    error: str | None = None
+
+
 class FrameTelemetry(_Frozen):
     """What the pipeline reports for one frame (:attr:`backend.loop.contract.StepOutput.telemetry`).
 
@@ -69,7 +88,12 @@ class FrameTelemetry(_Frozen):
     ``plan_status`` this frame's AGP outcome, ``vetoed`` whether the collision veto changed
     the heading; ``command`` is ``"off"`` while the coils are at zero.  ``stage_ms`` holds
     the per-stage times [ms] (perception stages, plan, escape, total; the runner adds
-    ``pipeline`` and ``coils``)."""
+    ``pipeline`` and ``coils``).
+
+    For the client's overlay (the stream carries the raw frame): ``path`` is this frame's AGP
+    plan [px], robot → target (empty without a valid plan; streamed, not filed),
+    ``escape_zone`` the zone that triggered the escape case (None outside escape or when the
+    image border did), ``selection`` the outcome of a robot click processed on this frame."""
 
     v: Literal[1] = TELEMETRY_VERSION
     robot_state: RobotState = RobotState.UNSELECTED
@@ -88,6 +112,9 @@ class FrameTelemetry(_Frozen):
     n_obstacles: int = 0
     obstacles: tuple[ObstacleTelemetry, ...] = ()
     stage_ms: dict[str, float] = Field(default_factory=dict)
+    path: tuple[Point, ...] = ()
+    escape_zone: ZoneTelemetry | None = None
+    selection: SelectionTelemetry | None = None
 
     @property
     def robot_xy(self) -> Point | None:
@@ -114,5 +141,5 @@ class TelemetryMessage(FrameTelemetry):
 
 
 #: Fields streamed to clients but not filed per frame: the envelope (``seq`` and
-#: ``t_capture`` are the row's own columns) and the obstacle list.
-NOT_RECORDED = frozenset({"op", "seq", "t_capture", "obstacles"})
+#: ``t_capture`` are the row's own columns), the obstacle list and the planned path.
+NOT_RECORDED = frozenset({"op", "seq", "t_capture", "obstacles", "path"})

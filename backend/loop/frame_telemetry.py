@@ -7,9 +7,17 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from backend.telemetry import CoilTelemetry, FrameTelemetry, ObstacleTelemetry, RobotTelemetry
+from backend.telemetry import (
+    CoilTelemetry,
+    FrameTelemetry,
+    ObstacleTelemetry,
+    RobotTelemetry,
+    SelectionTelemetry,
+    ZoneTelemetry,
+)
 from backend.vision.types import Perception
 from hardware.protocols import FieldCommand
+from planners.escape.types import EscapeCase
 from planners.navigation.types import Mode, NavDecision
 
 
@@ -25,10 +33,11 @@ def telemetry(
     command: FieldCommand,
     stage_ms: dict[str, float],
     fps: float,
+    selection: SelectionTelemetry | None = None,
 ) -> FrameTelemetry:
     """The frame's report; ``fps`` is the camera frame rate [Hz] that turns the robot's speed
     [px/frame] into [µm/s] (None while the scale is unknown).  Obstacles carry their physical
-    radius ½·d [px]."""
+    radius ½·d [px]; ``selection`` is the outcome of a robot click processed on this frame."""
     r = perc.robot
     x, y = r.position if r.position is not None else (None, None)
     vx, vy = r.velocity
@@ -61,4 +70,57 @@ def telemetry(
             for o in perc.obstacles
         ),
         stage_ms={k: round(v, 4) for k, v in stage_ms.items()},
+        path=plan_path(d),
+        escape_zone=escape_zone(perc, d),
+        selection=selection,
     )  # fmt: skip
+
+
+def plan_path(decision: NavDecision | None) -> tuple[tuple[float, float], ...]:
+    """This frame's AGP plan [px] (robot → target), empty without a valid one."""
+    plan = None if decision is None else decision.plan
+    if plan is None or not plan.ok or decision is None:
+        return ()
+    if decision.mode in (Mode.ARRIVED, Mode.IDLE):
+        return ()
+    return tuple((round(float(x), 1), round(float(y), 1)) for x, y in plan.waypoints)
+
+
+def escape_zone(perc: Perception, decision: NavDecision | None) -> ZoneTelemetry | None:
+    """The safety zone that triggered this frame's escape case, recovered from the case's
+    temporary target (rule-based controller, paper "Local Escape Controller"): Case I aims at
+    a' = 2m − a, so the arrow tip a = 2m − a' lies in the zone; Case II aims at c' = 2m − c_i,
+    so the zone's centre is c_i = 2m − c'.  Without a target (the DQN, HOLD) it is the zone
+    with the least clearance to m.  None outside escape, or when the image border triggered."""
+    r = perc.robot
+    if decision is None or decision.case in (None, EscapeCase.NONE) or r.position is None:
+        return None
+    ids, centres, radii = _zones(perc)
+    if len(ids) == 0:
+        return None
+    m = np.asarray(r.position, dtype=np.float64)
+    point, case, aim = m, decision.case, decision.steer_point
+    if case in (EscapeCase.CASE_I, EscapeCase.CASE_II) and aim is not None:
+        point = 2.0 * m - np.asarray(aim, dtype=np.float64)
+    dist = np.linalg.norm(centres - point, axis=1)
+    k = int(np.argmin(dist if case is EscapeCase.CASE_II else dist - radii))
+    if dist[k] - radii[k] > r.radius:  # no zone there: the image border (or one since gone)
+        return None
+    c = centres[k]
+    return ZoneTelemetry(
+        center=(round(float(c[0]), 2), round(float(c[1]), 2)),
+        radius=round(float(radii[k]), 2),
+        obstacle_id=int(ids[k]),
+    )
+
+
+def _zones(perc: Perception) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """Every safety zone as the navigator sees it: obstacle ids (K,), centres (K, 2) [px] and
+    safety radii (K,) [px]; a discretised contour gives one zone per grid cell."""
+    ids, centres, radii = [np.zeros(0, np.int64)], [np.zeros((0, 2))], [np.zeros(0)]
+    for ob in perc.obstacles:
+        cells = ob.cells if ob.discretised else np.array([ob.center], dtype=np.float64)
+        ids.append(np.full(len(cells), ob.id, dtype=np.int64))
+        centres.append(cells)
+        radii.append(np.full(len(cells), ob.cell_radius if ob.discretised else ob.radius))
+    return np.concatenate(ids), np.concatenate(centres), np.concatenate(radii)

@@ -1,5 +1,5 @@
 """The product per-frame pipeline (docs/architecture.md): vision → navigator → field command →
-annotation, written once and used by the web runner and ``parkour sim --mode pipeline``.
+picture, written once and used by the web runner and ``parkour sim --mode pipeline``.
 
 :class:`VisionPipeline` implements :class:`backend.loop.contract.FramePipeline`.  Each frame:
 
@@ -11,9 +11,12 @@ annotation, written once and used by the web runner and ``parkour sim --mode pip
 3. :class:`planners.navigation.navigator.Navigator` decides a heading or HOLD;
 4. the command is ``FieldCommand.roll_toward(θ, f, B0)`` (α = θ + π/2, β = π/2;
    Algorithm 2) or ``FieldCommand.off()`` when holding, arrived, inactive or the robot is lost;
-5. :func:`backend.vision.annotate.annotate` draws plan, targets, case label and HUD on a
-   copy downscaled to ``annotate_width`` [px] (the stream size; drawing on the full frame
-   cost more than the rest of the pipeline).
+5. the picture, downscaled to ``annotate_width`` [px] (the stream size) off the control
+   thread, is chosen by ``view`` (:class:`FrameView`): ``RAW`` (the product stream) is the
+   camera frame with nothing drawn on it, and the telemetry carries what the dashboard draws
+   over it (plan path, escape zone, selection outcome; :mod:`backend.loop.frame_telemetry`);
+   ``ANNOTATED`` (offline videos) burns plan, targets, case label and HUD in with
+   :func:`backend.vision.annotate.annotate`.
 
 The commanded speed v_m [px/frame] (arrow length, one-frame buffers) is ``robot_speed_px``
 when the caller knows it, else ``speed_model(f)`` (the rolling model at the commanded
@@ -25,9 +28,11 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from enum import StrEnum
 from functools import partial
 
 import numpy as np
+from numpy.typing import NDArray
 
 from backend.loop.contract import (
     LoopParams,
@@ -41,7 +46,8 @@ from backend.loop.contract import (
 from backend.loop.controllers import make_escape, make_global_planner
 from backend.loop.frame_telemetry import telemetry
 from backend.messages import EventKind, Severity
-from backend.vision.annotate import Overlay, annotate
+from backend.telemetry import SelectionTelemetry
+from backend.vision.annotate import Overlay, annotate, raw_frame
 from backend.vision.config import PerceptionConfig
 from backend.vision.perceive import Perceiver
 from backend.vision.types import Perception, RobotState, VisionError
@@ -51,6 +57,13 @@ from planners.navigation.navigator import Navigator
 from planners.navigation.types import Mode, NavDecision, NavObservation
 
 _SQRT2 = math.sqrt(2.0)
+
+
+class FrameView(StrEnum):
+    """What the pipeline's picture shows (:attr:`StepOutput.annotated`)."""
+
+    RAW = "raw"  # the camera frame only: the client draws overlay and HUD from the telemetry
+    ANNOTATED = "annotated"  # plan, markers, case label and HUD burned in (offline videos)
 
 
 def observation(perc: Perception, robot_speed: float) -> NavObservation | None:
@@ -92,7 +105,7 @@ def _nav_key(p: LoopParams) -> tuple[object, ...]:
 
 
 class VisionPipeline:
-    """Perceiver + Navigator + annotation; see the module docstring."""
+    """Perceiver + Navigator + the frame's picture; see the module docstring."""
 
     def __init__(
         self,
@@ -105,6 +118,7 @@ class VisionPipeline:
         speed_model: Callable[[float], float] | None = None,
         annotate_width: int | None = 1024,
         fps: float = 25.0,
+        view: FrameView = FrameView.RAW,
     ) -> None:
         self.params = params or LoopParams()
         self.fps = fps  # camera frame rate [Hz]: px/frame → µm/s
@@ -113,6 +127,7 @@ class VisionPipeline:
         self.robot_speed_px = robot_speed_px
         self.speed_model = speed_model
         self.annotate_width = annotate_width
+        self.view = view
         self.nav = nav or NavSettings()
         self.safety_filter = safety_filter
         self.targets: list[tuple[float, float]] = []
@@ -120,6 +135,7 @@ class VisionPipeline:
         self._shape: tuple[int, int] | None = None
         self._lost = False
         self._last: Perception | None = None
+        self._click: tuple[float, float] | None = None  # a robot click for the next frame
         self.navigator = self._build_navigator()
 
     def _build_navigator(self) -> Navigator:
@@ -145,6 +161,7 @@ class VisionPipeline:
         if not (0.0 <= x < w and 0.0 <= y < h):
             raise SelectionError(f"click ({x:.0f}, {y:.0f}) is outside the {w}×{h} frame")
         self.perceiver.select_robot((x, y))
+        self._click = (float(x), float(y))
         return (float(x), float(y))
 
     def set_targets(self, targets: list[tuple[float, float]]) -> None:
@@ -184,10 +201,14 @@ class VisionPipeline:
         t0 = time.perf_counter()
         events: list[StepEvent] = []
         self._shape = (int(frame.image.shape[0]), int(frame.image.shape[1]))
+        click, self._click = self._click, None
+        selection = None if click is None else SelectionTelemetry(click=click)
         try:
             perc = self.perceiver.process(frame)
         except VisionError as exc:
             events.append(StepEvent(EventKind.VISION_ERROR, str(exc), Severity.WARNING))
+            if click is not None:  # the click is dropped: say why, at the click
+                selection = SelectionTelemetry(click=click, error=str(exc))
             perc = self.perceiver.process(frame)
         self._last = perc
         t1 = time.perf_counter()
@@ -201,12 +222,12 @@ class VisionPipeline:
         command = self._command(decision)
         if decision is not None:
             events += [_nav_event(name, message) for name, message in decision.events]
-        draw = partial(annotate, frame.image, perc, self._overlay(decision), self.annotate_width)
+        draw = self._picture(frame, perc, decision)
         stage = dict(perc.timings)
         stage.update(perception=(t1 - t0) * 1e3, navigate=(t2 - t1) * 1e3, total=(t2 - t0) * 1e3)
         if decision is not None:
             stage.update(plan=decision.plan_ms, escape=decision.escape_ms)
-        tel = telemetry(perc, decision, command, stage, self.fps)
+        tel = telemetry(perc, decision, command, stage, self.fps, selection)
         finished = decision is not None and decision.mode is Mode.ARRIVED
         return StepOutput(command, draw, tel, events, lost, finished)
 
@@ -227,6 +248,14 @@ class VisionPipeline:
         return FieldCommand.roll_toward(
             decision.heading, self.params.frequency, self.params.amplitude
         )
+
+    def _picture(
+        self, frame: Frame, perc: Perception, decision: NavDecision | None
+    ) -> Callable[[], NDArray[np.uint8]]:
+        """The function that draws the frame's picture (on the encoder thread) per ``view``."""
+        if self.view is FrameView.RAW:
+            return partial(raw_frame, frame.image, self.annotate_width)
+        return partial(annotate, frame.image, perc, self._overlay(decision), self.annotate_width)
 
     def _overlay(self, decision: NavDecision | None) -> Overlay:
         plan = decision.plan if decision is not None else None
@@ -253,7 +282,8 @@ def build_pipeline(ctx: PipelineContext) -> VisionPipeline:
     """The product pipeline for ``parkour serve`` (``PARKOUR_PIPELINE`` default).
 
     Perception reports µm/px from the rig; R and every navigator parameter come from the
-    runner's :class:`LoopParams` through :meth:`VisionPipeline.set_params`.  On the simulated
+    runner's :class:`LoopParams` through :meth:`VisionPipeline.set_params`.  The stream
+    carries the raw frame.  On the simulated
     rig the commanded speed v_m follows the world's rolling model for the chosen frequency;
     on a real rig it is the robot's measured speed.
     """
@@ -262,4 +292,5 @@ def build_pipeline(ctx: PipelineContext) -> VisionPipeline:
         speed_model=ctx.speed_model,
         annotate_width=ctx.stream_max_width,
         fps=ctx.fps,
+        view=FrameView.RAW,  # the dashboard draws overlay and HUD (frontend/js/overlay.js, hud.js)
     )

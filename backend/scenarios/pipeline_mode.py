@@ -12,7 +12,7 @@ import time
 from dataclasses import replace
 
 from backend.loop.contract import LoopParams
-from backend.loop.pipeline import VisionPipeline
+from backend.loop.pipeline import FrameView, VisionPipeline
 from backend.scenarios.registry import ScenarioSpec
 from backend.scenarios.types import DriverStep, RunConfig
 from backend.vision.config import PerceptionConfig, RobotConfig
@@ -45,6 +45,7 @@ class PipelineDriver:
             robot_speed_px=scene.speeds_px[0],
             nav=cfg.nav,
             safety_filter=cfg.safety_filter,
+            view=FrameView.ANNOTATED,  # its videos keep the burned-in plan and HUD
         )
         self.index = 0
         self._selected = False

@@ -5,6 +5,10 @@ the robot with its heading arrow (red), the planned path and its waypoints (mage
 targets (yellow), operator waypoints (cyan), the active controller's case label and a HUD
 with fps and per-stage timings [ms].  Inputs are plain arrays so the navigator can pass its
 output without importing planner types here.
+
+This is the burned-in view of the offline tools (``parkour detect --out``, the videos of
+``parkour sim --mode pipeline``).  The live stream carries :func:`raw_frame` instead: the
+dashboard draws its overlay and HUD from the telemetry, so nothing covers the scene.
 """
 
 from __future__ import annotations
@@ -60,6 +64,12 @@ def annotate(
     _draw_robot(out, perception, thick, s)
     _draw_hud(out, perception, ov, thick)
     return out
+
+
+def raw_frame(image: NDArray[np.uint8], max_width: int | None = None) -> NDArray[np.uint8]:
+    """The frame as the live stream carries it: a BGR copy (gray is converted), downscaled
+    (INTER_LINEAR) to at most ``max_width`` [px], with nothing drawn on it."""
+    return _base(image, 1.0 if max_width is None else min(1.0, max_width / image.shape[1]))
 
 
 def _base(image: NDArray[np.uint8], s: float) -> NDArray[np.uint8]:
