@@ -1,8 +1,9 @@
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from backend.vision import Overlay, Perceiver, RobotState, annotate
-from backend.vision.annotate import GREEN, YELLOW, hud_lines
+from backend.vision.annotate import GREEN, YELLOW, hud_lines, raw_frame
 from backend.vision.synthetic import Scene, Truth
 from hardware.protocols import Frame
 
@@ -70,3 +71,14 @@ def test_max_width_downscales_and_draws_at_scaled_coordinates(still: Still) -> N
     tx, ty = round(target[0] * s), round(target[1] * s)
     assert _has_colour(out, YELLOW, (tx - 6, ty - 6, tx + 7, ty + 7))
     assert annotate(image, perc, max_width=10 * image.shape[1]).shape == image.shape
+
+
+def test_raw_frame_is_the_scaled_picture_with_nothing_drawn(still: Still) -> None:
+    _, image, _ = still
+    np.testing.assert_array_equal(raw_frame(image), image)
+    assert raw_frame(image) is not image  # a copy: the camera's buffer is never shared
+    gray = image[:, :, 0].copy()
+    np.testing.assert_array_equal(raw_frame(gray)[:, :, 1], gray)
+    half = raw_frame(image, image.shape[1] // 2)
+    size = (image.shape[1] // 2, round(image.shape[0] / 2))
+    np.testing.assert_array_equal(half, cv2.resize(image, size, interpolation=cv2.INTER_LINEAR))

@@ -2,6 +2,7 @@ import json
 from pathlib import Path
 
 import cv2
+import numpy as np
 import pytest
 
 from backend.cli.main import main
@@ -34,6 +35,9 @@ def test_detect_json_with_robot_and_annotation(
     annotated = cv2.imread(str(out_png))
     assert annotated is not None
     assert annotated.shape == (480, 640, 3)
+    original = cv2.imread(str(path))
+    corner = (slice(0, 40), slice(0, 120))  # --out keeps the burned-in HUD, top left
+    assert np.abs(annotated[corner].astype(int) - original[corner]).mean() > 10
 
 
 def test_detect_text_summary(
