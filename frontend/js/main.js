@@ -7,6 +7,7 @@ import {
 import { parseCsv } from "./csv.js";
 import { ageText, clock, esc } from "./dom.js";
 import { EventLog } from "./eventlog.js";
+import { Hud, renderClickNotes } from "./hud.js";
 import { estopKey, isTextEntry } from "./keys.js";
 import { ManualDrive } from "./manual.js";
 import { MODES, Modes } from "./modes.js";
@@ -30,6 +31,7 @@ const store = createStore({
 });
 const seen = (source) => (store.get().seen[source] = Date.now());
 
+const hud = new Hud($("hud"), $("hud-toggle"));
 const view = new LiveView($("live-canvas"), {
   onClick: (x, y) => modes.click(x, y),
   onWheel: (e) => {
@@ -40,7 +42,11 @@ const view = new LiveView($("live-canvas"), {
     return true;
   },
   drawOverlay: (ctx, t) => drawOverlay(ctx, t, { ...store.get(), reached: reachedShown(store.get()) }),
-  onViewChange: (t) => ($("zoom-label").textContent = `${Math.round(t.zoom * 100)}%`),
+  onViewChange: (t) => {
+    $("zoom-label").textContent = `${Math.round(t.zoom * 100)}%`;
+    hud.setScale(t.scale);
+    renderClickNotes($("click-notes"), store.get().pending, t);
+  },
 });
 const modes = new Modes(store, view);
 const log = new EventLog($("event-log"));
@@ -168,7 +174,10 @@ function onTelemetry(tel) {
   lastRobot = r ? { x: r[0], y: r[1], t: tel.t_capture } : null;
   const distanceUm = Number.isFinite(tel.distance) ? tel.distance * um : NaN;
   plots.push(tel, { speedUm, distanceUm, streamFps: s.streamFps });
-  store.set({ telemetry: tel, speedUm, robot: r ?? s.server?.robot ?? null });
+  // no position while nothing is selected (a click the tracker refused leaves none)
+  const fallback = tel.robot_state === "unselected" ? null : s.server?.robot ?? null;
+  store.set({ telemetry: tel, speedUm, robot: r ?? fallback });
+  if (tel.selection) modes.selectionOutcome(tel.selection);
   tracker.onTelemetry(tel, speedUm);
   view.dirty = true;
 }
@@ -239,6 +248,12 @@ store.subscribe(renderNow, { name: "now", keys: ["now", "telemetry", "robot", "s
 store.subscribe(renderPoints, { name: "points", keys: ["server", "pending", "progress"] });
 store.subscribe(renderProgress, { name: "progress", keys: ["now", "server", "progress", "robot", "info"] });
 store.subscribe(() => (view.dirty = true), { name: "overlay", keys: ["progress"] });
+store.subscribe((s) => hud.render(s), {
+  name: "hud", keys: ["telemetry", "streamFps", "robot", "speedUm", "server", "info", "umPerPx"],
+});
+store.subscribe((s) => renderClickNotes($("click-notes"), s.pending, view.t), {
+  name: "clickNotes", keys: ["pending"],
+});
 store.subscribe((s) => {
   for (const b of document.querySelectorAll(".toolbar .mode")) {
     b.setAttribute("aria-pressed", String(b.dataset.mode === s.mode));
@@ -288,6 +303,7 @@ document.addEventListener("keydown", (e) => {
   } else if (key === "0") view.fit();
   else if (key === "+" || key === "=") view.zoomBy(1.25);
   else if (key === "-") view.zoomBy(0.8);
+  else if (key === "h") hud.toggle();
 });
 
 bindRunPanel(store);
@@ -316,4 +332,4 @@ function route() {
 window.addEventListener("hashchange", route);
 route();
 
-window.parkour = { store, view, link, plots, tracker, notifier, manual }; // for the console, debugging and the browser tests
+window.parkour = { store, view, link, plots, tracker, notifier, manual, hud }; // for the console, debugging and the browser tests

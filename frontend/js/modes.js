@@ -1,6 +1,7 @@
 // Click modes (R robot, T target, W waypoint, I inflate, X remove): each click becomes one REST
 // action, drawn at once as a pending marker and confirmed (or rejected, with the server's
-// reason) by the answer and the following state message.
+// reason shown at the click) by the answer and the following state message.  A robot click
+// waits for the frame that tried it (telemetry `selection`): the tracker can still refuse it.
 
 import { del, post, put } from "./api.js";
 import { dist } from "./geometry.js";
@@ -23,6 +24,8 @@ export class Modes {
     this.store = store;
     this.view = view;
     this.deltaTimer = null;
+    this.outcomes = new Map(); // robot click → its outcome, when it came before the answer
+    this.waiting = new Map(); // robot click → resolves its outcome
   }
 
   set(mode) {
@@ -44,9 +47,37 @@ export class Modes {
     };
     if (!err) return drop();
     p.status = "rejected";
+    p.reason = err.detail || err.message; // shown at the click (hud.js renderClickNotes)
     this.store.set({ pending: [...this.store.get().pending] });
-    toast(`Rejected: ${err.detail || err.message}`);
-    setTimeout(drop, 1500);
+    toast(`Rejected: ${p.reason}`);
+    setTimeout(drop, 4000);
+  }
+
+  /** The frame that tried a robot click reported its outcome (telemetry `selection`). */
+  selectionOutcome(sel) {
+    const key = clickKey(...sel.click);
+    const wait = this.waiting.get(key);
+    if (wait) wait(sel);
+    else this.outcomes.set(key, sel); // before the REST answer: kept for it
+    if (this.outcomes.size > 20) this.outcomes.delete(this.outcomes.keys().next().value);
+  }
+
+  /** The outcome of the robot click at (x, y) [px]: the tracker takes it on the next frame,
+   * after the REST answer; null if none arrives in `ms` (a pipeline that does not say). */
+  selection(x, y, ms = 5000) {
+    const key = clickKey(x, y);
+    const early = this.outcomes.get(key);
+    this.outcomes.delete(key);
+    if (early) return Promise.resolve(early);
+    return new Promise((resolve) => {
+      const done = (sel) => {
+        this.waiting.delete(key);
+        clearTimeout(timer);
+        resolve(sel);
+      };
+      const timer = setTimeout(() => done(null), ms);
+      this.waiting.set(key, done);
+    });
   }
 
   async click(x, y) {
@@ -62,8 +93,12 @@ export class Modes {
 
   async robot(x, y) {
     const p = this.addPending("robot", x, y);
+    const [cx, cy] = [round(x), round(y)];
+    this.outcomes.delete(clickKey(cx, cy));
     try {
-      const res = await post("/api/robot", { x: round(x), y: round(y) });
+      const res = await post("/api/robot", { x: cx, y: cy });
+      const sel = await this.selection(cx, cy);
+      if (sel?.error) throw new Error(sel.error); // the tracker found no robot there
       this.applyServer({ robot: res.robot });
       this.settle(p);
     } catch (err) {
@@ -173,3 +208,4 @@ export class Modes {
 }
 
 const round = (v) => Math.round(v * 100) / 100;
+const clickKey = (x, y) => `${round(x)},${round(y)}`;

@@ -2,11 +2,19 @@
 // robot, numbered targets with their arrival circle γ, waypoints, obstacle safety zones with
 // inflation δ, and pending clicks (dashed) until the server confirms or rejects them.  Reached
 // targets and waypoints are filled with a check mark (`s.reached`), the current target is bold.
+// The stream carries the raw frame, so the scene's layers are drawn here too, each on a dark
+// casing (≥ 3:1 against the light scene and the dark cells alike) and told apart by shape, not
+// colour alone: safety zones thin dashed rings, the planned path a solid line with dots at its
+// vertices, the zone that triggered an escape a thick dashed ring with its case in words, a
+// rejected click a ✕ (its reason is a note beside it, hud.js).
+
+import { caseText } from "./hud.js";
 
 const COLORS = {
   robot: "#3fb950", target: "#ffb000", waypoint: "#b48cff", inflate: "#ff6b6b",
-  pending: "#cfd8dc", rejected: "#f85149",
+  pending: "#cfd8dc", rejected: "#f85149", path: "#ffffff", zone: "#9be7ff", escape: "#ff4fd8",
 };
+const CASING = "rgba(0,0,0,.85)";
 
 /** Robot [x, y] from telemetry: `robot: {x, y}` or top-level `x`, `y`; null when lost. */
 export function robotOf(tel) {
@@ -114,11 +122,26 @@ function drawZones(ctx, t, obstacles, inflation, R, preview) {
   }
 }
 
+/** ✕ at a rejected click: red on a dark casing. */
+function cross(ctx, x, y, s) {
+  for (const [style, w] of [[CASING, 6], [COLORS.rejected, 3]]) {
+    ctx.beginPath();
+    ctx.moveTo(x - s, y - s);
+    ctx.lineTo(x + s, y + s);
+    ctx.moveTo(x + s, y - s);
+    ctx.lineTo(x - s, y + s);
+    ctx.lineWidth = w;
+    ctx.strokeStyle = style;
+    ctx.stroke();
+  }
+}
+
 function drawPending(ctx, t, pending, counts) {
   const next = { ...counts };
   for (const p of pending) {
     const [sx, sy] = t.toScreen(p.x, p.y);
     const color = p.status === "rejected" ? COLORS.rejected : COLORS.pending;
+    if (p.status === "rejected") cross(ctx, sx, sy, 9);
     if (p.kind === "target") {
       next.target += 1;
       circle(ctx, sx, sy, 11, color, { dash: [3, 3] });
@@ -138,12 +161,100 @@ function drawPending(ctx, t, pending, counts) {
   }
 }
 
-/** Draw every marker; `s` is the app state (server status, telemetry, pending, preview). */
+/** A polyline [[x, y], …] in screen px: a dark casing under a bright core. */
+function casedLine(ctx, pts, color, width) {
+  ctx.lineJoin = "round";
+  ctx.lineCap = "round";
+  for (const [style, w] of [[CASING, width + 4], [color, width]]) {
+    ctx.beginPath();
+    pts.forEach(([x, y], i) => (i ? ctx.lineTo(x, y) : ctx.moveTo(x, y)));
+    ctx.lineWidth = w;
+    ctx.strokeStyle = style;
+    ctx.stroke();
+  }
+}
+
+const PATH_DOT_PX = 40; // screen spacing of the path's dots [CSS px]
+
+/** The planned path (telemetry `path` [px]): solid, with a dot every ~40 CSS px. */
+function drawPath(ctx, t, path) {
+  const pts = (path || []).map(([x, y]) => t.toScreen(x, y));
+  if (pts.length < 2) return 0;
+  casedLine(ctx, pts, COLORS.path, 2.5);
+  let run = 0;
+  for (let i = 1; i < pts.length - 1; i++) {
+    run += Math.hypot(pts[i][0] - pts[i - 1][0], pts[i][1] - pts[i - 1][1]);
+    if (run < PATH_DOT_PX) continue;
+    run = 0;
+    circle(ctx, pts[i][0], pts[i][1], 3.5, CASING, { fill: COLORS.path, width: 1.5 });
+  }
+  return pts.length;
+}
+
+/** Every obstacle's safety zone r + R (the inflated ones are drawn by drawZones). */
+function drawSafetyZones(ctx, t, obstacles, inflation, R, preview) {
+  let n = 0;
+  for (const o of obstacles) {
+    if (inflation[String(o.id)] || (preview && preview.id === o.id)) continue;
+    const [sx, sy] = t.toScreen(o.x, o.y);
+    const r = (o.r + R) * t.scale;
+    circle(ctx, sx, sy, r, CASING, { width: 3 });
+    circle(ctx, sx, sy, r, COLORS.zone, { width: 1.25, dash: [5, 4] });
+    n += 1;
+  }
+  return n;
+}
+
+/** A text box (dark, bordered) centred at (x, y), kept inside the canvas. */
+function tag(ctx, x, y, text, color) {
+  ctx.font = "bold 13px system-ui, sans-serif";
+  const w = ctx.measureText(text).width + 14;
+  const h = 22;
+  const cw = ctx.canvas.clientWidth || ctx.canvas.width;
+  const ch = ctx.canvas.clientHeight || ctx.canvas.height;
+  const left = Math.max(2, Math.min(cw - w - 2, x - w / 2));
+  const top = Math.max(2, Math.min(ch - h - 2, y - h / 2));
+  ctx.fillStyle = "rgba(20,4,18,.92)";
+  ctx.fillRect(left, top, w, h);
+  ctx.lineWidth = 2;
+  ctx.strokeStyle = color;
+  ctx.strokeRect(left, top, w, h);
+  ctx.textAlign = "left";
+  ctx.textBaseline = "middle";
+  ctx.fillStyle = "#fff";
+  ctx.fillText(text, left + 7, top + h / 2 + 0.5);
+}
+
+/** The zone that triggered the escape case, with the case in words; near the robot when the
+ * image border (or no known zone) triggered it.  Returns the label, or null. */
+function drawEscape(ctx, t, tel, robot) {
+  const text = caseText(tel?.case);
+  if (!text) return null;
+  const zone = tel.escape_zone;
+  if (zone && Array.isArray(zone.center)) {
+    const [sx, sy] = t.toScreen(...zone.center);
+    const r = Math.max(6, zone.radius * t.scale);
+    circle(ctx, sx, sy, r, CASING, { width: 7 });
+    circle(ctx, sx, sy, r, COLORS.escape, { width: 3.5, dash: [10, 6], fill: "rgba(255,79,216,.16)" });
+    tag(ctx, sx, sy - r - 16, text, COLORS.escape);
+  } else if (robot) {
+    const [sx, sy] = t.toScreen(...robot);
+    tag(ctx, sx, sy - 34, text, COLORS.escape);
+  }
+  return text;
+}
+
+/** Draw every marker; `s` is the app state (server status, telemetry, pending, preview).
+ * Returns what was drawn ({path: vertices, zones, escape: label or null}). */
 export function drawOverlay(ctx, t, s) {
   const server = s.server || {};
   const params = server.params || {};
   const R = params.robot_radius ?? 0;
-  drawZones(ctx, t, obstaclesOf(s.telemetry), server.inflation || {}, R, s.inflatePreview);
+  const obstacles = obstaclesOf(s.telemetry);
+  const zones = drawSafetyZones(ctx, t, obstacles, server.inflation || {}, R, s.inflatePreview);
+  drawZones(ctx, t, obstacles, server.inflation || {}, R, s.inflatePreview);
+  const escape = drawEscape(ctx, t, s.telemetry, s.robot);
+  const path = drawPath(ctx, t, s.telemetry?.path);
   const reached = s.reached || { targets: 0, waypoints: 0 };
   drawWaypoints(ctx, t, server.waypoints || [], reached.waypoints);
   drawTargets(ctx, t, server.targets || [], params.arrival_radius ?? 0, reached.targets,
@@ -151,8 +262,11 @@ export function drawOverlay(ctx, t, s) {
   const robot = s.robot;
   if (robot) {
     const [sx, sy] = t.toScreen(robot[0], robot[1]);
-    circle(ctx, sx, sy, Math.max(8, R * t.scale + 4), COLORS.robot, { width: 2 });
+    const r = Math.max(8, R * t.scale + 4);
+    circle(ctx, sx, sy, r, CASING, { width: 5 });
+    circle(ctx, sx, sy, r, COLORS.robot, { width: 2.5 });
   }
   const counts = { target: (server.targets || []).length };
   drawPending(ctx, t, s.pending || [], counts);
+  return { path, zones, escape };
 }

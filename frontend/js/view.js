@@ -1,5 +1,6 @@
 // The live canvas: draws the newest frame with zoom (wheel) and pan (drag) and hands clicks
-// to the caller in frame pixels.  Overlays are drawn by a callback in screen space.
+// to the caller in frame pixels.  Overlays are drawn by a callback in screen space (the frame
+// itself is the camera's, with nothing burned in); what it drew goes to `data-overlay`.
 
 import { ViewTransform } from "./geometry.js";
 
@@ -137,6 +138,7 @@ export class LiveView {
       ctx.imageSmoothingEnabled = this.t.zoom < 3;
       ctx.drawImage(this.bitmap, this.t.tx, this.t.ty, fw * s, fh * s);
     }
-    this.hooks.drawOverlay?.(ctx, this.t);
+    const drawn = this.hooks.drawOverlay?.(ctx, this.t);
+    if (drawn) canvas.dataset.overlay = JSON.stringify(drawn); // what the overlay drew (tests)
   }
 }

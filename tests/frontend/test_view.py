@@ -1,0 +1,212 @@
+"""The live view (issue 16, "The view"): the stream carries the raw frame and the page draws the
+HUD, the planned path and the escape zone itself; a robot click the tracker refuses is shown
+at the click.  Against a real ``parkour serve`` on the sim rig, in Debian's Chromium."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from typing import Any
+
+import pytest
+from playwright.sync_api import Browser, Page, expect
+
+from tests.frontend.conftest import TOKEN, Console, Server, shot
+from tests.frontend.dash import Dash, wait_for
+
+pytestmark = pytest.mark.browser
+REST = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "rest-view"}
+START = (60.0, 60.0)  # the dense scene's robot start [px]
+GOAL = (1800.0, 1800.0)  # across the dense scene: the run meets cells on the way
+CASES = re.compile(
+    r"^Escape: (obstacle ahead \(Case I\)|inside a safety zone \(Case II\)"
+    r"|learned policy \(RL\)|holding, no safe move)$"
+)
+# Record, after every HUD redraw, the case line it shows and what the overlay drew.
+RECORD = """() => {
+  window.__seen = [];
+  parkour.store.subscribe((s) => {
+    const line = document.querySelector('#hud [data-hud="case"]');
+    const tel = s.telemetry || {};
+    if (tel.case && tel.case !== "none") {
+      parkour.view.draw();
+      window.__seen.push({ case: tel.case, zone: tel.escape_zone, hud: line.hidden ? null
+        : line.textContent, overlay: JSON.parse(parkour.view.canvas.dataset.overlay || "{}") });
+    }
+  }, { name: "test-escapes", keys: ["telemetry"] });
+}"""
+# In one synchronous step (no message lands in between): the telemetry's path, five points along
+# its longest leg on screen, and the canvas there drawn with and without the overlay.
+PIXELS = """() => {
+  const v = parkour.view; const c = v.canvas; const dpr = c.width / c.clientWidth;
+  const path = (parkour.store.get().telemetry || {}).path || [];
+  let best = null;
+  for (let i = 1; i < path.length; i++) {
+    const [a, b] = [path[i - 1], path[i]];
+    const d = Math.hypot(b[0] - a[0], b[1] - a[1]);
+    if (!best || d > best.d) best = { d, a, b };
+  }
+  const pts = [0.3, 0.4, 0.5, 0.6, 0.7].map((f) => v.t.toScreen(
+    best.a[0] + f * (best.b[0] - best.a[0]), best.a[1] + f * (best.b[1] - best.a[1])));
+  const brightest = (d) => {  // the 3×3 pixels around a point: the line's antialiased edge
+    let best = [0, 0, 0];    // may fall on the centre one
+    for (let i = 0; i < d.length; i += 4) {
+      if (Math.min(d[i], d[i + 1], d[i + 2]) > Math.min(...best)) best = [d[i], d[i + 1], d[i + 2]];
+    }
+    return best;
+  };
+  const read = () => pts.map(([sx, sy]) => brightest(c.getContext("2d")
+    .getImageData(Math.round(sx * dpr) - 1, Math.round(sy * dpr) - 1, 3, 3).data));
+  v.draw(); const drawn = read(); const overlay = JSON.parse(c.dataset.overlay);
+  const hook = v.hooks.drawOverlay; v.hooks.drawOverlay = null; v.draw(); const raw = read();
+  v.hooks.drawOverlay = hook; v.draw();
+  return { vertices: path.length, drawn, raw, overlay };
+}"""
+# Mean gray level of the drawn frame (no overlay) in a frame-pixel box, and of the whole frame.
+MEAN = """([x0, y0, x1, y1]) => {
+  const v = parkour.view; const c = v.canvas; const dpr = c.width / c.clientWidth;
+  const hook = v.hooks.drawOverlay; v.hooks.drawOverlay = null; v.draw();
+  const box = (a, b, w, h) => {
+    const [sx, sy] = v.t.toScreen(a, b);
+    const n = (len) => Math.max(1, Math.round(len * v.t.scale * dpr));
+    const d = c.getContext("2d")
+      .getImageData(Math.round(sx * dpr), Math.round(sy * dpr), n(w), n(h)).data;
+    let sum = 0; for (let i = 0; i < d.length; i += 4) sum += (d[i] + d[i + 1] + d[i + 2]) / 3;
+    return sum / (d.length / 4);
+  };
+  const [fw, fh] = v.frameSize;
+  const out = { corner: box(x0, y0, x1 - x0, y1 - y0), whole: box(0, 0, fw, fh) };
+  v.hooks.drawOverlay = hook; v.draw();
+  return out;
+}"""
+
+
+def _start_run(server: Server) -> None:
+    """A fresh world, the robot at START, one target across the scene, a run; lease given back."""
+    server.restart()
+    http = server.http
+    assert http.post("/api/lease", json={"takeover": True}, headers=REST).is_success
+    assert http.post("/api/robot", json={"x": START[0], "y": START[1]}, headers=REST).is_success
+    assert http.post("/api/targets", json={"x": GOAL[0], "y": GOAL[1]}, headers=REST).is_success
+    wait_for(lambda: server.state()["robot"] is not None, what="robot selected")
+    answer = http.post("/api/runs", json={"note": "view test"}, headers=REST)
+    assert answer.is_success, answer.text
+    assert http.delete("/api/lease", headers=REST).is_success
+
+
+def _telemetry(pg: Page) -> dict[str, Any]:
+    return dict(pg.evaluate("parkour.store.get().telemetry || {}"))
+
+
+def test_the_hud_panel_shows_the_loop_in_words_and_toggles_with_its_button_and_key(
+    page: tuple[Page, Console], server: Server, browser: Browser
+) -> None:
+    pg, console = page
+    _start_run(server)
+    dash = Dash(pg, server).open()
+    hud, button = pg.locator("#hud"), pg.locator("#hud-toggle")
+    expect(hud).to_be_visible()  # open by default on a desktop
+    expect(button).to_have_attribute("aria-pressed", "true")
+    pg.evaluate(RECORD)
+    expect(hud.locator('[data-hud="fps"]')).to_have_text(re.compile(r"^loop \d+\.\d fps · stream"))
+    expect(hud.locator('[data-hud="robot"]')).to_have_text(re.compile(r"^tracked at \d+, \d+ px"))
+    expect(hud.locator('[data-hud="controller"]')).to_have_text(re.compile(r"^AGP"))
+    for stage in ("pipeline", "perception", "navigate", "coils"):
+        expect(hud.locator(f'.hud-stages dd[data-stage="{stage}"]')).to_have_text(
+            re.compile(r"^\d+\.\d+$")
+        )
+    scale = hud.locator('[data-hud="scale"]')
+    expect(scale).to_contain_text(re.compile(r"\d+ (µm|mm)"))
+    bar = float(scale.locator(".hud-bar").evaluate("e => e.getBoundingClientRect().width"))
+    um, per_px = float(scale.get_attribute("data-um") or 0), server.state()["um_per_px"]
+    assert bar == pytest.approx(um / per_px * dash.transform()[0], rel=0.02)  # µm → CSS px
+    # the case in plain words, on the HUD and by the zone that triggered it
+    seen = wait_for(lambda: pg.evaluate("window.__seen"), 60, "an escape during the run", pg)
+    shown = [s for s in seen if s["hud"]]
+    assert shown, seen
+    for s in shown:
+        assert CASES.match(s["hud"]), s
+        assert s["overlay"]["escape"] == s["hud"]  # the same words by the zone on the view
+    # readable at Fit: a fixed CSS size, whatever the zoom
+    size = "getComputedStyle(document.querySelector('#hud')).fontSize"
+    assert pg.evaluate(size) == "12.5px"
+    pg.locator("#live-canvas").focus()
+    pg.keyboard.press("+")
+    assert pg.evaluate(size) == "12.5px"
+    assert pg.evaluate("parkour.view.t.zoom") > 1.2
+    pg.click("#zoom-fit")
+
+    button.click()  # off by its button; kept off after a reload
+    expect(hud).to_be_hidden()
+    expect(button).to_have_attribute("aria-pressed", "false")
+    dash.open()
+    expect(hud).to_be_hidden()
+    pg.locator("#live-canvas").focus()
+    pg.keyboard.press("h")  # on by its key; kept on after a reload
+    expect(hud).to_be_visible()
+    dash.open()
+    expect(hud).to_be_visible()
+    expect(button).to_have_attribute("aria-pressed", "true")
+    assert console.errors == []
+
+    phone = browser.new_context(viewport={"width": 390, "height": 844}, has_touch=True)
+    try:  # on a phone the HUD starts closed (it would cover the small view); its button is there
+        ppg = phone.new_page()
+        Dash(ppg, server).open()
+        expect(ppg.locator("#hud-toggle")).to_be_visible()
+        expect(ppg.locator("#hud")).to_be_hidden()
+    finally:
+        phone.close()
+
+
+def test_the_path_is_drawn_by_the_client_over_the_raw_frame(
+    page: tuple[Page, Console], server: Server
+) -> None:
+    pg, _ = page
+    _start_run(server)
+    Dash(pg, server).open()
+    wait_for(lambda: len(_telemetry(pg).get("path", [])) >= 2, 30, "a planned path", pg)
+    px = pg.evaluate(PIXELS)
+    assert px["vertices"] >= 2 and px["overlay"]["path"] == px["vertices"]  # the server's plan
+    white = [p for p in px["drawn"] if min(p) >= 225]  # the path's white core (a dot on the
+    assert len(white) >= 4, px  # leg may hide it under its dark rim at one point)
+    assert not any(min(p) >= 225 for p in px["raw"]), px  # not in the streamed frame
+    # no HUD burned in where the server drew it (a darkened box, top left of the frame)
+    mean = pg.evaluate(MEAN, [0, 0, 1600, 300])
+    assert mean["corner"] > 0.75 * mean["whole"], mean
+    shot(pg, "20-client-path")
+
+
+def test_a_failed_robot_selection_shows_at_the_click(
+    page: tuple[Page, Console], server: Server
+) -> None:
+    pg, _ = page
+    dash = Dash(pg, server).open()
+    dash.take_control()
+    blobs = [o["center"] for o in wait_for(lambda: _telemetry(pg).get("obstacles"), page=pg)]
+    robot = server.state()["robot"]
+    blobs += [robot] if robot else []
+    empty = max(
+        ((x, y) for x in range(150, 1900, 25) for y in range(150, 1900, 25)),
+        key=lambda p: min(math.dist(p, c) for c in blobs),
+    )
+    assert min(math.dist(empty, c) for c in blobs) > 60, "no empty spot in the scene"
+    dash.mode("r")
+    dash.click_frame(*empty)
+    note = pg.locator(".click-note")
+    expect(note).to_be_visible()
+    expect(note).to_have_text(re.compile(r"^✕ Robot not selected: no blob within 40 px of "))
+    expect(note).to_have_attribute("role", "alert")
+    box = note.bounding_box()
+    cx, cy = dash.to_client(*empty)
+    assert box is not None
+    assert 0 <= box["x"] - cx <= 30 and abs(box["y"] + box["height"] / 2 - cy) <= 4  # at the click
+    expect(pg.locator(".toast").last).to_contain_text("no blob within 40 px")
+    posted = dash.last_post("POST robot")
+    assert posted == {"x": pytest.approx(empty[0], abs=1.5), "y": pytest.approx(empty[1], abs=1.5)}
+    assert pg.evaluate("parkour.store.get().robot") != [posted["x"], posted["y"]]  # not shown
+    shot(pg, "21-selection-refused")
+    expect(note).to_be_hidden(timeout=10_000)  # short-lived
+    overlay = json.loads(dash.canvas("overlay") or "{}")
+    assert "path" in overlay
