@@ -29,6 +29,11 @@ export function caseText(escapeCase) {
   return CASES[escapeCase] ?? `Escape: ${escapeCase}`;
 }
 
+/** The escape case in short ("I", "II", "RL", "hold"), or null; the HUD has it in words. */
+export function caseShort(escapeCase) {
+  return { case_i: "I", case_ii: "II", rl: "RL", hold: "hold" }[escapeCase] ?? null;
+}
+
 /** The navigator's mode in plain words. */
 export function modeText(mode) {
   return MODES[mode] ?? mode ?? "—";

@@ -6,6 +6,7 @@
 // message on every change and a pong every second.
 
 import { $, ageText, clock, esc } from "./dom.js";
+import { caseShort } from "./hud.js";
 
 export const STALE_MS = 2000;
 
@@ -118,7 +119,7 @@ export function renderNow(s) {
   const robot = r ? `${fmt(r[0], 0)}, ${fmt(r[1], 0)} px` : "—";
   const rows = [
     ["Robot", robot],
-    ["Mode", [t.mode, t.case].filter(Boolean).join(" / ") || "—"],
+    ["Mode", t.mode ? `${t.mode}${caseShort(t.case) ? ` (${caseShort(t.case)})` : ""}` : "—"],
     ["Target", Number.isInteger(t.target_index) ? `#${t.target_index + 1}` : "—"],
     ["Distance", Number.isFinite(t.distance) ? `${fmt(t.distance * um, 0)} µm` : "—"],
     ["Speed", Number.isFinite(s.speedUm) ? `${fmt(s.speedUm, 0)} µm/s` : "—"],
