@@ -76,14 +76,44 @@ def telemetry(
     )  # fmt: skip
 
 
+PATH_TOLERANCE = 0.5  # [px]: how far the drawn path may stray from the plan's polyline
+
+
 def plan_path(decision: NavDecision | None) -> tuple[tuple[float, float], ...]:
-    """This frame's AGP plan [px] (robot → target), empty without a valid one."""
+    """This frame's AGP plan [px] (robot → target) to draw, empty without a valid one: its
+    polyline simplified to within :data:`PATH_TOLERANCE` (the strip's many collinear
+    vertices dropped; :func:`simplify`), at 0.1 px."""
     plan = None if decision is None else decision.plan
     if plan is None or not plan.ok or decision is None:
         return ()
-    if decision.mode in (Mode.ARRIVED, Mode.IDLE):
+    if decision.mode in (Mode.ARRIVED, Mode.IDLE) or len(plan.waypoints) == 0:
         return ()
-    return tuple((round(float(x), 1), round(float(y), 1)) for x, y in plan.waypoints)
+    pts = np.asarray(plan.waypoints, dtype=np.float64).reshape(-1, 2)
+    kept = np.round(pts[simplify(pts, PATH_TOLERANCE)], 1).tolist()
+    return tuple((x, y) for x, y in kept)
+
+
+def simplify(pts: NDArray[np.float64], tol: float) -> NDArray[np.intp]:
+    """Indices of the vertices Ramer–Douglas–Peucker keeps (distances to the segment, not its
+    line): every dropped vertex lies within ``tol`` [px] of the kept polyline; the ends are
+    always kept."""
+    n = len(pts)
+    keep = np.zeros(n, dtype=bool)
+    keep[[0, n - 1]] = True
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        a, d = pts[i], pts[j] - pts[i]
+        rel = pts[i + 1 : j] - a
+        t = np.clip(rel @ d / max(float(d @ d), 1e-12), 0.0, 1.0)  # nearest on the segment
+        off = np.hypot(*(rel - t[:, None] * d).T)
+        k = int(np.argmax(off))
+        if off[k] > tol:
+            keep[i + 1 + k] = True
+            stack += [(i, i + 1 + k), (i + 1 + k, j)]
+    return np.flatnonzero(keep)
 
 
 def escape_zone(perc: Perception, decision: NavDecision | None) -> ZoneTelemetry | None:

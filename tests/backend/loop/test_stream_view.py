@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from backend.loop.contract import LoopParams
-from backend.loop.frame_telemetry import escape_zone
+from backend.loop.frame_telemetry import PATH_TOLERANCE, escape_zone, simplify
 from backend.loop.pipeline import FrameView, VisionPipeline
 from backend.vision.config import PerceptionConfig, RobotConfig
 from backend.vision.types import Obstacle, Perception, RobotEstimate, RobotState
@@ -136,3 +136,24 @@ def test_no_zone_outside_escape_or_when_the_border_triggered_it() -> None:
     assert escape_zone(perc, None) is None
     border = _scene((150.0, 5.0))  # the tip (150, −20) is beyond the top edge, in no zone
     assert escape_zone(border, _escape(EscapeCase.CASE_I, (150.0, 30.0))) is None
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    d = b - a
+    t = 0.0 if not d.any() else float(np.clip(np.dot(p - a, d) / np.dot(d, d), 0.0, 1.0))
+    return float(np.hypot(*(p - (a + t * d))))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_drawn_path_keeps_its_ends_and_strays_at_most_the_tolerance(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    turns = np.cumsum(rng.normal(0.0, 0.3, 200))  # a wandering polyline, 5 px steps
+    pts = np.cumsum(5.0 * np.stack([np.cos(turns), np.sin(turns)], axis=1), axis=0)
+    kept = simplify(pts, PATH_TOLERANCE)
+    assert kept[0] == 0 and kept[-1] == len(pts) - 1 and np.all(np.diff(kept) > 0)
+    assert len(kept) < len(pts)
+    for lo, hi in zip(kept, kept[1:], strict=False):
+        for p in pts[lo + 1 : hi]:
+            assert _segment_distance(p, pts[lo], pts[hi]) <= PATH_TOLERANCE + 1e-9
+    straight = np.stack([np.linspace(0, 100, 50), np.full(50, 3.0)], axis=1)
+    assert simplify(straight, PATH_TOLERANCE).tolist() == [0, 49]

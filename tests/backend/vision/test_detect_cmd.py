@@ -36,6 +36,7 @@ def test_detect_json_with_robot_and_annotation(
     assert annotated is not None
     assert annotated.shape == (480, 640, 3)
     original = cv2.imread(str(path))
+    assert original is not None
     corner = (slice(0, 40), slice(0, 120))  # --out keeps the burned-in HUD, top left
     assert np.abs(annotated[corner].astype(int) - original[corner]).mean() > 10
 
