@@ -176,17 +176,29 @@ function casedLine(ctx, pts, color, width) {
 
 const PATH_DOT_PX = 40; // screen spacing of the path's dots [CSS px]
 
-/** The planned path (telemetry `path` [px]): solid, with a dot every ~40 CSS px. */
+/** Points every `step` CSS px along a screen polyline, short of its last `step / 2`. */
+export function pointsAlong(pts, step) {
+  const out = [];
+  const legs = pts.slice(1).map((b, i) => [pts[i], b, Math.hypot(b[0] - pts[i][0], b[1] - pts[i][1])]);
+  const total = legs.reduce((sum, [, , len]) => sum + len, 0);
+  let start = 0; // arc length at the current leg's start
+  let k = 0;
+  for (let at = step; at < total - step / 2; at += step) {
+    while (start + legs[k][2] < at) start += legs[k++][2];
+    const [[ax, ay], [bx, by], len] = legs[k];
+    const f = (at - start) / len;
+    out.push([ax + f * (bx - ax), ay + f * (by - ay)]);
+  }
+  return out;
+}
+
+/** The planned path (telemetry `path` [px]): solid, with a dot every 40 CSS px along it. */
 function drawPath(ctx, t, path) {
   const pts = (path || []).map(([x, y]) => t.toScreen(x, y));
   if (pts.length < 2) return 0;
   casedLine(ctx, pts, COLORS.path, 2.5);
-  let run = 0;
-  for (let i = 1; i < pts.length - 1; i++) {
-    run += Math.hypot(pts[i][0] - pts[i - 1][0], pts[i][1] - pts[i - 1][1]);
-    if (run < PATH_DOT_PX) continue;
-    run = 0;
-    circle(ctx, pts[i][0], pts[i][1], 3.5, CASING, { fill: COLORS.path, width: 1.5 });
+  for (const [x, y] of pointsAlong(pts, PATH_DOT_PX)) {
+    circle(ctx, x, y, 3.5, CASING, { fill: COLORS.path, width: 1.5 });
   }
   return pts.length;
 }

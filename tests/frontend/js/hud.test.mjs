@@ -3,6 +3,7 @@ import assert from "node:assert/strict";
 import test from "node:test";
 
 import { caseText, modeText, robotText, scaleBar, stageRows } from "../../../frontend/js/hud.js";
+import { pointsAlong } from "../../../frontend/js/overlay.js";
 
 test("the escape case reads in plain words, and no case reads as none", () => {
   assert.equal(caseText("case_i"), "Escape: obstacle ahead (Case I)");
@@ -34,4 +35,11 @@ test("the robot line gives its state, position and speed", () => {
   assert.equal(robotText(tel, [60.4, 59.6], 84.7), "tracked at 60, 60 px · 85 µm/s");
   assert.equal(robotText({ robot_state: "lost" }, null, NaN), "LOST (coils off)");
   assert.equal(robotText({ robot_state: "unselected" }, null, 3), "not selected");
+});
+
+test("the path's dots fall every step along it, across its vertices, short of its end", () => {
+  const dots = pointsAlong([[0, 0], [30, 0], [30, 100]], 40);
+  assert.deepEqual(dots, [[30, 10], [30, 50]]); // at 40 and 80 px; 120 is within 20 px of the end
+  assert.deepEqual(pointsAlong([[0, 0], [10, 0]], 40), []);
+  assert.deepEqual(pointsAlong([[5, 5], [5, 5], [5, 105]], 40), [[5, 45]]); // a zero leg; 80 is 20 px short
 });
