@@ -147,10 +147,13 @@ def escape_zone(perc: Perception, decision: NavDecision | None) -> ZoneTelemetry
 def _zones(perc: Perception) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
     """Every safety zone as the navigator sees it: obstacle ids (K,), centres (K, 2) [px] and
     safety radii (K,) [px]; a discretised contour gives one zone per grid cell."""
-    ids, centres, radii = [np.zeros(0, np.int64)], [np.zeros((0, 2))], [np.zeros(0)]
+    round_ = [ob for ob in perc.obstacles if not ob.discretised]
+    ids = [np.array([ob.id for ob in round_], dtype=np.int64)]
+    centres = [np.array([ob.center for ob in round_], dtype=np.float64).reshape(-1, 2)]
+    radii = [np.array([ob.radius for ob in round_], dtype=np.float64)]
     for ob in perc.obstacles:
-        cells = ob.cells if ob.discretised else np.array([ob.center], dtype=np.float64)
-        ids.append(np.full(len(cells), ob.id, dtype=np.int64))
-        centres.append(cells)
-        radii.append(np.full(len(cells), ob.cell_radius if ob.discretised else ob.radius))
+        if ob.discretised:
+            ids.append(np.full(len(ob.cells), ob.id, dtype=np.int64))
+            centres.append(ob.cells)
+            radii.append(np.full(len(ob.cells), ob.cell_radius))
     return np.concatenate(ids), np.concatenate(centres), np.concatenate(radii)
