@@ -6,9 +6,9 @@ Run from the checkout (a fresh ``parkour serve --rig sim`` on a free port, Debia
     PYTHONPATH=. .venv/bin/python -m tests.frontend.screenshots [--out docs]
 
 The run goes from the dense scene's robot start to the far corner.  The desktop shot shows the
-first frame with an escape zone and its label: the page is held at that telemetry message (no
-later message reaches its store or view) for the shot; with no escape in 40 s it shows the
-run as it is then.  The phone shot is a viewer's page after that, as it is.
+first fresh (not stale) frame with an escape zone and its label: the page is held at that
+telemetry message (no later message reaches its store or view) for the shot; with no escape in
+40 s it shows the run as it is then.  The phone shot is a viewer's page after that, as it is.
 """
 
 from __future__ import annotations
@@ -26,13 +26,13 @@ from tests.frontend.dash import Dash, wait_for
 
 REST = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "screenshots"}
 START, GOAL = (60.0, 60.0), (1800.0, 1800.0)  # the dense scene's robot start; a far target
-# At the first telemetry with an escape zone, draw it and hold the page there: no later message
-# reaches the store or the view, so every panel shows that same moment.
+# At the first fresh telemetry with an escape zone, draw it and hold the page there: no later
+# message reaches the store or the view, so every panel shows that same moment.
 HOLD_AT_ESCAPE = """() => {
   window.__held = false;
   parkour.store.subscribe((s) => {
     const t = s.telemetry || {};
-    if (window.__held || !t.escape_zone || !t.case || t.case === "none") return;
+    if (window.__held || t.stale || !t.escape_zone || !t.case || t.case === "none") return;
     window.__held = true;
     parkour.view.draw();
     parkour.store.set = () => {};
