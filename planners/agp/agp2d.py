@@ -42,7 +42,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.agp.construct import Construction, construct, order_all, prune, step_budget
+from planners.agp.construct import (
+    Construction,
+    construct,
+    ideal_line,
+    order_all,
+    prune,
+    step_budget,
+)
 from planners.exact.optimal import plan_optimal
 from planners.geometry import (
     CLEARANCE_TOL,
@@ -136,20 +143,21 @@ def _solve(
     stop: TerminationCondition | None = None,
 ) -> Solution:
     s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
-    idx, t = prune(s, e, c, r, alpha)
+    line = ideal_line(s, e, c)
+    idx, t = prune(s, e, c, r, alpha, line)
     info: dict[str, float | int | str] = {"kept": len(idx)}
-    if float(np.dot(e - s, e - s)) == 0.0:
+    if line is None:
         return np.vstack([s, e]), None, PlanStatus.EXACT, info
-    first = construct(s, e, c[idx], r[idx], t, (c, r), problem.bounds, stop=stop)
+    first = construct(s, e, c[idx], r[idx], t, (c, r), problem.bounds, stop=stop, line=line)
     if first.stopped:
         return None, None, PlanStatus.TIMEOUT, info
     if first.complete:  # every segment passed the loop's exact test against every zone
         info["repair"] = "none"
         return first.nodes, None, PlanStatus.EXACT, info
-    idx_all, t_all = order_all(s, e, c)
+    idx_all, t_all = order_all(s, e, c, line)
     steps = step_budget(len(idx))  # the first run's budget: a dead end is not searched twice
     restored = construct(
-        s, e, c[idx_all], r[idx_all], t_all, (c, r), problem.bounds, steps, stop=stop
+        s, e, c[idx_all], r[idx_all], t_all, (c, r), problem.bounds, steps, stop=stop, line=line
     )
     if restored.stopped:
         return None, None, PlanStatus.TIMEOUT, info

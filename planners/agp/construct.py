@@ -27,6 +27,12 @@ Choices where Algorithm 3 is open (each keeps the path short and valid):
 * ``CountIntersections ≤ 1``: read as "the segment v→E enters no safety circle" (a
   tangency is allowed, within planners.geometry.CLEARANCE_TOL).
 * ``ClosestObstacle`` is measured from the new node by surface distance.
+
+The loop runs compiled (:mod:`planners.agp.kernel`, Numba) when Numba is installed;
+:func:`construct_reference` is the pure-Python original, kept as the reference (the tests
+compare both to the last bit) and as the fallback.  The dead-end radius test squares with
+``x * x`` (it used ``x ** 2``, which libm's ``pow`` rounds differently in ~0.1 % of cases;
+the test decides only whether a candidate lies within 4 px of a dead end).
 """
 
 from __future__ import annotations
@@ -35,10 +41,14 @@ import math
 from bisect import bisect_left, bisect_right
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from functools import cache
+from types import ModuleType
 
 import numpy as np
 
+from planners.agp.jit import AVAILABLE
 from planners.agp.scalar import Circles, TangentRays
+from planners.geometry import CLEARANCE_TOL
 from planners.types import FloatArray, TerminationCondition
 
 _EPS_T = 1e-12
@@ -46,6 +56,8 @@ _MAX_SKIP = 3
 _BUDGET_PER_CIRCLE = 4
 _WIDEN = 6  # circles tried after the two nearest
 _DEAD_RADIUS = 4.0  # [px] a candidate this close to a dead end on its line is skipped
+#: construction steps between two questions to a termination condition (compiled loop)
+STOP_EVERY = 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,38 +71,62 @@ class Construction:
     stopped: bool = False
 
 
+@dataclass(frozen=True, slots=True)
+class Line:
+    """The ideal line S→E and every circle's projection parameter on it, computed once per
+    leg for pruning and both constructions: t = (c − S)·d / (d·d), ``order`` the stable
+    argsort of t.  ``dd`` = d·d > 0."""
+
+    rel: FloatArray  # c − S (N, 2) [px]
+    d: FloatArray  # E − S [px]
+    dd: float  # [px²]
+    t: FloatArray
+    order: np.ndarray
+
+
+def ideal_line(start: FloatArray, goal: FloatArray, centers: FloatArray) -> Line | None:
+    """:class:`Line` of S→E, or None when S = E."""
+    d = goal - start
+    dd = float(d @ d)
+    if dd == 0.0:
+        return None
+    rel = centers - start
+    t = rel @ d / dd
+    return Line(rel, d, dd, t, np.argsort(t, kind="stable"))
+
+
 def prune(
-    start: FloatArray, goal: FloatArray, centers: FloatArray, radii: FloatArray, alpha: float
+    start: FloatArray,
+    goal: FloatArray,
+    centers: FloatArray,
+    radii: FloatArray,
+    alpha: float,
+    line: Line | None = None,
 ) -> tuple[np.ndarray, FloatArray]:
     """Indices kept by projection (0 ≤ t ≤ 1) and strip (‖c − g‖ ≤ α r), sorted by t.
 
-    Returns (kept indices, their t).  Paper Eqs. 3–4.
+    Returns (kept indices, their t).  Paper Eqs. 3–4.  ``line``: :func:`ideal_line`'s, if
+    the caller has it.
     """
-    d = goal - start
-    dd = float(d @ d)
-    if len(centers) == 0 or dd == 0.0:
+    line = ideal_line(start, goal, centers) if line is None else line
+    if len(centers) == 0 or line is None:
         return np.zeros(0, dtype=np.int64), np.zeros(0)
-    rel = centers - start
-    t = rel @ d / dd
-    off = rel - t[:, None] * d
+    t = line.t
+    off = line.rel - t[:, None] * line.d
     dist2 = np.einsum("nd,nd->n", off, off)
     keep = (t >= 0.0) & (t <= 1.0) & (dist2 <= (alpha * radii) ** 2)
-    idx = np.flatnonzero(keep)
-    order = np.argsort(t[idx], kind="stable")
-    return idx[order], t[idx][order]
+    idx = line.order[keep[line.order]]  # the kept ones in stable t-order
+    return idx, t[idx]
 
 
 def order_all(
-    start: FloatArray, goal: FloatArray, centers: FloatArray
+    start: FloatArray, goal: FloatArray, centers: FloatArray, line: Line | None = None
 ) -> tuple[np.ndarray, FloatArray]:
     """Every obstacle sorted by t (no pruning): the 'restore pruned obstacles' repair."""
-    d = goal - start
-    dd = float(d @ d)
-    if len(centers) == 0 or dd == 0.0:
+    line = ideal_line(start, goal, centers) if line is None else line
+    if len(centers) == 0 or line is None:
         return np.zeros(0, dtype=np.int64), np.zeros(0)
-    t = (centers - start) @ d / dd
-    order = np.argsort(t, kind="stable")
-    return order, t[order]
+    return line.order, line.t[line.order]
 
 
 @dataclass(slots=True)
@@ -130,6 +166,98 @@ class _Scene:
 
 
 def construct(
+    start: FloatArray,
+    goal: FloatArray,
+    centers: FloatArray,
+    radii: FloatArray,
+    t: FloatArray,
+    every: tuple[FloatArray, FloatArray],
+    bounds: FloatArray | None = None,
+    steps: int | None = None,
+    stop: TerminationCondition | None = None,
+    line: Line | None = None,
+) -> Construction:
+    """Algorithm 3's while-loop over retained circles (already sorted by t), compiled
+    (:mod:`planners.agp.kernel`) when Numba is installed, else :func:`construct_reference`;
+    both give the same nodes to the last bit.
+
+    ``steps`` caps the loop (default :func:`step_budget` of the retained circles); ``stop``
+    is asked before the first step and then every ``STOP_EVERY`` steps (advances or
+    backtracks), and ends the loop, ``stopped``, once it has expired.  ``line``:
+    :func:`ideal_line` of S→E and ``every`` circle, if the caller has it.
+    """
+    if not AVAILABLE:  # pragma: no cover - numba is a pinned dependency
+        return construct_reference(start, goal, centers, radii, t, every, bounds, steps, stop)
+    k = _kernel()
+    c_all, r_all = _f2(every[0]), _f1(every[1])
+    line = ideal_line(start, goal, c_all) if line is None else line
+    if line is None:
+        raise ValueError("the construction needs S ≠ E")
+    dd, t_all, order = line.dd, line.t, line.order
+    budget = step_budget(len(radii)) if steps is None else steps
+    n, m, depth = len(r_all), len(radii), budget + 2
+    scene = np.empty(k.SCENE_SIZE)
+    scene[: k.TOL + 1] = (*start[:2], *goal[:2], dd, *_workspace(bounds), CLEARANCE_TOL)
+    geo = np.empty((k.GEO_ROWS, n + m))
+    inputs = (scene, geo, order, c_all, r_all, t_all, _f2(centers), _f1(radii), _f1(t))
+    fi = np.empty((depth, k.FRAME_INTS), dtype=np.int64)
+    ff = np.empty((depth, k.FRAME_FLOATS))
+    trail = np.empty((depth, k.TRAIL_COLS))
+    g = np.zeros(k.COUNTERS, dtype=np.int64)
+    state = (fi, ff, trail, np.empty(depth, dtype=np.int64), g, np.empty(m, dtype=np.bool_))
+    if stop is None:
+        code = k.run(*inputs, *state, budget, budget + 1)
+        return Construction(_nodes(k, code, ff, trail, g, start, goal), code == k.COMPLETE)
+    code = k.PAUSED
+    while code == k.PAUSED:
+        if stop.expired():
+            return Construction(_nodes(k, code, ff, trail, g, start, goal), False, True)
+        code = k.run(*inputs, *state, budget, STOP_EVERY)
+    return Construction(_nodes(k, code, ff, trail, g, start, goal), code == k.COMPLETE)
+
+
+def _nodes(
+    k: ModuleType,
+    code: int,
+    ff: FloatArray,
+    trail: FloatArray,
+    g: np.ndarray,
+    start: FloatArray,
+    goal: FloatArray,
+) -> FloatArray:
+    """The compiled loop's stack and E when ``code`` is COMPLETE, else its deepest chain."""
+    if code == k.COMPLETE:
+        top = int(g[k.G_DEPTH])
+        out = np.empty((top + 1, 2))
+        out[:top] = ff[:top, : k.V_Y + 1]
+        out[top] = goal[:2]
+        return out
+    deep = int(g[k.G_NDEEP])
+    return trail[:deep, k.DEEP_X : k.DEEP_Y + 1].copy() if deep else start[None, :2].copy()
+
+
+def _workspace(bounds: FloatArray | None) -> tuple[float, float]:
+    return (math.inf, math.inf) if bounds is None else (float(bounds[0]), float(bounds[1]))
+
+
+@cache
+def _kernel() -> ModuleType:
+    """The compiled construction (imported, hence compiled or loaded from Numba's cache, at
+    the first construction)."""
+    from planners.agp import kernel
+
+    return kernel
+
+
+def _f1(a: FloatArray) -> FloatArray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _f2(a: FloatArray) -> FloatArray:
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
+
+
+def construct_reference(
     start: FloatArray,
     goal: FloatArray,
     centers: FloatArray,
@@ -210,7 +338,7 @@ def _promising(
     if tj in dead_lines:
         return False
     r2 = _DEAD_RADIUS**2
-    return all((x - dx) ** 2 + (y - dy) ** 2 > r2 for dx, dy in dead_ends.get(tj, ()))
+    return all((x - dx) * (x - dx) + (y - dy) * (y - dy) > r2 for dx, dy in dead_ends.get(tj, ()))
 
 
 def _leave_closest(sc: _Scene, active: list[bool], x: float, y: float) -> list[bool]:
