@@ -44,12 +44,14 @@ import numpy as np
 
 from planners.agp.construct import (
     Construction,
+    compiled_kernel,
     construct,
     ideal_line,
     order_all,
     prune,
     step_budget,
 )
+from planners.agp.jit import AVAILABLE
 from planners.exact.optimal import plan_optimal
 from planners.geometry import (
     CLEARANCE_TOL,
@@ -101,15 +103,40 @@ def _plan_leg(
     problem: Problem, alpha: float, spacing: float, stop: TerminationCondition | None
 ) -> Plan:
     with stopwatch() as elapsed:
-        bad = endpoint_status(problem)
+        bad = _endpoint_status(problem)
         if bad is not None:
             return failed_plan(NAME, problem, bad, elapsed())
         nodes, path, status, info = _solve(problem, alpha, spacing, stop=stop)
         if nodes is None:
             return failed_plan(NAME, problem, status, elapsed())
-        waypoints = insert_waypoints(nodes, spacing) if path is None else path
+        waypoints = _waypoints(nodes, spacing) if path is None else path
         length = polyline_length(waypoints)
     return Plan(NAME, status, nodes, waypoints, length, elapsed(), info)
+
+
+def _endpoint_status(problem: Problem) -> PlanStatus | None:
+    """:func:`planners.geometry.endpoint_status`, compiled when Numba is installed."""
+    if not AVAILABLE:  # pragma: no cover - numba is a pinned dependency
+        return endpoint_status(problem)
+    k = compiled_kernel()
+    c = np.ascontiguousarray(problem.centers, dtype=np.float64).reshape(-1, 2)
+    r = np.ascontiguousarray(problem.radii, dtype=np.float64)
+    for point, status in (
+        (problem.start, PlanStatus.START_IN_COLLISION),
+        (problem.goal, PlanStatus.GOAL_IN_COLLISION),
+    ):
+        if k.clearance(c, r, float(point[0]), float(point[1])) < -CLEARANCE_TOL:
+            return status
+    return None
+
+
+def _waypoints(nodes: FloatArray, spacing: float) -> FloatArray:
+    """:func:`planners.geometry.insert_waypoints`, compiled when Numba is installed."""
+    if not AVAILABLE:  # pragma: no cover - numba is a pinned dependency
+        return insert_waypoints(nodes, spacing)
+    if len(nodes) < 2 or spacing <= 0:
+        return insert_waypoints(nodes, spacing)  # a copy, or its ValueError
+    return compiled_kernel().waypoints(np.ascontiguousarray(nodes, dtype=np.float64), spacing)
 
 
 #: (nodes or None when failed, waypoints or None for "insert them along the nodes", status,

@@ -188,7 +188,7 @@ def construct(
     """
     if not AVAILABLE:  # pragma: no cover - numba is a pinned dependency
         return construct_reference(start, goal, centers, radii, t, every, bounds, steps, stop)
-    k = _kernel()
+    k = compiled_kernel()
     c_all, r_all = _f2(every[0]), _f1(every[1])
     line = ideal_line(start, goal, c_all) if line is None else line
     if line is None:
@@ -241,9 +241,10 @@ def _workspace(bounds: FloatArray | None) -> tuple[float, float]:
 
 
 @cache
-def _kernel() -> ModuleType:
-    """The compiled construction (imported, hence compiled or loaded from Numba's cache, at
-    the first construction)."""
+def compiled_kernel() -> ModuleType:
+    """:mod:`planners.agp.kernel`, imported (hence compiled, or loaded from Numba's cache) at
+    its first use; call it at start-up to keep that cost (≈ 0.3–1 s from the cache) out of
+    the first plan.  Needs Numba (:data:`planners.agp.jit.AVAILABLE`)."""
     from planners.agp import kernel
 
     return kernel

@@ -570,3 +570,39 @@ def run(
                 trail[j, DEEP_X], trail[j, DEEP_Y] = ff[j, V_X], ff[j, V_Y]
             g[G_NDEEP] = d + 2
     return PAUSED if g[G_STEPS] < budget else EXHAUSTED
+
+
+@compiled(f"f8({_F2}, {_F1}, f8, f8)")
+def clearance(centers: FloatArray, radii: FloatArray, x: float, y: float) -> float:
+    """:func:`planners.geometry.point_clearance` of one point: min ‖c − p‖ − r [px]
+    (+inf without circles), to the last bit."""
+    best = _INF
+    for k in range(len(radii)):
+        dx, dy = centers[k, 0] - x, centers[k, 1] - y
+        gap = math.sqrt(dx * dx + dy * dy) - radii[k]
+        best = min(best, gap)
+    return best
+
+
+@compiled(f"{_F2}({_F2}, f8)")
+def waypoints(nodes: FloatArray, spacing: float) -> FloatArray:
+    """:func:`planners.geometry.insert_waypoints` of a 2D polyline (≥ 2 nodes), to the last
+    bit: segment k in ``max(ceil(len_k / spacing), 1)`` equal pieces [px]."""
+    segs = len(nodes) - 1
+    pieces = np.empty(segs, dtype=np.int64)
+    total = 0
+    for k in range(segs):
+        sx, sy = nodes[k + 1, 0] - nodes[k, 0], nodes[k + 1, 1] - nodes[k, 1]
+        p = math.ceil(math.sqrt(sx * sx + sy * sy) / spacing)
+        pieces[k] = max(p, 1)
+        total += pieces[k]
+    out = np.empty((total + 1, 2))
+    j = 0
+    for k in range(segs):
+        sx, sy = nodes[k + 1, 0] - nodes[k, 0], nodes[k + 1, 1] - nodes[k, 1]
+        for i in range(pieces[k]):
+            frac = float(i) / float(pieces[k])
+            out[j, 0], out[j, 1] = nodes[k, 0] + frac * sx, nodes[k, 1] + frac * sy
+            j += 1
+    out[total, 0], out[total, 1] = nodes[segs, 0], nodes[segs, 1]
+    return out

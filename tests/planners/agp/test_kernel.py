@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from planners.agp import construct as C
 from planners.agp import jit
 from planners.agp.scalar import Circles
-from planners.geometry import CLEARANCE_TOL
+from planners.geometry import CLEARANCE_TOL, insert_waypoints, point_clearance
 from planners.types import Deadline, FloatArray, Problem
 from tests.planners.strategies import coord, problems
 
@@ -151,6 +151,26 @@ def test_unbounded_scenes_and_no_circles() -> None:
         problem = Problem.create(s, e, c[free], r[free])
         for restore in (False, True):
             _same(*_both(problem, restore))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.tuples(coord, coord), min_size=2, max_size=30),
+    st.sampled_from([0.5, 3.0, 10.0, 37.5, 1e9]),
+)
+def test_waypoints_are_insert_waypoints_to_the_bit(
+    points: list[tuple[float, float]], spacing: float
+) -> None:
+    nodes = np.array(points)
+    got, want = kernel().waypoints(nodes, spacing), insert_waypoints(nodes, spacing)
+    assert got.shape == want.shape and np.array_equal(got, want)
+
+
+@SETTINGS
+@given(problems(), coord, coord)
+def test_clearance_is_point_clearance_to_the_bit(problem: Problem, x: float, y: float) -> None:
+    got = kernel().clearance(problem.centers, problem.radii, x, y)
+    assert got == point_clearance(np.array([[x, y]]), problem.centers, problem.radii)[0]
 
 
 def test_a_compile_without_a_writable_cache_falls_back_to_memory(
