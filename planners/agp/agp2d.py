@@ -31,6 +31,11 @@ and is not tested a second time (the stitched path of an exact-planner repair is
 5. ``failed``: nothing valid was found; ``start_/goal_in_collision`` for endpoints inside
    a zone (planners.geometry.endpoint_status).
 
+The construction loop, the endpoint test and the waypoint insertion run compiled
+(:mod:`planners.agp.kernel`, Numba) when Numba is installed, with the same results to the
+last bit as their Python references (:func:`planners.agp.construct.construct_reference`,
+:func:`planners.geometry.endpoint_status`, :func:`planners.geometry.insert_waypoints`).
+
 The output is deterministic (no randomness, stable sorts).  AGP 3D plans its slices through
 the lean entry :func:`solve_slice` (same construction and statuses, no waypoints, the exact
 validity check left to the caller's 3D test).

@@ -4,9 +4,9 @@ Each function is compiled for the one signature it is given, when its module is 
 (so import such a module lazily, where it is first needed: compiling costs seconds, loading
 from the cache a fraction of one).  Compiled code is cached on disk (``cache=True``:
 ``__pycache__`` beside the source, else Numba's user-wide cache directory); where no cache
-location is writable (a read-only install) it is compiled in memory instead.  No fast-math:
-the compiled arithmetic is the IEEE arithmetic of the Python code it replaces, operation by
-operation.  :func:`inlined` marks small helpers that Numba inlines into their callers (they
+location is writable (a read-only install), or writing it fails, it is compiled in memory
+instead.  No fast-math: the compiled arithmetic is the IEEE arithmetic of the Python code it
+replaces, operation by operation.  :func:`inlined` marks small helpers that Numba inlines into their callers (they
 cost no compilation of their own).  :data:`AVAILABLE` says whether Numba can be imported
 (without importing it).
 """
@@ -30,7 +30,7 @@ def compiled(signature: str) -> Callable[[F], F]:
     def decorate(fn: F) -> F:
         try:
             return cast(F, numba.njit(signature, cache=True, nogil=True)(fn))
-        except RuntimeError:  # "no locator available": no writable cache directory
+        except (RuntimeError, OSError):  # no writable cache directory; a failed cache write
             return cast(F, numba.njit(signature, nogil=True)(fn))
 
     return decorate

@@ -173,8 +173,12 @@ def test_clearance_is_point_clearance_to_the_bit(problem: Problem, x: float, y: 
     assert got == point_clearance(np.array([[x, y]]), problem.centers, problem.radii)[0]
 
 
+@pytest.mark.parametrize(
+    "error",
+    [RuntimeError("cannot cache function: no locator available"), OSError(28, "No space left")],
+)
 def test_a_compile_without_a_writable_cache_falls_back_to_memory(
-    monkeypatch: pytest.MonkeyPatch,
+    monkeypatch: pytest.MonkeyPatch, error: Exception
 ) -> None:
     import numba
 
@@ -182,7 +186,7 @@ def test_a_compile_without_a_writable_cache_falls_back_to_memory(
 
     def no_cache(*args: Any, **kwargs: Any) -> Any:
         if kwargs.get("cache"):
-            raise RuntimeError("cannot cache function: no locator available")
+            raise error
         return real(*args, **kwargs)
 
     monkeypatch.setattr(numba, "njit", no_cache)
