@@ -6,9 +6,9 @@ from the cache a fraction of one).  Compiled code is cached on disk (``cache=Tru
 ``__pycache__`` beside the source, else Numba's user-wide cache directory); where no cache
 location is writable (a read-only install), or writing it fails, it is compiled in memory
 instead.  No fast-math: the compiled arithmetic is the IEEE arithmetic of the Python code it
-replaces, operation by operation.  :func:`inlined` marks small helpers that Numba inlines into their callers (they
-cost no compilation of their own).  :data:`AVAILABLE` says whether Numba can be imported
-(without importing it).
+replaces, operation by operation.  :func:`inlined` marks small helpers that Numba inlines
+into their callers (they cost no compilation of their own).  :data:`AVAILABLE` says whether
+Numba can be imported (without importing it).
 """
 
 from __future__ import annotations
