@@ -31,6 +31,11 @@ and is not tested a second time (the stitched path of an exact-planner repair is
 5. ``failed``: nothing valid was found; ``start_/goal_in_collision`` for endpoints inside
    a zone (planners.geometry.endpoint_status).
 
+The construction loop, the endpoint test and the waypoint insertion run compiled
+(:mod:`planners.agp.kernel`, Numba) when Numba is installed, with the same results to the
+last bit as their Python references (:func:`planners.agp.construct.construct_reference`,
+:func:`planners.geometry.endpoint_status`, :func:`planners.geometry.insert_waypoints`).
+
 The output is deterministic (no randomness, stable sorts).  AGP 3D plans its slices through
 the lean entry :func:`solve_slice` (same construction and statuses, no waypoints, the exact
 validity check left to the caller's 3D test).
@@ -42,7 +47,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.agp.construct import Construction, construct, order_all, prune, step_budget
+from planners.agp.construct import (
+    Construction,
+    compiled_kernel,
+    construct,
+    ideal_line,
+    order_all,
+    prune,
+    step_budget,
+)
+from planners.agp.jit import AVAILABLE
 from planners.exact.optimal import plan_optimal
 from planners.geometry import (
     CLEARANCE_TOL,
@@ -94,15 +108,40 @@ def _plan_leg(
     problem: Problem, alpha: float, spacing: float, stop: TerminationCondition | None
 ) -> Plan:
     with stopwatch() as elapsed:
-        bad = endpoint_status(problem)
+        bad = _endpoint_status(problem)
         if bad is not None:
             return failed_plan(NAME, problem, bad, elapsed())
         nodes, path, status, info = _solve(problem, alpha, spacing, stop=stop)
         if nodes is None:
             return failed_plan(NAME, problem, status, elapsed())
-        waypoints = insert_waypoints(nodes, spacing) if path is None else path
+        waypoints = _waypoints(nodes, spacing) if path is None else path
         length = polyline_length(waypoints)
     return Plan(NAME, status, nodes, waypoints, length, elapsed(), info)
+
+
+def _endpoint_status(problem: Problem) -> PlanStatus | None:
+    """:func:`planners.geometry.endpoint_status`, compiled when Numba is installed."""
+    if not AVAILABLE:  # pragma: no cover - numba is a pinned dependency
+        return endpoint_status(problem)
+    k = compiled_kernel()
+    c = np.ascontiguousarray(problem.centers, dtype=np.float64).reshape(-1, 2)
+    r = np.ascontiguousarray(problem.radii, dtype=np.float64)
+    for point, status in (
+        (problem.start, PlanStatus.START_IN_COLLISION),
+        (problem.goal, PlanStatus.GOAL_IN_COLLISION),
+    ):
+        if k.clearance(c, r, float(point[0]), float(point[1])) < -CLEARANCE_TOL:
+            return status
+    return None
+
+
+def _waypoints(nodes: FloatArray, spacing: float) -> FloatArray:
+    """:func:`planners.geometry.insert_waypoints`, compiled when Numba is installed."""
+    if not AVAILABLE:  # pragma: no cover - numba is a pinned dependency
+        return insert_waypoints(nodes, spacing)
+    if len(nodes) < 2 or spacing <= 0:
+        return insert_waypoints(nodes, spacing)  # a copy, or its ValueError
+    return compiled_kernel().waypoints(np.ascontiguousarray(nodes, dtype=np.float64), spacing)
 
 
 #: (nodes or None when failed, waypoints or None for "insert them along the nodes", status,
@@ -136,20 +175,21 @@ def _solve(
     stop: TerminationCondition | None = None,
 ) -> Solution:
     s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
-    idx, t = prune(s, e, c, r, alpha)
+    line = ideal_line(s, e, c)
+    idx, t = prune(s, e, c, r, alpha, line)
     info: dict[str, float | int | str] = {"kept": len(idx)}
-    if float(np.dot(e - s, e - s)) == 0.0:
+    if line is None:
         return np.vstack([s, e]), None, PlanStatus.EXACT, info
-    first = construct(s, e, c[idx], r[idx], t, (c, r), problem.bounds, stop=stop)
+    first = construct(s, e, c[idx], r[idx], t, (c, r), problem.bounds, stop=stop, line=line)
     if first.stopped:
         return None, None, PlanStatus.TIMEOUT, info
     if first.complete:  # every segment passed the loop's exact test against every zone
         info["repair"] = "none"
         return first.nodes, None, PlanStatus.EXACT, info
-    idx_all, t_all = order_all(s, e, c)
+    idx_all, t_all = order_all(s, e, c, line)
     steps = step_budget(len(idx))  # the first run's budget: a dead end is not searched twice
     restored = construct(
-        s, e, c[idx_all], r[idx_all], t_all, (c, r), problem.bounds, steps, stop=stop
+        s, e, c[idx_all], r[idx_all], t_all, (c, r), problem.bounds, steps, stop=stop, line=line
     )
     if restored.stopped:
         return None, None, PlanStatus.TIMEOUT, info
