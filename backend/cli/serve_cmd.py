@@ -51,6 +51,11 @@ def run(args: argparse.Namespace) -> int:
         load_factory(settings.pipeline)
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
+    print(
+        f"opening the rig {settings.rig!r} (the first start on a machine also compiles the "
+        "AGP planner: about 15 s)",
+        flush=True,
+    )
     try:  # open the devices before serving, so a missing camera or port is one clear line
         rig = build_rig(settings)
     except (DeviceFault, OSError, ValueError) as exc:

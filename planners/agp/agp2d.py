@@ -270,11 +270,17 @@ def _offending_stretch(first: Construction, problem: Problem) -> tuple[int, int]
 @dataclass(frozen=True, slots=True)
 class AGPPlanner:
     """AGP 2D as a :class:`planners.types.Planner` and a
-    :class:`planners.types.BudgetedPlanner`."""
+    :class:`planners.types.BudgetedPlanner`.  Building one loads the compiled construction
+    (:func:`planners.agp.construct.compiled_kernel`), so that no plan pays for it: a frame
+    budget is CPU time, and a first plan that loaded the kernel would run out of it."""
 
     alpha: float = 6.0
     spacing: float = 10.0
     name: str = NAME
+
+    def __post_init__(self) -> None:
+        if AVAILABLE:
+            compiled_kernel()
 
     def plan(self, problem: Problem) -> Plan:
         return plan_agp(problem, alpha=self.alpha, spacing=self.spacing)
