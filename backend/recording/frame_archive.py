@@ -150,8 +150,17 @@ class FrameArchiveWriter:
         if self._data is None or self._index is None:
             self.directory.mkdir(parents=True, exist_ok=True)
             data = io.FileIO(self.directory / DATA_NAME, "w")  # unbuffered: one write() per call
-            index = io.FileIO(self.directory / INDEX_NAME, "w")
-            _write_all(index, HEADER.pack(MAGIC, VERSION, RECORD.size))
+            try:
+                index = io.FileIO(self.directory / INDEX_NAME, "w")
+            except OSError:
+                data.close()
+                raise
+            try:
+                _write_all(index, HEADER.pack(MAGIC, VERSION, RECORD.size))
+            except OSError:  # a full disk: the next frame tries again, with no file left open
+                data.close()
+                index.close()
+                raise
             self._data, self._index = data, index
         return self._data, self._index
 

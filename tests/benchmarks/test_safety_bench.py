@@ -13,17 +13,9 @@ from benchmarks import safety
 
 FIGURES = ("estop_latch_ms", "estop_answer_ms", "loop_quiet_ms", "loop_busy_ms", "deadman_ms")
 TARGETS = {"estop_ms": 100.0, "loop_p99_ratio": 2.0, "deadman_ms": 150.0}
-# A known product defect, not the bench's: a run started on a full disk leaks its frame archive's
-# two files (FrameArchiveWriter._open opens them, the header write fails, neither is closed).
-# The bench starts runs on a full disk; remove this filter once _open closes them.
-ARCHIVE_LEAK = (
-    r"ignore:Exception ignored in. <_io.FileIO name=PosixPath\('[^']*/frames\.(idx|jpgs)'"
-    ":pytest.PytestUnraisableExceptionWarning"
-)
 
 
 @pytest.mark.slow
-@pytest.mark.filterwarnings(ARCHIVE_LEAK)
 @pytest.mark.timeout(240)  # ≈ 20 s on a quiet machine; the blockers make it slow under load
 def test_the_bench_reports_every_figure_and_check_fails_on_an_impossible_target(
     capsys: pytest.CaptureFixture[str],

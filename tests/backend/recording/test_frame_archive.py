@@ -149,6 +149,29 @@ class TornWrites:
         self.real(fd, data)
 
 
+def test_a_run_started_on_a_full_disk_leaves_no_file_open_and_archives_once_there_is_room(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    opened: list[io.FileIO] = []
+    real_fileio = io.FileIO
+
+    def tracked(*args: object, **kwargs: object) -> io.FileIO:
+        f = real_fileio(*args, **kwargs)  # type: ignore[arg-type]
+        opened.append(f)
+        return f
+
+    monkeypatch.setattr(io, "FileIO", tracked)  # the archive opens its files through io
+    torn = TornWrites(fail_at=1, keep=0)  # the header of the first try finds no room
+    monkeypatch.setattr(frame_archive, "_write_all", torn)
+    w = FrameArchiveWriter(tmp_path, fsync_s=0)
+    w.submit(1, 1000.0, jpeg(10), 64, 48)
+    w.submit(2, 1000.04, jpeg(20), 64, 48)
+    w.close()
+    assert (w.written, w.failed) == (1, 1)
+    assert len(opened) == 4 and all(f.closed for f in opened)  # the first two closed at once
+    assert FrameArchiveReader(tmp_path).records["seq"].tolist() == [2]
+
+
 @pytest.mark.parametrize(
     ("which", "keep"), [("jpeg", 100), ("record", 13)], ids=["torn-jpeg", "torn-record"]
 )
