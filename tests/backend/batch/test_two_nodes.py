@@ -85,6 +85,7 @@ def alive_nodes(ray: ModuleType) -> int:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(300)  # two Ray nodes start in ~20 s quiet; far longer on a busy machine
 def test_a_sweep_on_two_nodes_equals_the_in_process_one(two_nodes: str, tmp_path: Path) -> None:
     spec = tiny(4, SINGLE)
     with Executor(ExecutorConfig(workers=1)) as inproc:

@@ -30,7 +30,7 @@ def _run(bench: Bench, run_id: int) -> dict[str, Any]:
 
 
 def _ended(bench: Bench, run_id: int) -> dict[str, Any]:
-    wait_until(lambda: _run(bench, run_id)["status"] != "running", what="run end")
+    wait_until(lambda: _run(bench, run_id)["status"] != "running", 60, what="run end")
     return _run(bench, run_id)
 
 
