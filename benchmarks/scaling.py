@@ -6,7 +6,11 @@ interleaved per scene so that machine drift hits all planners alike.  With ``--b
 every planner of ``--planners`` at commit REV (:mod:`benchmarks._baseline`) runs in the same
 loop, as ``agp@REV``, ``optimal@REV`` ….
 
-Printed per n and planner: wall time p50, p95, p99 and max [ms]; the mean length ratio to
+``--clock cpu`` times each call in CPU time of the calling thread (``time.thread_time``), which a
+busy machine inflates far less than wall time; ``--repeat K`` plans each scene K times per
+planner and keeps the fastest call (the plan is deterministic, so only the time differs).
+
+Printed per n and planner: time p50, p95, p99 and max [ms]; the mean length ratio to
 the optimum (scenes where both succeed); statuses; and the count of *invalid* paths, i.e. an
 ``exact``/``repaired`` status whose waypoints do not run S→E clear of every zone and inside the
 workspace (exact segment–circle test).  Then the log-log slope of p50 and p95 against n, the
@@ -19,6 +23,7 @@ import argparse
 import json
 import time
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -33,21 +38,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--baseline", default=None, help="also time these planners at this commit")
     parser.add_argument("--seed", type=int, default=0, help="first scene seed")
     parser.add_argument("--out", default="out/bench-scaling.png", help="plot file (PNG/SVG)")
+    parser.add_argument(
+        "--clock", choices=["wall", "cpu"], default="wall", help="wall time or thread CPU time"
+    )
+    parser.add_argument("--repeat", type=int, default=1, help="calls per scene; the fastest counts")
 
 
 def run(args: argparse.Namespace) -> int:
     from backend.cli.errors import UsageError
 
-    if args.arenas < 1 or min(args.n) < 1:
-        raise UsageError("--arenas and every --n must be ≥ 1")
+    if args.arenas < 1 or min(args.n) < 1 or args.repeat < 1:
+        raise UsageError("--arenas, --repeat and every --n must be ≥ 1")
     runners = _runners(args.planners, args.baseline)
-    rows = [_measure(n, args.arenas, args.seed, runners) for n in args.n]
+    clock = time.thread_time if args.clock == "cpu" else time.perf_counter
+    print(f"clock: {args.clock} ({clock.__name__}), fastest of {args.repeat} call(s) per scene")
+    rows = [_measure(n, args.arenas, args.seed, runners, clock, args.repeat) for n in args.n]
     _print_rows(rows, list(runners))
     slopes = _slopes(rows, list(runners))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     _plot(rows, list(runners), out)
-    summary = {"arenas": args.arenas, "seed": args.seed, "rows": rows, "slopes": slopes}
+    summary = {
+        "arenas": args.arenas, "seed": args.seed, "clock": args.clock, "repeat": args.repeat,
+        "rows": rows, "slopes": slopes,
+    }  # fmt: skip
     out.with_suffix(".json").write_text(json.dumps(summary, indent=1) + "\n")
     invalid = sum(r["planners"][p]["invalid"] for r in rows for p in runners)
     print(f"invalid paths over all scenes and planners: {invalid}")
@@ -68,7 +82,14 @@ def _runners(names: list[str], baseline: str | None) -> dict[str, Any]:
     return runners
 
 
-def _measure(n: int, arenas: int, seed: int, runners: dict[str, Any]) -> dict[str, Any]:
+def _measure(
+    n: int,
+    arenas: int,
+    seed: int,
+    runners: dict[str, Any],
+    clock: Callable[[], float] = time.perf_counter,
+    repeat: int = 1,
+) -> dict[str, Any]:
     import numpy as np
 
     from benchmarks.scenes import scene_set
@@ -84,9 +105,12 @@ def _measure(n: int, arenas: int, seed: int, runners: dict[str, Any]) -> dict[st
     for scene in scenes:
         problem = scene.problem
         for name, run_ in runners.items():
-            t0 = time.perf_counter()
-            plan = run_(problem)
-            times[name].append((time.perf_counter() - t0) * 1e3)
+            best = float("inf")
+            for _ in range(repeat):
+                t0 = clock()
+                plan = run_(problem)
+                best = min(best, clock() - t0)
+            times[name].append(best * 1e3)
             ok = plan.status in ("exact", "repaired")
             status[name][str(plan.status)] += 1
             good = path_is_valid(plan.waypoints, problem) and stays_in_bounds(

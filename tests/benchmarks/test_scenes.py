@@ -68,21 +68,25 @@ def test_unknown_family_and_bad_n() -> None:
         generate("uniform", 0, 0)
 
 
+@pytest.mark.parametrize(("clock", "repeat"), [("wall", 1), ("cpu", 2)])
 def test_scaling_bench_reports_every_quantile_and_no_invalid_path(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], clock: str, repeat: int
 ) -> None:
     parser = argparse.ArgumentParser()
     scaling.add_arguments(parser)
     out = tmp_path / "scaling.png"
     argv = ["--n", "10", "40", "--arenas", "6", "--planners", "agp", "optimal"]
-    args = parser.parse_args([*argv, "--out", str(out)])
+    timing = ["--clock", clock, "--repeat", str(repeat)]
+    args = parser.parse_args([*argv, *timing, "--out", str(out)])
     assert scaling.run(args) == 0
     printed = capsys.readouterr().out
     assert (
-        "log-log slope agp" in printed
+        f"clock: {clock}" in printed
+        and "log-log slope agp" in printed
         and "invalid paths over all scenes and planners: 0" in printed
     )
     summary = json.loads(out.with_suffix(".json").read_text())
+    assert (summary["clock"], summary["repeat"]) == (clock, repeat)
     assert out.stat().st_size > 1000 and [r["n"] for r in summary["rows"]] == [10, 40]
     for row in summary["rows"]:
         for stats in row["planners"].values():
