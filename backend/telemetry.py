@@ -3,9 +3,11 @@
 The pipeline reports a :class:`FrameTelemetry` for each frame; the runner wraps it in a
 :class:`TelemetryMessage` (its own fields: frame ``seq``, capture time, run, state, staleness,
 loop rate).  That message is what ``/ws`` streams (``op: telemetry``), what the store files
-(less the obstacle list, :data:`NOT_RECORDED`), what ``GET /api/runs/{id}/telemetry.csv``
-flattens to columns and what the store gives back.  ``v`` is the format version: a field's
-meaning never changes within one version; a new field with a default does not need a new one.
+(less the envelope, :data:`NOT_RECORDED`), what ``GET /api/runs/{id}/telemetry.csv``
+flattens to columns (less the per-frame lists, ``backend.recording.export.NOT_IN_CSV``), what
+``GET /api/runs/{id}/telemetry/{seq}`` gives the replay and what the store gives back.  ``v``
+is the format version: a field's meaning never changes within one version; a new field with a
+default does not need a new one.
 
 Units: positions [px] in the camera image, velocities [px/frame], angles [rad], frequencies
 [Hz], field amplitudes [mT], times [ms] per stage and [epoch s] for the capture time.
@@ -101,7 +103,7 @@ class TelemetryMessage(FrameTelemetry):
     and the runner's fields.  ``t_capture`` [epoch s] is when the camera took the frame,
     ``stale`` that it was older than the runner's limit, ``lost_frames`` how many frames in a
     row the robot has been lost, ``fps`` the loop rate [Hz]; ``run_id`` is None outside a
-    run.  A filed frame comes back from the store with no obstacles."""
+    run.  A frame filed before obstacles were filed comes back with none."""
 
     op: Literal["telemetry"] = "telemetry"
     seq: int
@@ -114,5 +116,6 @@ class TelemetryMessage(FrameTelemetry):
 
 
 #: Fields streamed to clients but not filed per frame: the envelope (``seq`` and
-#: ``t_capture`` are the row's own columns) and the obstacle list.
-NOT_RECORDED = frozenset({"op", "seq", "t_capture", "obstacles"})
+#: ``t_capture`` are the row's own columns).  The obstacles are filed, for the replay's safety
+#: zones (about 50 bytes each); the CSV leaves them out.
+NOT_RECORDED = frozenset({"op", "seq", "t_capture"})

@@ -1,7 +1,13 @@
 """Telemetry CSV export in bounded memory, from a read-only connection of its own.
 
-Nested values are flattened to dotted columns (``robot.x``, ``target.0``); the columns are the
-union over the run's rows in first-seen order, after ``seq`` and ``t_capture``.  That needs two
+Nested values are flattened to dotted columns (``robot.x``, ``target.x``); every header names
+its unit in brackets (``distance [px]``, ``speed [µm/s]``, ``stage.plan [ms]``, see
+:func:`header`), and the time columns come first: ``seq``, ``t [s]`` since the run's start,
+``t_capture [epoch s]`` and ``time_utc [ISO 8601]`` (e.g. ``2026-12-17T16:03:12.345Z``).  The
+columns are the union over the run's rows in first-seen order; a value that is null whenever it
+is present and has nested columns elsewhere (``robot`` before selection, ``target`` with no
+target) gets no column of its own, and ``command`` says ``on`` or ``off``.  Fields that only the
+replay reads (:data:`NOT_IN_CSV`: the obstacle list) are left out.  That needs two
 passes (the columns, then the rows), each in keyset-paged chunks of ``chunk_rows`` rows: no
 statement stays open between chunks, memory is one chunk whatever the run's length, and the
 writer, the control loop and other readers never wait on the export (WAL readers take no write
@@ -19,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import functools
 import io
 import json
 import os
@@ -26,6 +33,7 @@ import sqlite3
 import subprocess
 import sys
 from collections.abc import Iterator
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, cast
 
@@ -87,11 +95,72 @@ def telemetry_chunks(
         after = (rows[-1][1], rows[-1][0])
 
 
-def _row(seq: int, t_capture: float, data: str) -> dict[str, Cell]:
-    """One filed frame (:class:`backend.telemetry.TelemetryMessage` JSON) as CSV cells."""
-    out: dict[str, Cell] = {"seq": seq, "t_capture": t_capture}
-    _flatten_into(out, json.loads(data), "")
+#: Filed fields the CSV leaves out: per-frame lists that only the replay reads.
+NOT_IN_CSV = ("obstacles",)
+#: The columns every CSV starts with (internal keys; headers by :func:`header`).
+TIME_COLUMNS = ("seq", "t", "t_capture", "time_utc")
+#: Units by flattened key; a key not here is a label, a flag or a count.
+UNITS = {
+    "t": "s", "t_capture": "epoch s", "time_utc": "ISO 8601",
+    "robot.x": "px", "robot.y": "px", "robot.vx": "px/frame", "robot.vy": "px/frame",
+    "speed_px_frame": "px/frame", "speed_um_s": "µm/s", "distance": "px",
+    "target.0": "px", "target.1": "px", "steer_point.0": "px", "steer_point.1": "px",
+    "command.alpha": "rad", "command.beta": "rad", "command.frequency": "Hz",
+    "command.amplitude": "mT", "fps": "Hz",
+}  # fmt: skip
+#: Keys whose CSV name differs: the unit moved into brackets, a list index became x or y.
+RENAMED = {
+    "speed_px_frame": "speed_px", "speed_um_s": "speed", "target.0": "target.x",
+    "target.1": "target.y", "steer_point.0": "steer_point.x", "steer_point.1": "steer_point.y",
+}  # fmt: skip
+
+
+@functools.lru_cache(maxsize=4096)
+def header(key: str) -> str:
+    """The CSV header of a flattened key, with its unit: ``distance`` → ``distance [px]``,
+    ``stage_ms.plan`` → ``stage.plan [ms]``, ``speed_um_s`` → ``speed [µm/s]``."""
+    if key.startswith("stage_ms."):
+        return f"stage.{key.removeprefix('stage_ms.')} [ms]"
+    name = RENAMED.get(key, key)
+    unit = UNITS.get(key)
+    return f"{name} [{unit}]" if unit else name
+
+
+def iso_utc(t: float) -> str:
+    """Epoch seconds as ISO 8601 UTC to the millisecond: ``2026-12-17T16:03:12.345Z``."""
+    return datetime.fromtimestamp(t, UTC).isoformat(timespec="milliseconds")[:-6] + "Z"
+
+
+def _row(seq: int, t_capture: float, data: str, t0: float) -> dict[str, Cell]:
+    """One filed frame (:class:`backend.telemetry.TelemetryMessage` JSON) as CSV cells; ``t0``
+    [epoch s] is the run's start."""
+    out: dict[str, Cell] = {
+        "seq": seq, "t": round(t_capture - t0, 4), "t_capture": t_capture,
+        "time_utc": iso_utc(t_capture),
+    }  # fmt: skip
+    doc = json.loads(data)
+    for key in NOT_IN_CSV:
+        doc.pop(key, None)
+    for key, value in doc.items():
+        if isinstance(value, dict | list):
+            if key == "command":  # a command object: the coils are on ("off" otherwise)
+                out["command"] = "on"
+            _flatten_into(out, value, key)
+        else:
+            out[key] = value
     return out
+
+
+def _columns(seen: dict[str, None], filled: set[str]) -> list[str]:
+    """The columns to write: a key never filled that has nested columns (``robot`` while
+    unselected, beside ``robot.x``) is dropped, so no column is always empty twice over."""
+    parents = {c[:i] for c in seen for i, ch in enumerate(c) if ch == "."}
+    return [c for c in seen if c in filled or c not in parents or c in TIME_COLUMNS]
+
+
+def _start_time(db: sqlite3.Connection, run_id: int) -> float | None:
+    row = db.execute("SELECT started_at FROM runs WHERE id=?", (run_id,)).fetchone()
+    return None if row is None else float(row[0])
 
 
 def iter_telemetry_csv(path: Path, run_id: int, chunk_rows: int = CHUNK_ROWS) -> Iterator[str]:
@@ -100,16 +169,22 @@ def iter_telemetry_csv(path: Path, run_id: int, chunk_rows: int = CHUNK_ROWS) ->
     try:
         last = db.execute("SELECT MAX(rowid) FROM telemetry WHERE run_id=?", (run_id,))
         last_rowid = last.fetchone()[0] or 0
-        columns: dict[str, None] = {"seq": None, "t_capture": None}
+        t0 = _start_time(db, run_id)
+        seen: dict[str, None] = dict.fromkeys(TIME_COLUMNS)
+        filled: set[str] = set()
         for rows in telemetry_chunks(db, run_id, last_rowid, chunk_rows):
+            t0 = rows[0][2] if t0 is None else t0
             for _, seq, t, data in rows:
-                columns.update(dict.fromkeys(_row(seq, t, data)))
+                row = _row(seq, t, data, t0)
+                seen.update(dict.fromkeys(row))
+                filled.update(k for k, v in row.items() if v is not None)
+        keys = _columns(seen, filled)
         out = io.StringIO()
-        writer = csv.DictWriter(out, fieldnames=list(columns), extrasaction="ignore")
-        writer.writeheader()
+        csv.writer(out).writerow([header(k) for k in keys])
         yield _take(out)
+        writer = csv.DictWriter(out, fieldnames=keys, extrasaction="ignore")
         for rows in telemetry_chunks(db, run_id, last_rowid, chunk_rows):
-            writer.writerows(_row(seq, t, data) for _, seq, t, data in rows)
+            writer.writerows(_row(seq, t, data, t0 or 0.0) for _, seq, t, data in rows)
             yield _take(out)
     finally:
         db.close()

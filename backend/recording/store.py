@@ -77,6 +77,7 @@ MIGRATIONS = (
     ("runs", "pinned", "INTEGER NOT NULL DEFAULT 0"),
     ("runs", "note", "TEXT"),
     ("runs", "kind", "TEXT NOT NULL DEFAULT 'auto'"),
+    ("runs", "tags", "TEXT NOT NULL DEFAULT '[]'"),
     ("video_segments", "status", "TEXT NOT NULL DEFAULT 'finalised'"),
 )
 EXIT_STATUSES = tuple(ExitStatus)
@@ -197,7 +198,7 @@ class Store:
             "reason": None, "params": start.params, "rig": start.rig,
             "software_version": start.software_version, "targets": start.targets,
             "waypoints": start.waypoints, "operator": start.operator, "n_frames": 0,
-            "recording": "ok", "pinned": 0, "note": start.note, "kind": start.kind,
+            "recording": "ok", "pinned": 0, "note": start.note, "kind": start.kind, "tags": [],
         }  # fmt: skip
         self._started[run_id] = row
         self._writer.put_record(
@@ -273,6 +274,15 @@ class Store:
             self._started[run_id]["pinned"] = int(pinned)
         self._writer.put_record(Write("UPDATE runs SET pinned=? WHERE id=?", (int(pinned), run_id)))
 
+    def annotate_run(self, run_id: int, note: str | None, tags: list[str]) -> None:
+        """Replace a run's note and tags (the operator's, editable at any time); returns at
+        once."""
+        if run_id in self._started:
+            self._started[run_id].update(note=note, tags=list(tags))
+        self._writer.put_record(
+            Write("UPDATE runs SET note=?, tags=? WHERE id=?", (note, json.dumps(tags), run_id))
+        )
+
     def delete_run(self, run_id: int) -> None:
         """Forget a finished run: its record, events, telemetry and segment rows (the caller
         deletes its files).  Waits for the writer, so a read after it no longer sees the run."""
@@ -331,8 +341,8 @@ class Store:
         return list(self.iter_telemetry(run_id))
 
     def iter_telemetry(self, run_id: int) -> Iterator[TelemetryMessage]:
-        """The run's filed frames by ``seq`` (with no obstacles), read in chunks (no statement
-        stays open between them)."""
+        """The run's filed frames by ``seq``, read in chunks (no statement stays open between
+        them)."""
         self._settle()
         db = self._read()
         last = db.execute("SELECT MAX(rowid) FROM telemetry WHERE run_id=?", (run_id,))
@@ -340,6 +350,24 @@ class Store:
             for _, seq, t_capture, data in rows:
                 row = {**json.loads(data), "seq": seq, "t_capture": t_capture}
                 yield TelemetryMessage.model_validate(row)
+
+    def telemetry_at(self, run_id: int, seq: int) -> TelemetryMessage | None:
+        """The run's filed frame at ``seq``, else the newest before it (None: none so early)."""
+        self._settle()
+        row = (
+            self._read()
+            .execute(
+                "SELECT seq, t_capture, data FROM telemetry WHERE run_id=? AND seq<=? "
+                "ORDER BY seq DESC, rowid DESC LIMIT 1",
+                (run_id, seq),
+            )
+            .fetchone()
+        )
+        if row is None:
+            return None
+        return TelemetryMessage.model_validate(
+            {**json.loads(row[2]), "seq": row[0], "t_capture": row[1]}
+        )
 
     def count_telemetry(self, run_id: int) -> int:
         self._settle()
@@ -444,7 +472,7 @@ def _event_insert(ev: Event) -> tuple[str, tuple[Any, ...]]:
 
 def _run_dict(row: sqlite3.Row) -> dict[str, Any]:
     run = dict(row)
-    for key in ("params", "rig", "targets", "waypoints"):
+    for key in ("params", "rig", "targets", "waypoints", "tags"):
         run[key] = json.loads(run[key])
     return run
 

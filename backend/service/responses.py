@@ -190,6 +190,7 @@ class RunRecord(_Body):
     pinned: Literal[0, 1] = Field(description="1: retention never deletes the run")
     note: str | None
     kind: RunKind = Field(description="who drove: the navigator (auto) or the operator (manual)")
+    tags: list[str] = Field(default=[], description="the operator's labels, editable any time")
 
 
 class RunOut(RunRecord):
@@ -202,6 +203,14 @@ class RunDeleted(_Body):
     run_id: int
     deleted: Literal[True]
     freed_bytes: int = Field(description="disk space freed [bytes]")
+
+
+class RunAnnotated(_Body):
+    """A run's note and tags after an edit."""
+
+    run_id: int
+    note: str | None
+    tags: list[str]
 
 
 class RunPinned(_Body):
@@ -225,6 +234,7 @@ class VideoSegment(_Segment):
 
     status: Literal["finalised"]
     url: str
+    filename: str = Field(description="its download name, e.g. run-000012.mp4")
 
 
 class UnfinishedSegment(_Segment):

@@ -1,10 +1,17 @@
-"""Run routes: start, stop, pause/resume, history, telemetry CSV, events, video segments (mp4v
-downloads) and the frame archive (the stream's JPEGs, replayable in any browser)."""
+"""Run routes: start, stop, pause/resume, history, note and tags, telemetry CSV, one filed
+frame's telemetry (the replay's overlays), events, video segments (mp4v downloads) and the
+frame archive (the stream's JPEGs, replayable in any browser).
+
+Downloads carry names that say what they are (``Content-Disposition``): the run's id padded to
+six digits and its start time [UTC, to the minute], e.g.
+``run-000012_2026-12-17T16-03Z_telemetry.csv`` and ``run-000012.mp4``
+(``run-000012_part-02.mp4`` when the run has several segments)."""
 
 from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -14,7 +21,13 @@ from fastapi.responses import FileResponse, StreamingResponse
 from backend.messages import Event, EventKind, Severity
 from backend.recording.frame_archive import FrameArchiveReader, FrameNotFound
 from backend.service.core import Service
-from backend.service.deps import CONTROL_STATUSES, ControlDep, ServiceDep
+from backend.service.deps import (
+    AUTHED_STATUSES,
+    CONTROL_STATUSES,
+    AuthedDep,
+    ControlDep,
+    ServiceDep,
+)
 from backend.service.errors import (
     ACTION_STATUSES,
     BODY_STATUSES,
@@ -25,6 +38,7 @@ from backend.service.errors import (
 from backend.service.responses import (
     EmptyFramesManifest,
     FramesManifest,
+    RunAnnotated,
     RunDeleted,
     RunOut,
     RunPinned,
@@ -37,10 +51,12 @@ from backend.service.responses import (
     VideoSegment,
 )
 from backend.service.retention import RunActive, delete_run
-from backend.service.schemas import PathId, PinIn, QueryOffset, RunIn
+from backend.service.schemas import PathId, PinIn, QueryOffset, RunAnnotateIn, RunIn
+from backend.telemetry import TelemetryMessage
 
 router = APIRouter(prefix="/api/runs", tags=["runs"], responses=documented(*GUARD_STATUSES))
 MEDIA = {".mp4": "video/mp4", ".webm": "video/webm"}
+CD = "Content-Disposition"
 #: A runner action on the current run: the token and lease, and the loop's answer.
 ACTION = documented(*CONTROL_STATUSES, *ACTION_STATUSES)
 #: A read of one run by id: no such run, or an id out of range.
@@ -61,6 +77,24 @@ def _run_or_404(service: Service, run_id: int) -> dict[str, Any]:
     if run is None:
         raise HTTPException(404, f"no run {run_id}")
     return run
+
+
+def run_stem(run_id: int, started_at: float) -> str:
+    """``run-000012_2026-12-17T16-03Z``: the id and the start [UTC, minutes; no colons, so
+    the name is valid on every file system]."""
+    start = datetime.fromtimestamp(started_at, UTC).strftime("%Y-%m-%dT%H-%MZ")
+    return f"run-{run_id:06d}_{start}"
+
+
+def segment_filename(run_id: int, idx: int, n_segments: int, suffix: str) -> str:
+    """``run-000012.mp4`` for a run's only segment, ``run-000012_part-02.mp4`` for the second
+    of several (``idx`` counts from 0)."""
+    part = "" if n_segments <= 1 else f"_part-{idx + 1:02d}"
+    return f"run-{run_id:06d}{part}{suffix}"
+
+
+def _attachment(filename: str) -> str:
+    return f'attachment; filename="{filename}"'
 
 
 @router.post("", status_code=201, responses={**ACTION, **documented(*BODY_STATUSES)})
@@ -124,10 +158,38 @@ def telemetry_csv(run_id: PathId, service: ServiceDep) -> StreamingResponse:
     """The run's telemetry, streamed in chunks by an export process over a read-only
     connection (:mod:`backend.recording.export`): memory stays bounded whatever the run's
     length, and the loop, the writer and the server's interpreter never wait on it."""
-    _run_or_404(service, run_id)
-    headers = {"Content-Disposition": f'attachment; filename="run-{run_id}-telemetry.csv"'}
+    run = _run_or_404(service, run_id)
+    name = f"{run_stem(run_id, run['started_at'])}_telemetry.csv"
+    headers = {"Content-Disposition": _attachment(name), "Access-Control-Expose-Headers": CD}
     chunks = service.store.stream_telemetry_csv(run_id)
     return StreamingResponse(chunks, media_type="text/csv", headers=headers)
+
+
+@router.patch("/{run_id}", responses=documented(*BODY_STATUSES, *AUTHED_STATUSES, 404))
+def annotate_run(
+    run_id: PathId, body: RunAnnotateIn, service: ServiceDep, client: AuthedDep
+) -> RunAnnotated:
+    """Edit a run's note and tags, during the run or after it (the token, when one is
+    configured, but not the control lease: a note moves nothing).  Tags are kept unique, in
+    the order given."""
+    run = _run_or_404(service, run_id)
+    given = body.model_fields_set
+    note = ((body.note or "").strip() or None) if "note" in given else run["note"]
+    tags = list(dict.fromkeys(body.tags or [])) if "tags" in given else list(run["tags"])
+    service.store.annotate_run(run_id, note, tags)
+    service.log_control(client, "annotate_run", run=run_id, note=note, tags=list(tags))
+    return RunAnnotated(run_id=run_id, note=note, tags=tags)
+
+
+@router.get("/{run_id}/telemetry/{seq}", responses=READ)
+def telemetry_at(run_id: PathId, seq: PathId, service: ServiceDep) -> TelemetryMessage:
+    """The filed frame at ``seq``, else the newest before it: what the replay draws over the
+    frame (robot, target, steer point, obstacles [px]; 404 before the run's first row)."""
+    _run_or_404(service, run_id)
+    row = service.store.telemetry_at(run_id, seq)
+    if row is None:
+        raise HTTPException(404, f"run {run_id} has no telemetry at or before frame {seq}")
+    return row
 
 
 @router.get("/{run_id}/events", responses=READ)
@@ -170,10 +232,17 @@ def video_manifest(run_id: PathId, service: ServiceDep) -> VideoManifest:
         (s, {k: v for k, v in s.items() if k != "path"})
         for s in service.store.video_segments(run_id)
     ]
+    n = len(segments)
     return VideoManifest(
         run_id=run_id,
         segments=[
-            VideoSegment.model_validate({**shown, "url": _segment_url(run_id, s)})
+            VideoSegment.model_validate(
+                {
+                    **shown,
+                    "url": _segment_url(run_id, s),
+                    "filename": segment_filename(run_id, s["idx"], n, Path(s["path"]).suffix),
+                }
+            )
             for s, shown in segments
             if s["status"] == "finalised"
         ],
@@ -199,11 +268,18 @@ def video_segment(run_id: PathId, name: str, service: ServiceDep) -> FileRespons
     if not stem.isdecimal():
         raise HTTPException(422, f"a video segment is <index>.<suffix>, not {name!r}")
     idx = int(stem)
-    for seg in service.store.video_segments(run_id):
+    segments = service.store.video_segments(run_id)
+    for seg in segments:
         path = Path(seg["path"])
         playable = seg["status"] == "finalised" and path.is_file()
         if seg["idx"] == idx and path.suffix == f".{suffix}" and playable:
-            return FileResponse(path, media_type=MEDIA.get(path.suffix, "video/mp4"))
+            name = segment_filename(run_id, idx, len(segments), path.suffix)
+            return FileResponse(
+                path,
+                media_type=MEDIA.get(path.suffix, "video/mp4"),
+                filename=name,
+                headers={"Access-Control-Expose-Headers": CD},
+            )
     raise HTTPException(404, f"no video segment {name} for run {run_id}")
 
 
@@ -258,6 +334,7 @@ def frame_jpeg(run_id: PathId, seq: PathId, service: ServiceDep) -> Response:
     except FrameNotFound as exc:
         raise HTTPException(404, f"run {run_id}: {exc}") from exc
     headers = {
+        "Content-Disposition": f'inline; filename="run-{run_id:06d}_frame-{frame.seq:06d}.jpg"',
         "X-Frame-Seq": str(frame.seq),
         "X-Frame-T-Capture": repr(frame.t_capture),
         "Cache-Control": "private, max-age=86400",

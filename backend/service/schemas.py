@@ -107,3 +107,16 @@ class ParamsIn(Strict):
     lost_robot_frames: int | None = Field(
         None, ge=1, le=10_000, description="zero the coils and fail the run after N lost frames"
     )
+
+
+#: One run tag: 1–32 letters, digits or ``_.:+-`` (no spaces or commas: a tag list is typed
+#: as ``a, b``).
+Tag = Annotated[str, Field(min_length=1, max_length=32, pattern=r"^[\w.:+-]+$")]
+
+
+class RunAnnotateIn(Strict):
+    """A run's note and tags (``PATCH /api/runs/{id}``); a field left out keeps its value,
+    a null or blank note clears it."""
+
+    note: Text | None = Field(default=None, max_length=500)
+    tags: list[Tag] | None = Field(default=None, max_length=20, description="at most 20")

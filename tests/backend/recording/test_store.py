@@ -171,15 +171,13 @@ def test_csv_flattens_nested_telemetry(tmp_path: Path) -> None:
     store.add_telemetry(run_id, telemetry_row(3, 1.5, robot=robot, target=(5, 6)))
     store.add_telemetry(run_id, telemetry_row(4, 1.54, mode="escape", stage_ms={"plan": 1.25}))
     rows = list(csv.DictReader(io.StringIO(store.telemetry_csv(run_id))))
-    assert [r["seq"] for r in rows] == ["3", "4"] and rows[0]["t_capture"] == "1.5"
-    assert {k: rows[0][k] for k in ("robot.x", "robot.y", "target.0", "target.1")} == {
-        "robot.x": "1.0", "robot.y": "2.0", "target.0": "5.0", "target.1": "6.0",
-    }  # fmt: skip
+    assert [r["seq"] for r in rows] == ["3", "4"] and rows[0]["t_capture [epoch s]"] == "1.5"
+    keys = ("robot.x [px]", "robot.y [px]", "target.x [px]", "target.y [px]")
+    assert [rows[0][k] for k in keys] == ["1.0", "2.0", "5.0", "6.0"]
     assert (rows[0]["mode"], rows[1]["mode"]) == ("idle", "escape")
-    assert (
-        rows[1]["robot"] == "" and rows[1]["target.0"] == "" and rows[1]["stage_ms.plan"] == "1.25"
-    )
-    assert rows[0]["v"] == "1" and "obstacles" not in rows[0]  # versioned, obstacles never filed
+    assert rows[1]["robot.x [px]"] == "" and rows[1]["target.x [px]"] == ""
+    assert rows[1]["stage.plan [ms]"] == "1.25"
+    assert rows[0]["v"] == "1" and "robot" not in rows[0] and "target" not in rows[0]
 
 
 def test_video_segments_and_listing(tmp_path: Path) -> None:
@@ -230,7 +228,7 @@ def test_a_segment_a_crash_left_open_is_unreadable_and_a_closed_one_finalised(
     reopened.close()
 
 
-def test_a_filed_frame_comes_back_as_the_message_less_its_obstacles(tmp_path: Path) -> None:
+def test_a_filed_frame_comes_back_as_the_message_with_its_obstacles(tmp_path: Path) -> None:
     store = Store(tmp_path / "s.db")
     run_id = store.create_run(START)
     sent = telemetry_row(
@@ -241,6 +239,8 @@ def test_a_filed_frame_comes_back_as_the_message_less_its_obstacles(tmp_path: Pa
     )  # fmt: skip
     store.add_telemetry(run_id, sent)
     (back,) = store.telemetry(run_id)
-    assert back == sent.model_copy(update={"obstacles": ()}) and back.v == 1
-    assert sent.obstacles[0].radius == 4.0 and back.case is EscapeCase.CASE_II
+    assert back == sent and back.v == 1  # the obstacles too: the replay draws their zones
+    assert back.obstacles[0].radius == 4.0 and back.case is EscapeCase.CASE_II
+    assert store.telemetry_at(run_id, 7) == sent == store.telemetry_at(run_id, 99)
+    assert store.telemetry_at(run_id, 6) is None  # nothing filed so early
     store.close()

@@ -12,8 +12,9 @@ import threading
 from pathlib import Path
 
 import pytest
+from pydantic import SecretStr
 
-from tests.backend.service.support import client_for, service
+from tests.backend.service.support import OP, arm, auth, client_for, poll, service
 
 ROWS = 300_000  # ≈ 3.3 h at 25 fps
 ROW = {
@@ -106,7 +107,9 @@ def test_a_300k_row_csv_streams_in_bounded_memory_while_the_loop_runs(tmp_path: 
     )
     assert lines == ROWS + 1
     columns = next(csv.reader(io.StringIO(header)))
-    assert columns[:3] == ["seq", "t_capture", "robot_state"] and "command.alpha" in columns
+    times = ["seq", "t [s]", "t_capture [epoch s]", "time_utc [ISO 8601]"]
+    assert columns[:5] == [*times, "robot_state"]
+    assert "command.alpha [rad]" in columns
     assert growth_mb < 50
     assert len(seqs) > 3 and all(b > a for a, b in zip(seqs, seqs[1:], strict=False))  # frames
 
@@ -118,5 +121,53 @@ def test_a_live_runs_csv_is_a_snapshot_of_the_rows_so_far(tmp_path: Path) -> Non
         r = c.get("/api/runs/901/telemetry.csv")
         rows = list(csv.DictReader(io.StringIO(r.text)))
         assert [int(x["seq"]) for x in rows] == list(range(4500))  # across chunks, in order
-        assert rows[0]["robot.x"] == "101.5" and rows[-1]["command.frequency"] == "35.0"
+        assert rows[0]["robot.x [px]"] == "101.5" and rows[-1]["command.frequency [Hz]"] == "35.0"
         assert c.get("/api/runs/999/telemetry.csv").status_code == 404
+
+
+def test_downloads_are_named_by_run_and_start_time(tmp_path: Path) -> None:
+    with client_for(tmp_path, record_frames=False) as c:
+        svc = service(c)
+        insert_run(svc.store.path, 12, 30)  # started 1.7e9 s: 2023-11-14T22:13:20Z
+        r = c.get("/api/runs/12/telemetry.csv")
+        disposition = 'attachment; filename="run-000012_2023-11-14T22-13Z_telemetry.csv"'
+        assert r.headers["content-disposition"] == disposition
+        arm(c)
+        run_id = c.post("/api/runs", json={}, headers=OP).json()["run_id"]
+        poll(lambda: c.get(f"/api/runs/{run_id}").json()["status"] != "running")
+        segments = poll(lambda: c.get(f"/api/runs/{run_id}/video").json()["segments"])
+        name = f"run-{run_id:06d}.mp4" if len(segments) == 1 else f"run-{run_id:06d}_part-01.mp4"
+        assert segments[0]["filename"] == name
+        video = c.get(segments[0]["url"])
+        assert video.headers["content-disposition"] == f'attachment; filename="{name}"'
+        assert "0.mp4" not in video.headers["content-disposition"].replace(name, "")
+
+
+def test_a_runs_note_and_tags_are_edited_with_the_token_and_checked(tmp_path: Path) -> None:
+    token = "t0ken-for-notes"
+    with client_for(tmp_path, token=SecretStr(token)) as c:
+        insert_run(service(c).store.path, 5, 3)
+        body = {"note": "  tracking lost near the bifurcation ", "tags": ["phantom", "rl", "rl"]}
+        assert c.patch("/api/runs/5", json=body, headers=OP).status_code == 401  # no token
+        r = c.patch("/api/runs/5", json=body, headers=auth(token))  # no lease needed
+        assert r.status_code == 200, r.text
+        assert r.json() == {
+            "run_id": 5, "note": "tracking lost near the bifurcation", "tags": ["phantom", "rl"],
+        }  # fmt: skip
+        run = c.get("/api/runs/5").json()
+        note = "tracking lost near the bifurcation"
+        assert (run["note"], run["tags"]) == (note, ["phantom", "rl"])
+        assert c.patch("/api/runs/5", json={"tags": []}, headers=auth(token)).is_success
+        run = c.get("/api/runs/5").json()  # the note is kept when only the tags are sent
+        assert (run["note"], run["tags"]) == (note, [])
+        cleared = c.patch("/api/runs/5", json={"note": " "}, headers=auth(token))
+        assert cleared.json()["note"] is None
+        many = [f"t{i}" for i in range(21)]
+        for bad in ({"tags": ["two words"]}, {"tags": ["x" * 33]}, {"tags": many},
+                    {"note": "x" * 501}, {"colour": "red"}):  # fmt: skip
+            r = c.patch("/api/runs/5", json=bad, headers=auth(token))
+            assert r.status_code == 422, (bad, r.text)
+        assert c.patch("/api/runs/77", json={"note": "x"}, headers=auth(token)).status_code == 404
+        edits = [e.data or {} for e in service(c).store.events() if e.kind == "control"]
+        assert [d["run"] for d in edits if d.get("action") == "annotate_run"] == [5] * 3
+        assert c.get("/api/runs").json()[0]["tags"] == []

@@ -55,13 +55,13 @@ def test_a_manual_run_is_driven_by_hand_and_recorded(tmp_path: Path) -> None:
         assert service(c).store.run_kind(run_id) == "manual"
         assert [r["kind"] for r in c.get("/api/runs").json()] == ["manual"]
         rows = list(csv.DictReader(io.StringIO(c.get(f"/api/runs/{run_id}/telemetry.csv").text)))
-        driven = [row for row in rows if row.get("command.frequency")]
-        assert len(driven) >= 10 and float(driven[0]["robot.x"]) < float(driven[-1]["robot.x"])
+        driven = [row for row in rows if row["command"] == "on"]
+        x = [float(row["robot.x [px]"]) for row in driven]
+        assert len(driven) >= 10 and x[0] < x[-1]
         p = c.get("/api/params").json()
-        assert {float(row["command.frequency"]) for row in driven} == {0.5 * p["frequency"]}
-        assert all(
-            math.isclose(float(row["command.alpha"]), math.pi / 2, abs_tol=1e-4) for row in driven
-        )
+        assert {float(row["command.frequency [Hz]"]) for row in driven} == {0.5 * p["frequency"]}
+        alphas = [float(row["command.alpha [rad]"]) for row in driven]
+        assert all(math.isclose(a, math.pi / 2, abs_tol=1e-4) for a in alphas)
         kinds = [e["data"] for e in c.get(f"/api/runs/{run_id}/events").json()]
         assert {"run_kind": "manual"} in kinds
         assert c.get("/api/manual").json()["run_id"] is None

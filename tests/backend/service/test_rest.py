@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import re
 import sqlite3
 from collections.abc import Iterator
 from pathlib import Path
@@ -31,9 +32,12 @@ def test_full_run_reaches_target_and_has_telemetry_csv(tmp_path: Path) -> None:
         assert [x["id"] for x in c.get("/api/runs").json()] == [run_id]
         r = c.get(f"/api/runs/{run_id}/telemetry.csv")
         assert r.headers["content-type"].startswith("text/csv")
-        assert f'filename="run-{run_id}-telemetry.csv"' in r.headers["content-disposition"]
+        assert re.fullmatch(
+            rf'attachment; filename="run-{run_id:06d}_\d{{4}}-\d\d-\d\dT\d\d-\d\dZ_telemetry.csv"',
+            r.headers["content-disposition"],
+        )
         rows = list(csv.DictReader(io.StringIO(r.text)))
-        assert len(rows) == run["n_frames"] and float(rows[-1]["distance"]) <= 20.0
+        assert len(rows) == run["n_frames"] and float(rows[-1]["distance [px]"]) <= 20.0
         kinds = [e["kind"] for e in c.get(f"/api/runs/{run_id}/events").json()]
         assert {"run_started", "target_reached", "run_complete"} <= set(kinds)
         video = poll(lambda: c.get(f"/api/runs/{run_id}/video").json()["segments"])
