@@ -95,8 +95,9 @@ def telemetry_chunks(
         after = (rows[-1][1], rows[-1][0])
 
 
-#: Filed fields the CSV leaves out: per-frame lists that only the replay reads.
-NOT_IN_CSV = ("obstacles",)
+#: Filed fields the CSV leaves out: per-frame lists that only the replay reads (the obstacles,
+#: and the planned path where a version streams one).
+NOT_IN_CSV = ("obstacles", "path")
 #: The columns every CSV starts with (internal keys; headers by :func:`header`).
 TIME_COLUMNS = ("seq", "t", "t_capture", "time_utc")
 #: Units by flattened key; a key not here is a label, a flag or a count.
@@ -106,12 +107,16 @@ UNITS = {
     "speed_px_frame": "px/frame", "speed_um_s": "µm/s", "distance": "px",
     "target.0": "px", "target.1": "px", "steer_point.0": "px", "steer_point.1": "px",
     "command.alpha": "rad", "command.beta": "rad", "command.frequency": "Hz",
-    "command.amplitude": "mT", "fps": "Hz",
+    "command.amplitude": "mT", "fps": "Hz", "escape_zone.center.0": "px",
+    "escape_zone.center.1": "px", "escape_zone.radius": "px", "selection.click.0": "px",
+    "selection.click.1": "px",
 }  # fmt: skip
 #: Keys whose CSV name differs: the unit moved into brackets, a list index became x or y.
 RENAMED = {
     "speed_px_frame": "speed_px", "speed_um_s": "speed", "target.0": "target.x",
     "target.1": "target.y", "steer_point.0": "steer_point.x", "steer_point.1": "steer_point.y",
+    "escape_zone.center.0": "escape_zone.x", "escape_zone.center.1": "escape_zone.y",
+    "selection.click.0": "selection.x", "selection.click.1": "selection.y",
 }  # fmt: skip
 
 

@@ -39,13 +39,13 @@ export function markerFor(ev) {
   return { t: ev.t, kind, id: ev.id, label: `${MARKERS[kind].label}${n ?? ""}` };
 }
 
-/** A sample row from a telemetry CSV row (`um`: µm per px). */
+/** A sample row from a telemetry CSV row (`parseCsv`: units stripped; `um`: µm per px). */
 export function rowFromCsv(r, um) {
   const stage = {};
-  for (const [k, v] of Object.entries(r)) if (k.startsWith("stage_ms.") && v !== "") stage[k.slice(9)] = Number(v);
+  for (const [k, v] of Object.entries(r)) if (k.startsWith("stage.") && v !== "") stage[k.slice(6)] = Number(v);
   const d = num(r.distance);
   return { t: num(r.t_capture), run: num(r.run_id), distance: d === null ? null : d * um,
-    speed: num(r.speed_um_s), loopFps: num(r.fps), streamFps: null, stage };
+    speed: num(r.speed), loopFps: num(r.fps), streamFps: null, stage };
 }
 
 const finite = (v) => (Number.isFinite(v) ? v : null);

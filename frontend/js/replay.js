@@ -1,7 +1,8 @@
 // Run replay as an image sequence: the run's archived stream JPEGs
 // (GET /api/runs/ID/frames/SEQ.jpg, nearest frame at or before SEQ) played on the telemetry
 // timeline (row i: seq, run time rel[i] [s]).  Play/pause, speed, a scrubber over telemetry
-// rows; `onPosition(i)` moves the plot cursors and the "at this frame" values.  One frame
+// rows; `onPosition(i)` moves the plot cursors and the "at this frame" values, `onFrame(seq)`
+// follows each picture shown (the overlays are drawn for its seq).  One frame
 // request in flight at a time and the newest wanted frame wins, so playback at 8× skips frames
 // instead of queueing them.
 
@@ -29,10 +30,11 @@ export function frameSeqFor(seq, manifest) {
 export class Replay {
   /**
    * els: { img, play, speed, scrub, time }; seqs/rel: telemetry rows (seq, run time [s]);
-   * manifest: GET /api/runs/ID/frames (or null); onPosition(i) after every move.
+   * manifest: GET /api/runs/ID/frames (or null); onPosition(i) after every move, onFrame(seq)
+   * once the picture of archived frame `seq` is shown.
    */
-  constructor({ runId, seqs, rel, manifest, els, onPosition }) {
-    Object.assign(this, { runId, seqs, rel, manifest, els, onPosition });
+  constructor({ runId, seqs, rel, manifest, els, onPosition, onFrame }) {
+    Object.assign(this, { runId, seqs, rel, manifest, els, onPosition, onFrame });
     this.idx = -1;
     this.t = 0;
     this.speed = 1;
@@ -104,6 +106,11 @@ export class Replay {
     this.show(idx);
   }
 
+  /** Jump to run time `t` [s] (an event marker on the timeline). */
+  seekTime(t) {
+    this.seekIndex(Math.max(0, indexAtOrBefore(this.rel, t)));
+  }
+
   show(idx) {
     this.idx = idx;
     const { scrub, time } = this.els;
@@ -159,6 +166,7 @@ export class Replay {
     this.url = url;
     img.dataset.seq = res.headers.get("X-Frame-Seq") || String(seq);
     delete img.dataset.error;
+    this.onFrame?.(Number(img.dataset.seq));
   }
 
   destroy() {

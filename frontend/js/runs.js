@@ -1,30 +1,57 @@
-// Runs page (#/runs, #/runs/ID): history, run details, telemetry plots, CSV and video-segment
-// downloads, and the replay: the run's archived stream frames played as an image sequence in
-// sync with the telemetry (plot cursors and the values at the current frame follow it; a click
-// on a plot seeks).  The mp4v segments stay downloadable; Chromium cannot play mp4v.
+// Runs page (#/runs, #/runs/ID): history (status, outcome reason, controller, targets, note and
+// tags; filters), run details with an editable note and tags, telemetry plots, CSV and
+// video-segment downloads, and the replay: the run's archived stream frames played as an image
+// sequence in sync with the telemetry (plot cursors and the values at the current frame follow
+// it; a click on a plot seeks), with the operator's overlays drawn over each frame
+// (replay_overlay.js) and the run's events marked on the timeline and the plots.  The mp4v
+// segments stay downloadable; Chromium cannot play mp4v.
 
-import { ApiError, get, getText } from "./api.js";
+import { ApiError, clientId, get } from "./api.js";
 import { makeChart } from "./charts.js";
 import { num, parseCsv } from "./csv.js";
 import { $, esc } from "./dom.js";
 import { Replay, SPEEDS } from "./replay.js";
+import { ReplayOverlay, timelineMarks } from "./replay_overlay.js";
+import { bindNotes, notesForm, tagChips } from "./run_notes.js";
 import { toast } from "./toast.js";
 
 const CONTROLLERS = { none: "AGP only", rule: "AGP + rule", rl: "AGP + RL" };
 
-/** Download names: run-7-telemetry.csv, run-7-segment-2.mp4 (segments counted from 1). */
-export const csvName = (runId) => `run-${runId}-telemetry.csv`;
-export function segmentName(runId, seg) {
-  const ext = String(seg.url || "").split(".").pop() || "mp4";
-  return `run-${runId}-segment-${seg.idx + 1}.${ext}`;
+/** run-000012_2026-12-17T16-03Z: the id and the start [UTC, minutes], as the server names files. */
+export function runStem(runId, startedAt) {
+  const iso = new Date(startedAt * 1000).toISOString(); // 2026-12-17T16:03:12.345Z
+  return `run-${String(runId).padStart(6, "0")}_${iso.slice(0, 13)}-${iso.slice(14, 16)}Z`;
 }
 
-/** Runs with `status` ("" = any) whose reason, note, controller or operator contain `text`. */
-export function filterRuns(runs, status, text) {
+/** The CSV's download name (the server's Content-Disposition gives the same). */
+export const csvName = (run) => `${runStem(run.id, run.started_at)}_telemetry.csv`;
+
+/** A segment's download name: the manifest's, else run-000012.mp4 / run-000012_part-02.mp4. */
+export function segmentName(runId, seg, nSegments = 1) {
+  if (seg.filename) return seg.filename;
+  const ext = String(seg.url || "").split(".").pop() || "mp4";
+  const part = nSegments > 1 ? `_part-${String(seg.idx + 1).padStart(2, "0")}` : "";
+  return `run-${String(runId).padStart(6, "0")}${part}.${ext}`;
+}
+
+/** The file name in a Content-Disposition header (null when there is none). */
+export function dispositionName(header) {
+  const m = /filename\*?=(?:UTF-8'')?"?([^";]+)"?/iu.exec(header || "");
+  return m ? decodeURIComponent(m[1]) : null;
+}
+
+/**
+ * Runs with `status` ("" = any) and `controller` ("" = any) whose reason, note, tags,
+ * controller or operator contain `text`; "#tag" matches that tag exactly.
+ */
+export function filterRuns(runs, status, text, controller = "") {
   const needle = (text || "").trim().toLowerCase();
-  return runs.filter((r) => (!status || r.status === status) && (!needle
-    || [r.reason, r.note, r.params?.controller, CONTROLLERS[r.params?.controller], r.operator]
-      .some((v) => String(v ?? "").toLowerCase().includes(needle))));
+  const tag = needle.startsWith("#") ? needle.slice(1) : null;
+  const hit = (r) => (tag !== null ? (r.tags || []).some((t) => t.toLowerCase() === tag)
+    : [r.reason, r.note, r.params?.controller, CONTROLLERS[r.params?.controller], r.operator, ...(r.tags || [])]
+      .some((v) => String(v ?? "").toLowerCase().includes(needle)));
+  return runs.filter((r) => (!status || r.status === status)
+    && (!controller || r.params?.controller === controller) && (!needle || hit(r)));
 }
 
 const when = (t) => (t ? new Date(t * 1000).toLocaleString() : "—");
@@ -39,7 +66,7 @@ export class RunsPage {
     this.runs = [];
     this.selected = null;
     $("runs-refresh").addEventListener("click", () => this.list(this.selected));
-    $("runs-status").addEventListener("change", () => this.renderList());
+    for (const id of ["runs-status", "runs-controller"]) $(id).addEventListener("change", () => this.renderList());
     $("runs-text").addEventListener("input", () => this.renderList());
   }
 
@@ -65,7 +92,8 @@ export class RunsPage {
   }
 
   renderList() {
-    const shown = filterRuns(this.runs, $("runs-status").value, $("runs-text").value);
+    const shown = filterRuns(this.runs, $("runs-status").value, $("runs-text").value,
+      $("runs-controller").value);
     $("runs-table").querySelector("tbody").replaceChildren(...shown.map((r) => this.row(r, this.selected)));
     $("runs-count").textContent = shown.length === this.runs.length ? `${shown.length} runs`
       : `${shown.length} of ${this.runs.length} runs`;
@@ -87,7 +115,8 @@ export class RunsPage {
       + `<td class="clip" data-col="reason" title="${esc(r.reason)}">${esc(r.reason ?? "")}</td>`
       + `<td data-col="controller">${esc(CONTROLLERS[r.params?.controller] ?? r.params?.controller)}</td>`
       + `<td data-col="targets" title="${esc(pts || "none")}">${esc(n)}${wp ? ` <span class="muted">+${esc(wp)} wp</span>` : ""}</td>`
-      + `<td class="clip" data-col="note" title="${esc(r.note ?? "")}">${esc(r.note ?? "")}</td>`
+      + `<td class="clip" data-col="note" title="${esc([r.note, ...(r.tags || []).map((t) => `#${t}`)].filter(Boolean).join(" "))}">`
+      + `${esc(r.note ?? "")}${r.tags?.length ? ` <span class="tags" data-col="tags">${tagChips(r.tags)}</span>` : ""}</td>`
       + `<td>${esc(r.n_frames)}</td>`;
     const open = () => (location.hash = `#/runs/${r.id}`);
     tr.addEventListener("click", open);
@@ -107,10 +136,7 @@ export class RunsPage {
     try {
       [run, csv, events, video, frames] = await Promise.all([
         get(`/api/runs/${runId}`, { signal }),
-        getText(`/api/runs/${runId}/telemetry.csv`, signal).catch((err) => {
-          if (err instanceof ApiError) err.detail = `telemetry CSV: ${err.detail}`;
-          throw err;
-        }),
+        fetchCsv(runId, signal).then((r) => r.text),
         get(`/api/runs/${runId}/events`, { signal }),
         get(`/api/runs/${runId}/video`, { signal }),
         get(`/api/runs/${runId}/frames`, { signal })
@@ -125,22 +151,28 @@ export class RunsPage {
     if (this.loading !== loading) return;
     this.replay?.destroy();
     this.replay = null;
+    this.overlay?.destroy();
+    this.overlay = null;
     for (const c of this.charts) {
       c.disconnect();
       c.destroy();
     }
     this.charts = [];
     this.rows = parseCsv(csv);
-    this.um = await this.umPerPx();
+    const geometry = await this.geometry();
     if (this.loading !== loading) return;
+    this.um = geometry.um;
     const archive = frames instanceof ApiError ? null : frames;
     box.innerHTML = this.template(run, events, video, archive, frames);
     this.series();
+    this.marks = timelineMarks(events, this.times[0] ?? run.started_at, this.rel.at(-1) ?? 0);
     this.plot(box.querySelector(".run-plots"));
-    this.setupReplay(run.id, archive);
+    this.setupReplay(run, archive, events, geometry.frameSize);
+    this.renderMarks();
+    bindNotes(run, (id, saved) => this.noteSaved(id, saved));
     $("csv-download").addEventListener("click", (e) => {
       e.preventDefault();
-      downloadCsv(run.id);
+      downloadCsv(run);
     });
     box.dataset.shown = String(run.id);
   }
@@ -152,23 +184,24 @@ export class RunsPage {
     const evs = events.slice(-200).map((e) => `<li data-severity="${esc(e.severity)}">`
       + `<span class="sev sev-${esc(e.severity)}">${esc(e.severity)}</span>${esc(e.kind)}: ${esc(e.message)}</li>`).join("");
     const segs = video.segments.filter((s) => s.n_frames > 0).map((s) => `<li><a class="download"
-        href="${esc(s.url)}" download="${esc(segmentName(run.id, s))}">Segment ${esc(s.idx + 1)}</a> frames ${esc(s.first_seq)}–${esc(s.last_seq)}
+        href="${esc(s.url)}" download="${esc(segmentName(run.id, s, video.segments.length))}">Segment ${esc(s.idx + 1)}</a> frames ${esc(s.first_seq)}–${esc(s.last_seq)}
         (${esc(s.n_frames)}, ${esc(s.width)}×${esc(s.height)} px, ${esc(s.url.split(".").pop())})</li>`).join("");
     const n = Math.max(0, this.rows.length - 1);
     const noFrames = archive && archive.count ? ""
       : `<p class="muted" id="replay-missing">No replay frames: ${esc(archive ? "the archive is empty" : framesAnswer.detail)}.</p>`;
-    return `<h2>Run ${esc(run.id)} <span class="status-${esc(run.status)}">${esc(run.status)}</span></h2>
+    return `<h2>Run ${esc(run.id)} <span class="status-${esc(run.status)}">${esc(run.status)}</span>
+        <span class="tags" id="run-tags-shown">${tagChips(run.tags)}</span></h2>
       <div class="run-detail-grid">
         <div>
+          ${notesForm(run)}
           <dl class="kv"><dt>Exit</dt><dd>${esc(run.status)}: ${esc(run.reason)}</dd>
-            <dt>Note</dt><dd>${esc(run.note ?? "none")}</dd>
             <dt>Started</dt><dd>${esc(when(run.started_at))}</dd><dt>Ended</dt><dd>${esc(when(run.ended_at))}</dd>
             <dt>Operator</dt><dd>${esc(run.operator)}</dd><dt>Software</dt><dd>${esc(run.software_version)}</dd>
             <dt>Frames</dt><dd>${esc(run.n_telemetry)}${archive?.count ? ` telemetry rows, ${archive.count} archived images` : ""}</dd>
             <dt>Targets</dt><dd>${esc(pts(run.targets))}</dd><dt>Waypoints</dt><dd>${esc(pts(run.waypoints) || "none")}</dd>
             ${params}</dl>
           <a class="download" id="csv-download" href="/api/runs/${esc(run.id)}/telemetry.csv"
-             download="${esc(csvName(run.id))}">Download telemetry CSV</a>
+             download="${esc(csvName(run))}">Download telemetry CSV</a>
           <h3>Video segments (download)</h3>
           ${segs ? `<ul class="segments" id="video-segments">${segs}</ul>`
             : '<p class="muted">No video segment written (yet).</p>'}
@@ -176,8 +209,12 @@ export class RunsPage {
         <section class="replay" aria-label="Replay of run ${esc(run.id)}">
           <div class="replay-frame">
             <img id="replay-img" alt="Recorded frame of run ${esc(run.id)} at the replay position">
+            <canvas id="replay-overlay" class="replay-overlay" role="img"
+              aria-label="The operator's overlays at the replay position"></canvas>
             ${noFrames}
           </div>
+          <p class="muted replay-legend" id="replay-legend" aria-live="off"></p>
+          <div class="replay-marks" id="replay-marks" role="group" aria-label="Events on the replay timeline"></div>
           <div class="replay-controls" role="group" aria-label="Replay controls">
             <button type="button" id="replay-play" aria-pressed="false" aria-label="Play replay">▶ Play</button>
             <label for="replay-speed" class="sr-only">Replay speed</label>
@@ -206,24 +243,66 @@ export class RunsPage {
     this.fps = rows.map((r) => num(r.fps));
   }
 
-  /** µm per frame px: from serverInfo, else /api/state (a page opened straight on a run). */
-  async umPerPx() {
+  /**
+   * µm per frame px and the camera frame size [px]: from serverInfo, else /api/state (a page
+   * opened straight on a run).  Runs are replayed on the rig that recorded them.
+   */
+  async geometry() {
     const s = this.store.get();
-    const known = s.info?.um_per_px ?? s.umPerPx;
-    if (Number.isFinite(known)) return known;
+    const um = s.info?.um_per_px ?? s.umPerPx;
+    const frame = s.info?.frame ? [s.info.frame.width, s.info.frame.height] : s.server?.frame_size;
+    if (Number.isFinite(um) && frame) return { um, frameSize: frame };
     try {
-      return (await get("/api/state")).um_per_px ?? 1;
+      const state = await get("/api/state");
+      return { um: state.um_per_px ?? 1, frameSize: state.frame_size ?? [1, 1] };
     } catch {
-      return 1;
+      return { um: 1, frameSize: [1, 1] };
     }
   }
 
-  setupReplay(runId, archive) {
+  setupReplay(run, archive, events, frameSize) {
     const els = { img: $("replay-img"), play: $("replay-play"), speed: $("replay-speed"),
       scrub: $("replay-scrub"), time: $("replay-time") };
     if (!archive?.count) els.img.hidden = true;
-    this.replay = new Replay({ runId, seqs: this.seqs, rel: this.rel, manifest: archive, els,
-      onPosition: (i) => this.syncTo(i) });
+    this.overlay = new ReplayOverlay({ canvas: $("replay-overlay"), img: els.img, run, events,
+      frameSize, legend: $("replay-legend") });
+    const overlay = this.overlay;
+    this.replay = new Replay({ runId: run.id, seqs: this.seqs, rel: this.rel, manifest: archive,
+      els, onPosition: (i) => {
+        this.syncTo(i);
+        if (!archive?.count) overlay.show(this.seqs[i]); // no pictures: the overlay alone
+      }, onFrame: (seq) => overlay.show(seq) });
+  }
+
+  /** The run's events as buttons along the timeline; a click seeks the replay there. */
+  renderMarks() {
+    const box = $("replay-marks");
+    box.replaceChildren(...this.marks.map((m) => {
+      const b = document.createElement("button");
+      b.type = "button";
+      b.className = "replay-mark";
+      b.dataset.kind = m.kind;
+      b.dataset.rel = m.rel.toFixed(3);
+      b.style.left = `${(m.frac * 100).toFixed(3)}%`;
+      b.textContent = m.label;
+      b.title = m.text;
+      b.setAttribute("aria-label", `${m.text}: go there`);
+      b.addEventListener("click", () => {
+        this.replay?.pause();
+        this.replay?.seekTime(m.rel);
+      });
+      return b;
+    }));
+    box.hidden = !this.marks.length;
+  }
+
+  /** The server confirmed a note/tags edit: the list row and the header follow. */
+  noteSaved(runId, saved) {
+    const run = this.runs.find((r) => r.id === runId);
+    if (run) Object.assign(run, { note: saved.note, tags: saved.tags });
+    this.renderList();
+    const shown = $("run-tags-shown");
+    if (shown) shown.innerHTML = tagChips(saved.tags);
   }
 
   /** Plot cursors and the "at this frame" values follow the replay position (row i). */
@@ -255,6 +334,7 @@ export class RunsPage {
       div.style.height = "170px";
       box.append(div);
       const chart = makeChart(div, `${title} vs run time [s]`, [title.split(" [")[0]], { time: false });
+      chart.markers = this.marks.map((m) => ({ ...m, t: m.rel })); // x is run time here
       chart.setData([this.rel, col]);
       chart.over.addEventListener("click", () => {
         if (chart.cursor.idx == null || !this.replay) return;
@@ -266,21 +346,42 @@ export class RunsPage {
   }
 }
 
-/**
- * Save the run's CSV as run-<id>-telemetry.csv: fetched (a failed answer is reported, never
- * saved) and handed over as a blob, since the server's Content-Disposition name would win over
- * the link's download attribute.
- */
-async function downloadCsv(runId) {
-  let text;
+/** GET the run's CSV: {text, name} (the server's file name); ApiError on a non-2xx answer. */
+async function fetchCsv(runId, signal) {
+  let res;
   try {
-    text = await getText(`/api/runs/${runId}/telemetry.csv`);
+    res = await fetch(`/api/runs/${runId}/telemetry.csv`, { headers: { "X-Client-Id": clientId() }, signal });
+  } catch (err) {
+    if (err.name === "AbortError") throw err;
+    throw new ApiError(0, `telemetry CSV: server unreachable (${err.message})`);
+  }
+  const text = await res.text();
+  if (!res.ok) {
+    let detail = `HTTP ${res.status}`;
+    try {
+      detail = JSON.parse(text).detail ?? detail;
+    } catch {
+      /* not JSON: the status says it */
+    }
+    throw new ApiError(res.status, `telemetry CSV: ${detail}`);
+  }
+  return { text, name: dispositionName(res.headers.get("Content-Disposition")) };
+}
+
+/**
+ * Save the run's CSV under the server's name (run-000012_2026-12-17T16-03Z_telemetry.csv):
+ * fetched (a failed answer is reported, never saved) and handed over as a blob.
+ */
+async function downloadCsv(run) {
+  let got;
+  try {
+    got = await fetchCsv(run.id);
   } catch (err) {
     toast(`CSV download failed: ${err.detail || err.message}`);
     return;
   }
-  const url = URL.createObjectURL(new Blob([text], { type: "text/csv" }));
-  const a = Object.assign(document.createElement("a"), { href: url, download: csvName(runId) });
+  const url = URL.createObjectURL(new Blob([got.text], { type: "text/csv" }));
+  const a = Object.assign(document.createElement("a"), { href: url, download: got.name || csvName(run) });
   document.body.append(a);
   a.click();
   a.remove();
@@ -288,7 +389,7 @@ async function downloadCsv(runId) {
 }
 
 function speedAt(rows, i, um) {
-  const direct = num(rows[i].speed_um_s);
+  const direct = num(rows[i].speed);
   if (direct !== null) return direct;
   if (i === 0) return null;
   const [a, b] = [rows[i - 1], rows[i]];

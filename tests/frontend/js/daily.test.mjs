@@ -103,8 +103,8 @@ test("events become plot markers; stored CSV rows become samples in µm", () => 
     "run_ended");
   assert.equal(markerFor({ id: 5, t: 6, kind: "stale_frame", message: "late" }), null);
   assert.equal(markerFor({ id: 6, t: 7, kind: "estop", message: "E-stop" }).label, "STOP");
-  const row = rowFromCsv({ t_capture: "12.5", run_id: "3", distance: "100", speed_um_s: "", fps: "9.5",
-    "stage_ms.pipeline": "80", "stage_ms.coils": "" }, 0.2);
+  const row = rowFromCsv({ t_capture: "12.5", run_id: "3", distance: "100", speed: "", fps: "9.5",
+    "stage.pipeline": "80", "stage.coils": "" }, 0.2);
   assert.deepEqual(row, { t: 12.5, run: 3, distance: 20, speed: null, loopFps: 9.5, streamFps: null,
     stage: { pipeline: 80 } });
 });
@@ -130,8 +130,10 @@ test("runs filter by status and text; downloads have meaningful names", () => {
   assert.deepEqual(filterRuns(runs, "", "flow").map((r) => r.id), [2]);
   assert.deepEqual(filterRuns(runs, "", "agp only").map((r) => r.id), [3]);
   assert.deepEqual(filterRuns(runs, "success", "lost"), []);
-  assert.equal(csvName(7), "run-7-telemetry.csv");
-  assert.equal(segmentName(7, { idx: 0, url: "/api/runs/7/video/0.mp4" }), "run-7-segment-1.mp4");
+  assert.equal(csvName({ id: 7, started_at: 1.7e9 }), "run-000007_2023-11-14T22-13Z_telemetry.csv");
+  assert.equal(segmentName(7, { idx: 0, url: "/api/runs/7/video/0.mp4" }), "run-000007.mp4");
+  assert.equal(segmentName(7, { idx: 1, url: "/api/runs/7/video/1.mp4" }, 3), "run-000007_part-02.mp4");
+  assert.equal(segmentName(7, { idx: 0, url: "/x/0.mp4", filename: "run-000007.mp4" }), "run-000007.mp4");
 });
 
 test("robot lost and E-stop notify; routine events do not", () => {
