@@ -100,6 +100,20 @@ export function timelineMarks(events, t0, total) {
   return out;
 }
 
+/**
+ * Rows for marks laid out left to right ({l, r} [px], sorted by l): each goes on the first row
+ * whose last mark ends `gap` px before it, so no mark hides another.
+ */
+export function stackRows(spans, gap = 2) {
+  const ends = [];
+  return spans.map(({ l, r }) => {
+    let row = ends.findIndex((end) => end + gap <= l);
+    if (row < 0) row = ends.length;
+    ends[row] = r;
+    return row;
+  });
+}
+
 function legendText({ drawn, missing }) {
   const parts = [drawn.robot ? "robot" : "robot (not tracked here)",
     `${drawn.targets} target${drawn.targets === 1 ? "" : "s"}${drawn.gamma != null ? ` with γ = ${drawn.gamma} px` : ""}`

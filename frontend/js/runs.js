@@ -11,11 +11,12 @@ import { makeChart } from "./charts.js";
 import { num, parseCsv } from "./csv.js";
 import { $, esc } from "./dom.js";
 import { Replay, SPEEDS } from "./replay.js";
-import { ReplayOverlay, timelineMarks } from "./replay_overlay.js";
+import { ReplayOverlay, stackRows, timelineMarks } from "./replay_overlay.js";
 import { bindNotes, notesForm, tagChips } from "./run_notes.js";
 import { toast } from "./toast.js";
 
 const CONTROLLERS = { none: "AGP only", rule: "AGP + rule", rl: "AGP + RL" };
+const MARK_ROW_PX = 21; // one row of timeline marks [CSS px]
 
 /** run-000012_2026-12-17T16-03Z: the id and the start [UTC, minutes], as the server names files. */
 export function runStem(runId, startedAt) {
@@ -214,15 +215,17 @@ export class RunsPage {
             ${noFrames}
           </div>
           <p class="muted replay-legend" id="replay-legend" aria-live="off"></p>
-          <div class="replay-marks" id="replay-marks" role="group" aria-label="Events on the replay timeline"></div>
           <div class="replay-controls" role="group" aria-label="Replay controls">
             <button type="button" id="replay-play" aria-pressed="false" aria-label="Play replay">▶ Play</button>
             <label for="replay-speed" class="sr-only">Replay speed</label>
             <select id="replay-speed" title="Replay speed">
               ${SPEEDS.map((s) => `<option value="${s}"${s === 1 ? " selected" : ""}>${s}×</option>`).join("")}
             </select>
-            <input type="range" id="replay-scrub" min="0" max="${esc(n)}" value="0" step="1"
-                   aria-label="Replay position (telemetry row)">
+            <div class="replay-track">
+              <input type="range" id="replay-scrub" min="0" max="${esc(n)}" value="0" step="1"
+                     aria-label="Replay position (telemetry row)">
+              <div class="replay-marks" id="replay-marks" role="group" aria-label="Events on the replay timeline"></div>
+            </div>
           </div>
           <p class="muted replay-time" id="replay-time" aria-live="off">—</p>
           <dl class="kv replay-now" id="replay-now" aria-label="Telemetry at the replay position"></dl>
@@ -274,10 +277,11 @@ export class RunsPage {
       }, onFrame: (seq) => overlay.show(seq) });
   }
 
-  /** The run's events as buttons along the timeline; a click seeks the replay there. */
+  /** The run's events as buttons along the timeline (stacked where they would overlap); a
+   * click seeks the replay there. */
   renderMarks() {
     const box = $("replay-marks");
-    box.replaceChildren(...this.marks.map((m) => {
+    const buttons = this.marks.map((m) => {
       const b = document.createElement("button");
       b.type = "button";
       b.className = "replay-mark";
@@ -292,8 +296,14 @@ export class RunsPage {
         this.replay?.seekTime(m.rel);
       });
       return b;
-    }));
-    box.hidden = !this.marks.length;
+    });
+    box.replaceChildren(...buttons);
+    box.hidden = !buttons.length;
+    // centred on their time (translateX(-50%)): measured once laid out
+    const rows = stackRows(buttons.map((b) => ({ l: b.offsetLeft - b.offsetWidth / 2,
+      r: b.offsetLeft + b.offsetWidth / 2 })));
+    buttons.forEach((b, i) => (b.style.top = `${rows[i] * MARK_ROW_PX}px`));
+    box.style.height = `${(Math.max(0, ...rows) + 1) * MARK_ROW_PX}px`;
   }
 
   /** The server confirmed a note/tags edit: the list row and the header follow. */

@@ -1,6 +1,7 @@
 """Daily work at the dashboard (issue 16): progress and outcome of a run, plots that can be read
 (ticks, gaps, the stage legend, backfill for a viewer who joins mid-run, event markers), the
-runs page (columns, filter, file names), opt-in notifications and per-panel redraws.
+runs page (columns, filter, file names named by run and start time), opt-in notifications and
+per-panel redraws.
 
 The runs are set up over REST by a holder that then gives the lease back, so every page here is
 a viewer: following a run needs no control."""
@@ -157,13 +158,15 @@ def test_a_watched_run_shows_progress_reached_points_markers_and_its_outcome(
     row.click()
     with pg.expect_download() as dl:
         pg.click("#csv-download")
-    assert dl.value.suggested_filename == f"run-{run_id}-telemetry.csv"
-    assert dl.value.path().read_text().startswith("seq,")
+    csv_name = re.compile(rf"run-{run_id:06d}_\d{{4}}-\d\d-\d\dT\d\d-\d\dZ_telemetry\.csv")
+    assert csv_name.fullmatch(dl.value.suggested_filename), dl.value.suggested_filename
+    assert dl.value.path().read_text().startswith("seq,t [s],")
     segment = pg.locator("#video-segments a").first
-    expect(segment).to_have_attribute("download", f"run-{run_id}-segment-1.mp4")
+    video = re.compile(rf"run-{run_id:06d}(_part-01)?\.mp4")
+    expect(segment).to_have_attribute("download", video)
     with pg.expect_download() as dl:
         segment.click()
-    assert dl.value.suggested_filename == f"run-{run_id}-segment-1.mp4"
+    assert video.fullmatch(dl.value.suggested_filename), dl.value.suggested_filename
 
 
 def _notes(pg: Page) -> list[dict[str, Any]]:

@@ -5,8 +5,9 @@ import assert from "node:assert/strict";
 import test from "node:test";
 
 import { parseCsvTable, splitHeader } from "../../../frontend/js/csv.js";
-import { containRect, countBy, frameTransform, inflationAt, inventory, replayState, timelineMarks }
-  from "../../../frontend/js/replay_overlay.js";
+import {
+  containRect, countBy, frameTransform, inflationAt, inventory, replayState, stackRows, timelineMarks,
+} from "../../../frontend/js/replay_overlay.js";
 import { parseTags, tagChips, tagsProblem } from "../../../frontend/js/run_notes.js";
 import { dispositionName, filterRuns, runStem } from "../../../frontend/js/runs.js";
 
@@ -103,4 +104,11 @@ test("events become timeline marks at their run time; routine events do not", ()
     ["target_reached", "T1", 5, 0.5], ["run_ended", "■", 10, 1],
   ]);
   assert.equal(marks[3].text, "target 1 reached at 5.0 s");
+});
+
+test("timeline marks that would overlap are stacked on rows, the others stay on the first", () => {
+  const spans = [[0, 20], [15, 35], [30, 50], [40, 60], [100, 120], [110, 130]].map(([l, r]) => ({ l, r }));
+  assert.deepEqual(stackRows(spans), [0, 1, 0, 1, 0, 1]);
+  assert.deepEqual(stackRows([{ l: 0, r: 30 }, { l: 5, r: 35 }, { l: 10, r: 40 }]), [0, 1, 2]);
+  assert.deepEqual(stackRows([]), []);
 });
