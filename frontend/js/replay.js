@@ -106,9 +106,14 @@ export class Replay {
     this.show(idx);
   }
 
-  /** Jump to run time `t` [s] (an event marker on the timeline). */
-  seekTime(t) {
-    this.seekIndex(Math.max(0, indexAtOrBefore(this.rel, t)));
+  /**
+   * Jump to run time `t` [s]: the last row at or before it, or with `after` the first row at
+   * or after it (an event marker: an event is logged after the frame that caused it, so the
+   * next row is the first to show its effect).
+   */
+  seekTime(t, { after = false } = {}) {
+    const i = Math.max(0, indexAtOrBefore(this.rel, t));
+    this.seekIndex(after && this.rel[i] < t ? i + 1 : i);
   }
 
   show(idx) {

@@ -47,18 +47,26 @@ export function countBy(events, kind, t) {
   return n;
 }
 
-/** The state `drawOverlay` draws, at one filed row of `run` (events sorted by time). */
+/**
+ * The state `drawOverlay` draws, at one filed row of `run` (events sorted by time).  Targets
+ * reached come from the row itself (its `target_index`, the navigator's, counts them; every one
+ * once it has arrived), so they match the frame exactly; waypoints, visited before the first
+ * target, from the run's waypoint_reached events (an event is logged just after its frame).
+ */
 export function replayState(run, row, events) {
   const t = row.t_capture;
   const targets = run.targets || [];
-  const reached = Math.min(targets.length,
-    Math.max(countBy(events, "target_reached", t), row.target_index ?? 0));
+  const waypoints = run.waypoints || [];
+  const index = row.mode === "arrived" ? targets.length
+    : row.target_index ?? countBy(events, "target_reached", t);
+  const reached = Math.min(targets.length, index);
+  const visited = reached > 0 ? waypoints.length : countBy(events, "waypoint_reached", t);
   return {
-    server: { params: run.params || {}, targets, waypoints: run.waypoints || [],
-      inflation: inflationAt(events, t), state: row.state },
+    server: { params: run.params || {}, targets, waypoints, inflation: inflationAt(events, t),
+      state: row.state },
     telemetry: row,
     robot: robotOf(row),
-    reached: { targets: reached, waypoints: countBy(events, "waypoint_reached", t) },
+    reached: { targets: reached, waypoints: Math.min(waypoints.length, visited) },
     pending: [],
     inflatePreview: null,
   };

@@ -293,7 +293,7 @@ export class RunsPage {
       b.setAttribute("aria-label", `${m.text}: go there`);
       b.addEventListener("click", () => {
         this.replay?.pause();
-        this.replay?.seekTime(m.rel);
+        this.replay?.seekTime(m.rel, { after: true });
       });
       return b;
     });

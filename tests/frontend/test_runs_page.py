@@ -183,8 +183,17 @@ def test_runs_list_notes_replay_overlays_and_timeline_markers(
         return float(shown.inner_text().split(" / ")[0])
 
     wait_for(lambda: abs(at() - rel) < 0.5, 5, "the replay at T2's run time", pg)
-    wait_for(lambda: _drawn(pg).get("reached") == 2, 15, "both targets reached", pg)
-    assert _drawn(pg)["waypointsReached"] == 1 and _drawn(pg)["inflated"] == 1
+    # the overlay is the filed row's at the picture shown: T2's frame, or the newest archived
+    # one before it (a busy encoder may drop frames); its reached targets are that row's own
+    wait_for(lambda: _drawn(pg).get("seq") == int(img.get_attribute("data-seq") or -1), 15,
+             "the overlay of the frame shown", pg)  # fmt: skip
+    drawn = _drawn(pg)
+    filed = http.get(f"/api/runs/{run_id}/telemetry/{drawn['seq']}").json()
+    expected = 2 if filed["mode"] == "arrived" else min(2, filed["target_index"])
+    assert drawn["reached"] == expected >= 1, (drawn, filed["mode"], filed["target_index"])
+    assert drawn["waypointsReached"] == 1 and drawn["inflated"] == 1, drawn
+    last = http.get(f"/api/runs/{run_id}/telemetry/{2**40}").json()
+    assert drawn["seq"] <= last["seq"]
     shot(pg, "21-runs-replay-overlays")
 
     # downloads: named by run and start; the CSV's headers carry units

@@ -69,12 +69,17 @@ test("the replay's overlay state at a row: reached points and inflation from the
   assert.deepEqual(inflationAt(EVENTS, 10.5), {});
   assert.deepEqual(inflationAt(EVENTS, 11), { 7: 15 });
   assert.equal(countBy(EVENTS, "target_reached", 14.9), 0);
-  const row = { seq: 40, t_capture: 16, state: "running", target_index: 1, case: "case_i",
+  const row = { seq: 40, t_capture: 16, state: "running", mode: "escape", target_index: 1, case: "case_i",
     robot: { x: 120, y: 110 }, n_obstacles: 2,
     obstacles: [{ id: 7, center: [200, 150], radius: 12 }, { id: 8, center: [250, 40], radius: 9 }] };
   const s = replayState(RUN, row, EVENTS);
   assert.deepEqual(s.robot, [120, 110]);
   assert.deepEqual(s.reached, { targets: 1, waypoints: 1 });
+  // the row says which targets are reached, even just before the event's own time
+  assert.deepEqual(replayState(RUN, { ...row, t_capture: 14.99 }, EVENTS).reached, { targets: 1, waypoints: 1 });
+  assert.deepEqual(replayState(RUN, { ...row, mode: "arrived" }, EVENTS).reached.targets, 2);
+  assert.deepEqual(replayState(RUN, { ...row, target_index: 0, t_capture: 11.5 }, EVENTS).reached,
+    { targets: 0, waypoints: 0 });
   assert.deepEqual(s.server.inflation, { 7: 15 });
   const inv = inventory(s);
   assert.equal(inv.drawn.zones, 2);
