@@ -32,6 +32,7 @@ from backend.service.errors import (
     ACTION_STATUSES,
     BODY_STATUSES,
     GUARD_STATUSES,
+    WRITE_STATUSES,
     documented,
     http_errors,
 )
@@ -165,7 +166,9 @@ def telemetry_csv(run_id: PathId, service: ServiceDep) -> StreamingResponse:
     return StreamingResponse(chunks, media_type="text/csv", headers=headers)
 
 
-@router.patch("/{run_id}", responses=documented(*BODY_STATUSES, *AUTHED_STATUSES, 404))
+@router.patch(
+    "/{run_id}", responses=documented(*BODY_STATUSES, *AUTHED_STATUSES, *WRITE_STATUSES, 404)
+)
 def annotate_run(
     run_id: PathId, body: RunAnnotateIn, service: ServiceDep, client: AuthedDep
 ) -> RunAnnotated:
