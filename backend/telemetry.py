@@ -3,8 +3,8 @@
 The pipeline reports a :class:`FrameTelemetry` for each frame; the runner wraps it in a
 :class:`TelemetryMessage` (its own fields: frame ``seq``, capture time, run, state, staleness,
 loop rate).  That message is what ``/ws`` streams (``op: telemetry``), what the store files
-(less the envelope, :data:`NOT_RECORDED`), what ``GET /api/runs/{id}/telemetry.csv``
-flattens to columns (less the per-frame lists, ``backend.recording.export.NOT_IN_CSV``), what
+(less the envelope, :data:`NOT_RECORDED`; the per-frame lists, :data:`OVERLAY_FIELDS`, apart),
+what ``GET /api/runs/{id}/telemetry.csv`` flattens to columns (less those lists), what
 ``GET /api/runs/{id}/telemetry/{seq}`` gives the replay and what the store gives back.  ``v``
 is the format version: a field's meaning never changes within one version; a new field with a
 default does not need a new one.
@@ -116,6 +116,9 @@ class TelemetryMessage(FrameTelemetry):
 
 
 #: Fields streamed to clients but not filed per frame: the envelope (``seq`` and
-#: ``t_capture`` are the row's own columns).  The obstacles are filed, for the replay's safety
-#: zones (about 50 bytes each); the CSV leaves them out.
+#: ``t_capture`` are the row's own columns).
 NOT_RECORDED = frozenset({"op", "seq", "t_capture"})
+#: Per-frame lists filed apart from the rest of the row (the store's ``overlay`` column), for
+#: the replay's overlays: the obstacles (the safety zones, about 50 bytes each) and the planned
+#: path where the version has one.  The CSV export never reads them, so they cost it nothing.
+OVERLAY_FIELDS = frozenset({"obstacles", "path"})

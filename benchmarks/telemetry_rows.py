@@ -1,10 +1,11 @@
 """``parkour bench telemetry-rows``: what filing the obstacles costs per telemetry row.
 
 Since the replay draws each frame's safety zones, the store files the obstacle list with every
-row (``backend.telemetry.NOT_RECORDED``); the CSV export leaves it out again.  For a row of the
-dense scene (55 obstacles by default) this times, with and without the obstacles:
+row, in a column of its own (``backend.telemetry.OVERLAY_FIELDS``) that the CSV export never
+reads.  For a row of the dense scene (55 obstacles by default) this times, with and without
+the obstacles:
 
-- ``dump``: the row's JSON on the control loop's thread (``Store.add_telemetry``) [µs];
+- ``dump``: the row's JSON on the control loop's thread (``store.filed_row``) [µs];
 - ``export``: the CSV export's row pass (``iter_telemetry_csv``), per chunk of 500 rows
   [µs/row], and its column pass (the time to the header) [µs/row];
 
@@ -47,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _q(xs: list[float], pct: int) -> float:
-    return statistics.quantiles(xs, n=100)[pct - 1] if pct < 100 else max(xs)
+    return statistics.quantiles(xs, n=100, method="inclusive")[pct - 1]
 
 
 def _message(n_obstacles: int) -> Any:
@@ -73,38 +74,36 @@ def _message(n_obstacles: int) -> Any:
 
 
 def _measure(rows: int, n_obstacles: int) -> dict[str, Any]:
-    import sqlite3
     import tempfile
     from pathlib import Path
 
+    from backend.messages import ExitStatus
     from backend.recording.export import iter_telemetry_csv
-    from backend.recording.store import SCHEMA
-    from backend.telemetry import NOT_RECORDED
+    from backend.recording.store import RunStart, Store, filed_row
 
-    message, exclude = _message(n_obstacles), set(NOT_RECORDED)
+    message = _message(n_obstacles)
     dump = []
     for _ in range(rows):
         t0 = time.perf_counter_ns()
-        data = message.model_dump_json(exclude=exclude)
+        data, overlay = filed_row(message)
         dump.append((time.perf_counter_ns() - t0) / 1e3)
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "t.db"
-        db = sqlite3.connect(path)
-        db.executescript(SCHEMA)
-        db.execute(
-            "INSERT INTO runs (id, started_at, status, params, rig, software_version, targets, "
-            "waypoints) VALUES (1, 1.7e9, 'success', '{}', '{}', 'bench', '[]', '[]')"
-        )
-        db.executemany(
-            "INSERT INTO telemetry VALUES (1, ?, ?, ?)",
-            ((seq, 1.7e9 + seq / 25, data) for seq in range(rows)),
-        )
-        db.commit()
-        db.close()
+        store = Store(Path(tmp) / "t.db", batch_rows=500, max_queue=rows + 1)
+        run_id = store.create_run(RunStart({}, {}, "bench", [], []))
+        for seq in range(rows):
+            store.add_telemetry(run_id, message.model_copy(update={"seq": seq}))
+        store.end_run(run_id, ExitStatus.SUCCESS, "bench")
+        assert store.sync(120), "the rows were not committed"
         export, last = [], time.perf_counter_ns()
-        for chunk in iter_telemetry_csv(path, 1, chunk_rows=500):
+        for chunk in iter_telemetry_csv(store.path, run_id, chunk_rows=500):
             now = time.perf_counter_ns()
             export.append((now - last) / 1e3 / max(1, chunk.count("\n")))
             last = now
+        store.close()
     columns = export[0] / rows  # the header chunk came after the whole column pass
-    return {"bytes": len(data), "dump": dump, "export": export[1:], "columns": columns}
+    return {
+        "bytes": len(data) + len(overlay),
+        "dump": dump,
+        "export": export[1:],
+        "columns": columns,
+    }

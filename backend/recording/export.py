@@ -6,13 +6,13 @@ its unit in brackets (``distance [px]``, ``speed [µm/s]``, ``stage.plan [ms]``,
 ``t_capture [epoch s]`` and ``time_utc [ISO 8601]`` (e.g. ``2026-12-17T16:03:12.345Z``).  The
 columns are the union over the run's rows in first-seen order; a value that is null whenever it
 is present and has nested columns elsewhere (``robot`` before selection, ``target`` with no
-target) gets no column of its own, and ``command`` says ``on`` or ``off``.  Fields that only the
-replay reads (:data:`NOT_IN_CSV`: the obstacle list) are left out.  That needs two
-passes (the columns, then the rows), each in keyset-paged chunks of ``chunk_rows`` rows: no
-statement stays open between chunks, memory is one chunk whatever the run's length, and the
-writer, the control loop and other readers never wait on the export (WAL readers take no write
-lock).  Both passes stop at the last row present when the export began, so a live run's CSV
-is a consistent snapshot.
+target) gets no column of its own, and ``command`` says ``on`` or ``off``.  The per-frame lists
+that only the replay reads (the obstacles) are filed in a column of their own, never read here.
+That needs two passes (the columns, then the rows), each in keyset-paged chunks of
+``chunk_rows`` rows: no statement stays open between chunks, memory is one chunk whatever the
+run's length, and the writer, the control loop and other readers never wait on the export
+(WAL readers take no write lock).  Both passes stop at the last row present when the export
+began, so a live run's CSV is a consistent snapshot.
 
 The service runs the export in a child process (:func:`stream_telemetry_csv`, which runs this
 module as ``python -m backend.recording.export DB RUN_ID`` at a lower CPU priority): parsing
@@ -76,16 +76,23 @@ def _flatten_into(out: dict[str, Cell], value: JsonValue, prefix: str) -> None:
 
 
 def telemetry_chunks(
-    db: sqlite3.Connection, run_id: int, last_rowid: int, chunk_rows: int = CHUNK_ROWS
+    db: sqlite3.Connection,
+    run_id: int,
+    last_rowid: int,
+    chunk_rows: int = CHUNK_ROWS,
+    overlay: bool = False,
 ) -> Iterator[list[Any]]:
-    """The run's rows by frame ``seq`` (then insertion order), ``chunk_rows`` at a time.
+    """The run's rows ``(rowid, seq, t_capture, data[, overlay])`` by frame ``seq`` (then
+    insertion order), ``chunk_rows`` at a time; ``overlay`` adds the per-frame lists, which the
+    CSV never reads.
 
     Keyset paging on ``(seq, rowid)`` walks the ``telemetry_run`` index; paging on rowid alone
     would sort the whole run again for every chunk."""
     after: tuple[int, int] = (-(2**63), 0)
+    columns = "rowid, seq, t_capture, data" + (", overlay" if overlay else "")
     while True:
         rows = db.execute(
-            "SELECT rowid, seq, t_capture, data FROM telemetry WHERE run_id=? "
+            f"SELECT {columns} FROM telemetry WHERE run_id=? "
             "AND (seq, rowid) > (?, ?) AND rowid <= ? ORDER BY seq, rowid LIMIT ?",
             (run_id, *after, last_rowid, chunk_rows),
         ).fetchall()
@@ -95,8 +102,8 @@ def telemetry_chunks(
         after = (rows[-1][1], rows[-1][0])
 
 
-#: Filed fields the CSV leaves out: per-frame lists that only the replay reads (the obstacles,
-#: and the planned path where a version streams one).
+#: Fields the CSV leaves out should a row hold them: the per-frame lists that only the replay
+#: reads (:data:`backend.telemetry.OVERLAY_FIELDS`, filed in a column the export never reads).
 NOT_IN_CSV = ("obstacles", "path")
 #: The columns every CSV starts with (internal keys; headers by :func:`header`).
 TIME_COLUMNS = ("seq", "t", "t_capture", "time_utc")

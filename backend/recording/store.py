@@ -43,7 +43,7 @@ from backend.recording.export import (
 )
 from backend.recording.retention import DiskGuard
 from backend.recording.writer import Write, Writer, WriterHealth, open_write_connection
-from backend.telemetry import NOT_RECORDED, TelemetryMessage
+from backend.telemetry import NOT_RECORDED, OVERLAY_FIELDS, TelemetryMessage
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -78,6 +78,7 @@ MIGRATIONS = (
     ("runs", "note", "TEXT"),
     ("runs", "kind", "TEXT NOT NULL DEFAULT 'auto'"),
     ("runs", "tags", "TEXT NOT NULL DEFAULT '[]'"),
+    ("telemetry", "overlay", "TEXT"),  # the replay's per-frame lists (OVERLAY_FIELDS), or NULL
     ("video_segments", "status", "TEXT NOT NULL DEFAULT 'finalised'"),
 )
 EXIT_STATUSES = tuple(ExitStatus)
@@ -332,10 +333,11 @@ class Store:
     # -- telemetry ------------------------------------------------------------------------
 
     def add_telemetry(self, run_id: int, message: TelemetryMessage) -> None:
-        """Queue one frame's row (the message less :data:`~backend.telemetry.NOT_RECORDED`);
-        the writer commits rows in batches (``batch_rows``, ``flush_s``)."""
-        data = message.model_dump_json(exclude=set(NOT_RECORDED))
-        self._writer.put_row(Write("", (run_id, message.seq, message.t_capture, data), run_id))
+        """Queue one frame's row (:func:`filed_row`); the writer commits rows in batches
+        (``batch_rows``, ``flush_s``)."""
+        data, overlay = filed_row(message)
+        row = (run_id, message.seq, message.t_capture, data, overlay)
+        self._writer.put_row(Write("", row, run_id))
 
     def telemetry(self, run_id: int) -> list[TelemetryMessage]:
         return list(self.iter_telemetry(run_id))
@@ -346,10 +348,9 @@ class Store:
         self._settle()
         db = self._read()
         last = db.execute("SELECT MAX(rowid) FROM telemetry WHERE run_id=?", (run_id,))
-        for rows in telemetry_chunks(db, run_id, last.fetchone()[0] or 0):
-            for _, seq, t_capture, data in rows:
-                row = {**json.loads(data), "seq": seq, "t_capture": t_capture}
-                yield TelemetryMessage.model_validate(row)
+        for rows in telemetry_chunks(db, run_id, last.fetchone()[0] or 0, overlay=True):
+            for _, seq, t_capture, data, overlay in rows:
+                yield _message(seq, t_capture, data, overlay)
 
     def telemetry_at(self, run_id: int, seq: int) -> TelemetryMessage | None:
         """The run's filed frame at ``seq``, else the newest before it (None: none so early)."""
@@ -357,17 +358,13 @@ class Store:
         row = (
             self._read()
             .execute(
-                "SELECT seq, t_capture, data FROM telemetry WHERE run_id=? AND seq<=? "
+                "SELECT seq, t_capture, data, overlay FROM telemetry WHERE run_id=? AND seq<=? "
                 "ORDER BY seq DESC, rowid DESC LIMIT 1",
                 (run_id, seq),
             )
             .fetchone()
         )
-        if row is None:
-            return None
-        return TelemetryMessage.model_validate(
-            {**json.loads(row[2]), "seq": row[0], "t_capture": row[1]}
-        )
+        return None if row is None else _message(*row)
 
     def count_telemetry(self, run_id: int) -> int:
         self._settle()
@@ -423,6 +420,19 @@ class Store:
         for db in self._readers:
             db.close()
         self._readers.clear()
+
+
+def filed_row(message: TelemetryMessage) -> tuple[str, str]:
+    """A frame's filed JSON: the row (less :data:`~backend.telemetry.NOT_RECORDED` and the
+    per-frame lists) and, apart, the lists (:data:`~backend.telemetry.OVERLAY_FIELDS`)."""
+    data = message.model_dump_json(exclude=set(NOT_RECORDED | OVERLAY_FIELDS))
+    return data, message.model_dump_json(include=set(OVERLAY_FIELDS))
+
+
+def _message(seq: int, t_capture: float, data: str, overlay: str | None) -> TelemetryMessage:
+    """A filed row back as the message (a row filed before the overlay column has none)."""
+    row = {**json.loads(data), **(json.loads(overlay) if overlay else {})}
+    return TelemetryMessage.model_validate({**row, "seq": seq, "t_capture": t_capture})
 
 
 def _migrate(db: sqlite3.Connection) -> None:

@@ -39,7 +39,9 @@ RETRY_S = 0.1
 MAX_RETRY_S = 2.0
 #: How long the writer waits for another connection's write lock before it gives up [s].
 BUSY_TIMEOUT_MS = 200
-TELEMETRY_INSERT = "INSERT INTO telemetry VALUES (?, ?, ?, ?)"
+TELEMETRY_INSERT = (
+    "INSERT INTO telemetry (run_id, seq, t_capture, data, overlay) VALUES (?, ?, ?, ?, ?)"
+)
 
 
 @dataclass(frozen=True, slots=True)

@@ -61,7 +61,7 @@ def insert_run(db_path: Path, run_id: int, rows: int) -> None:
         (run_id,),
     )
     db.executemany(
-        "INSERT INTO telemetry VALUES (?, ?, ?, ?)",
+        "INSERT INTO telemetry (run_id, seq, t_capture, data) VALUES (?, ?, ?, ?)",
         ((run_id, seq, 1.7e9 + seq / 25, data) for seq in range(rows)),
     )
     db.execute("COMMIT")
@@ -123,6 +123,11 @@ def test_a_live_runs_csv_is_a_snapshot_of_the_rows_so_far(tmp_path: Path) -> Non
         assert [int(x["seq"]) for x in rows] == list(range(4500))  # across chunks, in order
         assert rows[0]["robot.x [px]"] == "101.5" and rows[-1]["command.frequency [Hz]"] == "35.0"
         assert c.get("/api/runs/999/telemetry.csv").status_code == 404
+        # one filed row for the replay; rows filed with no overlay column come back with none
+        row = c.get("/api/runs/901/telemetry/10").json()
+        assert (row["seq"], row["robot"]["x"], row["obstacles"]) == (10, 101.5, [])
+        assert c.get("/api/runs/901/telemetry/99999").json()["seq"] == 4499  # at or before
+        assert c.get("/api/runs/999/telemetry/1").status_code == 404
 
 
 def test_downloads_are_named_by_run_and_start_time(tmp_path: Path) -> None:
