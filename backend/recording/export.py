@@ -143,31 +143,58 @@ def iso_utc(t: float) -> str:
     return datetime.fromtimestamp(t, UTC).isoformat(timespec="milliseconds")[:-6] + "Z"
 
 
+def _cells(data: str) -> dict[str, Cell]:
+    """One filed frame's JSON (:class:`backend.telemetry.TelemetryMessage`) as flat cells;
+    ``command`` is ``on`` beside its fields, or ``off``."""
+    doc = json.loads(data)
+    for key in NOT_IN_CSV:
+        doc.pop(key, None)
+    out: dict[str, Cell] = {}
+    if isinstance(doc.get("command"), dict):  # the coils are on ("off" otherwise)
+        out["command"] = "on"
+    _flatten_into(out, doc, "")
+    return out
+
+
 def _row(seq: int, t_capture: float, data: str, t0: float) -> dict[str, Cell]:
-    """One filed frame (:class:`backend.telemetry.TelemetryMessage` JSON) as CSV cells; ``t0``
-    [epoch s] is the run's start."""
+    """A CSV row: the time columns (``t0`` [epoch s]: the run's start) and the frame's cells."""
     out: dict[str, Cell] = {
         "seq": seq, "t": round(t_capture - t0, 4), "t_capture": t_capture,
         "time_utc": iso_utc(t_capture),
     }  # fmt: skip
-    doc = json.loads(data)
-    for key in NOT_IN_CSV:
-        doc.pop(key, None)
-    for key, value in doc.items():
-        if isinstance(value, dict | list):
-            if key == "command":  # a command object: the coils are on ("off" otherwise)
-                out["command"] = "on"
-            _flatten_into(out, value, key)
-        else:
-            out[key] = value
+    out.update(_cells(data))
     return out
+
+
+def _parents(seen: dict[str, None]) -> set[str]:
+    """Every key that has nested columns: ``robot`` for ``robot.x``, ``a`` and ``a.b`` for
+    ``a.b.c``."""
+    return {c[:i] for c in seen for i, ch in enumerate(c) if ch == "."}
 
 
 def _columns(seen: dict[str, None], filled: set[str]) -> list[str]:
     """The columns to write: a key never filled that has nested columns (``robot`` while
-    unselected, beside ``robot.x``) is dropped, so no column is always empty twice over."""
-    parents = {c[:i] for c in seen for i, ch in enumerate(c) if ch == "."}
-    return [c for c in seen if c in filled or c not in parents or c in TIME_COLUMNS]
+    unselected, beside ``robot.x``) is dropped, so no column is always empty twice over; one
+    that is kept (``command``) comes just before its first nested column."""
+    parents = _parents(seen)
+    keys = [c for c in seen if c in TIME_COLUMNS or c not in parents or c in filled]
+    for parent in [k for k in keys if k in parents]:
+        keys.remove(parent)
+        first = next(i for i, k in enumerate(keys) if k.startswith(f"{parent}."))
+        keys.insert(first, parent)
+    return keys
+
+
+def _scan(rows: list[Any], seen: dict[str, None], filled: set[str], parents: set[str]) -> set[str]:
+    """The column pass over one chunk: new columns into ``seen``, and the keys with nested
+    columns that hold a value somewhere into ``filled``; the parents known so far back."""
+    for _, _, _, data in rows:
+        cells = _cells(data)
+        if len(seen.keys() | cells.keys()) != len(seen):  # a column first seen here (rare)
+            seen.update(dict.fromkeys(cells))
+            parents = _parents(seen)
+        filled.update(k for k in parents if cells.get(k) is not None)
+    return parents
 
 
 def _start_time(db: sqlite3.Connection, run_id: int) -> float | None:
@@ -184,12 +211,10 @@ def iter_telemetry_csv(path: Path, run_id: int, chunk_rows: int = CHUNK_ROWS) ->
         t0 = _start_time(db, run_id)
         seen: dict[str, None] = dict.fromkeys(TIME_COLUMNS)
         filled: set[str] = set()
+        parents: set[str] = set()
         for rows in telemetry_chunks(db, run_id, last_rowid, chunk_rows):
             t0 = rows[0][2] if t0 is None else t0
-            for _, seq, t, data in rows:
-                row = _row(seq, t, data, t0)
-                seen.update(dict.fromkeys(row))
-                filled.update(k for k, v in row.items() if v is not None)
+            parents = _scan(rows, seen, filled, parents)
         keys = _columns(seen, filled)
         out = io.StringIO()
         csv.writer(out).writerow([header(k) for k in keys])
