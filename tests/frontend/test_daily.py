@@ -9,6 +9,7 @@ a viewer: following a run needs no control."""
 from __future__ import annotations
 
 import re
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -156,17 +157,26 @@ def test_a_watched_run_shows_progress_reached_points_markers_and_its_outcome(
     expect(pg.locator("#runs-table tbody tr")).to_have_count(0)
     pg.fill("#runs-text", "")
     row.click()
+    expect(pg.locator("#run-detail")).to_have_attribute("data-shown", str(run_id))
+    downloads_are_named(pg, run_id, server.http.get(f"/api/runs/{run_id}").json()["started_at"])
+
+
+def downloads_are_named(pg: Page, run_id: int, started_at: float) -> str:
+    """The open run's CSV and first video segment download as run-000012_<start UTC>_…csv and
+    run-000012.mp4; the CSV's header line back."""
+    stem = f"run-{run_id:06d}_" + time.strftime("%Y-%m-%dT%H-%MZ", time.gmtime(started_at))
     with pg.expect_download() as dl:
         pg.click("#csv-download")
-    csv_name = re.compile(rf"run-{run_id:06d}_\d{{4}}-\d\d-\d\dT\d\d-\d\dZ_telemetry\.csv")
-    assert csv_name.fullmatch(dl.value.suggested_filename), dl.value.suggested_filename
-    assert dl.value.path().read_text().startswith("seq,t [s],")
+    assert dl.value.suggested_filename == f"{stem}_telemetry.csv"
+    head = dl.value.path().read_text().splitlines()[0]
+    assert head.startswith("seq,t [s],t_capture [epoch s],time_utc [ISO 8601],"), head
     segment = pg.locator("#video-segments a").first
-    video = re.compile(rf"run-{run_id:06d}(_part-01)?\.mp4")
+    video = re.compile(rf"^run-{run_id:06d}(_part-01)?\.mp4$")
     expect(segment).to_have_attribute("download", video)
     with pg.expect_download() as dl:
         segment.click()
     assert video.fullmatch(dl.value.suggested_filename), dl.value.suggested_filename
+    return head
 
 
 def _notes(pg: Page) -> list[dict[str, Any]]:

@@ -17,7 +17,7 @@ from playwright.sync_api import Page, expect
 
 from tests.frontend.conftest import TOKEN, Console, Server, shot
 from tests.frontend.dash import wait_for
-from tests.frontend.test_daily import START
+from tests.frontend.test_daily import START, downloads_are_named
 
 pytestmark = pytest.mark.browser
 REST = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "rest-runs"}
@@ -197,17 +197,6 @@ def test_runs_list_notes_replay_overlays_and_timeline_markers(
     shot(pg, "21-runs-replay-overlays")
 
     # downloads: named by run and start; the CSV's headers carry units
-    stem = f"run-{run_id:06d}_" + time.strftime("%Y-%m-%dT%H-%MZ", time.gmtime(run["started_at"]))
-    with pg.expect_download() as dl:
-        pg.click("#csv-download")
-    assert dl.value.suggested_filename == f"{stem}_telemetry.csv"
-    head = dl.value.path().read_text().splitlines()[0]
-    assert head.startswith("seq,t [s],t_capture [epoch s],time_utc [ISO 8601],")
+    head = downloads_are_named(pg, run_id, run["started_at"])
     assert "distance [px]" in head and "speed [µm/s]" in head
-    segment = pg.locator("#video-segments a").first
-    video = re.compile(rf"^run-{run_id:06d}(_part-01)?\.mp4$")
-    expect(segment).to_have_attribute("download", video)
-    with pg.expect_download() as dl:
-        segment.click()
-    assert video.fullmatch(dl.value.suggested_filename), dl.value.suggested_filename
     assert console.errors == [] or all("401" in e for e in console.errors), console.errors
