@@ -186,14 +186,19 @@ def test_runs_list_notes_replay_overlays_and_timeline_markers(
 
     wait_for(lambda: abs(at() - rel) < 0.5, 5, "the replay at T2's run time", pg)
     # the overlay is the filed row's at the picture shown: T2's frame, or the newest archived
-    # one before it (a busy encoder may drop frames); its reached targets are that row's own
+    # one before it (a busy encoder drops frames, so under load that can be much earlier); its
+    # reached targets are that row's own, its waypoints and inflation the events' until then
     wait_for(lambda: _drawn(pg).get("seq") == int(img.get_attribute("data-seq") or -1), 15,
              "the overlay of the frame shown", pg)  # fmt: skip
     drawn = _drawn(pg)
     filed = http.get(f"/api/runs/{run_id}/telemetry/{drawn['seq']}").json()
     expected = 2 if filed["mode"] == "arrived" else min(2, filed["target_index"])
-    assert drawn["reached"] == expected >= 1, (drawn, filed["mode"], filed["target_index"])
-    assert drawn["waypointsReached"] == 1 and drawn["inflated"] == 1, drawn
+    assert drawn["reached"] == expected, (drawn, filed["mode"], filed["target_index"])
+    events = http.get(f"/api/runs/{run_id}/events").json()
+    until = [e for e in events if e["t"] <= filed["t_capture"]]
+    passed = 1 if expected else sum(e["kind"] == "waypoint_reached" for e in until)
+    inflated = any((e["data"] or {}).get("action") == "set_inflation" for e in until)
+    assert (drawn["waypointsReached"], drawn["inflated"]) == (passed, int(inflated)), drawn
     last = http.get(f"/api/runs/{run_id}/telemetry/{2**40}").json()
     assert drawn["seq"] <= last["seq"]
     shot(pg, "21-runs-replay-overlays")
