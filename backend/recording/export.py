@@ -105,6 +105,9 @@ def telemetry_chunks(
 #: Fields the CSV leaves out should a row hold them: the per-frame lists that only the replay
 #: reads (:data:`backend.telemetry.OVERLAY_FIELDS`, filed in a column the export never reads).
 NOT_IN_CSV = ("obstacles", "path")
+#: Fields whose value, when set, is an object or a point: they get no column of their own
+#: unless one holds a scalar (``command: "off"``); a run that never set one has no such column.
+NESTED = ("robot", "target", "steer_point", "command", "escape_zone", "selection")
 #: The columns every CSV starts with (internal keys; headers by :func:`header`).
 TIME_COLUMNS = ("seq", "t", "t_capture", "time_utc")
 #: Units by flattened key; a key not here is a label, a flag or a count.
@@ -167,21 +170,22 @@ def _row(seq: int, t_capture: float, data: str, t0: float) -> dict[str, Cell]:
 
 
 def _parents(seen: dict[str, None]) -> set[str]:
-    """Every key that has nested columns: ``robot`` for ``robot.x``, ``a`` and ``a.b`` for
-    ``a.b.c``."""
-    return {c[:i] for c in seen for i, ch in enumerate(c) if ch == "."}
+    """Every key that has nested columns (``robot`` for ``robot.x``, ``a`` and ``a.b`` for
+    ``a.b.c``), and the :data:`NESTED` fields."""
+    return {c[:i] for c in seen for i, ch in enumerate(c) if ch == "."} | set(NESTED)
 
 
 def _columns(seen: dict[str, None], filled: set[str]) -> list[str]:
     """The columns to write: a key never filled that has nested columns (``robot`` while
     unselected, beside ``robot.x``) is dropped, so no column is always empty twice over; one
-    that is kept (``command``) comes just before its first nested column."""
+    that is kept (``command``) comes just before its nested columns."""
     parents = _parents(seen)
     keys = [c for c in seen if c in TIME_COLUMNS or c not in parents or c in filled]
-    for parent in [k for k in keys if k in parents]:
-        keys.remove(parent)
-        first = next(i for i, k in enumerate(keys) if k.startswith(f"{parent}."))
-        keys.insert(first, parent)
+    for parent in [k for k in keys if k in parents]:  # kept: its nested columns follow it
+        group = [k for k in keys if k == parent or k.startswith(f"{parent}.")]
+        at = min(keys.index(k) for k in group)
+        keys = [k for k in keys if k not in group]
+        keys[at:at] = [parent, *(k for k in group if k != parent)]
     return keys
 
 
@@ -211,7 +215,7 @@ def iter_telemetry_csv(path: Path, run_id: int, chunk_rows: int = CHUNK_ROWS) ->
         t0 = _start_time(db, run_id)
         seen: dict[str, None] = dict.fromkeys(TIME_COLUMNS)
         filled: set[str] = set()
-        parents: set[str] = set()
+        parents: set[str] = set(NESTED)
         for rows in telemetry_chunks(db, run_id, last_rowid, chunk_rows):
             t0 = rows[0][2] if t0 is None else t0
             parents = _scan(rows, seen, filled, parents)

@@ -54,6 +54,7 @@ def test_headers_carry_units_and_times_come_in_iso_8601_utc(tmp_path: Path) -> N
     assert not {"robot", "target", "steer_point"} & set(columns)
     assert not [c for c in columns if c.startswith("obstacles")]
     assert [r["command"] for r in rows] == ["off", "on"]
+    assert columns.index("command") + 1 == columns.index("command.alpha [rad]")  # in order
     assert [r["t [s]"] for r in rows] == ["0.25", "1.5"]
     for r in rows:
         t = float(r["t_capture [epoch s]"])
@@ -73,3 +74,14 @@ def test_header_and_iso_helpers() -> None:
     assert iso_utc(0.0) == "1970-01-01T00:00:00.000Z"
     assert iso_utc(1.7e9 + 0.1234) == "2023-11-14T22:13:20.123Z"
     assert datetime.fromisoformat(iso_utc(1.7e9)) == datetime.fromtimestamp(1.7e9, UTC)
+
+
+def test_a_nested_field_never_set_has_no_column(tmp_path: Path) -> None:
+    store = Store(tmp_path / "s.db")
+    run_id = store.create_run(START)
+    for seq in range(3):  # never selected, never a target, coils off
+        store.add_telemetry(run_id, telemetry_row(seq, 1.0 + seq, run_id))
+    columns, rows = _csv(store, run_id)
+    assert not {"robot", "target", "steer_point"} & set(columns), columns
+    assert [r["command"] for r in rows] == ["off"] * 3  # a scalar it holds keeps its column
+    store.close()
