@@ -3,10 +3,11 @@
 The pipeline reports a :class:`FrameTelemetry` for each frame; the runner wraps it in a
 :class:`TelemetryMessage` (its own fields: frame ``seq``, capture time, run, state, staleness,
 loop rate).  That message is what ``/ws`` streams (``op: telemetry``), what the store files
-(less the obstacles and the path, :data:`NOT_RECORDED`), what
-``GET /api/runs/{id}/telemetry.csv`` flattens to columns and what the store gives back.
-``v`` is the format version: a field's meaning never changes within one version; a new field
-with a default does not need a new one.
+(less the envelope, :data:`NOT_RECORDED`; the per-frame lists, :data:`OVERLAY_FIELDS`, apart),
+what ``GET /api/runs/{id}/telemetry.csv`` flattens to columns (less those lists), what
+``GET /api/runs/{id}/telemetry/{seq}`` gives the replay and what the store gives back.  ``v``
+is the format version: a field's meaning never changes within one version; a new field with a
+default does not need a new one.
 
 Units: positions [px] in the camera image, velocities [px/frame], angles [rad], frequencies
 [Hz], field amplitudes [mT], times [ms] per stage and [epoch s] for the capture time.
@@ -91,7 +92,8 @@ class FrameTelemetry(_Frozen):
     ``pipeline`` and ``coils``).
 
     For the client's overlay (the stream carries the raw frame): ``path`` is this frame's AGP
-    plan [px], robot → target (empty without a valid plan; streamed, not filed),
+    plan [px], robot → target (empty without a valid plan; filed with the obstacles for the
+    replay, :data:`OVERLAY_FIELDS`),
     ``escape_zone`` the zone that triggered the escape case (None outside escape or when the
     image border did), ``selection`` the outcome of a robot click processed on this frame."""
 
@@ -128,7 +130,7 @@ class TelemetryMessage(FrameTelemetry):
     and the runner's fields.  ``t_capture`` [epoch s] is when the camera took the frame,
     ``stale`` that it was older than the runner's limit, ``lost_frames`` how many frames in a
     row the robot has been lost, ``fps`` the loop rate [Hz]; ``run_id`` is None outside a
-    run.  A filed frame comes back from the store with no obstacles."""
+    run.  A frame filed before obstacles were filed comes back with none."""
 
     op: Literal["telemetry"] = "telemetry"
     seq: int
@@ -141,5 +143,9 @@ class TelemetryMessage(FrameTelemetry):
 
 
 #: Fields streamed to clients but not filed per frame: the envelope (``seq`` and
-#: ``t_capture`` are the row's own columns), the obstacle list and the planned path.
-NOT_RECORDED = frozenset({"op", "seq", "t_capture", "obstacles", "path"})
+#: ``t_capture`` are the row's own columns).
+NOT_RECORDED = frozenset({"op", "seq", "t_capture"})
+#: Per-frame lists filed apart from the rest of the row (the store's ``overlay`` column), for
+#: the replay's overlays: the obstacles (the safety zones, about 50 bytes each) and the planned
+#: path where the version has one.  The CSV export never reads them, so they cost it nothing.
+OVERLAY_FIELDS = frozenset({"obstacles", "path"})

@@ -43,7 +43,7 @@ from backend.recording.export import (
 )
 from backend.recording.retention import DiskGuard
 from backend.recording.writer import Write, Writer, WriterHealth, open_write_connection
-from backend.telemetry import NOT_RECORDED, TelemetryMessage
+from backend.telemetry import NOT_RECORDED, OVERLAY_FIELDS, TelemetryMessage
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -77,6 +77,8 @@ MIGRATIONS = (
     ("runs", "pinned", "INTEGER NOT NULL DEFAULT 0"),
     ("runs", "note", "TEXT"),
     ("runs", "kind", "TEXT NOT NULL DEFAULT 'auto'"),
+    ("runs", "tags", "TEXT NOT NULL DEFAULT '[]'"),
+    ("telemetry", "overlay", "TEXT"),  # the replay's per-frame lists (OVERLAY_FIELDS), or NULL
     ("video_segments", "status", "TEXT NOT NULL DEFAULT 'finalised'"),
 )
 EXIT_STATUSES = tuple(ExitStatus)
@@ -197,7 +199,7 @@ class Store:
             "reason": None, "params": start.params, "rig": start.rig,
             "software_version": start.software_version, "targets": start.targets,
             "waypoints": start.waypoints, "operator": start.operator, "n_frames": 0,
-            "recording": "ok", "pinned": 0, "note": start.note, "kind": start.kind,
+            "recording": "ok", "pinned": 0, "note": start.note, "kind": start.kind, "tags": [],
         }  # fmt: skip
         self._started[run_id] = row
         self._writer.put_record(
@@ -273,6 +275,15 @@ class Store:
             self._started[run_id]["pinned"] = int(pinned)
         self._writer.put_record(Write("UPDATE runs SET pinned=? WHERE id=?", (int(pinned), run_id)))
 
+    def annotate_run(self, run_id: int, note: str | None, tags: list[str]) -> None:
+        """Replace a run's note and tags (the operator's, editable at any time); returns at
+        once."""
+        if run_id in self._started:
+            self._started[run_id].update(note=note, tags=list(tags))
+        self._writer.put_record(
+            Write("UPDATE runs SET note=?, tags=? WHERE id=?", (note, json.dumps(tags), run_id))
+        )
+
     def delete_run(self, run_id: int) -> None:
         """Forget a finished run: its record, events, telemetry and segment rows (the caller
         deletes its files).  Waits for the writer, so a read after it no longer sees the run."""
@@ -322,24 +333,38 @@ class Store:
     # -- telemetry ------------------------------------------------------------------------
 
     def add_telemetry(self, run_id: int, message: TelemetryMessage) -> None:
-        """Queue one frame's row (the message less :data:`~backend.telemetry.NOT_RECORDED`);
-        the writer commits rows in batches (``batch_rows``, ``flush_s``)."""
-        data = message.model_dump_json(exclude=set(NOT_RECORDED))
-        self._writer.put_row(Write("", (run_id, message.seq, message.t_capture, data), run_id))
+        """Queue one frame's row (:func:`filed_row`); the writer commits rows in batches
+        (``batch_rows``, ``flush_s``)."""
+        data, overlay = filed_row(message)
+        row = (run_id, message.seq, message.t_capture, data, overlay)
+        self._writer.put_row(Write("", row, run_id))
 
     def telemetry(self, run_id: int) -> list[TelemetryMessage]:
         return list(self.iter_telemetry(run_id))
 
     def iter_telemetry(self, run_id: int) -> Iterator[TelemetryMessage]:
-        """The run's filed frames by ``seq`` (with no obstacles), read in chunks (no statement
-        stays open between them)."""
+        """The run's filed frames by ``seq``, read in chunks (no statement stays open between
+        them)."""
         self._settle()
         db = self._read()
         last = db.execute("SELECT MAX(rowid) FROM telemetry WHERE run_id=?", (run_id,))
-        for rows in telemetry_chunks(db, run_id, last.fetchone()[0] or 0):
-            for _, seq, t_capture, data in rows:
-                row = {**json.loads(data), "seq": seq, "t_capture": t_capture}
-                yield TelemetryMessage.model_validate(row)
+        for rows in telemetry_chunks(db, run_id, last.fetchone()[0] or 0, overlay=True):
+            for _, seq, t_capture, data, overlay in rows:
+                yield _message(seq, t_capture, data, overlay)
+
+    def telemetry_at(self, run_id: int, seq: int) -> TelemetryMessage | None:
+        """The run's filed frame at ``seq``, else the newest before it (None: none so early)."""
+        self._settle()
+        row = (
+            self._read()
+            .execute(
+                "SELECT seq, t_capture, data, overlay FROM telemetry WHERE run_id=? AND seq<=? "
+                "ORDER BY seq DESC, rowid DESC LIMIT 1",
+                (run_id, seq),
+            )
+            .fetchone()
+        )
+        return None if row is None else _message(*row)
 
     def count_telemetry(self, run_id: int) -> int:
         self._settle()
@@ -397,6 +422,19 @@ class Store:
         self._readers.clear()
 
 
+def filed_row(message: TelemetryMessage) -> tuple[str, str]:
+    """A frame's filed JSON: the row (less :data:`~backend.telemetry.NOT_RECORDED` and the
+    per-frame lists) and, apart, the lists (:data:`~backend.telemetry.OVERLAY_FIELDS`)."""
+    data = message.model_dump_json(exclude=set(NOT_RECORDED | OVERLAY_FIELDS))
+    return data, message.model_dump_json(include=set(OVERLAY_FIELDS))
+
+
+def _message(seq: int, t_capture: float, data: str, overlay: str | None) -> TelemetryMessage:
+    """A filed row back as the message (a row filed before the overlay column has none)."""
+    row = {**json.loads(data), **(json.loads(overlay) if overlay else {})}
+    return TelemetryMessage.model_validate({**row, "seq": seq, "t_capture": t_capture})
+
+
 def _migrate(db: sqlite3.Connection) -> None:
     for table, column, decl in MIGRATIONS:
         have = {r[1] for r in db.execute(f"PRAGMA table_info({table})")}
@@ -444,7 +482,7 @@ def _event_insert(ev: Event) -> tuple[str, tuple[Any, ...]]:
 
 def _run_dict(row: sqlite3.Row) -> dict[str, Any]:
     run = dict(row)
-    for key in ("params", "rig", "targets", "waypoints"):
+    for key in ("params", "rig", "targets", "waypoints", "tags"):
         run[key] = json.loads(run[key])
     return run
 

@@ -1,6 +1,7 @@
 """Daily work at the dashboard (issue 16): progress and outcome of a run, plots that can be read
 (ticks, gaps, the stage legend, backfill for a viewer who joins mid-run, event markers), the
-runs page (columns, filter, file names), opt-in notifications and per-panel redraws.
+runs page (columns, filter, file names named by run and start time), opt-in notifications and
+per-panel redraws.
 
 The runs are set up over REST by a holder that then gives the lease back, so every page here is
 a viewer: following a run needs no control."""
@@ -8,6 +9,7 @@ a viewer: following a run needs no control."""
 from __future__ import annotations
 
 import re
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -155,15 +157,26 @@ def test_a_watched_run_shows_progress_reached_points_markers_and_its_outcome(
     expect(pg.locator("#runs-table tbody tr")).to_have_count(0)
     pg.fill("#runs-text", "")
     row.click()
+    expect(pg.locator("#run-detail")).to_have_attribute("data-shown", str(run_id))
+    downloads_are_named(pg, run_id, server.http.get(f"/api/runs/{run_id}").json()["started_at"])
+
+
+def downloads_are_named(pg: Page, run_id: int, started_at: float) -> str:
+    """The open run's CSV and first video segment download as run-000012_<start UTC>_…csv and
+    run-000012.mp4; the CSV's header line back."""
+    stem = f"run-{run_id:06d}_" + time.strftime("%Y-%m-%dT%H-%MZ", time.gmtime(started_at))
     with pg.expect_download() as dl:
         pg.click("#csv-download")
-    assert dl.value.suggested_filename == f"run-{run_id}-telemetry.csv"
-    assert dl.value.path().read_text().startswith("seq,")
+    assert dl.value.suggested_filename == f"{stem}_telemetry.csv"
+    head = dl.value.path().read_text().splitlines()[0]
+    assert head.startswith("seq,t [s],t_capture [epoch s],time_utc [ISO 8601],"), head
     segment = pg.locator("#video-segments a").first
-    expect(segment).to_have_attribute("download", f"run-{run_id}-segment-1.mp4")
+    video = re.compile(rf"^run-{run_id:06d}(_part-01)?\.mp4$")
+    expect(segment).to_have_attribute("download", video)
     with pg.expect_download() as dl:
         segment.click()
-    assert dl.value.suggested_filename == f"run-{run_id}-segment-1.mp4"
+    assert video.fullmatch(dl.value.suggested_filename), dl.value.suggested_filename
+    return head
 
 
 def _notes(pg: Page) -> list[dict[str, Any]]:
