@@ -153,9 +153,9 @@ def _cells(data: str) -> dict[str, Cell]:
     for key in NOT_IN_CSV:
         doc.pop(key, None)
     out: dict[str, Cell] = {}
-    if isinstance(doc.get("command"), dict):  # the coils are on ("off" otherwise)
-        out["command"] = "on"
     _flatten_into(out, doc, "")
+    if isinstance(doc.get("command"), dict):  # the coils are on ("off" otherwise); the column
+        out["command"] = "on"  # goes before its nested ones, where the frame has them
     return out
 
 
