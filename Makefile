@@ -23,7 +23,7 @@ $(STAMP): pyproject.toml
 check-env: $(STAMP)
 
 # The npm assets (uPlot for the dashboard, Swagger UI for /docs), pinned by package-lock.json,
-# copied to vendor/.
+# copied to vendor/; the lockfile's eslint and typescript serve frontend/lint.sh (`make lint`).
 FRONTEND_STAMP := frontend/vendor/.built
 $(FRONTEND_STAMP): frontend/package.json frontend/package-lock.json frontend/build.sh
 	frontend/build.sh
@@ -37,11 +37,12 @@ $(CHROMIUM):
 	$(SUDO) apt-get update
 	$(SUDO) apt-get install -y --no-install-recommends chromium
 
-lint: $(STAMP)
+lint: $(STAMP) $(FRONTEND_STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy planners models hardware backend benchmarks tests
 	$(VENV)/bin/lint-imports
+	frontend/lint.sh
 
 serve: $(STAMP) frontend
 	$(VENV)/bin/parkour serve --rig sim

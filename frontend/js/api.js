@@ -1,3 +1,4 @@
+// @ts-check
 // REST client: bearer token (sessionStorage), a per-tab client id, and the server's 4xx reason.
 
 const TOKEN_KEY = "parkour.token";
@@ -43,7 +44,13 @@ export function detailText(body, status) {
   return `HTTP ${status}`;
 }
 
-/** fetch JSON; throws ApiError(status, reason) on any non-2xx answer. */
+/**
+ * fetch JSON; throws ApiError(status, reason) on any non-2xx answer.
+ * @param {string} method
+ * @param {string} path
+ * @param {unknown} [body] sent as JSON when given
+ * @param {{ signal?: AbortSignal }} [opts]
+ */
 export async function api(method, path, body, { signal } = {}) {
   const headers = { "X-Client-Id": clientId() };
   const token = getToken();

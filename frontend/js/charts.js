@@ -1,3 +1,4 @@
+// @ts-check
 // Thin helpers over uPlot (vendored from npm, global `uPlot`): themed charts that fit their box,
 // wall-clock ticks spaced so their labels never touch, lines broken at null samples (never
 // bridged across an idle gap), a legend that wraps instead of being clipped, and vertical event
@@ -9,6 +10,15 @@ const AXIS_FONT = "12px system-ui, -apple-system, sans-serif";
 /** Tick steps [s] for wall-clock axes. */
 export const TIME_STEPS = [1, 2, 5, 10, 15, 30, 60, 120, 300, 600, 900, 1800, 3600];
 const LABEL_GAP_PX = 14;
+
+/**
+ * An event marker on a chart's x axis: `t` in the x scale's units (epoch [s], or run time [s]).
+ * @typedef {{ t: number, kind: string, id?: number, [key: string]: unknown }} Marker
+ */
+/**
+ * A uPlot chart made by `makeChart`: its markers, and `disconnect()` to stop following its box.
+ * @typedef {import("uplot") & { markers: Marker[], disconnect: () => void }} Chart
+ */
 
 /** Marker looks by event kind: colour, dash and a short label drawn at the top. */
 export const MARKERS = {
@@ -92,11 +102,18 @@ function plotHeight(box) {
   return Math.max(60, Math.floor(r.height) - (used || 30) - 4);
 }
 
-/** A uPlot chart in `box` sized to it; `labels` name the y series (`shown`: visible at first). */
+/**
+ * A uPlot chart in `box` sized to it; `labels` name the y series (`shown`: visible at first).
+ * @param {HTMLElement} box
+ * @param {string} title
+ * @param {string[]} labels
+ * @returns {Chart}
+ */
 export function makeChart(box, title, labels, { time = true, yLabel = "", onCursor = null, shown = null } = {}) {
   box.setAttribute("role", "figure");
   box.setAttribute("aria-label", `Plot: ${title}`);
   const rect = box.getBoundingClientRect();
+  /** @type {import("uplot").Axis} */
   const xAxis = { ...AXIS, size: 28, font: AXIS_FONT };
   if (time) {
     xAxis.splits = (u, i, min, max) => timeSplits(min, max, timeStep(max - min, u.bbox.width / devicePixelRatio, clockLabelPx()));
@@ -114,8 +131,9 @@ export function makeChart(box, title, labels, { time = true, yLabel = "", onCurs
     series: [{}, ...seriesDefs(labels, { shown })],
     hooks: { draw: [drawMarkers], ...(onCursor ? { setCursor: [(u) => onCursor(u)] } : {}) },
   };
+  /** @type {import("uplot").AlignedData} */
   const data = [[], ...labels.map(() => [])];
-  const chart = new window.uPlot(opts, data, box);
+  const chart = /** @type {Chart} */ (new window.uPlot(opts, data, box));
   chart.markers = [];
   const fit = () => {
     const r = box.getBoundingClientRect();

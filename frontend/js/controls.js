@@ -1,3 +1,4 @@
+// @ts-check
 // Run panel (Start, Pause, Stop, Clear E-stop), the E-STOP and access (token, control lease,
 // takeover with a reason, the notice to an operator whose control was taken).
 // Every control but the E-STOP is disabled while the link is down or the state is stale.
@@ -68,8 +69,10 @@ export function renderRunPanel(s) {
   $("estop-clear").disabled = !s.canControl;
   $("estop-clear").title = s.canControl ? "Clear the latched E-stop" : "Take control to clear the E-stop";
   $("estop").dataset.latched = server.estop ? "true" : "false";
-  for (const el of document.querySelectorAll("#params-form input, #params-form select,"
-    + " #targets-clear, #waypoints-clear, #inflate-delta, #run-note")) {
+  /** @type {NodeListOf<HTMLInputElement | HTMLSelectElement | HTMLButtonElement>} */
+  const fields = document.querySelectorAll("#params-form input, #params-form select,"
+    + " #targets-clear, #waypoints-clear, #inflate-delta, #run-note");
+  for (const el of fields) {
     el.disabled = !s.canControl;
   }
   renderParams(s);
@@ -115,7 +118,7 @@ function bindTakeover(store) {
   });
   $("takeover-form").addEventListener("submit", (e) => {
     e.preventDefault();
-    if (e.submitter?.value === "cancel") {
+    if (/** @type {HTMLButtonElement | null} */ (e.submitter)?.value === "cancel") {
       dialog.close();
       return;
     }

@@ -1,3 +1,4 @@
+// @ts-check
 // Minimal RFC-4180 CSV parser for the telemetry download (quoted fields, "" escapes).  The
 // server's headers carry their unit in brackets ("distance [px]", "speed [µm/s]", "t [s]");
 // rows are keyed by the name alone ("distance"), and `parseCsvTable` also gives the units.

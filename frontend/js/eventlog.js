@@ -1,3 +1,4 @@
+// @ts-check
 // Event log with severity and text filters (events from GET /api/events, then the stream).
 
 const MAX = 1000;
@@ -9,14 +10,15 @@ export class EventLog {
     this.lastId = 0;
     this.severities = new Set(["info", "warning", "error"]);
     this.text = "";
-    document.querySelectorAll(".sev-filter input").forEach((box) =>
+    /** @type {NodeListOf<HTMLInputElement>} */ (document.querySelectorAll(".sev-filter input")).forEach((box) =>
       box.addEventListener("change", () => {
         if (box.checked) this.severities.add(box.dataset.sev);
         else this.severities.delete(box.dataset.sev);
         this.render();
       }));
-    document.getElementById("ev-filter").addEventListener("input", (e) => {
-      this.text = e.target.value.toLowerCase();
+    const filter = /** @type {HTMLInputElement} */ (document.getElementById("ev-filter"));
+    filter.addEventListener("input", () => {
+      this.text = filter.value.toLowerCase();
       this.render();
     });
   }

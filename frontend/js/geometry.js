@@ -1,3 +1,4 @@
+// @ts-check
 // View transform for the live canvas: frame pixels [px] ↔ CSS pixels of the canvas.
 // screen = t + frame · scale, so a click maps back exactly at any zoom and pan.
 

@@ -1,3 +1,4 @@
+// @ts-check
 // The HUD: a corner panel over the live view, drawn here from the telemetry (the stream carries
 // the raw frame, so nothing is burned over the scene).  It shows the loop and stream rates,
 // the robot (tracked/lost, position, speed), the controller and escape case in plain words,

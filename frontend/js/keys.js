@@ -1,3 +1,4 @@
+// @ts-check
 // Keyboard rules for the E-STOP (README "Operator keys"):
 // * Ctrl+Shift+Space: E-STOP from anywhere, even while typing (the documented shortcut);
 // * Space: E-STOP only when no control has focus (a focused button or checkbox keeps Space);

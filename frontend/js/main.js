@@ -1,3 +1,4 @@
+// @ts-check
 // Dashboard entry: wires the live stream, the view, modes, panels and the two routes.
 
 import { get, getText, getToken } from "./api.js";
@@ -5,7 +6,7 @@ import {
   bindAccess, bindRunPanel, estop, renderAccess, renderRunPanel, showDisplaced, startHeartbeat,
 } from "./controls.js";
 import { parseCsv } from "./csv.js";
-import { ageText, clock, esc } from "./dom.js";
+import { $, ageText, clock, esc } from "./dom.js";
 import { EventLog } from "./eventlog.js";
 import { Hud, renderClickNotes } from "./hud.js";
 import { estopKey, isTextEntry } from "./keys.js";
@@ -21,7 +22,6 @@ import { createStore } from "./store.js";
 import { LiveView } from "./view.js";
 import { connectLive } from "./ws.js";
 
-const $ = (id) => document.getElementById(id);
 const store = createStore({
   mode: "robot", pending: [], conn: "connecting", retryMs: 0, server: null, telemetry: null,
   info: null, lease: null, you: null, canControl: false, streamFps: NaN, latencyMs: NaN,
@@ -255,7 +255,7 @@ store.subscribe((s) => renderClickNotes($("click-notes"), s.pending, view.t), {
   name: "clickNotes", keys: ["pending"],
 });
 store.subscribe((s) => {
-  for (const b of document.querySelectorAll(".toolbar .mode")) {
+  for (const b of /** @type {NodeListOf<HTMLElement>} */ (document.querySelectorAll(".toolbar .mode"))) {
     b.setAttribute("aria-pressed", String(b.dataset.mode === s.mode));
   }
   $("inflate-ctl").hidden = !(s.mode === "inflate" && s.inflatePreview);
@@ -280,11 +280,11 @@ function renderPoints(s) {
 
 // -- input ---------------------------------------------------------------------------------
 
-for (const b of document.querySelectorAll(".toolbar .mode")) {
+for (const b of /** @type {NodeListOf<HTMLElement>} */ (document.querySelectorAll(".toolbar .mode"))) {
   b.addEventListener("click", () => modes.set(b.dataset.mode));
 }
 $("zoom-fit").addEventListener("click", () => view.fit());
-$("inflate-delta").addEventListener("input", (e) => modes.setDelta(Number(e.target.value)));
+$("inflate-delta").addEventListener("input", () => modes.setDelta(Number($("inflate-delta").value)));
 
 // Capture phase: the E-STOP shortcut works whatever has focus (README "Operator keys").
 document.addEventListener("keydown", (e) => {
@@ -295,7 +295,7 @@ document.addEventListener("keydown", (e) => {
 }, true);
 
 document.addEventListener("keydown", (e) => {
-  if (isTextEntry(e.target) || e.target.closest?.("dialog") || e.ctrlKey || e.metaKey || e.altKey) return;
+  if (isTextEntry(e.target) || /** @type {Element} */ (e.target).closest?.("dialog") || e.ctrlKey || e.metaKey || e.altKey) return;
   if (manual.handlesKey(e)) return; // WASD and the arrows drive during a manual run
   const key = e.key.toLowerCase();
   if (MODES[key] && !$("view-live").hidden) {

@@ -1,3 +1,4 @@
+// @ts-check
 // Manual drive (README "Manual drive"): hold WASD or the arrow keys, push the gamepad's left
 // stick, or drag the on-screen pad; release to stop.  While a command is held it is sent to
 // POST /api/manual every REFRESH_MS; the server's deadman zeroes the coils when refreshes stop
@@ -193,8 +194,8 @@ export class ManualDrive {
     document.addEventListener("visibilitychange", () => document.hidden && this.releaseAll());
     document.addEventListener("focusin", (e) => isTextEntry(e.target) && this.releaseAll());
     $("manual-start").addEventListener("click", () => this.startRun());
-    $("manual-speed").addEventListener("input", (e) => {
-      $("manual-speed-value").textContent = `${Math.round(Number(e.target.value) * 100)}%`;
+    $("manual-speed").addEventListener("input", () => {
+      $("manual-speed-value").textContent = `${Math.round(Number($("manual-speed").value) * 100)}%`;
     });
     this.bindPad($("manual-pad"));
   }

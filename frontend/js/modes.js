@@ -1,3 +1,4 @@
+// @ts-check
 // Click modes (R robot, T target, W waypoint, I inflate, X remove): each click becomes one REST
 // action, drawn at once as a pending marker and confirmed (or rejected, with the server's
 // reason shown at the click) by the answer and the following state message.  A robot click
@@ -137,7 +138,7 @@ export class Modes {
     }
     const delta = s.server?.inflation?.[String(best.o.id)] || 0;
     this.store.set({ inflatePreview: { id: best.o.id, delta, pending: false } });
-    document.getElementById("inflate-delta").value = delta;
+    /** @type {HTMLInputElement} */ (document.getElementById("inflate-delta")).value = String(delta);
     this.view.dirty = true;
   }
 

@@ -1,3 +1,4 @@
+// @ts-check
 // Opt-in browser notifications for remote monitoring of long trials: run finished, robot lost,
 // E-stop and link lost.  Off until the operator clicks Alerts; the permission is asked for
 // only in that click.  The choice is kept per browser (localStorage).

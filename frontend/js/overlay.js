@@ -1,3 +1,4 @@
+// @ts-check
 // Client-side markers drawn over the frame (screen space, so they stay crisp at any zoom):
 // robot, numbered targets with their arrival circle γ, waypoints, obstacle safety zones with
 // inflation δ, and pending clicks (dashed) until the server confirms or rejects them.  Reached

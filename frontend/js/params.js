@@ -1,3 +1,4 @@
+// @ts-check
 // Loop parameter fields.  A field shows the value the server confirmed unless the operator is
 // editing it: a focused, dirty (typed since the last confirmation) or pending (PUT in flight)
 // field is never redrawn from the server.  Values are checked against the server's own bounds
@@ -22,7 +23,12 @@ const NAMES = Object.keys(FIELDS);
 const NUMERIC = ["alpha", "robot_radius", "arrival_radius", "frequency", "amplitude"];
 const bounds = {}; // name → {minimum, exclusiveMinimum, maximum, exclusiveMaximum}
 
-const el = (name) => $(`p-${name}`);
+/**
+ * The field of parameter `name`: an <input> (number or checkbox) or a <select>, which is read
+ * and written only through what it shares with an input (`type`, `value`, `validity`, `dataset`).
+ * @param {string} name
+ */
+const el = (name) => /** @type {HTMLInputElement} */ ($(`p-${name}`));
 const withUnit = (v, unit) => (unit ? `${v} ${unit}` : `${v}`);
 
 /** "between 1 and 50", "more than 0 px and at most 500 px" from JSON-schema bounds. */

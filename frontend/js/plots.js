@@ -1,3 +1,4 @@
+// @ts-check
 // Live plots over the last N seconds: distance to target [µm], speed [µm/s], per-stage loop
 // time [ms] and rates [fps].  Samples are kept as rows; a null row goes between two samples
 // more than GAP_S apart or of different runs, so no line bridges an idle gap.  A viewer who

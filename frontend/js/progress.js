@@ -1,3 +1,4 @@
+// @ts-check
 // Run progress, pure: which targets and waypoints a run has reached (from the navigator's
 // events and the telemetry's target_index), how far is left (straight legs: robot → the
 // waypoints left → the current target → the targets after it, a lower bound), an ETA from a

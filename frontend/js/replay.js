@@ -1,3 +1,4 @@
+// @ts-check
 // Run replay as an image sequence: the run's archived stream JPEGs
 // (GET /api/runs/ID/frames/SEQ.jpg, nearest frame at or before SEQ) played on the telemetry
 // timeline (row i: seq, run time rel[i] [s]).  Play/pause, speed, a scrubber over telemetry
@@ -27,6 +28,12 @@ export function frameSeqFor(seq, manifest) {
   return Math.min(manifest.last_seq, Math.max(manifest.first_seq, seq));
 }
 
+/**
+ * The replay's controls (runs.js makes them).
+ * @typedef {{ img: HTMLImageElement, play: HTMLButtonElement, speed: HTMLSelectElement,
+ *   scrub: HTMLInputElement, time: HTMLElement }} ReplayElements
+ */
+
 export class Replay {
   /**
    * els: { img, play, speed, scrub, time }; seqs/rel: telemetry rows (seq, run time [s]);
@@ -34,7 +41,18 @@ export class Replay {
    * once the picture of archived frame `seq` is shown.
    */
   constructor({ runId, seqs, rel, manifest, els, onPosition, onFrame }) {
-    Object.assign(this, { runId, seqs, rel, manifest, els, onPosition, onFrame });
+    this.runId = runId;
+    /** @type {number[]} */
+    this.seqs = seqs;
+    /** @type {number[]} */
+    this.rel = rel;
+    this.manifest = manifest;
+    /** @type {ReplayElements} */
+    this.els = els;
+    /** @type {((i: number) => void) | undefined} */
+    this.onPosition = onPosition;
+    /** @type {((seq: number) => void) | undefined} */
+    this.onFrame = onFrame;
     this.idx = -1;
     this.t = 0;
     this.speed = 1;

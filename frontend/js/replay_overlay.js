@@ -1,3 +1,4 @@
+// @ts-check
 // The replay's overlays: what the operator saw live, drawn over the recorded frame by the live
 // view's own code (overlay.js `drawOverlay`), from what the run recorded: the filed telemetry
 // row at the frame (GET /api/runs/ID/telemetry/SEQ: robot, escape case, obstacles, and the
@@ -137,7 +138,15 @@ function legendText({ drawn, missing }) {
 export class ReplayOverlay {
   /** canvas over `img`; `frameSize` [w, h] camera px; `legend`: an element for the legend. */
   constructor({ canvas, img, run, events, frameSize, legend }) {
-    Object.assign(this, { canvas, img, run, frameSize, legend });
+    /** @type {HTMLCanvasElement} */
+    this.canvas = canvas;
+    /** @type {HTMLImageElement} */
+    this.img = img;
+    this.run = run;
+    /** @type {number[]} [width, height] [px] */
+    this.frameSize = frameSize;
+    /** @type {HTMLElement} */
+    this.legend = legend;
     this.events = [...events].sort((a, b) => a.t - b.t);
     this.rows = new Map();
     this.want = null;

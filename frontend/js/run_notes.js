@@ -1,3 +1,4 @@
+// @ts-check
 // A run's note and tags, editable on its detail page (PATCH /api/runs/ID; the token when the
 // server has one, never the control lease).  The typed text stays in the fields until the server
 // confirms it; a refusal is shown at the field, in words, and nothing typed is lost.

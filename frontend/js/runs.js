@@ -1,3 +1,4 @@
+// @ts-check
 // Runs page (#/runs, #/runs/ID): history (status, outcome reason, controller, targets, note and
 // tags; filters), run details with an editable note and tags, telemetry plots, CSV and
 // video-segment downloads, and the replay: the run's archived stream frames played as an image
@@ -336,6 +337,7 @@ export class RunsPage {
   }
 
   plot(box) {
+    /** @type {[string, number[]][]} title, column */
     const specs = [["Distance to target [µm]", this.distance], ["Speed [µm/s]", this.speed],
       ["Loop rate [fps]", this.fps]];
     for (const [title, col] of specs) {

@@ -1,3 +1,4 @@
+// @ts-check
 // The active run as the operator follows it: the progress strip (target k of n, elapsed, ETA),
 // which targets and waypoints are reached (store slice `progress`, drawn by the overlay and the
 // lists), and the outcome of a run that ends while the page watches: a banner and a toast from

@@ -1,3 +1,4 @@
+// @ts-check
 // Status bar, COILS indicator, the latched E-stop banner, the link-lost banner and the "Now"
 // panel.  Every status item carries the age of what it shows (data-age, drawn after the text)
 // and turns grey with "?" once that is older than STALE_MS or the link is down: a dead link

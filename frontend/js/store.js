@@ -1,3 +1,4 @@
+// @ts-check
 // A tiny observable store with per-panel subscriptions.  `set(patch)` merges (unchanged keys
 // keep their identity) and schedules one flush on the next frame; at the flush each subscriber
 // runs only if one of the keys it declared changed identity since its own last run, so a

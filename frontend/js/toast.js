@@ -1,3 +1,4 @@
+// @ts-check
 // Transient messages (rejections with the server's reason, confirmations).
 
 export function toast(message, kind = "error", ms = 6000) {

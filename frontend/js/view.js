@@ -1,3 +1,4 @@
+// @ts-check
 // The live canvas: draws the newest frame with zoom (wheel) and pan (drag) and hands clicks
 // to the caller in frame pixels.  Overlays are drawn by a callback in screen space (the frame
 // itself is the camera's, with nothing burned in); what it drew goes to `data-overlay`.

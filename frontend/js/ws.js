@@ -1,3 +1,4 @@
+// @ts-check
 // Live WebSocket `/ws`: JSON messages with an `op`, binary frames `<BIdd` header + JPEG.
 // Reconnects with exponential backoff (0.5 s … 15 s, jittered) after the server goes away.
 // A ping goes out every second; a link silent for SILENT_MS (no frame, message or pong) is
