@@ -10,7 +10,9 @@ export class EventLog {
     this.lastId = 0;
     this.severities = new Set(["info", "warning", "error"]);
     this.text = "";
-    /** @type {NodeListOf<HTMLInputElement>} */ (document.querySelectorAll(".sev-filter input")).forEach((box) =>
+    /** @type {NodeListOf<HTMLInputElement>} */
+    const boxes = document.querySelectorAll(".sev-filter input");
+    boxes.forEach((box) =>
       box.addEventListener("change", () => {
         if (box.checked) this.severities.add(box.dataset.sev);
         else this.severities.delete(box.dataset.sev);

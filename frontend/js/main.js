@@ -295,7 +295,8 @@ document.addEventListener("keydown", (e) => {
 }, true);
 
 document.addEventListener("keydown", (e) => {
-  if (isTextEntry(e.target) || /** @type {Element} */ (e.target).closest?.("dialog") || e.ctrlKey || e.metaKey || e.altKey) return;
+  const target = /** @type {Element} */ (e.target);
+  if (isTextEntry(target) || target.closest?.("dialog") || e.ctrlKey || e.metaKey || e.altKey) return;
   if (manual.handlesKey(e)) return; // WASD and the arrows drive during a manual run
   const key = e.key.toLowerCase();
   if (MODES[key] && !$("view-live").hidden) {
