@@ -169,9 +169,9 @@ def test_select_robot_set_target_start_reaches_target_and_csv_downloads(
     text = dl.value.path().read_text()
     rows = list(csv.DictReader(io.StringIO(text)))
     assert len(rows) == server.http.get(f"/api/runs/{run['id']}").json()["n_telemetry"] > 10
-    assert {"seq", "t_capture", "distance"} <= set(rows[0])
+    assert {"seq", "t_capture [epoch s]", "distance [px]"} <= set(rows[0])  # headers name units
     # where the run ended (after it, idle cells may still nudge the undriven robot)
-    final = (float(rows[-1]["robot.x"]), float(rows[-1]["robot.y"]))
+    final = (float(rows[-1]["robot.x [px]"]), float(rows[-1]["robot.y [px]"]))
     assert math.dist(final, goal) <= server.state()["params"]["arrival_radius"] + 15
     expect(pg.locator(".run-plots .plot")).to_have_count(3)
 
