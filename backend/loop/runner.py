@@ -195,19 +195,21 @@ class Runner:
         """Refresh the operator's command (any thread, at once): roll toward ``heading`` [rad]
         at ``speed`` × f (0..1; 0 zeroes the coils now) for ``Deadman.ttl_s``, on every frame
         and at once when the last frame was fresh and saw the robot
-        (:meth:`SafetyPaths.drive_now`).  Refused (:class:`ActionRejected`) while the E-stop
-        is latched or no manual run is running; a late ``seq`` is ignored (None)."""
+        (:meth:`SafetyPaths.drive_now`).  A drive (``speed`` > 0) is refused
+        (:class:`ActionRejected`) while the E-stop is latched or no manual run is running; a
+        stop never is (the coils are at zero after it, whatever the state: a page letting go
+        just as the run ends must not see an error).  A late ``seq`` is ignored (None)."""
         st = self._status
+        if speed <= 0.0:
+            return self._deadman.refresh(heading, 0.0, client, seq)
         if st.estop:
             raise ActionRejected("E-stop is latched: clear it first")
         if self._deadman.run_id is None:
             raise ActionRejected("no manual run is active: start one (kind manual)")
-        if speed > 0.0 and st.state != RunState.RUNNING:
+        if st.state != RunState.RUNNING:
             raise ActionRejected(f"cannot drive while {st.state}")
         cmd = self._deadman.refresh(heading, speed, client, seq)
-        if (
-            cmd is not None and speed > 0.0
-        ):  # at once, not at the next frame (gated by the last frame's checks)
+        if cmd is not None:  # at once, not at the next frame (gated by the last frame's checks)
             self._safety.drive_now(cmd.field(st.params), self._manual_live)
         return cmd
 

@@ -75,9 +75,10 @@ def get_manual(service: ServiceDep) -> ManualOut:
 async def drive(body: ManualIn, service: ServiceDep, client: ControlDep) -> ManualOut:
     """Drive by hand: roll toward ``heading`` at ``speed`` × f for the next ``ttl_s`` (refresh
     it faster than that while driving; ``speed`` 0 zeroes the coils at once; a ``seq`` below
-    the client's newest is a late arrival and is ignored).  409: no manual
-    run is running, or the E-stop is latched.  Answered on the event loop, not a worker
-    thread: it never blocks longer than a command in flight (at most ``ESTOP_LOCK_WAIT_S``)."""
+    the client's newest is a late arrival and is ignored).  409: a drive while no manual
+    run is running or the E-stop is latched (a stop is always accepted).  Answered on the event
+    loop, not a worker thread: it never blocks longer than a command in flight (at most
+    ``ESTOP_LOCK_WAIT_S``)."""
     try:
         service.runner.manual_drive(body.heading, body.speed, client, body.seq)
     except ActionRejected as exc:

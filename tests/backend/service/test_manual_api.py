@@ -110,6 +110,21 @@ def test_no_manual_run_or_a_latched_estop_is_a_409(tmp_path: Path) -> None:
         assert not c.get("/api/state").json()["coils_active"]
 
 
+def test_a_stop_is_accepted_whatever_the_state(tmp_path: Path) -> None:
+    """A page that lets go just as the run ends (or the E-stop latches) gets no error."""
+    stop = {"heading": 0.0, "speed": 0.0}
+    with client_for(tmp_path) as c:
+        assert c.post("/api/lease", json={}, headers=OP).status_code == 200
+        assert c.post("/api/manual", json=stop, headers=OP).status_code == 200  # no run
+        manual_run(c)
+        assert c.post("/api/manual", json=RIGHT, headers=OP).status_code == 200
+        assert c.post("/api/estop", headers={"X-Client-Id": "anyone"}).is_success
+        r = c.post("/api/manual", json=stop, headers=OP)
+        assert r.status_code == 200 and r.json()["driving"] is False
+        assert c.post("/api/manual", json=RIGHT, headers=OP).status_code == 409
+        assert not c.get("/api/state").json()["coils_active"]
+
+
 def test_bad_manual_commands_are_a_422(tmp_path: Path) -> None:
     with client_for(tmp_path) as c:
         manual_run(c)
