@@ -158,11 +158,16 @@ export function startHeartbeat(store) {
  * who and why (`previous`/`reason` of the server's `op: lease`; the taker's own words, quoted).
  */
 export function showDisplaced(by, reason, at = Date.now()) {
-  const why = String(reason ?? "").trim().replace(/[.!?]+$/, "");
   $("lease-notice-who").textContent = by;
   $("lease-notice-when").textContent = clock(at);
-  $("lease-notice-reason").textContent = why ? `Reason: “${why}”.` : "No reason given.";
+  showDisplacedReason(reason);
   $("lease-notice").hidden = false;
+}
+
+/** The takeover's reason on the notice (it may arrive after the lease change, in its event). */
+export function showDisplacedReason(reason) {
+  const why = String(reason ?? "").trim().replace(/[.!?]+$/, "");
+  $("lease-notice-reason").textContent = why ? `Reason: “${why}”.` : "No reason given.";
 }
 
 export function bindAccess(store) {

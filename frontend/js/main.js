@@ -3,7 +3,8 @@
 
 import { get, getText, getToken } from "./api.js";
 import {
-  bindAccess, bindRunPanel, estop, renderAccess, renderRunPanel, showDisplaced, startHeartbeat,
+  bindAccess, bindRunPanel, estop, renderAccess, renderRunPanel, showDisplaced, showDisplacedReason,
+  startHeartbeat,
 } from "./controls.js";
 import { parseCsv } from "./csv.js";
 import { $, ageText, clock, esc } from "./dom.js";
@@ -203,9 +204,8 @@ function onJson(msg) {
     plots.mark(msg);
     tracker.onEvent(msg);
     notifier.show(noteForEvent(msg));
-    if (msg.kind === "lease_takeover" && msg.reason && !$("lease-notice").hidden) {
-      $("lease-notice-reason").textContent = `Reason: ${msg.reason}.`;
-    }
+    const why = msg.data?.reason; // the takeover event's data: {previous, reason}
+    if (msg.kind === "lease_takeover" && why && !$("lease-notice").hidden) showDisplacedReason(why);
   }
 }
 
