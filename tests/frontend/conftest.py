@@ -97,6 +97,18 @@ class Server:
     def state(self) -> dict[str, Any]:
         return dict(self.http.get("/api/state").json())
 
+    def said(self) -> dict[str, Any]:
+        """What the server says of its loop, its manual command and its last events: for the
+        message of a wait that timed out."""
+        st = self.state()
+        keys = ("state", "run_id", "robot", "coils_active", "camera_ok", "fps", "estop")
+        events = self.http.get("/api/events", params={"limit": 8}).json()
+        return {
+            "state": {k: st.get(k) for k in keys},
+            "manual": self.http.get("/api/manual").json(),
+            "events": [f"{e['kind']}: {e['message']}" for e in events],
+        }
+
     def reset(self) -> None:
         """The operator state a test may leave behind, gone: no run, no E-stop, no targets or
         waypoints, the lease free (the server is shared by the whole session)."""

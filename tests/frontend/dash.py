@@ -10,14 +10,23 @@ from playwright.sync_api import Page, Request, expect
 
 from tests.frontend.conftest import TOKEN, Server
 
+#: The shortest wait [s]: every wait here is a freeze bound, and on a busy CI machine (two CPU
+#: hogs beside the suite and its browser) what takes milliseconds here can take seconds.  The
+#: same as Playwright's ``expect`` timeout in this suite.
+MIN_WAIT_S = 15.0
+
 
 def wait_for(
     pred: Callable[[], Any],
-    timeout: float = 15.0,
+    timeout: float = MIN_WAIT_S,
     what: str = "condition",
     page: Page | None = None,
+    explain: Callable[[], Any] | None = None,
 ) -> Any:
-    """Poll ``pred``; with ``page``, wait through Playwright so its events keep arriving."""
+    """Poll ``pred``; with ``page``, wait through Playwright so its events keep arriving.  On
+    a timeout the error carries ``explain()`` (what the server said, say).  ``timeout`` [s]
+    is at least :data:`MIN_WAIT_S`."""
+    timeout = max(timeout, MIN_WAIT_S)
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         value = pred()
@@ -27,7 +36,8 @@ def wait_for(
             page.wait_for_timeout(100)
         else:
             time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
+    why = f": {explain()}" if explain is not None else ""
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}{why}")
 
 
 class Dash:

@@ -16,12 +16,11 @@ from typing import Any
 import pytest
 from playwright.sync_api import Browser, BrowserContext, Page, expect
 
-from tests.frontend.conftest import TOKEN, Console, Server, shot
+from tests.frontend.conftest import Console, Server, shot
 from tests.frontend.dash import Dash, wait_for
+from tests.frontend.rest import RestOperator
 
 pytestmark = pytest.mark.browser
-REST = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "rest-daily"}
-START = (60.0, 60.0)  # the dense scene's robot start [px]
 # A Notification that records what the page asks of it (permission "default" until asked).
 STUB_NOTIFICATION = """
 window.__notes = []; window.__permissionRequests = 0;
@@ -46,25 +45,6 @@ TICKS = """(name) => {
 }"""
 
 
-def rest_setup(server: Server, points: dict[str, list[tuple[float, float]]]) -> None:
-    """Robot at START, the given waypoints and targets, over REST; the lease given back."""
-    http = server.http
-    assert http.post("/api/lease", json={"takeover": True}, headers=REST).is_success
-    assert http.post("/api/robot", json={"x": START[0], "y": START[1]}, headers=REST).is_success
-    for kind in ("targets", "waypoints"):
-        assert http.delete(f"/api/{kind}", headers=REST).is_success
-        for x, y in points.get(kind, []):
-            assert http.post(f"/api/{kind}", json={"x": x, "y": y}, headers=REST).is_success
-
-
-def rest_start(server: Server, note: str) -> int:
-    http = server.http
-    answer = http.post("/api/runs", json={"note": note}, headers=REST)
-    assert answer.is_success, answer.text
-    assert http.delete("/api/lease", headers=REST).is_success
-    return int(answer.json()["run_id"])
-
-
 @pytest.fixture
 def notifying(browser: Browser) -> Iterator[BrowserContext]:
     ctx = browser.new_context(viewport={"width": 1280, "height": 800}, accept_downloads=True)
@@ -80,7 +60,8 @@ def test_a_watched_run_shows_progress_reached_points_markers_and_its_outcome(
     pg, console = page
     server.restart()  # a fresh sim world: the robot where the scene puts it
     Dash(pg, server).open()
-    rest_setup(server, {"waypoints": [(210, 110)], "targets": [(260, 160), (360, 310)]})
+    rest = RestOperator(server, "rest-daily")
+    rest.arm(targets=[(260, 160), (360, 310)], waypoints=[(210, 110)])
     strip = pg.locator("#progress")
     expect(strip).to_contain_text("2 targets set")
 
@@ -92,7 +73,7 @@ def test_a_watched_run_shows_progress_reached_points_markers_and_its_outcome(
     assert after["access"] == before["access"], (before, after)
     assert after["runPanel"] == before["runPanel"], (before, after)
 
-    run_id = rest_start(server, "daily: two targets")
+    run_id = rest.start("daily: two targets")
     expect(pg.locator("#pg-run")).to_have_text(f"Run {run_id}")
     expect(pg.locator("#pg-target")).to_have_text(re.compile(r"^target [12] of 2$"))
     expect(pg.locator("#pg-elapsed")).to_have_text(re.compile(r"^elapsed \d+:\d\d$"))
@@ -188,7 +169,8 @@ def test_a_late_viewer_gets_backfilled_plots_and_opt_in_notifications_for_estop_
 ) -> None:
     http = server.http
     far = (1800.0, 1800.0)  # a long run: the viewer joins while it is under way
-    rest_setup(server, {"targets": [far]})
+    rest = RestOperator(server, "rest-daily")
+    rest.arm(targets=[far])
     pg = notifying.new_page()
     console = Console(pg)
     Dash(pg, server).open()
@@ -199,7 +181,7 @@ def test_a_late_viewer_gets_backfilled_plots_and_opt_in_notifications_for_estop_
     expect(bell).to_have_attribute("aria-pressed", "true")
     assert pg.evaluate("window.__permissionRequests") == 1
 
-    run_id = rest_start(server, "daily: late viewer")
+    run_id = rest.start("daily: late viewer")
     wait_for(lambda: http.get(f"/api/runs/{run_id}").json()["n_telemetry"] > 20, 20, "run rows")
     late_ctx = notifying.browser.new_context(viewport={"width": 1280, "height": 800})  # type: ignore[union-attr]
     try:
@@ -218,7 +200,7 @@ def test_a_late_viewer_gets_backfilled_plots_and_opt_in_notifications_for_estop_
     finally:
         late_ctx.close()
 
-    assert http.post("/api/estop", headers=REST).is_success
+    rest.call("POST", "estop")
     wait_for(lambda: any(n["title"] == "E-STOP" for n in _notes(pg)), 10, "E-STOP note", pg)
     wait_for(lambda: any(n["title"] == f"Run {run_id} aborted" for n in _notes(pg)), 10, "run", pg)
     expect(pg.locator("#outcome-banner")).to_have_attribute("data-status", "abort")
@@ -234,10 +216,7 @@ def test_a_late_viewer_gets_backfilled_plots_and_opt_in_notifications_for_estop_
     expect(pg.locator("#link-banner")).to_be_visible()
     expect(pg.locator("#st-conn")).to_have_text("connected", timeout=20000)
     assert len(_notes(pg)) == count
-    clear = [
-        http.post("/api/lease", json={"takeover": True}, headers=REST),
-        http.post("/api/estop/clear", headers=REST),
-        http.delete("/api/lease", headers=REST),
-    ]
-    assert all(r.is_success for r in clear)
+    rest.take()
+    rest.call("POST", "estop/clear")
+    rest.give_back()
     assert console.page_errors == []

@@ -88,9 +88,12 @@ def test_keyboard_and_gamepad_drive_the_robot_and_letting_go_zeroes_the_coils(
     key, sign = ("d", 1.0) if x0 < 1000 else ("a", -1.0)
     pg.locator("#live-canvas").focus()
     pg.keyboard.down(key)
-    wait_for(lambda: server.state()["coils_active"], 5, "the coils driven", pg)
+    # freeze bounds: a busy machine's frames can be stale (older than 0.25 s) for a while,
+    # and a stale frame holds the coils at zero
+    said = server.said
+    wait_for(lambda: server.state()["coils_active"], 20, "the coils driven", pg, said)
     start = robot_at(server)
-    wait_for(lambda: moved(server, start, 0, sign), 10, f"the robot driven by {key!r}", pg)
+    wait_for(lambda: moved(server, start, 0, sign), 20, f"the robot driven by {key!r}", pg, said)
     pg.evaluate("window.parkour.manual.releasedAt = null")
     pg.keyboard.up(key)
     off_after_key = seconds_until_coils_off(pg, server)
@@ -100,7 +103,7 @@ def test_keyboard_and_gamepad_drive_the_robot_and_letting_go_zeroes_the_coils(
     sy = 1.0 if robot_at(server)[1] < 1000 else -1.0
     start = robot_at(server)
     pg.evaluate(f"window.__pad.axes = [0, {sy}, 0, 0]")
-    wait_for(lambda: moved(server, start, 1, sy), 10, "the robot driven by the stick", pg)
+    wait_for(lambda: moved(server, start, 1, sy), 20, "the robot driven by the stick", pg, said)
     expect(pg.locator("#manual-gamepad")).to_have_text("gamepad: synthetic pad")
     pg.evaluate("window.parkour.manual.releasedAt = null")
     pg.evaluate("window.__pad.axes = [0, 0, 0, 0]")

@@ -12,12 +12,11 @@ from typing import Any
 import pytest
 from playwright.sync_api import Browser, Page, WebSocket, expect
 
-from tests.frontend.conftest import TOKEN, Console, Server, shot
+from tests.frontend.conftest import Console, Server, shot
 from tests.frontend.dash import Dash, wait_for
+from tests.frontend.rest import FAR, RestOperator
 
 pytestmark = pytest.mark.browser
-START = (60.0, 60.0)  # the dense scene's robot start [px]
-REST = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "rest-setup"}
 
 
 def a_recorded_run(server: Server) -> dict[str, Any]:
@@ -27,25 +26,21 @@ def a_recorded_run(server: Server) -> dict[str, Any]:
         if run["status"] != "running" and frames.is_success and frames.json()["count"] >= 20:
             return dict(run)
     server.restart()  # a fresh sim world: the robot is back at START
-    http = server.http
-    assert http.post("/api/lease", json={"takeover": True}, headers=REST).is_success
-    http.post("/api/estop/clear", headers=REST)
-    assert http.post("/api/robot", json={"x": START[0], "y": START[1]}, headers=REST).is_success
-    http.delete("/api/targets", headers=REST)
-    assert http.post("/api/targets", json={"x": 1800, "y": 1800}, headers=REST).is_success
-    run_id = http.post("/api/runs", json={}, headers=REST).json()["run_id"]
+    rest = RestOperator(server, "rest-setup")
+    rest.arm(targets=[FAR])
+    run_id = int(rest.call("POST", "runs", {}).json()["run_id"])
     beat = [time.monotonic()]
 
     def recorded() -> bool:  # renew the lease meanwhile: a silent holder loses it (and the run)
         if time.monotonic() - beat[0] > 2:
             beat[0] = time.monotonic()
-            http.post("/api/lease", json={"takeover": True}, headers=REST)
+            rest.take()
         return server.state()["seq"] > 0 and _n_frames(server, run_id) >= 60
 
     wait_for(recorded, 20, "frames")
-    assert http.post("/api/runs/current/stop", headers=REST).is_success
-    wait_for(lambda: http.get(f"/api/runs/{run_id}").json()["status"] != "running", 10)
-    return dict(http.get(f"/api/runs/{run_id}").json())
+    rest.call("POST", "runs/current/stop")
+    wait_for(lambda: server.http.get(f"/api/runs/{run_id}").json()["status"] != "running", 10)
+    return dict(server.http.get(f"/api/runs/{run_id}").json())
 
 
 def _n_frames(server: Server, run_id: int) -> int:
@@ -76,21 +71,22 @@ def test_replay_plays_frames_in_sync_with_the_plots(
     wait_for(lambda: int(scrub.input_value()) > 10, 10, "the scrubber to move", pg)
     pg.click("#replay-play")  # pause
     expect(pg.locator("#replay-play")).to_have_text("▶ Play")
-    shown = int(wait_for(lambda: img.get_attribute("data-seq"), 5, "a frame", pg))
+    shown = int(wait_for(lambda: img.get_attribute("data-seq"), 15, "a frame", pg))
     assert shown > int(first)
     row = int(scrub.input_value())
     seq_at_row = int(pg.locator("#replay-now dd[data-key='Frame']").inner_text())
-    wait_for(lambda: cursor.get_attribute("data-cursor-seq") == str(seq_at_row), 5, "cursor", pg)
-    wait_for(lambda: int(img.get_attribute("data-seq") or -1) <= seq_at_row, 5, "frame ≤ row", pg)
+    wait_for(lambda: cursor.get_attribute("data-cursor-seq") == str(seq_at_row), 15, "cursor", pg)
+    wait_for(lambda: int(img.get_attribute("data-seq") or -1) <= seq_at_row, 15, "frame ≤ row", pg)
     assert seq_at_row - int(img.get_attribute("data-seq") or -1) < 10  # the nearest earlier one
 
     n = int(scrub.get_attribute("max") or 0)
-    middle = n // 2 if n // 2 != row else n // 2 - 1  # a row other than the paused one
-    scrub.fill(str(middle))  # scrub to the middle: image, cursor and values follow
+    paused = img.get_attribute("data-seq")
+    far = n // 4 if row > n // 2 else 3 * n // 4  # a quarter of the run from the paused row:
+    scrub.fill(str(far))  # another archived frame; image, cursor and values follow
     mid_seq = int(pg.locator("#replay-now dd[data-key='Frame']").inner_text())
     assert mid_seq != seq_at_row
-    wait_for(lambda: cursor.get_attribute("data-cursor-seq") == str(mid_seq), 5, "cursor", pg)
-    wait_for(lambda: img.get_attribute("data-seq") not in (None, str(shown)), 5, "new image", pg)
+    wait_for(lambda: cursor.get_attribute("data-cursor-seq") == str(mid_seq), 15, "cursor", pg)
+    wait_for(lambda: img.get_attribute("data-seq") not in (None, paused), 15, "new image", pg)
     a = server.http.get(f"/api/runs/{run['id']}/frames/{first}.jpg").content
     b = server.http.get(f"/api/runs/{run['id']}/frames/{img.get_attribute('data-seq')}.jpg")
     assert b.content != a  # the image really changed, not only its label

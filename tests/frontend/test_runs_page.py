@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import re
-import time
 from typing import Any
 
 import pytest
@@ -17,10 +16,10 @@ from playwright.sync_api import Page, expect
 
 from tests.frontend.conftest import TOKEN, Console, Server, shot
 from tests.frontend.dash import wait_for
-from tests.frontend.test_daily import START, downloads_are_named
+from tests.frontend.rest import RestOperator
+from tests.frontend.test_daily import downloads_are_named
 
 pytestmark = pytest.mark.browser
-REST = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "rest-runs"}
 TARGETS = [(260.0, 160.0), (360.0, 310.0)]
 WAYPOINT = (210.0, 110.0)
 AMBER = (255, 176, 0)  # the overlay's target colour (#ffb000)
@@ -45,26 +44,20 @@ def a_finished_run(server: Server) -> dict[str, Any]:
     """A run on a fresh sim world: two targets, a waypoint, one obstacle inflated during the
     run; it ends with all targets reached."""
     server.restart()
-    http = server.http
-    assert http.post("/api/lease", json={"takeover": True}, headers=REST).is_success
-    assert http.post("/api/robot", json={"x": START[0], "y": START[1]}, headers=REST).is_success
-    assert http.post("/api/waypoints", json=dict(zip("xy", WAYPOINT, strict=True)), headers=REST)
-    for x, y in TARGETS:
-        assert http.post("/api/targets", json={"x": x, "y": y}, headers=REST).is_success
-    started = http.post("/api/runs", json={"note": "runs page"}, headers=REST)
-    assert started.is_success, started.text
-    run_id = int(started.json()["run_id"])
+    http, rest = server.http, RestOperator(server, "rest-runs")
+    rest.arm(targets=TARGETS, waypoints=[WAYPOINT])
+    run_id = int(rest.call("POST", "runs", {"note": "runs page"}).json()["run_id"])
     wait_for(lambda: http.get(f"/api/runs/{run_id}").json()["n_telemetry"] > 0, 20, "a row")
     row = http.get(f"/api/runs/{run_id}/telemetry/{2**40}").json()
     assert row["obstacles"], "the dense scene has obstacles, and they are filed"
-    obstacle = row["obstacles"][0]["id"]
-    inflate = http.put(f"/api/obstacles/{obstacle}/inflation", json={"delta": 12}, headers=REST)
-    assert inflate.is_success, inflate.text
-    assert http.delete("/api/lease", headers=REST).is_success
-    deadline = time.monotonic() + 90  # a generous freeze bound: the run takes ~20 s here
-    while (run := http.get(f"/api/runs/{run_id}").json())["status"] == "running":
-        assert time.monotonic() < deadline, "the run did not end"
-        time.sleep(0.2)
+    rest.call("PUT", f"obstacles/{row['obstacles'][0]['id']}/inflation", {"delta": 12})
+    rest.give_back()
+
+    def ended() -> Any:
+        run = http.get(f"/api/runs/{run_id}").json()
+        return run["status"] != "running" and run
+
+    run = wait_for(ended, 90, "the run's end")  # a generous freeze bound: it takes ~20 s here
     assert (run["status"], run["reason"]) == ("success", "all targets reached"), run
     return dict(run)
 

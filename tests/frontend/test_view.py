@@ -12,13 +12,11 @@ from typing import Any
 import pytest
 from playwright.sync_api import Browser, Page, expect
 
-from tests.frontend.conftest import TOKEN, Console, Server, shot
+from tests.frontend.conftest import Console, Server, shot
 from tests.frontend.dash import Dash, wait_for
+from tests.frontend.rest import FAR, RestOperator
 
 pytestmark = pytest.mark.browser
-REST = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "rest-view"}
-START = (60.0, 60.0)  # the dense scene's robot start [px]
-GOAL = (1800.0, 1800.0)  # across the dense scene: the run meets cells on the way
 CASES = re.compile(
     r"^Escape: (obstacle ahead \(Case I\)|inside a safety zone \(Case II\)"
     r"|learned policy \(RL\)|holding, no safe move)$"
@@ -82,17 +80,34 @@ MEAN = """([x0, y0, x1, y1]) => {
 }"""
 
 
-def _start_run(server: Server) -> None:
+def _start_run(server: Server) -> int:
     """A fresh world, the robot at START, one target across the scene, a run; lease given back."""
     server.restart()
+    rest = RestOperator(server, "rest-view")
+    rest.arm(targets=[FAR])
+    return rest.start("view test")
+
+
+def _force_an_escape(server: Server, run_id: int) -> int:
+    """The obstacle nearest the robot inflated until its safety zone holds the robot, with
+    150 px to spare: the navigator escapes (Case II) for a while from the next frame on,
+    whatever path the run would have taken (a run may well meet no cell at all)."""
     http = server.http
-    assert http.post("/api/lease", json={"takeover": True}, headers=REST).is_success
-    assert http.post("/api/robot", json={"x": START[0], "y": START[1]}, headers=REST).is_success
-    assert http.post("/api/targets", json={"x": GOAL[0], "y": GOAL[1]}, headers=REST).is_success
-    wait_for(lambda: server.state()["robot"] is not None, what="robot selected")
-    answer = http.post("/api/runs", json={"note": "view test"}, headers=REST)
-    assert answer.is_success, answer.text
-    assert http.delete("/api/lease", headers=REST).is_success
+
+    def row() -> Any:
+        r = http.get(f"/api/runs/{run_id}/telemetry/{2**40}")
+        return r.is_success and r.json()["obstacles"] and r.json()
+
+    obstacles = wait_for(row, 20, "a filed row with obstacles")["obstacles"]
+    robot = server.state()["robot"]
+    near = min(obstacles, key=lambda o: math.dist(o["center"], robot))
+    # r_i = ½·d_i + R + δ_i (Eq. 2) ≥ the distance + R + 150 px
+    delta = math.dist(near["center"], robot) - near["radius"] + 150.0
+    rest = RestOperator(server, "rest-view")
+    rest.take()
+    rest.call("PUT", f"obstacles/{near['id']}/inflation", {"delta": min(1000.0, delta)})
+    rest.give_back()
+    return int(near["id"])
 
 
 def _telemetry(pg: Page) -> dict[str, Any]:
@@ -103,7 +118,7 @@ def test_the_hud_panel_shows_the_loop_in_words_and_toggles_with_its_button_and_k
     page: tuple[Page, Console], server: Server, browser: Browser
 ) -> None:
     pg, console = page
-    _start_run(server)
+    run_id = _start_run(server)
     dash = Dash(pg, server).open()
     hud, button = pg.locator("#hud"), pg.locator("#hud-toggle")
     expect(hud).to_be_visible()  # open by default on a desktop
@@ -122,10 +137,15 @@ def test_the_hud_panel_shows_the_loop_in_words_and_toggles_with_its_button_and_k
     um, per_px = float(scale.get_attribute("data-um") or 0), server.state()["um_per_px"]
     assert bar == pytest.approx(um / per_px * dash.transform()[0], rel=0.02)  # µm → CSS px
     # the case in plain words, on the HUD and by the zone that triggered it
-    seen = wait_for(lambda: pg.evaluate("window.__seen"), 60, "an escape during the run", pg)
-    shown = [s for s in seen if s["hud"]]
-    assert shown, seen
-    for s in shown:
+    inflated = _force_an_escape(server, run_id)
+    on_hud = "window.__seen.some((s) => s.hud) && window.__seen"
+    seen = wait_for(lambda: pg.evaluate(on_hud), 60, "an escape on the HUD", pg, server.said)
+    server.reset()  # the run stopped, and the inflation taken back (the track may be gone)
+    rest = RestOperator(server, "rest-view")
+    rest.take()
+    rest.call("PUT", f"obstacles/{inflated}/inflation", {"delta": 0}, check=False)
+    rest.give_back()
+    for s in [s for s in seen if s["hud"]]:
         assert CASES.match(s["hud"]), s
         assert s["overlay"]["escape"] == s["hud"]  # the same words by the zone on the view
     # readable at Fit: a fixed CSS size, whatever the zoom
@@ -171,7 +191,8 @@ def test_the_path_is_drawn_by_the_client_over_the_raw_frame(
     assert px["vertices"] >= 2 and px["overlay"]["path"] == px["vertices"]  # the server's plan
     white = [p for p in px["drawn"] if min(p) >= 225]  # the path's white core (a dot on the
     assert len(white) >= 4, px  # leg may hide it under its dark rim at one point)
-    assert not any(min(p) >= 225 for p in px["raw"]), px  # not in the streamed frame
+    # not in the streamed frame (a point may fall on a cell's bright halo or the robot)
+    assert sum(min(p) >= 225 for p in px["raw"]) <= 1, px
     # no HUD burned in where the server drew it (a darkened box, top left of the frame)
     mean = pg.evaluate(MEAN, [0, 0, 1600, 300])
     assert mean["corner"] > 0.75 * mean["whole"], mean
