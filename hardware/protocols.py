@@ -6,8 +6,9 @@ Every protocol has a simulated implementation under :mod:`hardware.sim` and real
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,8 +31,56 @@ class Frame:
     seq: int
 
 
+#: A camera setting by its REST name: exposure [ms], gain [dB], frame rate [Hz], and the
+#: camera's own continuous auto-exposure (on/off).
+SettingName = Literal["exposure_ms", "gain_db", "fps", "auto_exposure"]
+SETTING_NAMES: tuple[SettingName, ...] = ("exposure_ms", "gain_db", "fps", "auto_exposure")
+
+
+class UnsupportedSetting(ValueError):
+    """The camera has no such setting (a request for it is refused, never ignored)."""
+
+
+@dataclass(frozen=True, slots=True)
+class SettingRange:
+    """What a camera accepts for one setting, in the setting's unit (0..1 for on/off)."""
+
+    minimum: float
+    maximum: float
+
+
+@dataclass(frozen=True, slots=True)
+class CameraSettings:
+    """Sensor settings (issue #17): exposure [ms], gain [dB], frame rate [Hz] and the camera's
+    own auto-exposure.  As a change, None leaves a setting as it is; as read back from a
+    camera, None means the camera does not have it."""
+
+    exposure_ms: float | None = None
+    gain_db: float | None = None
+    fps: float | None = None
+    auto_exposure: bool | None = None
+
+    def given(self) -> dict[SettingName, float | bool]:
+        """The settings that are not None, by name."""
+        values = {name: getattr(self, name) for name in SETTING_NAMES}
+        return {name: v for name, v in values.items() if v is not None}
+
+
+class CameraControls(Protocol):
+    """A camera's settings.  ``limits`` names the ones it has (and their ranges),
+    ``settings`` reads them back, and ``configure`` applies a change (from any thread) or
+    raises :class:`UnsupportedSetting` (a setting it does not have) or :class:`ValueError`
+    (out of range, not finite) before it changes anything."""
+
+    def limits(self) -> Mapping[SettingName, SettingRange]: ...
+
+    def settings(self) -> CameraSettings: ...
+
+    def configure(self, change: CameraSettings) -> CameraSettings: ...
+
+
 @runtime_checkable
-class Camera(Protocol):
+class Camera(CameraControls, Protocol):
     """A frame source.  ``read`` returns the newest frame or raises :class:`CameraTimeout`."""
 
     def read(self, timeout: float) -> Frame: ...

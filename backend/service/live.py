@@ -21,6 +21,7 @@ from backend.recording.retention import GB, DiskGuard
 from backend.recording.store import Store
 from backend.recording.video import VideoRecorder
 from backend.service.broadcast import Broadcaster, FrameEncoder, RunSinks
+from backend.service.camera_control import FrameWatch
 from backend.service.lease import LeaseState
 from backend.service.protocol import EventMessage, Lease, State
 from backend.settings import Settings
@@ -48,6 +49,7 @@ class LiveHub:
         self._run_id: int | None = None
         self.on_run_end: Callable[[], None] | None = None  # e.g. a retention pass
         self.latest: TelemetryMessage | None = None  # the last frame's (one reference swap)
+        self.frames = FrameWatch()  # the last frame itself, for the camera's settings
         if settings.recording_min_free_gb > 0 and store.disk_guard is None:
             store.disk_guard = DiskGuard(settings.data_dir, settings.recording_min_free_gb * GB)
 
@@ -58,6 +60,7 @@ class LiveHub:
                 self._stop_sinks()
                 self.store.report_sink("frames", self._run_id, f"recording stopped: {refusal}")
         self.latest = message
+        self.frames.publish(frame)
         self.encoder.submit(image, frame.seq, message.t_capture)
         self.broadcaster.publish_threadsafe(message)
 

@@ -12,12 +12,14 @@ from __future__ import annotations
 import threading
 import time
 from abc import ABC, abstractmethod
+from concurrent.futures import Future
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from hardware.protocols import CameraTimeout, DeviceFault, Frame
+from hardware.camera_settings import NoSettings, check_change
+from hardware.protocols import CameraSettings, CameraTimeout, DeviceFault, Frame
 
 Grab = tuple[NDArray[np.uint8], float]
 
@@ -40,12 +42,18 @@ def as_bgr(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
     return np.ascontiguousarray(out, dtype=np.uint8)
 
 
-class CaptureCamera(ABC):
+class CaptureCamera(NoSettings, ABC):
     """Base of the threaded cameras (implements :class:`hardware.protocols.Camera`).
 
     ``lockstep=True`` makes the thread wait until each frame was read before grabbing the next
     (replay "as fast as possible" without dropping frames).
+
+    Settings: a subclass that has some overrides :meth:`limits`, :meth:`_apply_settings` and
+    :meth:`_read_settings`; :meth:`configure` checks a change, then hands it to the capture
+    thread (drivers are not thread-safe) and waits for it there, at most ``SETTINGS_WAIT_S``.
     """
+
+    SETTINGS_WAIT_S = 2.0
 
     def __init__(self, name: str, lockstep: bool = False) -> None:
         self._name = name
@@ -58,6 +66,8 @@ class CaptureCamera(ABC):
         self._finished = False
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name=f"camera-{name}", daemon=True)
+        self._pending: list[tuple[CameraSettings, Future[CameraSettings]]] = []
+        self._current = CameraSettings()
 
     def _start(self) -> None:
         self._thread.start()
@@ -71,6 +81,43 @@ class CaptureCamera(ABC):
     @property
     def frames_captured(self) -> int:
         return self._seq
+
+    def settings(self) -> CameraSettings:
+        return self._current
+
+    def configure(self, change: CameraSettings) -> CameraSettings:
+        check_change(change, self.limits(), self._name)
+        if not change.given():
+            return self._current
+        done: Future[CameraSettings] = Future()
+        with self._cond:
+            if self._stop.is_set() or not self._thread.is_alive():
+                raise DeviceFault(f"{self._name}: camera closed")
+            self._pending.append((change, done))
+        try:
+            return done.result(self.SETTINGS_WAIT_S)
+        except TimeoutError as exc:
+            raise DeviceFault(f"{self._name}: settings not applied within "
+                              f"{self.SETTINGS_WAIT_S} s") from exc  # fmt: skip
+
+    def _apply_settings(self, change: CameraSettings) -> None:  # noqa: B027 (optional hook)
+        """Set ``change`` on the device (capture thread only)."""
+
+    def _read_settings(self) -> CameraSettings:
+        """The device's settings as it reports them (capture thread only)."""
+        return CameraSettings()
+
+    def _settle(self) -> None:
+        """Apply the queued changes (capture thread), each answered with the read-back."""
+        with self._cond:
+            pending, self._pending = self._pending, []
+        for change, done in pending:
+            try:
+                self._apply_settings(change)
+                self._current = self._read_settings()
+                done.set_result(self._current)
+            except Exception as exc:  # the driver refused it: the caller hears why
+                done.set_exception(exc)
 
     def read(self, timeout: float) -> Frame:
         """Newest unseen frame; CameraTimeout after ``timeout`` [s] without one."""
@@ -102,7 +149,10 @@ class CaptureCamera(ABC):
 
     def _loop(self) -> None:
         try:
+            self._current = self._read_settings()
             while not self._stop.is_set():
+                if self._pending:
+                    self._settle()
                 got = self._grab()
                 if got is not None and not self._stop.is_set():
                     self._publish(*got)
@@ -115,7 +165,10 @@ class CaptureCamera(ABC):
                 self._release()
             finally:
                 with self._cond:
+                    pending, self._pending = self._pending, []
                     self._cond.notify_all()
+                for _, done in pending:
+                    done.set_exception(DeviceFault(f"{self._name}: camera closed"))
 
     def _publish(self, image: NDArray[np.uint8], t_capture: float) -> None:
         with self._cond:

@@ -3,11 +3,26 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 
 import cv2
 import numpy as np
 
 from hardware.cameras.base import CameraUnavailable, CaptureCamera, Grab
+from hardware.protocols import CameraSettings, SettingName, SettingRange
+
+#: V4L2's ``exposure_time_absolute``, which OpenCV's CAP_PROP_EXPOSURE is on Linux, counts
+#: 100 µs units; CAP_PROP_AUTO_EXPOSURE is 1 (manual) or 3 (aperture priority: auto).
+V4L2_EXPOSURE_UNIT_MS = 0.1
+V4L2_AUTO, V4L2_MANUAL = 3.0, 1.0
+#: Settings by capture backend.  Only V4L2 gives exposure a known unit; gain is in driver
+#: units everywhere (not dB), so it is not offered; files and streams have none.
+V4L2_LIMITS: dict[SettingName, SettingRange] = {
+    "exposure_ms": SettingRange(0.1, 1000.0),
+    "fps": SettingRange(1.0, 240.0),
+    "auto_exposure": SettingRange(0.0, 1.0),
+}
+DEVICE_LIMITS: dict[SettingName, SettingRange] = {"fps": SettingRange(1.0, 240.0)}
 
 
 class OpenCVCamera(CaptureCamera):
@@ -16,6 +31,10 @@ class OpenCVCamera(CaptureCamera):
     After ``max_failures`` consecutive failed grabs the camera is declared dead (DeviceFault
     on the next read).  ``width``/``height`` [px] and ``fps`` [Hz] are requests the driver may
     ignore.  ``lockstep`` delivers every frame of a finite source (see CaptureCamera).
+
+    Settings (:data:`V4L2_LIMITS`): a V4L2 device has exposure [ms], frame rate [Hz] and its
+    own auto-exposure; another device (DirectShow, Media Foundation) only the frame rate; a
+    file or a stream none.  Each is read back from the driver, which may round or clamp it.
     """
 
     def __init__(
@@ -40,7 +59,34 @@ class OpenCVCamera(CaptureCamera):
                 self._cap.set(prop, float(value))
         self._max_failures = max_failures
         self._failures = 0
+        backend = self._cap.getBackendName() if isinstance(source, int) else "stream"
+        self._limits = (
+            V4L2_LIMITS if backend == "V4L2" else DEVICE_LIMITS if isinstance(source, int) else {}
+        )
         self._start()
+
+    def limits(self) -> Mapping[SettingName, SettingRange]:
+        return self._limits
+
+    def _apply_settings(self, change: CameraSettings) -> None:
+        cap = self._cap
+        if change.auto_exposure is not None:
+            cap.set(cv2.CAP_PROP_AUTO_EXPOSURE, V4L2_AUTO if change.auto_exposure else V4L2_MANUAL)
+        if change.exposure_ms is not None:
+            cap.set(cv2.CAP_PROP_AUTO_EXPOSURE, V4L2_MANUAL)  # a set exposure means manual
+            cap.set(cv2.CAP_PROP_EXPOSURE, change.exposure_ms / V4L2_EXPOSURE_UNIT_MS)
+        if change.fps is not None:
+            cap.set(cv2.CAP_PROP_FPS, change.fps)
+
+    def _read_settings(self) -> CameraSettings:
+        cap, have = self._cap, self._limits
+        return CameraSettings(
+            exposure_ms=cap.get(cv2.CAP_PROP_EXPOSURE) * V4L2_EXPOSURE_UNIT_MS
+            if "exposure_ms" in have else None,
+            fps=cap.get(cv2.CAP_PROP_FPS) if "fps" in have else None,
+            auto_exposure=cap.get(cv2.CAP_PROP_AUTO_EXPOSURE) == V4L2_AUTO
+            if "auto_exposure" in have else None,
+        )  # fmt: skip
 
     def _grab(self) -> Grab | None:
         ok, image = self._cap.read()

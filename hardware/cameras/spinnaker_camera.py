@@ -8,12 +8,14 @@ from __future__ import annotations
 
 import importlib
 import time
+from collections.abc import Mapping
 from types import ModuleType
 from typing import Any
 
 import cv2
 
 from hardware.cameras.base import CameraUnavailable, CaptureCamera, Grab
+from hardware.protocols import CameraSettings, SettingName, SettingRange
 
 INSTALL_HINT = (
     "PySpin is not installed. Install the FLIR Spinnaker SDK for your OS "
@@ -32,7 +34,12 @@ def import_pyspin() -> ModuleType:
 
 
 class SpinnakerCamera(CaptureCamera):
-    """``serial`` selects a camera by serial number, else ``index``; exposure [µs], gain [dB]."""
+    """``serial`` selects a camera by serial number, else ``index``; exposure [µs], gain [dB].
+
+    Settings map to GenICam nodes, with the ranges the camera reports: exposure [ms] to
+    ``ExposureTime`` [µs] (``ExposureAuto`` off), gain [dB] to ``Gain`` (``GainAuto`` off),
+    the frame rate [Hz] to ``AcquisitionFrameRate`` (enabled), auto-exposure to
+    ``ExposureAuto`` Continuous or Off."""
 
     def __init__(
         self,
@@ -56,7 +63,47 @@ class SpinnakerCamera(CaptureCamera):
             self._release()
             raise CameraUnavailable(f"Spinnaker camera {serial or index}: {exc}") from exc
         self._timeout_ms = grab_timeout_ms
+        self._limits = self._node_limits()
         self._start()
+
+    def _node_limits(self) -> dict[SettingName, SettingRange]:
+        cam = self._cam
+        limits: dict[SettingName, SettingRange] = {"auto_exposure": SettingRange(0.0, 1.0)}
+        nodes: tuple[tuple[SettingName, Any, float], ...] = (
+            ("exposure_ms", cam.ExposureTime, 1e-3),
+            ("gain_db", cam.Gain, 1.0),
+            ("fps", cam.AcquisitionFrameRate, 1.0),
+        )
+        for name, node, scale in nodes:
+            limits[name] = SettingRange(node.GetMin() * scale, node.GetMax() * scale)
+        return limits
+
+    def limits(self) -> Mapping[SettingName, SettingRange]:
+        return self._limits
+
+    def _apply_settings(self, change: CameraSettings) -> None:
+        spin, cam = self._spin, self._cam
+        if change.auto_exposure is not None:
+            auto = spin.ExposureAuto_Continuous if change.auto_exposure else spin.ExposureAuto_Off
+            cam.ExposureAuto.SetValue(auto)
+        if change.exposure_ms is not None:
+            cam.ExposureAuto.SetValue(spin.ExposureAuto_Off)
+            cam.ExposureTime.SetValue(change.exposure_ms * 1e3)
+        if change.gain_db is not None:
+            cam.GainAuto.SetValue(spin.GainAuto_Off)
+            cam.Gain.SetValue(change.gain_db)
+        if change.fps is not None:
+            cam.AcquisitionFrameRateEnable.SetValue(True)
+            cam.AcquisitionFrameRate.SetValue(change.fps)
+
+    def _read_settings(self) -> CameraSettings:
+        spin, cam = self._spin, self._cam
+        return CameraSettings(
+            exposure_ms=cam.ExposureTime.GetValue() * 1e-3,
+            gain_db=cam.Gain.GetValue(),
+            fps=cam.AcquisitionFrameRate.GetValue(),
+            auto_exposure=cam.ExposureAuto.GetValue() != spin.ExposureAuto_Off,
+        )
 
     def _select(self, serial: str | None, index: int) -> Any:
         count = self._cams.GetSize()

@@ -13,21 +13,35 @@ In ``free`` and ``lockstep`` modes ``t_capture`` is simulated time (frame × Δ)
 estimates downstream stay physical when the loop runs faster than real time.
 ``read(timeout)`` returns the newest frame not yet returned, waiting up to ``timeout`` [s];
 it raises :class:`CameraTimeout` when none arrives, or at once after :meth:`close`.
+
+Settings (:data:`SIM_LIMITS`): exposure [ms] and gain [dB], modelled by the renderer's
+:class:`~hardware.sim.render.Sensor` (brightness, noise, motion smear).  The frame rate is
+the world's time step and has no setting; nor does auto-exposure (the dashboard's one-shot
+auto works on any camera with an exposure).
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Mapping
+from dataclasses import replace
 from typing import Literal
 
-from hardware.protocols import CameraTimeout, Frame
-from hardware.sim.render import Renderer
+from hardware.camera_settings import check_change
+from hardware.protocols import CameraSettings, CameraTimeout, Frame, SettingName, SettingRange
+from hardware.sim.render import Renderer, Sensor
 from hardware.sim.world import World
 
 __all__ = ["CameraMode", "SimCamera"]
 
 CameraMode = Literal["paced", "free", "lockstep"]
+
+
+SIM_LIMITS: dict[SettingName, SettingRange] = {
+    "exposure_ms": SettingRange(0.05, 40.0),
+    "gain_db": SettingRange(0.0, 24.0),
+}
 
 
 class SimCamera:
@@ -42,6 +56,7 @@ class SimCamera:
         self._returned = -1
         self._closed = False
         self._seq = 0
+        self._sensor = Sensor(period_ms=world.dt * 1e3)
         self._thread: threading.Thread | None = None
         if mode != "lockstep":
             self._thread = threading.Thread(target=self._run, name="sim-camera", daemon=True)
@@ -64,6 +79,25 @@ class SimCamera:
                     break
         raise CameraTimeout("camera closed" if self._closed else f"no frame within {timeout} s")
 
+    def limits(self) -> Mapping[SettingName, SettingRange]:
+        return SIM_LIMITS
+
+    def settings(self) -> CameraSettings:
+        sensor = self._sensor
+        return CameraSettings(exposure_ms=sensor.exposure_ms, gain_db=sensor.gain_db)
+
+    def configure(self, change: CameraSettings) -> CameraSettings:
+        """From the next rendered frame on (one assignment: the render thread reads it once
+        per frame)."""
+        check_change(change, SIM_LIMITS, "the sim camera")
+        sensor = self._sensor
+        self._sensor = replace(
+            sensor,
+            exposure_ms=sensor.exposure_ms if change.exposure_ms is None else change.exposure_ms,
+            gain_db=sensor.gain_db if change.gain_db is None else change.gain_db,
+        )
+        return self.settings()
+
     def close(self) -> None:
         with self._cond:
             self._closed = True
@@ -74,7 +108,7 @@ class SimCamera:
     def _capture(self, simulated_clock: bool) -> Frame:
         snap = self.world.step()
         t = snap.t if simulated_clock else time.monotonic()
-        frame = Frame(self.renderer.render(snap), t, self._seq)
+        frame = Frame(self.renderer.render(snap, self._sensor), t, self._seq)
         self._seq += 1
         return frame
 

@@ -5,7 +5,8 @@ uneven, slightly blurred background; cells as dark discs with a thin bright halo
 ring) and a lighter centre; vessel walls as dark bands; the Janus bead half dark (Ni cap)
 and half bright (silica), the cap facing the rotation axis azimuth α.  Additive Gaussian
 sensor noise is drawn from a precomputed seeded tile at a per-frame offset derived from
-(seed, frame), so a frame is a pure function of (snapshot, config).
+(seed, frame), so a frame is a pure function of (snapshot, config), and of the previous
+snapshot when a long exposure smears motion (:class:`Sensor`).
 
 Speed: the static part (illumination, walls, outside of the vessel) is rendered and blurred
 once; per frame we copy it, draw ~3 anti-aliased circles per object with OpenCV, blur 3×3,
@@ -25,7 +26,7 @@ from hardware.sim.world import World, WorldSnapshot
 
 U8 = NDArray[np.uint8]
 
-__all__ = ["RenderConfig", "Renderer"]
+__all__ = ["NOMINAL_EXPOSURE_MS", "RenderConfig", "Renderer", "Sensor"]
 
 _SHIFT = 4  # cv2 fixed-point sub-pixel bits
 _ONE = 1 << _SHIFT
@@ -51,6 +52,35 @@ class RenderConfig:
     blur_sigma: float = 1.2
 
 
+#: The exposure the renderer's intensities stand for [ms]: short enough to freeze motion (a
+#: cell at 4 px/frame of 40 ms smears 0.2 px).
+NOMINAL_EXPOSURE_MS = 2.0
+
+
+@dataclass(frozen=True, slots=True)
+class Sensor:
+    """The simulated camera's settings for one frame: exposure [ms], gain [dB], and the frame
+    period Δ [ms] (the world's time step) over which motion smears."""
+
+    exposure_ms: float = NOMINAL_EXPOSURE_MS
+    gain_db: float = 0.0
+    period_ms: float = 40.0
+
+    @property
+    def nominal(self) -> bool:
+        return self.exposure_ms == NOMINAL_EXPOSURE_MS and self.gain_db == 0.0
+
+    @property
+    def gain(self) -> float:
+        """The gain as a factor (20 dB per decade of amplitude)."""
+        return float(10.0 ** (self.gain_db / 20.0))
+
+    @property
+    def smear(self) -> float:
+        """The previous frame's weight in this one, 0..½."""
+        return min(0.5, max(0.0, (self.exposure_ms - NOMINAL_EXPOSURE_MS) / (2 * self.period_ms)))
+
+
 class Renderer:
     """Renders :class:`WorldSnapshot` s of a world of ``world_size`` (W, H) [world px]."""
 
@@ -69,6 +99,7 @@ class Renderer:
         )
         self._static = self._build_static(wall, lumen)
         self._noise = self._build_noise()
+        self._previous: U8 | None = None  # the last frame's signal, for motion smear
 
     @classmethod
     def for_world(cls, world: World, config: RenderConfig | None = None) -> Renderer:
@@ -82,15 +113,35 @@ class Renderer:
     def shape(self) -> tuple[int, int, int]:
         return (self.size[1], self.size[0], 3)
 
-    def render(self, snap: WorldSnapshot) -> U8:
-        """BGR uint8 image (H, W, 3) of ``snap``."""
+    def render(self, snap: WorldSnapshot, sensor: Sensor | None = None) -> U8:
+        """BGR uint8 image (H, W, 3) of ``snap``, taken with ``sensor`` (None: the nominal
+        one, :data:`NOMINAL_EXPOSURE_MS` at 0 dB, which the intensities above stand for).
+
+        The sensor model: the signal scales with exposure × gain and saturates at 255; the
+        noise scales with the gain; motion smears over the exposure, modelled as the blend
+        of this frame with the previous one (weight (e − e₀) / 2Δ, at most ½: an exposure of
+        the whole frame period Δ averages the object's positions between the two frames)."""
         img = self._static.copy()
         for (x, y), r in zip(snap.obstacle_pos, snap.obstacle_radius, strict=True):
             self._cell(img, x, y, r)
         self._robot(img, snap)
         blurred = cv2.GaussianBlur(img, (3, 3), 0.7, dst=img)
-        cv2.add(blurred, self._noise_slice(snap.frame), dst=img, dtype=cv2.CV_8U)
-        return np.asarray(cv2.cvtColor(img, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
+        noise = self._noise_slice(snap.frame)
+        previous, smear = self._previous, 0.0 if sensor is None else sensor.smear
+        self._previous = (
+            np.array(blurred, dtype=np.uint8) if smear > 0.0 else None
+        )  # while it smears
+        if sensor is None or sensor.nominal:
+            cv2.add(blurred, noise, dst=img, dtype=cv2.CV_8U)
+            return np.asarray(cv2.cvtColor(img, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
+        signal = blurred.astype(np.float32)
+        if previous is not None:
+            signal = (1.0 - smear) * signal + smear * previous.astype(np.float32)
+        gain = sensor.gain
+        out = signal * np.float32(gain * sensor.exposure_ms / NOMINAL_EXPOSURE_MS)
+        out += noise.astype(np.float32) * np.float32(gain)
+        gray = np.clip(out, 0.0, 255.0).astype(np.uint8)
+        return np.asarray(cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
 
     def _pt(self, x: float, y: float) -> tuple[int, int]:
         s = self.config.scale * _ONE

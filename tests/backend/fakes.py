@@ -9,6 +9,7 @@ Fault knobs (``hide_robot``, ``raise_next``) let tests drive every safety path.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,8 +29,16 @@ from backend.rig import Rig
 from backend.settings import Settings
 from backend.telemetry import FrameTelemetry, TelemetryMessage
 from backend.vision.types import RobotState
-from hardware.protocols import CameraTimeout, DeviceFault, FieldCommand, Frame
-from hardware.sim.camera import SimCamera
+from hardware.protocols import (
+    CameraSettings,
+    CameraTimeout,
+    DeviceFault,
+    FieldCommand,
+    Frame,
+    SettingName,
+    SettingRange,
+)
+from hardware.sim.camera import CameraMode, SimCamera
 from hardware.sim.coils import SimCoils
 from hardware.sim.disks import Disks
 from hardware.sim.render import Renderer
@@ -166,11 +175,20 @@ class FaultyCamera:
     def close(self) -> None:
         self.inner.close()
 
+    def limits(self) -> Mapping[SettingName, SettingRange]:
+        return self.inner.limits()
 
-def make_rig(settings: Settings, world: World | None = None, mode: str = "paced") -> Rig:
+    def settings(self) -> CameraSettings:
+        return self.inner.settings()
+
+    def configure(self, change: CameraSettings) -> CameraSettings:
+        return self.inner.configure(change)
+
+
+def make_rig(settings: Settings, world: World | None = None, mode: CameraMode = "paced") -> Rig:
     """A sim rig on :func:`small_world` with the test pipeline and fault-injecting camera."""
     world = world or small_world()
-    camera = FaultyCamera(SimCamera(world, Renderer.for_world(world), mode=mode))  # type: ignore[arg-type]
+    camera = FaultyCamera(SimCamera(world, Renderer.for_world(world), mode=mode))
     return Rig(
         name="sim-test",
         camera=camera,

@@ -19,7 +19,7 @@ from hardware.cameras import (
     SpinnakerCamera,
 )
 from hardware.cameras.base import Grab
-from hardware.protocols import CameraTimeout, DeviceFault
+from hardware.protocols import CameraSettings, CameraTimeout, DeviceFault, UnsupportedSetting
 
 
 def write_clip(path: Path, n: int, fps: float) -> Path:
@@ -156,3 +156,76 @@ def test_spinnaker_without_sdk_says_what_to_install() -> None:
     with pytest.raises(CameraUnavailable, match="Spinnaker SDK") as info:
         SpinnakerCamera()
     assert "PySpin" in str(info.value) and "spinnaker_python" in str(info.value)
+
+
+class FakeCapture:
+    """cv2.VideoCapture of a V4L2 device: properties kept as set, frames of its exposure."""
+
+    def __init__(self, source: int) -> None:
+        self.props = {cv2.CAP_PROP_EXPOSURE: 100.0, cv2.CAP_PROP_FPS: 30.0,
+                      cv2.CAP_PROP_AUTO_EXPOSURE: 3.0}  # fmt: skip
+        self.threads: set[str] = set()
+
+    def isOpened(self) -> bool:  # noqa: N802 (OpenCV's name)
+        return True
+
+    def getBackendName(self) -> str:  # noqa: N802
+        return "V4L2"
+
+    def set(self, prop: int, value: float) -> bool:
+        self.threads.add(threading.current_thread().name)
+        self.props[prop] = value
+        return True
+
+    def get(self, prop: int) -> float:
+        return self.props.get(prop, 0.0)
+
+    def read(self) -> tuple[bool, np.ndarray]:
+        time.sleep(0.005)  # a 200 fps device
+        return True, np.full((4, 4, 3), min(255, self.props[cv2.CAP_PROP_EXPOSURE]), np.uint8)
+
+    def release(self) -> None:
+        pass
+
+
+def test_opencv_settings_map_to_v4l2_properties_on_the_capture_thread(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    captures: list[FakeCapture] = []
+
+    def open_fake(source: int) -> FakeCapture:
+        captures.append(FakeCapture(source))
+        return captures[-1]
+
+    monkeypatch.setattr(cv2, "VideoCapture", open_fake)
+    cam = OpenCVCamera(0)
+    try:
+        assert set(cam.limits()) == {"exposure_ms", "fps", "auto_exposure"}  # no gain in dB
+        assert cam.settings() == CameraSettings(exposure_ms=10.0, fps=30.0, auto_exposure=True)
+        got = cam.configure(CameraSettings(exposure_ms=5.0, fps=60.0))
+        assert got == CameraSettings(exposure_ms=5.0, fps=60.0, auto_exposure=False)
+        cap = captures[0]
+        assert cap.props[cv2.CAP_PROP_EXPOSURE] == 50.0  # 100 µs units
+        assert cap.props[cv2.CAP_PROP_AUTO_EXPOSURE] == 1.0  # a set exposure is manual
+        assert cap.threads == {"camera-opencv:0"}  # never the caller's thread
+        assert cam.configure(CameraSettings(auto_exposure=True)).auto_exposure is True
+        with pytest.raises(UnsupportedSetting, match="gain_db"):
+            cam.configure(CameraSettings(gain_db=6.0))
+        with pytest.raises(ValueError, match="outside"):
+            cam.configure(CameraSettings(fps=1000.0))
+    finally:
+        cam.close()
+    with pytest.raises(DeviceFault, match="closed"):
+        cam.configure(CameraSettings(fps=30.0))
+
+
+def test_files_and_streams_have_no_settings(tmp_path: Path) -> None:
+    clip = write_clip(tmp_path / "clip.avi", n=4, fps=50.0)
+    for cam in (OpenCVCamera(str(clip), lockstep=True), FileCamera(clip)):
+        try:
+            assert cam.limits() == {} and cam.settings() == CameraSettings()
+            with pytest.raises(UnsupportedSetting, match="does not support exposure_ms"):
+                cam.configure(CameraSettings(exposure_ms=1.0))
+            assert cam.configure(CameraSettings()) == CameraSettings()  # nothing to change
+        finally:
+            cam.close()

@@ -1,0 +1,80 @@
+"""``/api/camera`` through TestClient on the sim test rig (issue #17): the settings the sim
+camera has, a change that dims the frames, refusals that change nothing, and the one-shot
+auto-exposure that brings the brightness back."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+
+from backend.service.camera_control import AUTO_TARGET_LEVEL, AUTO_TOLERANCE
+from hardware.sim.render import NOMINAL_EXPOSURE_MS
+from tests.backend.service.support import OP, client_for, poll
+
+
+def levels_after(c: TestClient, seq: int) -> dict[str, Any]:
+    """The brightness of a frame at least two frames after ``seq`` (one may be in flight)."""
+
+    def newer() -> Any:
+        levels = c.get("/api/camera").json()["levels"]
+        return levels is not None and levels["seq"] > seq + 2 and levels
+
+    return dict(poll(newer, 15))
+
+
+def test_the_sim_camera_says_what_it_has(tmp_path: Path) -> None:
+    with client_for(tmp_path) as c:
+        cam = c.get("/api/camera").json()
+        assert cam["camera"] == "FaultyCamera"  # the test rig's wrapper of SimCamera
+        assert cam["limits"] == {
+            "exposure_ms": {"minimum": 0.05, "maximum": 40.0, "unit": "ms"},
+            "gain_db": {"minimum": 0.0, "maximum": 24.0, "unit": "dB"},
+        }
+        assert cam["settings"] == {
+            "exposure_ms": NOMINAL_EXPOSURE_MS, "gain_db": 0.0, "fps": None, "auto_exposure": None
+        }  # fmt: skip
+        levels = levels_after(c, -3)
+        assert 150 < levels["mean"] < 230 and levels["saturated"] < 0.01
+
+
+def test_a_shorter_exposure_dims_the_frames_and_auto_brings_them_back(tmp_path: Path) -> None:
+    with client_for(tmp_path) as c:
+        before = levels_after(c, -3)
+        assert c.post("/api/lease", json={}, headers=OP).status_code == 200
+        r = c.put("/api/camera", json={"exposure_ms": 0.8}, headers=OP)
+        assert r.status_code == 200, r.text
+        assert r.json()["settings"]["exposure_ms"] == 0.8
+        dim = levels_after(c, r.json()["levels"]["seq"])
+        assert dim["mean"] / before["mean"] == pytest.approx(0.4, rel=0.05)
+        events = c.get("/api/events").json()
+        assert any(e["data"].get("action") == "camera" for e in events if e["data"])
+
+        r = c.post("/api/camera/auto", headers=OP)
+        assert r.status_code == 200, r.text
+        auto = r.json()
+        assert auto["converged"] and auto["stopped_by"] == "target", auto
+        assert abs(auto["mean"] - AUTO_TARGET_LEVEL) <= AUTO_TOLERANCE * AUTO_TARGET_LEVEL
+        back = levels_after(c, auto["camera"]["levels"]["seq"])
+        assert abs(back["mean"] - AUTO_TARGET_LEVEL) <= 2 * AUTO_TOLERANCE * AUTO_TARGET_LEVEL
+        assert auto["camera"]["settings"]["exposure_ms"] > 0.8
+
+
+def test_refused_changes_say_why_and_change_nothing(tmp_path: Path) -> None:
+    with client_for(tmp_path) as c:
+        assert c.put("/api/camera", json={"gain_db": 6}, headers={"X-Client-Id": "viewer"}
+                     ).status_code == 403  # fmt: skip
+        assert c.post("/api/lease", json={}, headers=OP).status_code == 200
+        r = c.put("/api/camera", json={"fps": 30, "exposure_ms": 1.0}, headers=OP)
+        assert r.status_code == 422 and "does not support fps" in r.json()["detail"]
+        r = c.put("/api/camera", json={"gain_db": 30}, headers=OP)
+        assert r.status_code == 422 and "outside" in r.json()["detail"], r.text
+        raw = ('{"exposure_ms": 1e309}', '{"exposure_ms": -1}', '{"shutter": 3}', "[1]")
+        for bad in raw:  # infinite, out of range, unknown, not an object
+            json = {**OP, "Content-Type": "application/json"}
+            r = c.put("/api/camera", content=bad, headers=json)
+            assert r.status_code == 422, (bad, r.text)
+        settings = c.get("/api/camera").json()["settings"]
+        assert (settings["exposure_ms"], settings["gain_db"]) == (NOMINAL_EXPOSURE_MS, 0.0)
