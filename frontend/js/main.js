@@ -2,6 +2,7 @@
 // Dashboard entry: wires the live stream, the view, modes, panels and the two routes.
 
 import { get, getText, getToken } from "./api.js";
+import { CameraPanel } from "./camera.js";
 import {
   bindAccess, bindRunPanel, estop, renderAccess, renderRunPanel, showDisplaced, showDisplacedReason,
   startHeartbeat,
@@ -54,6 +55,7 @@ const log = new EventLog($("event-log"));
 const plots = new LivePlots($("live-plots"), $("plot-window"));
 const runs = new RunsPage(store);
 const manual = new ManualDrive(store);
+const camera = new CameraPanel(store, view);
 const notifier = new Notifier($("notify-toggle"));
 const tracker = new RunTracker(store, {
   onJoin: (runId, joined) => joined && backfillPlots(runId),
@@ -244,6 +246,7 @@ store.subscribe(renderStatus, { name: "status", keys: [...LIVENESS, "server", "i
 store.subscribe(renderAccess, { name: "access", keys: ["linkUp", "canControl", "lease", "you", "info", "token"] });
 store.subscribe(renderRunPanel, { name: "runPanel", keys: ["server", "canControl"] });
 store.subscribe((s) => manual.render(s), { name: "manual", keys: ["server", "canControl", "manualRun"] });
+store.subscribe((s) => camera.render(s), { name: "camera", keys: ["canControl"] });
 store.subscribe(renderNow, { name: "now", keys: ["now", "telemetry", "robot", "speedUm", "info", "umPerPx"] });
 store.subscribe(renderPoints, { name: "points", keys: ["server", "pending", "progress"] });
 store.subscribe(renderProgress, { name: "progress", keys: ["now", "server", "progress", "robot", "info"] });
@@ -333,4 +336,4 @@ function route() {
 window.addEventListener("hashchange", route);
 route();
 
-window.parkour = { store, view, link, plots, tracker, notifier, manual, hud }; // for the console, debugging and the browser tests
+window.parkour = { store, view, link, plots, tracker, notifier, manual, camera, hud }; // for the console, debugging and the browser tests

@@ -23,6 +23,10 @@ interface PageElements {
   "lease-release": HTMLButtonElement;
   "lease-take": HTMLButtonElement;
   "live-canvas": HTMLCanvasElement;
+  "cam-auto": HTMLButtonElement;
+  "cam-auto_exposure": HTMLInputElement;
+  "cam-histogram": HTMLCanvasElement;
+  "camera-panel": HTMLDetailsElement;
   "manual-speed": HTMLInputElement;
   "manual-speed-value": HTMLOutputElement;
   "manual-start": HTMLButtonElement;

@@ -26,6 +26,7 @@ from playwright.sync_api import (
 )
 
 from backend.settings import REPO_ROOT
+from hardware.sim.render import NOMINAL_EXPOSURE_MS
 
 # Every `expect` waits on the page's own state, and returns as soon as it holds; on a CI
 # machine with CPU hogs the dashboard can take longer than Playwright's default 5 s to get
@@ -111,12 +112,15 @@ class Server:
 
     def reset(self) -> None:
         """The operator state a test may leave behind, gone: no run, no E-stop, no targets or
-        waypoints, the lease free (the server is shared by the whole session)."""
+        waypoints, the sim camera's nominal exposure and gain, the lease free (the server is
+        shared by the whole session)."""
         op = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "test-reset"}
         assert self.http.post("/api/lease", json={"takeover": True}, headers=op).is_success
         if self.state()["run_id"] is not None:
             self.http.post("/api/runs/current/stop", headers=op)
         self.http.post("/api/estop/clear", headers=op)
+        nominal = {"exposure_ms": NOMINAL_EXPOSURE_MS, "gain_db": 0.0}
+        assert self.http.put("/api/camera", json=nominal, headers=op).is_success
         for name in ("targets", "waypoints"):
             assert self.http.delete(f"/api/{name}", headers=op).is_success
         deadline = time.monotonic() + 30

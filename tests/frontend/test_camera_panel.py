@@ -1,0 +1,76 @@
+"""The camera panel in Debian's Chromium (issue #17): on the sim rig, a shorter exposure darkens
+the streamed frame (its histogram's mean, measured in the page), Auto brings it back, and the
+frame rate the sim camera lacks is shown as not supported; a viewer cannot change anything."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from playwright.sync_api import Page, expect
+
+from tests.frontend.conftest import Console, Server, shot
+from tests.frontend.dash import Dash, wait_for
+
+pytestmark = pytest.mark.browser
+
+
+def page_mean(pg: Page) -> float:
+    """The histogram's mean gray level of the frame on the live view (0–255), once drawn."""
+    value = pg.locator("#cam-histogram").get_attribute("data-mean")
+    return float(value) if value else float("nan")
+
+
+def settle(pg: Page, near: float | None = None) -> float:
+    """The page's mean once two readings 1 s apart agree (the stream has caught up), and
+    within 8 % of ``near`` when given."""
+
+    def steady() -> float | None:
+        a = page_mean(pg)
+        pg.wait_for_timeout(1000)
+        b = page_mean(pg)
+        ok = abs(a - b) < 3 and (near is None or abs(b - near) <= 0.08 * near)
+        return b if ok else None
+
+    return float(wait_for(steady, 30, f"the frame's mean to settle (near {near})", pg))
+
+
+def test_exposure_darkens_the_frame_and_auto_brings_it_back(
+    page: tuple[Page, Console], server: Server
+) -> None:
+    pg, console = page
+    dash = Dash(pg, server).open()
+    pg.click("#camera-h")
+    expect(pg.locator("#camera-panel")).to_have_attribute("data-camera", "SimCamera")
+    expect(pg.locator("#cam-exposure_ms")).to_be_disabled()  # a viewer: nothing to change
+    fps_row = pg.locator(".cam-row", has=pg.locator("#cam-fps"))
+    expect(fps_row).to_have_attribute("data-supported", "false")
+    expect(pg.locator("#cam-fps-value")).to_have_text("not supported by SimCamera")
+    before = settle(pg)
+    assert 150 < before < 230, before
+
+    dash.take_control()
+    slider = pg.locator("#cam-exposure_ms")
+    expect(slider).to_be_enabled()
+    expect(pg.locator("#cam-fps")).to_be_disabled()
+    expect(pg.locator("#cam-exposure_ms-value")).to_have_text("2.00 ms")
+    slider.fill(str(-0.1))  # log10 of 0.79 ms: the slider is logarithmic
+    slider.dispatch_event("change")
+    expect(pg.locator("#cam-exposure_ms-value")).to_have_text("0.79 ms")
+
+    def sent() -> float | None:  # the slider snaps to its steps from log10(0.05 ms)
+        value = server.http.get("/api/camera").json()["settings"]["exposure_ms"]
+        return value if abs(value - 0.79) < 0.01 else None
+
+    exposure = float(wait_for(sent, what="the exposure sent", page=pg))
+    dim = settle(pg, before * exposure / 2.0)
+    pg.click("#cam-auto")
+    result = pg.locator("#cam-auto-result")
+    expect(result).to_have_text(re.compile(r"^mean \d+ at \d+\.\d\d ms$"), timeout=30_000)
+    back = settle(pg, before)
+    exposure = server.http.get("/api/camera").json()["settings"]["exposure_ms"]
+    assert 1.6 < exposure < 2.4, exposure  # about the nominal 2 ms it started at
+    shot(pg, "30-camera-panel")
+    assert not console.errors, console.errors
+    print(f"page mean {before:.1f} → {dim:.1f} at 0.79 ms → {back:.1f} after Auto "
+          f"({exposure:.2f} ms)")  # fmt: skip
