@@ -179,6 +179,12 @@ class FramePipeline(Protocol):
         """Forget run progress (target index, escape state) before a new run."""
         ...
 
+    def assist(self, heading: float, speed: float) -> tuple[float | None, bool]:
+        """A manual heading [rad] at ``speed`` (fraction 0..1 of f) through the collision
+        veto on the last frame's perception: (the heading to drive, None to hold; whether
+        the veto changed it).  No tracked robot: hold."""
+        ...
+
 
 @dataclass(frozen=True, slots=True)
 class PipelineContext:

@@ -55,6 +55,7 @@ from hardware.protocols import FieldCommand, Frame
 from planners.escape.types import EscapeCase
 from planners.navigation.navigator import Navigator
 from planners.navigation.types import Mode, NavDecision, NavObservation
+from planners.navigation.veto import veto
 
 _SQRT2 = math.sqrt(2.0)
 
@@ -194,6 +195,27 @@ class VisionPipeline:
 
     def reset_run(self) -> None:
         self.navigator.reset()
+
+    def assist(self, heading: float, speed: float) -> tuple[float | None, bool]:
+        """The navigator's collision veto (:func:`planners.navigation.veto.veto`, its horizon)
+        on a manual heading; the forecast speed is the fixed one if set, else the speed
+        model's at ``speed`` × f, else (a real rig) the measured one, at least 1 px/frame."""
+        perc = self._last
+        if perc is None:
+            return None, True
+        if self.robot_speed_px is not None:
+            v = self.robot_speed_px
+        elif self.speed_model is not None:
+            v = self.speed_model(self.params.frequency * speed)
+        else:
+            v = perc.robot.window_speed
+        obs = observation(perc, max(1.0, v))
+        if obs is None:
+            return None, True
+        return veto(
+            obs.robot, heading, obs.robot_speed, obs.centers, obs.velocities, obs.contact_radii,
+            horizon=self.navigator.config.filter_horizon, box=obs.box(),
+        )  # fmt: skip
 
     # -- one frame ----------------------------------------------------------------------
 

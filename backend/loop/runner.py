@@ -190,12 +190,19 @@ class Runner:
         return self.submit(lambda: self._begin_run(operator, note, kind))
 
     def manual_drive(
-        self, heading: float, speed: float, client: str | None = None, seq: int | None = None
+        self,
+        heading: float,
+        speed: float,
+        client: str | None = None,
+        seq: int | None = None,
+        assist: bool = False,
     ) -> ManualCommand | None:
         """Refresh the operator's command (any thread, at once): roll toward ``heading`` [rad]
         at ``speed`` × f (0..1; 0 zeroes the coils now) for ``Deadman.ttl_s``, on every frame
         and at once when the last frame was fresh and saw the robot
-        (:meth:`SafetyPaths.drive_now`).  A drive (``speed`` > 0) is refused
+        (:meth:`SafetyPaths.drive_now`).  With ``assist`` each frame's heading goes through
+        the collision veto on that frame's perception first (and so it drives from the next
+        frame on, not at once).  A drive (``speed`` > 0) is refused
         (:class:`ActionRejected`) while the E-stop is latched or no manual run is running; a
         stop never is (the coils are at zero after it, whatever the state: a page letting go
         just as the run ends must not see an error).  A late ``seq`` is ignored (None)."""
@@ -208,8 +215,8 @@ class Runner:
             raise ActionRejected("no manual run is active: start one (kind manual)")
         if st.state != RunState.RUNNING:
             raise ActionRejected(f"cannot drive while {st.state}")
-        cmd = self._deadman.refresh(heading, speed, client, seq)
-        if cmd is not None:  # at once, not at the next frame (gated by the last frame's checks)
+        cmd = self._deadman.refresh(heading, speed, client, seq, assist)
+        if cmd is not None and not assist:  # at once (gated by the last frame's checks)
             self._safety.drive_now(cmd.field(st.params), self._manual_live)
         return cmd
 
@@ -458,15 +465,20 @@ class Runner:
 
     def _manual_command(self, out: StepOutput) -> None:
         """The frame's command is the operator's latest unexpired one (off when none),
-        clamped to the rig's limits; the telemetry carries it."""
+        through the collision veto when assisted (a hold is off), clamped to the rig's limits;
+        the telemetry carries it, and ``vetoed`` when the veto changed it."""
         cmd = self._deadman.current()
+        vetoed = False
+        if cmd is not None and cmd.assist and not out.robot_lost:
+            heading, vetoed = self.pipeline.assist(cmd.heading, cmd.speed)
+            cmd = None if heading is None else replace(cmd, heading=heading)
         command = FieldCommand.off() if cmd is None else cmd.field(self._status.params)
         out.command = command
         sent = "off" if command.is_off else CoilTelemetry(
             alpha=round(command.alpha, 5), beta=round(command.beta, 5),
             frequency=command.frequency, amplitude=command.amplitude,
         )  # fmt: skip
-        out.telemetry = out.telemetry.model_copy(update={"command": sent})
+        out.telemetry = out.telemetry.model_copy(update={"command": sent, "vetoed": vetoed})
 
     def _telemetry(
         self, frame: Frame, out: StepOutput, stale: bool, seconds: dict[str, float]

@@ -347,7 +347,12 @@ class Deadman:
             self._cond.notify_all()
 
     def refresh(
-        self, heading: float, speed: float, client: str | None, seq: int | None = None
+        self,
+        heading: float,
+        speed: float,
+        client: str | None,
+        seq: int | None = None,
+        assist: bool = False,
     ) -> ManualCommand | None:
         """Store the operator's command (valid for ``ttl_s``); a zero speed is :meth:`stop`.
         A ``seq`` not above the client's newest is a late arrival (a refresh overtaken by the
@@ -362,7 +367,7 @@ class Deadman:
             if self._run_id is None:
                 raise ActionRejected("no manual run is active: start one (kind manual)")
             now = self._clock()
-            cmd = ManualCommand(heading, speed, client, now, now + self.ttl_s)
+            cmd = ManualCommand(heading, speed, client, now, now + self.ttl_s, assist)
             self._command, self._last_refresh = cmd, now
             self._ensure_watchdog()
             self._cond.notify_all()

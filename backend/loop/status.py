@@ -48,14 +48,16 @@ MAX_AMPLITUDE_MT = 20.0
 @dataclass(frozen=True, slots=True)
 class ManualCommand:
     """The operator's manual command: heading θ [rad] (image plane, from +x toward +y),
-    ``speed`` the fraction 0..1 of the run's frequency f, who sent it, and when it was
-    refreshed and expires [monotonic s]."""
+    ``speed`` the fraction 0..1 of the run's frequency f, who sent it, when it was refreshed
+    and expires [monotonic s], and whether the navigator's collision veto assists it
+    (:meth:`backend.loop.contract.FramePipeline.assist`)."""
 
     heading: float
     speed: float
     client: str | None
     t: float
     expires: float
+    assist: bool = False
 
     def field(self, params: LoopParams) -> FieldCommand:
         """The coil command, clamped to the rig's limits: f = speed·f (0 < f ≤

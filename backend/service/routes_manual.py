@@ -38,6 +38,7 @@ class ManualOut(BaseModel):
     driving: bool = Field(description="an unexpired command drives the coils")
     heading: float | None = Field(description="[rad]")
     speed: float = Field(description="fraction of f, 0..1")
+    assist: bool = Field(description="the collision veto assists the command")
     expires_in_s: float = Field(description="until the deadman zeroes the coils [s]")
     ttl_s: float = Field(description="a refresh drives the coils for this long [s]")
     deadman_s: float = Field(description="the coils are at zero within this of the last refresh")
@@ -57,6 +58,7 @@ def manual_out(service: Service) -> ManualOut:
         driving=cmd is not None,
         heading=None if cmd is None else cmd.heading,
         speed=0.0 if cmd is None else cmd.speed,
+        assist=cmd is not None and cmd.assist,
         expires_in_s=round(left, 4),
         ttl_s=deadman.ttl_s,
         deadman_s=DEADMAN_S,
@@ -80,7 +82,7 @@ async def drive(body: ManualIn, service: ServiceDep, client: ControlDep) -> Manu
     loop, not a worker thread: it never blocks longer than a command in flight (at most
     ``ESTOP_LOCK_WAIT_S``)."""
     try:
-        service.runner.manual_drive(body.heading, body.speed, client, body.seq)
+        service.runner.manual_drive(body.heading, body.speed, client, body.seq, body.assist)
     except ActionRejected as exc:
         raise HTTPException(409, str(exc)) from exc
     return manual_out(service)

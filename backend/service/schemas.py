@@ -90,6 +90,11 @@ class ManualIn(Strict):
 
     heading: float = Field(description="rolling direction θ [rad], from +x toward +y (image)")
     speed: float = Field(ge=0.0, le=1.0, description="fraction of f (0: coils to zero now)")
+    assist: bool = Field(
+        default=True,
+        description="the navigator's collision veto turns (or holds) a heading that would hit"
+        " an obstacle within its horizon; it then drives from the next frame, not at once",
+    )
     seq: int | None = Field(
         default=None,
         ge=0,

@@ -3,6 +3,7 @@
 // stick, or drag the on-screen pad; release to stop.  While a command is held it is sent to
 // POST /api/manual every REFRESH_MS; the server's deadman zeroes the coils when refreshes stop
 // (TTL 0.1 s), and letting go, losing focus, the link or control sends a stop at once.
+// "Assisted" (on by default) sends each command through the navigator's collision veto.
 // The gamepad's GAMEPAD_ESTOP button is the E-STOP, for everyone, with or without control.
 
 import { get, post } from "./api.js";
@@ -108,7 +109,7 @@ export class ManualDrive {
     this.inFlight += 1;
     this.driving = true;
     try {
-      await post("/api/manual", { ...cmd, seq: this.seq++ });
+      await post("/api/manual", { ...cmd, assist: $("manual-assist").checked, seq: this.seq++ });
       this.sent += 1;
       this.lastError = "";
     } catch (err) {
@@ -238,8 +239,9 @@ export class ManualDrive {
   }
 
   renderDrive(cmd) {
+    const assisted = $("manual-assist").checked ? ", assisted" : "";
     const text = !this.active() ? "" : cmd
-      ? `driving ${Math.round((cmd.heading * 180) / Math.PI)}° at ${Math.round(cmd.speed * 100)}%`
+      ? `driving ${Math.round((cmd.heading * 180) / Math.PI)}° at ${Math.round(cmd.speed * 100)}%${assisted}`
       : "hold WASD / arrows, the stick or the pad";
     const el = $("manual-status");
     if (text && el.textContent !== text) el.textContent = text;
@@ -256,6 +258,7 @@ export class ManualDrive {
     $("manual-pad").dataset.active = String(on);
     $("manual-pad").setAttribute("aria-disabled", String(!on));
     $("manual-speed").disabled = !s.canControl;
+    $("manual-assist").disabled = !s.canControl;
     const status = on ? null : server.estop ? "E-stop latched"
       : s.manualRun != null && server.run_id === s.manualRun ? `manual run ${s.manualRun} ${server.state}`
         : !s.canControl ? "take control to drive" : "no manual run";

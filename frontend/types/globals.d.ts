@@ -27,6 +27,7 @@ interface PageElements {
   "cam-auto_exposure": HTMLInputElement;
   "cam-histogram": HTMLCanvasElement;
   "camera-panel": HTMLDetailsElement;
+  "manual-assist": HTMLInputElement;
   "manual-speed": HTMLInputElement;
   "manual-speed-value": HTMLOutputElement;
   "manual-start": HTMLButtonElement;

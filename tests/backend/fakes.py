@@ -45,6 +45,7 @@ from hardware.sim.render import Renderer
 from hardware.sim.robot import PRESETS, RollingRobot, Scale
 from hardware.sim.world import World
 from planners.navigation.types import Mode
+from planners.navigation.veto import veto
 
 START = (60.0, 60.0)
 GOAL = (300.0, 220.0)
@@ -146,6 +147,21 @@ class StraightLinePipeline:
 
     def reset_run(self) -> None:
         self.index = 0
+
+    def assist(self, heading: float, speed: float) -> tuple[float | None, bool]:
+        """The real collision veto on the world's true state (robot radius R, the cells'
+        physical radii) at the robot's measured speed: the oracle twin of
+        :meth:`VisionPipeline.assist` (``speed`` unused: the twin has no speed model)."""
+        snap = self.world.snapshot()
+        if not self.selected or self.hide_robot:
+            return None, True
+        v = max(1.0, float(np.hypot(*snap.robot_vel)))  # measured [px/frame], as on a real rig
+        body = np.asarray(snap.obstacle_radius, dtype=np.float64) + snap.robot_radius
+        return veto(
+            np.asarray(snap.robot_pos, dtype=np.float64), heading, v,
+            np.asarray(snap.obstacle_pos, dtype=np.float64).reshape(-1, 2),
+            np.asarray(snap.obstacle_vel, dtype=np.float64).reshape(-1, 2), body,
+        )  # fmt: skip
 
 
 def build_pipeline(ctx: PipelineContext) -> StraightLinePipeline:

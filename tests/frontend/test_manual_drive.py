@@ -94,6 +94,8 @@ def test_keyboard_and_gamepad_drive_the_robot_and_letting_go_zeroes_the_coils(
     wait_for(lambda: server.state()["coils_active"], 20, "the coils driven", pg, said)
     start = robot_at(server)
     wait_for(lambda: moved(server, start, 0, sign), 20, f"the robot driven by {key!r}", pg, said)
+    drives = [body for what, body in dash.posts if what == "POST manual" and body["speed"] > 0]
+    assert drives and all(body["assist"] is True for body in drives)  # "Assisted" by default
     pg.evaluate("window.parkour.manual.releasedAt = null")
     pg.keyboard.up(key)
     off_after_key = seconds_until_coils_off(pg, server)

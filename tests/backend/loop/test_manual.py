@@ -300,3 +300,35 @@ def test_a_refresh_overtaken_by_the_stop_is_ignored(rig: Stepped) -> None:
     assert rig.coils.last_command.is_off and rig.runner.deadman.current() is None
     assert rig.runner.manual_drive(RIGHT, 1.0, "other", seq=1) is not None  # per client
     assert driving(rig)
+
+
+def _closest_approach(s: Stepped, assist: bool, frames: int = 150) -> float:
+    """Drive right from START, straight at the static cell at (320, 60) [px], refreshing every
+    frame; the least clearance between the robot's and the cell's edges [px]."""
+    manual_run(s)
+    assert s.rig.world is not None
+    cell = s.rig.world.snapshot()
+    centre, radius = cell.obstacle_pos[0], float(cell.obstacle_radius[0])
+    assert tuple(centre) == (320.0, 60.0)
+    least = math.inf
+    for _ in range(frames):
+        s.runner.manual_drive(RIGHT, 1.0, "driver", assist=assist)
+        s.steps(1)
+        snap = s.rig.world.snapshot()
+        gap = math.dist(snap.robot_pos, centre) - radius - snap.robot_radius
+        least = min(least, gap)
+    return least
+
+
+def test_the_assist_keeps_a_manual_drive_off_an_obstacle(tmp_path: Path) -> None:
+    """Unassisted, the robot runs into the cell it is driven at; assisted, the collision
+    veto turns it away in time and it never touches it (and the drive goes on past it)."""
+    plain, assisted = Stepped(tmp_path / "plain"), Stepped(tmp_path / "assisted")
+    try:
+        assert _closest_approach(plain, assist=False) < 0.5
+        assert _closest_approach(assisted, assist=True) > 0.0
+        assert assisted.rig.world is not None
+        assert assisted.rig.world.snapshot().robot_pos[0] > 320.0
+    finally:
+        plain.close()
+        assisted.close()

@@ -132,3 +132,28 @@ def test_every_navigator_event_name_has_its_own_event_kind() -> None:
                 names.add(first.value)
     assert {"target_reached", "escape_enter", "hold", "over_budget"} <= names
     assert all(EventKind.of_navigator(n) is not EventKind.NAVIGATION for n in names), names
+
+
+def test_assist_vetoes_a_manual_heading_into_a_perceived_cell_and_keeps_a_clear_one() -> None:
+    """On a rendered frame: a heading straight at the nearest perceived cell is turned (or
+    held) by the veto, clear headings are kept; no frame or no robot: hold."""
+    pipe, renderer, scene = _setup()
+    assert pipe.assist(0.0, 1.0) == (None, True)  # no frame yet
+    snap = scene.world.snapshot()
+    frame = Frame(renderer.render(snap), 0.0, 0)
+    pipe.process(frame, active=False)
+    assert pipe.assist(0.0, 1.0) == (None, True)  # no robot selected
+    pipe.select_robot(float(snap.robot_pos[0]), float(snap.robot_pos[1]))
+    pipe.process(frame, active=False)
+    obs = observation(pipe._last, 8.0)  # type: ignore[arg-type]
+    assert obs is not None and len(obs.centers) > 0
+    gaps = np.linalg.norm(obs.centers - obs.robot, axis=1) - obs.contact_radii
+    near = obs.centers[int(np.argmin(gaps))]
+    towards = math.atan2(near[1] - obs.robot[1], near[0] - obs.robot[0])
+    pipe.robot_speed_px = max(8.0, float(gaps.min()))  # reaches the cell within the horizon
+    heading, vetoed = pipe.assist(towards, 1.0)
+    assert vetoed and (heading is None or abs(math.remainder(heading - towards, 2 * math.pi)) > 0.1)
+    pipe.robot_speed_px = 1.0  # slow: in this open scene some headings are clear, kept as asked
+    kept = [h for h in np.linspace(-math.pi, math.pi, 16, endpoint=False)
+            if pipe.assist(float(h), 1.0) == (float(h), False)]  # fmt: skip
+    assert kept, "every heading vetoed in the open"

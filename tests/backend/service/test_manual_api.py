@@ -146,3 +146,15 @@ def test_bad_manual_commands_are_a_422(tmp_path: Path) -> None:
         r = c.post("/api/runs", json={"kind": "joystick"}, headers=OP)
         assert r.status_code == 422 and "'auto' or 'manual'" in r.text
         assert not c.get("/api/manual").json()["driving"]
+
+
+def test_commands_are_assisted_unless_the_operator_turns_it_off(tmp_path: Path) -> None:
+    with client_for(tmp_path) as c:
+        manual_run(c)
+        service(c).runner.deadman.ttl_s = 60.0
+        r = c.post("/api/manual", json=RIGHT, headers=OP)
+        assert r.status_code == 200 and r.json()["assist"] is True  # the default
+        r = c.post("/api/manual", json={**RIGHT, "assist": False}, headers=OP)
+        assert r.status_code == 200 and r.json()["assist"] is False
+        r = c.post("/api/manual", json={**RIGHT, "assist": "sometimes"}, headers=OP)
+        assert r.status_code == 422
