@@ -87,6 +87,8 @@ class EventKind(StrEnum):
     STARTUP = "startup"
     SHUTDOWN = "shutdown"
     CONTROL = "control"
+    FIELD_TEST = "field_test"  # a field applied by hand on an idle rig
+    FIELD_TEST_ENDED = "field_test_ended"
     LEASE_TAKEOVER = "lease_takeover"
     LEASE_EXPIRED = "lease_expired"
     AUTH_THROTTLED = "auth_throttled"

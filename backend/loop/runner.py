@@ -39,6 +39,7 @@ from pydantic import JsonValue
 
 from backend.loop.actions import ActionQueue
 from backend.loop.contract import FramePipeline, LoopParams, StepOutput
+from backend.loop.field_test import FieldTestInfo, FieldTimer, clamped, describe
 from backend.loop.safety import Deadman, Fault, SafetyPaths
 from backend.loop.status import (
     ACTIVE,
@@ -88,6 +89,7 @@ class Runner:
             camera, coils, lambda: self._status, self._update, self.event, self._end_run
         )
         self._deadman = Deadman(self._safety.zero_now)
+        self._field = FieldTimer(self._field_expired)
         self._fps = FpsMeter()
         self.cycle_ms: deque[float] = deque(maxlen=100_000)  # frame in → command out + publish
         self._thread = threading.Thread(target=self._main, name="runner", daemon=True)
@@ -106,6 +108,7 @@ class Runner:
         elif not self._finished:  # never started (driven by step_once): finish here
             self._finish()
         self._deadman.close()
+        self._field.stop()
         self._safety.zero()  # again, from this thread, in case the worker was stuck
 
     def step_once(self) -> None:
@@ -130,6 +133,51 @@ class Runner:
     def deadman(self) -> Deadman:
         """The manual command and its watchdog (the manual run it drives, if any)."""
         return self._deadman
+
+    @property
+    def field_test(self) -> FieldTestInfo | None:
+        """The field test holding the coils, if any."""
+        return self._field.current
+
+    @property
+    def field_timer(self) -> FieldTimer:
+        return self._field
+
+    def start_field_test(
+        self, command: FieldCommand, seconds: float, client: str | None = None
+    ) -> Future[FieldTestInfo]:
+        """Hold ``command`` (clamped to the rig's limits) on an idle rig for ``seconds`` [s],
+        then zero (:mod:`backend.loop.field_test`); refused while the E-stop is latched or a
+        run is active.  A run that starts ends the test first."""
+        return self.submit(lambda: self._start_field_test(command, seconds, client))
+
+    def stop_field_test(self, client: str | None = None) -> FieldTestInfo | None:
+        """End the field test now, from any thread (the coils go to zero at once)."""
+        info = self._field.stop()
+        if info is not None:
+            self._safety.zero_now("field test stopped")
+            self.event(EventKind.FIELD_TEST_ENDED, Severity.INFO, "field test stopped", client)
+        return info
+
+    def _start_field_test(
+        self, command: FieldCommand, seconds: float, client: str | None
+    ) -> FieldTestInfo:
+        st = self._status
+        if st.estop:
+            raise ActionRejected("E-stop is latched: clear it first")
+        if st.state != RunState.IDLE:
+            raise ActionRejected(f"a field test needs an idle rig, not {st.state}")
+        command = clamped(command)
+        info = self._field.start(command, seconds, client)
+        self._safety.apply_test(command, self._field.live)
+        what = (f"field test: {describe(command)} for {seconds:g} s"
+                f"{'' if self._field.live() else ' (refused: coils at zero)'}")  # fmt: skip
+        self.event(EventKind.FIELD_TEST, Severity.WARNING, what, client)
+        return info
+
+    def _field_expired(self, why: str) -> None:
+        self._safety.zero_now(why)
+        self.event(EventKind.FIELD_TEST_ENDED, Severity.INFO, f"{why}: coils at zero")
 
     @property
     def run_kind(self) -> RunKind | None:
@@ -244,6 +292,7 @@ class Runner:
         (full disk, locked database) is reported and never undoes the stop."""
         with self._lock:
             self._status = replace(self._status, estop=True)
+        self._field.stop()  # a few assignments under its own lock
         self._safety.zero_now()
         self.submit(lambda: self._end_run(ExitStatus.ABORT, "E-stop", EventKind.RUN_STOPPED))
         self.observer.on_state(self._status)
@@ -316,6 +365,8 @@ class Runner:
         refusal = self.store.refuse_recording()  # a cached check: no I/O here
         if refusal is not None:
             raise ActionRejected(f"cannot record a run: {refusal}")
+        if self._field.stop() is not None:  # a run takes the coils from a field test
+            self._safety.zero()
         self.pipeline.reset_run()
         run_id = self.store.create_run(
             RunStart(

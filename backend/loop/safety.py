@@ -184,6 +184,11 @@ class SafetyPaths:
         if not self._status().coils_active and not command.is_off:
             self._update(coils_active=True)
 
+    def apply_test(self, command: FieldCommand, live: Callable[[], bool]) -> None:
+        """A field test's command on an idle rig (no frame gates it: it needs no robot),
+        under the coil lock with the E-stop and ``live`` checks of :meth:`_apply`."""
+        self._apply(command, live)
+
     def _apply(self, command: FieldCommand, live: Callable[[], bool] | None = None) -> None:
         """Send ``command`` unless the E-stop is latched (or ``live`` says the command expired:
         then zero); a serial fault fails the run."""

@@ -32,7 +32,14 @@ from backend.loop.runner import Runner, RunnerConfig
 from backend.messages import EventKind, RunState, Severity
 from backend.recording.store import Store
 from backend.rig import Rig, build_rig, software_version
-from backend.service import routes_camera, routes_control, routes_manual, routes_runs, ws
+from backend.service import (
+    routes_camera,
+    routes_control,
+    routes_field,
+    routes_manual,
+    routes_runs,
+    ws,
+)
 from backend.service.broadcast import Broadcaster
 from backend.service.core import Service
 from backend.service.lease import ControlLease, LeaseWatchdog
@@ -85,6 +92,7 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
     app.include_router(routes_runs.router)
     app.include_router(routes_manual.router)
     app.include_router(routes_camera.router)
+    app.include_router(routes_field.router)
     app.include_router(ws.router)
     _add_docs(app)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)

@@ -10,6 +10,7 @@ import {
 import { parseCsv } from "./csv.js";
 import { $, ageText, clock, esc } from "./dom.js";
 import { EventLog } from "./eventlog.js";
+import { FieldTest } from "./field.js";
 import { Hud, renderClickNotes } from "./hud.js";
 import { estopKey, isTextEntry } from "./keys.js";
 import { ManualDrive } from "./manual.js";
@@ -56,6 +57,7 @@ const plots = new LivePlots($("live-plots"), $("plot-window"));
 const runs = new RunsPage(store);
 const manual = new ManualDrive(store);
 const camera = new CameraPanel(store, view);
+const field = new FieldTest(store);
 const notifier = new Notifier($("notify-toggle"));
 const tracker = new RunTracker(store, {
   onJoin: (runId, joined) => joined && backfillPlots(runId),
@@ -247,6 +249,7 @@ store.subscribe(renderAccess, { name: "access", keys: ["linkUp", "canControl", "
 store.subscribe(renderRunPanel, { name: "runPanel", keys: ["server", "canControl"] });
 store.subscribe((s) => manual.render(s), { name: "manual", keys: ["server", "canControl", "manualRun"] });
 store.subscribe((s) => camera.render(s), { name: "camera", keys: ["canControl"] });
+store.subscribe((s) => field.render(s), { name: "field", keys: ["server", "canControl"] });
 store.subscribe(renderNow, { name: "now", keys: ["now", "telemetry", "robot", "speedUm", "info", "umPerPx"] });
 store.subscribe(renderPoints, { name: "points", keys: ["server", "pending", "progress"] });
 store.subscribe(renderProgress, { name: "progress", keys: ["now", "server", "progress", "robot", "info"] });
@@ -336,4 +339,4 @@ function route() {
 window.addEventListener("hashchange", route);
 route();
 
-window.parkour = { store, view, link, plots, tracker, notifier, manual, camera, hud }; // for the console, debugging and the browser tests
+window.parkour = { store, view, link, plots, tracker, notifier, manual, camera, field, hud }; // for the console, debugging and the browser tests

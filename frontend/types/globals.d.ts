@@ -27,6 +27,7 @@ interface PageElements {
   "cam-auto_exposure": HTMLInputElement;
   "cam-histogram": HTMLCanvasElement;
   "camera-panel": HTMLDetailsElement;
+  "field-form": HTMLFormElement;
   "manual-assist": HTMLInputElement;
   "manual-speed": HTMLInputElement;
   "manual-speed-value": HTMLOutputElement;

@@ -160,3 +160,35 @@ def test_a_viewer_without_the_lease_cannot_drive(browser: Browser, server: Serve
         assert not server.state()["coils_active"]
     finally:
         context.close()
+
+
+def test_a_field_test_holds_a_field_for_its_time_limit_and_zero_ends_it(
+    page: tuple[Page, Console], server: Server
+) -> None:
+    pg, console = page
+    dash = Dash(pg, server).open()
+    pg.click("#manual-h")
+    expect(pg.locator("#field-apply")).to_be_disabled()  # a viewer
+    dash.take_control()
+    expect(pg.locator("#field-apply")).to_be_enabled()
+    pg.fill("#field-f", "10")
+    pg.fill("#field-b0", "2")
+    pg.fill("#field-seconds", "1.5")
+    pg.click("#field-apply")
+    status = pg.locator("#field-status")
+    expect(status).to_contain_text("B₀ 2 mT at 10 Hz")
+    assert dash.last_post("POST field") == {"alpha_deg": 0, "beta_deg": 90, "frequency_hz": 10,
+                                            "amplitude_mt": 2, "seconds": 1.5}  # fmt: skip
+    wait_for(lambda: server.state()["coils_active"], what="the field on", page=pg)
+    # the server's timer ends it: nothing the page does
+    wait_for(lambda: not server.state()["coils_active"], what="the timer's zero", page=pg)
+    expect(status).to_have_text("coils at zero")
+
+    pg.fill("#field-seconds", "30")
+    pg.click(".field-axis[data-axis='1']")  # the Y pair alone
+    expect(status).to_contain_text("uniform (0, 1, 0) mT")
+    wait_for(lambda: server.state()["coils_active"], what="the Y pair on", page=pg)
+    pg.click("#field-zero")
+    expect(status).to_have_text("coils at zero")
+    assert not server.state()["coils_active"]
+    assert not console.errors, console.errors
