@@ -77,8 +77,10 @@ class Settings(BaseSettings):
     record_video: bool = True
     video_fps: float = Field(default=25.0, gt=0)
     video_segment_frames: int = Field(default=1500, ge=1)
-    video_codec: Literal["mp4v", "vp80"] = Field(
-        default="mp4v", description='"vp80" (WebM) plays in browsers; "mp4v" does not'
+    video_codec: Literal["h264", "mp4v", "vp80"] = Field(
+        default="h264",
+        description='"h264" (MP4, through PyAV) plays in browsers and keeps up with 25 fps; "mp4v"'
+        ' does not play in browsers; "vp80" (WebM) plays but is too slow for 25 fps at 1024 px',
     )
 
     recording_min_free_gb: float = Field(

@@ -80,6 +80,7 @@ MIGRATIONS = (
     ("runs", "tags", "TEXT NOT NULL DEFAULT '[]'"),
     ("telemetry", "overlay", "TEXT"),  # the replay's per-frame lists (OVERLAY_FIELDS), or NULL
     ("video_segments", "status", "TEXT NOT NULL DEFAULT 'finalised'"),
+    ("video_segments", "codec", "TEXT"),  # NULL: recorded before the codec was filed
 )
 EXIT_STATUSES = tuple(ExitStatus)
 #: Run columns the record dicts (:meth:`Store.get_run`, :meth:`Store.list_runs`) leave out.
@@ -397,8 +398,9 @@ class Store:
         self._writer.put_record(
             Write(
                 "INSERT OR REPLACE INTO video_segments (run_id, idx, path, first_seq, last_seq, "
-                "n_frames, fps, width, height, status) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (run_id, idx, path, *(meta[k] for k in keys), status),
+                "n_frames, fps, width, height, status, codec) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (run_id, idx, path, *(meta[k] for k in keys), status, meta.get("codec")),
                 run_id,
             )
         )

@@ -1,4 +1,5 @@
-"""Per-run video segments (cv2.VideoWriter), each mapped to the frame sequence numbers it holds.
+"""Per-run video segments (H.264 through PyAV by default), each mapped to the frame sequence
+numbers it holds.
 
 Writing happens on the recorder's own thread behind a small bounded queue, so a slow disk
 drops video frames (counted in ``dropped``) and never delays the control loop.  A segment is
@@ -27,7 +28,49 @@ from backend.recording.drain import Drain
 
 log = logging.getLogger(__name__)
 
-CODECS: dict[str, tuple[str, str]] = {"mp4v": ("mp4v", ".mp4"), "vp80": ("VP80", ".webm")}
+#: codec → (how it is written, file suffix): H.264 through PyAV's libx264 (what browsers play,
+#: ~10 ms per 1024² frame at its ultrafast preset); MPEG-4 part 2 and VP8 through OpenCV
+#: (browsers do not play mp4v; VP8 costs ~150 ms per 1024² frame, too slow for 25 fps).
+CODECS: dict[str, tuple[str, str]] = {
+    "h264": ("libx264", ".mp4"),
+    "mp4v": ("mp4v", ".mp4"),
+    "vp80": ("VP80", ".webm"),
+}
+H264_OPTIONS = {"preset": "ultrafast", "tune": "zerolatency", "crf": "26"}
+
+
+class H264Writer:
+    """One H.264 MP4 file through PyAV (libx264, yuv420p, index at the front on close, so a
+    browser starts playing before it has the whole file).  Frames are BGR uint8 of the size
+    given; an odd width or height loses its last column or row (yuv420p needs even ones)."""
+
+    def __init__(self, path: Path, fps: float, width: int, height: int) -> None:
+        import av
+
+        self._w, self._h = width - width % 2, height - height % 2
+        self._out = av.open(str(path), "w", options={"movflags": "+faststart"})
+        try:
+            stream = self._out.add_stream("libx264", rate=round(fps), options=H264_OPTIONS)
+            stream.width, stream.height, stream.pix_fmt = self._w, self._h, "yuv420p"
+        except Exception:
+            self._out.close()
+            raise
+        self._stream = stream
+        self._av = av
+
+    def write(self, image: NDArray[np.uint8]) -> None:
+        frame = self._av.VideoFrame.from_ndarray(
+            np.ascontiguousarray(image[: self._h, : self._w]), format="bgr24"
+        )
+        for packet in self._stream.encode(frame):
+            self._out.mux(packet)
+
+    def release(self) -> None:
+        try:
+            for packet in self._stream.encode():  # flush the encoder's delayed frames
+                self._out.mux(packet)
+        finally:
+            self._out.close()
 
 SegmentSink = Callable[[int, str, dict[str, Any], str], None]  # (idx, path, meta, state)
 FaultSink = Callable[[str | None], None]  # a failure's reason, or None when writes work again
@@ -54,7 +97,7 @@ class VideoRecorder:
         on_segment: SegmentSink,
         fps: float = 25.0,
         segment_frames: int = 1500,
-        codec: str = "mp4v",
+        codec: str = "h264",
         queue_size: int = 16,
         on_fault: FaultSink | None = None,
     ) -> None:
@@ -66,6 +109,7 @@ class VideoRecorder:
         self._on_segment = on_segment
         self._fps = fps
         self._segment_frames = segment_frames
+        self._codec = codec
         self._fourcc, self._ext = CODECS[codec]
         self._segment: _Segment | None = None
         self._next_idx = 0
@@ -116,19 +160,25 @@ class VideoRecorder:
         seg.last_seq = seq
 
     def _open_segment(self, width: int, height: int, seq: int) -> _Segment:
-        import cv2
-
         self.directory.mkdir(parents=True, exist_ok=True)
         path = self.directory / f"seg_{self._next_idx:05d}{self._ext}"
+        writer = self._open_writer(path, width, height)
+        seg = _Segment(self._next_idx, path, writer, width, height, seq, seq)
+        self._next_idx += 1
+        self._on_segment(seg.idx, str(path), self._meta(seg), "recording")
+        return seg
+
+    def _open_writer(self, path: Path, width: int, height: int) -> Any:
+        if self._fourcc == "libx264":
+            return H264Writer(path, self._fps, width, height)
+        import cv2
+
         writer = cv2.VideoWriter(
             str(path), cv2.VideoWriter.fourcc(*self._fourcc), self._fps, (width, height)
         )
         if not writer.isOpened():
             raise OSError(f"cannot open video writer {path}")
-        seg = _Segment(self._next_idx, path, writer, width, height, seq, seq)
-        self._next_idx += 1
-        self._on_segment(seg.idx, str(path), self._meta(seg), "recording")
-        return seg
+        return writer
 
     def _close_segment(self) -> None:
         seg, self._segment = self._segment, None
@@ -150,4 +200,5 @@ class VideoRecorder:
             "fps": self._fps,
             "width": seg.width,
             "height": seg.height,
+            "codec": self._codec,
         }

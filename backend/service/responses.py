@@ -236,12 +236,14 @@ class _Segment(_Body):
     fps: float = Field(description="[Hz]")
     width: int = Field(description="[px]")
     height: int = Field(description="[px]")
+    codec: str | None = Field(description="h264, mp4v or vp80 (None: filed before codecs were)")
 
 
 class VideoSegment(_Segment):
     """A finalised (playable) segment: its frame-sequence range, rate, size, and file."""
 
     status: Literal["finalised"]
+    plays_in_browser: bool = Field(description="H.264 or VP8: a <video> element plays it")
     url: str
     filename: str = Field(description="its download name, e.g. run-000012.mp4")
 

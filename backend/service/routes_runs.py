@@ -243,6 +243,8 @@ def video_manifest(run_id: PathId, service: ServiceDep) -> VideoManifest:
                 {
                     **shown,
                     "url": _segment_url(run_id, s),
+                    "plays_in_browser": s["codec"] in BROWSER_CODECS
+                    or (s["codec"] is None and s["path"].endswith(".webm")),
                     "filename": segment_filename(run_id, s["idx"], n, Path(s["path"]).suffix),
                 }
             )
@@ -255,6 +257,10 @@ def video_manifest(run_id: PathId, service: ServiceDep) -> VideoManifest:
             if s["status"] != "finalised"
         ],
     )
+
+
+#: The codecs a browser's <video> plays (mp4v only downloads).
+BROWSER_CODECS = ("h264", "vp80")
 
 
 def _segment_url(run_id: int, segment: dict[str, Any]) -> str:

@@ -185,6 +185,8 @@ export class RunsPage {
     const pts = (p) => (p || []).map(([x, y]) => `(${Math.round(x)}, ${Math.round(y)})`).join(" → ");
     const evs = events.slice(-200).map((e) => `<li data-severity="${esc(e.severity)}">`
       + `<span class="sev sev-${esc(e.severity)}">${esc(e.severity)}</span>${esc(e.kind)}: ${esc(e.message)}</li>`).join("");
+    // the first segment a browser plays (H.264 or WebM; runs recorded as mp4v only download)
+    const playable = video.segments.find((s) => s.n_frames > 0 && s.plays_in_browser);
     const segs = video.segments.filter((s) => s.n_frames > 0).map((s) => `<li><a class="download"
         href="${esc(s.url)}" download="${esc(segmentName(run.id, s, video.segments.length))}">Segment ${esc(s.idx + 1)}</a> frames ${esc(s.first_seq)}–${esc(s.last_seq)}
         (${esc(s.n_frames)}, ${esc(s.width)}×${esc(s.height)} px, ${esc(s.url.split(".").pop())})</li>`).join("");
@@ -204,7 +206,9 @@ export class RunsPage {
             ${params}</dl>
           <a class="download" id="csv-download" href="/api/runs/${esc(run.id)}/telemetry.csv"
              download="${esc(csvName(run))}">Download telemetry CSV</a>
-          <h3>Video segments (download)</h3>
+          <h3>Video</h3>
+          ${playable ? `<video id="run-video" class="run-video" controls preload="metadata"
+              src="${esc(playable.url)}" aria-label="Video of run ${esc(run.id)}, segment ${esc(playable.idx + 1)}"></video>` : ""}
           ${segs ? `<ul class="segments" id="video-segments">${segs}</ul>`
             : '<p class="muted">No video segment written (yet).</p>'}
         </div>

@@ -63,6 +63,13 @@ def test_replay_plays_frames_in_sync_with_the_plots(
     assert int(first) == manifest["first_seq"]
     assert img.evaluate("i => i.naturalWidth") == manifest["width"]
     expect(pg.locator("#video-segments a").first).to_have_attribute("href", re.compile(r"\.mp4$"))
+    # the run's H.264 video plays in the page's own <video> element
+    video = "document.querySelector('#run-video')"
+    expect(pg.locator("#run-video")).to_have_attribute("src", re.compile(r"/video/0\.mp4$"))
+    pg.evaluate(f"{video}.muted = true; {video}.play()")
+    wait_for(lambda: pg.evaluate(f"{video}.currentTime") > 0.2, what="the video playing", page=pg)
+    assert pg.evaluate(f"{video}.error") is None and pg.evaluate(f"{video}.videoWidth") > 0
+    pg.evaluate(f"{video}.pause()")
     cursor = pg.locator(".run-plots .uplot").first
 
     pg.select_option("#replay-speed", "4")
