@@ -126,6 +126,16 @@ class Settings(BaseSettings):
         return self.data_dir / "video"
 
     @property
+    def clips_dir(self) -> Path:
+        """Clips of the stream recorded on demand (:mod:`backend.service.media`)."""
+        return self.data_dir / "clips"
+
+    @property
+    def snapshots_dir(self) -> Path:
+        """Snapshots on demand (:mod:`backend.service.media`)."""
+        return self.data_dir / "snapshots"
+
+    @property
     def token_value(self) -> str | None:
         return self.token.get_secret_value() if self.token else None
 

@@ -72,6 +72,7 @@ class H264Writer:
         finally:
             self._out.close()
 
+
 SegmentSink = Callable[[int, str, dict[str, Any], str], None]  # (idx, path, meta, state)
 FaultSink = Callable[[str | None], None]  # a failure's reason, or None when writes work again
 
@@ -100,6 +101,7 @@ class VideoRecorder:
         codec: str = "h264",
         queue_size: int = 16,
         on_fault: FaultSink | None = None,
+        name: Callable[[int], str] | None = None,
     ) -> None:
         if codec not in CODECS:
             raise ValueError(f"video codec must be one of {sorted(CODECS)}, not {codec!r}")
@@ -110,6 +112,7 @@ class VideoRecorder:
         self._fps = fps
         self._segment_frames = segment_frames
         self._codec = codec
+        self._name = name or (lambda idx: f"seg_{idx:05d}")  # a segment's file stem
         self._fourcc, self._ext = CODECS[codec]
         self._segment: _Segment | None = None
         self._next_idx = 0
@@ -161,7 +164,7 @@ class VideoRecorder:
 
     def _open_segment(self, width: int, height: int, seq: int) -> _Segment:
         self.directory.mkdir(parents=True, exist_ok=True)
-        path = self.directory / f"seg_{self._next_idx:05d}{self._ext}"
+        path = self.directory / f"{self._name(self._next_idx)}{self._ext}"
         writer = self._open_writer(path, width, height)
         seg = _Segment(self._next_idx, path, writer, width, height, seq, seq)
         self._next_idx += 1

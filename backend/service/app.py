@@ -37,6 +37,7 @@ from backend.service import (
     routes_control,
     routes_field,
     routes_manual,
+    routes_media,
     routes_runs,
     ws,
 )
@@ -93,6 +94,7 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
     app.include_router(routes_manual.router)
     app.include_router(routes_camera.router)
     app.include_router(routes_field.router)
+    app.include_router(routes_media.router)
     app.include_router(ws.router)
     _add_docs(app)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)

@@ -196,6 +196,7 @@ class RunSinks:
 
     video: FrameSink | None = None
     archive: JpegSink | None = None
+    clip: FrameSink | None = None  # a recording on demand (backend.service.media)
 
 
 class FrameEncoder:
@@ -249,6 +250,8 @@ class FrameEncoder:
                     sinks.archive.submit(seq, t_capture, jpeg, width, height)
                 if sinks.video is not None:
                     sinks.video.submit(small, seq)
+                if sinks.clip is not None:
+                    sinks.clip.submit(small, seq)
                 self.encoded += 1
             except Exception:  # one bad frame must not stop the stream
                 log.exception("frame %d not encoded", seq)

@@ -36,7 +36,8 @@ STATUS_DOCS: dict[int, str] = {
     413: "The request body is larger than PARKOUR_MAX_REQUEST_BYTES.",
     422: "Invalid input: malformed, out of range, unknown fields, or not applicable now.",
     429: "Too many wrong tokens from this address: retry after Retry-After [s].",
-    503: "The runner did not answer in time.",
+    503: "The runner did not answer in time, or no camera frame has arrived yet.",
+    507: "The data disk refused the file (full, read-only): nothing was kept.",
 }
 
 

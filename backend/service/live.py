@@ -23,6 +23,7 @@ from backend.recording.video import VideoRecorder
 from backend.service.broadcast import Broadcaster, FrameEncoder, RunSinks
 from backend.service.camera_control import FrameWatch
 from backend.service.lease import LeaseState
+from backend.service.media import Clips
 from backend.service.protocol import EventMessage, Lease, State
 from backend.settings import Settings
 from backend.telemetry import ObstacleTelemetry, TelemetryMessage
@@ -50,6 +51,9 @@ class LiveHub:
         self.on_run_end: Callable[[], None] | None = None  # e.g. a retention pass
         self.latest: TelemetryMessage | None = None  # the last frame's (one reference swap)
         self.frames = FrameWatch()  # the last frame itself, for the camera's settings
+        self.clips = Clips(settings.clips_dir, settings.video_fps,
+                           settings.video_segment_frames)  # fmt: skip
+        self._clip: VideoRecorder | None = None
         if settings.recording_min_free_gb > 0 and store.disk_guard is None:
             store.disk_guard = DiskGuard(settings.data_dir, settings.recording_min_free_gb * GB)
 
@@ -118,13 +122,29 @@ class LiveHub:
                 codec=self.settings.video_codec,
                 on_fault=lambda reason: self.store.report_sink("video", run_id, reason),
             )
-        self.encoder.sinks = RunSinks(video=self.recorder, archive=self.archive)
+        self._attach()
+
+    def start_clip(self) -> tuple[int, str]:
+        """Record the stream on demand until :meth:`stop_clip` (clip number, start stamp)."""
+        recorder, number, stamp = self.clips.start()
+        self._clip = recorder
+        self._attach()
+        return number, stamp
+
+    def stop_clip(self) -> tuple[int, str] | None:
+        self._clip = None
+        self._attach()
+        return self.clips.stop()
+
+    def _attach(self) -> None:
+        """The sinks the encoder feeds from the next frame on (one reference swap)."""
+        self.encoder.sinks = RunSinks(video=self.recorder, archive=self.archive, clip=self._clip)
 
     def _stop_sinks(self) -> None:
         """Detach the run's sinks and flush their queues off the worker thread."""
         old = [s for s in (self.recorder, self.archive) if s is not None]
         self.recorder, self.archive = None, None
-        self.encoder.sinks = RunSinks()
+        self._attach()
         for sink in old:
             closer = threading.Thread(target=sink.close, name="run-sink-close", daemon=True)
             closer.start()
@@ -132,6 +152,7 @@ class LiveHub:
 
     def close(self) -> None:
         self.on_run(None)
+        self.stop_clip()
         self.encoder.close()
         for closer in self._closers:
             closer.join(timeout=30)

@@ -3,6 +3,7 @@
 
 import { get, getText, getToken } from "./api.js";
 import { CameraPanel } from "./camera.js";
+import { Recorder } from "./clips.js";
 import {
   bindAccess, bindRunPanel, estop, renderAccess, renderRunPanel, showDisplaced, showDisplacedReason,
   startHeartbeat,
@@ -58,6 +59,7 @@ const runs = new RunsPage(store);
 const manual = new ManualDrive(store);
 const camera = new CameraPanel(store, view);
 const field = new FieldTest(store);
+const recorder = new Recorder(view);
 const notifier = new Notifier($("notify-toggle"));
 const tracker = new RunTracker(store, {
   onJoin: (runId, joined) => joined && backfillPlots(runId),
@@ -339,4 +341,4 @@ function route() {
 window.addEventListener("hashchange", route);
 route();
 
-window.parkour = { store, view, link, plots, tracker, notifier, manual, camera, field, hud }; // for the console, debugging and the browser tests
+window.parkour = { store, view, link, plots, tracker, notifier, manual, camera, field, recorder, hud }; // for the console, debugging and the browser tests

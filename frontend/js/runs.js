@@ -10,6 +10,7 @@
 import { ApiError, clientId, get } from "./api.js";
 import { makeChart } from "./charts.js";
 import { num, parseCsv } from "./csv.js";
+import { renderClips } from "./clips.js";
 import { $, esc } from "./dom.js";
 import { Replay, SPEEDS } from "./replay.js";
 import { ReplayOverlay, stackRows, timelineMarks } from "./replay_overlay.js";
@@ -91,6 +92,7 @@ export class RunsPage {
       return;
     }
     this.renderList();
+    renderClips();
   }
 
   renderList() {

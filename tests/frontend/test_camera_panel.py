@@ -74,3 +74,39 @@ def test_exposure_darkens_the_frame_and_auto_brings_it_back(
     assert not console.errors, console.errors
     print(f"page mean {before:.1f} → {dim:.1f} at 0.79 ms → {back:.1f} after Auto "
           f"({exposure:.2f} ms)")  # fmt: skip
+
+
+def test_a_clip_recorded_on_demand_plays_on_the_runs_page_and_a_snapshot_is_kept(
+    page: tuple[Page, Console], server: Server
+) -> None:
+    pg, console = page
+    Dash(pg, server).open().take_control()  # the token (recording needs no lease)
+    pg.click("#camera-h")
+    record = pg.locator("#clip-record")
+    record.click()
+    expect(record).to_have_attribute("aria-pressed", "true")
+    seq = int(pg.evaluate("parkour.store.get().lastSeq"))
+    wait_for(lambda: pg.evaluate("parkour.store.get().lastSeq") > seq + 40, what="frames", page=pg)
+    record.click()
+    expect(record).to_have_attribute("aria-pressed", "false")
+    expect(record).to_have_text("● Record clip")
+
+    with pg.expect_download() as shot_file:
+        pg.click("#snapshot")
+    stem = pg.locator("#snapshot").get_attribute("data-stem") or ""
+    assert re.match(r"^snap_\d{4}-\d\d-\d\dT\d\d-\d\d-\d\dZ_seq-\d{6,}$", stem), stem
+    assert shot_file.value.suggested_filename == f"{stem}_view.png"  # the view as seen
+    assert server.http.get(f"/api/snapshots/{stem}.png").headers["content-type"] == "image/png"
+    assert server.http.get(f"/api/snapshots/{stem}.json").json()["op"] == "telemetry"
+
+    def finished() -> list[dict[str, str]]:  # the last segment is finalised in the background
+        return list(server.http.get("/api/clips").json()["files"])
+
+    clip = wait_for(finished, what="the clip's file")[0]
+    pg.goto(f"{server.url}/#/runs")
+    pg.click(f"#clips-list a[data-clip='{clip['name']}']")
+    video = "document.querySelector('#clip-video')"
+    pg.evaluate(f"{video}.muted = true; {video}.play()")
+    wait_for(lambda: pg.evaluate(f"{video}.currentTime") > 0.2, what="the clip playing", page=pg)
+    assert pg.evaluate(f"{video}.error") is None and pg.evaluate(f"{video}.videoWidth") > 0
+    assert not console.errors, console.errors

@@ -143,9 +143,10 @@ def ready(client: TestClient) -> None:
 def test_call_sequences_answer_as_documented(client: TestClient, schema: OpenApiSchema) -> None:
     # What a run has recorded so far (frames, video, CSV) depends on the loop's timing, and
     # a sequence must replay alike: those reads are fuzzed above, not chained here.  Nor is
-    # manual drive: its commands need a manual run, and they took the draws the sequences
-    # need to start an auto run (the stateless fuzz above covers them).
-    excluded = r"/(frames|video|telemetry\.csv)|^/api/manual"
+    # the bench console's routes (manual drive, field tests, camera, clips, snapshots): their
+    # links took the draws the sequences need to start an auto run, and manual commands need
+    # a manual run (the stateless fuzz above covers them all).
+    excluded = r"/(frames|video|telemetry\.csv)|^/api/(manual|field|camera|clips|snapshots)"
     workflow = schema.exclude(path_regex=excluded).as_state_machine()
     linked = [name for name in dir(workflow) if name.startswith("POST_api_runs___201_")]
     assert linked, "no link from a started run's id: the response models name no ids"
