@@ -200,6 +200,8 @@ def _start(
     )
     config = restored_config(config, loaded.state)
     runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)
+    if loaded.state is not None and loaded.state.estop:  # latched before the first frame
+        runner.estop("the restart (latched at shutdown)")
     runner.start()
     runner.event(EventKind.STARTUP, Severity.INFO, f"service started on rig {rig.name}")
     if loaded.problem is not None:

@@ -2,8 +2,10 @@
 
 What survives a restart of ``parkour serve``: the targets and waypoints [px], each obstacle's
 inflation δ [px] (with the obstacle's centre [px] when last seen, since a new tracker gives
-new track ids), the robot selection as its last known position [px], and the loop
-parameters (``PUT /api/params``).  The lease does not: a restarted service starts with it
+new track ids), the robot selection as its last known position [px], the loop parameters
+(``PUT /api/params``), and a latched E-stop (it is latched again before the loop starts: only
+someone in control clears it, never a restart; a latch younger than the saver's poll period
+when the process is killed is not on file).  The lease does not: a restarted service starts with it
 free, so control never passes to a tab that may be gone.  No run is resumed either: the run
 active at shutdown ended ``abort: shutdown`` (or, after a crash, ``fail: interrupted``).
 
@@ -65,6 +67,7 @@ class OperatorState(Strict):
     inflation: list[SavedInflation] = Field(default_factory=list, max_length=MAX_ITEMS)
     robot: PointIn | None = Field(default=None, description="last known position [px]")
     params: ParamsIn = Field(default_factory=lambda: ParamsIn.model_validate({}))
+    estop: bool = Field(default=False, description="the E-stop was latched: it stays latched")
 
     def loop_params(self, base: LoopParams) -> LoopParams:
         """``base`` with the saved loop parameters (as ``PUT /api/params`` applies them)."""
@@ -94,6 +97,7 @@ def snapshot(status: RunnerStatus, seen: dict[int, Point]) -> OperatorState:
         inflation=inflation,
         robot=_on_image(status.robot),
         params=params,
+        estop=status.estop,
     )
 
 

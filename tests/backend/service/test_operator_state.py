@@ -89,6 +89,25 @@ def test_the_operator_state_survives_a_restart_and_the_lease_does_not(tmp_path: 
         assert pipeline.params.alpha == 9.0 and pipeline.targets == [GOAL]
 
 
+def test_a_latched_estop_stays_latched_after_a_restart(tmp_path: Path) -> None:
+    with client_for(tmp_path) as c:
+        arm(c)
+        assert c.post("/api/estop", headers={"X-Client-Id": "anyone"}).is_success
+    assert json.loads((tmp_path / STATE_FILE).read_text())["estop"] is True
+    with client_for(tmp_path) as c:
+        state = c.get("/api/state").json()
+        assert state["estop"] and not state["coils_active"]
+        event = events_of(c, "estop")[-1]  # the first service's own is on file too
+        assert "the restart (latched at shutdown)" in event["message"]
+        r = c.post("/api/runs", json={}, headers=OP)
+        assert r.status_code in (403, 409)  # no lease yet, or the latch: nothing starts
+        assert c.post("/api/lease", json={}, headers=OP).status_code == 200
+        assert c.post("/api/runs", json={}, headers=OP).status_code == 409
+        assert c.post("/api/estop/clear", headers=OP).is_success
+    with client_for(tmp_path) as c:  # cleared, and the file says so
+        assert not c.get("/api/state").json()["estop"]
+
+
 def test_what_is_saved_while_running_restores_as_after_a_crash(tmp_path: Path) -> None:
     """No shutdown save: a second service starts from a copy of the file the first one keeps
     writing while it runs (as a killed process would leave it)."""
@@ -308,6 +327,7 @@ states = st.builds(
     inflation=inflations,
     robot=st.none() | st.builds(PointIn, x=coord, y=coord),
     params=params.map(lambda p: ParamsIn.model_validate(p)),
+    estop=st.booleans(),
 )
 
 
