@@ -89,6 +89,19 @@ class _Segment:
     n_frames: int = 0
 
 
+def open_writer(codec: str, path: Path, fps: float, width: int, height: int) -> Any:
+    """A writer of ``codec`` (:data:`CODECS`) with ``write(bgr_image)`` and ``release()``."""
+    fourcc, _ = CODECS[codec]
+    if fourcc == "libx264":
+        return H264Writer(path, fps, width, height)
+    import cv2
+
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*fourcc), fps, (width, height))
+    if not writer.isOpened():
+        raise OSError(f"cannot open video writer {path}")
+    return writer
+
+
 class VideoRecorder:
     """Records one run into ``directory/seg_00000.mp4`` … on a background thread."""
 
@@ -172,16 +185,7 @@ class VideoRecorder:
         return seg
 
     def _open_writer(self, path: Path, width: int, height: int) -> Any:
-        if self._fourcc == "libx264":
-            return H264Writer(path, self._fps, width, height)
-        import cv2
-
-        writer = cv2.VideoWriter(
-            str(path), cv2.VideoWriter.fourcc(*self._fourcc), self._fps, (width, height)
-        )
-        if not writer.isOpened():
-            raise OSError(f"cannot open video writer {path}")
-        return writer
+        return open_writer(self._codec, path, self._fps, width, height)
 
     def _close_segment(self) -> None:
         seg, self._segment = self._segment, None
