@@ -49,7 +49,9 @@ from backend.service.live import LiveHub
 from backend.service.operator_state import Loaded, OperatorState, StateSaver, load_state
 from backend.service.restore import Restorer, restored_config
 from backend.service.retention import Pruner
+from backend.service.schemas import CameraIn
 from backend.settings import Settings, get_settings
+from hardware.protocols import DeviceFault, UnsupportedSetting
 
 log = logging.getLogger(__name__)
 #: Swagger UI's assets as the frontend mount serves them (copied by ``frontend/build.sh``).
@@ -204,6 +206,8 @@ def _start(
         runner.estop("the restart (latched at shutdown)")
     runner.start()
     runner.event(EventKind.STARTUP, Severity.INFO, f"service started on rig {rig.name}")
+    if loaded.state is not None and loaded.state.camera is not None:
+        _restore_camera(runner, rig, loaded.state.camera)
     if loaded.problem is not None:
         _state_refused(runner, loaded)
     lease = ControlLease(settings.lease_ttl_s)
@@ -216,6 +220,7 @@ def _start(
         lambda: runner.status,
         hub.obstacle_centres,
         lambda ok, why: _state_health(runner, ok, why),
+        camera=rig.camera.settings,
     )
     service = Service(settings, rig, store, runner, hub, broadcaster, lease, pruner, saver)
     return service, _restore(service, loaded.state)
@@ -232,6 +237,26 @@ def _restore(service: Service, state: OperatorState | None) -> Restorer | None:
     )
     restorer.start()
     return restorer
+
+
+def _restore_camera(runner: Runner, rig: Rig, saved: CameraIn) -> None:
+    """The saved camera settings, as far as this rig's camera has them; a warning names what
+    was left out (a setting another camera had, a value out of this one's range)."""
+    given = saved.model_dump(exclude_none=True)
+    has = rig.camera.limits()
+    kept = {name: value for name, value in given.items() if name in has}
+    problems = [f"{name} (this camera has none)" for name in given if name not in has]
+    try:
+        rig.camera.configure(CameraIn.model_validate(kept).settings())
+    except (UnsupportedSetting, ValueError, DeviceFault) as exc:
+        problems.append(str(exc))
+        kept = {}
+    if problems:
+        message = f"camera settings not restored: {'; '.join(problems)}"
+        log.warning("%s", message)
+        runner.event(EventKind.OPERATOR_STATE_REFUSED, Severity.WARNING, message)
+    if kept:
+        log.info("camera settings restored: %s", kept)
 
 
 def _state_refused(runner: Runner, loaded: Loaded) -> None:

@@ -3,10 +3,11 @@
 What survives a restart of ``parkour serve``: the targets and waypoints [px], each obstacle's
 inflation δ [px] (with the obstacle's centre [px] when last seen, since a new tracker gives
 new track ids), the robot selection as its last known position [px], the loop parameters
-(``PUT /api/params``), and a latched E-stop (it is latched again before the loop starts: only
-someone in control clears it, never a restart; a latch younger than the saver's poll period
-when the process is killed is not on file).  The lease does not: a restarted service starts with it
-free, so control never passes to a tab that may be gone.  No run is resumed either: the run
+(``PUT /api/params``), the camera's settings (``PUT /api/camera``), and a latched E-stop (it
+is latched again before the loop starts: only someone in control clears it, never a restart;
+a latch younger than the saver's poll period when the process is killed is not on file).
+The lease does not: a restarted service starts with it free, so control never passes to a
+tab that may be gone.  No run is resumed either: the run
 active at shutdown ended ``abort: shutdown`` (or, after a crash, ``fail: interrupted``).
 
 :class:`StateSaver` writes the file on a thread of its own, never the control loop's and
@@ -39,8 +40,9 @@ from pydantic import Field, ValidationError
 
 from backend.loop.contract import LoopParams
 from backend.loop.status import RunnerStatus
-from backend.service.schemas import INT64_MAX, InflationIn, ParamsIn, PointIn, Strict
+from backend.service.schemas import INT64_MAX, CameraIn, InflationIn, ParamsIn, PointIn, Strict
 from backend.telemetry import Point
+from hardware.protocols import CameraSettings
 
 log = logging.getLogger(__name__)
 #: A larger file is refused unread [bytes] (a full state is a few kB).
@@ -68,6 +70,7 @@ class OperatorState(Strict):
     robot: PointIn | None = Field(default=None, description="last known position [px]")
     params: ParamsIn = Field(default_factory=lambda: ParamsIn.model_validate({}))
     estop: bool = Field(default=False, description="the E-stop was latched: it stays latched")
+    camera: CameraIn | None = Field(default=None, description="the camera's settings")
 
     def loop_params(self, base: LoopParams) -> LoopParams:
         """``base`` with the saved loop parameters (as ``PUT /api/params`` applies them)."""
@@ -76,9 +79,12 @@ class OperatorState(Strict):
         return replace(base, **changes)
 
 
-def snapshot(status: RunnerStatus, seen: dict[int, Point]) -> OperatorState:
+def snapshot(
+    status: RunnerStatus, seen: dict[int, Point], camera: CameraSettings | None = None
+) -> OperatorState:
     """The operator's part of ``status``; ``seen`` maps obstacle ids to their centres [px]
-    (the latest frame's, else the last saved).  A δ of 0 (removed) is not kept."""
+    (the latest frame's, else the last saved).  A δ of 0 (removed) is not kept; nor are camera
+    settings outside what ``PUT /api/camera`` accepts."""
     params = ParamsIn.model_validate(
         {
             **status.to_dict()["params"],
@@ -98,7 +104,17 @@ def snapshot(status: RunnerStatus, seen: dict[int, Point]) -> OperatorState:
         robot=_on_image(status.robot),
         params=params,
         estop=status.estop,
+        camera=_camera_in(camera),
     )
+
+
+def _camera_in(camera: CameraSettings | None) -> CameraIn | None:
+    if camera is None or not camera.given():
+        return None
+    try:
+        return CameraIn.model_validate(camera.given())
+    except ValidationError:
+        return None
 
 
 def _on_image(p: Point | None) -> PointIn | None:
@@ -203,9 +219,11 @@ class StateSaver:
         on_health: HealthHandler,
         period_s: float = 0.5,
         robot_every_s: float = 5.0,
+        camera: Callable[[], CameraSettings] | None = None,
     ) -> None:
         self.path = path
         self.status, self.obstacles, self.on_health = status, obstacles, on_health
+        self.camera = camera
         self.period_s, self.robot_every_s = period_s, robot_every_s
         self.ok: bool = True  # the last write succeeded (or none was needed yet)
         self.error: str | None = None  # why not, while ``ok`` is False
@@ -250,7 +268,7 @@ class StateSaver:
             inflated = {i for i, _ in status.inflation}
             seen = {i: c for i, c in (self._seen | self.obstacles()).items() if i in inflated}
             self._seen = seen  # the inflated obstacles' last centres, and no others
-            state = snapshot(status, seen)
+            state = snapshot(status, seen, None if self.camera is None else self.camera())
             if state.robot is None and status.robot is not None and self.saved is not None:
                 state = state.model_copy(update={"robot": self.saved.robot})  # last on image
             if not self._due(state, force):

@@ -20,9 +20,9 @@ from backend.service.camera_control import NoFrames, auto_expose, frame_levels
 from backend.service.core import Service
 from backend.service.deps import CONTROL_STATUSES, ControlDep, ServiceDep
 from backend.service.errors import BODY_STATUSES, GUARD_STATUSES, documented
-from backend.service.schemas import Strict
+from backend.service.schemas import CameraIn
 from hardware.camera_settings import UNITS
-from hardware.protocols import CameraSettings, DeviceFault, UnsupportedSetting
+from hardware.protocols import DeviceFault, UnsupportedSetting
 
 router = APIRouter(prefix="/api/camera", tags=["camera"], responses=documented(*GUARD_STATUSES))
 
@@ -65,15 +65,6 @@ class CameraOut(BaseModel):
     limits: dict[str, SettingLimit] = Field(description="the settings it has, by name")
     settings: SettingsOut
     levels: LevelsOut | None = Field(description="the newest frame's (None before any)")
-
-
-class CameraIn(Strict):
-    """The settings to change; those left out stay as they are."""
-
-    exposure_ms: float | None = Field(default=None, gt=0.0, le=10_000.0, description="[ms]")
-    gain_db: float | None = Field(default=None, ge=-100.0, le=100.0, description="[dB]")
-    fps: float | None = Field(default=None, gt=0.0, le=10_000.0, description="[Hz]")
-    auto_exposure: bool | None = None
 
 
 class AutoOut(BaseModel):
@@ -122,7 +113,7 @@ def get_camera(service: ServiceDep) -> CameraOut:
 async def set_camera(body: CameraIn, service: ServiceDep, client: ControlDep) -> CameraOut:
     """Change some settings (422 for one the camera lacks or out of its range, and nothing
     changes; 503 when the camera does not answer)."""
-    change = CameraSettings(**body.model_dump())
+    change = body.settings()
     try:
         await asyncio.to_thread(service.rig.camera.configure, change)
     except (UnsupportedSetting, ValueError) as exc:

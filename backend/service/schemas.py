@@ -14,6 +14,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 from backend.loop.contract import Controller
 from backend.loop.status import MAX_AMPLITUDE_MT, MAX_FREQUENCY_HZ, RunKind
+from hardware.protocols import CameraSettings
 
 INT64_MAX = 2**63 - 1
 #: The most points one ``PUT`` replaces a list with.
@@ -132,3 +133,15 @@ class RunAnnotateIn(Strict):
 
     note: Text | None = Field(default=None, max_length=500)
     tags: list[Tag] | None = Field(default=None, max_length=20, description="at most 20")
+
+
+class CameraIn(Strict):
+    """Camera settings to change (``PUT /api/camera``); those left out stay as they are."""
+
+    exposure_ms: float | None = Field(default=None, gt=0.0, le=10_000.0, description="[ms]")
+    gain_db: float | None = Field(default=None, ge=-100.0, le=100.0, description="[dB]")
+    fps: float | None = Field(default=None, gt=0.0, le=10_000.0, description="[Hz]")
+    auto_exposure: bool | None = None
+
+    def settings(self) -> CameraSettings:
+        return CameraSettings(**self.model_dump())

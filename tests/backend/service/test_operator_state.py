@@ -29,7 +29,7 @@ from backend.service.operator_state import (
     write_atomic,
 )
 from backend.service.restore import NotRestored, match_obstacle
-from backend.service.schemas import ParamsIn, PointIn
+from backend.service.schemas import CameraIn, ParamsIn, PointIn
 from backend.telemetry import ObstacleTelemetry
 from tests.backend.fakes import GOAL, START, StraightLinePipeline
 from tests.backend.service.support import OP, arm, client_for, poll, service
@@ -106,6 +106,29 @@ def test_a_latched_estop_stays_latched_after_a_restart(tmp_path: Path) -> None:
         assert c.post("/api/estop/clear", headers=OP).is_success
     with client_for(tmp_path) as c:  # cleared, and the file says so
         assert not c.get("/api/state").json()["estop"]
+
+
+def test_the_camera_settings_survive_a_restart_as_far_as_the_camera_has_them(
+    tmp_path: Path,
+) -> None:
+    with client_for(tmp_path) as c:
+        assert c.post("/api/lease", json={}, headers=OP).status_code == 200
+        change = {"exposure_ms": 0.8, "gain_db": 3.0}
+        assert c.put("/api/camera", json=change, headers=OP).status_code == 200
+    saved = json.loads((tmp_path / STATE_FILE).read_text())["camera"]
+    assert saved == {**change, "fps": None, "auto_exposure": None}
+    with client_for(tmp_path) as c:
+        assert c.get("/api/camera").json()["settings"]["exposure_ms"] == 0.8
+        assert c.get("/api/camera").json()["settings"]["gain_db"] == 3.0
+    # a state file from another camera: what this one lacks is refused, and said
+    state = json.loads((tmp_path / STATE_FILE).read_text())
+    state["camera"] = {"exposure_ms": 1.0, "fps": 60.0}
+    (tmp_path / STATE_FILE).write_text(json.dumps(state))
+    with client_for(tmp_path) as c:
+        refused = poll(lambda: events_of(c, "operator_state_refused"))
+        assert "camera settings not restored" in refused[-1]["message"]
+        assert "fps (this camera has none)" in refused[-1]["message"]
+        assert c.get("/api/camera").json()["settings"]["exposure_ms"] == 1.0  # what it has
 
 
 def test_what_is_saved_while_running_restores_as_after_a_crash(tmp_path: Path) -> None:
@@ -328,6 +351,14 @@ states = st.builds(
     robot=st.none() | st.builds(PointIn, x=coord, y=coord),
     params=params.map(lambda p: ParamsIn.model_validate(p)),
     estop=st.booleans(),
+    camera=st.none()
+    | st.builds(
+        CameraIn,
+        exposure_ms=st.none() | st.floats(0.01, 10_000.0),
+        gain_db=st.none() | st.floats(-100.0, 100.0),
+        fps=st.none() | st.floats(0.5, 10_000.0),
+        auto_exposure=st.none() | st.booleans(),
+    ),
 )
 
 
