@@ -179,6 +179,10 @@ class FramePipeline(Protocol):
         """Forget run progress (target index, escape state) before a new run."""
         ...
 
+    def set_scale(self, um_per_px: float) -> None:
+        """The image scale [µm/px] the telemetry's µm/s uses from the next frame on."""
+        ...
+
     def assist(self, heading: float, speed: float) -> tuple[float | None, bool]:
         """A manual heading [rad] at ``speed`` (fraction 0..1 of f) through the collision
         veto on the last frame's perception: (the heading to drive, None to hold; whether

@@ -196,6 +196,9 @@ class VisionPipeline:
     def reset_run(self) -> None:
         self.navigator.reset()
 
+    def set_scale(self, um_per_px: float) -> None:
+        self.perceiver.config = self.perceiver.config.model_copy(update={"um_per_px": um_per_px})
+
     def assist(self, heading: float, speed: float) -> tuple[float | None, bool]:
         """The navigator's collision veto (:func:`planners.navigation.veto.veto`, its horizon)
         on a manual heading; the forecast speed is the fixed one if set, else the speed

@@ -81,7 +81,9 @@ class Runner:
         self.observer: RunnerObserver = observer or NullObserver()
         self._lock = threading.RLock()  # guards _status replacement and the E-stop latch
         self._status = RunnerStatus(
-            params=self.config.params, lost_robot_frames=self.config.lost_robot_frames
+            params=self.config.params,
+            lost_robot_frames=self.config.lost_robot_frames,
+            um_per_px=self.config.um_per_px,
         )
         self._shutdown = threading.Event()
         self._actions = ActionQueue(self._shutdown)
@@ -232,6 +234,16 @@ class Runner:
 
         return self.submit(act)
 
+    def set_scale(self, um_per_px: float) -> Future[None]:
+        """The image scale [µm/px] from the next frame on: the telemetry's µm/s, and the record
+        of every run started after it."""
+
+        def act() -> None:
+            self.pipeline.set_scale(um_per_px)
+            self._update(um_per_px=um_per_px)
+
+        return self.submit(act)
+
     def start_run(
         self, operator: str | None = None, note: str | None = None, kind: RunKind = RunKind.AUTO
     ) -> Future[int]:
@@ -370,7 +382,8 @@ class Runner:
         self.pipeline.reset_run()
         run_id = self.store.create_run(
             RunStart(
-                params=params_dict(st.params) | {"lost_robot_frames": st.lost_robot_frames},
+                params=params_dict(st.params)
+                | {"lost_robot_frames": st.lost_robot_frames, "um_per_px": st.um_per_px},
                 rig=self.config.rig,
                 software_version=self.config.software_version,
                 targets=list(st.targets),
@@ -434,6 +447,8 @@ class Runner:
     def _main(self) -> None:
         try:
             self.pipeline.set_params(self._status.params)
+            if self._status.um_per_px is not None:
+                self.pipeline.set_scale(self._status.um_per_px)
         except Exception as exc:
             self._fault(exc)
         while not self._shutdown.is_set():

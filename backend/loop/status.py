@@ -104,6 +104,7 @@ class RunnerStatus:
     recording_error: str | None = None  # why not, while ``recording_ok`` is False
     last_error: str | None = None
     frame_size: tuple[int, int] | None = None  # (width, height) [px]
+    um_per_px: float | None = None  # the image scale [µm/px] (None: unknown)
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -124,6 +125,7 @@ class RunnerConfig:
     monotonic_clock: bool = True  # False: frames carry simulated time, staleness unmeasurable
     rig: dict[str, Any] = field(default_factory=dict)
     software_version: str = "unknown"
+    um_per_px: float | None = None  # the image scale at start [µm/px]
 
 
 class ActionRejected(Exception):

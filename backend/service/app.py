@@ -199,6 +199,7 @@ def _start(
         monotonic_clock=rig.monotonic_clock,
         rig=rig.info,
         software_version=software_version(),
+        um_per_px=rig.um_per_px,
     )
     config = restored_config(config, loaded.state)
     runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)
@@ -221,6 +222,7 @@ def _start(
         hub.obstacle_centres,
         lambda ok, why: _state_health(runner, ok, why),
         camera=rig.camera.settings,
+        rig_um_per_px=rig.um_per_px,
     )
     service = Service(settings, rig, store, runner, hub, broadcaster, lease, pruner, saver)
     return service, _restore(service, loaded.state)

@@ -48,6 +48,12 @@ class Service:
         """Await a runner action (applied between cycles on the worker thread)."""
         return await asyncio.wait_for(asyncio.wrap_future(fut), ACTION_TIMEOUT_S)
 
+    @property
+    def um_per_px(self) -> float:
+        """The image scale now [µm/px]: the operator's (``PUT /api/camera/scale``), else the
+        rig's."""
+        return self.runner.status.um_per_px or self.rig.um_per_px
+
     def server_info(self) -> ServerInfo:
         """What a ``/ws`` client is told first: the rig, frame and stream sizes [px], the scale
         [µm/px], the camera rate [Hz] and the binary frame layout."""
@@ -60,7 +66,7 @@ class Service:
             rig=self.rig.name,
             frame=Size(width=width, height=height),
             stream=Size(width=round(width * scale), height=round(height * scale)),
-            um_per_px=self.rig.um_per_px,
+            um_per_px=self.um_per_px,
             fps=self.rig.fps,
             binary=Binary(frame=FrameLayout(opcode=1, header="<BIdd", fields=list(FRAME_FIELDS))),
             token_required=self.settings.auth_required,

@@ -59,6 +59,14 @@ class SavedInflation(InflationIn):
     at: PointIn | None = Field(default=None, description="its centre when last seen [px]")
 
 
+class SavedScale(Strict):
+    """The operator's image scale, and the rig's that it replaced: it is restored only while
+    the rig's own (its config's ``[optics] um_per_px``) is still that one."""
+
+    um_per_px: float = Field(gt=0.0, le=10_000.0, description="[µm/px]")
+    rig_um_per_px: float = Field(gt=0.0, le=10_000.0, description="[µm/px]")
+
+
 class OperatorState(Strict):
     """The file's content, version ``v``; every value is bounded as at the REST boundary."""
 
@@ -71,6 +79,7 @@ class OperatorState(Strict):
     params: ParamsIn = Field(default_factory=lambda: ParamsIn.model_validate({}))
     estop: bool = Field(default=False, description="the E-stop was latched: it stays latched")
     camera: CameraIn | None = Field(default=None, description="the camera's settings")
+    scale: SavedScale | None = Field(default=None, description="the operator's µm/px")
 
     def loop_params(self, base: LoopParams) -> LoopParams:
         """``base`` with the saved loop parameters (as ``PUT /api/params`` applies them)."""
@@ -80,7 +89,10 @@ class OperatorState(Strict):
 
 
 def snapshot(
-    status: RunnerStatus, seen: dict[int, Point], camera: CameraSettings | None = None
+    status: RunnerStatus,
+    seen: dict[int, Point],
+    camera: CameraSettings | None = None,
+    rig_um_per_px: float | None = None,
 ) -> OperatorState:
     """The operator's part of ``status``; ``seen`` maps obstacle ids to their centres [px]
     (the latest frame's, else the last saved).  A δ of 0 (removed) is not kept; nor are camera
@@ -105,7 +117,18 @@ def snapshot(
         params=params,
         estop=status.estop,
         camera=_camera_in(camera),
+        scale=_scale(status.um_per_px, rig_um_per_px),
     )
+
+
+def _scale(um_per_px: float | None, rig: float | None) -> SavedScale | None:
+    """The operator's scale, when it is not the rig's own."""
+    if um_per_px is None or rig is None or um_per_px == rig:
+        return None
+    try:
+        return SavedScale(um_per_px=um_per_px, rig_um_per_px=rig)
+    except ValidationError:
+        return None
 
 
 def _camera_in(camera: CameraSettings | None) -> CameraIn | None:
@@ -220,10 +243,11 @@ class StateSaver:
         period_s: float = 0.5,
         robot_every_s: float = 5.0,
         camera: Callable[[], CameraSettings] | None = None,
+        rig_um_per_px: float | None = None,
     ) -> None:
         self.path = path
         self.status, self.obstacles, self.on_health = status, obstacles, on_health
-        self.camera = camera
+        self.camera, self.rig_um_per_px = camera, rig_um_per_px
         self.period_s, self.robot_every_s = period_s, robot_every_s
         self.ok: bool = True  # the last write succeeded (or none was needed yet)
         self.error: str | None = None  # why not, while ``ok`` is False
@@ -268,7 +292,8 @@ class StateSaver:
             inflated = {i for i, _ in status.inflation}
             seen = {i: c for i, c in (self._seen | self.obstacles()).items() if i in inflated}
             self._seen = seen  # the inflated obstacles' last centres, and no others
-            state = snapshot(status, seen, None if self.camera is None else self.camera())
+            camera = None if self.camera is None else self.camera()
+            state = snapshot(status, seen, camera, self.rig_um_per_px)
             if state.robot is None and status.robot is not None and self.saved is not None:
                 state = state.model_copy(update={"robot": self.saved.robot})  # last on image
             if not self._due(state, force):

@@ -90,6 +90,7 @@ class State(_Strict):
     recording_error: str | None
     last_error: str | None
     frame_size: tuple[int, int] | None
+    um_per_px: float | None  # the image scale [µm/px] (PUT /api/camera/scale), None: the rig's
 
 
 class Lease(_Strict):

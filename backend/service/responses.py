@@ -123,7 +123,9 @@ class StateOut(_Body):
     rig: dict[str, JsonValue] = Field(
         description="the rig's description (kind, scene or config, pipeline), as the rig sets it"
     )
-    um_per_px: float = Field(description="image scale [µm/px]")
+    um_per_px: float | None = Field(
+        description="image scale [µm/px] (the operator's, else the rig's)"
+    )
 
 
 class RobotOut(_Body):

@@ -53,7 +53,12 @@ def restored_config(config: RunnerConfig, state: OperatorState | None) -> Runner
     if state is None:
         return config
     lost = state.params.lost_robot_frames or config.lost_robot_frames
-    return replace(config, params=state.loop_params(config.params), lost_robot_frames=lost)
+    scale = state.scale
+    same_rig = scale is not None and scale.rig_um_per_px == config.um_per_px
+    um = scale.um_per_px if scale is not None and same_rig else config.um_per_px
+    return replace(
+        config, params=state.loop_params(config.params), lost_robot_frames=lost, um_per_px=um
+    )
 
 
 def plural(n: int, word: str) -> str:

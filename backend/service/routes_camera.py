@@ -1,6 +1,7 @@
 """Camera settings (issue #17): exposure [ms], gain [dB], frame rate [Hz] and the camera's own
 auto-exposure, as far as the camera has them, plus a one-shot auto-exposure.
 
+``PUT /api/camera/scale`` sets the image scale [µm/px] (measured with the dashboard's tool).
 ``GET /api/camera`` says which settings the camera has (with their ranges), their values and
 the newest frame's brightness; ``PUT`` changes some (a setting the camera lacks, or a value out
 of its range, is a 422 and changes nothing); ``POST /api/camera/auto`` adjusts the exposure
@@ -20,7 +21,7 @@ from backend.service.camera_control import NoFrames, auto_expose, frame_levels
 from backend.service.core import Service
 from backend.service.deps import CONTROL_STATUSES, ControlDep, ServiceDep
 from backend.service.errors import BODY_STATUSES, GUARD_STATUSES, documented
-from backend.service.schemas import CameraIn
+from backend.service.schemas import CameraIn, Strict
 from hardware.camera_settings import UNITS
 from hardware.protocols import DeviceFault, UnsupportedSetting
 
@@ -79,6 +80,19 @@ class AutoOut(BaseModel):
     converged: bool
     stopped_by: str = Field(description="target, limit or steps")
     camera: CameraOut
+
+
+class ScaleIn(Strict):
+    """The image scale, measured (the dashboard's measuring tool) or from an objective."""
+
+    um_per_px: float = Field(gt=0.0, le=10_000.0, description="[µm/px]")
+
+
+class ScaleOut(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    um_per_px: float = Field(description="the scale now [µm/px]")
+    rig_um_per_px: float = Field(description="the rig's own, from its config [µm/px]")
 
 
 def camera_out(service: Service) -> CameraOut:
@@ -147,3 +161,19 @@ async def auto_exposure(service: ServiceDep, client: ControlDep) -> AutoOut:
         stopped_by=result.stopped_by,
         camera=camera_out(service),
     )
+
+
+@router.get("/scale")
+def get_scale(service: ServiceDep) -> ScaleOut:
+    return ScaleOut(um_per_px=service.um_per_px, rig_um_per_px=service.rig.um_per_px)
+
+
+@router.put("/scale", responses=documented(*BODY_STATUSES, *CONTROL_STATUSES, 503))
+async def set_scale(body: ScaleIn, service: ServiceDep, client: ControlDep) -> ScaleOut:
+    """Set the image scale [µm/px]: the HUD's scale bar, the telemetry's µm/s and every run
+    started after it use it; it survives a restart while the rig's own stays the same.  Every
+    page is told at once (a new ``serverInfo`` on ``/ws``)."""
+    await service.wait(service.runner.set_scale(body.um_per_px))
+    service.broadcaster.publish_threadsafe(service.server_info())
+    service.log_control(client, "scale", um_per_px=body.um_per_px)
+    return get_scale(service)

@@ -85,7 +85,7 @@ def get_state(service: ServiceDep, client: ClientDep) -> StateOut:
             "operator_state_error": service.saver.error,
             "you": client,
             "rig": service.rig.info,
-            "um_per_px": service.rig.um_per_px,
+            "um_per_px": service.um_per_px,
         }
     )
 

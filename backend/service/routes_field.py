@@ -27,7 +27,7 @@ from backend.service.deps import (
     ControlDep,
     ServiceDep,
 )
-from backend.service.errors import BODY_STATUSES, GUARD_STATUSES, documented
+from backend.service.errors import BODY_STATUSES, GUARD_STATUSES, WRITE_STATUSES, documented
 from backend.service.schemas import Strict
 from hardware.protocols import FieldCommand
 
@@ -109,7 +109,7 @@ async def start_field(body: FieldIn, service: ServiceDep, client: ControlDep) ->
     return field_out(service)
 
 
-@router.delete("", responses=documented(*AUTHED_STATUSES))
+@router.delete("", responses=documented(*AUTHED_STATUSES, *WRITE_STATUSES))
 def stop_field(service: ServiceDep, client: AuthedDep) -> FieldOut:
     """Zero the coils now (any client with the token; nothing to stop is not an error)."""
     service.runner.stop_field_test(client)

@@ -17,10 +17,12 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from backend.service.core import Service
 from backend.service.deps import AUTHED_STATUSES, AuthedDep, ServiceDep
-from backend.service.errors import GUARD_STATUSES, documented
+from backend.service.errors import GUARD_STATUSES, WRITE_STATUSES, documented
 from backend.service.media import SNAPSHOT, MediaUnavailable, snapshot
+from backend.telemetry import TelemetryMessage
 
 router = APIRouter(prefix="/api", tags=["media"], responses=documented(*GUARD_STATUSES))
+BINARY = {"type": "string", "format": "binary"}
 
 
 class ClipFileOut(BaseModel):
@@ -77,7 +79,7 @@ def list_clips(service: ServiceDep) -> ClipsOut:
     return clips_out(service)
 
 
-@router.post("/clips", responses=documented(*AUTHED_STATUSES, 409))
+@router.post("/clips", responses=documented(*AUTHED_STATUSES, *WRITE_STATUSES, 409))
 def start_clip(service: ServiceDep, client: AuthedDep) -> ClipsOut:
     """Record the stream from the next frame on (409: a clip is already recording)."""
     try:
@@ -88,7 +90,7 @@ def start_clip(service: ServiceDep, client: AuthedDep) -> ClipsOut:
     return clips_out(service)
 
 
-@router.post("/clips/stop", responses=documented(*AUTHED_STATUSES))
+@router.post("/clips/stop", responses=documented(*AUTHED_STATUSES, *WRITE_STATUSES))
 def stop_clip(service: ServiceDep, client: AuthedDep) -> ClipsOut:
     """End the clip (its last segment is finalised in the background; nothing to stop is
     not an error)."""
@@ -101,7 +103,13 @@ def stop_clip(service: ServiceDep, client: AuthedDep) -> ClipsOut:
 @router.get(
     "/clips/{name}",
     response_class=FileResponse,
-    responses={200: {"content": {"video/mp4": {}}}, **documented(404)},
+    responses={
+        200: {
+            "description": "A finished clip segment (H.264 MP4).",
+            "content": {"video/mp4": {"schema": BINARY}},
+        },
+        **documented(404, 422),
+    },
 )
 def clip_file(name: str, service: ServiceDep) -> FileResponse:
     path = service.hub.clips.path(name)
@@ -110,7 +118,7 @@ def clip_file(name: str, service: ServiceDep) -> FileResponse:
     return FileResponse(path, media_type="video/mp4", filename=name)
 
 
-@router.post("/snapshots", responses=documented(*AUTHED_STATUSES, 503, 507))
+@router.post("/snapshots", responses=documented(*AUTHED_STATUSES, *WRITE_STATUSES, 503, 507))
 async def take_snapshot(service: ServiceDep, client: AuthedDep) -> SnapshotOut:
     """Keep the newest frame (full size, PNG) and its telemetry (JSON) (503: no frame yet;
     507: the disk refused them, and neither is kept)."""
@@ -128,7 +136,14 @@ async def take_snapshot(service: ServiceDep, client: AuthedDep) -> SnapshotOut:
 @router.get(
     "/snapshots/{name}",
     response_class=FileResponse,
-    responses={200: {"content": {"image/png": {}, "application/json": {}}}, **documented(404)},
+    responses={
+        200: {
+            "description": "The snapshot's frame (``.png``) or its telemetry (``.json``).",
+            "model": TelemetryMessage,
+            "content": {"image/png": {"schema": BINARY}},
+        },
+        **documented(404, 422),
+    },
 )
 def snapshot_file(name: str, service: ServiceDep) -> FileResponse:
     path = service.settings.snapshots_dir / name

@@ -26,6 +26,8 @@ interface PageElements {
   "cam-auto": HTMLButtonElement;
   "cam-auto_exposure": HTMLInputElement;
   "cam-histogram": HTMLCanvasElement;
+  "cam-measure-um": HTMLInputElement;
+  "cam-scale": HTMLInputElement;
   "camera-panel": HTMLDetailsElement;
   "field-form": HTMLFormElement;
   "manual-assist": HTMLInputElement;

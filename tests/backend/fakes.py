@@ -78,6 +78,7 @@ class StraightLinePipeline:
         self.hide_robot = False
         self.raise_next: Exception | None = None
         self.processed = 0
+        self.um_per_px: float | None = None
 
     def process(self, frame: Frame, active: bool) -> StepOutput:
         self.processed += 1
@@ -147,6 +148,9 @@ class StraightLinePipeline:
 
     def reset_run(self) -> None:
         self.index = 0
+
+    def set_scale(self, um_per_px: float) -> None:
+        self.um_per_px = um_per_px
 
     def assist(self, heading: float, speed: float) -> tuple[float | None, bool]:
         """The real collision veto on the world's true state (robot radius R, the cells'

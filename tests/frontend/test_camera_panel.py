@@ -110,3 +110,46 @@ def test_a_clip_recorded_on_demand_plays_on_the_runs_page_and_a_snapshot_is_kept
     wait_for(lambda: pg.evaluate(f"{video}.currentTime") > 0.2, what="the clip playing", page=pg)
     assert pg.evaluate(f"{video}.error") is None and pg.evaluate(f"{video}.videoWidth") > 0
     assert not console.errors, console.errors
+
+
+def test_a_scale_measured_on_the_view_reaches_the_hud_and_the_server(
+    page: tuple[Page, Console], server: Server
+) -> None:
+    pg, console = page
+    dash = Dash(pg, server).open()
+    dash.take_control()
+    pg.click("#camera-h")
+    rig_scale = server.http.get("/api/camera/scale").json()["rig_um_per_px"]
+    expect(pg.locator("#cam-scale-source")).to_have_text("µm/px (the rig's)")
+    before = dash.transform()
+    pg.click("#cam-measure")
+    pg.mouse.move(*dash.to_client(300, 300))
+    pg.mouse.down()
+    pg.mouse.move(*dash.to_client(400, 300), steps=5)
+    pg.mouse.move(*dash.to_client(500, 300), steps=5)
+    pg.mouse.up()
+    assert dash.transform() == before  # the drag measured, it did not pan the view
+    expect(pg.locator("#cam-measure-px")).to_have_text(
+        re.compile(r"^19\d\.\d px long|^20\d\.\d px")
+    )
+    length = float((pg.locator("#cam-measure-px").text_content() or "0").split(" ")[0])
+    pg.fill("#cam-measure-um", "130")
+    pg.click("#cam-measure-apply")
+    expected = round(130 / length, 5)
+
+    def applied() -> float | None:
+        value = float(server.state()["um_per_px"])
+        return value if abs(value - expected) < 1e-4 else None
+
+    wait_for(applied, what="the measured scale on the server", page=pg)
+    expect(pg.locator("#cam-scale-source")).to_have_text(f"µm/px (rig: {rig_scale:g})")
+    # the HUD's scale bar follows at once: the pushed serverInfo
+    scale = pg.locator('#hud [data-hud="scale"]')
+
+    def bar_matches() -> bool:
+        bar = float(scale.locator(".hud-bar").evaluate("e => e.getBoundingClientRect().width"))
+        um = float(scale.get_attribute("data-um") or 0)
+        return abs(bar - um / expected * dash.transform()[0]) <= 0.02 * bar
+
+    wait_for(bar_matches, what="the HUD's bar at the new scale", page=pg)
+    assert not console.errors, console.errors

@@ -157,3 +157,11 @@ def test_assist_vetoes_a_manual_heading_into_a_perceived_cell_and_keeps_a_clear_
     kept = [h for h in np.linspace(-math.pi, math.pi, 16, endpoint=False)
             if pipe.assist(float(h), 1.0) == (float(h), False)]  # fmt: skip
     assert kept, "every heading vetoed in the open"
+
+
+def test_set_scale_changes_the_reported_scale_from_the_next_frame() -> None:
+    pipe, renderer, scene = _setup()
+    frame = Frame(renderer.render(scene.world.snapshot()), 0.0, 0)
+    assert pipe.perceiver.process(frame).um_per_px is None
+    pipe.set_scale(0.65)
+    assert pipe.perceiver.process(frame).um_per_px == 0.65

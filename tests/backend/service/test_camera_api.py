@@ -4,6 +4,7 @@ auto-exposure that brings the brightness back."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +13,7 @@ from fastapi.testclient import TestClient
 
 from backend.service.camera_control import AUTO_TARGET_LEVEL, AUTO_TOLERANCE
 from hardware.sim.render import NOMINAL_EXPOSURE_MS
+from tests.backend.fakes import START
 from tests.backend.service.support import OP, client_for, poll
 
 
@@ -78,3 +80,35 @@ def test_refused_changes_say_why_and_change_nothing(tmp_path: Path) -> None:
             assert r.status_code == 422, (bad, r.text)
         settings = c.get("/api/camera").json()["settings"]
         assert (settings["exposure_ms"], settings["gain_db"]) == (NOMINAL_EXPOSURE_MS, 0.0)
+
+
+def test_a_measured_scale_reaches_every_page_the_next_run_and_a_restart(tmp_path: Path) -> None:
+    with client_for(tmp_path) as c:
+        rig_scale = c.get("/api/camera/scale").json()["rig_um_per_px"]
+        assert c.get("/api/state").json()["um_per_px"] == rig_scale
+        assert c.post("/api/lease", json={}, headers=OP).status_code == 200
+        with c.websocket_connect("/ws") as ws:
+            assert ws.receive_json()["op"] == "serverInfo"
+            r = c.put("/api/camera/scale", json={"um_per_px": 0.65}, headers=OP)
+            assert r.json() == {"um_per_px": 0.65, "rig_um_per_px": rig_scale}
+            msg: dict[str, object] = {}
+            for _ in range(500):  # the pushed serverInfo, among states, telemetry and frames
+                raw = ws.receive()
+                msg = json.loads(raw["text"]) if raw.get("text") else {}
+                if msg.get("op") == "serverInfo":
+                    break
+            assert msg.get("op") == "serverInfo" and msg["um_per_px"] == 0.65
+        assert c.get("/api/state").json()["um_per_px"] == 0.65
+        assert c.post("/api/robot", json={"x": START[0], "y": START[1]}, headers=OP).is_success
+        run = c.post("/api/runs", json={"kind": "manual"}, headers=OP).json()["run_id"]
+        assert c.get(f"/api/runs/{run}").json()["params"]["um_per_px"] == 0.65
+        for bad in (0, -1, 1e9, "x"):
+            r = c.put("/api/camera/scale", json={"um_per_px": bad}, headers=OP)
+            assert r.status_code == 422, bad
+    with client_for(tmp_path) as c:  # kept while the rig's own stays what it was
+        assert c.get("/api/camera/scale").json()["um_per_px"] == 0.65
+    state = json.loads((tmp_path / "operator_state.json").read_text())
+    state["scale"]["rig_um_per_px"] = rig_scale * 2  # the rig's config has changed since
+    (tmp_path / "operator_state.json").write_text(json.dumps(state))
+    with client_for(tmp_path) as c:
+        assert c.get("/api/camera/scale").json()["um_per_px"] == rig_scale

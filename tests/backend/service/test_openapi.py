@@ -184,5 +184,5 @@ def test_rest_state_has_the_fields_of_the_ws_state_message() -> None:
     assert {k: shape(StateOut, k) for k in ws if k in StateOut.model_fields} == {
         k: shape(State, k) for k in ws
     }
-    extra = {"lease", "operator_state_saved", "operator_state_error", "you", "rig", "um_per_px"}
+    extra = {"lease", "operator_state_saved", "operator_state_error", "you", "rig"}
     assert set(StateOut.model_fields) - set(ws) == extra
