@@ -8,6 +8,8 @@ import { get, post } from "./api.js";
 import { $, esc } from "./dom.js";
 import { toast } from "./toast.js";
 
+const POLL_MS = 5000;
+
 /** Save a blob under a file name (the browser's download). */
 function download(blob, name) {
   const a = document.createElement("a");
@@ -21,9 +23,20 @@ export class Recorder {
   constructor(view) {
     this.view = view;
     this.recording = null;
+    this.fault = null; // the last recording fault shown (each is shown once)
     $("clip-record").addEventListener("click", () => this.toggle());
+    $("rec-badge").addEventListener("click", () => this.recording != null && this.toggle());
     $("snapshot").addEventListener("click", () => this.snapshot());
-    get("/api/clips").then((c) => this.show(c)).catch(() => {});
+    this.poll();
+    setInterval(() => this.poll(), POLL_MS); // a clip another page started shows here too
+  }
+
+  async poll() {
+    try {
+      this.show(await get("/api/clips"));
+    } catch {
+      /* the link: the status bar says so */
+    }
   }
 
   async toggle() {
@@ -39,7 +52,10 @@ export class Recorder {
     const b = $("clip-record");
     b.setAttribute("aria-pressed", String(clips.recording != null));
     b.textContent = clips.recording != null ? `■ Stop clip ${clips.recording}` : "● Record clip";
-    if (clips.fault) toast(`Clip recording: ${clips.fault}`);
+    $("rec-badge").hidden = clips.recording == null;
+    $("rec-badge").textContent = `● REC clip ${clips.recording}`;
+    if (clips.fault && clips.fault !== this.fault) toast(`Clip recording: ${clips.fault}`);
+    this.fault = clips.fault;
   }
 
   async snapshot() {

@@ -85,10 +85,12 @@ def test_a_clip_recorded_on_demand_plays_on_the_runs_page_and_a_snapshot_is_kept
     record = pg.locator("#clip-record")
     record.click()
     expect(record).to_have_attribute("aria-pressed", "true")
+    expect(pg.locator("#rec-badge")).to_have_text("● REC clip 1")  # seen with the panel shut
     seq = int(pg.evaluate("parkour.store.get().lastSeq"))
     wait_for(lambda: pg.evaluate("parkour.store.get().lastSeq") > seq + 40, what="frames", page=pg)
-    record.click()
+    pg.click("#rec-badge")  # stops it
     expect(record).to_have_attribute("aria-pressed", "false")
+    expect(pg.locator("#rec-badge")).to_be_hidden()
     expect(record).to_have_text("● Record clip")
 
     with pg.expect_download() as shot_file:
