@@ -23,7 +23,7 @@ from backend.recording.video import VideoRecorder
 from backend.service.broadcast import Broadcaster, FrameEncoder, RunSinks
 from backend.service.camera_control import FrameWatch
 from backend.service.lease import LeaseState
-from backend.service.media import Clips
+from backend.service.media import Clips, MediaUnavailable
 from backend.service.protocol import EventMessage, Lease, State
 from backend.settings import Settings
 from backend.telemetry import ObstacleTelemetry, TelemetryMessage
@@ -63,6 +63,9 @@ class LiveHub:
             if refusal is not None:  # the disk runs low: stop recording, not the run
                 self._stop_sinks()
                 self.store.report_sink("frames", self._run_id, f"recording stopped: {refusal}")
+        if self._clip is not None and (refusal := self.store.refuse_recording()) is not None:
+            self.stop_clip()  # the same floor as a run's recording
+            self.clips.fault = f"clip stopped: {refusal}"
         self.latest = message
         self.frames.publish(frame)
         self.encoder.submit(image, frame.seq, message.t_capture)
@@ -125,7 +128,11 @@ class LiveHub:
         self._attach()
 
     def start_clip(self) -> tuple[int, str]:
-        """Record the stream on demand until :meth:`stop_clip` (clip number, start stamp)."""
+        """Record the stream on demand until :meth:`stop_clip` (clip number, start stamp);
+        refused below the data disk's free-space floor, and stopped when the disk reaches it."""
+        refusal = self.store.refuse_recording()
+        if refusal is not None:
+            raise MediaUnavailable(f"cannot record a clip: {refusal}")
         recorder, number, stamp = self.clips.start()
         self._clip = recorder
         self._attach()

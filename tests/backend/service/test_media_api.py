@@ -9,6 +9,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 from fastapi.testclient import TestClient
 
 from tests.backend.service.support import OP, client_for, poll, service
@@ -71,3 +72,19 @@ def test_a_full_disk_keeps_no_half_snapshot(tmp_path: Path) -> None:
         settings.snapshots_dir.write_text("not a directory")  # mkdir fails as on a bad disk
         r = c.post("/api/snapshots", headers=OP)
         assert r.status_code == 507 and "not written" in r.json()["detail"]
+
+
+def test_clips_keep_the_disk_floor_as_runs_do(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    with client_for(tmp_path) as c:
+        frames_streamed(c, 1)
+        store = service(c).store
+        assert c.post("/api/clips", headers=OP).json()["recording"] == 1
+        monkeypatch.setattr(store, "refuse_recording", lambda: "0.4 GB free, below the 1 GB floor")
+        stopped = poll(
+            lambda: c.get("/api/clips").json()["recording"] is None and c.get("/api/clips").json()
+        )
+        assert "clip stopped: 0.4 GB free" in stopped["fault"]
+        r = c.post("/api/clips", headers=OP)
+        assert r.status_code == 409 and "cannot record a clip: 0.4 GB free" in r.json()["detail"]
