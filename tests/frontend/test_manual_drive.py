@@ -33,11 +33,12 @@ navigator.getGamepads = () => [window.__pad];
 
 
 def select_robot(server: Server) -> tuple[float, float]:
-    """The robot selected where the server last saw it (START on a fresh world)."""
+    """A fresh world (the shared one's cells may have pushed the robot off its start), and
+    the robot selected at START."""
+    server.restart()
     http = server.http
     assert http.post("/api/lease", json={"takeover": True}, headers=REST).is_success
-    x, y = server.state()["robot"] or START
-    assert http.post("/api/robot", json={"x": x, "y": y}, headers=REST).is_success
+    assert http.post("/api/robot", json={"x": START[0], "y": START[1]}, headers=REST).is_success
     assert http.delete("/api/lease", headers=REST).is_success
     robot = wait_for(lambda: server.state()["robot"], 10, "the tracked robot")
     return float(robot[0]), float(robot[1])
