@@ -206,13 +206,7 @@ class VisionPipeline:
         perc = self._last
         if perc is None:
             return None, True
-        if self.robot_speed_px is not None:
-            v = self.robot_speed_px
-        elif self.speed_model is not None:
-            v = self.speed_model(self.params.frequency * speed)
-        else:
-            v = perc.robot.window_speed
-        obs = observation(perc, max(1.0, v))
+        obs = observation(perc, max(1.0, self._speed(perc, speed)))
         if obs is None:
             return None, True
         return veto(
@@ -256,11 +250,12 @@ class VisionPipeline:
         finished = decision is not None and decision.mode is Mode.ARRIVED
         return StepOutput(command, draw, tel, events, lost, finished)
 
-    def _speed(self, perc: Perception) -> float:
+    def _speed(self, perc: Perception, fraction: float = 1.0) -> float:
+        """The commanded speed v_m [px/frame] at ``fraction`` × f (a manual drive's speed)."""
         if self.robot_speed_px is not None:
             return self.robot_speed_px
         if self.speed_model is not None:
-            return max(1.0, self.speed_model(self.params.frequency))
+            return max(1.0, self.speed_model(self.params.frequency * fraction))
         return max(1.0, perc.robot.window_speed)
 
     def _navigate(self, perc: Perception) -> NavDecision | None:

@@ -58,14 +58,15 @@ class LiveHub:
             store.disk_guard = DiskGuard(settings.data_dir, settings.recording_min_free_gb * GB)
 
     def on_frame(self, image: AnnotatedImage, frame: Frame, message: TelemetryMessage) -> None:
-        if self._run_id is not None and (self.recorder or self.archive):
-            refusal = self.store.refuse_recording()
-            if refusal is not None:  # the disk runs low: stop recording, not the run
+        recording = self._run_id is not None and (self.recorder or self.archive)
+        refusal = self.store.refuse_recording() if recording or self._clip else None
+        if refusal is not None:  # the disk runs low: stop recording, not the run
+            if recording and self._run_id is not None:
                 self._stop_sinks()
                 self.store.report_sink("frames", self._run_id, f"recording stopped: {refusal}")
-        if self._clip is not None and (refusal := self.store.refuse_recording()) is not None:
-            self.stop_clip()  # the same floor as a run's recording
-            self.clips.fault = f"clip stopped: {refusal}"
+            if self._clip is not None:
+                self.stop_clip()  # the same floor as a run's recording
+                self.clips.fault = f"clip stopped: {refusal}"
         self.latest = message
         self.frames.publish(frame)
         self.encoder.submit(image, frame.seq, message.t_capture)

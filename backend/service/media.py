@@ -112,26 +112,18 @@ class Clips:
 
     def files(self) -> list[ClipFile]:
         """Every finished segment on disk (a segment being written is left out), newest first."""
-        if not self.directory.is_dir():
-            return []
-        out = []
         with self._lock:
             busy = self._closing | ({self._current[0]} if self._current is not None else set())
-        for path in self.directory.iterdir():
-            m = CLIP.match(path.name)
-            if m is None or int(m.group(1)) in busy:
-                continue
-            out.append(ClipFile(path.name, int(m.group(1)), m.group(2), int(m.group(3)),
-                                path.stat().st_size))  # fmt: skip
-        return sorted(out, key=lambda f: (-f.clip, f.segment))
+        done = (f for f in self._all() if f.clip not in busy)
+        return sorted(done, key=lambda f: (-f.clip, f.segment))
 
     def _all(self) -> list[ClipFile]:
         """Every clip file, finished or not (the next clip's number counts them all)."""
         if not self.directory.is_dir():
             return []
-        found = (CLIP.match(p.name) for p in self.directory.iterdir())
-        return [ClipFile(m.string, int(m.group(1)), m.group(2), int(m.group(3)), 0)
-                for m in found if m is not None]  # fmt: skip
+        found = ((CLIP.match(p.name), p) for p in self.directory.iterdir())
+        return [ClipFile(p.name, int(m.group(1)), m.group(2), int(m.group(3)), p.stat().st_size)
+                for m, p in found if m is not None]  # fmt: skip
 
     def path(self, name: str) -> Path | None:
         """The file of a finished segment named exactly ``name``, or None."""

@@ -135,8 +135,9 @@ export class CameraPanel {
     this.render(this.store.get());
   }
 
+  /** A supported setting's value in its unit, as the server names it (GET /api/camera). */
   showValue(name, value) {
-    const unit = { exposure_ms: "ms", gain_db: "dB", fps: "Hz" }[name];
+    const unit = this.camera?.limits[name]?.unit ?? "";
     $(`cam-${name}-value`).textContent = value == null ? "—" : `${Number(value).toFixed(SCALES[name].digits)} ${unit}`;
   }
 
