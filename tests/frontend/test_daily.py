@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 import time
 from collections.abc import Iterator
+from functools import partial
 from typing import Any
 
 import pytest
@@ -54,6 +55,29 @@ def notifying(browser: Browser) -> Iterator[BrowserContext]:
     ctx.close()
 
 
+def redrawn_since(pg: Page, count: int) -> bool:
+    """True once "Now" has been drawn ``count`` times."""
+    return bool(pg.evaluate("parkour.store.renders.now") >= count)
+
+
+def assert_telemetry_redraws_only_now(pg: Page, tries: int = 5) -> None:
+    """Per-panel redraws: ten telemetry messages redraw "Now", never the access or run panel.
+    A window in which a state message arrived (a legitimate redraw: the camera's health
+    flips on a loaded machine) proves nothing, so it is tried again."""
+    window = """() => ({ ...parkour.store.renders, state: parkour.store.get().seen.state,
+        lease: parkour.store.get().seen.lease })"""
+    for _ in range(tries):
+        before = pg.evaluate(window)
+        wait_for(partial(redrawn_since, pg, before["now"] + 10), 10, "telemetry", pg)
+        after = pg.evaluate(window)
+        if (after["state"], after["lease"]) != (before["state"], before["lease"]):
+            continue
+        assert after["access"] == before["access"], (before, after)
+        assert after["runPanel"] == before["runPanel"], (before, after)
+        return
+    raise AssertionError(f"a state or lease message in each of {tries} telemetry windows")
+
+
 def test_a_watched_run_shows_progress_reached_points_markers_and_its_outcome(
     page: tuple[Page, Console], server: Server
 ) -> None:
@@ -65,13 +89,8 @@ def test_a_watched_run_shows_progress_reached_points_markers_and_its_outcome(
     strip = pg.locator("#progress")
     expect(strip).to_contain_text("2 targets set")
 
-    # per-panel redraws: telemetry redraws "Now", never the access panel
-    renders = "() => ({ ...parkour.store.renders })"
-    before = pg.evaluate(renders)
-    wait_for(lambda: pg.evaluate(renders)["now"] >= before["now"] + 10, 10, "telemetry", pg)
-    after = pg.evaluate(renders)
-    assert after["access"] == before["access"], (before, after)
-    assert after["runPanel"] == before["runPanel"], (before, after)
+    expect(pg.locator("#waypoint-list li")).to_have_count(1)  # the whole arm has arrived
+    assert_telemetry_redraws_only_now(pg)
 
     run_id = rest.start("daily: two targets")
     expect(pg.locator("#pg-run")).to_have_text(f"Run {run_id}")
