@@ -83,6 +83,9 @@ class EventKind(StrEnum):
     RECOVERED = "recovered"
     RECORDING_DEGRADED = "recording_degraded"
     RECORDING_RECOVERED = "recording_recovered"
+    PUMP_FAULT = "pump_fault"  # the syringe pump refused, raised an alarm or stopped answering
+    PUMP_RECOVERED = "pump_recovered"
+    PUMP_STOPPED = "pump_stopped"  # on E-stop or shutdown
     # service
     STARTUP = "startup"
     SHUTDOWN = "shutdown"

@@ -1,8 +1,10 @@
-"""Build the rig (camera + coils + pipeline factory) from the settings.
+"""Build the rig (camera + coils + an optional pump + pipeline factory) from the settings.
 
 ``rig = "sim"`` gives :class:`hardware.sim.camera.SimCamera` and
-:class:`hardware.sim.coils.SimCoils` on one seeded :mod:`hardware.sim` world; any other value
-is the path of a real-rig config read by :mod:`hardware.rig_config` (lazy import).  The
+:class:`hardware.sim.coils.SimCoils` on one seeded :mod:`hardware.sim` world, and a
+:class:`hardware.sim.pump.SimPump` when the scene has a channel (``phantom``, ``channel``);
+any other value is the path of a real-rig config read by :mod:`hardware.rig_config` (lazy
+import), whose optional ``[pump]`` section adds an NE-1000 syringe pump.  The
 pipeline comes from ``settings.pipeline`` (``module:callable``, default
 ``backend.loop.pipeline:build_pipeline``), imported lazily and called with a
 :class:`PipelineContext`.
@@ -20,7 +22,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 from backend.loop.contract import FramePipeline, PipelineContext, PipelineFactory
 from backend.settings import REPO_ROOT, Settings
-from hardware.protocols import Camera, CoilDriver
+from hardware.protocols import Camera, CoilDriver, Pump
 
 if TYPE_CHECKING:
     from hardware.sim.world import World
@@ -29,7 +31,9 @@ if TYPE_CHECKING:
 @dataclass
 class Rig:
     """Devices plus the pipeline factory; ``monotonic_clock`` is False when frames carry a
-    simulated capture time (then frame age cannot be measured and staleness is not checked)."""
+    simulated capture time (then frame age cannot be measured and staleness is not checked).
+    ``pump`` (None: the rig has none) feeds a channel of cross-section ``channel_area_um2``
+    [µm²], at most ``max_pump_rate_ul_min`` [µL/min] either way."""
 
     name: str
     camera: Camera
@@ -42,6 +46,9 @@ class Rig:
     world: World | None = None
     monotonic_clock: bool = True
     info: dict[str, Any] = field(default_factory=dict)
+    pump: Pump | None = None
+    channel_area_um2: float | None = None
+    max_pump_rate_ul_min: float = 100.0
 
     def build_pipeline(self) -> FramePipeline:
         speed = None if self.world is None else self.world.speed_for_frequency
@@ -56,12 +63,19 @@ class Rig:
         return self.pipeline_factory(ctx)
 
     def close(self) -> None:
-        """Coils to zero and closed, camera closed (each best effort)."""
+        """Coils to zero and closed, pump stopped and closed, camera closed (each best
+        effort)."""
         try:
             self.coils.zero()
         finally:
-            self.coils.close()
-            self.camera.close()
+            try:
+                self.coils.close()
+            finally:
+                try:
+                    if self.pump is not None:
+                        self.pump.close()
+                finally:
+                    self.camera.close()
 
 
 def load_factory(spec: str) -> PipelineFactory:
@@ -91,11 +105,13 @@ def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
     """The simulated rig on ``world`` (default: the settings' scene and seed)."""
     from hardware.sim.camera import SimCamera
     from hardware.sim.coils import SimCoils
+    from hardware.sim.pump import SimPump, has_channel
     from hardware.sim.render import Renderer
 
     if world is None:
         world = _sim_world(settings.sim_scene, settings.sim_seed)
     camera = SimCamera(world, Renderer.for_world(world), mode=settings.sim_camera_mode)
+    pump = SimPump(world) if has_channel(world) else None
     return Rig(
         name="sim",
         camera=camera,
@@ -109,6 +125,8 @@ def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
         monotonic_clock=settings.sim_camera_mode == "paced",
         info={"rig": "sim", "scene": settings.sim_scene, "seed": settings.sim_seed,
               "camera_mode": settings.sim_camera_mode, "pipeline": settings.pipeline},
+        pump=pump,
+        channel_area_um2=None if pump is None else pump.channel.area_um2,
     )  # fmt: skip
 
 
@@ -117,6 +135,8 @@ def _sim_world(scene: str, seed: int) -> World:
 
     if scene == "phantom":
         return scenes.vascular_phantom(seed).world
+    if scene == "channel":
+        return scenes.flow_channel(seed).world
     return scenes.dense_field(seed, moving_target=scene == "moving-target").world
 
 
@@ -139,6 +159,12 @@ def build_real_rig(settings: Settings, config_path: Path) -> Rig:
     except Exception:
         camera.close()
         raise
+    try:
+        pump = cfg.open_pump()
+    except Exception:
+        coils.close()
+        camera.close()
+        raise
     return Rig(
         name=f"real:{config_path.name}",
         camera=camera,
@@ -150,6 +176,9 @@ def build_real_rig(settings: Settings, config_path: Path) -> Rig:
         settings=settings,
         info={"rig": "real", "config": str(config_path), "pipeline": settings.pipeline,
               **cfg.model_dump(mode="json")},
+        pump=pump,
+        channel_area_um2=None if cfg.pump is None else cfg.pump.channel_area_um2,
+        max_pump_rate_ul_min=100.0 if cfg.pump is None else cfg.pump.max_rate_ul_min,
     )  # fmt: skip
 
 

@@ -38,7 +38,7 @@ class Settings(BaseSettings):
         description="module:callable that builds the FramePipeline from a PipelineContext",
     )
     sim_seed: int = 0
-    sim_scene: Literal["dense", "moving-target", "phantom"] = "dense"
+    sim_scene: Literal["dense", "moving-target", "phantom", "channel"] = "dense"
     sim_camera_mode: Literal["paced", "free"] = Field(
         default="paced",
         description='"paced" = 25 fps wall clock; "free" = as fast as the loop runs',

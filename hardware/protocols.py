@@ -135,3 +135,42 @@ class CoilDriver(Protocol):
     def zero(self) -> None: ...
 
     def close(self) -> None: ...
+
+
+class PumpFault(DeviceFault):
+    """The pump refused a command, raised an alarm or stopped answering (the reason says
+    which); a pump that does not answer raises this after its reply timeout, never hangs."""
+
+
+@dataclass(frozen=True, slots=True)
+class PumpStatus:
+    """What a pump reports: the set flow rate [µL/min] (signed: > 0 infuses, < 0 withdraws),
+    whether it is pumping, and ``ok`` False with the ``fault`` reason when it is in alarm or
+    does not answer (then ``rate_ul_min`` and ``running`` are the last known values)."""
+
+    rate_ul_min: float
+    running: bool
+    ok: bool = True
+    fault: str | None = None
+
+
+@runtime_checkable
+class Pump(Protocol):
+    """A syringe pump setting the channel's flow.  ``set_flow`` sets the rate [µL/min] and
+    pumps (0 stops), ``stop`` stops at once; both raise :class:`PumpFault`.  ``status`` never
+    raises: a fault is ``ok=False`` with its reason.  Calls may block for the pump's reply
+    timeout, so the backend makes them on a thread of its own."""
+
+    def set_flow(self, ul_per_min: float) -> None: ...
+
+    def stop(self) -> None: ...
+
+    def status(self) -> PumpStatus: ...
+
+    def close(self) -> None: ...
+
+
+def mean_flow_speed(ul_per_min: float, area_um2: float) -> float:
+    """The mean flow speed ū = Q / A [µm/s] that a rate Q [µL/min] drives through a channel
+    of cross-section A [µm²] (1 µL = 10⁹ µm³)."""
+    return ul_per_min * 1e9 / 60.0 / area_um2

@@ -23,7 +23,7 @@ from hardware.magnetics.helmholtz import PAPER_PAIRS, CoilLimits, CoilPair, Helm
 
 if TYPE_CHECKING:
     from hardware.coils.arduino import ArduinoCoils, LinkTiming
-    from hardware.protocols import Camera
+    from hardware.protocols import Camera, Pump
 
 ENV_FILE_VAR = "PARKOUR_RIG_CONFIG"
 EXAMPLE = Path(__file__).with_name("rig.example.toml")
@@ -110,6 +110,29 @@ class OpticsConfig(_Section):
     um_per_px: float = Field(default=0.8625, gt=0)  # 3.45 µm pixels (BFS-U3-50S5C) / 4× objective
 
 
+class PumpConfig(_Section):
+    """A syringe pump feeding the chip's channel (paper Fig. 8A).  ``kind = "ne1000"`` is a
+    New Era NE-1000 family pump on ``port`` (RS-232 basic mode at ``baudrate``, pump
+    ``address`` 0-99) with a syringe of ``syringe_diameter_mm`` inside diameter; ``"sim"``
+    is the simulated pump (the sim rig's channel scenes have one without this section).  The
+    channel's cross-section (``channel_width_um`` × ``channel_depth_um``) turns a rate into
+    the mean flow speed ū = Q / A; ``max_rate_ul_min`` bounds what an operator may set."""
+
+    kind: Literal["ne1000", "sim"] = "ne1000"
+    port: str = ""  # "/dev/ttyUSB0", "COM5": the USB-RS-232 adapter (no discovery)
+    baudrate: int = Field(default=19200, gt=0)
+    address: int = Field(default=0, ge=0, le=99)
+    syringe_diameter_mm: float = Field(default=4.78, ge=0.1, le=80.0)  # BD 1 mL
+    reply_timeout_s: float = Field(default=0.5, gt=0, le=10.0)
+    max_rate_ul_min: float = Field(default=100.0, gt=0, le=1e5)
+    channel_width_um: float = Field(default=1000.0, gt=0)
+    channel_depth_um: float = Field(default=200.0, gt=0)
+
+    @property
+    def channel_area_um2(self) -> float:
+        return self.channel_width_um * self.channel_depth_um
+
+
 class RigConfig(BaseSettings):
     model_config = SettingsConfigDict(
         env_prefix="PARKOUR_RIG_", env_nested_delimiter="__", extra="forbid", frozen=True
@@ -120,6 +143,7 @@ class RigConfig(BaseSettings):
     calibration: CalibrationConfig = CalibrationConfig()
     limits: LimitsConfig = LimitsConfig()
     optics: OpticsConfig = OpticsConfig()
+    pump: PumpConfig | None = None
 
     @classmethod
     def settings_customise_sources(
@@ -155,6 +179,21 @@ class RigConfig(BaseSettings):
         from hardware.coils.arduino import ArduinoCoils
 
         return ArduinoCoils(self.serial.port, self.helmholtz(), self.link_timing())
+
+    def open_pump(self) -> Pump | None:
+        """The ``[pump]``'s NE-1000 (after its handshake), or None without one; a ``"sim"``
+        pump needs a simulated world and is built by the sim rig instead (ValueError here)."""
+        p = self.pump
+        if p is None:
+            return None
+        if p.kind == "sim":
+            raise ValueError('[pump] kind = "sim" needs the simulated rig (--rig sim)')
+        if not p.port:
+            raise ValueError("[pump] port is required for an NE-1000 (e.g. /dev/ttyUSB0)")
+        from hardware.pumps import NE1000Pump, PumpTiming
+
+        timing = PumpTiming(baudrate=p.baudrate, reply_timeout=p.reply_timeout_s)
+        return NE1000Pump(p.port, p.syringe_diameter_mm, p.address, timing)
 
     def open_camera(self) -> Camera:
         from hardware import cameras

@@ -1,5 +1,7 @@
 """``parkour characterise speed``: speed against rotation frequency, with the fitted rolling
-model and its step-out (paper Fig. 8D), on the simulated rig or a real one.
+model and its step-out (paper Fig. 8D), on the simulated rig or a real one.  (``parkour
+characterise flow``, net velocity against the flow rate, Fig. 8G, is in
+:mod:`backend.cli.characterise_flow`.)
 
 On the simulated rig (the default) the robot rolls in an empty arena with the chosen rolling
 preset, so the fit recovers the preset's κ and f_so through the product's camera → perception
@@ -19,14 +21,18 @@ from typing import Any
 
 from backend.characterise.speed_model import FitError, SpeedFit, fit_speed_model, model_speed
 from backend.characterise.speed_sweep import RobotNotTracked, SpeedSample, SweepConfig
+from backend.cli.characterise_flow import register_flow
 from backend.cli.errors import EXIT_OK, UsageError
 
 DEFAULT_FREQS = "5,10,20,30,40,50,55,60,65,70,80,90,100"
 
 
 def register(sub: Any) -> None:
-    p = sub.add_parser("characterise", help="characterise the robot: speed vs frequency (Fig. 8D)")
+    p = sub.add_parser(
+        "characterise", help="characterise the robot: speed vs frequency, velocity vs flow"
+    )
     kinds = p.add_subparsers(dest="what", required=True, metavar="WHAT")
+    register_flow(kinds)
     s = kinds.add_parser("speed", help="speed against rotation frequency, fitted with step-out")
     s.add_argument("--rig", default="sim", help='"sim" (default) or a rig config TOML')
     s.add_argument("--preset", default="characterisation", help="sim rolling preset")

@@ -96,6 +96,7 @@ class Runner:
         self.cycle_ms: deque[float] = deque(maxlen=100_000)  # frame in → command out + publish
         self._thread = threading.Thread(target=self._main, name="runner", daemon=True)
         self._finished = False
+        self._estop_hooks: list[Callable[[], None]] = []
 
     # -- lifecycle ------------------------------------------------------------------------
 
@@ -306,6 +307,11 @@ class Runner:
             self._status = replace(self._status, estop=True)
         self._field.stop()  # a few assignments under its own lock
         self._safety.zero_now()
+        for hook in self._estop_hooks:  # each returns at once (the pump's: a queue put)
+            try:
+                hook()
+            except Exception:
+                log.exception("an E-stop hook failed (the coils are at zero)")
         self.submit(lambda: self._end_run(ExitStatus.ABORT, "E-stop", EventKind.RUN_STOPPED))
         self.observer.on_state(self._status)
         who = client or "unknown"
@@ -313,6 +319,11 @@ class Runner:
             self.event(EventKind.ESTOP, Severity.ERROR, f"E-stop pressed by {who}", client)
         except Exception as exc:
             log.error("E-stop by %s latched, but its event could not be stored: %s", who, exc)
+
+    def add_estop_hook(self, hook: Callable[[], None]) -> None:
+        """Call ``hook`` on every E-stop, on the caller's thread, right after the coils' zero:
+        it must return at once (stop other devices by queueing, never by waiting on them)."""
+        self._estop_hooks.append(hook)
 
     def clear_estop(self, client: str | None = None) -> None:
         with self._lock:

@@ -1,13 +1,13 @@
 """App factory: ``create_app(settings, rig=None)``.
 
-The lifespan builds the rig (unless one is given), the store, the live hub and the runner, and
-keeps them on ``app.state.service``; on exit the runner stops (coils to zero, the active run
-ends ``abort: shutdown``).  uvicorn turns SIGTERM into that same lifespan exit.  The operator's
-state (targets, waypoints, inflation, robot selection, loop parameters) is restored at start
-and saved while the service runs (:mod:`backend.service.operator_state`); the lease is not,
-and no run is resumed.  ``/docs``
-(Swagger UI) loads its script and style from ``frontend/vendor/`` (``frontend/build.sh``), never
-from a CDN, so it works offline; ReDoc is disabled.
+The lifespan builds the rig (unless one is given), the store, the live hub, the runner and the
+pump's thread (when the rig has a pump), and keeps them on ``app.state.service``; on exit the
+runner stops (coils to zero, the active run ends ``abort: shutdown``) and the pump stops.
+uvicorn turns SIGTERM into that same lifespan exit.  The operator's state (targets, waypoints,
+inflation, robot selection, loop parameters) is restored at start and saved while the service
+runs (:mod:`backend.service.operator_state`); the lease is not, and no run is resumed.
+``/docs`` (Swagger UI) loads its script and style from ``frontend/vendor/``
+(``frontend/build.sh``), never from a CDN, so it works offline; ReDoc is disabled.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from backend.loop.pump_control import PumpControl
 from backend.loop.runner import Runner, RunnerConfig
 from backend.messages import EventKind, RunState, Severity
 from backend.recording.store import Store
@@ -38,6 +39,7 @@ from backend.service import (
     routes_field,
     routes_manual,
     routes_media,
+    routes_pump,
     routes_runs,
     ws,
 )
@@ -96,6 +98,7 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
     app.include_router(routes_manual.router)
     app.include_router(routes_camera.router)
     app.include_router(routes_field.router)
+    app.include_router(routes_pump.router)
     app.include_router(routes_media.router)
     app.include_router(ws.router)
     _add_docs(app)
@@ -203,6 +206,7 @@ def _start(
     )
     config = restored_config(config, loaded.state)
     runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)
+    pump = _start_pump(rig, runner)
     if loaded.state is not None and loaded.state.estop:  # latched before the first frame
         runner.estop("the restart (latched at shutdown)")
     runner.start()
@@ -224,8 +228,21 @@ def _start(
         camera=rig.camera.settings,
         rig_um_per_px=rig.um_per_px,
     )
-    service = Service(settings, rig, store, runner, hub, broadcaster, lease, pruner, saver)
+    service = Service(
+        settings, rig, store, runner, hub, broadcaster, lease, pruner, saver, pump=pump
+    )
     return service, _restore(service, loaded.state)
+
+
+def _start_pump(rig: Rig, runner: Runner) -> PumpControl | None:
+    """The rig's pump on its own thread, stopped by every E-stop (before the restart's)."""
+    if rig.pump is None:
+        return None
+    pump = PumpControl(rig.pump, runner.event, lambda: runner.status.estop,
+                       rig.max_pump_rate_ul_min, rig.channel_area_um2)  # fmt: skip
+    runner.add_estop_hook(pump.stop_soon)
+    pump.start()
+    return pump
 
 
 def _restore(service: Service, state: OperatorState | None) -> Restorer | None:
@@ -292,6 +309,8 @@ def _lease_expired(service: Service, holder: str, silent_s: float) -> None:
 
 def _stop(service: Service) -> None:
     service.runner.close()
+    if service.pump is not None:
+        service.pump.close()  # stopped before the rig closes its devices
     service.saver.close()  # the final state, after the runner's last change
     service.hub.close()
     service.rig.close()

@@ -9,6 +9,7 @@ from typing import TypeVar
 
 from pydantic import JsonValue
 
+from backend.loop.pump_control import PumpControl
 from backend.loop.runner import Runner
 from backend.messages import EventKind, Severity
 from backend.recording.store import Store
@@ -36,6 +37,7 @@ class Service:
     lease: ControlLease
     pruner: Pruner
     saver: StateSaver  # the operator's state across restarts
+    pump: PumpControl | None = None  # the rig's syringe pump, on its own thread
 
     def log_control(self, client: str, action: str, **payload: JsonValue) -> None:
         """Every control action is an event carrying the client identity."""

@@ -32,11 +32,13 @@ STATUS_DOCS: dict[int, str] = {
     401: "No or wrong bearer token (control needs one when a token is configured).",
     403: "Another client holds the control lease, none is held, or a cross-site request.",
     404: "No such run, obstacle, video segment, frame archive or frame.",
-    409: "Conflicts with the runner's state (E-stop latched, a run active or not, shutdown).",
+    409: "Conflicts with the runner's state (E-stop latched, a run active or not, shutdown), "
+    "or the rig lacks the device (no pump).",
     413: "The request body is larger than PARKOUR_MAX_REQUEST_BYTES.",
     422: "Invalid input: malformed, out of range, unknown fields, or not applicable now.",
     429: "Too many wrong tokens from this address: retry after Retry-After [s].",
-    503: "The runner did not answer in time, or no camera frame has arrived yet.",
+    503: "The runner did not answer in time, no camera frame has arrived yet, or the pump "
+    "refused or did not answer.",
     507: "The data disk refused the file (full, read-only): nothing was kept.",
 }
 

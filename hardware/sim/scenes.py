@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hardware.sim.disks import Disks, random_disks
-from hardware.sim.phantoms import PHANTOMS, Phantom
+from hardware.sim.phantoms import PHANTOMS, Phantom, straight
 from hardware.sim.robot import PRESETS, RollingRobot, Scale
 from hardware.sim.world import Target, World
 
@@ -26,6 +26,7 @@ __all__ = [
     "Scene",
     "common_direction",
     "dense_field",
+    "flow_channel",
     "maze",
     "open_field",
     "random_motion",
@@ -139,6 +140,33 @@ def vascular_phantom(
     speeds = (upstream_speed, downstream_speed)
     freqs = tuple(world.frequency_for_speed(s) for s in speeds)
     return Scene(name, world, speeds, freqs)
+
+
+def flow_channel(
+    seed: int,
+    *,
+    size: tuple[int, int] = (1600, 400),
+    half_width: float = 150.0,
+    robot_radius: float = 10.0,
+    robot_x: float = 0.35,
+    preset: str = "flow-40hz",
+    robot_speed: float = 5.0,
+) -> Scene:
+    """Paper Fig. 8A: a straight channel across the image (flow left → right), no cells, the
+    robot (R = ``robot_radius`` px) on its axis at ``robot_x`` × the width, and no flow until a
+    pump (:class:`hardware.sim.pump.SimPump`) sets one.  The target is on the axis downstream.
+    The image shows the channel's width; its depth is the pump's business (``depth_um``)."""
+    w, h = size
+    ph = straight(size, half_width)
+    params = PRESETS[preset]
+    start = np.array([robot_x * w, h / 2])
+    robot = RollingRobot(
+        start, robot_radius, Scale.for_robot(params.radius_um, robot_radius), params
+    )
+    goal = Target(np.array([0.8 * w, h / 2]))
+    world = World(ph.size, robot, Disks.empty(), phantom=ph, flow=ph.flow(0.0), targets=(goal,),
+                  seed=seed)  # fmt: skip
+    return Scene("flow-channel", world, (robot_speed,), (world.frequency_for_speed(robot_speed),))
 
 
 def maze(seed: int, *, robot_radius: float = 8.0, robot_speed: float = 5.0) -> Scene:

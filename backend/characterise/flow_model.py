@@ -1,0 +1,94 @@
+"""Fit of the robot's net velocity against the channel's flow, upstream and downstream (paper
+Fig. 8G, Eq. ``V_net = v_roll − u_flow``).
+
+At one field frequency the robot rolls through the fluid at ``v_roll``, and the flow carries
+it at ``c`` × the local flow (:mod:`hardware.sim.robot`: a bead on the floor feels a fraction
+of the depth-averaged flow).  The local flow at the robot is ``φ ū``: ū = Q / A the channel's
+mean flow speed, set by the pump, and φ the profile at the robot's place (1.5 on the axis of
+a plane-Poiseuille channel, about 1 near the middle of a wide, shallow one).  Steered
+upstream (s = +1) or downstream (s = −1), its velocity along its heading is::
+
+    V = v_roll − s · c · φ ū
+
+Given samples (V_i [µm/s], ū_i [µm/s], φ_i, s_i), :func:`fit_flow_model` finds v_roll and c
+by robust linear least squares (soft-L1 loss, so one bad trial does not drag the fit), and
+reports ``k = c φ̄``, the slope against the mean flow speed that Fig. 8G plots.  Pure numpy
+and scipy; no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
+
+FloatArray = NDArray[np.float64]
+
+
+def model_velocity(
+    mean_speed_um_s: ArrayLike, upstream: ArrayLike, v_roll: float, coupling: float,
+    profile: ArrayLike = 1.0,
+) -> FloatArray:  # fmt: skip
+    """V [µm/s] along the heading: ``v_roll − s c φ ū``, s = +1 upstream, −1 downstream."""
+    u = np.asarray(mean_speed_um_s, dtype=np.float64)
+    s = np.where(np.asarray(upstream, dtype=bool), 1.0, -1.0)
+    return v_roll - s * coupling * np.asarray(profile, dtype=np.float64) * u
+
+
+@dataclass(frozen=True, slots=True)
+class FlowFit:
+    """v_roll [µm/s], the coupling c to the local flow [-], the mean profile φ̄ [-] and the
+    slope k = c φ̄ against the mean flow speed [-], the fit's RMS residual [µm/s], the number
+    of samples, and the mean flow speed at which upstream motion stalls, v_roll / k [µm/s]."""
+
+    v_roll_um_s: float
+    coupling: float
+    profile: float
+    coupling_mean: float
+    rms_um_s: float
+    n: int
+    stall_um_s: float | None
+
+
+class FitError(ValueError):
+    """The samples cannot determine the model (too few, non-finite, one direction only)."""
+
+
+def fit_flow_model(
+    velocities_um_s: Sequence[float],
+    mean_speeds_um_s: Sequence[float],
+    upstream: Sequence[bool],
+    profiles: Sequence[float] | None = None,
+) -> FlowFit:
+    """v_roll and c that best explain the velocities; needs both directions and ≥ 2 distinct
+    flows (one of them non-zero)."""
+    v = np.asarray(velocities_um_s, dtype=np.float64)
+    u = np.asarray(mean_speeds_um_s, dtype=np.float64)
+    up = np.asarray(upstream, dtype=bool)
+    phi = np.ones_like(u) if profiles is None else np.asarray(profiles, dtype=np.float64)
+    if not (v.ndim == 1 and v.shape == u.shape == up.shape == phi.shape):
+        raise FitError("velocities, flows, directions and profiles must be lists of one length")
+    if not (np.isfinite(v).all() and np.isfinite(u).all() and np.isfinite(phi).all()):
+        raise FitError("velocities, flows and profiles must be finite numbers")
+    if not (up.any() and (~up).any()):
+        raise FitError("need samples both upstream and downstream")
+    if len(np.unique(u)) < 2 or not np.any(u * phi != 0):
+        raise FitError("need 2 or more distinct flows, one of them non-zero")
+    s = np.where(up, 1.0, -1.0)
+    design = np.stack([np.ones_like(v), -s * phi * u], axis=1)
+    x0 = np.linalg.lstsq(design, v, rcond=None)[0]
+
+    def residual(x: FloatArray) -> FloatArray:
+        return np.asarray(design @ x - v, dtype=np.float64)
+
+    res = least_squares(residual, x0, loss="soft_l1", f_scale=max(1.0, 0.02 * np.abs(v).max()))
+    v_roll, c = float(res.x[0]), float(res.x[1])
+    phi_mean = float(np.mean(phi))
+    k = c * phi_mean
+    rms = float(np.sqrt(np.mean(residual(res.x) ** 2)))
+    stall = v_roll / k if k > 0 and math.isfinite(v_roll / k) else None
+    return FlowFit(v_roll, c, phi_mean, k, rms, len(v), stall)
