@@ -49,6 +49,9 @@ class Rig:
     pump: Pump | None = None
     channel_area_um2: float | None = None
     max_pump_rate_ul_min: float = 100.0
+    #: the rig's own segmentation where it differs from the pipeline's defaults (its config's
+    #: ``[segmentation]``; none on the simulated rig)
+    segmentation: dict[str, Any] = field(default_factory=dict)
 
     def build_pipeline(self) -> FramePipeline:
         speed = None if self.world is None else self.world.speed_for_frequency
@@ -176,6 +179,7 @@ def build_real_rig(settings: Settings, config_path: Path) -> Rig:
         settings=settings,
         info={"rig": "real", "config": str(config_path), "pipeline": settings.pipeline,
               **cfg.model_dump(mode="json")},
+        segmentation=cfg.segmentation.model_dump(exclude_none=True),
         pump=pump,
         channel_area_um2=None if cfg.pump is None else cfg.pump.channel_area_um2,
         max_pump_rate_ul_min=100.0 if cfg.pump is None else cfg.pump.max_rate_ul_min,

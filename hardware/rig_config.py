@@ -1,6 +1,7 @@
 """The rig configuration: one TOML file loaded through pydantic-settings.
 
-Sections ``[camera]``, ``[serial]``, ``[calibration]``, ``[limits]`` and ``[optics]``; see
+Sections ``[camera]``, ``[serial]``, ``[calibration]``, ``[limits]``, ``[optics]`` and
+``[segmentation]``; see
 ``hardware/rig.example.toml`` for the paper's rig.  Environment variables override the file:
 ``PARKOUR_RIG_SERIAL__PORT=/dev/ttyACM1``.  ``PARKOUR_RIG_CONFIG`` names the file.
 """
@@ -110,6 +111,21 @@ class OpticsConfig(_Section):
     um_per_px: float = Field(default=0.8625, gt=0)  # 3.45 µm pixels (BFS-U3-50S5C) / 4× objective
 
 
+class SegmentationConfig(_Section):
+    """The rig's own segmentation, where it differs from the software's defaults (a value
+    left out keeps the default): the dashboard's Segmentation panel starts from it, and an
+    operator's saved tuning is dropped once this changes.  Checked by the backend
+    (``backend.vision.tuning.SegmentationSettings``): polarity ``dark`` | ``bright`` | ``hsv``,
+    method ``fixed`` | ``otsu`` | ``triangle`` | ``adaptive``, threshold [gray level 0-255],
+    min_area [px²], grid g [px]."""
+
+    polarity: Literal["dark", "bright", "hsv"] | None = None
+    method: Literal["fixed", "otsu", "triangle", "adaptive"] | None = None
+    threshold: int | None = Field(default=None, ge=0, le=255)
+    min_area: float | None = Field(default=None, ge=0)
+    grid: int | None = Field(default=None, ge=2, le=512)
+
+
 class PumpConfig(_Section):
     """A syringe pump feeding the chip's channel (paper Fig. 8A).  ``kind = "ne1000"`` is a
     New Era NE-1000 family pump on ``port`` (RS-232 basic mode at ``baudrate``, pump
@@ -143,6 +159,7 @@ class RigConfig(BaseSettings):
     calibration: CalibrationConfig = CalibrationConfig()
     limits: LimitsConfig = LimitsConfig()
     optics: OpticsConfig = OpticsConfig()
+    segmentation: SegmentationConfig = SegmentationConfig()
     pump: PumpConfig | None = None
 
     @classmethod

@@ -11,13 +11,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from backend.messages import EventKind, Severity
 from backend.telemetry import FrameTelemetry
+from backend.vision.tuning import MaskTap, SegmentationSettings
 from hardware.protocols import FieldCommand, Frame
 from planners.navigation.replan import ReplanPolicy
 from planners.navigation.types import NavConfig
@@ -187,6 +188,29 @@ class FramePipeline(Protocol):
         """A manual heading [rad] at ``speed`` (fraction 0..1 of f) through the collision
         veto on the last frame's perception: (the heading to drive, None to hold; whether
         the veto changed it).  No tracked robot: hold."""
+        ...
+
+
+@runtime_checkable
+class TunableSegmentation(Protocol):
+    """A pipeline whose segmentation the operator tunes while it runs (issue #17 item 4;
+    :class:`backend.loop.pipeline.VisionPipeline` is one, the oracle pipelines are not)."""
+
+    def segmentation(self) -> SegmentationSettings:
+        """The settings now (any thread: one reference read)."""
+        ...
+
+    def set_segmentation(self, settings: SegmentationSettings) -> None:
+        """Segment with ``settings`` from the next frame on (the worker thread, between
+        cycles)."""
+        ...
+
+    def mask_tap(self) -> MaskTap:
+        """Where the frames' masks are handed to a viewer who asked for them."""
+        ...
+
+    def threshold_level(self) -> int | None:
+        """The last frame's global threshold [gray level] (None: adaptive, HSV, no frame)."""
         ...
 
 

@@ -1,7 +1,9 @@
 """The product per-frame pipeline (docs/architecture.md): vision → navigator → field command →
 picture, written once and used by the web runner and ``parkour sim --mode pipeline``.
 
-:class:`VisionPipeline` implements :class:`backend.loop.contract.FramePipeline`.  Each frame:
+:class:`VisionPipeline` implements :class:`backend.loop.contract.FramePipeline`, and
+:class:`~backend.loop.contract.TunableSegmentation` for the operator's live segmentation.
+Each frame:
 
 1. :class:`backend.vision.perceive.Perceiver` segments and tracks (safety radii of paper
    Eq. 2, r_i = ½·d_i + R + δ_i; walls and large contours as g×g cells);
@@ -50,6 +52,7 @@ from backend.telemetry import SelectionTelemetry
 from backend.vision.annotate import Overlay, annotate, raw_frame
 from backend.vision.config import PerceptionConfig
 from backend.vision.perceive import Perceiver
+from backend.vision.tuning import MaskTap, SegmentationSettings, settings_of, with_settings
 from backend.vision.types import Perception, RobotState, VisionError
 from hardware.protocols import FieldCommand, Frame
 from planners.escape.types import EscapeCase
@@ -198,6 +201,20 @@ class VisionPipeline:
 
     def set_scale(self, um_per_px: float) -> None:
         self.perceiver.config = self.perceiver.config.model_copy(update={"um_per_px": um_per_px})
+
+    # -- live segmentation (TunableSegmentation) -------------------------------------------
+
+    def segmentation(self) -> SegmentationSettings:
+        return settings_of(self.perceiver.config)
+
+    def set_segmentation(self, settings: SegmentationSettings) -> None:
+        self.perceiver.config = with_settings(self.perceiver.config, settings)
+
+    def mask_tap(self) -> MaskTap:
+        return self.perceiver.tap
+
+    def threshold_level(self) -> int | None:
+        return self.perceiver.level
 
     def assist(self, heading: float, speed: float) -> tuple[float | None, bool]:
         """The navigator's collision veto (:func:`planners.navigation.veto.veto`, its horizon)

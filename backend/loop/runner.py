@@ -38,7 +38,7 @@ from typing import Any, TypeVar
 from pydantic import JsonValue
 
 from backend.loop.actions import ActionQueue
-from backend.loop.contract import FramePipeline, LoopParams, StepOutput
+from backend.loop.contract import FramePipeline, LoopParams, StepOutput, TunableSegmentation
 from backend.loop.field_test import FieldTestInfo, FieldTimer, clamped, describe
 from backend.loop.safety import Deadman, Fault, SafetyPaths
 from backend.loop.status import (
@@ -57,6 +57,7 @@ from backend.loop.telemetry_message import FpsMeter, params_dict, telemetry_mess
 from backend.messages import Event, EventKind, ExitStatus, RunState, Severity
 from backend.recording.store import RunStart, Store
 from backend.telemetry import CoilTelemetry, TelemetryMessage
+from backend.vision.tuning import SegmentationSettings
 from hardware.protocols import Camera, CoilDriver, FieldCommand, Frame
 
 log = logging.getLogger(__name__)
@@ -245,6 +246,27 @@ class Runner:
 
         return self.submit(act)
 
+    @property
+    def tunable(self) -> TunableSegmentation | None:
+        """The pipeline, when its segmentation can be tuned live (else None)."""
+        return self.pipeline if isinstance(self.pipeline, TunableSegmentation) else None
+
+    def set_segmentation(self, change: dict[str, Any]) -> Future[SegmentationSettings]:
+        """Merge ``change`` (validated fields of :class:`SegmentationSettings`) into the
+        pipeline's segmentation between cycles, so one frame is segmented with one setting;
+        :class:`ActionRejected` when the pipeline has none to tune."""
+
+        def act() -> SegmentationSettings:
+            tunable = self.tunable
+            if tunable is None:
+                raise ActionRejected("this pipeline has no segmentation to tune")
+            now = tunable.segmentation().model_dump()
+            settings = SegmentationSettings.model_validate(now | change)
+            tunable.set_segmentation(settings)
+            return settings
+
+        return self.submit(act)
+
     def start_run(
         self, operator: str | None = None, note: str | None = None, kind: RunKind = RunKind.AUTO
     ) -> Future[int]:
@@ -391,10 +413,15 @@ class Runner:
         if self._field.stop() is not None:  # a run takes the coils from a field test
             self._safety.zero()
         self.pipeline.reset_run()
+        tunable = self.tunable
+        segmentation = {} if tunable is None else {
+            "segmentation": tunable.segmentation().model_dump(mode="json")
+        }  # fmt: skip
         run_id = self.store.create_run(
             RunStart(
                 params=params_dict(st.params)
-                | {"lost_robot_frames": st.lost_robot_frames, "um_per_px": st.um_per_px},
+                | {"lost_robot_frames": st.lost_robot_frames, "um_per_px": st.um_per_px}
+                | segmentation,
                 rig=self.config.rig,
                 software_version=self.config.software_version,
                 targets=list(st.targets),

@@ -41,6 +41,7 @@ from backend.service import (
     routes_media,
     routes_pump,
     routes_runs,
+    routes_segmentation,
     ws,
 )
 from backend.service.broadcast import Broadcaster
@@ -52,7 +53,13 @@ from backend.service.operator_state import Loaded, OperatorState, StateSaver, lo
 from backend.service.restore import Restorer, restored_config
 from backend.service.retention import Pruner
 from backend.service.schemas import CameraIn
+from backend.service.segmentation import (
+    restored_segmentation,
+    rig_segmentation,
+    saved_segmentation,
+)
 from backend.settings import Settings, get_settings
+from backend.vision.tuning import SegmentationSettings
 from hardware.protocols import DeviceFault, UnsupportedSetting
 
 log = logging.getLogger(__name__)
@@ -97,6 +104,7 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
     app.include_router(routes_runs.router)
     app.include_router(routes_manual.router)
     app.include_router(routes_camera.router)
+    app.include_router(routes_segmentation.router)
     app.include_router(routes_field.router)
     app.include_router(routes_pump.router)
     app.include_router(routes_media.router)
@@ -209,8 +217,12 @@ def _start(
     pump = _start_pump(rig, runner)
     if loaded.state is not None and loaded.state.estop:  # latched before the first frame
         runner.estop("the restart (latched at shutdown)")
+    own, not_restored = _start_segmentation(runner, rig, loaded.state)
     runner.start()
     runner.event(EventKind.STARTUP, Severity.INFO, f"service started on rig {rig.name}")
+    if not_restored is not None:
+        log.warning("%s", not_restored)
+        runner.event(EventKind.OPERATOR_STATE_REFUSED, Severity.WARNING, not_restored)
     if loaded.state is not None and loaded.state.camera is not None:
         _restore_camera(runner, rig, loaded.state.camera)
     if loaded.problem is not None:
@@ -227,11 +239,27 @@ def _start(
         lambda ok, why: _state_health(runner, ok, why),
         camera=rig.camera.settings,
         rig_um_per_px=rig.um_per_px,
+        segmentation=lambda: saved_segmentation(runner.tunable, rig.name, own),
     )
     service = Service(
-        settings, rig, store, runner, hub, broadcaster, lease, pruner, saver, pump=pump
+        settings, rig, store, runner, hub, broadcaster, lease, pruner, saver, own, pump=pump
     )
     return service, _restore(service, loaded.state)
+
+
+def _start_segmentation(
+    runner: Runner, rig: Rig, state: OperatorState | None
+) -> tuple[SegmentationSettings | None, str | None]:
+    """Before the worker starts: the pipeline segments with the saved settings when they were
+    tuned on this rig and its own are unchanged, else with the rig's own.  Returns the rig's
+    own (None: nothing to tune) and why the saved ones were not restored."""
+    tunable = runner.tunable
+    if tunable is None:
+        return None, None
+    own = rig_segmentation(tunable.segmentation(), rig.segmentation)
+    start, not_restored = restored_segmentation(state, rig.name, own)
+    tunable.set_segmentation(start)  # no worker thread yet: nothing else touches the pipeline
+    return own, not_restored
 
 
 def _start_pump(rig: Rig, runner: Runner) -> PumpControl | None:

@@ -21,6 +21,7 @@ from backend.service.operator_state import StateSaver
 from backend.service.protocol import PROTOCOL, VERSION, Binary, FrameLayout, ServerInfo, Size
 from backend.service.retention import Pruner
 from backend.settings import Settings
+from backend.vision.tuning import SegmentationSettings
 
 T = TypeVar("T")
 ACTION_TIMEOUT_S = 10.0
@@ -37,6 +38,8 @@ class Service:
     lease: ControlLease
     pruner: Pruner
     saver: StateSaver  # the operator's state across restarts
+    #: the rig's own segmentation (None: the pipeline has none to tune)
+    segmentation_own: SegmentationSettings | None = None
     pump: PumpControl | None = None  # the rig's syringe pump, on its own thread
 
     def log_control(self, client: str, action: str, **payload: JsonValue) -> None:

@@ -3,7 +3,9 @@
 What survives a restart of ``parkour serve``: the targets and waypoints [px], each obstacle's
 inflation δ [px] (with the obstacle's centre [px] when last seen, since a new tracker gives
 new track ids), the robot selection as its last known position [px], the loop parameters
-(``PUT /api/params``), the camera's settings (``PUT /api/camera``), and a latched E-stop (it
+(``PUT /api/params``), the camera's settings (``PUT /api/camera``), the segmentation
+(``PUT /api/segmentation``, kept with the rig it was tuned on and that rig's own settings: it
+is restored only on that rig while its own stay the same), and a latched E-stop (it
 is latched again before the loop starts: only someone in control clears it, never a restart;
 a latch younger than the saver's poll period when the process is killed is not on file).
 The lease does not: a restarted service starts with it free, so control never passes to a
@@ -40,8 +42,17 @@ from pydantic import Field, ValidationError
 
 from backend.loop.contract import LoopParams
 from backend.loop.status import RunnerStatus
-from backend.service.schemas import INT64_MAX, CameraIn, InflationIn, ParamsIn, PointIn, Strict
+from backend.service.schemas import (
+    INT64_MAX,
+    CameraIn,
+    InflationIn,
+    ParamsIn,
+    PointIn,
+    Strict,
+    Text,
+)
 from backend.telemetry import Point
+from backend.vision.tuning import SegmentationSettings
 from hardware.protocols import CameraSettings
 
 log = logging.getLogger(__name__)
@@ -67,6 +78,15 @@ class SavedScale(Strict):
     rig_um_per_px: float = Field(gt=0.0, le=10_000.0, description="[µm/px]")
 
 
+class SavedSegmentation(Strict):
+    """The operator's segmentation, the rig it was tuned on (its name) and that rig's own
+    settings then: it is restored only on the same rig while the rig's own are unchanged."""
+
+    settings: SegmentationSettings
+    rig: Text = Field(max_length=1000, description="the rig's name (sim, real:<config>)")
+    rig_settings: SegmentationSettings = Field(description="the rig's own, when saved")
+
+
 class OperatorState(Strict):
     """The file's content, version ``v``; every value is bounded as at the REST boundary."""
 
@@ -80,6 +100,9 @@ class OperatorState(Strict):
     estop: bool = Field(default=False, description="the E-stop was latched: it stays latched")
     camera: CameraIn | None = Field(default=None, description="the camera's settings")
     scale: SavedScale | None = Field(default=None, description="the operator's µm/px")
+    segmentation: SavedSegmentation | None = Field(
+        default=None, description="the operator's segmentation (when not the rig's own)"
+    )
 
     def loop_params(self, base: LoopParams) -> LoopParams:
         """``base`` with the saved loop parameters (as ``PUT /api/params`` applies them)."""
@@ -93,6 +116,7 @@ def snapshot(
     seen: dict[int, Point],
     camera: CameraSettings | None = None,
     rig_um_per_px: float | None = None,
+    segmentation: SavedSegmentation | None = None,
 ) -> OperatorState:
     """The operator's part of ``status``; ``seen`` maps obstacle ids to their centres [px]
     (the latest frame's, else the last saved).  A δ of 0 (removed) is not kept; nor are camera
@@ -118,6 +142,7 @@ def snapshot(
         estop=status.estop,
         camera=_camera_in(camera),
         scale=_scale(status.um_per_px, rig_um_per_px),
+        segmentation=segmentation,
     )
 
 
@@ -244,8 +269,10 @@ class StateSaver:
         robot_every_s: float = 5.0,
         camera: Callable[[], CameraSettings] | None = None,
         rig_um_per_px: float | None = None,
+        segmentation: Callable[[], SavedSegmentation | None] | None = None,
     ) -> None:
         self.path = path
+        self.segmentation = segmentation
         self.status, self.obstacles, self.on_health = status, obstacles, on_health
         self.camera, self.rig_um_per_px = camera, rig_um_per_px
         self.period_s, self.robot_every_s = period_s, robot_every_s
@@ -293,7 +320,8 @@ class StateSaver:
             seen = {i: c for i, c in (self._seen | self.obstacles()).items() if i in inflated}
             self._seen = seen  # the inflated obstacles' last centres, and no others
             camera = None if self.camera is None else self.camera()
-            state = snapshot(status, seen, camera, self.rig_um_per_px)
+            tuned = None if self.segmentation is None else self.segmentation()
+            state = snapshot(status, seen, camera, self.rig_um_per_px, tuned)
             if state.robot is None and status.robot is not None and self.saved is not None:
                 state = state.model_copy(update={"robot": self.saved.robot})  # last on image
             if not self._due(state, force):

@@ -14,6 +14,8 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 from backend.loop.contract import Controller
 from backend.loop.status import MAX_AMPLITUDE_MT, MAX_FREQUENCY_HZ, RunKind
+from backend.vision.config import Polarity, ThresholdMethod
+from backend.vision.tuning import MAX_MIN_AREA
 from hardware.protocols import CameraSettings
 
 INT64_MAX = 2**63 - 1
@@ -145,3 +147,27 @@ class CameraIn(Strict):
 
     def settings(self) -> CameraSettings:
         return CameraSettings(**self.model_dump())
+
+
+class SegmentationIn(Strict):
+    """Segmentation settings to change (``PUT /api/segmentation``); those left out stay as they
+    are (the bounds are :class:`backend.vision.tuning.SegmentationSettings`')."""
+
+    polarity: Polarity | None = Field(
+        default=None, description="dark or bright objects, or hsv (inside the HSV box)"
+    )
+    method: ThresholdMethod | None = Field(
+        default=None, description="fixed (uses threshold), otsu, triangle or adaptive"
+    )
+    threshold: int | None = Field(
+        default=None, ge=0, le=255, description="the fixed method's level [gray level, 0-255]"
+    )
+    min_area: float | None = Field(
+        default=None, ge=0.0, le=MAX_MIN_AREA, description="smaller blobs are ignored [px²]"
+    )
+    grid: int | None = Field(
+        default=None, ge=2, le=512, description="cell side g of walls and large contours [px]"
+    )
+
+    def change(self) -> dict[str, object]:
+        return self.model_dump(exclude_none=True)

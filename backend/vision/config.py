@@ -24,9 +24,12 @@ class Polarity(StrEnum):
 
 
 class ThresholdMethod(StrEnum):
-    FIXED = "fixed"
-    OTSU = "otsu"
-    ADAPTIVE = "adaptive"
+    """How the gray level that splits foreground from background is found."""
+
+    FIXED = "fixed"  # ``threshold``, as given
+    OTSU = "otsu"  # per frame, Otsu's: the level that best separates two classes
+    TRIANGLE = "triangle"  # per frame, the triangle method: for one dominant background peak
+    ADAPTIVE = "adaptive"  # per pixel, the local mean minus ``adaptive_c``
 
 
 class _Frozen(BaseModel):

@@ -20,6 +20,7 @@ from backend.vision.config import PerceptionConfig
 from backend.vision.obstacle_tracker import Assignment, ObstacleTracker
 from backend.vision.robot_tracker import RobotTracker, pick_blob
 from backend.vision.segment import Blobs, check_image, find_blobs, foreground_mask, to_gray
+from backend.vision.tuning import MaskFrame, MaskTap
 from backend.vision.types import Obstacle, Perception, RobotState, VisionError
 from hardware.protocols import Frame
 
@@ -38,7 +39,10 @@ class Perceiver:
     """Stateful perception for one camera stream.
 
     One worker thread calls :meth:`process`; :meth:`select_robot` and ``inflation`` may be
-    set from another thread (single attribute writes, picked up on the next frame).
+    set from another thread (single attribute writes, picked up on the next frame); ``config``
+    is replaced between frames, on the worker thread.  ``tap`` hands the frame's mask to a
+    viewer who asked for it; ``level`` is the last frame's global threshold [gray level] (None
+    for adaptive and HSV, or before any frame).
     """
 
     def __init__(self, config: PerceptionConfig | None = None) -> None:
@@ -49,6 +53,8 @@ class Perceiver:
         self._frame = -1  # camera frame index: advances by the seq gap (dropped frames count)
         self._seq: int | None = None
         self._click: tuple[float, float] | None = None
+        self.tap = MaskTap()
+        self.level: int | None = None
 
     def select_robot(self, click: tuple[float, float]) -> None:
         """Select the microrobot at ``click`` [px] on the next processed frame."""
@@ -82,6 +88,8 @@ class Perceiver:
         gray = _timed(timings, "gray", lambda: to_gray(image))
         sg = _timed(timings, "mask", lambda: foreground_mask(image, gray, seg))
         mask, scale = sg.mask, sg.scale
+        self.level = sg.level
+        shown = mask.copy() if self.tap.wanted() else None  # before the robot is erased
         self._frame += self._gap(frame.seq)
         click, self._click = self._click, None
         t = time.perf_counter()
@@ -99,6 +107,8 @@ class Perceiver:
         timings["track"] = _ms(t)
         obstacles = _timed(timings, "cells", lambda: self._obstacles(blobs, assignment))
         timings["total"] = _ms(t0)
+        if shown is not None:
+            self.tap.publish(MaskFrame(frame.seq, shown, scale, shape, sg.level, len(obstacles)))
         return Perception(
             seq=frame.seq,
             t_capture=frame.t_capture,

@@ -125,14 +125,35 @@ def _threshold(gray: NDArray[np.uint8], cfg: SegmentConfig) -> tuple[Mask, int |
         block = cfg.adaptive_block
         mask = cv2.adaptiveThreshold(gray, 255, cv2.ADAPTIVE_THRESH_MEAN_C, kind, block, c)
         return u8(mask), None
-    level = cfg.threshold if cfg.method is ThresholdMethod.FIXED else otsu_level(gray)
+    level = global_level(gray, cfg.method, cfg.threshold)
     return u8(cv2.threshold(gray, level, 255, kind)[1]), level
+
+
+def global_level(gray: NDArray[np.uint8], method: ThresholdMethod, threshold: int) -> int:
+    """The frame's global threshold [gray level]: ``threshold`` for the fixed method, else
+    Otsu's or the triangle method's on ``gray``."""
+    if method is ThresholdMethod.OTSU:
+        return otsu_level(gray)
+    if method is ThresholdMethod.TRIANGLE:
+        return triangle_level(gray)
+    return threshold
 
 
 def otsu_level(gray: NDArray[np.uint8]) -> int:
     """Otsu's threshold from a subsampled histogram (every 4th row and column) [gray level]."""
+    return _auto_level(gray, cv2.THRESH_OTSU)
+
+
+def triangle_level(gray: NDArray[np.uint8]) -> int:
+    """The triangle method's threshold (Zack et al. 1977) from the same subsampled histogram
+    [gray level]: the level farthest from the line joining the histogram's peak to its far
+    end, which suits a large background peak with a small tail of objects."""
+    return _auto_level(gray, cv2.THRESH_TRIANGLE)
+
+
+def _auto_level(gray: NDArray[np.uint8], flag: int) -> int:
     sample = np.ascontiguousarray(gray[::4, ::4])
-    level, _ = cv2.threshold(sample, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    level, _ = cv2.threshold(sample, 0, 255, cv2.THRESH_BINARY + flag)
     return int(level)
 
 

@@ -29,3 +29,14 @@ def still() -> tuple[Scene, NDArray[np.uint8], Truth]:
     scene = still_scene()
     image, truth = Renderer(scene).frame(0)
     return scene, image, truth
+
+
+#: skimage.data.coins(), "Greek coins from Pompeii" (303 × 384 px, gray): 24 coins.
+COINS = 24
+
+
+def coins() -> NDArray[np.uint8]:
+    """A real photograph with a known object count, shipped with scikit-image."""
+    from skimage import data
+
+    return np.asarray(data.coins(), np.uint8)  # type: ignore[no-untyped-call]

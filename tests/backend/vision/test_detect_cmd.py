@@ -8,7 +8,7 @@ import pytest
 from backend.cli.main import main
 from backend.vision.synthetic import Renderer, Truth
 
-from .conftest import still_scene
+from .conftest import coins, still_scene
 
 
 @pytest.fixture
@@ -79,3 +79,27 @@ def test_detect_unreadable_image_exits_2(
     assert main(["detect", str(tmp_path / "missing.png")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("parkour: error: cannot") for line in err)
+
+
+def test_detect_auto_finds_the_24_coins(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "coins.png"
+    cv2.imwrite(str(path), coins())
+    assert main(["detect", str(path)]) == 0
+    assert capsys.readouterr().out.splitlines()[-1].startswith("0 obstacles")  # the defaults
+    assert main(["detect", str(path), "--auto"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("auto: polarity bright, method otsu (level ")
+    assert lines[-1].startswith("24 obstacles")
+    assert main(["detect", str(path), "--auto", "--json", "--grid", "8"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["obstacles"]) == out["auto"]["objects"] == 24
+    assert out["auto"]["settings"]["polarity"] == "bright" and out["auto"]["settings"]["grid"] == 8
+
+
+def test_detect_auto_on_a_blank_image_says_why(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "blank.png"
+    cv2.imwrite(str(path), np.full((64, 64), 128, np.uint8))
+    assert main(["detect", str(path), "--auto"]) == 2
+    assert "no polarity and method finds objects" in capsys.readouterr().err
