@@ -1,8 +1,9 @@
 """``parkour rig``: operator checks of the real rig.
 
-``parkour rig check`` lists serial ports and cameras, performs the firmware handshake and
-prints the Helmholtz calibration.  ``parkour rig field`` applies one rotating field
-(eq:B_original) for a few seconds and always ends at zero, also on Ctrl-C or a fault.
+``parkour rig check`` lists serial ports and cameras, performs the firmware handshake (and the
+syringe pump's, with a ``[pump]``) and prints the Helmholtz calibration.  ``parkour rig field``
+applies one rotating field (eq:B_original) for a few seconds and always ends at zero, also on
+Ctrl-C or a fault.
 """
 
 from __future__ import annotations
@@ -101,8 +102,33 @@ def run_check(args: argparse.Namespace) -> int:
             ok = False
         finally:
             coils.close()
+    ok = _check_pump(cfg) and ok
     _print_calibration(cfg)
     return 0 if ok else 1
+
+
+def _check_pump(cfg: RigConfig) -> bool:
+    """The ``[pump]``'s handshake (identity, syringe), then stopped and closed."""
+    from hardware.protocols import DeviceFault
+
+    p = cfg.pump
+    if p is None:
+        return True
+    print(f"syringe pump ({p.kind} on {p.port or '?'}, address {p.address}):")
+    try:
+        pump = cfg.open_pump()
+    except (DeviceFault, ValueError) as exc:
+        print(f"  FAILED: {exc}")
+        return False
+    assert pump is not None
+    try:
+        status = pump.status()
+        banner = getattr(getattr(pump, "identity", None), "banner", "?")
+        state = "pumping" if status.running else "stopped"
+        print(f"  ok: {banner}, syringe {p.syringe_diameter_mm:g} mm inside diameter, {state}")
+        return status.ok
+    finally:
+        pump.close()
 
 
 def _print_cameras() -> None:

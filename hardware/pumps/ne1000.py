@@ -161,6 +161,8 @@ class NE1000Pump:
             if found is None:
                 raise PumpFault(f"{self._where()}: VER answered {banner!r}, not an NE-series pump")
             self._command("STP", ack_reset=True)
+            if self._prompt is Prompt.PAUSED:  # a program was running: end it
+                self._command("STP")
             self._command("DIA", format_number(self.diameter_mm))
             self._command("VOL", "0")
             self._rate = 0.0

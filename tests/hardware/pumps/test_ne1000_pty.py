@@ -143,3 +143,31 @@ def test_an_unplugged_pump_is_a_fault(fake: FakeNE1000, pump: NE1000Pump) -> Non
     with pytest.raises(PumpFault):
         pump.set_flow(4.8)
     assert not pump.status().ok
+
+
+def test_only_the_pump_at_its_address_answers() -> None:
+    device = FakeNE1000(address=7)
+    try:
+        with pytest.raises(PumpFault, match="no reply from NE-1000 pump 03"):
+            NE1000Pump(device.path, diameter_mm=4.78, address=3, timing=FAST)
+        pump = NE1000Pump(device.path, diameter_mm=4.78, address=7, timing=FAST)
+        try:
+            pump.set_flow(1.0)
+            with device.lock:
+                assert device.state.flow_ul_min == 1.0
+        finally:
+            pump.close()
+    finally:
+        device.unplug()
+
+
+def test_a_pump_left_running_is_stopped_before_its_syringe_is_set(fake: FakeNE1000) -> None:
+    with fake.lock:
+        fake.state.prompt = "I"  # running a program started on the keypad
+    pump = NE1000Pump(fake.path, diameter_mm=9.0, timing=FAST)
+    try:
+        with fake.lock:
+            assert fake.state.commands[:4] == ["VER", "STP", "STP", "DIA9.000"]
+            assert fake.state.prompt == "S" and fake.state.diameter_mm == 9.0
+    finally:
+        pump.close()
