@@ -117,6 +117,9 @@ class PumpControl:
                 self._record(self.pump.status())
                 fut.set_exception(exc)
                 return
+            except Exception as exc:  # a driver bug: the caller hears of it, the thread lives
+                fut.set_exception(exc)
+                raise
             fut.set_result(self._record(self.pump.status()))
 
         self._jobs.put(job)

@@ -136,10 +136,11 @@ class NE1000Pump:
         """Stop the pump (best effort) and release the port.  Idempotent."""
         if self._closed:
             return
-        self._closed = True
         with contextlib.suppress(PumpFault):
             self.stop()
-        self._drop_port()
+        with self._lock:
+            self._closed = True  # from now on nothing opens the port again
+            self._drop_port()
 
     # -- extras -------------------------------------------------------------------------------
 
@@ -178,7 +179,7 @@ class NE1000Pump:
         """Send one command and return its reply; PumpFault on silence, an alarm or a refusal.
         ``ack_reset``: a power-up reset alarm is acknowledged by its reply, and the command
         sent again."""
-        if self._closed and command not in ("STP", ""):
+        if self._closed:
             raise PumpFault(f"{self._where()}: the pump driver is closed")
         what = " ".join((command or "status", *params))
         try:

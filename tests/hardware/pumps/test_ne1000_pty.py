@@ -171,3 +171,15 @@ def test_a_pump_left_running_is_stopped_before_its_syringe_is_set(fake: FakeNE10
             assert fake.state.prompt == "S" and fake.state.diameter_mm == 9.0
     finally:
         pump.close()
+
+
+def test_a_closed_driver_never_opens_the_port_again(fake: FakeNE1000, pump: NE1000Pump) -> None:
+    pump.close()
+    with fake.lock:
+        sent = len(fake.state.commands)
+    status = pump.status()
+    assert not status.ok and status.fault is not None and "closed" in status.fault
+    with pytest.raises(PumpFault, match="closed"):
+        pump.stop()
+    with fake.lock:
+        assert len(fake.state.commands) == sent
