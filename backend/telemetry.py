@@ -72,6 +72,21 @@ class ZoneTelemetry(_Frozen):
     obstacle_id: int
 
 
+#: The DQN's nine actions in order: stay, then a heading of 0°, 45°, …, 315° [deg] in image
+#: axes (x right, y down), as :data:`models.escape_env.DIRECTIONS`.
+RL_ACTIONS = 9
+
+
+class PolicyTelemetry(_Frozen):
+    """What the learned escape controller weighed on a frame it steered (paper "RL-based
+    escape", Fig. 5): Q_θ of each of its :data:`RL_ACTIONS` actions, and which of them its
+    one-frame collision filter left allowed; the action taken is the allowed one of highest Q
+    (stay when none is)."""
+
+    q: tuple[float, ...] = Field(min_length=RL_ACTIONS, max_length=RL_ACTIONS)
+    allowed: tuple[bool, ...] = Field(min_length=RL_ACTIONS, max_length=RL_ACTIONS)
+
+
 class SelectionTelemetry(_Frozen):
     """A robot selection tried on this frame: the operator's click [px] and, when it failed,
     the reason (None: the robot is tracked from this frame on)."""
@@ -95,7 +110,8 @@ class FrameTelemetry(_Frozen):
     plan [px], robot → target (empty without a valid plan; filed with the obstacles for the
     replay, :data:`OVERLAY_FIELDS`),
     ``escape_zone`` the zone that triggered the escape case (None outside escape or when the
-    image border did), ``selection`` the outcome of a robot click processed on this frame."""
+    image border did), ``selection`` the outcome of a robot click processed on this frame,
+    ``policy`` the DQN's Q-values while it steers (None otherwise)."""
 
     v: Literal[1] = TELEMETRY_VERSION
     robot_state: RobotState = RobotState.UNSELECTED
@@ -117,6 +133,7 @@ class FrameTelemetry(_Frozen):
     path: tuple[Point, ...] = ()
     escape_zone: ZoneTelemetry | None = None
     selection: SelectionTelemetry | None = None
+    policy: PolicyTelemetry | None = None
 
     @property
     def robot_xy(self) -> Point | None:

@@ -8,15 +8,26 @@ keeps every obstacle outside r_i + R = r_i^sim − δ.  When no action is safe i
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from models.escape_env import DIRECTIONS, EscapeEnvConfig, build_observation
 from models.policy import QMLP, SHIPPED, load_policy
 from planners.escape.types import EscapeCase, EscapeDecision, FloatArray
 
-_HOLD = EscapeDecision(None, None, True, EscapeCase.HOLD)
+
+@dataclass(frozen=True, slots=True)
+class QChoice:
+    """One frame's ranking: the chosen action (0 = stay, 1..8 = 0°, 45°, …, 315° in image
+    axes), Q_θ of all nine actions, and the actions the one-frame filter vetoed."""
+
+    action: int
+    q: NDArray[np.floating[Any]]
+    vetoed: tuple[int, ...]
 
 
 def one_step_clearance(
@@ -73,20 +84,32 @@ class RLEscapeController:
     ) -> int:
         """Best-Q action that avoids a predicted collision next frame (0 if none does); the
         plain arg max Q without the filter."""
+        return self.rank(robot_pos, robot_speed, centres, safety_radii, velocities).action
+
+    def rank(
+        self,
+        robot_pos: FloatArray,
+        robot_speed: float,
+        centres: FloatArray,
+        safety_radii: FloatArray,
+        velocities: FloatArray,
+    ) -> QChoice:
+        """The nine Q-values, the actions the one-frame filter vetoed, and the chosen action."""
         cfg = self.config
         obs = build_observation(
             robot_pos, centres, safety_radii, velocities, cfg.d_max, cfg.v_c_max, cfg.n_nearest
         )
         q = self.policy.q_values(obs)
         if len(centres) == 0 or not self.collision_filter:
-            return int(np.argmax(q))
+            return QChoice(int(np.argmax(q)), q, ())
         clear = one_step_clearance(
             robot_pos, robot_speed, centres, safety_radii, velocities, cfg.delta
         )
         safe = clear >= 0.0
+        vetoed = tuple(int(a) for a in np.flatnonzero(~safe))
         if not safe.any():
-            return 0
-        return int(np.flatnonzero(safe)[np.argmax(q[safe])])
+            return QChoice(0, q, vetoed)
+        return QChoice(int(np.flatnonzero(safe)[np.argmax(q[safe])]), q, vetoed)
 
     def step(
         self,
@@ -101,9 +124,10 @@ class RLEscapeController:
         centres = np.asarray(obstacle_centres, dtype=np.float64).reshape(-1, 2)
         radii = np.asarray(safety_radii, dtype=np.float64).reshape(-1)
         vel = np.asarray(obstacle_velocities, dtype=np.float64).reshape(-1, 2)
-        a = self.choose(m, robot_speed, centres, radii, vel)
-        self.last_action = a
+        choice = self.rank(m, robot_speed, centres, radii, vel)
+        a = self.last_action = choice.action
+        q = tuple(round(float(v), 4) for v in choice.q)
         if a == 0:
-            return _HOLD
+            return EscapeDecision(None, None, True, EscapeCase.HOLD, q, choice.vetoed)
         d = DIRECTIONS[a].copy()
-        return EscapeDecision(m + robot_speed * d, d, False, EscapeCase.RL)
+        return EscapeDecision(m + robot_speed * d, d, False, EscapeCase.RL, q, choice.vetoed)

@@ -8,9 +8,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from backend.telemetry import (
+    RL_ACTIONS,
     CoilTelemetry,
     FrameTelemetry,
     ObstacleTelemetry,
+    PolicyTelemetry,
     RobotTelemetry,
     SelectionTelemetry,
     ZoneTelemetry,
@@ -73,7 +75,17 @@ def telemetry(
         path=plan_path(d),
         escape_zone=escape_zone(perc, d),
         selection=selection,
+        policy=policy(d),
     )  # fmt: skip
+
+
+def policy(decision: NavDecision | None) -> PolicyTelemetry | None:
+    """The DQN's Q-values and its filter's verdicts on a frame it steered, else None."""
+    if decision is None or decision.q_values is None:
+        return None
+    vetoed = set(decision.q_vetoed)
+    allowed = tuple(a not in vetoed for a in range(RL_ACTIONS))
+    return PolicyTelemetry(q=decision.q_values, allowed=allowed)
 
 
 PATH_TOLERANCE = 0.5  # [px]: how far the drawn path may stray from the plan's polyline

@@ -289,6 +289,8 @@ class VisionPipeline:
             operator_waypoints=self.waypoints or None,
             case_label=label,
             extra_hud=mode,
+            q_values=None if decision is None else decision.q_values,
+            q_vetoed=() if decision is None else decision.q_vetoed,
         )
 
 

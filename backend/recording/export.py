@@ -107,7 +107,7 @@ def telemetry_chunks(
 NOT_IN_CSV = ("obstacles", "path")
 #: Fields whose value, when set, is an object or a point: they get no column of their own
 #: unless one holds a scalar (``command: "off"``); a run that never set one has no such column.
-NESTED = ("robot", "target", "steer_point", "command", "escape_zone", "selection")
+NESTED = ("robot", "target", "steer_point", "command", "escape_zone", "selection", "policy")
 #: The columns every CSV starts with (internal keys; headers by :func:`header`).
 TIME_COLUMNS = ("seq", "t", "t_capture", "time_utc")
 #: Units by flattened key; a key not here is a label, a flag or a count.

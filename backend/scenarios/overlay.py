@@ -1,11 +1,13 @@
 """Oracle-mode video frames: the simulated microscope image with the navigator's overlay
-(plan magenta, steering point red, targets yellow, mode and escape case as text)."""
+(plan magenta, steering point red, targets yellow, mode and escape case as text, and the
+DQN's Q-values round the robot while it steers)."""
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
 
+from backend.vision.annotate import draw_q_compass
 from hardware.sim.render import Renderer
 from hardware.sim.world import World, WorldSnapshot
 from planners.navigation.types import NavDecision
@@ -29,6 +31,10 @@ def draw_oracle(world: World, snap: WorldSnapshot, decision: NavDecision) -> np.
         cv2.circle(img, (int(x), int(y)), 4 * thick, (0, 0, 255), -1)
     for x, y in np.round(snap.targets).astype(int):
         cv2.circle(img, (int(x), int(y)), 8 * thick, (0, 230, 255), thick)
+    if decision.q_values is not None:
+        x, y = np.round(snap.robot_pos).astype(int)
+        ring = max(3, round(snap.robot_radius))
+        draw_q_compass(img, (int(x), int(y)), ring, decision.q_values, decision.q_vetoed, thick)
     label = f"frame {snap.frame}  {decision.mode}" + (f"  {decision.case}" if decision.case else "")
     cv2.putText(
         img, label, (10, 30 * thick), cv2.FONT_HERSHEY_SIMPLEX, 0.8 * thick, (0, 0, 255), thick

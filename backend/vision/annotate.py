@@ -13,7 +13,7 @@ dashboard draws its overlay and HUD from the telemetry, so nothing covers the sc
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -25,6 +25,7 @@ from backend.vision.types import Perception, RobotState
 
 GREEN, YELLOW, RED, BLUE = (0, 200, 0), (0, 230, 255), (0, 0, 255), (255, 120, 0)
 MAGENTA, CYAN, WHITE = (255, 0, 255), (255, 255, 0), (255, 255, 255)
+ORANGE, GREY = (0, 140, 255), (128, 128, 128)
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
@@ -39,6 +40,8 @@ class Overlay:
     case_label: str | None = None
     fps: float | None = None
     extra_hud: Mapping[str, str] = field(default_factory=dict)
+    q_values: tuple[float, ...] | None = None  # the DQN's, while it steers
+    q_vetoed: tuple[int, ...] = ()
 
 
 def annotate(
@@ -62,8 +65,43 @@ def annotate(
     _draw_points(out, ov.operator_waypoints, CYAN, 5 * thick, thick, s)
     _draw_points(out, ov.targets, YELLOW, 8 * thick, thick, s)
     _draw_robot(out, perception, thick, s)
+    if perception.robot.position is not None and ov.q_values is not None:
+        centre = _pt(perception.robot.position, s)
+        ring = max(3, round(perception.robot.radius * s))
+        draw_q_compass(out, centre, ring, ov.q_values, ov.q_vetoed, thick)
     _draw_hud(out, perception, ov, thick)
     return out
+
+
+def draw_q_compass(
+    out: NDArray[np.uint8],
+    centre: tuple[int, int],
+    ring: int,
+    q_values: Sequence[float],
+    vetoed: Iterable[int],
+    thick: int,
+) -> None:
+    """The DQN's nine Q-values as bars around the robot (as the dashboard draws them): stay a
+    dot at ``centre``, action a = 1..8 a bar at (a − 1)·45° in image axes from ``ring`` [px]
+    out, as long as its Q between the frame's lowest (short) and highest (3·``ring`` long);
+    vetoed actions grey, the others yellow, the action taken (the allowed one of highest Q)
+    orange and thicker."""
+    q = np.asarray(q_values, dtype=np.float64)
+    out_of = set(vetoed)
+    allowed = [a for a in range(len(q)) if a not in out_of]
+    taken = max(allowed, key=lambda a: q[a]) if allowed else -1
+    span = float(q.max() - q.min())
+    for a, v in enumerate(q):
+        length = 0.15 + 0.85 * (v - q.min()) / span if span > 0 else 1.0
+        colour = ORANGE if a == taken else GREY if a in out_of else YELLOW
+        width = (3 if a == taken else 1) * thick
+        if a == 0:
+            cv2.circle(out, centre, max(2, round(ring * 0.5 * length)), colour, width, cv2.LINE_AA)
+            continue
+        d = np.array([np.cos((a - 1) * np.pi / 4), np.sin((a - 1) * np.pi / 4)])
+        start = np.asarray(centre) + (ring + 2) * d
+        end = start + 3.0 * ring * length * d
+        cv2.line(out, _pt(start), _pt(end), colour, width, cv2.LINE_AA)
 
 
 def raw_frame(image: NDArray[np.uint8], max_width: int | None = None) -> NDArray[np.uint8]:

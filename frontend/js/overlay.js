@@ -7,9 +7,11 @@
 // casing (≥ 3:1 against the light scene and the dark cells alike) and told apart by shape, not
 // colour alone: safety zones thin dashed rings, the planned path a solid line with dots at its
 // vertices, the zone that triggered an escape a thick dashed ring with its case in words, a
-// rejected click a ✕ (its reason is a note beside it, hud.js).
+// rejected click a ✕ (its reason is a note beside it, hud.js); while the DQN steers, its nine
+// Q-values as a compass around the robot (qcompass.js).
 
 import { caseText } from "./hud.js";
+import { compassBars, drawCompass } from "./qcompass.js";
 
 const COLORS = {
   robot: "#3fb950", target: "#ffb000", waypoint: "#b48cff", inflate: "#ff6b6b",
@@ -257,8 +259,10 @@ function drawEscape(ctx, t, tel, robot) {
   return text;
 }
 
+const COMPASS_REACH_PX = 34; // the longest Q bar beyond the robot's ring [CSS px]
+
 /** Draw every marker; `s` is the app state (server status, telemetry, pending, preview).
- * Returns what was drawn ({path: vertices, zones, escape: label or null}). */
+ * Returns what was drawn ({path: vertices, zones, escape: label or null, compass: bars}). */
 export function drawOverlay(ctx, t, s) {
   const server = s.server || {};
   const params = server.params || {};
@@ -273,13 +277,15 @@ export function drawOverlay(ctx, t, s) {
   drawTargets(ctx, t, server.targets || [], params.arrival_radius ?? 0, reached.targets,
     ["running", "paused"].includes(server.state));
   const robot = s.robot;
+  let compass = 0;
   if (robot) {
     const [sx, sy] = t.toScreen(robot[0], robot[1]);
     const r = Math.max(8, R * t.scale + 4);
     circle(ctx, sx, sy, r, CASING, { width: 5 });
     circle(ctx, sx, sy, r, COLORS.robot, { width: 2.5 });
+    compass = drawCompass(ctx, sx, sy, compassBars(s.telemetry?.policy), r, COMPASS_REACH_PX);
   }
   const counts = { target: (server.targets || []).length };
   drawPending(ctx, t, s.pending || [], counts);
-  return { path, zones, escape };
+  return { path, zones, escape, compass };
 }

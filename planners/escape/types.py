@@ -35,12 +35,17 @@ class EscapeDecision:
     ``direction``: unit motion direction, or None (hold, or no escape needed).
     ``hold``: True when the robot should stay where it is.
     ``case``: the active :class:`EscapeCase`.
+    ``q_values``: a learned controller's Q of its nine actions (stay, then 0°, 45°, …, 315°
+    in image axes), for the operator to see what it weighed; None for the rule.
+    ``vetoed``: the actions its collision filter ruled out this frame.
     """
 
     target: FloatArray | None
     direction: FloatArray | None
     hold: bool
     case: EscapeCase
+    q_values: tuple[float, ...] | None = None
+    vetoed: tuple[int, ...] = ()
 
     @property
     def active(self) -> bool:

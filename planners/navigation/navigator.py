@@ -240,6 +240,8 @@ class Navigator:
             0.0,
             ms,
             events,
+            q_values=decision.q_values,
+            q_vetoed=decision.vetoed,
         )
 
     def _global_step(

@@ -188,6 +188,8 @@ class NavDecision:
     ``cpu_ms`` is the thread CPU time of the whole step [ms] (unaffected by other processes
     competing for the cores).
     ``over_budget`` marks a frame whose plan arrived after ``NavConfig.frame_budget_ms``.
+    ``q_values``/``q_vetoed``: a learned escape controller's nine Q-values and the actions
+    its filter vetoed (:class:`~planners.escape.types.EscapeDecision`), while it steers.
     """
 
     mode: Mode
@@ -204,6 +206,8 @@ class NavDecision:
     vetoed: bool = False
     cpu_ms: float = 0.0
     over_budget: bool = False
+    q_values: tuple[float, ...] | None = None
+    q_vetoed: tuple[int, ...] = ()
 
     @property
     def holding(self) -> bool:

@@ -29,7 +29,8 @@ RECORD = """() => {
     const tel = s.telemetry || {};
     if (tel.case && tel.case !== "none") {
       parkour.view.draw();
-      window.__seen.push({ case: tel.case, zone: tel.escape_zone, hud: line.hidden ? null
+      window.__seen.push({ case: tel.case, zone: tel.escape_zone, policy: tel.policy,
+        hud: line.hidden ? null
         : line.textContent, overlay: JSON.parse(parkour.view.canvas.dataset.overlay || "{}") });
     }
   }, { name: "test-escapes", keys: ["telemetry"] });
@@ -86,6 +87,33 @@ def _start_run(server: Server) -> int:
     rest = RestOperator(server, "rest-view")
     rest.arm(targets=[FAR])
     return rest.start("view test")
+
+
+def test_while_the_dqn_steers_its_nine_q_values_ring_the_robot(
+    page: tuple[Page, Console], server: Server
+) -> None:
+    pg, console = page
+    server.restart()
+    rest = RestOperator(server, "rest-view")
+    rest.take()
+    rest.call("PUT", "params", {"controller": "rl"})
+    rest.arm(targets=[FAR])
+    run_id = rest.start("view test: the DQN's compass")
+    Dash(pg, server).open()
+    pg.evaluate(RECORD)
+    drawn = "() => JSON.parse(parkour.view.canvas.dataset.overlay || '{}').compass"
+    wait_for(lambda: pg.evaluate(drawn) == 0, 30, "a frame steered by AGP, with no compass", pg)
+    _force_an_escape(server, run_id)
+    steered = "window.__seen.filter((s) => s.policy).length >= 3 && window.__seen"
+    seen = wait_for(lambda: pg.evaluate(steered), 60, "the DQN steering", pg, server.said)
+    server.restart()  # the rule again, and no inflation
+    for s in seen:
+        if s["policy"]:
+            assert s["case"] in ("rl", "hold") and s["overlay"]["compass"] == 9, s
+            assert len(s["policy"]["q"]) == len(s["policy"]["allowed"]) == 9
+        else:
+            assert s["overlay"]["compass"] == 0, s
+    assert console.errors == []
 
 
 def _force_an_escape(server: Server, run_id: int) -> int:

@@ -99,6 +99,23 @@ def test_rl_controller_overrides_an_unsafe_greedy_action() -> None:
     assert ctrl.last_action == 1 and np.allclose(clear.direction, [1.0, 0.0])
 
 
+def test_rl_controller_reports_its_q_values_and_the_actions_its_filter_vetoed() -> None:
+    cfg = EscapeEnvConfig()
+    net = _constant_policy(1)
+    ctrl = RLEscapeController(net, cfg)
+    m = np.array([500.0, 500.0])
+    c = np.array([[540.0, 500.0]])  # r + R = 35 px ahead at 40 px: 0°, 45° and 315° touch it
+    dec = ctrl.step(m, 0.0, 10.0, c, np.array([10.0 + 25 + cfg.delta]), np.zeros((1, 2)))
+    assert dec.vetoed == (1, 2, 8)
+    assert dec.q_values is not None and len(dec.q_values) == 9
+    np.testing.assert_allclose(dec.q_values, net.q_values(np.zeros(16, np.float32)), atol=1e-4)
+    free = ctrl.step(m, 0.0, 10.0, c + [200, 0], np.array([53.0]), np.zeros((1, 2)))
+    assert free.vetoed == () and free.q_values == dec.q_values
+    unfiltered = RLEscapeController(net, cfg, collision_filter=False)
+    raw = unfiltered.step(m, 0.0, 10.0, c, np.array([53.0]), np.zeros((1, 2)))
+    assert raw.vetoed == () and raw.direction is not None and np.allclose(raw.direction, [1, 0])
+
+
 def test_rl_controller_holds_when_no_action_is_safe() -> None:
     cfg = EscapeEnvConfig()
     ctrl = RLEscapeController(_constant_policy(3), cfg)
@@ -109,6 +126,7 @@ def test_rl_controller_holds_when_no_action_is_safe() -> None:
     radii = np.full(8, 30.0 + 25 + cfg.delta)
     dec = ctrl.step(m, 0.0, 10.0, ring, radii, vel)
     assert dec.hold and dec.case is EscapeCase.HOLD and ctrl.last_action == 0
+    assert dec.vetoed == tuple(range(9)) and dec.q_values is not None  # what it weighed
 
 
 def test_shipped_weights_load() -> None:

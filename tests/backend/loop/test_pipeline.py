@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -20,6 +21,8 @@ from backend.vision.config import PerceptionConfig, RobotConfig
 from hardware.protocols import FieldCommand, Frame
 from hardware.sim.render import Renderer
 from hardware.sim.scenes import Scene
+from models.escape_env import DIRECTIONS
+from planners.escape.types import EscapeCase
 from planners.navigation.types import Mode
 from tests.backend.sim_fixtures import TINY
 
@@ -165,3 +168,33 @@ def test_set_scale_changes_the_reported_scale_from_the_next_frame() -> None:
     assert pipe.perceiver.process(frame).um_per_px is None
     pipe.set_scale(0.65)
     assert pipe.perceiver.process(frame).um_per_px == 0.65
+
+
+@pytest.mark.parametrize("controller", [Controller.RL, Controller.RULE])
+def test_the_dqn_s_q_values_reach_the_telemetry_while_it_steers(controller: Controller) -> None:
+    pipe, renderer, scene = _setup()
+    pipe.set_params(replace(pipe.params, controller=controller))
+    snap = scene.world.snapshot()
+    frame = Frame(renderer.render(snap), 0.0, 0)
+    pipe.process(frame, active=False)
+    x, y = snap.robot_pos
+    pipe.select_robot(float(x), float(y))
+    pipe.set_targets([(float(t[0]), float(t[1])) for t in snap.targets])
+    tel = pipe.process(frame, active=True).telemetry
+    assert tel.mode is Mode.GLOBAL and tel.policy is None
+    near = min(tel.obstacles, key=lambda o: math.dist(o.center, (x, y)))
+    # the zone r + R + δ reaches 3 px past the robot's centre: escape from the next frame
+    pipe.set_inflation(near.id, math.dist(near.center, (x, y)) - near.radius - 10.0 + 3.0)
+    pipe.process(frame, active=True)
+    tel = pipe.process(frame, active=True).telemetry
+    assert tel.mode is Mode.ESCAPE, tel.mode
+    if controller is Controller.RULE:
+        assert tel.policy is None
+        return
+    assert tel.case is EscapeCase.RL and tel.policy is not None
+    q, allowed = tel.policy.q, tel.policy.allowed
+    assert len(q) == len(allowed) == 9 and any(allowed)
+    best = max((a for a in range(9) if allowed[a]), key=lambda a: q[a])
+    assert best >= 1 and tel.steer_point is not None and tel.robot_xy is not None
+    step = np.subtract(tel.steer_point, tel.robot_xy)  # the action taken: best allowed Q
+    np.testing.assert_allclose(step / np.hypot(*step), DIRECTIONS[best], atol=0.01)

@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from backend.cli.main import main
@@ -13,6 +14,7 @@ from backend.loop.contract import Controller
 from backend.scenarios import registry as scenarios
 from backend.scenarios.episode import run_scenario
 from backend.scenarios.types import RunConfig
+from backend.vision.annotate import ORANGE
 from tests.backend.sim_fixtures import TINY
 
 CONTRACT = (
@@ -137,3 +139,18 @@ def test_the_video_seed_and_the_executor_seeds_make_one_ordered_batch(
 
 def test_workers_and_address_conflict_is_a_usage_error(tiny_registered: None) -> None:
     assert main(["sim", "tiny", "--workers", "1", "--address", "127.0.0.1:1"]) == 2
+
+
+def _has_orange(frame: np.ndarray) -> bool:
+    return bool((np.abs(frame.astype(int) - np.array(ORANGE)).sum(axis=2) < 30).any())
+
+
+@pytest.mark.parametrize("controller", [Controller.RL, Controller.RULE])
+def test_the_video_rings_the_robot_with_the_dqn_s_q_values_while_it_steers(
+    controller: Controller,
+) -> None:
+    frames: list[np.ndarray] = []
+    r = run_scenario(TINY, 3, RunConfig(controller), frames.append, render=True)
+    steered = r.modes.get("escape", 0) + r.modes.get("hold", 0)
+    ringed = sum(_has_orange(f) for f in frames)  # the action taken, in orange
+    assert steered > 0 and ringed == (steered if controller is Controller.RL else 0), r.modes

@@ -3,7 +3,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from backend.vision import Overlay, Perceiver, RobotState, annotate
-from backend.vision.annotate import GREEN, YELLOW, hud_lines, raw_frame
+from backend.vision.annotate import (
+    GREEN,
+    GREY,
+    ORANGE,
+    YELLOW,
+    draw_q_compass,
+    hud_lines,
+    raw_frame,
+)
 from backend.vision.synthetic import Scene, Truth
 from hardware.protocols import Frame
 
@@ -82,3 +90,22 @@ def test_raw_frame_is_the_scaled_picture_with_nothing_drawn(still: Still) -> Non
     half = raw_frame(image, image.shape[1] // 2)
     size = (image.shape[1] // 2, round(image.shape[0] / 2))
     np.testing.assert_array_equal(half, cv2.resize(image, size, interpolation=cv2.INTER_LINEAR))
+
+
+def test_the_q_compass_draws_each_action_in_its_direction_with_its_verdict() -> None:
+    img = np.zeros((200, 200, 3), np.uint8)
+    q = (0.0, 1.0, 9.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0)  # 45° best, but vetoed: 315° taken
+    draw_q_compass(img, (100, 100), 10, q, vetoed=(2,), thick=1)
+
+    def at(angle_deg: float, r: float, colour: tuple[int, int, int]) -> bool:
+        """The pixel r [px] out at angle_deg is (near) that colour (lines are antialiased)."""
+        a = np.radians(angle_deg)
+        x, y = round(100 + r * np.cos(a)), round(100 + r * np.sin(a))
+        return _has_colour(img, colour, (x, y, x + 1, y + 1))
+
+    # bars start 12 px out and are 30 px × (0.15 + 0.85 · (Q − Q_min) / (Q_max − Q_min)) long
+    assert at(45, 20, GREY)  # vetoed: grey, however high its Q
+    assert at(315, 20, ORANGE) and at(315, 33, ORANGE)  # taken: the allowed one of highest Q
+    assert not at(315, 40, ORANGE)  # its Q is 7/9 of the way: 24 px long
+    assert at(90, 16, YELLOW)  # action 3 (90°, down the image): allowed, not taken
+    assert at(0, 16, YELLOW) and not at(0, 23, YELLOW)  # action 1: Q 1 of 9, 7 px long
