@@ -20,6 +20,8 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from backend.batch.options import add_executor_arguments
+
 HELP = "AGP vs optimal, WA*, PSO, RRT and OMPL peers on the six paper arenas (Fig. 3)"
 CORE = ("agp", "optimal", "wastar", "pso", "rrt")
 ROW_KEYS = ("arena", "obstacles", "method", "run", "length", "elapsed_ms", "valid")
@@ -36,9 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "groups 'core' and 'ompl' (default: core ompl; ompl is skipped if not installed)",
     )
     parser.add_argument("--arenas", nargs="+", type=int, help="obstacle counts (default all)")
-    parser.add_argument("--workers", type=int, default=1, help="local process pool size")
     parser.add_argument("--out", default="out/bench-planners", help="output directory")
     parser.add_argument("--json", action="store_true", help="print per-run rows as JSON")
+    add_executor_arguments(parser, default_workers=1)  # timed runs: workers share the cores
 
 
 def expand_methods(tokens: list[str]) -> list[str]:
@@ -109,24 +111,23 @@ def _fields(method: str, length: float, ms: float, valid: bool, status: str) -> 
     }
 
 
-def sweep(jobs: list[Job], workers: int) -> list[dict[str, Any]]:
-    """Run every job (in a process pool when ``workers`` > 1) behind a tqdm bar."""
-    from concurrent.futures import ProcessPoolExecutor
-
+def sweep(jobs: list[Job], args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Run every job on the batch executor (in-process with ``--workers 1``) behind a tqdm
+    bar; workers time their runs side by side, so their times are only comparable with each
+    other."""
     from tqdm import tqdm
 
-    rows: list[dict[str, Any]] = []
-    with tqdm(total=len(jobs), desc="bench planners", unit="run", file=sys.stderr) as bar:
-        if workers <= 1:
-            for job in jobs:
-                rows += run_job(job)
-                bar.update()
-        else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                for result in pool.map(run_job, jobs, chunksize=1):
-                    rows += result
-                    bar.update()
-    return rows
+    from backend.batch.executor import Executor, ExecutorError
+    from backend.batch.options import executor_config
+    from backend.cli.errors import UsageError
+
+    try:
+        bar = tqdm(total=len(jobs), desc="bench planners", unit="run", file=sys.stderr)
+        with bar, Executor(executor_config(args)) as ex:
+            done = ex.map(run_job, jobs, on_result=lambda _i, _r: bar.update())
+    except ExecutorError as exc:
+        raise UsageError(str(exc)) from exc
+    return [row for rows in done for row in rows]
 
 
 def add_ratios(rows: list[dict[str, Any]], optimum: dict[int, float]) -> None:
@@ -142,15 +143,15 @@ def run(args: argparse.Namespace) -> int:
     from benchmarks.generators import ARENA_COUNTS
     from planners.exact.optimal import plan_optimal
 
-    if args.runs < 1 or args.workers < 1:
-        raise UsageError("--runs and --workers must be ≥ 1")
+    if args.runs < 1:
+        raise UsageError("--runs must be ≥ 1")
     counts = list(args.arenas or ARENA_COUNTS)
     if any(c not in ARENA_COUNTS for c in counts):
         raise UsageError(f"--arenas must be among {', '.join(map(str, ARENA_COUNTS))}")
     methods = expand_methods(args.methods)
     optimum = {c: plan_optimal(_problem(c)).length for c in counts}
     jobs = [(c, m, r) for c in counts for m in methods for r in range(args.runs)]
-    rows = sweep(jobs, args.workers)
+    rows = sweep(jobs, args)
     add_ratios(rows, optimum)
     rows.sort(key=lambda r: (r["obstacles"], r["method"], r["run"]))
     out = Path(args.out)

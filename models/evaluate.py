@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -25,6 +25,10 @@ from planners.escape.rule import RuleEscapeController
 
 EVAL_BASE = 20_000_000
 Policy = Callable[[EscapeEnv, np.ndarray], int]
+#: Called before each episode with that episode's reset seed: a policy's state (a held
+#: decision, a random stream) depends on the episode alone, so any split of the episodes
+#: over workers plays the same games.
+Reset = Callable[[int], None]
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,7 +85,7 @@ def direction_to_action(direction: np.ndarray | None) -> int:
     return 1 + int(np.argmax(DIRECTIONS[1:] @ direction))
 
 
-def rule_policy(hold_frames: int = 3) -> tuple[Policy, Callable[[], None]]:
+def rule_policy(hold_frames: int = 3) -> tuple[Policy, Reset]:
     """The rule-based controller, quantised to the env's 9 actions; returns (act, reset)."""
     ctrl = RuleEscapeController(hold_frames)
 
@@ -93,7 +97,7 @@ def rule_policy(hold_frames: int = 3) -> tuple[Policy, Callable[[], None]]:
         )
         return 0 if dec.hold else direction_to_action(dec.direction)
 
-    return act, ctrl.reset
+    return act, lambda _seed: ctrl.reset()
 
 
 def filtered_action(preferred: int, clearance: np.ndarray) -> int:
@@ -115,7 +119,7 @@ def filtered_action(preferred: int, clearance: np.ndarray) -> int:
     return int(best)
 
 
-def safe_rule_policy(hold_frames: int = 3) -> tuple[Policy, Callable[[], None]]:
+def safe_rule_policy(hold_frames: int = 3) -> tuple[Policy, Reset]:
     """The rule-based controller behind the RL controller's one-step collision filter."""
     act_rule, reset = rule_policy(hold_frames)
 
@@ -129,11 +133,16 @@ def safe_rule_policy(hold_frames: int = 3) -> tuple[Policy, Callable[[], None]]:
     return act, reset
 
 
-def make_policy(spec: str, seed: int = 0) -> tuple[Policy, Callable[[], None]]:
-    """``shipped`` | ``random`` | ``rule`` | ``safe:rule`` | ``safe:PATH|shipped`` | ``PATH``."""
+def make_policy(spec: str, seed: int = 0) -> tuple[Policy, Reset]:
+    """``shipped`` | ``random`` | ``rule`` | ``safe:rule`` | ``safe:PATH|shipped`` | ``PATH``;
+    ``random`` draws from a stream seeded by ``seed`` and each episode's reset seed."""
     if spec == "random":
-        rng = np.random.default_rng(seed)
-        return (lambda _e, _o: int(rng.integers(9))), lambda: None
+        rng = [np.random.default_rng(seed)]
+
+        def reseed(episode_seed: int) -> None:
+            rng[0] = np.random.default_rng([seed, episode_seed])
+
+        return (lambda _e, _o: int(rng[0].integers(9))), reseed
     if spec == "rule":
         return rule_policy()
     if spec == "safe:rule":
@@ -145,9 +154,9 @@ def make_policy(spec: str, seed: int = 0) -> tuple[Policy, Callable[[], None]]:
             d = env.disks
             return ctrl.choose(env.robot, env.config.robot_speed, d.pos, env.safety_radii(), d.vel)
 
-        return safe, ctrl.reset
+        return safe, lambda _seed: ctrl.reset()
     net = load_policy(_path(spec))
-    return (lambda _e, obs: net.act(obs)), lambda: None
+    return (lambda _e, obs: net.act(obs)), lambda _seed: None
 
 
 def _path(spec: str) -> Path:
@@ -183,11 +192,13 @@ def play(
     seed: int = 0,
     frames: FrameSink | None = None,
     video_episodes: int = 0,
+    first: int = 0,
 ) -> Outcomes:
-    """Play ``episodes`` seeded episodes with policy ``spec``; episode i is the same scene for
-    every policy (the paired design of :mod:`models.paired`).  With ``frames``, the first
-    ``video_episodes`` episodes are rendered (RGB, every agent step; Movie S4(ii)) into it;
-    rendering never changes an outcome."""
+    """Play episodes ``first`` … ``first + episodes − 1`` of policy ``spec``; episode i is the
+    same scene for every policy (the paired design of :mod:`models.paired`), and the same
+    game however the episodes are split (:func:`concat` joins the parts).  With ``frames``,
+    the first ``video_episodes`` episodes played are rendered (RGB, every agent step; Movie
+    S4(ii)) into it; rendering never changes an outcome."""
     act, reset = make_policy(spec, seed)
     env = EscapeEnv(render_mode="rgb_array" if frames is not None else None)
     success = np.zeros(episodes, dtype=bool)
@@ -197,8 +208,8 @@ def play(
     t0 = time.perf_counter()
     act_time = 0.0
     for i in range(episodes):
-        obs, _ = env.reset(seed=episode_seed(seed, i))
-        reset()
+        obs, _ = env.reset(seed=episode_seed(seed, first + i))
+        reset(episode_seed(seed, first + i))
         sink = frames if frames is not None and i < video_episodes else None
         term = trunc = False
         while not (term or trunc):
@@ -216,6 +227,25 @@ def play(
         collided[i] = term and not success[i]
     elapsed = time.perf_counter() - t0
     return Outcomes(spec, seed, success, collided, truncated, returns, lengths, elapsed, act_time)
+
+
+def concat(parts: Sequence[Outcomes]) -> Outcomes:
+    """One policy's consecutive parts as one evaluation; the times are summed (CPU-seconds
+    over every worker, not the wall time)."""
+    if not parts:
+        raise ValueError("no outcomes to join")
+    a = parts[0]
+    if any((p.policy, p.seed) != (a.policy, a.seed) for p in parts):
+        raise ValueError("parts of different evaluations cannot be joined")
+
+    def joined(name: str) -> Any:
+        return np.concatenate([getattr(p, name) for p in parts])
+
+    return Outcomes(
+        a.policy, a.seed, joined("success"), joined("collided"), joined("truncated"),
+        joined("returns"), joined("lengths"), sum(p.elapsed_s for p in parts),
+        sum(p.act_time_s for p in parts),
+    )  # fmt: skip
 
 
 def summarise(out: Outcomes) -> EvalResult:

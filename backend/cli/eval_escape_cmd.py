@@ -4,7 +4,9 @@
 McNemar's exact test on success and the paired return difference with its 95 % CI
 (:mod:`models.paired`).  ``--json`` prints one object: for a single policy the contract
 (``policy``, ``episodes``, ``success_rate``, ``success_ci95``, ``mean_return`` plus extras);
-with ``--compare`` ``{"episodes", "seed", "results": [...], "pairs": [...]}``.
+with ``--compare`` ``{"episodes", "seed", "results": [...], "pairs": [...]}``.  The episodes
+run on the batch executor (``--workers``, ``--address``: :mod:`backend.batch.escape_eval`),
+with the same outcomes, episode for episode, however many workers play them.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from backend.batch.options import add_executor_arguments
 from backend.cli.errors import EXIT_OK, UsageError
 
 POLICY_HELP = (
@@ -43,6 +46,7 @@ def register(sub: Any) -> None:
         help="render the first --video-episodes episodes of the training env (Movie S4(ii))",
     )
     p.add_argument("--video-episodes", type=int, default=3, metavar="N")
+    add_executor_arguments(p, default_workers=1)
     p.set_defaults(func=run)
 
 
@@ -65,15 +69,20 @@ def run(args: argparse.Namespace) -> int:
     if args.video is not None and args.video_episodes <= 0:
         raise UsageError("--video-episodes must be positive")
     from backend.scenarios.report import VideoSink
-    from models.evaluate import evaluate
+    from models.evaluate import concat, play, summarise
 
     sink = VideoSink(args.video) if args.video is not None else None
     try:
-        res = evaluate(
-            args.policy, episodes=args.episodes, seed=args.seed,
-            frames=None if sink is None else (lambda rgb: sink(rgb[:, :, ::-1].copy())),
-            video_episodes=min(args.video_episodes, args.episodes),
-        )  # fmt: skip
+        parts = []
+        shown = 0 if sink is None else min(args.video_episodes, args.episodes)
+        if sink is not None:  # the rendered episodes play here, the rest on the executor
+            parts.append(play(
+                args.policy, episodes=shown, seed=args.seed,
+                frames=lambda rgb: sink(rgb[:, :, ::-1].copy()), video_episodes=shown,
+            ))  # fmt: skip
+        if shown < args.episodes:
+            parts += _played(args, [args.policy], first=shown)
+        res = summarise(concat(parts))
     except ValueError as exc:  # malformed or pickled weights file
         raise UsageError(str(exc)) from exc
     finally:
@@ -87,6 +96,21 @@ def run(args: argparse.Namespace) -> int:
     print(f"policy {res.policy}  episodes {res.episodes}  seed {res.seed}")
     _print_result(res)
     return EXIT_OK
+
+
+def _played(args: argparse.Namespace, specs: list[str], first: int = 0) -> list[Any]:
+    """Every policy's episodes ``first`` … ``--episodes − 1``, on the executor of the
+    command line; the executor's own errors are usage errors."""
+    from backend.batch.escape_eval import evaluate_on
+    from backend.batch.executor import Executor, ExecutorError
+    from backend.batch.options import executor_config
+
+    try:
+        with Executor(executor_config(args)) as ex:
+            n = args.episodes - first
+            return [evaluate_on(ex, spec, n, args.seed, first) for spec in specs]
+    except ExecutorError as exc:
+        raise UsageError(str(exc)) from exc
 
 
 def _print_result(res: Any) -> None:
@@ -106,11 +130,11 @@ def _run_compare(args: argparse.Namespace) -> int:
         raise UsageError("--compare needs at least two distinct policies, e.g. shipped,rule")
     for spec in specs:
         _check(spec)
-    from models.evaluate import play, summarise
+    from models.evaluate import summarise
     from models.paired import compare_all
 
     try:
-        outcomes = [play(s, episodes=args.episodes, seed=args.seed) for s in specs]
+        outcomes = _played(args, specs)
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
     results = [summarise(o) for o in outcomes]

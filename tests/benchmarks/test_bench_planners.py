@@ -41,6 +41,8 @@ def test_unknown_method_and_bad_arena_are_usage_errors(tmp_path: Path) -> None:
         bench.run(_args(tmp_path, methods=["dijkstra"]))
     with pytest.raises(UsageError, match="--arenas"):
         bench.run(_args(tmp_path, arenas=[15]))
+    with pytest.raises(UsageError, match="cannot join --address"):  # the executor's own check
+        bench.run(_args(tmp_path, workers=1, address="127.0.0.1:6379"))
 
 
 def test_ompl_method_names_round_trip() -> None:

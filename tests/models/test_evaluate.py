@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from backend.cli.main import main
-from models.evaluate import direction_to_action, evaluate, t_ci, wilson_ci
+from models.evaluate import concat, direction_to_action, evaluate, play, t_ci, wilson_ci
 
 # The shipped model (strong-derived, seed 0) on 1000 seeded episodes, seed 0: 98.5 % (CI
 # 97.5–99.1 %; 98.34 % on 5000, models/MODEL_CARD.md). 200 episodes have a standard error
@@ -61,6 +61,17 @@ def test_eval_is_seeded() -> None:
     a = evaluate("random", episodes=5, seed=3)
     b = evaluate("random", episodes=5, seed=3)
     assert (a.success_rate, a.mean_return) == (b.success_rate, b.mean_return)
+
+
+@pytest.mark.parametrize("policy", ["random", "rule"])
+def test_any_split_of_the_episodes_plays_the_same_games(policy: str) -> None:
+    whole = play(policy, episodes=7, seed=4)
+    parts = concat([play(policy, episodes=3, seed=4), play(policy, episodes=4, seed=4, first=3)])
+    for name in ("success", "collided", "truncated", "returns", "lengths"):
+        assert getattr(parts, name).tolist() == getattr(whole, name).tolist(), name
+    assert play(policy, episodes=4, seed=4, first=3).returns.tolist() != whole.returns[:4].tolist()
+    with pytest.raises(ValueError, match="different evaluations"):
+        concat([whole, play(policy, episodes=1, seed=5)])
 
 
 def test_bad_policy_is_a_usage_error() -> None:

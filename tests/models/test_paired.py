@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -13,7 +12,7 @@ from scipy.stats import binomtest
 import models.evaluate as evaluate_mod
 from backend.cli.main import main
 from models.escape_env import DIRECTIONS, EscapeEnv
-from models.evaluate import Outcomes, Policy, filtered_action, play
+from models.evaluate import Outcomes, Policy, Reset, filtered_action, play
 from models.paired import compare, compare_all, mcnemar_exact, paired_t_p
 
 
@@ -87,7 +86,7 @@ def test_play_uses_the_same_scenes_for_every_policy(monkeypatch: pytest.MonkeyPa
     starts: dict[str, list[bytes]] = {"rule": [], "random": []}
     real = evaluate_mod.make_policy
 
-    def spy(spec: str, seed: int = 0) -> tuple[Policy, Callable[[], None]]:
+    def spy(spec: str, seed: int = 0) -> tuple[Policy, Reset]:
         act, reset = real(spec, seed)
 
         def first_obs(env: EscapeEnv, obs: np.ndarray) -> int:

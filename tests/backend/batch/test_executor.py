@@ -12,10 +12,12 @@ from pathlib import Path
 import pyarrow as pa
 import pytest
 
+from backend.batch.escape_eval import chunks, evaluate_on
 from backend.batch.executor import Executor, ExecutorConfig, ExecutorError
 from backend.batch.jobs import EpisodeJob, run_episode
 from backend.batch.store import read_table
 from backend.batch.sweep import run_sweep
+from models.evaluate import play
 
 from .support import outcome_rows, tiny
 
@@ -84,3 +86,15 @@ def test_a_two_worker_ray_sweep_equals_the_in_process_one_seed_for_seed(
     assert a.num_rows == b.num_rows == 8
     assert outcome_rows(a) == outcome_rows(b)
     assert len({r["path_length"] for r in outcome_rows(a)}) > 1  # the seeds really differ
+
+
+@pytest.mark.parametrize("policy", ["rule", "random"])
+def test_escape_evaluation_on_two_ray_workers_equals_the_in_process_one(
+    local_ray: Executor, policy: str
+) -> None:
+    jobs = chunks(policy, 3, 0, 45, local_ray.cpus)
+    assert [(j.first, j.count) for j in jobs] == [(0, 20), (20, 20), (40, 5)]  # really split
+    on_ray = evaluate_on(local_ray, policy, 45, seed=3)
+    here = play(policy, episodes=45, seed=3)
+    for name in ("success", "collided", "truncated", "returns", "lengths"):
+        assert getattr(on_ray, name).tolist() == getattr(here, name).tolist(), name
