@@ -23,13 +23,15 @@ from backend.settings import REPO_ROOT, Settings
 from hardware.protocols import Camera, CoilDriver
 
 if TYPE_CHECKING:
+    from hardware.magnetics.helmholtz import HelmholtzRig
     from hardware.sim.world import World
 
 
 @dataclass
 class Rig:
     """Devices plus the pipeline factory; ``monotonic_clock`` is False when frames carry a
-    simulated capture time (then frame age cannot be measured and staleness is not checked)."""
+    simulated capture time (then frame age cannot be measured and staleness is not checked).
+    ``coil_model`` maps a field to coil currents (the telemetry's ``currents``)."""
 
     name: str
     camera: Camera
@@ -42,6 +44,7 @@ class Rig:
     world: World | None = None
     monotonic_clock: bool = True
     info: dict[str, Any] = field(default_factory=dict)
+    coil_model: HelmholtzRig | None = None
 
     def build_pipeline(self) -> FramePipeline:
         speed = None if self.world is None else self.world.speed_for_frequency
@@ -89,6 +92,7 @@ def build_rig(settings: Settings) -> Rig:
 
 def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
     """The simulated rig on ``world`` (default: the settings' scene and seed)."""
+    from hardware.magnetics.helmholtz import HelmholtzRig
     from hardware.sim.camera import SimCamera
     from hardware.sim.coils import SimCoils
     from hardware.sim.render import Renderer
@@ -109,6 +113,7 @@ def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
         monotonic_clock=settings.sim_camera_mode == "paced",
         info={"rig": "sim", "scene": settings.sim_scene, "seed": settings.sim_seed,
               "camera_mode": settings.sim_camera_mode, "pipeline": settings.pipeline},
+        coil_model=HelmholtzRig(),  # the paper's coils (Table S3) and limits
     )  # fmt: skip
 
 
@@ -150,6 +155,7 @@ def build_real_rig(settings: Settings, config_path: Path) -> Rig:
         settings=settings,
         info={"rig": "real", "config": str(config_path), "pipeline": settings.pipeline,
               **cfg.model_dump(mode="json")},
+        coil_model=cfg.helmholtz(),
     )  # fmt: skip
 
 

@@ -54,6 +54,16 @@ class CoilTelemetry(_Frozen):
     amplitude: float
 
 
+class CoilCurrents(_Frozen):
+    """Peak current [A] of the Helmholtz pair on each image axis over one rotation, for the
+    field the coils hold this frame, through the rig's coil model (Table S3, or the
+    measured mT/A; :meth:`hardware.magnetics.helmholtz.HelmholtzRig.axis_currents`)."""
+
+    x: float
+    y: float
+    z: float
+
+
 class ObstacleTelemetry(_Frozen):
     """One tracked obstacle: stable track id, centre [px] and physical radius ½·d [px]."""
 
@@ -130,7 +140,9 @@ class TelemetryMessage(FrameTelemetry):
     and the runner's fields.  ``t_capture`` [epoch s] is when the camera took the frame,
     ``stale`` that it was older than the runner's limit, ``lost_frames`` how many frames in a
     row the robot has been lost, ``fps`` the loop rate [Hz]; ``run_id`` is None outside a
-    run.  A frame filed before obstacles were filed comes back with none."""
+    run.  ``currents`` are the coil pairs' peak currents [A] for the field the coils hold
+    (a field test's too), None on a rig without a coil model.  A frame filed before obstacles
+    were filed comes back with none."""
 
     op: Literal["telemetry"] = "telemetry"
     seq: int
@@ -140,6 +152,7 @@ class TelemetryMessage(FrameTelemetry):
     stale: bool
     lost_frames: int
     fps: float
+    currents: CoilCurrents | None = None
 
 
 #: Fields streamed to clients but not filed per frame: the envelope (``seq`` and

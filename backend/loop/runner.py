@@ -554,10 +554,11 @@ class Runner:
         robot = out.telemetry.robot_xy
         extra = {"robot": robot} if robot is not None else {}
         self._update(seq=frame.seq, fps=fps, frame_size=(width, height), **extra)
-        st = self._status
+        st, model = self._status, self.config.coil_currents
         return telemetry_message(
             frame, out, age_s=self._age(frame), run_id=st.run_id, state=st.state,
             stale=stale, lost_frames=self._safety.lost, fps=fps, seconds=seconds,
+            currents=None if model is None else model(self._safety.sent),
         )  # fmt: skip
 
     def _age(self, frame: Frame) -> float:

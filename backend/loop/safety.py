@@ -100,6 +100,7 @@ class SafetyPaths:
         self._stale_streak = 0
         self._last_fault: Fault | None = None
         self._gate_open = False  # the last frame was fresh and saw the robot
+        self.sent = FieldCommand.off()  # the field the coils hold now (set under the lock)
 
     def reset_run(self) -> None:
         """A new run starts with no lost frames (and drives nothing before its first frame)."""
@@ -174,8 +175,10 @@ class SafetyPaths:
                 if self._status().estop or not live():
                     return
                 self.coils.apply(command)
+                self.sent = command
                 if self._status().estop or not live():
                     self.coils.zero()
+                    self.sent = FieldCommand.off()
                     return
         except DeviceFault as exc:
             log.error("manual command failed: %s", exc)
@@ -199,13 +202,16 @@ class SafetyPaths:
                 expired = live is not None and not live()
                 if not expired:
                     self.coils.apply(command)
+                    self.sent = command
                     if self._status().estop:  # latched while this command was in flight
                         self.coils.zero()
+                        self.sent = FieldCommand.off()
                         return
                     expired = live is not None and not live()  # expired or stopped meanwhile
                 if expired:
                     command = FieldCommand.off()
                     self.coils.zero()
+                    self.sent = command
         except DeviceFault as exc:
             self._update(coils_ok=False, last_error=f"serial fault: {exc}")
             self._end_run(
@@ -222,6 +228,7 @@ class SafetyPaths:
         try:
             with self._coil_lock:
                 self.coils.zero()
+                self.sent = FieldCommand.off()
         except Exception as exc:
             log.error("coils.zero() failed: %s", exc)
             self._update(coils_ok=False, last_error=f"zero failed: {exc}")
@@ -243,6 +250,7 @@ class SafetyPaths:
             return
         try:
             self.coils.zero()
+            self.sent = FieldCommand.off()
         except Exception as exc:
             log.error("coils.zero() failed on %s: %s", why, exc)
             self._update(coils_ok=False, last_error=f"zero failed: {exc}")

@@ -4,6 +4,7 @@ plus the small protocol through which the runner reports frames, events and stat
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from enum import StrEnum
 from typing import Any, Protocol
@@ -126,6 +127,8 @@ class RunnerConfig:
     rig: dict[str, Any] = field(default_factory=dict)
     software_version: str = "unknown"
     um_per_px: float | None = None  # the image scale at start [µm/px]
+    #: the rig's coil model: a field command → peak current of the x, y and z pairs [A]
+    coil_currents: Callable[[FieldCommand], tuple[float, float, float]] | None = None
 
 
 class ActionRejected(Exception):

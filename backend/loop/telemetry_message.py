@@ -8,7 +8,7 @@ from typing import Any
 
 from backend.loop.contract import LoopParams, StepOutput
 from backend.messages import RunState
-from backend.telemetry import TelemetryMessage
+from backend.telemetry import CoilCurrents, TelemetryMessage
 from hardware.protocols import Frame
 
 
@@ -38,9 +38,11 @@ def telemetry_message(
     lost_frames: int,
     fps: float,
     seconds: dict[str, float],
+    currents: tuple[float, float, float] | None = None,
 ) -> TelemetryMessage:
-    """The pipeline's report plus the runner's fields; ``t_capture`` is Unix epoch [s] and
-    ``stage_ms`` merges the pipeline's stages with the runner's (``pipeline``, ``coils``)."""
+    """The pipeline's report plus the runner's fields; ``t_capture`` is Unix epoch [s],
+    ``stage_ms`` merges the pipeline's stages with the runner's (``pipeline``, ``coils``) and
+    ``currents`` are the coil pairs' peak currents (x, y, z) [A]."""
     report = out.telemetry
     stage_ms = {**report.stage_ms, **{k: round(v * 1e3, 3) for k, v in seconds.items()}}
     return TelemetryMessage(
@@ -52,7 +54,10 @@ def telemetry_message(
         stale=stale,
         lost_frames=lost_frames,
         fps=round(fps, 2),
-    )
+        currents=None if currents is None else CoilCurrents(
+            x=round(currents[0], 5), y=round(currents[1], 5), z=round(currents[2], 5)
+        ),
+    )  # fmt: skip
 
 
 def params_dict(params: LoopParams) -> dict[str, Any]:

@@ -107,7 +107,7 @@ def telemetry_chunks(
 NOT_IN_CSV = ("obstacles", "path")
 #: Fields whose value, when set, is an object or a point: they get no column of their own
 #: unless one holds a scalar (``command: "off"``); a run that never set one has no such column.
-NESTED = ("robot", "target", "steer_point", "command", "escape_zone", "selection")
+NESTED = ("robot", "target", "steer_point", "command", "escape_zone", "selection", "currents")
 #: The columns every CSV starts with (internal keys; headers by :func:`header`).
 TIME_COLUMNS = ("seq", "t", "t_capture", "time_utc")
 #: Units by flattened key; a key not here is a label, a flag or a count.
@@ -119,7 +119,7 @@ UNITS = {
     "command.alpha": "rad", "command.beta": "rad", "command.frequency": "Hz",
     "command.amplitude": "mT", "fps": "Hz", "escape_zone.center.0": "px",
     "escape_zone.center.1": "px", "escape_zone.radius": "px", "selection.click.0": "px",
-    "selection.click.1": "px",
+    "selection.click.1": "px", "currents.x": "A", "currents.y": "A", "currents.z": "A",
 }  # fmt: skip
 #: Keys whose CSV name differs: the unit moved into brackets, a list index became x or y.
 RENAMED = {

@@ -200,6 +200,7 @@ def _start(
         rig=rig.info,
         software_version=software_version(),
         um_per_px=rig.um_per_px,
+        coil_currents=None if rig.coil_model is None else rig.coil_model.axis_currents,
     )
     config = restored_config(config, loaded.state)
     runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)

@@ -151,6 +151,19 @@ class HelmholtzRig:
         """Channel currents [A], shape (..., 3) → image-frame field [mT]."""
         return (np.asarray(currents_A, dtype=np.float64) * self.mT_per_A) @ self.matrix
 
+    def axis_currents(self, command: FieldCommand) -> tuple[float, float, float]:
+        """Peak current [A] of the pair driving each image axis (x, y, z) over one rotation,
+        for ``command`` as the host sends it (:func:`clamp_command` first): the rotating
+        part's peak per axis (:func:`~hardware.magnetics.field.peak_axis_field`) plus the
+        uniform offset's magnitude, over that pair's centre field per ampere.  A static field
+        gives |I|; off gives zeros."""
+        if command.is_off:
+            return (0.0, 0.0, 0.0)
+        sent = clamp_command(command, self).command
+        per_channel = (np.abs(self.matrix) @ peak_axis_field(sent)) / self.mT_per_A
+        by_axis = np.abs(self.matrix).T @ per_channel  # channel i → the axis it drives
+        return (float(by_axis[0]), float(by_axis[1]), float(by_axis[2]))
+
     def to_channels(self, command: FieldCommand) -> FieldCommand:
         """Re-express an image-frame command in the channel frame the firmware synthesises.
 

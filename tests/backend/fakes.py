@@ -9,6 +9,7 @@ Fault knobs (``hide_robot``, ``raise_next``) let tests drive every safety path.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -231,11 +232,13 @@ class RecordingObserver:
         self.events: list[Any] = []
         self.states: list[Any] = []
         self.frames = 0
+        self.messages: deque[TelemetryMessage] = deque(maxlen=100)  # the newest frames'
         self.runs: list[int | None] = []
         self.fail_on_run: Exception | None = None
 
     def on_frame(self, image: Any, frame: Frame, message: TelemetryMessage) -> None:
         self.frames += 1
+        self.messages.append(message)
 
     def on_event(self, event: Any) -> None:
         self.events.append(event)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -15,7 +16,10 @@ from hypothesis import strategies as st
 from backend.loop.field_test import MAX_FIELD_TEST_S, FieldTimer, clamped, describe
 from backend.loop.status import MAX_AMPLITUDE_MT, MAX_FREQUENCY_HZ, ActionRejected
 from backend.messages import EventKind
+from backend.telemetry import CoilCurrents
+from hardware.magnetics.helmholtz import HelmholtzRig
 from hardware.protocols import FieldCommand
+from tests.backend.fakes import RecordingObserver
 from tests.backend.support import Stepped
 
 ROLL = FieldCommand(math.radians(30), math.pi / 2, 10.0, 2.0)
@@ -89,3 +93,26 @@ def test_clamped_is_always_within_the_limits(
     assert all(abs(b) <= MAX_AMPLITUDE_MT for b in out.uniform or ())
     values = (alpha, beta, f, b0, *(uniform or ()))
     assert out.is_off or all(math.isfinite(v) for v in values)
+
+
+def test_the_telemetry_carries_the_coil_currents_of_the_field_held(tmp_path: Path) -> None:
+    """The coil-current graph's data: each frame's peak current per pair [A] is the rig's
+    coil model applied to the field the coils hold (a field test's too), zero once zeroed."""
+    observer = RecordingObserver()
+    s = Stepped(tmp_path, observer=observer)
+    model = HelmholtzRig()
+    s.runner.config = replace(s.runner.config, coil_currents=model.axis_currents)
+    try:
+        s.steps(1)
+        assert observer.messages[-1].currents == CoilCurrents(x=0.0, y=0.0, z=0.0)
+        s.act(s.runner.start_field_test(FieldCommand(uniform=(2.0, 0.0, 0.0)), 5.0, "bench"))
+        s.steps(1)
+        held = observer.messages[-1].currents
+        assert held is not None
+        assert held.x == pytest.approx(2.0 / model.mT_per_A[0], abs=1e-5)
+        assert (held.y, held.z) == (0.0, 0.0)
+        s.runner.stop_field_test("bench")
+        s.steps(1)
+        assert observer.messages[-1].currents == CoilCurrents(x=0.0, y=0.0, z=0.0)
+    finally:
+        s.close()

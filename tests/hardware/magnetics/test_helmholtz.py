@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from hardware.magnetics.field import peak_axis_field, rotating_field, rotation_axis
 from hardware.magnetics.helmholtz import (
+    MU0,
     PAPER_PAIRS,
     CoilLimits,
     HelmholtzRig,
@@ -120,3 +121,35 @@ def test_clamp_reports_reasons_and_keeps_safe_commands() -> None:
     assert hot.clamped and len(hot.reasons) == 2
     nan = clamp_command(FieldCommand(float("nan"), 1.0, 1.0, 1.0), rig)
     assert nan.command.is_off and nan.clamped
+
+
+def test_axis_currents_known_answers() -> None:
+    """The dashboard's coil-current graph: peak current per pair, I = B / (μ0 N R² /
+    (R² + H²/4)^1.5) for the pair on that axis, zero on the others."""
+    rig = HelmholtzRig()  # medium on +x, large on +y, small on +z (Table S3)
+
+    def k(pair: str) -> float:
+        p = PAPER_PAIRS[pair]
+        return 1e3 * MU0 * p.turns * p.radius**2 / (p.radius**2 + p.separation**2 / 4) ** 1.5
+
+    x, y, z = rig.axis_currents(FieldCommand(uniform=(2.0, 0.0, 0.0)))
+    assert x == pytest.approx(2.0 / k("medium"), rel=1e-9)
+    assert (y, z) == (0.0, 0.0)
+    # a planar roll toward +x rotates in the x–z plane: B0 peaks on x and z, none on y
+    x, y, z = rig.axis_currents(FieldCommand.roll_toward(0.0, 10.0, 3.0))
+    assert x == pytest.approx(3.0 / k("medium"), rel=1e-9)
+    assert y == pytest.approx(0.0, abs=1e-12)
+    assert z == pytest.approx(3.0 / k("small"), rel=1e-9)
+    assert rig.axis_currents(FieldCommand.off()) == (0.0, 0.0, 0.0)
+    # a camera turned by 90°: channel 1 (large) drives image x, so a pure-x field loads it
+    turned = HelmholtzRig(axes=("+y", "-x", "+z"))
+    x, y, z = turned.axis_currents(FieldCommand(uniform=(-2.0, 0.0, 0.0)))
+    assert x == pytest.approx(2.0 / k("large"), rel=1e-9)
+    assert (y, z) == (0.0, 0.0)
+
+
+def test_axis_currents_follow_the_host_clamp() -> None:
+    """A field over the current limit is scaled down before it is sent: so is its current."""
+    rig = HelmholtzRig(limits=CoilLimits(max_current=(0.1, 1.0, 1.0), max_field=10.0))
+    x, _, _ = rig.axis_currents(FieldCommand(uniform=(9.0, 0.0, 0.0)))
+    assert x == pytest.approx(0.1, rel=1e-6)
