@@ -24,6 +24,7 @@ from hardware.protocols import Camera, CoilDriver
 
 if TYPE_CHECKING:
     from hardware.magnetics.helmholtz import HelmholtzRig
+    from hardware.rig_config import ObjectiveConfig
     from hardware.sim.world import World
 
 
@@ -31,7 +32,8 @@ if TYPE_CHECKING:
 class Rig:
     """Devices plus the pipeline factory; ``monotonic_clock`` is False when frames carry a
     simulated capture time (then frame age cannot be measured and staleness is not checked).
-    ``coil_model`` maps a field to coil currents (the telemetry's ``currents``)."""
+    ``coil_model`` maps a field to coil currents (the telemetry's ``currents``);
+    ``objectives`` are the scale presets the Camera panel offers (``[[optics.objectives]]``)."""
 
     name: str
     camera: Camera
@@ -45,6 +47,7 @@ class Rig:
     monotonic_clock: bool = True
     info: dict[str, Any] = field(default_factory=dict)
     coil_model: HelmholtzRig | None = None
+    objectives: tuple[ObjectiveConfig, ...] = ()
 
     def build_pipeline(self) -> FramePipeline:
         speed = None if self.world is None else self.world.speed_for_frequency
@@ -93,6 +96,7 @@ def build_rig(settings: Settings) -> Rig:
 def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
     """The simulated rig on ``world`` (default: the settings' scene and seed)."""
     from hardware.magnetics.helmholtz import HelmholtzRig
+    from hardware.rig_config import PAPER_OBJECTIVES
     from hardware.sim.camera import SimCamera
     from hardware.sim.coils import SimCoils
     from hardware.sim.render import Renderer
@@ -114,6 +118,7 @@ def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
         info={"rig": "sim", "scene": settings.sim_scene, "seed": settings.sim_seed,
               "camera_mode": settings.sim_camera_mode, "pipeline": settings.pipeline},
         coil_model=HelmholtzRig(),  # the paper's coils (Table S3) and limits
+        objectives=PAPER_OBJECTIVES,  # the paper's camera behind the common objectives
     )  # fmt: skip
 
 
@@ -156,6 +161,7 @@ def build_real_rig(settings: Settings, config_path: Path) -> Rig:
         info={"rig": "real", "config": str(config_path), "pipeline": settings.pipeline,
               **cfg.model_dump(mode="json")},
         coil_model=cfg.helmholtz(),
+        objectives=cfg.optics.objectives,
     )  # fmt: skip
 
 

@@ -105,9 +105,37 @@ class LimitsConfig(_Section):
     max_frequency_Hz: float = Field(default=100.0, gt=0)
 
 
+class ObjectiveConfig(_Section):
+    """One objective of the microscope: its name, magnification and image scale [µm/px]."""
+
+    name: str = Field(min_length=1, max_length=40)
+    magnification: float = Field(gt=0)
+    um_per_px: float = Field(gt=0, le=10_000)
+
+
+#: The paper's camera (BFS-U3-50S5C, 3.45 µm pixels) behind the common objectives, with no
+#: adapter magnification: µm/px = 3.45 / M.
+PAPER_OBJECTIVES = tuple(
+    ObjectiveConfig(name=f"{m:g}x", magnification=m, um_per_px=round(3.45 / m, 6))
+    for m in (4.0, 10.0, 20.0, 40.0)
+)
+
+
 class OpticsConfig(_Section):
+    """The objective in use and its scale, and the objectives the dashboard offers as scale
+    presets (``[[optics.objectives]]``)."""
+
     objective: str = "4x"
     um_per_px: float = Field(default=0.8625, gt=0)  # 3.45 µm pixels (BFS-U3-50S5C) / 4× objective
+    objectives: tuple[ObjectiveConfig, ...] = Field(default=PAPER_OBJECTIVES, max_length=32)
+
+    @field_validator("objectives")
+    @classmethod
+    def _unique_names(cls, objectives: tuple[ObjectiveConfig, ...]) -> tuple[ObjectiveConfig, ...]:
+        names = [o.name for o in objectives]
+        if len(set(names)) != len(names):
+            raise ValueError(f"objective names must be unique, got {names}")
+        return objectives
 
 
 class RigConfig(BaseSettings):

@@ -84,6 +84,7 @@ class Runner:
             params=self.config.params,
             lost_robot_frames=self.config.lost_robot_frames,
             um_per_px=self.config.um_per_px,
+            objective=self.config.objective,
         )
         self._shutdown = threading.Event()
         self._actions = ActionQueue(self._shutdown)
@@ -234,13 +235,13 @@ class Runner:
 
         return self.submit(act)
 
-    def set_scale(self, um_per_px: float) -> Future[None]:
+    def set_scale(self, um_per_px: float, objective: str | None = None) -> Future[None]:
         """The image scale [µm/px] from the next frame on: the telemetry's µm/s, and the record
-        of every run started after it."""
+        of every run started after it (with ``objective``, the preset that gave it)."""
 
         def act() -> None:
             self.pipeline.set_scale(um_per_px)
-            self._update(um_per_px=um_per_px)
+            self._update(um_per_px=um_per_px, objective=objective)
 
         return self.submit(act)
 
@@ -383,7 +384,11 @@ class Runner:
         run_id = self.store.create_run(
             RunStart(
                 params=params_dict(st.params)
-                | {"lost_robot_frames": st.lost_robot_frames, "um_per_px": st.um_per_px},
+                | {
+                    "lost_robot_frames": st.lost_robot_frames,
+                    "um_per_px": st.um_per_px,
+                    "objective": st.objective,
+                },
                 rig=self.config.rig,
                 software_version=self.config.software_version,
                 targets=list(st.targets),

@@ -106,6 +106,7 @@ class RunnerStatus:
     last_error: str | None = None
     frame_size: tuple[int, int] | None = None  # (width, height) [px]
     um_per_px: float | None = None  # the image scale [µm/px] (None: unknown)
+    objective: str | None = None  # the objective preset that set the scale (None: by hand)
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -127,6 +128,7 @@ class RunnerConfig:
     rig: dict[str, Any] = field(default_factory=dict)
     software_version: str = "unknown"
     um_per_px: float | None = None  # the image scale at start [µm/px]
+    objective: str | None = None  # the objective preset that gave it (None: none)
     #: the rig's coil model: a field command → peak current of the x, y and z pairs [A]
     coil_currents: Callable[[FieldCommand], tuple[float, float, float]] | None = None
 

@@ -17,6 +17,7 @@ import logging
 import math
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -203,6 +204,9 @@ def _start(
         coil_currents=None if rig.coil_model is None else rig.coil_model.axis_currents,
     )
     config = restored_config(config, loaded.state)
+    presets = {o.name: o.um_per_px for o in rig.objectives}
+    if config.objective is not None and presets.get(config.objective) != config.um_per_px:
+        config = replace(config, objective=None)  # no longer this rig's, or not at that scale
     runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)
     if loaded.state is not None and loaded.state.estop:  # latched before the first frame
         runner.estop("the restart (latched at shutdown)")

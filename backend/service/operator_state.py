@@ -65,6 +65,9 @@ class SavedScale(Strict):
 
     um_per_px: float = Field(gt=0.0, le=10_000.0, description="[µm/px]")
     rig_um_per_px: float = Field(gt=0.0, le=10_000.0, description="[µm/px]")
+    objective: str | None = Field(
+        default=None, max_length=40, description="the objective preset that set it"
+    )
 
 
 class OperatorState(Strict):
@@ -117,16 +120,18 @@ def snapshot(
         params=params,
         estop=status.estop,
         camera=_camera_in(camera),
-        scale=_scale(status.um_per_px, rig_um_per_px),
+        scale=_scale(status.um_per_px, rig_um_per_px, status.objective),
     )
 
 
-def _scale(um_per_px: float | None, rig: float | None) -> SavedScale | None:
-    """The operator's scale, when it is not the rig's own."""
-    if um_per_px is None or rig is None or um_per_px == rig:
+def _scale(
+    um_per_px: float | None, rig: float | None, objective: str | None = None
+) -> SavedScale | None:
+    """The operator's scale, when it is not the rig's own (or an objective set it)."""
+    if um_per_px is None or rig is None or (um_per_px == rig and objective is None):
         return None
     try:
-        return SavedScale(um_per_px=um_per_px, rig_um_per_px=rig)
+        return SavedScale(um_per_px=um_per_px, rig_um_per_px=rig, objective=objective)
     except ValidationError:
         return None
 

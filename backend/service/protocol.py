@@ -91,6 +91,7 @@ class State(_Strict):
     last_error: str | None
     frame_size: tuple[int, int] | None
     um_per_px: float | None  # the image scale [µm/px] (PUT /api/camera/scale), None: the rig's
+    objective: str | None = None  # the objective preset that set it (None: by hand, the rig's)
 
 
 class Lease(_Strict):

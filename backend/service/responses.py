@@ -126,6 +126,9 @@ class StateOut(_Body):
     um_per_px: float | None = Field(
         description="image scale [µm/px] (the operator's, else the rig's)"
     )
+    objective: str | None = Field(
+        default=None, description="the objective preset that set the scale (None: by hand)"
+    )
 
 
 class RobotOut(_Body):

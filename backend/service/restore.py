@@ -56,9 +56,11 @@ def restored_config(config: RunnerConfig, state: OperatorState | None) -> Runner
     scale = state.scale
     same_rig = scale is not None and scale.rig_um_per_px == config.um_per_px
     um = scale.um_per_px if scale is not None and same_rig else config.um_per_px
+    objective = scale.objective if scale is not None and same_rig else None
     return replace(
-        config, params=state.loop_params(config.params), lost_robot_frames=lost, um_per_px=um
-    )
+        config, params=state.loop_params(config.params), lost_robot_frames=lost, um_per_px=um,
+        objective=objective,
+    )  # fmt: skip
 
 
 def plural(n: int, word: str) -> str:

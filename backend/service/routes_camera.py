@@ -1,7 +1,9 @@
 """Camera settings (issue #17): exposure [ms], gain [dB], frame rate [Hz] and the camera's own
 auto-exposure, as far as the camera has them, plus a one-shot auto-exposure.
 
-``PUT /api/camera/scale`` sets the image scale [µm/px] (measured with the dashboard's tool).
+``PUT /api/camera/scale`` sets the image scale [µm/px], measured with the dashboard's tool or
+from one of the rig's objectives (``[[optics.objectives]]``), named in every later run's
+parameters.
 ``GET /api/camera`` says which settings the camera has (with their ranges), their values and
 the newest frame's brightness; ``PUT`` changes some (a setting the camera lacks, or a value out
 of its range, is a 422 and changes nothing); ``POST /api/camera/auto`` adjusts the exposure
@@ -15,7 +17,7 @@ from __future__ import annotations
 import asyncio
 
 from fastapi import APIRouter, HTTPException
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from backend.service.camera_control import NoFrames, auto_expose, frame_levels
 from backend.service.core import Service
@@ -83,9 +85,29 @@ class AutoOut(BaseModel):
 
 
 class ScaleIn(Strict):
-    """The image scale, measured (the dashboard's measuring tool) or from an objective."""
+    """The image scale: a value (measured with the dashboard's tool), or the name of one of the
+    rig's objectives, whose µm/px it sets; exactly one of the two."""
 
-    um_per_px: float = Field(gt=0.0, le=10_000.0, description="[µm/px]")
+    um_per_px: float | None = Field(default=None, gt=0.0, le=10_000.0, description="[µm/px]")
+    objective: str | None = Field(
+        default=None, min_length=1, max_length=40, description="an objective preset's name"
+    )
+
+    @model_validator(mode="after")
+    def _one(self) -> ScaleIn:
+        if (self.um_per_px is None) == (self.objective is None):
+            raise ValueError("give either um_per_px or objective, not both or neither")
+        return self
+
+
+class ObjectiveOut(BaseModel):
+    """One of the rig's objectives (``[[optics.objectives]]``)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str
+    magnification: float
+    um_per_px: float = Field(description="[µm/px]")
 
 
 class ScaleOut(BaseModel):
@@ -93,6 +115,8 @@ class ScaleOut(BaseModel):
 
     um_per_px: float = Field(description="the scale now [µm/px]")
     rig_um_per_px: float = Field(description="the rig's own, from its config [µm/px]")
+    objective: str | None = Field(description="the preset that set it (None: by hand)")
+    objectives: list[ObjectiveOut] = Field(description="the rig's objectives, as presets")
 
 
 def camera_out(service: Service) -> CameraOut:
@@ -165,15 +189,29 @@ async def auto_exposure(service: ServiceDep, client: ControlDep) -> AutoOut:
 
 @router.get("/scale")
 def get_scale(service: ServiceDep) -> ScaleOut:
-    return ScaleOut(um_per_px=service.um_per_px, rig_um_per_px=service.rig.um_per_px)
+    return ScaleOut(
+        um_per_px=service.um_per_px,
+        rig_um_per_px=service.rig.um_per_px,
+        objective=service.runner.status.objective,
+        objectives=[ObjectiveOut(**o.model_dump()) for o in service.rig.objectives],
+    )
 
 
 @router.put("/scale", responses=documented(*BODY_STATUSES, *CONTROL_STATUSES, 503))
 async def set_scale(body: ScaleIn, service: ServiceDep, client: ControlDep) -> ScaleOut:
-    """Set the image scale [µm/px]: the HUD's scale bar, the telemetry's µm/s and every run
-    started after it use it; it survives a restart while the rig's own stays the same.  Every
-    page is told at once (a new ``serverInfo`` on ``/ws``)."""
-    await service.wait(service.runner.set_scale(body.um_per_px))
+    """Set the image scale [µm/px], or choose an objective (422: the rig has none of that
+    name): the HUD's scale bar, the telemetry's µm/s and every run started after it use it
+    (with the objective's name in its parameters); it survives a restart while the rig's own
+    stays the same.  Every page is told at once (a new ``serverInfo`` on ``/ws``)."""
+    um_per_px = body.um_per_px
+    if body.objective is not None:
+        presets = {o.name: o.um_per_px for o in service.rig.objectives}
+        if body.objective not in presets:
+            names = ", ".join(presets) or "none"
+            raise HTTPException(422, f"no objective {body.objective!r} on this rig ({names})")
+        um_per_px = presets[body.objective]
+    assert um_per_px is not None  # ScaleIn gives one of the two
+    await service.wait(service.runner.set_scale(um_per_px, body.objective))
     service.broadcaster.publish_threadsafe(service.server_info())
-    service.log_control(client, "scale", um_per_px=body.um_per_px)
+    service.log_control(client, "scale", um_per_px=um_per_px, objective=body.objective)
     return get_scale(service)

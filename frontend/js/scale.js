@@ -1,7 +1,7 @@
 // @ts-check
-// The image scale (README "Camera"): the µm/px in use, set by hand or measured on the live view
-// (Measure…, then drag across a feature of known size and give its size in µm), sent as
-// PUT /api/camera/scale.  The server pushes a new serverInfo to every page, so the HUD's scale
+// The image scale (README "Camera"): the µm/px in use, set by hand, measured on the live view
+// (Measure…, then drag across a feature of known size and give its size in µm) or chosen from
+// the rig's objectives (the Objective list), sent as PUT /api/camera/scale.  The server pushes a new serverInfo to every page, so the HUD's scale
 // bar, the plots' µm/s and the next run's record follow.
 
 import { get, put } from "./api.js";
@@ -29,6 +29,10 @@ export class ScaleTool {
   bind() {
     $("camera-panel").addEventListener("toggle", () => $("camera-panel").open && this.refresh());
     $("cam-scale-set").addEventListener("click", () => this.send(Number($("cam-scale").value)));
+    $("cam-objective").addEventListener("change", () => {
+      const name = /** @type {HTMLSelectElement} */ ($("cam-objective")).value;
+      if (name) this.put({ objective: name });
+    });
     $("cam-measure").addEventListener("click", () => this.arm(!this.measuring));
     $("cam-measure-apply").addEventListener("click", () => {
       const um = Number($("cam-measure-um").value);
@@ -93,10 +97,16 @@ export class ScaleTool {
       toast("The scale must be a positive number of µm per pixel");
       return;
     }
+    await this.put({ um_per_px: Number(umPerPx.toPrecision(6)) });
+  }
+
+  /** PUT the scale: `{um_per_px}` or `{objective}` (a preset's name). */
+  async put(body) {
     try {
-      this.show(await put("/api/camera/scale", { um_per_px: Number(umPerPx.toPrecision(6)) }));
+      this.show(await put("/api/camera/scale", body));
     } catch (err) {
       toast(`Scale refused: ${err.detail || err.message}`);
+      this.refresh();
     }
   }
 
@@ -110,8 +120,17 @@ export class ScaleTool {
 
   show(scale) {
     if (document.activeElement !== $("cam-scale")) $("cam-scale").value = String(scale.um_per_px);
-    $("cam-scale-source").textContent = scale.um_per_px === scale.rig_um_per_px
-      ? "µm/px (the rig's)" : `µm/px (rig: ${scale.rig_um_per_px})`;
+    $("cam-scale-source").textContent = scale.objective ? `µm/px (${scale.objective})`
+      : scale.um_per_px === scale.rig_um_per_px ? "µm/px (the rig's)" : `µm/px (rig: ${scale.rig_um_per_px})`;
+    const select = /** @type {HTMLSelectElement} */ ($("cam-objective"));
+    const names = (scale.objectives || []).map((o) => o.name).join("\n");
+    if (select.dataset.names !== names) { // the rig's list, once
+      select.dataset.names = names;
+      select.replaceChildren(new Option("by hand", ""), ...(scale.objectives || []).map(
+        (o) => new Option(`${o.name} (${o.magnification}×, ${o.um_per_px} µm/px)`, o.name)));
+    }
+    select.value = scale.objective ?? "";
+    $("cam-objective-um").textContent = scale.objective ? "preset" : "";
   }
 
   /** The measuring line over the view, with its length in px. */
@@ -136,7 +155,7 @@ export class ScaleTool {
   }
 
   render(s) {
-    for (const id of ["cam-scale", "cam-scale-set", "cam-measure", "cam-measure-apply"]) {
+    for (const id of ["cam-scale", "cam-scale-set", "cam-measure", "cam-measure-apply", "cam-objective"]) {
       /** @type {HTMLInputElement | HTMLButtonElement} */ ($(id)).disabled = !s.canControl;
     }
   }

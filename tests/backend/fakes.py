@@ -30,6 +30,7 @@ from backend.rig import Rig
 from backend.settings import Settings
 from backend.telemetry import FrameTelemetry, TelemetryMessage
 from backend.vision.types import RobotState
+from hardware.magnetics.helmholtz import HelmholtzRig
 from hardware.protocols import (
     CameraSettings,
     CameraTimeout,
@@ -39,6 +40,7 @@ from hardware.protocols import (
     SettingName,
     SettingRange,
 )
+from hardware.rig_config import PAPER_OBJECTIVES
 from hardware.sim.camera import CameraMode, SimCamera
 from hardware.sim.coils import SimCoils
 from hardware.sim.disks import Disks
@@ -222,6 +224,8 @@ def make_rig(settings: Settings, world: World | None = None, mode: CameraMode = 
         world=world,
         monotonic_clock=mode == "paced",
         info={"rig": "sim-test"},
+        coil_model=HelmholtzRig(),
+        objectives=PAPER_OBJECTIVES,
     )
 
 

@@ -155,3 +155,39 @@ def test_a_scale_measured_on_the_view_reaches_the_hud_and_the_server(
 
     wait_for(bar_matches, what="the HUD's bar at the new scale", page=pg)
     assert not console.errors, console.errors
+
+
+def test_an_objective_preset_sets_the_scale_for_the_hud_and_the_server(
+    page: tuple[Page, Console], server: Server
+) -> None:
+    """Choosing one of the rig's objectives sets its µm/px as the measuring tool does."""
+    pg, console = page
+    dash = Dash(pg, server).open()
+    pg.click("#camera-h")
+    select = pg.locator("#cam-objective")
+    expect(select).to_be_disabled()  # a viewer chooses nothing
+    dash.take_control()
+    expect(select).to_be_enabled()
+    expect(select.locator("option")).to_have_count(5)  # by hand + the sim rig's four
+    select.select_option("20x")
+
+    def applied() -> bool:
+        st = server.state()
+        return bool(st["objective"] == "20x" and abs(st["um_per_px"] - 0.1725) < 1e-9)
+
+    wait_for(applied, what="the 20x preset on the server", page=pg)
+    expect(pg.locator("#cam-scale-source")).to_have_text("µm/px (20x)")
+    expect(pg.locator("#cam-scale")).to_have_value("0.1725")
+    scale = pg.locator('#hud [data-hud="scale"]')
+
+    def bar_matches() -> bool:
+        bar = float(scale.locator(".hud-bar").evaluate("e => e.getBoundingClientRect().width"))
+        um = float(scale.get_attribute("data-um") or 0)
+        return abs(bar - um / 0.1725 * dash.transform()[0]) <= 0.02 * bar
+
+    wait_for(bar_matches, what="the HUD's bar at the 20x scale", page=pg)
+    pg.fill("#cam-scale", "0.5")
+    pg.click("#cam-scale-set")  # a value by hand is no preset's
+    expect(select).to_have_value("")
+    expect(pg.locator("#cam-scale-source")).to_have_text(re.compile(r"^µm/px \(rig: "))
+    assert not console.errors, console.errors

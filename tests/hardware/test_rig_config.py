@@ -35,6 +35,17 @@ def test_example_describes_the_paper_rig() -> None:
 
 def test_defaults_match_the_example_calibration() -> None:
     assert RigConfig().helmholtz() == load_rig_config(EXAMPLE).helmholtz()
+    assert RigConfig().optics == load_rig_config(EXAMPLE).optics
+
+
+def test_objectives_are_scale_presets(tmp_path: Path) -> None:
+    """``[[optics.objectives]]``: name, magnification, µm/px; the paper's camera by default."""
+    scales = {o.name: o.um_per_px for o in RigConfig().optics.objectives}
+    assert scales == pytest.approx({"4x": 0.8625, "10x": 0.345, "20x": 0.1725, "40x": 0.08625})
+    path = tmp_path / "rig.toml"
+    path.write_text('[[optics.objectives]]\nname = "5x dry"\nmagnification = 5\num_per_px = 0.7\n')
+    (only,) = load_rig_config(path).optics.objectives
+    assert (only.name, only.magnification, only.um_per_px) == ("5x dry", 5.0, 0.7)
 
 
 def test_env_overrides_the_file(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -65,6 +76,9 @@ def test_measured_calibration_and_axis_mapping(tmp_path: Path) -> None:
         "[limits]\nmax_field_mT = -1\n",
         "[camera]\nkind = 'webcam'\n",
         "[serial]\nbaud = 9600\n",
+        '[[optics.objectives]]\nname = "4x"\nmagnification = 4\num_per_px = 0\n',
+        '[[optics.objectives]]\nname = "4x"\nmagnification = 4\num_per_px = 1\n'
+        '[[optics.objectives]]\nname = "4x"\nmagnification = 5\num_per_px = 2\n',
     ],
 )
 def test_invalid_files_are_rejected(tmp_path: Path, text: str) -> None:

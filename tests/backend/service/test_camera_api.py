@@ -90,7 +90,7 @@ def test_a_measured_scale_reaches_every_page_the_next_run_and_a_restart(tmp_path
         with c.websocket_connect("/ws") as ws:
             assert ws.receive_json()["op"] == "serverInfo"
             r = c.put("/api/camera/scale", json={"um_per_px": 0.65}, headers=OP)
-            assert r.json() == {"um_per_px": 0.65, "rig_um_per_px": rig_scale}
+            assert r.json()["um_per_px"] == 0.65 and r.json()["rig_um_per_px"] == rig_scale
             msg: dict[str, object] = {}
             for _ in range(500):  # the pushed serverInfo, among states, telemetry and frames
                 raw = ws.receive()
@@ -112,3 +112,38 @@ def test_a_measured_scale_reaches_every_page_the_next_run_and_a_restart(tmp_path
     (tmp_path / "operator_state.json").write_text(json.dumps(state))
     with client_for(tmp_path) as c:
         assert c.get("/api/camera/scale").json()["um_per_px"] == rig_scale
+
+
+def test_an_objective_preset_sets_the_scale_and_is_named_in_the_next_run(tmp_path: Path) -> None:
+    """The rig's objectives (``[[optics.objectives]]``) are scale presets: choosing one sets
+    its µm/px through the same path as the measuring tool, and the run records its name."""
+    with client_for(tmp_path) as c:
+        scale = c.get("/api/camera/scale").json()
+        assert scale["objective"] is None
+        presets = {o["name"]: o for o in scale["objectives"]}
+        assert presets["10x"] == {"name": "10x", "magnification": 10.0, "um_per_px": 0.345}
+        assert c.post("/api/lease", json={}, headers=OP).status_code == 200
+        r = c.put("/api/camera/scale", json={"objective": "10x"}, headers=OP)
+        assert r.status_code == 200, r.text
+        assert (r.json()["um_per_px"], r.json()["objective"]) == (0.345, "10x")
+        state = c.get("/api/state").json()
+        assert (state["um_per_px"], state["objective"]) == (0.345, "10x")
+        assert c.post("/api/robot", json={"x": START[0], "y": START[1]}, headers=OP).is_success
+        run = c.post("/api/runs", json={"kind": "manual"}, headers=OP).json()["run_id"]
+        params = c.get(f"/api/runs/{run}").json()["params"]
+        assert (params["um_per_px"], params["objective"]) == (0.345, "10x")
+        assert c.post("/api/runs/current/stop", headers=OP).status_code == 200
+        for bad, why in (
+            ({"objective": "63x"}, "no objective '63x' on this rig (4x, 10x, 20x, 40x)"),
+            ({"objective": "10x", "um_per_px": 0.3}, "not both or neither"),
+            ({}, "not both or neither"),
+        ):
+            r = c.put("/api/camera/scale", json=bad, headers=OP)
+            assert r.status_code == 422 and why in r.text, (bad, r.text)
+        assert c.get("/api/camera/scale").json()["objective"] == "10x"  # refusals change nothing
+    with client_for(tmp_path) as c:  # the preset survives a restart, by name
+        scale = c.get("/api/camera/scale").json()
+        assert (scale["um_per_px"], scale["objective"]) == (0.345, "10x")
+        assert c.post("/api/lease", json={}, headers=OP).status_code == 200
+        r = c.put("/api/camera/scale", json={"um_per_px": 0.5}, headers=OP)
+        assert r.json()["objective"] is None  # a value by hand is no preset's
