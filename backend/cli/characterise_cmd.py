@@ -27,7 +27,11 @@ DEFAULT_FREQS = "5,10,20,30,40,50,55,60,65,70,80,90,100"
 def register(sub: Any) -> None:
     p = sub.add_parser("characterise", help="characterise the robot: speed vs frequency (Fig. 8D)")
     kinds = p.add_subparsers(dest="what", required=True, metavar="WHAT")
-    s = kinds.add_parser("speed", help="speed against rotation frequency, fitted with step-out")
+    add_speed(kinds.add_parser("speed", help="speed against frequency, fitted with step-out"))
+
+
+def add_speed(s: argparse.ArgumentParser) -> None:
+    """The speed sweep's arguments and handler (``characterise speed``, ``calibrate speed``)."""
     s.add_argument("--rig", default="sim", help='"sim" (default) or a rig config TOML')
     s.add_argument("--preset", default="characterisation", help="sim rolling preset")
     s.add_argument("--robot", metavar="X,Y", help="the robot's position on a real rig [px]")
