@@ -89,6 +89,7 @@ class EventKind(StrEnum):
     CONTROL = "control"
     FIELD_TEST = "field_test"  # a field applied by hand on an idle rig
     FIELD_TEST_ENDED = "field_test_ended"
+    SPEED_CALIBRATION = "speed_calibration"  # a speed sweep started, ended, accepted, reset
     LEASE_TAKEOVER = "lease_takeover"
     LEASE_EXPIRED = "lease_expired"
     AUTH_THROTTLED = "auth_throttled"

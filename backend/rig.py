@@ -18,7 +18,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
-from backend.loop.contract import FramePipeline, PipelineContext, PipelineFactory
+from backend.loop.contract import FramePipeline, PipelineContext, PipelineFactory, SpeedModel
 from backend.settings import REPO_ROOT, Settings
 from hardware.protocols import Camera, CoilDriver
 
@@ -33,7 +33,8 @@ class Rig:
     """Devices plus the pipeline factory; ``monotonic_clock`` is False when frames carry a
     simulated capture time (then frame age cannot be measured and staleness is not checked).
     ``coil_model`` maps a field to coil currents (the telemetry's ``currents``);
-    ``objectives`` are the scale presets the Camera panel offers (``[[optics.objectives]]``)."""
+    ``objectives`` are the scale presets the Camera panel offers (``[[optics.objectives]]``);
+    ``robot_radius_um`` is the bead radius R [µm] a speed calibration fits with by default."""
 
     name: str
     camera: Camera
@@ -48,6 +49,19 @@ class Rig:
     info: dict[str, Any] = field(default_factory=dict)
     coil_model: HelmholtzRig | None = None
     objectives: tuple[ObjectiveConfig, ...] = ()
+    robot_radius_um: float = 5.0  # the paper's 10 µm beads
+    _own_rolling: tuple[float, float] | None = field(default=None, init=False, repr=False)
+
+    def apply_speed_model(self, model: SpeedModel | None) -> None:
+        """On the simulated rig, the world's robot rolls by ``model`` (slope κ, step-out f_so)
+        from the next frame on, or by its own again (None); a real robot has its own."""
+        if self.world is None:
+            return
+        params = self.world.robot.params
+        if self._own_rolling is None:
+            self._own_rolling = (params.kappa, params.step_out_hz)
+        kappa, step_out = self._own_rolling if model is None else (model.kappa, model.step_out_hz)
+        self.world.set_rolling(kappa, step_out)
 
     def build_pipeline(self) -> FramePipeline:
         speed = None if self.world is None else self.world.speed_for_frequency
@@ -119,6 +133,7 @@ def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
               "camera_mode": settings.sim_camera_mode, "pipeline": settings.pipeline},
         coil_model=HelmholtzRig(),  # the paper's coils (Table S3) and limits
         objectives=PAPER_OBJECTIVES,  # the paper's camera behind the common objectives
+        robot_radius_um=world.robot.params.radius_um,
     )  # fmt: skip
 
 

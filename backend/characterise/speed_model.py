@@ -41,6 +41,11 @@ class SpeedFit:
     n: int
 
 
+#: The paper's Fig. 8D (the sim's ``characterisation`` preset): a 10 µm bead reaching about
+#: 130 µm/s at its step-out near 60 Hz.  κ [-], f_so [Hz], R [µm].
+FIG_8D_KAPPA, FIG_8D_STEP_OUT_HZ, FIG_8D_RADIUS_UM = 130.0 / (2 * math.pi * 5.0 * 60.0), 60.0, 5.0
+
+
 class FitError(ValueError):
     """The samples cannot determine the model (too few, non-finite, or no rise and fall)."""
 

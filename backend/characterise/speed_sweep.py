@@ -91,11 +91,11 @@ def _measure(
             times.append(perc.t_capture)
             positions.append(robot.position)
     return SpeedSample(
-        frequency, heading, _speed(times, positions, heading) * um_per_px, len(times)
+        frequency, heading, speed_along(times, positions, heading) * um_per_px, len(times)
     )
 
 
-def _speed(
+def speed_along(
     times: Sequence[float], positions: Sequence[tuple[float, float]], heading: float
 ) -> float:
     """Least-squares slope [px/s] of the position along ``heading`` against time."""

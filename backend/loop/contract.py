@@ -8,6 +8,7 @@ actions reach the pipeline only between cycles, on the worker thread, so neither
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -84,6 +85,26 @@ class NavSettings:
     @classmethod
     def paper(cls) -> NavSettings:
         return cls(replan_every=1, plan_window=None, frame_budget_ms=None, rl_filter=False)
+
+
+@dataclass(frozen=True, slots=True)
+class SpeedModel:
+    """The robot's rolling model, fitted on the rig (paper Fig. 8D): v = κ · 2πR · f_eff
+    [µm/s] with f_eff = f below the step-out frequency f_so [Hz] and f − √(f² − f_so²) above
+    it (Adler), for a bead of radius R [µm]; the same model as the simulator's
+    (:func:`hardware.sim.robot.rolling_speed`) and the fit's
+    (:func:`backend.characterise.speed_model.model_speed`).  ``fitted_at`` [epoch s]."""
+
+    kappa: float
+    step_out_hz: float
+    radius_um: float
+    fitted_at: float = 0.0
+
+    def speed_um_s(self, frequency_hz: float) -> float:
+        """Rolling speed [µm/s] at ``frequency_hz`` [Hz]."""
+        f, fso = abs(frequency_hz), self.step_out_hz
+        f_eff = f if f <= fso else f - math.sqrt(f * f - fso * fso)
+        return self.kappa * 2.0 * math.pi * self.radius_um * f_eff
 
 
 class OperatorError(Exception):
@@ -181,6 +202,11 @@ class FramePipeline(Protocol):
 
     def set_scale(self, um_per_px: float) -> None:
         """The image scale [µm/px] the telemetry's µm/s uses from the next frame on."""
+        ...
+
+    def set_speed_model(self, model: SpeedModel | None) -> None:
+        """The fitted speed model the navigator's v_m follows from the next frame on (None:
+        the rig's own, as built)."""
         ...
 
     def assist(self, heading: float, speed: float) -> tuple[float | None, bool]:

@@ -39,6 +39,7 @@ from backend.loop.contract import (
     NavSettings,
     PipelineContext,
     SelectionError,
+    SpeedModel,
     StepEvent,
     StepOutput,
     UnknownObstacle,
@@ -127,6 +128,7 @@ class VisionPipeline:
         self.perceiver.robot.radius = self.params.robot_radius
         self.robot_speed_px = robot_speed_px
         self.speed_model = speed_model
+        self.fitted: SpeedModel | None = None  # the operator's calibration, over the rig's
         self.annotate_width = annotate_width
         self.view = view
         self.nav = nav or NavSettings()
@@ -199,6 +201,9 @@ class VisionPipeline:
     def set_scale(self, um_per_px: float) -> None:
         self.perceiver.config = self.perceiver.config.model_copy(update={"um_per_px": um_per_px})
 
+    def set_speed_model(self, model: SpeedModel | None) -> None:
+        self.fitted = model
+
     def assist(self, heading: float, speed: float) -> tuple[float | None, bool]:
         """The navigator's collision veto (:func:`planners.navigation.veto.veto`, its horizon)
         on a manual heading; the forecast speed is the fixed one if set, else the speed
@@ -251,9 +256,15 @@ class VisionPipeline:
         return StepOutput(command, draw, tel, events, lost, finished)
 
     def _speed(self, perc: Perception, fraction: float = 1.0) -> float:
-        """The commanded speed v_m [px/frame] at ``fraction`` × f (a manual drive's speed)."""
+        """The commanded speed v_m [px/frame] at ``fraction`` × f (a manual drive's speed):
+        the fixed one if set, else the operator's fitted model (the Speed model wizard), else
+        the rig's (the sim world's), else the measured one; at least 1 px/frame."""
         if self.robot_speed_px is not None:
             return self.robot_speed_px
+        um_per_px = self.perceiver.config.um_per_px
+        if self.fitted is not None and um_per_px:  # µm/s → px/frame at the camera's rate
+            v = self.fitted.speed_um_s(self.params.frequency * fraction) / um_per_px / self.fps
+            return max(1.0, v)
         if self.speed_model is not None:
             return max(1.0, self.speed_model(self.params.frequency * fraction))
         return max(1.0, perc.robot.window_speed)

@@ -32,13 +32,13 @@ import time
 from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future
-from dataclasses import replace
+from dataclasses import asdict, replace
 from typing import Any, TypeVar
 
 from pydantic import JsonValue
 
 from backend.loop.actions import ActionQueue
-from backend.loop.contract import FramePipeline, LoopParams, StepOutput
+from backend.loop.contract import FramePipeline, LoopParams, SpeedModel, StepOutput
 from backend.loop.field_test import FieldTestInfo, FieldTimer, clamped, describe
 from backend.loop.safety import Deadman, Fault, SafetyPaths
 from backend.loop.status import (
@@ -85,6 +85,7 @@ class Runner:
             lost_robot_frames=self.config.lost_robot_frames,
             um_per_px=self.config.um_per_px,
             objective=self.config.objective,
+            speed_model=self.config.speed_model,
         )
         self._shutdown = threading.Event()
         self._actions = ActionQueue(self._shutdown)
@@ -147,23 +148,25 @@ class Runner:
         return self._field
 
     def start_field_test(
-        self, command: FieldCommand, seconds: float, client: str | None = None
+        self, command: FieldCommand, seconds: float, client: str | None = None, log: bool = True
     ) -> Future[FieldTestInfo]:
         """Hold ``command`` (clamped to the rig's limits) on an idle rig for ``seconds`` [s],
         then zero (:mod:`backend.loop.field_test`); refused while the E-stop is latched or a
-        run is active.  A run that starts ends the test first."""
-        return self.submit(lambda: self._start_field_test(command, seconds, client))
+        run is active.  A run that starts ends the test first.  ``log`` False: no event (a
+        speed calibration's steps; it logs its own)."""
+        return self.submit(lambda: self._start_field_test(command, seconds, client, log))
 
-    def stop_field_test(self, client: str | None = None) -> FieldTestInfo | None:
+    def stop_field_test(self, client: str | None = None, log: bool = True) -> FieldTestInfo | None:
         """End the field test now, from any thread (the coils go to zero at once)."""
         info = self._field.stop()
         if info is not None:
             self._safety.zero_now("field test stopped")
-            self.event(EventKind.FIELD_TEST_ENDED, Severity.INFO, "field test stopped", client)
+            if log:
+                self.event(EventKind.FIELD_TEST_ENDED, Severity.INFO, "field test stopped", client)
         return info
 
     def _start_field_test(
-        self, command: FieldCommand, seconds: float, client: str | None
+        self, command: FieldCommand, seconds: float, client: str | None, log: bool = True
     ) -> FieldTestInfo:
         st = self._status
         if st.estop:
@@ -175,7 +178,8 @@ class Runner:
         self._safety.apply_test(command, self._field.live)
         what = (f"field test: {describe(command)} for {seconds:g} s"
                 f"{'' if self._field.live() else ' (refused: coils at zero)'}")  # fmt: skip
-        self.event(EventKind.FIELD_TEST, Severity.WARNING, what, client)
+        if log:
+            self.event(EventKind.FIELD_TEST, Severity.WARNING, what, client)
         return info
 
     def _field_expired(self, why: str) -> None:
@@ -242,6 +246,16 @@ class Runner:
         def act() -> None:
             self.pipeline.set_scale(um_per_px)
             self._update(um_per_px=um_per_px, objective=objective)
+
+        return self.submit(act)
+
+    def set_speed_model(self, model: SpeedModel | None) -> Future[None]:
+        """The fitted speed model (paper Fig. 8D) the navigator's v_m follows from the next
+        frame on, logged in every run started after it (None: the rig's own)."""
+
+        def act() -> None:
+            self.pipeline.set_speed_model(model)
+            self._update(speed_model=model)
 
         return self.submit(act)
 
@@ -388,6 +402,7 @@ class Runner:
                     "lost_robot_frames": st.lost_robot_frames,
                     "um_per_px": st.um_per_px,
                     "objective": st.objective,
+                    "speed_model": None if st.speed_model is None else asdict(st.speed_model),
                 },
                 rig=self.config.rig,
                 software_version=self.config.software_version,
@@ -454,6 +469,8 @@ class Runner:
             self.pipeline.set_params(self._status.params)
             if self._status.um_per_px is not None:
                 self.pipeline.set_scale(self._status.um_per_px)
+            if self._status.speed_model is not None:
+                self.pipeline.set_speed_model(self._status.speed_model)
         except Exception as exc:
             self._fault(exc)
         while not self._shutdown.is_set():

@@ -9,7 +9,7 @@ from dataclasses import asdict, dataclass, field
 from enum import StrEnum
 from typing import Any, Protocol
 
-from backend.loop.contract import AnnotatedImage, LoopParams
+from backend.loop.contract import AnnotatedImage, LoopParams, SpeedModel
 from backend.messages import Event, RunState
 from backend.telemetry import TelemetryMessage
 from hardware.protocols import FieldCommand, Frame
@@ -107,6 +107,7 @@ class RunnerStatus:
     frame_size: tuple[int, int] | None = None  # (width, height) [px]
     um_per_px: float | None = None  # the image scale [µm/px] (None: unknown)
     objective: str | None = None  # the objective preset that set the scale (None: by hand)
+    speed_model: SpeedModel | None = None  # the fitted speed model in use (None: the rig's)
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -129,6 +130,7 @@ class RunnerConfig:
     software_version: str = "unknown"
     um_per_px: float | None = None  # the image scale at start [µm/px]
     objective: str | None = None  # the objective preset that gave it (None: none)
+    speed_model: SpeedModel | None = None  # the fitted speed model at start (None: the rig's)
     #: the rig's coil model: a field command → peak current of the x, y and z pairs [A]
     coil_currents: Callable[[FieldCommand], tuple[float, float, float]] | None = None
 

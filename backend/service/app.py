@@ -34,6 +34,7 @@ from backend.messages import EventKind, RunState, Severity
 from backend.recording.store import Store
 from backend.rig import Rig, build_rig, software_version
 from backend.service import (
+    routes_calibration,
     routes_camera,
     routes_control,
     routes_field,
@@ -51,6 +52,7 @@ from backend.service.operator_state import Loaded, OperatorState, StateSaver, lo
 from backend.service.restore import Restorer, restored_config
 from backend.service.retention import Pruner
 from backend.service.schemas import CameraIn
+from backend.service.speed_wizard import SpeedWizard
 from backend.settings import Settings, get_settings
 from hardware.protocols import DeviceFault, UnsupportedSetting
 
@@ -97,6 +99,7 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
     app.include_router(routes_manual.router)
     app.include_router(routes_camera.router)
     app.include_router(routes_field.router)
+    app.include_router(routes_calibration.router)
     app.include_router(routes_media.router)
     app.include_router(ws.router)
     _add_docs(app)
@@ -203,7 +206,8 @@ def _start(
         um_per_px=rig.um_per_px,
         coil_currents=None if rig.coil_model is None else rig.coil_model.axis_currents,
     )
-    config = restored_config(config, loaded.state)
+    config = restored_config(config, loaded.state, rig.name)
+    rig.apply_speed_model(config.speed_model)  # the simulator rolls by the accepted fit
     presets = {o.name: o.um_per_px for o in rig.objectives}
     if config.objective is not None and presets.get(config.objective) != config.um_per_px:
         config = replace(config, objective=None)  # no longer this rig's, or not at that scale
@@ -228,8 +232,17 @@ def _start(
         lambda ok, why: _state_health(runner, ok, why),
         camera=rig.camera.settings,
         rig_um_per_px=rig.um_per_px,
+        rig_name=rig.name,
     )
-    service = Service(settings, rig, store, runner, hub, broadcaster, lease, pruner, saver)
+    wizard = SpeedWizard(
+        runner,
+        lambda: runner.status.um_per_px or rig.um_per_px,
+        broadcaster.publish_threadsafe,
+        rig.apply_speed_model,
+        rig.robot_radius_um,
+    )
+    hub.frame_listeners.append(wizard.on_frame)
+    service = Service(settings, rig, store, runner, hub, broadcaster, lease, pruner, saver, wizard)
     return service, _restore(service, loaded.state)
 
 
@@ -296,6 +309,7 @@ def _lease_expired(service: Service, holder: str, silent_s: float) -> None:
 
 
 def _stop(service: Service) -> None:
+    service.wizard.close()  # a sweep's coils at zero before the runner goes
     service.runner.close()
     service.saver.close()  # the final state, after the runner's last change
     service.hub.close()

@@ -19,6 +19,7 @@ from backend.service.live import LiveHub
 from backend.service.operator_state import StateSaver
 from backend.service.protocol import PROTOCOL, VERSION, Binary, FrameLayout, ServerInfo, Size
 from backend.service.retention import Pruner
+from backend.service.speed_wizard import SpeedWizard
 from backend.settings import Settings
 
 T = TypeVar("T")
@@ -36,6 +37,7 @@ class Service:
     lease: ControlLease
     pruner: Pruner
     saver: StateSaver  # the operator's state across restarts
+    wizard: SpeedWizard  # the speed-model calibration (Fig. 8D)
 
     def log_control(self, client: str, action: str, **payload: JsonValue) -> None:
         """Every control action is an event carrying the client identity."""

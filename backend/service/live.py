@@ -51,6 +51,8 @@ class LiveHub:
         self.on_run_end: Callable[[], None] | None = None  # e.g. a retention pass
         self.latest: TelemetryMessage | None = None  # the last frame's (one reference swap)
         self.frames = FrameWatch()  # the last frame itself, for the camera's settings
+        #: told of every frame and its telemetry (each must only queue: the speed wizard)
+        self.frame_listeners: list[Callable[[Frame, TelemetryMessage], None]] = []
         self.clips = Clips(settings.clips_dir, settings.video_fps,
                            settings.video_segment_frames)  # fmt: skip
         self._clip: VideoRecorder | None = None
@@ -69,6 +71,8 @@ class LiveHub:
                 self.clips.fault = f"clip stopped: {refusal}"
         self.latest = message
         self.frames.publish(frame)
+        for listener in self.frame_listeners:
+            listener(frame, message)
         self.encoder.submit(image, frame.seq, message.t_capture)
         self.broadcaster.publish_threadsafe(message)
 

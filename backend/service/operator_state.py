@@ -32,13 +32,13 @@ import os
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Literal
 
 from pydantic import Field, ValidationError
 
-from backend.loop.contract import LoopParams
+from backend.loop.contract import LoopParams, SpeedModel
 from backend.loop.status import RunnerStatus
 from backend.service.schemas import INT64_MAX, CameraIn, InflationIn, ParamsIn, PointIn, Strict
 from backend.telemetry import Point
@@ -70,6 +70,20 @@ class SavedScale(Strict):
     )
 
 
+class SavedSpeedModel(Strict):
+    """The accepted speed model (paper Fig. 8D) and the rig it was fitted on: restored only
+    on that rig."""
+
+    kappa: float = Field(gt=0.0, le=100.0, description="slope κ [-]")
+    step_out_hz: float = Field(gt=0.0, le=10_000.0, description="step-out f_so [Hz]")
+    radius_um: float = Field(gt=0.0, le=10_000.0, description="bead radius R [µm]")
+    fitted_at: float = Field(default=0.0, ge=0.0, description="[epoch s]")
+    rig: str = Field(max_length=500, description="the rig's name when it was fitted")
+
+    def model(self) -> SpeedModel:
+        return SpeedModel(self.kappa, self.step_out_hz, self.radius_um, self.fitted_at)
+
+
 class OperatorState(Strict):
     """The file's content, version ``v``; every value is bounded as at the REST boundary."""
 
@@ -83,6 +97,7 @@ class OperatorState(Strict):
     estop: bool = Field(default=False, description="the E-stop was latched: it stays latched")
     camera: CameraIn | None = Field(default=None, description="the camera's settings")
     scale: SavedScale | None = Field(default=None, description="the operator's µm/px")
+    speed_model: SavedSpeedModel | None = Field(default=None, description="the accepted fit")
 
     def loop_params(self, base: LoopParams) -> LoopParams:
         """``base`` with the saved loop parameters (as ``PUT /api/params`` applies them)."""
@@ -96,6 +111,7 @@ def snapshot(
     seen: dict[int, Point],
     camera: CameraSettings | None = None,
     rig_um_per_px: float | None = None,
+    rig_name: str = "",
 ) -> OperatorState:
     """The operator's part of ``status``; ``seen`` maps obstacle ids to their centres [px]
     (the latest frame's, else the last saved).  A δ of 0 (removed) is not kept; nor are camera
@@ -121,7 +137,17 @@ def snapshot(
         estop=status.estop,
         camera=_camera_in(camera),
         scale=_scale(status.um_per_px, rig_um_per_px, status.objective),
+        speed_model=_speed_model(status.speed_model, rig_name),
     )
+
+
+def _speed_model(model: SpeedModel | None, rig: str) -> SavedSpeedModel | None:
+    if model is None:
+        return None
+    try:
+        return SavedSpeedModel(**asdict(model), rig=rig)
+    except ValidationError:
+        return None
 
 
 def _scale(
@@ -249,8 +275,10 @@ class StateSaver:
         robot_every_s: float = 5.0,
         camera: Callable[[], CameraSettings] | None = None,
         rig_um_per_px: float | None = None,
+        rig_name: str = "",
     ) -> None:
         self.path = path
+        self.rig_name = rig_name
         self.status, self.obstacles, self.on_health = status, obstacles, on_health
         self.camera, self.rig_um_per_px = camera, rig_um_per_px
         self.period_s, self.robot_every_s = period_s, robot_every_s
@@ -298,7 +326,7 @@ class StateSaver:
             seen = {i: c for i, c in (self._seen | self.obstacles()).items() if i in inflated}
             self._seen = seen  # the inflated obstacles' last centres, and no others
             camera = None if self.camera is None else self.camera()
-            state = snapshot(status, seen, camera, self.rig_um_per_px)
+            state = snapshot(status, seen, camera, self.rig_um_per_px, self.rig_name)
             if state.robot is None and status.robot is not None and self.saved is not None:
                 state = state.model_copy(update={"robot": self.saved.robot})  # last on image
             if not self._due(state, force):

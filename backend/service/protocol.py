@@ -67,6 +67,16 @@ class Params(_Strict):
     loop_targets: bool
 
 
+class SpeedModelOut(_Strict):
+    """A rolling speed model (paper Fig. 8D): slope κ [-], step-out frequency f_so [Hz], bead
+    radius R [µm] (v = κ·2πR·f below f_so, Adler above), and when it was fitted [epoch s]."""
+
+    kappa: float
+    step_out_hz: float
+    radius_um: float
+    fitted_at: float = 0.0
+
+
 class State(_Strict):
     """The runner's status snapshot, sent when anything but the per-frame fields changes."""
 
@@ -92,6 +102,7 @@ class State(_Strict):
     frame_size: tuple[int, int] | None
     um_per_px: float | None  # the image scale [µm/px] (PUT /api/camera/scale), None: the rig's
     objective: str | None = None  # the objective preset that set it (None: by hand, the rig's)
+    speed_model: SpeedModelOut | None = None  # the fitted speed model in use (None: the rig's)
 
 
 class Lease(_Strict):
@@ -121,6 +132,45 @@ class EventMessage(_Strict):
     data: EventData | None
 
 
+class SpeedSampleOut(_Strict):
+    """One step of a speed sweep: frequency [Hz], heading [rad], speed [µm/s], frames fitted."""
+
+    frequency_hz: float
+    heading: float
+    speed_um_s: float
+    frames: int
+
+
+class SpeedFitOut(_Strict):
+    """The sweep's fit: κ [-], f_so [Hz], top speed v(f_so) [µm/s], RMS residual [µm/s], n."""
+
+    kappa: float
+    step_out_hz: float
+    top_speed_um_s: float
+    rms_um_s: float
+    n: int
+
+
+class SpeedCalibration(_Strict):
+    """The speed-model wizard (``/api/calibration/speed``), pushed at each change: its phase
+    (``running`` a sweep, ``fitted`` waiting for Accept or Discard, ``failed`` with the
+    reason), the sweep asked for, the steps measured so far, the fit, the model in use (None:
+    the rig's own) and the paper's Fig. 8D model to compare with."""
+
+    op: Literal["speedCalibration"]
+    t: float
+    phase: Literal["idle", "running", "fitted", "failed"]
+    frequencies_hz: list[float]
+    amplitude_mt: float
+    radius_um: float
+    samples: list[SpeedSampleOut]
+    fit: SpeedFitOut | None
+    error: str | None
+    client: str | None
+    model: SpeedModelOut | None
+    reference: SpeedModelOut
+
+
 class Pong(_Strict):
     """The answer to a client's ``{"op": "ping"}``."""
 
@@ -129,7 +179,7 @@ class Pong(_Strict):
 
 
 Message = Annotated[
-    ServerInfo | State | Lease | EventMessage | TelemetryMessage | Pong,
+    ServerInfo | State | Lease | EventMessage | TelemetryMessage | SpeedCalibration | Pong,
     Field(discriminator="op"),
 ]
 MESSAGE: TypeAdapter[Message] = TypeAdapter(Message)

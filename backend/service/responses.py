@@ -14,7 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
 from backend.loop.status import RunKind
 from backend.messages import ExitStatus, RunState
-from backend.service.protocol import Params
+from backend.service.protocol import Params, SpeedModelOut
 
 Point = tuple[float, float]
 
@@ -128,6 +128,9 @@ class StateOut(_Body):
     )
     objective: str | None = Field(
         default=None, description="the objective preset that set the scale (None: by hand)"
+    )
+    speed_model: SpeedModelOut | None = Field(
+        default=None, description="the fitted speed model in use (None: the rig's own)"
     )
 
 

@@ -48,8 +48,11 @@ class NotRestored(Exception):
     """One item of the saved state that could not be put back, with the reason."""
 
 
-def restored_config(config: RunnerConfig, state: OperatorState | None) -> RunnerConfig:
-    """``config`` with the saved loop parameters and lost-frame limit."""
+def restored_config(
+    config: RunnerConfig, state: OperatorState | None, rig_name: str | None = None
+) -> RunnerConfig:
+    """``config`` with the saved loop parameters and lost-frame limit, the scale while the
+    rig's own is unchanged, and the accepted speed model when it was fitted on ``rig_name``."""
     if state is None:
         return config
     lost = state.params.lost_robot_frames or config.lost_robot_frames
@@ -57,9 +60,11 @@ def restored_config(config: RunnerConfig, state: OperatorState | None) -> Runner
     same_rig = scale is not None and scale.rig_um_per_px == config.um_per_px
     um = scale.um_per_px if scale is not None and same_rig else config.um_per_px
     objective = scale.objective if scale is not None and same_rig else None
+    fitted = state.speed_model
+    model = fitted.model() if fitted is not None and fitted.rig == rig_name else None
     return replace(
         config, params=state.loop_params(config.params), lost_robot_frames=lost, um_per_px=um,
-        objective=objective,
+        objective=objective, speed_model=model,
     )  # fmt: skip
 
 

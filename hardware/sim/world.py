@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -118,6 +118,12 @@ class World:
         """Set the field the robot feels from the next step on (thread-safe)."""
         with self.lock:
             self.robot.command = command
+
+    def set_rolling(self, kappa: float, step_out_hz: float) -> None:
+        """The robot's slope κ and step-out frequency f_so [Hz] from the next step on
+        (thread-safe): a speed model fitted on the rig (paper Fig. 8D)."""
+        with self.lock:
+            self.robot.params = replace(self.robot.params, kappa=kappa, step_out_hz=step_out_hz)
 
     def speed_for_frequency(self, frequency_hz: float) -> float:
         """Robot rolling speed v_roll [px/frame] at ``frequency_hz`` (no flow)."""

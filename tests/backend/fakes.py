@@ -21,6 +21,7 @@ from backend.loop.contract import (
     LoopParams,
     PipelineContext,
     SelectionError,
+    SpeedModel,
     StepEvent,
     StepOutput,
     UnknownObstacle,
@@ -82,6 +83,7 @@ class StraightLinePipeline:
         self.raise_next: Exception | None = None
         self.processed = 0
         self.um_per_px: float | None = None
+        self.speed_model: SpeedModel | None = None
 
     def process(self, frame: Frame, active: bool) -> StepOutput:
         self.processed += 1
@@ -155,6 +157,9 @@ class StraightLinePipeline:
     def set_scale(self, um_per_px: float) -> None:
         self.um_per_px = um_per_px
 
+    def set_speed_model(self, model: SpeedModel | None) -> None:
+        self.speed_model = model
+
     def assist(self, heading: float, speed: float) -> tuple[float | None, bool]:
         """The real collision veto on the world's true state (robot radius R, the cells'
         physical radii) at the robot's measured speed: the oracle twin of
@@ -226,6 +231,7 @@ def make_rig(settings: Settings, world: World | None = None, mode: CameraMode = 
         info={"rig": "sim-test"},
         coil_model=HelmholtzRig(),
         objectives=PAPER_OBJECTIVES,
+        robot_radius_um=world.robot.params.radius_um,
     )
 
 

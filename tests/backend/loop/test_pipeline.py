@@ -11,6 +11,7 @@ from backend.loop.contract import (
     Controller,
     LoopParams,
     SelectionError,
+    SpeedModel,
     UnknownObstacle,
 )
 from backend.loop.pipeline import VisionPipeline, observation
@@ -19,6 +20,7 @@ from backend.scenarios.types import RunConfig
 from backend.vision.config import PerceptionConfig, RobotConfig
 from hardware.protocols import FieldCommand, Frame
 from hardware.sim.render import Renderer
+from hardware.sim.robot import PRESETS, rolling_speed
 from hardware.sim.scenes import Scene
 from planners.navigation.types import Mode
 from tests.backend.sim_fixtures import TINY
@@ -165,3 +167,21 @@ def test_set_scale_changes_the_reported_scale_from_the_next_frame() -> None:
     assert pipe.perceiver.process(frame).um_per_px is None
     pipe.set_scale(0.65)
     assert pipe.perceiver.process(frame).um_per_px == 0.65
+
+
+def test_a_fitted_speed_model_sets_the_navigators_speed_until_reset() -> None:
+    """v_m [px/frame] = the fit's v(f) [µm/s] / scale [µm/px] / frame rate [Hz], over the
+    rig's own model; None gives the rig's back.  The model is the simulator's (Adler)."""
+    truth = PRESETS["characterisation"]
+    model = SpeedModel(truth.kappa, truth.step_out_hz, truth.radius_um)
+    for f in (0.0, 10.0, 59.0, 60.0, 61.0, 90.0):
+        assert model.speed_um_s(f) == pytest.approx(rolling_speed(truth, f), rel=1e-12)
+    pipe = VisionPipeline(LoopParams(frequency=40.0), speed_model=lambda f: 3.0, fps=25.0)
+    no_perception = None  # the fitted and the rig's models need no frame
+    assert pipe._speed(no_perception) == 3.0  # type: ignore[arg-type]
+    pipe.set_scale(0.5)
+    pipe.set_speed_model(model)
+    v = pipe._speed(no_perception)  # type: ignore[arg-type]
+    assert v == pytest.approx(rolling_speed(truth, 40.0) / 0.5 / 25.0)  # 86.7 µm/s → 6.9 px
+    pipe.set_speed_model(None)
+    assert pipe._speed(no_perception) == 3.0  # type: ignore[arg-type]
