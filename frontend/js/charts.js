@@ -103,13 +103,14 @@ function plotHeight(box) {
 }
 
 /**
- * A uPlot chart in `box` sized to it; `labels` name the y series (`shown`: visible at first).
+ * A uPlot chart in `box` sized to it; `labels` name the y series (`shown`: visible at first;
+ * `styles`: per-series uPlot options over the defaults, e.g. points without a line).
  * @param {HTMLElement} box
  * @param {string} title
  * @param {string[]} labels
  * @returns {Chart}
  */
-export function makeChart(box, title, labels, { time = true, yLabel = "", onCursor = null, shown = null } = {}) {
+export function makeChart(box, title, labels, { time = true, yLabel = "", onCursor = null, shown = null, styles = null } = {}) {
   box.setAttribute("role", "figure");
   box.setAttribute("aria-label", `Plot: ${title}`);
   const rect = box.getBoundingClientRect();
@@ -128,7 +129,7 @@ export function makeChart(box, title, labels, { time = true, yLabel = "", onCurs
     legend: { show: labels.length > 1, live: true },
     scales: { x: { time } },
     axes: [xAxis, { ...AXIS, font: AXIS_FONT, label: yLabel, size: 46, labelSize: 14 }],
-    series: [{}, ...seriesDefs(labels, { shown })],
+    series: [{}, ...seriesDefs(labels, { shown }).map((d, i) => ({ ...d, ...(styles?.[i] || {}) }))],
     hooks: { draw: [drawMarkers], ...(onCursor ? { setCursor: [(u) => onCursor(u)] } : {}) },
   };
   /** @type {import("uplot").AlignedData} */

@@ -12,6 +12,7 @@ import { parseCsv } from "./csv.js";
 import { $, ageText, clock, esc } from "./dom.js";
 import { EventLog } from "./eventlog.js";
 import { FieldTest } from "./field.js";
+import { SpeedWizard } from "./speed.js";
 import { Hud, renderClickNotes } from "./hud.js";
 import { estopKey, isTextEntry } from "./keys.js";
 import { ManualDrive } from "./manual.js";
@@ -60,6 +61,7 @@ const runs = new RunsPage(store);
 const manual = new ManualDrive(store);
 const camera = new CameraPanel(store, view);
 const field = new FieldTest(store);
+const speed = new SpeedWizard(store);
 const recorder = new Recorder(view);
 const scale = new ScaleTool(store, view);
 const notifier = new Notifier($("notify-toggle"));
@@ -207,6 +209,8 @@ function onJson(msg) {
     onTelemetry(msg);
   } else if (msg.op === "lease") {
     setLease(msg); // pushed on connect and on every change
+  } else if (msg.op === "speedCalibration") {
+    speed.show(msg); // the speed-model wizard's steps and fit
   } else if (msg.op === "event") {
     log.add([msg]);
     plots.mark(msg);
@@ -254,6 +258,7 @@ store.subscribe(renderRunPanel, { name: "runPanel", keys: ["server", "canControl
 store.subscribe((s) => manual.render(s), { name: "manual", keys: ["server", "canControl", "manualRun"] });
 store.subscribe((s) => camera.render(s), { name: "camera", keys: ["canControl"] });
 store.subscribe((s) => field.render(s), { name: "field", keys: ["server", "canControl"] });
+store.subscribe((s) => speed.render(s), { name: "speed", keys: ["server", "canControl"] });
 store.subscribe((s) => scale.render(s), { name: "scale", keys: ["canControl"] });
 store.subscribe(renderNow, { name: "now", keys: ["now", "telemetry", "robot", "speedUm", "info", "umPerPx"] });
 store.subscribe(renderPoints, { name: "points", keys: ["server", "pending", "progress"] });
@@ -344,4 +349,4 @@ function route() {
 window.addEventListener("hashchange", route);
 route();
 
-window.parkour = { store, view, link, plots, tracker, notifier, manual, camera, field, recorder, scale, hud }; // for the console, debugging and the browser tests
+window.parkour = { store, view, link, plots, tracker, notifier, manual, camera, field, recorder, scale, hud, speed }; // for the console, debugging and the browser tests

@@ -1,6 +1,7 @@
 // @ts-check
 // Live plots over the last N seconds: distance to target [µm], speed [µm/s], per-stage loop
-// time [ms] and rates [fps].  Samples are kept as rows; a null row goes between two samples
+// time [ms], rates [fps] and the coil pairs' peak currents [A] (telemetry `currents`: the
+// field the coils hold through the rig's coil model, field tests included).  Samples are kept as rows; a null row goes between two samples
 // more than GAP_S apart or of different runs, so no line bridges an idle gap.  A viewer who
 // joins mid-run gets the run's stored telemetry (`backfill`) before the first live sample, and
 // events (target reached, escape, E-stop, run start/end) are vertical markers on every plot.
@@ -45,8 +46,10 @@ export function rowFromCsv(r, um) {
   const stage = {};
   for (const [k, v] of Object.entries(r)) if (k.startsWith("stage.") && v !== "") stage[k.slice(6)] = Number(v);
   const d = num(r.distance);
+  const currents = r["currents.x"] === undefined ? null
+    : [num(r["currents.x"]), num(r["currents.y"]), num(r["currents.z"])];
   return { t: num(r.t_capture), run: num(r.run_id), distance: d === null ? null : d * um,
-    speed: num(r.speed), loopFps: num(r.fps), streamFps: null, stage };
+    speed: num(r.speed), loopFps: num(r.fps), streamFps: null, stage, currents };
 }
 
 const finite = (v) => (Number.isFinite(v) ? v : null);
@@ -81,13 +84,15 @@ export class LivePlots {
     this.stageBox = this.box("stages");
     this.charts.stages = makeChart(this.stageBox, "Loop stages [ms]", ["—"]);
     this.charts.fps = makeChart(this.box("fps"), "Rate [fps]", ["loop", "stream"]);
+    this.charts.currents = makeChart(this.box("currents"), "Coil currents [A]", ["x", "y", "z"]);
   }
 
   /** One telemetry sample; `speedUm` [µm/s], `distanceUm` [µm], `streamFps` [Hz]. */
   push(tel, { speedUm, distanceUm, streamFps }) {
     const t = Number.isFinite(tel.t_capture) ? tel.t_capture : Date.now() / 1000;
     const row = { t, run: tel.run_id ?? null, distance: finite(distanceUm), speed: finite(speedUm),
-      loopFps: finite(tel.fps), streamFps: finite(streamFps), stage: tel.stage_ms || {} };
+      loopFps: finite(tel.fps), streamFps: finite(streamFps), stage: tel.stage_ms || {},
+      currents: tel.currents ? [tel.currents.x, tel.currents.y, tel.currents.z].map(finite) : null };
     const prev = this.rows[this.rows.length - 1];
     if (prev && t <= prev.t) return; // a repeat
     this.firstLive ??= t; // the first sample this page received itself
@@ -185,6 +190,7 @@ export class LivePlots {
     set(this.charts.speed, [(r) => r.speed]);
     if (this.stageKeys.length) set(this.charts.stages, this.stageKeys.map((k) => (r) => finite(r.stage[k])));
     set(this.charts.fps, [(r) => r.loopFps, (r) => r.streamFps]);
+    set(this.charts.currents, [0, 1, 2].map((i) => (r) => r.currents?.[i]));
     this.dirty = false;
   }
 }

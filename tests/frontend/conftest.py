@@ -112,20 +112,29 @@ class Server:
 
     def reset(self) -> None:
         """The operator state a test may leave behind, gone: no run, no E-stop, no targets or
-        waypoints, the sim camera's nominal exposure and gain and the rig's scale, the lease
-        free (the server is shared by the whole session)."""
+        waypoints, the sim camera's nominal exposure and gain and the rig's scale, no speed
+        sweep or fitted speed model, the lease free (the server is shared by the whole
+        session)."""
+        deadline = time.monotonic() + 30
         op = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "test-reset"}
         assert self.http.post("/api/lease", json={"takeover": True}, headers=op).is_success
         if self.state()["run_id"] is not None:
             self.http.post("/api/runs/current/stop", headers=op)
         self.http.post("/api/estop/clear", headers=op)
+        self.http.delete("/api/calibration/speed", headers=op)  # a sweep left running
+        while (speed := self.http.get("/api/calibration/speed").json())["phase"] == "running":
+            assert time.monotonic() < deadline, "the speed sweep did not end"
+            time.sleep(0.05)
+        if speed["phase"] != "idle":
+            assert self.http.post("/api/calibration/speed/discard", headers=op).is_success
+        if speed["model"] is not None:
+            assert self.http.delete("/api/calibration/speed/model", headers=op).is_success
         nominal = {"exposure_ms": NOMINAL_EXPOSURE_MS, "gain_db": 0.0}
         assert self.http.put("/api/camera", json=nominal, headers=op).is_success
         rig = {"um_per_px": self.http.get("/api/camera/scale").json()["rig_um_per_px"]}
         assert self.http.put("/api/camera/scale", json=rig, headers=op).is_success
         for name in ("targets", "waypoints"):
             assert self.http.delete(f"/api/{name}", headers=op).is_success
-        deadline = time.monotonic() + 30
         while self.state()["run_id"] is not None:
             assert time.monotonic() < deadline, "the run did not stop"
             time.sleep(0.05)
