@@ -20,11 +20,13 @@ from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
-from backend.loop.contract import FramePipeline, PipelineContext, PipelineFactory
+from backend.loop.contract import FramePipeline, PipelineContext, PipelineFactory, SpeedModel
 from backend.settings import REPO_ROOT, Settings
 from hardware.protocols import Camera, CoilDriver, Pump
 
 if TYPE_CHECKING:
+    from hardware.magnetics.helmholtz import HelmholtzRig
+    from hardware.rig_config import ObjectiveConfig
     from hardware.sim.world import World
 
 
@@ -33,7 +35,10 @@ class Rig:
     """Devices plus the pipeline factory; ``monotonic_clock`` is False when frames carry a
     simulated capture time (then frame age cannot be measured and staleness is not checked).
     ``pump`` (None: the rig has none) feeds a channel of cross-section ``channel_area_um2``
-    [µm²], at most ``max_pump_rate_ul_min`` [µL/min] either way."""
+    [µm²], at most ``max_pump_rate_ul_min`` [µL/min] either way; ``coil_model`` maps a field
+    to coil currents (the telemetry's ``currents``); ``objectives`` are the scale presets the
+    Camera panel offers (``[[optics.objectives]]``); ``robot_radius_um`` is the bead radius R
+    [µm] a speed calibration fits with by default."""
 
     name: str
     camera: Camera
@@ -52,6 +57,21 @@ class Rig:
     #: the rig's own segmentation where it differs from the pipeline's defaults (its config's
     #: ``[segmentation]``; none on the simulated rig)
     segmentation: dict[str, Any] = field(default_factory=dict)
+    coil_model: HelmholtzRig | None = None
+    objectives: tuple[ObjectiveConfig, ...] = ()
+    robot_radius_um: float = 5.0  # the paper's 10 µm beads
+    _own_rolling: tuple[float, float] | None = field(default=None, init=False, repr=False)
+
+    def apply_speed_model(self, model: SpeedModel | None) -> None:
+        """On the simulated rig, the world's robot rolls by ``model`` (slope κ, step-out f_so)
+        from the next frame on, or by its own again (None); a real robot has its own."""
+        if self.world is None:
+            return
+        params = self.world.robot.params
+        if self._own_rolling is None:
+            self._own_rolling = (params.kappa, params.step_out_hz)
+        kappa, step_out = self._own_rolling if model is None else (model.kappa, model.step_out_hz)
+        self.world.set_rolling(kappa, step_out)
 
     def build_pipeline(self) -> FramePipeline:
         speed = None if self.world is None else self.world.speed_for_frequency
@@ -106,6 +126,8 @@ def build_rig(settings: Settings) -> Rig:
 
 def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
     """The simulated rig on ``world`` (default: the settings' scene and seed)."""
+    from hardware.magnetics.helmholtz import HelmholtzRig
+    from hardware.rig_config import PAPER_OBJECTIVES
     from hardware.sim.camera import SimCamera
     from hardware.sim.coils import SimCoils
     from hardware.sim.pump import SimPump, has_channel
@@ -130,6 +152,9 @@ def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
               "camera_mode": settings.sim_camera_mode, "pipeline": settings.pipeline},
         pump=pump,
         channel_area_um2=None if pump is None else pump.channel.area_um2,
+        coil_model=HelmholtzRig(),  # the paper's coils (Table S3) and limits
+        objectives=PAPER_OBJECTIVES,  # the paper's camera behind the common objectives
+        robot_radius_um=world.robot.params.radius_um,
     )  # fmt: skip
 
 
@@ -183,6 +208,8 @@ def build_real_rig(settings: Settings, config_path: Path) -> Rig:
         pump=pump,
         channel_area_um2=None if cfg.pump is None else cfg.pump.channel_area_um2,
         max_pump_rate_ul_min=100.0 if cfg.pump is None else cfg.pump.max_rate_ul_min,
+        coil_model=cfg.helmholtz(),
+        objectives=cfg.optics.objectives,
     )  # fmt: skip
 
 

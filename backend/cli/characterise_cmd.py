@@ -33,7 +33,13 @@ def register(sub: Any) -> None:
     )
     kinds = p.add_subparsers(dest="what", required=True, metavar="WHAT")
     register_flow(kinds)
-    s = kinds.add_parser("speed", help="speed against rotation frequency, fitted with step-out")
+    add_speed(
+        kinds.add_parser("speed", help="speed against rotation frequency, fitted with step-out")
+    )
+
+
+def add_speed(s: argparse.ArgumentParser) -> None:
+    """The speed sweep's arguments and handler (``characterise speed``, ``calibrate speed``)."""
     s.add_argument("--rig", default="sim", help='"sim" (default) or a rig config TOML')
     s.add_argument("--preset", default="characterisation", help="sim rolling preset")
     s.add_argument("--robot", metavar="X,Y", help="the robot's position on a real rig [px]")

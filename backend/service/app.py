@@ -17,6 +17,7 @@ import logging
 import math
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +35,7 @@ from backend.messages import EventKind, RunState, Severity
 from backend.recording.store import Store
 from backend.rig import Rig, build_rig, software_version
 from backend.service import (
+    routes_calibration,
     routes_camera,
     routes_control,
     routes_field,
@@ -58,6 +60,7 @@ from backend.service.segmentation import (
     rig_segmentation,
     saved_segmentation,
 )
+from backend.service.speed_wizard import SpeedWizard
 from backend.settings import Settings, get_settings
 from backend.vision.tuning import SegmentationSettings
 from hardware.protocols import DeviceFault, UnsupportedSetting
@@ -107,6 +110,7 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
     app.include_router(routes_segmentation.router)
     app.include_router(routes_field.router)
     app.include_router(routes_pump.router)
+    app.include_router(routes_calibration.router)
     app.include_router(routes_media.router)
     app.include_router(ws.router)
     _add_docs(app)
@@ -211,8 +215,13 @@ def _start(
         rig=rig.info,
         software_version=software_version(),
         um_per_px=rig.um_per_px,
+        coil_currents=None if rig.coil_model is None else rig.coil_model.axis_currents,
     )
-    config = restored_config(config, loaded.state)
+    config = restored_config(config, loaded.state, rig.name)
+    rig.apply_speed_model(config.speed_model)  # the simulator rolls by the accepted fit
+    presets = {o.name: o.um_per_px for o in rig.objectives}
+    if config.objective is not None and presets.get(config.objective) != config.um_per_px:
+        config = replace(config, objective=None)  # no longer this rig's, or not at that scale
     runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)
     pump = _start_pump(rig, runner)
     if loaded.state is not None and loaded.state.estop:  # latched before the first frame
@@ -240,10 +249,20 @@ def _start(
         camera=rig.camera.settings,
         rig_um_per_px=rig.um_per_px,
         segmentation=lambda: saved_segmentation(runner.tunable, rig.name, own),
+        rig_name=rig.name,
     )
+    wizard = SpeedWizard(
+        runner,
+        lambda: runner.status.um_per_px or rig.um_per_px,
+        broadcaster.publish_threadsafe,
+        rig.apply_speed_model,
+        rig.robot_radius_um,
+    )
+    hub.frame_listeners.append(wizard.on_frame)
     service = Service(
-        settings, rig, store, runner, hub, broadcaster, lease, pruner, saver, own, pump=pump
-    )
+        settings, rig, store, runner, hub, broadcaster, lease, pruner, saver, wizard, own,
+        pump=pump,
+    )  # fmt: skip
     return service, _restore(service, loaded.state)
 
 
@@ -336,6 +355,7 @@ def _lease_expired(service: Service, holder: str, silent_s: float) -> None:
 
 
 def _stop(service: Service) -> None:
+    service.wizard.close()  # a sweep's coils at zero before the runner goes
     service.runner.close()
     if service.pump is not None:
         service.pump.close()  # stopped before the rig closes its devices

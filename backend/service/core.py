@@ -20,6 +20,7 @@ from backend.service.live import LiveHub
 from backend.service.operator_state import StateSaver
 from backend.service.protocol import PROTOCOL, VERSION, Binary, FrameLayout, ServerInfo, Size
 from backend.service.retention import Pruner
+from backend.service.speed_wizard import SpeedWizard
 from backend.settings import Settings
 from backend.vision.tuning import SegmentationSettings
 
@@ -38,6 +39,7 @@ class Service:
     lease: ControlLease
     pruner: Pruner
     saver: StateSaver  # the operator's state across restarts
+    wizard: SpeedWizard  # the speed-model calibration (Fig. 8D)
     #: the rig's own segmentation (None: the pipeline has none to tune)
     segmentation_own: SegmentationSettings | None = None
     pump: PumpControl | None = None  # the rig's syringe pump, on its own thread

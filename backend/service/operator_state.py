@@ -34,13 +34,13 @@ import os
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Literal
 
 from pydantic import Field, ValidationError
 
-from backend.loop.contract import LoopParams
+from backend.loop.contract import LoopParams, SpeedModel
 from backend.loop.status import RunnerStatus
 from backend.service.schemas import (
     INT64_MAX,
@@ -76,6 +76,23 @@ class SavedScale(Strict):
 
     um_per_px: float = Field(gt=0.0, le=10_000.0, description="[µm/px]")
     rig_um_per_px: float = Field(gt=0.0, le=10_000.0, description="[µm/px]")
+    objective: str | None = Field(
+        default=None, max_length=40, description="the objective preset that set it"
+    )
+
+
+class SavedSpeedModel(Strict):
+    """The accepted speed model (paper Fig. 8D) and the rig it was fitted on: restored only
+    on that rig."""
+
+    kappa: float = Field(gt=0.0, le=100.0, description="slope κ [-]")
+    step_out_hz: float = Field(gt=0.0, le=10_000.0, description="step-out f_so [Hz]")
+    radius_um: float = Field(gt=0.0, le=10_000.0, description="bead radius R [µm]")
+    fitted_at: float = Field(default=0.0, ge=0.0, description="[epoch s]")
+    rig: str = Field(max_length=500, description="the rig's name when it was fitted")
+
+    def model(self) -> SpeedModel:
+        return SpeedModel(self.kappa, self.step_out_hz, self.radius_um, self.fitted_at)
 
 
 class SavedSegmentation(Strict):
@@ -103,6 +120,7 @@ class OperatorState(Strict):
     segmentation: SavedSegmentation | None = Field(
         default=None, description="the operator's segmentation (when not the rig's own)"
     )
+    speed_model: SavedSpeedModel | None = Field(default=None, description="the accepted fit")
 
     def loop_params(self, base: LoopParams) -> LoopParams:
         """``base`` with the saved loop parameters (as ``PUT /api/params`` applies them)."""
@@ -117,6 +135,7 @@ def snapshot(
     camera: CameraSettings | None = None,
     rig_um_per_px: float | None = None,
     segmentation: SavedSegmentation | None = None,
+    rig_name: str = "",
 ) -> OperatorState:
     """The operator's part of ``status``; ``seen`` maps obstacle ids to their centres [px]
     (the latest frame's, else the last saved).  A δ of 0 (removed) is not kept; nor are camera
@@ -141,17 +160,29 @@ def snapshot(
         params=params,
         estop=status.estop,
         camera=_camera_in(camera),
-        scale=_scale(status.um_per_px, rig_um_per_px),
+        scale=_scale(status.um_per_px, rig_um_per_px, status.objective),
         segmentation=segmentation,
+        speed_model=_speed_model(status.speed_model, rig_name),
     )
 
 
-def _scale(um_per_px: float | None, rig: float | None) -> SavedScale | None:
-    """The operator's scale, when it is not the rig's own."""
-    if um_per_px is None or rig is None or um_per_px == rig:
+def _speed_model(model: SpeedModel | None, rig: str) -> SavedSpeedModel | None:
+    if model is None:
         return None
     try:
-        return SavedScale(um_per_px=um_per_px, rig_um_per_px=rig)
+        return SavedSpeedModel(**asdict(model), rig=rig)
+    except ValidationError:
+        return None
+
+
+def _scale(
+    um_per_px: float | None, rig: float | None, objective: str | None = None
+) -> SavedScale | None:
+    """The operator's scale, when it is not the rig's own (or an objective set it)."""
+    if um_per_px is None or rig is None or (um_per_px == rig and objective is None):
+        return None
+    try:
+        return SavedScale(um_per_px=um_per_px, rig_um_per_px=rig, objective=objective)
     except ValidationError:
         return None
 
@@ -270,9 +301,11 @@ class StateSaver:
         camera: Callable[[], CameraSettings] | None = None,
         rig_um_per_px: float | None = None,
         segmentation: Callable[[], SavedSegmentation | None] | None = None,
+        rig_name: str = "",
     ) -> None:
         self.path = path
         self.segmentation = segmentation
+        self.rig_name = rig_name
         self.status, self.obstacles, self.on_health = status, obstacles, on_health
         self.camera, self.rig_um_per_px = camera, rig_um_per_px
         self.period_s, self.robot_every_s = period_s, robot_every_s
@@ -321,7 +354,7 @@ class StateSaver:
             self._seen = seen  # the inflated obstacles' last centres, and no others
             camera = None if self.camera is None else self.camera()
             tuned = None if self.segmentation is None else self.segmentation()
-            state = snapshot(status, seen, camera, self.rig_um_per_px, tuned)
+            state = snapshot(status, seen, camera, self.rig_um_per_px, tuned, self.rig_name)
             if state.robot is None and status.robot is not None and self.saved is not None:
                 state = state.model_copy(update={"robot": self.saved.robot})  # last on image
             if not self._due(state, force):

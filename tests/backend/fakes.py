@@ -9,6 +9,7 @@ Fault knobs (``hide_robot``, ``raise_next``) let tests drive every safety path.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -20,6 +21,7 @@ from backend.loop.contract import (
     LoopParams,
     PipelineContext,
     SelectionError,
+    SpeedModel,
     StepEvent,
     StepOutput,
     UnknownObstacle,
@@ -29,6 +31,7 @@ from backend.rig import Rig
 from backend.settings import Settings
 from backend.telemetry import FrameTelemetry, TelemetryMessage
 from backend.vision.types import RobotState
+from hardware.magnetics.helmholtz import HelmholtzRig
 from hardware.protocols import (
     CameraSettings,
     CameraTimeout,
@@ -38,6 +41,7 @@ from hardware.protocols import (
     SettingName,
     SettingRange,
 )
+from hardware.rig_config import PAPER_OBJECTIVES
 from hardware.sim.camera import CameraMode, SimCamera
 from hardware.sim.coils import SimCoils
 from hardware.sim.disks import Disks
@@ -79,6 +83,7 @@ class StraightLinePipeline:
         self.raise_next: Exception | None = None
         self.processed = 0
         self.um_per_px: float | None = None
+        self.speed_model: SpeedModel | None = None
 
     def process(self, frame: Frame, active: bool) -> StepOutput:
         self.processed += 1
@@ -152,6 +157,9 @@ class StraightLinePipeline:
     def set_scale(self, um_per_px: float) -> None:
         self.um_per_px = um_per_px
 
+    def set_speed_model(self, model: SpeedModel | None) -> None:
+        self.speed_model = model
+
     def assist(self, heading: float, speed: float) -> tuple[float | None, bool]:
         """The real collision veto on the world's true state (robot radius R, the cells'
         physical radii) at the robot's measured speed: the oracle twin of
@@ -221,6 +229,9 @@ def make_rig(settings: Settings, world: World | None = None, mode: CameraMode = 
         world=world,
         monotonic_clock=mode == "paced",
         info={"rig": "sim-test"},
+        coil_model=HelmholtzRig(),
+        objectives=PAPER_OBJECTIVES,
+        robot_radius_um=world.robot.params.radius_um,
     )
 
 
@@ -231,11 +242,13 @@ class RecordingObserver:
         self.events: list[Any] = []
         self.states: list[Any] = []
         self.frames = 0
+        self.messages: deque[TelemetryMessage] = deque(maxlen=100)  # the newest frames'
         self.runs: list[int | None] = []
         self.fail_on_run: Exception | None = None
 
     def on_frame(self, image: Any, frame: Frame, message: TelemetryMessage) -> None:
         self.frames += 1
+        self.messages.append(message)
 
     def on_event(self, event: Any) -> None:
         self.events.append(event)

@@ -12,6 +12,7 @@ from backend.loop.contract import (
     Controller,
     LoopParams,
     SelectionError,
+    SpeedModel,
     UnknownObstacle,
 )
 from backend.loop.pipeline import VisionPipeline, observation
@@ -20,6 +21,7 @@ from backend.scenarios.types import RunConfig
 from backend.vision.config import PerceptionConfig, RobotConfig
 from hardware.protocols import FieldCommand, Frame
 from hardware.sim.render import Renderer
+from hardware.sim.robot import PRESETS, rolling_speed
 from hardware.sim.scenes import Scene
 from models.escape_env import DIRECTIONS
 from planners.escape.types import EscapeCase
@@ -198,3 +200,21 @@ def test_the_dqn_s_q_values_reach_the_telemetry_while_it_steers(controller: Cont
     assert best >= 1 and tel.steer_point is not None and tel.robot_xy is not None
     step = np.subtract(tel.steer_point, tel.robot_xy)  # the action taken: best allowed Q
     np.testing.assert_allclose(step / np.hypot(*step), DIRECTIONS[best], atol=0.01)
+
+
+def test_a_fitted_speed_model_sets_the_navigators_speed_until_reset() -> None:
+    """v_m [px/frame] = the fit's v(f) [µm/s] / scale [µm/px] / frame rate [Hz], over the
+    rig's own model; None gives the rig's back.  The model is the simulator's (Adler)."""
+    truth = PRESETS["characterisation"]
+    model = SpeedModel(truth.kappa, truth.step_out_hz, truth.radius_um)
+    for f in (0.0, 10.0, 59.0, 60.0, 61.0, 90.0):
+        assert model.speed_um_s(f) == pytest.approx(rolling_speed(truth, f), rel=1e-12)
+    pipe = VisionPipeline(LoopParams(frequency=40.0), speed_model=lambda f: 3.0, fps=25.0)
+    no_perception = None  # the fitted and the rig's models need no frame
+    assert pipe._speed(no_perception) == 3.0  # type: ignore[arg-type]
+    pipe.set_scale(0.5)
+    pipe.set_speed_model(model)
+    v = pipe._speed(no_perception)  # type: ignore[arg-type]
+    assert v == pytest.approx(rolling_speed(truth, 40.0) / 0.5 / 25.0)  # 86.7 µm/s → 6.9 px
+    pipe.set_speed_model(None)
+    assert pipe._speed(no_perception) == 3.0  # type: ignore[arg-type]
