@@ -98,6 +98,8 @@ class EventKind(StrEnum):
     OPERATOR_STATE_REFUSED = "operator_state_refused"  # a bad saved file, put aside
     OPERATOR_STATE_UNSAVED = "operator_state_unsaved"  # a write failed; kept in memory
     OPERATOR_STATE_SAVED = "operator_state_saved"  # writes work again
+    PROTOCOL_STARTED = "protocol_started"  # an unattended protocol (backend.experiments)
+    PROTOCOL_ENDED = "protocol_ended"
     # perception and navigation (the navigator's own event names, paper Algorithm 2)
     VISION_ERROR = "vision_error"
     HOLD = "hold"

@@ -55,7 +55,7 @@ from backend.loop.status import (
 )
 from backend.loop.telemetry_message import FpsMeter, params_dict, telemetry_message
 from backend.messages import Event, EventKind, ExitStatus, RunState, Severity
-from backend.recording.store import RunStart, Store
+from backend.recording.store import ProtocolTag, RunStart, Store
 from backend.telemetry import CoilTelemetry, TelemetryMessage
 from hardware.protocols import Camera, CoilDriver, FieldCommand, Frame
 
@@ -245,9 +245,14 @@ class Runner:
         return self.submit(act)
 
     def start_run(
-        self, operator: str | None = None, note: str | None = None, kind: RunKind = RunKind.AUTO
+        self,
+        operator: str | None = None,
+        note: str | None = None,
+        kind: RunKind = RunKind.AUTO,
+        protocol: ProtocolTag | None = None,
     ) -> Future[int]:
-        return self.submit(lambda: self._begin_run(operator, note, kind))
+        """Start a run (its id); ``protocol`` tags the run with the protocol trial it is."""
+        return self.submit(lambda: self._begin_run(operator, note, kind, protocol))
 
     def manual_drive(
         self,
@@ -285,11 +290,15 @@ class Runner:
         under the coil lock; pause and stop change the state before they zero)."""
         return self._deadman.live() and self._status.state == RunState.RUNNING
 
-    def stop_run(self, reason: str = "operator stop") -> Future[None]:
+    def stop_run(
+        self, reason: str = "operator stop", status: ExitStatus = ExitStatus.ABORT
+    ) -> Future[None]:
+        """End the active run with ``status`` (``fail`` for a protocol's time limit) and
+        ``reason``; the coils go to zero."""
         with self._lock:
             if self._status.state in (RunState.RUNNING, RunState.PAUSED):
                 self._set_state(RunState.STOPPING)
-        return self.submit(lambda: self._end_run(ExitStatus.ABORT, reason, EventKind.RUN_STOPPED))
+        return self.submit(lambda: self._end_run(status, reason, EventKind.RUN_STOPPED))
 
     def pause(self) -> Future[None]:
         return self.submit(lambda: self._pause(True))
@@ -363,7 +372,11 @@ class Runner:
         self._update(**{name: tuple(pts)})
 
     def _begin_run(
-        self, operator: str | None, note: str | None = None, kind: RunKind = RunKind.AUTO
+        self,
+        operator: str | None,
+        note: str | None = None,
+        kind: RunKind = RunKind.AUTO,
+        protocol: ProtocolTag | None = None,
     ) -> int:
         st = self._status
         if st.estop:
@@ -391,6 +404,7 @@ class Runner:
                 operator=operator,
                 note=note,
                 kind=str(kind),
+                protocol=protocol,
             )
         )
         self._safety.reset_run()

@@ -17,6 +17,10 @@ runs this store started overlay their in-memory end state, so a stopped run neve
 A run's ``kind`` is ``auto`` (the navigator drove) or ``manual`` (the operator drove); runs
 recorded before the column existed read as ``auto``.
 
+A run of a protocol (:mod:`backend.experiments`) carries its protocol's id and its trial and
+repeat index (:class:`ProtocolTag`; None for a run started by hand).  The protocols table files
+each protocol's record as the JSON its package writes (the store never reads inside it).
+
 A run that a crash left ``running`` becomes ``fail: interrupted`` when the store opens, with
 ``ended_at`` its last telemetry time (its start when it has none), and keeps its data; video
 segments still open then are marked ``unreadable``.
@@ -70,6 +74,10 @@ CREATE TABLE IF NOT EXISTS video_segments (
     fps REAL NOT NULL, width INTEGER NOT NULL, height INTEGER NOT NULL,
     PRIMARY KEY (run_id, idx)
 );
+CREATE TABLE IF NOT EXISTS protocols (
+    id INTEGER PRIMARY KEY, name TEXT NOT NULL, state TEXT NOT NULL,
+    started_at REAL NOT NULL, record TEXT NOT NULL
+);
 """
 #: Columns added after the first schema (table, column, declaration).
 MIGRATIONS = (
@@ -78,6 +86,9 @@ MIGRATIONS = (
     ("runs", "note", "TEXT"),
     ("runs", "kind", "TEXT NOT NULL DEFAULT 'auto'"),
     ("runs", "tags", "TEXT NOT NULL DEFAULT '[]'"),
+    ("runs", "protocol_id", "INTEGER"),  # NULL: not a protocol's run
+    ("runs", "protocol_trial", "INTEGER"),
+    ("runs", "protocol_repeat", "INTEGER"),
     ("telemetry", "overlay", "TEXT"),  # the replay's per-frame lists (OVERLAY_FIELDS), or NULL
     ("video_segments", "status", "TEXT NOT NULL DEFAULT 'finalised'"),
     ("video_segments", "codec", "TEXT"),  # NULL: recorded before the codec was filed
@@ -102,6 +113,15 @@ END_RUN = (
 
 
 @dataclass(frozen=True, slots=True)
+class ProtocolTag:
+    """The protocol a run belongs to: its id, and the trial and repeat index (from 0)."""
+
+    protocol_id: int
+    trial: int
+    repeat: int
+
+
+@dataclass(frozen=True, slots=True)
 class RunStart:
     """What a run records when it starts."""
 
@@ -113,6 +133,7 @@ class RunStart:
     operator: str | None = None
     note: str | None = None  # the operator's note at the start
     kind: str = "auto"  # who drives: "auto" (the navigator) or "manual" (the operator)
+    protocol: ProtocolTag | None = None  # the protocol's trial this run is
 
 
 class Store:
@@ -129,6 +150,7 @@ class Store:
         self.recovered = _recover_interrupted(db)
         self._next_run = _next_id(db, "runs")
         self._next_event = _next_id(db, "events")
+        self._next_protocol = _next_id(db, "protocols")
         self._ids = threading.Lock()  # id counters only; never held across I/O
         self._ended: dict[int, tuple[str, str, float]] = {}  # run → (status, reason, ended_at)
         self._started: dict[int, dict[str, Any]] = {}
@@ -195,19 +217,22 @@ class Store:
         """Assign the run's id and queue its record; returns at once."""
         with self._ids:
             run_id, self._next_run = self._next_run, self._next_run + 1
+        tag = start.protocol
+        tagged = (None, None, None) if tag is None else (tag.protocol_id, tag.trial, tag.repeat)
         row = {
             "id": run_id, "started_at": time.time(), "ended_at": None, "status": "running",
             "reason": None, "params": start.params, "rig": start.rig,
             "software_version": start.software_version, "targets": start.targets,
             "waypoints": start.waypoints, "operator": start.operator, "n_frames": 0,
             "recording": "ok", "pinned": 0, "note": start.note, "kind": start.kind, "tags": [],
+            "protocol_id": tagged[0], "protocol_trial": tagged[1], "protocol_repeat": tagged[2],
         }  # fmt: skip
         self._started[run_id] = row
         self._writer.put_record(
             Write(
                 "INSERT INTO runs (id, started_at, status, params, rig, software_version, "
-                "targets, waypoints, operator, note, kind) "
-                "VALUES (?, ?, 'running', ?, ?, ?, ?, ?, ?, ?, ?)",
+                "targets, waypoints, operator, note, kind, protocol_id, protocol_trial, "
+                "protocol_repeat) VALUES (?, ?, 'running', ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     run_id,
                     row["started_at"],
@@ -219,6 +244,7 @@ class Store:
                     start.operator,
                     start.note,
                     start.kind,
+                    *tagged,
                 ),  # fmt: skip
                 run_id,
             )
@@ -293,6 +319,51 @@ class Store:
         self._started.pop(run_id, None)
         self._ended.pop(run_id, None)
         self.sync()
+
+    def protocol_runs(self, protocol_id: int) -> list[dict[str, Any]]:
+        """The runs of one protocol, oldest first."""
+        self._settle()
+        rows = (
+            self._read()
+            .execute("SELECT * FROM runs WHERE protocol_id=? ORDER BY id", (protocol_id,))
+            .fetchall()
+        )
+        return [r for r in (self._overlay(_run_dict(row), row["id"]) for row in rows) if r]
+
+    # -- protocols ------------------------------------------------------------------------
+
+    def new_protocol_id(self) -> int:
+        """Assign a protocol's id (in memory; returns at once)."""
+        with self._ids:
+            protocol_id, self._next_protocol = self._next_protocol, self._next_protocol + 1
+        return protocol_id
+
+    def save_protocol(
+        self, protocol_id: int, name: str, state: str, started_at: float, record: str
+    ) -> None:
+        """File (or replace) a protocol's record, JSON text; returns at once."""
+        self._writer.put_record(
+            Write(
+                "INSERT OR REPLACE INTO protocols (id, name, state, started_at, record) "
+                "VALUES (?, ?, ?, ?, ?)",
+                (protocol_id, name, state, started_at, record),
+            )
+        )
+
+    def get_protocol(self, protocol_id: int) -> str | None:
+        """A protocol's filed record (JSON text), or None."""
+        self._settle()
+        row = self._read().execute("SELECT record FROM protocols WHERE id=?", (protocol_id,))
+        found = row.fetchone()
+        return None if found is None else str(found[0])
+
+    def list_protocols(self, limit: int = 100, offset: int = 0) -> list[str]:
+        """The filed protocol records (JSON text), newest first."""
+        self._settle()
+        rows = self._read().execute(
+            "SELECT record FROM protocols ORDER BY id DESC LIMIT ? OFFSET ?", (limit, offset)
+        )
+        return [str(r[0]) for r in rows.fetchall()]
 
     # -- events ---------------------------------------------------------------------------
 
@@ -442,6 +513,7 @@ def _migrate(db: sqlite3.Connection) -> None:
         have = {r[1] for r in db.execute(f"PRAGMA table_info({table})")}
         if column not in have:
             db.execute(f"ALTER TABLE {table} ADD COLUMN {column} {decl}")
+    db.execute("CREATE INDEX IF NOT EXISTS runs_protocol ON runs(protocol_id)")
 
 
 def _next_id(db: sqlite3.Connection, table: str) -> int:
@@ -497,4 +569,4 @@ def _event(row: sqlite3.Row) -> Event:
     )
 
 
-__all__ = ["RunStart", "Store", "WriterHealth", "flatten"]
+__all__ = ["ProtocolTag", "RunStart", "Store", "WriterHealth", "flatten"]

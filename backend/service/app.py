@@ -28,6 +28,9 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from backend.experiments.manager import ProtocolManager
+from backend.experiments.progress import ProtocolProgress
+from backend.experiments.watch import Fanout, TrialWatch
 from backend.loop.runner import Runner, RunnerConfig
 from backend.messages import EventKind, RunState, Severity
 from backend.recording.store import Store
@@ -38,6 +41,7 @@ from backend.service import (
     routes_field,
     routes_manual,
     routes_media,
+    routes_protocols,
     routes_runs,
     ws,
 )
@@ -47,6 +51,7 @@ from backend.service.lease import ControlLease, LeaseWatchdog
 from backend.service.limits import BodySizeLimit, FailureThrottle, HostOriginGuard
 from backend.service.live import LiveHub
 from backend.service.operator_state import Loaded, OperatorState, StateSaver, load_state
+from backend.service.protocol import ProtocolMessage
 from backend.service.restore import Restorer, restored_config
 from backend.service.retention import Pruner
 from backend.service.schemas import CameraIn
@@ -97,6 +102,7 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
     app.include_router(routes_camera.router)
     app.include_router(routes_field.router)
     app.include_router(routes_media.router)
+    app.include_router(routes_protocols.router)
     app.include_router(ws.router)
     _add_docs(app)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
@@ -202,7 +208,8 @@ def _start(
         um_per_px=rig.um_per_px,
     )
     config = restored_config(config, loaded.state)
-    runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)
+    watch = TrialWatch()  # a protocol's per-frame measures, after the hub
+    runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, Fanout(hub, watch))
     if loaded.state is not None and loaded.state.estop:  # latched before the first frame
         runner.estop("the restart (latched at shutdown)")
     runner.start()
@@ -224,7 +231,13 @@ def _start(
         camera=rig.camera.settings,
         rig_um_per_px=rig.um_per_px,
     )
-    service = Service(settings, rig, store, runner, hub, broadcaster, lease, pruner, saver)
+    protocols = ProtocolManager(
+        runner, store, watch, lambda: runner.status.frame_size or rig.frame_size,
+        publish=lambda p: broadcaster.publish_threadsafe(protocol_message(p)),
+    )  # fmt: skip
+    service = Service(
+        settings, rig, store, runner, hub, broadcaster, lease, pruner, saver, protocols
+    )
     return service, _restore(service, loaded.state)
 
 
@@ -277,9 +290,15 @@ def _state_health(runner: Runner, ok: bool, why: str | None) -> None:
 
 
 def _lease_expired(service: Service, holder: str, silent_s: float) -> None:
-    """A silent holder lost the lease: a running run pauses (coils at zero), and says why."""
+    """A silent holder lost the lease: a running run pauses (coils at zero), and says why;
+    a protocol's run goes on (a protocol runs unattended; anyone may still press the E-stop)."""
     runner = service.runner
     running = runner.status.state == RunState.RUNNING
+    if service.protocols.owns_run(runner.status.run_id):
+        reason = f"no heartbeat for {silent_s:.1f} s: the protocol's run goes on unattended"
+        runner.event(EventKind.LEASE_EXPIRED, Severity.WARNING, reason, holder)
+        log.warning("control lease of %s expired: %s", holder, reason)
+        return
     if running:
         runner.pause()  # zeroes the coils between cycles on the worker thread
     run_id = runner.status.run_id
@@ -290,7 +309,12 @@ def _lease_expired(service: Service, holder: str, silent_s: float) -> None:
     log.warning("control lease of %s expired: %s", holder, reason)
 
 
+def protocol_message(progress: ProtocolProgress) -> ProtocolMessage:
+    return ProtocolMessage(op="protocol", progress=progress)
+
+
 def _stop(service: Service) -> None:
+    service.protocols.close()  # first: its run ends abort: shutdown, and no other starts
     service.runner.close()
     service.saver.close()  # the final state, after the runner's last change
     service.hub.close()

@@ -9,6 +9,7 @@ from typing import TypeVar
 
 from pydantic import JsonValue
 
+from backend.experiments.manager import ProtocolManager
 from backend.loop.runner import Runner
 from backend.messages import EventKind, Severity
 from backend.recording.store import Store
@@ -36,6 +37,7 @@ class Service:
     lease: ControlLease
     pruner: Pruner
     saver: StateSaver  # the operator's state across restarts
+    protocols: ProtocolManager  # unattended protocols (backend.experiments)
 
     def log_control(self, client: str, action: str, **payload: JsonValue) -> None:
         """Every control action is an event carrying the client identity."""

@@ -15,6 +15,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
+from backend.experiments.progress import ProtocolProgress
 from backend.messages import EventData, EventKind, RunState, Severity
 from backend.telemetry import TelemetryMessage
 
@@ -120,6 +121,14 @@ class EventMessage(_Strict):
     data: EventData | None
 
 
+class ProtocolMessage(_Strict):
+    """A protocol's progress (``GET /api/protocols/{id}``'s ``progress``): on every change
+    of its state or attempts, and at least once a second while it runs."""
+
+    op: Literal["protocol"]
+    progress: ProtocolProgress
+
+
 class Pong(_Strict):
     """The answer to a client's ``{"op": "ping"}``."""
 
@@ -128,7 +137,7 @@ class Pong(_Strict):
 
 
 Message = Annotated[
-    ServerInfo | State | Lease | EventMessage | TelemetryMessage | Pong,
+    ServerInfo | State | Lease | EventMessage | TelemetryMessage | ProtocolMessage | Pong,
     Field(discriminator="op"),
 ]
 MESSAGE: TypeAdapter[Message] = TypeAdapter(Message)

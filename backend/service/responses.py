@@ -202,6 +202,9 @@ class RunRecord(_Body):
     note: str | None
     kind: RunKind = Field(description="who drove: the navigator (auto) or the operator (manual)")
     tags: list[str] = Field(default=[], description="the operator's labels, editable any time")
+    protocol_id: int | None = Field(default=None, description="the protocol it is a trial of")
+    protocol_trial: int | None = Field(default=None, description="its trial index, from 0")
+    protocol_repeat: int | None = Field(default=None, description="its repeat index, from 0")
 
 
 class RunOut(RunRecord):

@@ -1,0 +1,487 @@
+"""Run a protocol unattended: each repeat of each trial is one ordinary run of the
+:class:`~backend.loop.runner.Runner`, started and stopped through its public API exactly as
+the REST routes do, so every safety path (E-stop latch, lost robot, faults, coils to zero)
+is the runner's own.
+
+For each repeat the protocol's thread rests (the runner idle, so the coils are at zero),
+sets the trial's flow (:class:`FlowSetter`), loop parameters, robot, targets and waypoints,
+starts the run tagged with the protocol's id, trial and repeat (:class:`ProtocolTag`), and
+watches it (every ``poll_s``): it ends the run ``fail`` at the time limit (paused time not
+counted) or past the collisions allowed (:class:`~backend.experiments.watch.TrialWatch`); the
+runner itself fails it when the robot is lost.  A failed repeat follows the trial's
+:class:`~backend.experiments.spec.OnFailure` rule.  Pause, resume, skip and abort are requests
+the thread honours within ``poll_s``.  The E-stop (anyone may press it) ends the run
+``abort: E-stop`` on the runner and aborts the protocol; nothing here is on its path.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import dataclass
+from typing import Protocol, TypeVar
+
+from backend.experiments.progress import (
+    ENDED,
+    FAILURES,
+    Attempt,
+    Current,
+    Outcome,
+    ProtocolProgress,
+    ProtocolRecord,
+    ProtocolState,
+)
+from backend.experiments.spec import NearestRobot, OnFailure, ProtocolSpec, TrialSpec
+from backend.experiments.watch import TrialWatch, polyline_length
+from backend.loop.contract import OperatorError
+from backend.loop.runner import Runner
+from backend.loop.status import ActionRejected
+from backend.messages import EventKind, ExitStatus, RunState, Severity
+from backend.recording.store import ProtocolTag, Store
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+#: Longest the protocol waits for the runner to apply one action, or to end a run [s].
+ACTION_TIMEOUT_S = 10.0
+#: Progress is pushed at least this often while a repeat runs or rests [s].
+PUBLISH_EVERY_S = 1.0
+
+
+class FlowSetter(Protocol):
+    """Sets the channel's flow rate [µL/min] before a trial (the paper's Fig. 8G: syringe
+    pumps); a pump device's ``set_flow`` satisfies it.  It may raise to refuse."""
+
+    def set_flow(self, ul_min: float) -> None: ...
+
+
+class NoPump:
+    """The flow of a rig without a pump: nothing to set (a trial's ``flow_ul_min`` is
+    recorded in its run's note and changes nothing)."""
+
+    def set_flow(self, ul_min: float) -> None:
+        return None
+
+
+class Skipped(Exception):
+    """A repeat that could not start (the reason is the message)."""
+
+
+@dataclass
+class _Requests:
+    """The operator's requests, read by the protocol's thread between polls."""
+
+    pause: bool = False
+    skip: str | None = None  # who asked
+    abort: str | None = None  # why
+
+
+class ProtocolRun:
+    """One protocol on its own thread (:meth:`start`); public methods are thread-safe."""
+
+    def __init__(
+        self,
+        protocol_id: int,
+        spec: ProtocolSpec,
+        runner: Runner,
+        store: Store,
+        watch: TrialWatch,
+        operator: str | None = None,
+        flow: FlowSetter | None = None,
+        publish: Callable[[ProtocolProgress], None] | None = None,
+        poll_s: float = 0.02,
+    ) -> None:
+        self.id, self.spec, self.runner, self.store, self.watch = (
+            protocol_id, spec, runner, store, watch,
+        )  # fmt: skip
+        self.flow = flow or NoPump()
+        self._publish = publish or (lambda p: None)
+        self.poll_s = poll_s
+        self._lock = threading.Lock()
+        self._wake = threading.Event()
+        self._req = _Requests()
+        self._progress = ProtocolProgress(
+            id=protocol_id, name=spec.name, state=ProtocolState.RUNNING, operator=operator,
+            started_at=time.time(), n_trials=len(spec.trials), n_repeats=spec.n_repeats, done=0,
+        )  # fmt: skip
+        self._first = True
+        self._applied: bool | None = False  # the pause request last applied to the run
+        self._last_push = 0.0
+        self._thread = threading.Thread(target=self._main, name=f"protocol-{protocol_id}")
+        self._thread.daemon = True
+
+    # -- any thread ------------------------------------------------------------------------
+
+    @property
+    def progress(self) -> ProtocolProgress:
+        with self._lock:
+            return self._progress
+
+    @property
+    def ended(self) -> bool:
+        return self.progress.state in ENDED
+
+    def record(self) -> ProtocolRecord:
+        return ProtocolRecord(spec=self.spec, progress=self.progress)
+
+    def start(self) -> None:
+        self._save()
+        self._event(EventKind.PROTOCOL_STARTED, f"protocol {self.id} ({self.spec.name}) started")
+        self._thread.start()
+
+    def pause(self) -> None:
+        self._request(pause=True)
+
+    def resume(self) -> None:
+        """Resume the protocol, and its run however it was paused."""
+        self._request(pause=False, _applied=None)
+
+    def skip(self, client: str | None) -> None:
+        """Skip the repeat under way (or, while resting or paused between repeats, the next)."""
+        self._request(skip=client or "unknown")
+
+    def abort(self, why: str) -> None:
+        self._request(abort=why)
+
+    def join(self, timeout: float | None = None) -> bool:
+        self._thread.join(timeout)
+        return not self._thread.is_alive()
+
+    def _request(self, _applied: object = False, **changes: object) -> None:
+        with self._lock:
+            for name, value in changes.items():
+                setattr(self._req, name, value)
+            if _applied is None:
+                self._applied = None
+        self._wake.set()
+
+    # -- the protocol's thread ---------------------------------------------------------------
+
+    def _main(self) -> None:
+        try:
+            state, reason = self._trials()
+        except Exception as exc:  # a bug: end the protocol, never leave a run behind
+            log.exception("protocol %d failed", self.id)
+            self._stop_active(f"protocol {self.id} failed: {exc}", ExitStatus.FAIL)
+            state, reason = ProtocolState.STOPPED, f"internal error: {type(exc).__name__}: {exc}"
+        self._finish(state, reason)
+
+    def _trials(self) -> tuple[ProtocolState, str]:
+        for k, trial in enumerate(self.spec.trials):
+            repeat = 0
+            while repeat < trial.repeats:
+                ended = self._repeat(k, trial, repeat)
+                if ended is not None:
+                    return ended
+                if self._skip_rest_of(k, trial, repeat):
+                    break
+                repeat += 1
+        return ProtocolState.COMPLETED, f"all {self.spec.n_repeats} repeats ran"
+
+    def _repeat(self, k: int, trial: TrialSpec, repeat: int) -> tuple[ProtocolState, str] | None:
+        """Run one repeat (and its retries); the protocol's end when it ends here."""
+        attempt = 0
+        while True:
+            outcome, reason = self._attempt(k, trial, repeat, attempt)
+            if outcome is Outcome.ABORTED:
+                return ProtocolState.ABORTED, reason
+            if outcome not in FAILURES:
+                break
+            rule = trial.on_failure
+            if rule is OnFailure.RETRY and attempt < trial.retries:
+                attempt += 1
+                continue
+            if rule is OnFailure.STOP:
+                why = f"trial {k} repeat {repeat} {outcome}: {reason} (rule: stop)"
+                return ProtocolState.STOPPED, why
+            break
+        self._update(done=self.progress.done + 1)
+        return None
+
+    def _skip_rest_of(self, k: int, trial: TrialSpec, repeat: int) -> bool:
+        """After a failed repeat of a ``skip`` trial, file its remaining repeats as skipped."""
+        last = self.progress.attempts[-1]
+        if trial.on_failure is not OnFailure.SKIP or last.outcome not in FAILURES:
+            return False
+        for r in range(repeat + 1, trial.repeats):
+            why = f"repeat {repeat} {last.outcome} (rule: skip the trial)"
+            self._file(Attempt(trial=k, repeat=r, outcome=Outcome.SKIPPED, reason=why))
+            self._update(done=self.progress.done + 1)
+        return True
+
+    def _attempt(self, k: int, trial: TrialSpec, repeat: int, attempt: int) -> tuple[Outcome, str]:
+        current = Current(trial=k, repeat=repeat, attempt=attempt, run_id=None, elapsed_s=0.0)
+        self._update(current=current)
+        ended = self._rest(trial.rest_s if not self._first else 0.0)
+        self._first = False
+        if ended is not None:
+            return self._file(Attempt(trial=k, repeat=repeat, attempt=attempt,
+                                      outcome=ended[0], reason=ended[1]))  # fmt: skip
+        try:
+            run_id = self._arm_and_start(k, trial, repeat)
+        except Skipped as exc:
+            outcome = Outcome.ABORTED if self.runner.status.estop else Outcome.FAIL
+            reason = f"not started: {exc}"
+            return self._file(Attempt(trial=k, repeat=repeat, attempt=attempt,
+                                      outcome=outcome, reason=reason))  # fmt: skip
+        started, t0 = time.time(), time.monotonic()
+        outcome, reason, elapsed = self._watch(k, trial, run_id, current)
+        m = self.watch.measures()
+        return self._file(
+            Attempt(
+                trial=k, repeat=repeat, attempt=attempt, run_id=run_id, outcome=outcome,
+                reason=reason, started_at=started, ended_at=started + time.monotonic() - t0,
+                duration_s=round(elapsed, 3), collisions=m.collisions,
+                frames_s=_round(m.seconds), path_px=round(m.path_px, 1),
+                plan_px=_round(m.plan_px),
+                straight_px=None if m.start is None else round(
+                    polyline_length([m.start, *trial.targets]), 1),
+            )
+        )  # fmt: skip
+
+    def _rest(self, rest_s: float) -> tuple[Outcome, str] | None:
+        """Wait ``rest_s`` [s] with the runner idle (coils at zero), and while paused; the
+        attempt's outcome and reason when it must not start."""
+        left = rest_s
+        last = time.monotonic()
+        while True:
+            req = self._requests()
+            if req.abort is not None:
+                return Outcome.ABORTED, req.abort
+            if self.runner.status.estop:
+                return Outcome.ABORTED, "E-stop"
+            if req.skip is not None:
+                self._request(skip=None)
+                return Outcome.SKIPPED, f"skipped by {req.skip}"
+            now = time.monotonic()
+            if not req.pause:
+                left -= now - last
+            last = now
+            state = ProtocolState.PAUSED if req.pause else ProtocolState.RESTING
+            if left <= 0 and not req.pause:
+                return None
+            self._set_state(state)
+            self._tick()
+            self._sleep()
+
+    def _arm_and_start(self, k: int, trial: TrialSpec, repeat: int) -> int:
+        """Set the trial up on the runner and start its run (its id); :class:`Skipped` when
+        the runner refuses."""
+        runner = self.runner
+        try:
+            if trial.flow_ul_min is not None:
+                self.flow.set_flow(trial.flow_ul_min)
+            params = trial.params.applied_to(runner.status.params, trial.controller)
+            self._wait(runner.set_params(params, trial.stop.lost_robot_frames))
+            if isinstance(trial.robot, NearestRobot):
+                at = trial.robot.at
+            elif runner.status.robot is not None:
+                at = runner.status.robot
+            else:
+                raise Skipped("no robot is selected (rule: previous)")
+            self._wait(runner.select_robot(*at))
+            self._wait(runner.set_targets(list(trial.targets)))
+            self._wait(runner.edit_points("waypoints", lambda _: list(trial.waypoints)))
+            self.watch.begin(params.robot_radius)
+            note = self._note(k, trial, repeat)
+            tag = ProtocolTag(self.id, k, repeat)
+            return self._wait(runner.start_run(self.progress.operator, note, protocol=tag))
+        except (ActionRejected, OperatorError, TimeoutError, ValueError, OSError) as exc:
+            raise Skipped(str(exc) or type(exc).__name__) from exc
+
+    def _note(self, k: int, trial: TrialSpec, repeat: int) -> str:
+        name = f" ({trial.name})" if trial.name else ""
+        flow = "" if trial.flow_ul_min is None else f", flow {trial.flow_ul_min:g} µL/min"
+        return f"protocol {self.id} {self.spec.name}: trial {k}{name} repeat {repeat}{flow}"
+
+    def _watch(
+        self, k: int, trial: TrialSpec, run_id: int, current: Current
+    ) -> tuple[Outcome, str, float]:
+        """Watch the run until it ends: (outcome, reason, seconds it ran)."""
+        elapsed, last = 0.0, time.monotonic()
+        limit, ours = trial.stop.time_limit_s, None
+        self._applied = False
+        while True:
+            st = self.runner.status
+            now = time.monotonic()
+            if st.state == RunState.RUNNING:
+                elapsed += now - last
+            last = now
+            if st.run_id != run_id:
+                return (*self._ended(run_id, ours), elapsed)
+            if ours is None:
+                ours = self._limits(trial, elapsed, limit)
+                if ours is not None:
+                    self.runner.stop_run(ours[1], ours[2])
+                else:
+                    self._pause_or_resume(st.state)
+            paused = st.state == RunState.PAUSED
+            self._set_state(ProtocolState.PAUSED if paused else ProtocolState.RUNNING)
+            m = self.watch.measures()
+            self._update(
+                current=current.model_copy(
+                    update={"run_id": run_id, "elapsed_s": round(elapsed, 2),
+                            "collisions": m.collisions}
+                )
+            )  # fmt: skip
+            self._tick()
+            self._sleep()
+
+    def _limits(
+        self, trial: TrialSpec, elapsed: float, limit: float
+    ) -> tuple[Outcome, str, ExitStatus] | None:
+        """Why this protocol ends the run now (outcome, the run's reason and status), if so."""
+        req = self._requests()
+        if req.abort is not None:
+            return Outcome.ABORTED, f"protocol {self.id} aborted: {req.abort}", ExitStatus.ABORT
+        if req.skip is not None:
+            self._request(skip=None)
+            return Outcome.SKIPPED, f"protocol {self.id}: skipped by {req.skip}", ExitStatus.ABORT
+        if elapsed >= limit:
+            return Outcome.TIMEOUT, f"protocol {self.id}: time limit {limit:g} s", ExitStatus.FAIL
+        cap, seen = trial.stop.max_collisions, self.watch.measures().collisions
+        if cap is not None and seen > cap:
+            why = f"protocol {self.id}: {seen} collisions (at most {cap})"
+            return Outcome.COLLISION, why, ExitStatus.FAIL
+        return None
+
+    def _pause_or_resume(self, state: RunState) -> None:
+        """Apply a change of the operator's pause request to the run (a pause from elsewhere,
+        e.g. the run's own Pause button, stands until someone resumes)."""
+        want = self._requests().pause
+        if want == self._applied:
+            return
+        self._applied = want
+        try:
+            if want and state == RunState.RUNNING:
+                self._wait(self.runner.pause())
+            elif not want and state == RunState.PAUSED:
+                self._wait(self.runner.resume())
+        except (ActionRejected, TimeoutError):
+            pass  # the run ended in between: the next poll sees it
+
+    def _ended(
+        self, run_id: int, ours: tuple[Outcome, str, ExitStatus] | None
+    ) -> tuple[Outcome, str]:
+        """The outcome of a run that ended: ours when this protocol stopped it, else from its
+        record (success, the robot lost, the E-stop, a fault)."""
+        run = self.store.get_run(run_id) or {}
+        status, reason = run.get("status"), str(run.get("reason") or "")
+        if ours is not None and status != ExitStatus.SUCCESS:
+            return ours[0], ours[1]
+        if status == ExitStatus.SUCCESS:
+            return Outcome.SUCCESS, reason
+        if reason in ("E-stop", "shutdown"):
+            return Outcome.ABORTED, reason
+        if reason.startswith("robot lost"):
+            return Outcome.LOST, reason
+        return Outcome.FAIL, f"{status}: {reason}"
+
+    def _stop_active(self, why: str, status: ExitStatus) -> None:
+        """Stop the run of this protocol, if one is active, and wait for it to end."""
+        run_id = self.runner.status.run_id
+        if run_id is None or run_id not in {a.run_id for a in self._runs()}:
+            return
+        self.runner.stop_run(why, status)
+        deadline = time.monotonic() + ACTION_TIMEOUT_S
+        while self.runner.status.run_id == run_id and time.monotonic() < deadline:
+            time.sleep(self.poll_s)
+
+    def _runs(self) -> list[Current | Attempt]:
+        p = self.progress
+        return [*p.attempts, *([p.current] if p.current else [])]
+
+    def _finish(self, state: ProtocolState, reason: str) -> None:
+        if self.spec.uses_flow():
+            try:
+                self.flow.set_flow(0.0)
+            except Exception as exc:
+                log.error("protocol %d: the flow could not be stopped: %s", self.id, exc)
+        self._update(state=state, reason=reason, ended_at=time.time(), current=None, eta_s=None)
+        self._save()
+        severity = Severity.INFO if state is ProtocolState.COMPLETED else Severity.WARNING
+        self._event(EventKind.PROTOCOL_ENDED, f"protocol {self.id} {state}: {reason}", severity)
+        self._push()
+
+    # -- helpers -------------------------------------------------------------------------
+
+    def _wait(self, fut: Future[T]) -> T:
+        return fut.result(ACTION_TIMEOUT_S)
+
+    def _requests(self) -> _Requests:
+        with self._lock:
+            return _Requests(self._req.pause, self._req.skip, self._req.abort)
+
+    def _sleep(self) -> None:
+        self._wake.wait(self.poll_s)
+        self._wake.clear()
+
+    def _file(self, attempt: Attempt) -> tuple[Outcome, str]:
+        self._update(attempts=[*self.progress.attempts, attempt])
+        self._save()
+        self._push()
+        return attempt.outcome, attempt.reason
+
+    def _set_state(self, state: ProtocolState) -> None:
+        if self.progress.state != state:
+            self._update(state=state)
+            self._push()
+
+    def _update(self, **changes: object) -> None:
+        with self._lock:
+            self._progress = self._progress.model_copy(update=changes)
+        if "eta_s" not in changes and not self.ended:
+            eta = estimate_eta(self.spec, self._progress)
+            with self._lock:
+                self._progress = self._progress.model_copy(update={"eta_s": eta})
+
+    def _tick(self) -> None:
+        if time.monotonic() - self._last_push >= PUBLISH_EVERY_S:
+            self._push()
+
+    def _push(self) -> None:
+        self._last_push = time.monotonic()
+        try:
+            self._publish(self.progress)
+        except Exception:
+            log.exception("protocol %d: progress not published", self.id)
+
+    def _save(self) -> None:
+        p = self.progress
+        self.store.save_protocol(
+            self.id, p.name, str(p.state), p.started_at, self.record().model_dump_json()
+        )
+
+    def _event(self, kind: EventKind, message: str, severity: Severity = Severity.INFO) -> None:
+        self.runner.event(kind, severity, message, self.progress.operator, protocol=self.id)
+
+
+def _round(value: float | None, digits: int = 3) -> float | None:
+    return None if value is None else round(value, digits)
+
+
+def estimate_eta(spec: ProtocolSpec, progress: ProtocolProgress) -> float:
+    """Seconds left [s]: each repeat still to run takes the mean duration of its trial's
+    finished attempts (else of all attempts, else its time limit), plus its rest; the repeat
+    under way what it has left of that."""
+    durations = [a.duration_s for a in progress.attempts if a.duration_s is not None]
+    overall = sum(durations) / len(durations) if durations else None
+
+    def expected(k: int) -> float:
+        own = [a.duration_s for a in progress.attempts if a.trial == k and a.duration_s]
+        if own:
+            return sum(own) / len(own)
+        return overall if overall is not None else spec.trials[k].stop.time_limit_s
+
+    cur = progress.current
+    filed = {(a.trial, a.repeat) for a in progress.attempts}
+    left = 0.0
+    for k, trial in enumerate(spec.trials):
+        for r in range(trial.repeats):
+            if cur is not None and (cur.trial, cur.repeat) == (k, r):
+                left += max(0.0, expected(k) - cur.elapsed_s)
+            elif (k, r) not in filed:
+                left += expected(k) + trial.rest_s
+    return round(left, 1)

@@ -1,0 +1,142 @@
+"""What a protocol measures on each frame of its runs, on the runner's thread and in
+microseconds: contacts between the robot and obstacles, the length the robot travelled and
+the length of the navigator's plans.
+
+A *contact* starts on a frame where the robot's centre comes within ``R + r`` of an
+obstacle's centre (R the robot radius of the loop parameters, r the obstacle's physical
+radius ½·d from the telemetry, both [px]) and that obstacle was not in contact on the frame
+before; it is the paper's collision (the robot touching a cell or particle, Fig. 7), not an
+entry into a safety zone.  The plan length of a leg is the length of the first plan the
+navigator made for that target (AGP, Algorithm 3).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass, replace
+
+from backend.loop.contract import AnnotatedImage
+from backend.loop.status import RunnerObserver, RunnerStatus
+from backend.messages import Event, RunState
+from backend.telemetry import TelemetryMessage
+from hardware.protocols import Frame
+
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class RunMeasures:
+    """One run's measures so far: contacts, the robot's path [px], the first plan of each
+    leg summed [px] (None: the navigator made none), the robot's first position [px], and the
+    capture times of the first and last frame [s] (the camera's clock: simulated time on a
+    free-running sim)."""
+
+    collisions: int = 0
+    path_px: float = 0.0
+    plan_px: float | None = None
+    start: Point | None = None
+    t_first: float | None = None
+    t_last: float | None = None
+
+    @property
+    def seconds(self) -> float | None:
+        """First to last frame [s] by the camera's clock."""
+        if self.t_first is None or self.t_last is None:
+            return None
+        return self.t_last - self.t_first
+
+
+class TrialWatch:
+    """Measures the frames of one run at a time (:meth:`begin`); the runner's thread writes,
+    the protocol's thread reads :meth:`measures` (a snapshot under a lock)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._run_id: int | None = None
+        self._robot_radius = 0.0
+        self._reset()
+
+    def _reset(self) -> None:
+        self._contacts: frozenset[int] = frozenset()
+        self._last: Point | None = None
+        self._legs: dict[int, float] = {}
+        self._m = RunMeasures()
+
+    def begin(self, robot_radius: float) -> None:
+        """Measure the next run that starts, with the robot radius R [px]."""
+        with self._lock:
+            self._run_id, self._robot_radius = None, robot_radius
+            self._reset()
+
+    def measures(self) -> RunMeasures:
+        with self._lock:
+            return self._m
+
+    def on_frame(self, image: AnnotatedImage, frame: Frame, message: TelemetryMessage) -> None:
+        if message.run_id is None or message.state != RunState.RUNNING:
+            return
+        with self._lock:
+            if self._run_id is None:
+                self._run_id = message.run_id
+            if message.run_id == self._run_id:
+                self._measure(message)
+
+    def _measure(self, message: TelemetryMessage) -> None:
+        robot, m = message.robot_xy, self._m
+        t_first = message.t_capture if m.t_first is None else m.t_first
+        if robot is None:
+            self._m = replace(m, t_first=t_first, t_last=message.t_capture)
+            return
+        start = m.start or robot
+        path = m.path_px + (0.0 if self._last is None else math.dist(self._last, robot))
+        self._last = robot
+        touching = frozenset(
+            o.id for o in message.obstacles
+            if math.dist(o.center, robot) < o.radius + self._robot_radius
+        )  # fmt: skip
+        collisions = m.collisions + len(touching - self._contacts)
+        self._contacts = touching
+        leg = message.target_index
+        if leg is not None and leg not in self._legs and len(message.path) > 1:
+            self._legs[leg] = polyline_length(message.path)
+        plan = sum(self._legs.values()) if self._legs else None
+        self._m = RunMeasures(collisions, path, plan, start, t_first, message.t_capture)
+
+    def on_event(self, event: Event) -> None:
+        return None
+
+    def on_state(self, status: RunnerStatus) -> None:
+        return None
+
+    def on_run(self, run_id: int | None) -> None:
+        return None
+
+
+def polyline_length(points: tuple[Point, ...] | list[Point]) -> float:
+    """The length of a polyline [px]."""
+    return sum(math.dist(a, b) for a, b in zip(points, points[1:], strict=False))
+
+
+class Fanout:
+    """A :class:`~backend.loop.status.RunnerObserver` that tells several, in order (the
+    service's hub first, then the protocol's watch)."""
+
+    def __init__(self, *observers: RunnerObserver) -> None:
+        self.observers = observers
+
+    def on_frame(self, image: AnnotatedImage, frame: Frame, message: TelemetryMessage) -> None:
+        for o in self.observers:
+            o.on_frame(image, frame, message)
+
+    def on_event(self, event: Event) -> None:
+        for o in self.observers:
+            o.on_event(event)
+
+    def on_state(self, status: RunnerStatus) -> None:
+        for o in self.observers:
+            o.on_state(status)
+
+    def on_run(self, run_id: int | None) -> None:
+        for o in self.observers:
+            o.on_run(run_id)

@@ -1,0 +1,175 @@
+"""Protocol routes (issue #20): start a protocol that runs unattended, follow it, pause,
+resume, skip or abort it, and its report with the CSV, Parquet and figure exports.
+
+Starting and steering a protocol needs the token and the control lease, like every control
+route; reading needs neither.  A protocol is an ordinary list of runs of the runner (each
+tagged with the protocol's id, trial and repeat), so the E-stop stops it as it stops any run.
+Its progress is also pushed on ``/ws`` (``op: protocol``).  Downloads are named
+``protocol-000003_report.csv`` and so on."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, HTTPException, Query, Response
+
+from backend.experiments import report as reports
+from backend.experiments.manager import (
+    ProtocolEnded,
+    ProtocolInvalid,
+    ProtocolManager,
+    ProtocolRefused,
+    UnknownProtocol,
+)
+from backend.experiments.progress import ProtocolProgress, ProtocolRecord
+from backend.experiments.runner import ProtocolRun
+from backend.experiments.spec import ProtocolSpec
+from backend.service.core import Service
+from backend.service.deps import CONTROL_STATUSES, ControlDep, ServiceDep
+from backend.service.errors import BODY_STATUSES, GUARD_STATUSES, documented
+from backend.service.schemas import PathId, QueryOffset
+
+router = APIRouter(prefix="/api/protocols", tags=["protocols"],
+                   responses=documented(*GUARD_STATUSES))  # fmt: skip
+#: A request to the running protocol: the lease, no such protocol, or not running.
+STEER = documented(*CONTROL_STATUSES, 404, 409)
+READ = documented(404, 422)
+FILES = {"csv": "text/csv", "parquet": "application/vnd.apache.parquet",
+         "svg": "image/svg+xml", "pdf": "application/pdf"}  # fmt: skip
+
+
+@contextmanager
+def _errors() -> Iterator[None]:
+    try:
+        yield
+    except ProtocolInvalid as exc:
+        raise HTTPException(422, exc.problems) from exc
+    except (ProtocolRefused, ProtocolEnded) as exc:
+        raise HTTPException(409, str(exc)) from exc
+    except UnknownProtocol as exc:
+        raise HTTPException(404, f"no protocol {exc.args[0]}") from exc
+
+
+def _manager(service: Service) -> ProtocolManager:
+    return service.protocols
+
+
+@router.post("", status_code=201,
+             responses=documented(*BODY_STATUSES, *CONTROL_STATUSES, 409))  # fmt: skip
+def start_protocol(body: ProtocolSpec, service: ServiceDep, client: ControlDep) -> ProtocolProgress:
+    """Start a protocol (the body: its trials, as in ``docs/examples/protocol.toml``); it runs
+    unattended until it ends, and the lease's expiry does not pause it.  422: invalid, or
+    points outside the frame, or a flow on a rig without a pump (each problem named by its
+    field); 409: a protocol or a run is active, or the E-stop is latched."""
+    service.log_control(client, "protocol_start", name=body.name, repeats=body.n_repeats)
+    with _errors():
+        return _manager(service).start(body, client)
+
+
+@router.get("", responses=documented(422))
+def list_protocols(
+    service: ServiceDep,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    offset: QueryOffset = 0,
+) -> list[ProtocolProgress]:
+    """The protocols, newest first, with their progress."""
+    return _manager(service).list(limit, offset)
+
+
+@router.get("/{protocol_id}", responses=READ)
+def get_protocol(protocol_id: PathId, service: ServiceDep) -> ProtocolRecord:
+    """A protocol's spec and progress: trial k of n, repeat, ETA [s], every attempt."""
+    with _errors():
+        return _manager(service).get(protocol_id)
+
+
+def _steer(service: Service, protocol_id: int, client: str, action: str) -> ProtocolRun:
+    service.log_control(client, f"protocol_{action}", protocol=protocol_id)
+    with _errors():
+        return _manager(service).running(protocol_id)
+
+
+@router.post("/{protocol_id}/pause", responses=STEER)
+def pause_protocol(
+    protocol_id: PathId, service: ServiceDep, client: ControlDep
+) -> ProtocolProgress:
+    """Pause: the run under way pauses (coils at zero), or the next does not start."""
+    run = _steer(service, protocol_id, client, "pause")
+    run.pause()
+    return run.progress
+
+
+@router.post("/{protocol_id}/resume", responses=STEER)
+def resume_protocol(
+    protocol_id: PathId, service: ServiceDep, client: ControlDep
+) -> ProtocolProgress:
+    run = _steer(service, protocol_id, client, "resume")
+    run.resume()
+    return run.progress
+
+
+@router.post("/{protocol_id}/skip", responses=STEER)
+def skip_protocol(protocol_id: PathId, service: ServiceDep, client: ControlDep) -> ProtocolProgress:
+    """Skip the repeat under way (its run ends ``abort``; filed ``skipped``), or the next one
+    while resting or paused between repeats."""
+    run = _steer(service, protocol_id, client, "skip")
+    run.skip(client)
+    return run.progress
+
+
+@router.post("/{protocol_id}/abort", responses=STEER)
+def abort_protocol(
+    protocol_id: PathId, service: ServiceDep, client: ControlDep
+) -> ProtocolProgress:
+    """Abort: the run under way ends ``abort: protocol N aborted: by …`` (coils at zero)
+    and no other starts."""
+    run = _steer(service, protocol_id, client, "abort")
+    run.abort(f"by {client}")
+    return run.progress
+
+
+@router.get("/{protocol_id}/report", responses=READ)
+def protocol_report(protocol_id: PathId, service: ServiceDep) -> reports.Report:
+    """Per-attempt rows, each trial's success rate with its 95 % Wilson interval, the time to
+    target [s] and the path against the plan."""
+    with _errors():
+        return reports.build_report(_manager(service).get(protocol_id))
+
+
+def _download(protocol_id: int, service: Service, suffix: str, body: bytes) -> Response:
+    name = f"protocol-{protocol_id:06d}_{suffix}"
+    headers = {"Content-Disposition": f'attachment; filename="{name}"'}
+    return Response(body, media_type=FILES[suffix.rsplit(".", 1)[1]], headers=headers)
+
+
+def _file_docs(kind: str) -> dict[int | str, dict[str, Any]]:
+    binary = {"schema": {"type": "string", "format": "binary"}}
+    return {200: {"description": kind, "content": {FILES[kind]: binary}}, **READ}
+
+
+@router.get("/{protocol_id}/report.csv", response_class=Response, responses=_file_docs("csv"))
+def protocol_csv(protocol_id: PathId, service: ServiceDep) -> Response:
+    """The report's rows as CSV (one per attempt; :data:`backend.experiments.report.COLUMNS`)."""
+    report = protocol_report(protocol_id, service)
+    return _download(protocol_id, service, "report.csv", reports.to_csv(report).encode())
+
+
+@router.get("/{protocol_id}/report.parquet", response_class=Response,
+            responses=_file_docs("parquet"))  # fmt: skip
+def protocol_parquet(protocol_id: PathId, service: ServiceDep) -> Response:
+    report = protocol_report(protocol_id, service)
+    return _download(protocol_id, service, "report.parquet", reports.to_parquet(report))
+
+
+@router.get("/{protocol_id}/figure.{fmt}", response_class=Response,
+            responses={**_file_docs("svg"), 200: {"description": "the figure", "content": {
+                FILES["svg"]: {"schema": {"type": "string", "format": "binary"}},
+                FILES["pdf"]: {"schema": {"type": "string", "format": "binary"}}}}})  # fmt: skip
+def protocol_figure(
+    protocol_id: PathId, fmt: Literal["svg", "pdf"], service: ServiceDep
+) -> Response:
+    """The report's figure for a paper: success rates with their intervals, times to target."""
+    report = protocol_report(protocol_id, service)
+    return _download(protocol_id, service, f"figure.{fmt}", reports.figure(report, fmt))

@@ -1,0 +1,133 @@
+"""``/api/protocols`` through TestClient on the sim test rig: a protocol of 3 trials × 5
+repeats runs unattended (issue #20's "done when"), its runs are tagged, its report exports,
+and bad protocols get their status and reason."""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+from typing import Any
+
+import pyarrow.parquet as pq
+from fastapi.testclient import TestClient
+
+from backend.messages import EventKind
+from tests.backend.fakes import START
+from tests.backend.service.support import OP, client_for, poll, service
+
+#: Three short trials of five repeats: out and back, right, then down (the sim test world's
+#: robot starts at START; each repeat ends where the next one starts).
+PROTOCOL: dict[str, Any] = {
+    "name": "three by five",
+    "trials": [
+        {"name": "out and back", "robot": {"rule": "nearest", "at": START},
+         "targets": [[110, 60], START], "repeats": 5, "stop": {"time_limit_s": 30}},
+        {"name": "right", "targets": [[100, 100], START], "repeats": 5, "rest_s": 0.05},
+        {"name": "down", "targets": [[60, 110], START], "repeats": 5,
+         "on_failure": "retry", "retries": 1},
+    ],
+}  # fmt: skip
+
+
+def lease(c: TestClient) -> None:
+    assert c.post("/api/lease", json={}, headers=OP).status_code == 200
+
+
+def ended(c: TestClient, protocol_id: int, timeout: float = 100.0) -> dict[str, Any]:
+    def done() -> dict[str, Any] | None:
+        body: dict[str, Any] = c.get(f"/api/protocols/{protocol_id}").json()
+        return body if body["progress"]["state"] in ("completed", "stopped", "aborted") else None
+
+    result: dict[str, Any] = poll(done, timeout)
+    return result
+
+
+def test_three_trials_of_five_repeats_run_unattended_through_rest(tmp_path: Path) -> None:
+    with client_for(tmp_path, lease_ttl_s=0.5) as c:  # the lease lapses: it runs on
+        lease(c)
+        r = c.post("/api/protocols", json=PROTOCOL, headers=OP)
+        assert r.status_code == 201, r.text
+        pid = r.json()["id"]
+        assert (r.json()["n_trials"], r.json()["n_repeats"]) == (3, 15)
+        body = ended(c, pid)
+        progress = body["progress"]
+        assert progress["state"] == "completed", progress["reason"]
+        assert progress["done"] == 15 and progress["eta_s"] is None
+        attempts = progress["attempts"]
+        assert [(a["trial"], a["repeat"]) for a in attempts] == [
+            (k, r) for k in range(3) for r in range(5)
+        ]
+        assert all(a["outcome"] == "success" for a in attempts)
+        runs = {run["id"]: run for run in c.get("/api/runs?limit=100").json()}
+        for a in attempts:  # each repeat is a run of the store, tagged with its trial
+            run = runs[a["run_id"]]
+            assert (run["protocol_id"], run["protocol_trial"], run["protocol_repeat"]) == (
+                pid,
+                a["trial"],
+                a["repeat"],
+            )
+            # two legs of 40-50 px, each ends γ = 20 px early
+            assert run["status"] == "success" and a["path_px"] > 30
+        svc = service(c)
+        assert not svc.runner.status.coils_active and svc.runner.status.run_id is None
+        kinds = [e.kind for e in svc.store.events()]
+        assert EventKind.LEASE_EXPIRED in kinds and EventKind.RUN_PAUSED not in kinds
+        assert kinds.count(EventKind.PROTOCOL_ENDED) == 1
+        report = c.get(f"/api/protocols/{pid}/report").json()
+        assert report["overall"]["successes"] == report["overall"]["n"] == 15
+        assert 0.78 < report["overall"]["ci_low"] < 0.8 and report["overall"]["ci_high"] == 1.0
+        assert [t["n"] for t in report["trials"]] == [5, 5, 5]
+        exports(c, pid)
+        listed = c.get("/api/protocols").json()
+        assert [(p["id"], p["state"]) for p in listed] == [(pid, "completed")]
+
+
+def exports(c: TestClient, pid: int) -> None:
+    r = c.get(f"/api/protocols/{pid}/report.csv")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
+    assert f"protocol-{pid:06d}_report.csv" in r.headers["content-disposition"]
+    rows = list(csv.DictReader(io.StringIO(r.text)))
+    assert len(rows) == 15 and {row["outcome"] for row in rows} == {"success"}
+    r = c.get(f"/api/protocols/{pid}/report.parquet")
+    table = pq.read_table(io.BytesIO(r.content))
+    assert table.num_rows == 15 and table.column("trial").to_pylist() == [
+        k for k in range(3) for _ in range(5)
+    ]
+    svg = c.get(f"/api/protocols/{pid}/figure.svg")
+    assert svg.headers["content-type"] == "image/svg+xml" and b"<svg" in svg.content
+    pdf = c.get(f"/api/protocols/{pid}/figure.pdf")
+    assert pdf.content.startswith(b"%PDF")
+    assert c.get(f"/api/protocols/{pid}/figure.png").status_code == 422
+
+
+def test_bad_protocols_get_a_clear_4xx(tmp_path: Path) -> None:
+    with client_for(tmp_path) as c:
+        assert c.post("/api/protocols", json=PROTOCOL, headers=OP).status_code == 403  # lease
+        lease(c)
+        bad = {**PROTOCOL, "trials": [{**PROTOCOL["trials"][0], "repeats": 0}]}
+        r = c.post("/api/protocols", json=bad, headers=OP)
+        assert r.status_code == 422
+        assert r.json()["detail"][0]["loc"] == ["body", "trials", 0, "repeats"]
+        typo = {**PROTOCOL, "trials": [{**PROTOCOL["trials"][0], "repeat": 3}]}
+        assert c.post("/api/protocols", json=typo, headers=OP).status_code == 422
+        outside = {**PROTOCOL, "trials": [{"targets": [[5000, 10]]}]}
+        r = c.post("/api/protocols", json=outside, headers=OP)
+        assert r.status_code == 422
+        assert r.json()["detail"] == ["trials[0].targets[0]: (5000, 10) is outside the "
+                                      "400×300 px frame"]  # fmt: skip
+        flow = {**PROTOCOL, "trials": [{**PROTOCOL["trials"][0], "flow_ul_min": 5.0}]}
+        r = c.post("/api/protocols", json=flow, headers=OP)
+        assert r.status_code == 422 and "no pump" in r.json()["detail"][0]
+        assert c.get("/api/protocols/99").status_code == 404
+        assert c.post("/api/protocols/99/abort", headers=OP).status_code == 404
+        slow = {"name": "slow", "trials": [{"robot": {"rule": "nearest", "at": START},
+                                           "targets": [[300, 220]], "repeats": 3}]}  # fmt: skip
+        pid = c.post("/api/protocols", json=slow, headers=OP).json()["id"]
+        r = c.post("/api/protocols", json=PROTOCOL, headers=OP)
+        assert r.status_code == 409 and f"protocol {pid} is running" in r.json()["detail"]
+        r = c.post(f"/api/protocols/{pid}/abort", headers=OP)
+        assert r.status_code == 200
+        assert ended(c, pid)["progress"]["state"] == "aborted"
+        r = c.post(f"/api/protocols/{pid}/skip", headers=OP)
+        assert r.status_code == 409 and "has ended" in r.json()["detail"]
