@@ -249,7 +249,7 @@ class ProtocolRun:
         while True:
             req = self._requests()
             if req.abort is not None:
-                return Outcome.ABORTED, req.abort
+                return Outcome.ABORTED, f"protocol {self.id} aborted: {req.abort}"
             if self.runner.status.estop:
                 return Outcome.ABORTED, "E-stop"
             if req.skip is not None:
@@ -275,13 +275,15 @@ class ProtocolRun:
                 self.flow.set_flow(trial.flow_ul_min)
             params = trial.params.applied_to(runner.status.params, trial.controller)
             self._wait(runner.set_params(params, trial.stop.lost_robot_frames))
-            if isinstance(trial.robot, NearestRobot):
+            if isinstance(trial.robot, NearestRobot) and repeat == 0 and not self._tried(k):
                 at = trial.robot.at
             elif runner.status.robot is not None:
                 at = runner.status.robot
             else:
                 raise Skipped("no robot is selected (rule: previous)")
+            self.watch.clicked()
             self._wait(runner.select_robot(*at))
+            self._confirm_selection()
             self._wait(runner.set_targets(list(trial.targets)))
             self._wait(runner.edit_points("waypoints", lambda _: list(trial.waypoints)))
             self.watch.begin(params.robot_radius)
@@ -290,6 +292,22 @@ class ProtocolRun:
             return self._wait(runner.start_run(self.progress.operator, note, protocol=tag))
         except (ActionRejected, OperatorError, TimeoutError, ValueError, OSError) as exc:
             raise Skipped(str(exc) or type(exc).__name__) from exc
+
+    def _confirm_selection(self) -> None:
+        """Wait for the frame that selects the robot (:class:`Skipped` with its error)."""
+        deadline = time.monotonic() + ACTION_TIMEOUT_S
+        while time.monotonic() < deadline:
+            known, error = self.watch.selected()
+            if known and error is not None:
+                raise Skipped(f"robot selection: {error}")
+            if known:
+                return
+            time.sleep(self.poll_s)
+        raise Skipped(f"no frame selected the robot within {ACTION_TIMEOUT_S:g} s")
+
+    def _tried(self, k: int) -> bool:
+        """Whether trial ``k`` already had an attempt (a retry keeps its robot)."""
+        return any(a.trial == k for a in self.progress.attempts)
 
     def _note(self, k: int, trial: TrialSpec, repeat: int) -> str:
         name = f" ({trial.name})" if trial.name else ""

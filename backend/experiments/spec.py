@@ -95,7 +95,9 @@ class TrialParams(_Strict):
 
 
 class TrialSpec(_Strict):
-    """One trial: the robot, targets [px] (visited in order; at least one) and waypoints
+    """One trial: the robot (the rule picks it for the trial's first attempt; its later
+    repeats and retries keep the robot where the one before left it), targets [px] (visited
+    in order; at least one: end a repeat where the next one starts) and waypoints
     [px], the controller (None: the rig's) and parameters, ``repeats``, the rest [s] with the
     coils at zero before each repeat after the first of the protocol, the stop conditions,
     the failure rule and its ``retries``, and the flow [µL/min] to set before it (None: leave

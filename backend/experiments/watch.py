@@ -19,7 +19,8 @@ from dataclasses import dataclass, replace
 from backend.loop.contract import AnnotatedImage
 from backend.loop.status import RunnerObserver, RunnerStatus
 from backend.messages import Event, RunState
-from backend.telemetry import TelemetryMessage
+from backend.telemetry import SelectionTelemetry, TelemetryMessage
+from backend.vision.types import RobotState
 from hardware.protocols import Frame
 
 Point = tuple[float, float]
@@ -55,6 +56,8 @@ class TrialWatch:
         self._lock = threading.Lock()
         self._run_id: int | None = None
         self._robot_radius = 0.0
+        self._selection: SelectionTelemetry | None = None
+        self._tracked_after = 0
         self._reset()
 
     def _reset(self) -> None:
@@ -73,7 +76,27 @@ class TrialWatch:
         with self._lock:
             return self._m
 
+    def clicked(self) -> None:
+        """A robot selection was asked for: :meth:`selected` waits for its outcome."""
+        with self._lock:
+            self._selection = None
+            self._tracked_after = 0
+
+    def selected(self) -> tuple[bool, str | None]:
+        """Whether the selection's outcome is known, and its error (None: the robot is
+        tracked).  Known on the frame that reports it, or, for a pipeline that selects at
+        once (and reports no selection), after two frames tracking the robot."""
+        with self._lock:
+            sel = self._selection
+            if sel is not None:
+                return True, sel.error
+            return self._tracked_after >= 2, None
+
     def on_frame(self, image: AnnotatedImage, frame: Frame, message: TelemetryMessage) -> None:
+        with self._lock:
+            if message.selection is not None:
+                self._selection = message.selection
+            self._tracked_after += message.robot_state == RobotState.TRACKING
         if message.run_id is None or message.state != RunState.RUNNING:
             return
         with self._lock:

@@ -8,13 +8,14 @@ import sqlite3
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 from backend.messages import EventKind, ExitStatus, Severity
-from backend.recording.store import RunStart, Store
+from backend.recording.store import ProtocolTag, RunStart, Store
 from backend.settings import REPO_ROOT
 from planners.escape.types import EscapeCase
 from tests.backend.fakes import telemetry_row
@@ -71,9 +72,10 @@ def test_telemetry_commits_in_batches(tmp_path: Path) -> None:
 
 CRASH = """
 import os, sys
+from dataclasses import replace
 from pathlib import Path
 from backend.messages import EventKind, Severity
-from backend.recording.store import RunStart, Store
+from backend.recording.store import ProtocolTag, RunStart, Store
 from tests.backend.fakes import telemetry_row
 store = Store(Path(sys.argv[1]), batch_rows=5)
 run_id = store.create_run(RunStart({}, {}, "0", [], []))
@@ -244,3 +246,40 @@ def test_a_filed_frame_comes_back_as_the_message_with_its_obstacles(tmp_path: Pa
     assert store.telemetry_at(run_id, 7) == sent == store.telemetry_at(run_id, 99)
     assert store.telemetry_at(run_id, 6) is None  # nothing filed so early
     store.close()
+
+
+def test_a_protocols_runs_are_tagged_and_an_old_database_gains_the_columns(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "old.db"
+    old = sqlite3.connect(path)  # a database from before protocols: runs without the tags
+    old.executescript(
+        "CREATE TABLE runs (id INTEGER PRIMARY KEY AUTOINCREMENT, started_at REAL NOT NULL, "
+        "ended_at REAL, status TEXT NOT NULL, reason TEXT, params TEXT NOT NULL, "
+        "rig TEXT NOT NULL, software_version TEXT NOT NULL, targets TEXT NOT NULL, "
+        "waypoints TEXT NOT NULL, operator TEXT, n_frames INTEGER NOT NULL DEFAULT 0);"
+        "INSERT INTO runs (started_at, ended_at, status, params, rig, software_version, "
+        "targets, waypoints) VALUES (1, 2, 'success', '{}', '{}', 'v', '[]', '[]');"
+    )
+    old.commit()
+    old.close()
+    store = Store(path)
+    assert _get(store, 1)["protocol_id"] is None  # a hand-started run has no protocol
+    tagged = [store.create_run(replace(START, protocol=ProtocolTag(7, k, r)))
+              for k in range(2) for r in range(2)]  # fmt: skip
+    store.create_run(START)
+    runs = store.protocol_runs(7)
+    assert [r["id"] for r in runs] == tagged
+    assert [(r["protocol_trial"], r["protocol_repeat"]) for r in runs] == [
+        (0, 0), (0, 1), (1, 0), (1, 1)
+    ]  # fmt: skip
+    assert store.protocol_runs(8) == []
+    pid = store.new_protocol_id()
+    store.save_protocol(pid, "p", "running", 1.0, '{"a": 1}')
+    store.save_protocol(pid, "p", "completed", 1.0, '{"a": 2}')  # replaced, not added
+    assert store.get_protocol(pid) == '{"a": 2}' and store.list_protocols() == ['{"a": 2}']
+    store.close()
+    reopened = Store(path)  # ids are never reused, and the tags were committed
+    assert reopened.new_protocol_id() == pid + 1
+    assert [r["protocol_trial"] for r in reopened.protocol_runs(7)] == [0, 0, 1, 1]
+    reopened.close()

@@ -52,7 +52,7 @@ def test_the_published_schema_is_the_code_s_and_the_docs_copy_is_current(
         for v in served["$defs"].values()
         if "op" in v.get("properties", {})
     }
-    assert ops == {"serverInfo", "state", "lease", "event", "telemetry", "pong"}
+    assert ops == {"serverInfo", "state", "lease", "event", "telemetry", "protocol", "pong"}
 
 
 def test_an_unknown_field_is_a_protocol_violation() -> None:
