@@ -19,6 +19,7 @@ from backend.loop.runner import Runner, RunnerConfig
 from backend.messages import EventKind, RunState
 from backend.recording.store import Store
 from backend.settings import Settings
+from hardware.sim.coils import SimCoils
 from tests.backend.fakes import START, RecordingObserver, StraightLinePipeline, make_rig
 from tests.backend.support import wait_until
 
@@ -33,9 +34,9 @@ class Rig:
         settings = Settings(data_dir=tmp, frontend_dir=tmp / "none")
         self.rig = make_rig(settings)
         self.store = Store(tmp / "db.sqlite3", batch_rows=10, flush_s=0.1)
-        pipeline = self.rig.build_pipeline()
-        assert isinstance(pipeline, StraightLinePipeline)
-        self.pipeline, self.coils = pipeline, self.rig.coils
+        pipeline, coils = self.rig.build_pipeline(), self.rig.coils
+        assert isinstance(pipeline, StraightLinePipeline) and isinstance(coils, SimCoils)
+        self.pipeline, self.coils = pipeline, coils
         self.watch, self.seen = TrialWatch(), RecordingObserver()
         cfg = RunnerConfig(lost_robot_frames=3, rig={"t": 1})
         self.runner = Runner(self.rig.camera, self.coils, pipeline, self.store, cfg,
