@@ -34,7 +34,13 @@ from backend.experiments.progress import (
     ProtocolRecord,
     ProtocolState,
 )
-from backend.experiments.spec import NearestRobot, OnFailure, ProtocolSpec, TrialSpec
+from backend.experiments.spec import (
+    NearestRobot,
+    OnFailure,
+    PreviousRobot,
+    ProtocolSpec,
+    TrialSpec,
+)
 from backend.experiments.watch import TrialWatch, polyline_length
 from backend.loop.contract import OperatorError
 from backend.loop.runner import Runner
@@ -275,15 +281,7 @@ class ProtocolRun:
                 self.flow.set_flow(trial.flow_ul_min)
             params = trial.params.applied_to(runner.status.params, trial.controller)
             self._wait(runner.set_params(params, trial.stop.lost_robot_frames))
-            if isinstance(trial.robot, NearestRobot) and repeat == 0 and not self._tried(k):
-                at = trial.robot.at
-            elif runner.status.robot is not None:
-                at = runner.status.robot
-            else:
-                raise Skipped("no robot is selected (rule: previous)")
-            self.watch.clicked()
-            self._wait(runner.select_robot(*at))
-            self._confirm_selection()
+            self._select(trial.robot if repeat == 0 and not self._tried(k) else PreviousRobot())
             self._wait(runner.set_targets(list(trial.targets)))
             self._wait(runner.edit_points("waypoints", lambda _: list(trial.waypoints)))
             self.watch.begin(params.robot_radius)
@@ -292,6 +290,22 @@ class ProtocolRun:
             return self._wait(runner.start_run(self.progress.operator, note, protocol=tag))
         except (ActionRejected, OperatorError, TimeoutError, ValueError, OSError) as exc:
             raise Skipped(str(exc) or type(exc).__name__) from exc
+
+    def _select(self, rule: NearestRobot | PreviousRobot) -> None:
+        """Select the robot by ``rule``: nearest its point, or keep the one tracked (clicked
+        again where it was last seen when the tracker has lost it)."""
+        st = self.runner.status
+        if isinstance(rule, NearestRobot):
+            at = rule.at
+        elif self.watch.tracking:
+            return
+        elif st.robot is not None:
+            at = st.robot
+        else:
+            raise Skipped("no robot is selected (rule: previous)")
+        self.watch.clicked()
+        self._wait(self.runner.select_robot(*at))
+        self._confirm_selection()
 
     def _confirm_selection(self) -> None:
         """Wait for the frame that selects the robot (:class:`Skipped` with its error)."""

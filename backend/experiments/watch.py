@@ -58,6 +58,7 @@ class TrialWatch:
         self._robot_radius = 0.0
         self._selection: SelectionTelemetry | None = None
         self._tracked_after = 0
+        self._tracking = False
         self._reset()
 
     def _reset(self) -> None:
@@ -92,7 +93,13 @@ class TrialWatch:
                 return True, sel.error
             return self._tracked_after >= 2, None
 
+    @property
+    def tracking(self) -> bool:
+        """Whether the last frame tracked the robot."""
+        return self._tracking
+
     def on_frame(self, image: AnnotatedImage, frame: Frame, message: TelemetryMessage) -> None:
+        self._tracking = message.robot_state == RobotState.TRACKING
         with self._lock:
             if message.selection is not None:
                 self._selection = message.selection

@@ -19,6 +19,7 @@ import { MODES, Modes } from "./modes.js";
 import { drawOverlay, robotOf } from "./overlay.js";
 import { noteForEvent, noteForLinkLost, noteForRun, Notifier } from "./notify.js";
 import { LivePlots } from "./plots.js";
+import { ProtocolPanel, ProtocolsPage } from "./protocols.js";
 import { RunsPage } from "./runs.js";
 import { ScaleTool } from "./scale.js";
 import { reachedShown, renderProgress, RunTracker } from "./runstatus.js";
@@ -57,6 +58,8 @@ const modes = new Modes(store, view);
 const log = new EventLog($("event-log"));
 const plots = new LivePlots($("live-plots"), $("plot-window"));
 const runs = new RunsPage(store);
+const protocol = new ProtocolPanel(store);
+const protocols = new ProtocolsPage();
 const manual = new ManualDrive(store);
 const camera = new CameraPanel(store, view);
 const field = new FieldTest(store);
@@ -205,6 +208,8 @@ function onJson(msg) {
     view.dirty = true;
   } else if (msg.op === "telemetry") {
     onTelemetry(msg);
+  } else if (msg.op === "protocol") {
+    protocol.onProgress(msg.progress);
   } else if (msg.op === "lease") {
     setLease(msg); // pushed on connect and on every change
   } else if (msg.op === "event") {
@@ -254,6 +259,7 @@ store.subscribe(renderRunPanel, { name: "runPanel", keys: ["server", "canControl
 store.subscribe((s) => manual.render(s), { name: "manual", keys: ["server", "canControl", "manualRun"] });
 store.subscribe((s) => camera.render(s), { name: "camera", keys: ["canControl"] });
 store.subscribe((s) => field.render(s), { name: "field", keys: ["server", "canControl"] });
+store.subscribe((s) => protocol.render(s), { name: "protocol", keys: ["canControl"] });
 store.subscribe((s) => scale.render(s), { name: "scale", keys: ["canControl"] });
 store.subscribe(renderNow, { name: "now", keys: ["now", "telemetry", "robot", "speedUm", "info", "umPerPx"] });
 store.subscribe(renderPoints, { name: "points", keys: ["server", "pending", "progress"] });
@@ -328,11 +334,17 @@ modes.set("robot");
 function route() {
   const [, page = "live", id] = location.hash.split("/");
   const onRuns = page === "runs";
-  $("view-live").hidden = onRuns;
+  const onProtocols = page === "protocols";
+  $("view-live").hidden = onRuns || onProtocols;
   $("view-runs").hidden = !onRuns;
-  $("nav-live").toggleAttribute("aria-current", !onRuns);
-  $("nav-runs").toggleAttribute("aria-current", onRuns);
-  if (onRuns) {
+  $("view-protocols").hidden = !onProtocols;
+  $("nav-live").toggleAttribute("aria-current", !onRuns && !onProtocols);
+  $("nav-runs").toggleAttribute("aria-current", onRuns || onProtocols);
+  if (onProtocols) {
+    runs.hide();
+    $("nav-runs").setAttribute("aria-current", "page"); // the protocols page is part of the runs
+    protocols.show(id ? Number(id) : null);
+  } else if (onRuns) {
     $("nav-runs").setAttribute("aria-current", "page");
     runs.show(id ? Number(id) : null);
   } else {
@@ -344,4 +356,4 @@ function route() {
 window.addEventListener("hashchange", route);
 route();
 
-window.parkour = { store, view, link, plots, tracker, notifier, manual, camera, field, recorder, scale, hud }; // for the console, debugging and the browser tests
+window.parkour = { store, view, link, plots, tracker, notifier, manual, camera, field, recorder, scale, hud, protocol }; // for the console, debugging and the browser tests

@@ -116,6 +116,9 @@ class Server:
         free (the server is shared by the whole session)."""
         op = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "test-reset"}
         assert self.http.post("/api/lease", json={"takeover": True}, headers=op).is_success
+        for protocol in self.http.get("/api/protocols", params={"limit": 5}).json():
+            if protocol["state"] not in ("completed", "stopped", "aborted"):  # it would go on
+                self.http.post(f"/api/protocols/{protocol['id']}/abort", headers=op)
         if self.state()["run_id"] is not None:
             self.http.post("/api/runs/current/stop", headers=op)
         self.http.post("/api/estop/clear", headers=op)

@@ -73,7 +73,9 @@ def test_the_selection_outcome_is_the_frame_that_reports_it() -> None:
     feed(watch, frame(1, 0.0))
     assert watch.selected() == (False, None)
     feed(watch, frame(2, 0.0))
-    assert watch.selected() == (True, None)
+    assert watch.selected() == (True, None) and watch.tracking
+    feed(watch, idle(3))  # unselected: a "previous" robot must be clicked again
+    assert not watch.tracking
 
 
 def test_polyline_length() -> None:
