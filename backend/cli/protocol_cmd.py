@@ -6,8 +6,9 @@ sim's by default) and prints what it would run.  ``run`` runs it headless on the
 rig, in-process, through the same :class:`~backend.loop.runner.Runner` as ``parkour serve``:
 one line per attempt as it ends, then each trial's success rate with its 95 % Wilson
 interval, the time to target [s] and the path ratio; ``--out DIR`` writes the report's CSV,
-Parquet and figure (SVG, PDF).  The sim camera runs free (as fast as the loop; times are
-then the camera's simulated clock) unless ``--paced`` (25 fps wall clock).  Ctrl-C aborts
+Parquet and figure (SVG, PDF).  The sim runs lock-stepped by default: every frame is
+rendered and processed, as fast as the loop goes, and times (time limits too) are the sim's
+clock; ``--paced`` runs it at 25 fps of wall clock, as ``parkour serve`` does.  Ctrl-C aborts
 the protocol (its run ends ``abort``, the coils go to zero).  Exit 0 when the protocol
 completed, 1 when a failure rule stopped it or it was aborted, 2 for a bad file.
 """
@@ -17,7 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 from backend.cli.errors import EXIT_OK, UsageError
 from backend.experiments.spec import ProtocolFileError, ProtocolSpec, load_protocol
@@ -38,7 +39,7 @@ def register(sub: Any) -> None:
     r.add_argument("--scene", default="dense", choices=("dense", "moving-target", "phantom"))
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--pipeline", help="module:callable (default: settings / PARKOUR_PIPELINE)")
-    r.add_argument("--paced", action="store_true", help="25 fps wall clock (default: free)")
+    r.add_argument("--paced", action="store_true", help="25 fps wall clock (default: lockstep)")
     r.add_argument("--data-dir", type=Path, help="keep the store here (default: a temp dir)")
     r.add_argument("--out", type=Path, metavar="DIR", help="write the report's files here")
     r.set_defaults(func=run)
@@ -92,17 +93,29 @@ def run(args: argparse.Namespace) -> int:
 
     frame = _frame(None, args.scene)
     spec = _load(args.file, frame)
-    mode: Literal["paced", "free"] = "paced" if args.paced else "free"
     extra = {"pipeline": args.pipeline} if args.pipeline else {}
     with tempfile.TemporaryDirectory() as tmp:
         data = args.data_dir or Path(tmp)
-        settings = Settings(data_dir=data, sim_scene=args.scene, sim_seed=args.seed,
-                            sim_camera_mode=mode, **extra)  # fmt: skip
+        settings = Settings(data_dir=data, sim_scene=args.scene, sim_seed=args.seed, **extra)
         rig = build_sim_rig(settings)
+        if not args.paced:
+            rig = _lockstep(rig)
         try:
             return _run(spec, rig, settings, args.out)
         finally:
             rig.close()
+
+
+def _lockstep(rig: Any) -> Any:
+    """The rig with a lock-stepped sim camera: each read steps the world once and renders it."""
+    from dataclasses import replace
+
+    from hardware.sim.camera import SimCamera
+    from hardware.sim.render import Renderer
+
+    rig.camera.close()
+    camera = SimCamera(rig.world, Renderer.for_world(rig.world), mode="lockstep")
+    return replace(rig, camera=camera, monotonic_clock=False)
 
 
 def _run(spec: ProtocolSpec, rig: Any, settings: Any, out: Path | None) -> int:
@@ -122,7 +135,7 @@ def _run(spec: ProtocolSpec, rig: Any, settings: Any, out: Path | None) -> int:
 
     def progress(p: ProtocolProgress) -> None:
         for a in p.attempts[printed[0] :]:
-            took = "" if a.frames_s is None else f" in {a.frames_s:.1f} s"
+            took = "" if a.duration_s is None else f" in {a.duration_s:.1f} s"
             print(f"trial {a.trial} repeat {a.repeat} attempt {a.attempt}: {a.outcome}{took}"
                   f" ({a.reason}); ETA {p.eta_s or 0:.0f} s", flush=True)  # fmt: skip
         printed[0] = len(p.attempts)

@@ -57,11 +57,11 @@ class _Model(BaseModel):
 class Attempt(_Model):
     """One attempt of a repeat: trial and repeat index (from 0), attempt number (0: the
     first try), its run (None: it never started), outcome and why, when it started and ended
-    [epoch s], its duration [s] running (pauses excluded), and what its frames measured
-    (:class:`backend.experiments.watch.RunMeasures`): the contacts, the time from the first
-    frame to the last by the camera's clock [s] (simulated time on a free-running sim), the
-    robot's path [px], the navigator's first plan per target summed [px] (None: it made
-    none), and the straight line from the robot's start through the targets [px]."""
+    [epoch s], and what its frames measured (:class:`backend.experiments.watch.RunMeasures`):
+    how long it ran [s] by the camera's clock (pauses excluded; simulated time on an
+    accelerated sim), the contacts, the robot's path [px], the navigator's first plan per
+    target summed [px] (None: it made none), and the straight line from the robot's start
+    through the targets [px]."""
 
     trial: int
     repeat: int
@@ -73,7 +73,6 @@ class Attempt(_Model):
     ended_at: float | None = None
     duration_s: float | None = None
     collisions: int = 0
-    frames_s: float | None = None
     path_px: float | None = None
     plan_px: float | None = None
     straight_px: float | None = None
@@ -81,7 +80,7 @@ class Attempt(_Model):
 
 class Current(_Model):
     """The repeat under way: trial k and repeat r (from 0), its attempt, its run, and how
-    long it has run [s] (pauses excluded)."""
+    long it has run [s] (camera clock, pauses excluded)."""
 
     trial: int
     repeat: int

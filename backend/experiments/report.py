@@ -23,7 +23,7 @@ from backend.experiments.progress import FAILURES, Attempt, Outcome, ProtocolRec
 Z95 = 1.959963984540054
 COLUMNS = (
     "protocol_id", "trial", "trial_name", "repeat", "attempt", "run_id", "outcome", "reason",
-    "counted", "duration_s", "frames_s", "collisions", "path_px", "plan_px", "straight_px",
+    "counted", "duration_s", "collisions", "path_px", "plan_px", "straight_px",
     "path_ratio", "flow_ul_min", "controller",
 )  # fmt: skip
 
@@ -94,7 +94,7 @@ def build_report(record: ProtocolRecord) -> Report:
             "protocol_id": progress.id, "trial": a.trial, "trial_name": trial.name,
             "repeat": a.repeat, "attempt": a.attempt, "run_id": a.run_id,
             "outcome": str(a.outcome), "reason": a.reason, "counted": counted,
-            "duration_s": a.duration_s, "frames_s": a.frames_s, "collisions": a.collisions,
+            "duration_s": a.duration_s, "collisions": a.collisions,
             "path_px": a.path_px, "plan_px": a.plan_px, "straight_px": a.straight_px,
             "path_ratio": path_ratio(a), "flow_ul_min": trial.flow_ul_min,
             "controller": None if trial.controller is None else str(trial.controller),
@@ -117,7 +117,7 @@ def _counted(a: Attempt) -> bool:
 def _rate(finals: list[Attempt]) -> dict[str, Any]:
     wins = [a for a in finals if a.outcome is Outcome.SUCCESS]
     low, high = wilson(len(wins), len(finals))
-    times = [a.frames_s for a in wins if a.frames_s is not None]
+    times = [a.duration_s for a in wins if a.duration_s is not None]
     ratios = [r for r in (path_ratio(a) for a in wins) if r is not None]
     return {
         "successes": len(wins), "n": len(finals),
@@ -172,11 +172,11 @@ def figure(report: Report, fmt: str) -> bytes:
     rate_ax.bar(xs, rates, color="0.7", yerr=err, capsize=3)
     rate_ax.set(ylim=(0, 1.05), ylabel="success rate", xticks=xs, xticklabels=labels)
     for row in report.rows:
-        if not row["counted"] or row["frames_s"] is None:
+        if not row["counted"] or row["duration_s"] is None:
             continue
         ok = row["outcome"] == Outcome.SUCCESS
         face = "tab:blue" if ok else "none"
-        time_ax.scatter([row["trial"]], [row["frames_s"]], facecolors=face, edgecolors="tab:blue")
+        time_ax.scatter([row["trial"]], [row["duration_s"]], facecolors=face, edgecolors="tab:blue")
     time_ax.set(ylabel="time to target [s]", xticks=xs, xticklabels=labels)
     fig.suptitle(f"protocol {report.protocol_id}: {report.name} ({report.overall.successes}"
                  f"/{report.overall.n} successes)", fontsize=9)  # fmt: skip

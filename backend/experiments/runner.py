@@ -71,8 +71,12 @@ class NoPump:
         return None
 
 
-class Skipped(Exception):
+class NotStarted(Exception):
     """A repeat that could not start (the reason is the message)."""
+
+
+class Halted(Exception):
+    """The protocol cannot go on, e.g. the pump refused the flow (the reason is the message)."""
 
 
 @dataclass
@@ -142,7 +146,9 @@ class ProtocolRun:
 
     def resume(self) -> None:
         """Resume the protocol, and its run however it was paused."""
-        self._request(pause=False, _applied=None)
+        with self._lock:
+            self._applied = None  # resume the run even if the pause was not this protocol's
+        self._request(pause=False)
 
     def skip(self, client: str | None) -> None:
         """Skip the repeat under way (or, while resting or paused between repeats, the next)."""
@@ -155,12 +161,10 @@ class ProtocolRun:
         self._thread.join(timeout)
         return not self._thread.is_alive()
 
-    def _request(self, _applied: object = False, **changes: object) -> None:
+    def _request(self, **changes: object) -> None:
         with self._lock:
             for name, value in changes.items():
                 setattr(self._req, name, value)
-            if _applied is None:
-                self._applied = None
         self._wake.set()
 
     # -- the protocol's thread ---------------------------------------------------------------
@@ -168,6 +172,8 @@ class ProtocolRun:
     def _main(self) -> None:
         try:
             state, reason = self._trials()
+        except Halted as exc:
+            state, reason = ProtocolState.STOPPED, str(exc)
         except Exception as exc:  # a bug: end the protocol, never leave a run behind
             log.exception("protocol %d failed", self.id)
             self._stop_active(f"protocol {self.id} failed: {exc}", ExitStatus.FAIL)
@@ -225,22 +231,23 @@ class ProtocolRun:
         if ended is not None:
             return self._file(Attempt(trial=k, repeat=repeat, attempt=attempt,
                                       outcome=ended[0], reason=ended[1]))  # fmt: skip
+        self._set_flow(k, trial, repeat, attempt)
         try:
             run_id = self._arm_and_start(k, trial, repeat)
-        except Skipped as exc:
+        except NotStarted as exc:
             outcome = Outcome.ABORTED if self.runner.status.estop else Outcome.FAIL
             reason = f"not started: {exc}"
             return self._file(Attempt(trial=k, repeat=repeat, attempt=attempt,
                                       outcome=outcome, reason=reason))  # fmt: skip
-        started, t0 = time.time(), time.monotonic()
+        started = time.time()
         outcome, reason, elapsed = self._watch(k, trial, run_id, current)
         m = self.watch.measures()
         return self._file(
             Attempt(
                 trial=k, repeat=repeat, attempt=attempt, run_id=run_id, outcome=outcome,
-                reason=reason, started_at=started, ended_at=started + time.monotonic() - t0,
+                reason=reason, started_at=started, ended_at=time.time(),
                 duration_s=round(elapsed, 3), collisions=m.collisions,
-                frames_s=_round(m.seconds), path_px=round(m.path_px, 1),
+                path_px=round(m.path_px, 1),
                 plan_px=_round(m.plan_px),
                 straight_px=None if m.start is None else round(
                     polyline_length([m.start, *trial.targets]), 1),
@@ -273,12 +280,10 @@ class ProtocolRun:
             self._sleep()
 
     def _arm_and_start(self, k: int, trial: TrialSpec, repeat: int) -> int:
-        """Set the trial up on the runner and start its run (its id); :class:`Skipped` when
+        """Set the trial up on the runner and start its run (its id); :class:`NotStarted` when
         the runner refuses."""
         runner = self.runner
         try:
-            if trial.flow_ul_min is not None:
-                self.flow.set_flow(trial.flow_ul_min)
             params = trial.params.applied_to(runner.status.params, trial.controller)
             self._wait(runner.set_params(params, trial.stop.lost_robot_frames))
             self._select(trial.robot if repeat == 0 and not self._tried(k) else PreviousRobot())
@@ -289,7 +294,21 @@ class ProtocolRun:
             tag = ProtocolTag(self.id, k, repeat)
             return self._wait(runner.start_run(self.progress.operator, note, protocol=tag))
         except (ActionRejected, OperatorError, TimeoutError, ValueError, OSError) as exc:
-            raise Skipped(str(exc) or type(exc).__name__) from exc
+            raise NotStarted(str(exc) or type(exc).__name__) from exc
+
+    def _set_flow(self, k: int, trial: TrialSpec, repeat: int, attempt: int) -> None:
+        """Set the trial's flow, if it has one; a pump that refuses or does not answer halts
+        the protocol (its attempt filed ``fail``), since every later trial would run at the
+        wrong flow."""
+        if trial.flow_ul_min is None:
+            return
+        try:
+            self.flow.set_flow(trial.flow_ul_min)
+        except Exception as exc:
+            why = f"flow {trial.flow_ul_min:g} µL/min not set: {type(exc).__name__}: {exc}"
+            self._file(Attempt(trial=k, repeat=repeat, attempt=attempt, outcome=Outcome.FAIL,
+                               reason=why))  # fmt: skip
+            raise Halted(why) from exc
 
     def _select(self, rule: NearestRobot | PreviousRobot) -> None:
         """Select the robot by ``rule``: nearest its point, or keep the one tracked (clicked
@@ -302,22 +321,22 @@ class ProtocolRun:
         elif st.robot is not None:
             at = st.robot
         else:
-            raise Skipped("no robot is selected (rule: previous)")
+            raise NotStarted("no robot is selected (rule: previous)")
         self.watch.clicked()
         self._wait(self.runner.select_robot(*at))
         self._confirm_selection()
 
     def _confirm_selection(self) -> None:
-        """Wait for the frame that selects the robot (:class:`Skipped` with its error)."""
+        """Wait for the frame that selects the robot (:class:`NotStarted` with its error)."""
         deadline = time.monotonic() + ACTION_TIMEOUT_S
         while time.monotonic() < deadline:
             known, error = self.watch.selected()
             if known and error is not None:
-                raise Skipped(f"robot selection: {error}")
+                raise NotStarted(f"robot selection: {error}")
             if known:
                 return
             time.sleep(self.poll_s)
-        raise Skipped(f"no frame selected the robot within {ACTION_TIMEOUT_S:g} s")
+        raise NotStarted(f"no frame selected the robot within {ACTION_TIMEOUT_S:g} s")
 
     def _tried(self, k: int) -> bool:
         """Whether trial ``k`` already had an attempt (a retry keeps its robot)."""
@@ -331,16 +350,14 @@ class ProtocolRun:
     def _watch(
         self, k: int, trial: TrialSpec, run_id: int, current: Current
     ) -> tuple[Outcome, str, float]:
-        """Watch the run until it ends: (outcome, reason, seconds it ran)."""
-        elapsed, last = 0.0, time.monotonic()
+        """Watch the run until it ends: (outcome, reason, seconds it ran by the camera's
+        clock, pauses excluded)."""
         limit, ours = trial.stop.time_limit_s, None
-        self._applied = False
+        with self._lock:
+            self._applied = False
         while True:
             st = self.runner.status
-            now = time.monotonic()
-            if st.state == RunState.RUNNING:
-                elapsed += now - last
-            last = now
+            elapsed = self.watch.measures().running_s
             if st.run_id != run_id:
                 return (*self._ended(run_id, ours), elapsed)
             if ours is None:
@@ -382,10 +399,11 @@ class ProtocolRun:
     def _pause_or_resume(self, state: RunState) -> None:
         """Apply a change of the operator's pause request to the run (a pause from elsewhere,
         e.g. the run's own Pause button, stands until someone resumes)."""
-        want = self._requests().pause
-        if want == self._applied:
-            return
-        self._applied = want
+        with self._lock:
+            want = self._req.pause
+            if want == self._applied:
+                return
+            self._applied = want
         try:
             if want and state == RunState.RUNNING:
                 self._wait(self.runner.pause())

@@ -66,7 +66,8 @@ class OnFailure(StrEnum):
 
 
 class StopConditions(_Strict):
-    """When a repeat fails: after ``time_limit_s`` [s] running (paused time not counted),
+    """When a repeat fails: after ``time_limit_s`` [s] running by the camera's clock (paused
+    time not counted; on an accelerated sim, simulated time),
     after more than ``max_collisions`` contacts between the robot and an obstacle (None: no
     limit), or with the robot lost for more than ``lost_robot_frames`` camera frames (None:
     the runner's setting)."""

@@ -29,23 +29,15 @@ Point = tuple[float, float]
 @dataclass(frozen=True, slots=True)
 class RunMeasures:
     """One run's measures so far: contacts, the robot's path [px], the first plan of each
-    leg summed [px] (None: the navigator made none), the robot's first position [px], and the
-    capture times of the first and last frame [s] (the camera's clock: simulated time on a
-    free-running sim)."""
+    leg summed [px] (None: the navigator made none), the robot's first position [px], and how
+    long it has run [s] by the camera's clock (simulated time on an accelerated sim; paused
+    frames not counted)."""
 
     collisions: int = 0
     path_px: float = 0.0
     plan_px: float | None = None
     start: Point | None = None
-    t_first: float | None = None
-    t_last: float | None = None
-
-    @property
-    def seconds(self) -> float | None:
-        """First to last frame [s] by the camera's clock."""
-        if self.t_first is None or self.t_last is None:
-            return None
-        return self.t_last - self.t_first
+    running_s: float = 0.0
 
 
 class TrialWatch:
@@ -65,6 +57,7 @@ class TrialWatch:
         self._contacts: frozenset[int] = frozenset()
         self._last: Point | None = None
         self._legs: dict[int, float] = {}
+        self._t: float | None = None  # the last running frame's capture time [s]
         self._m = RunMeasures()
 
     def begin(self, robot_radius: float) -> None:
@@ -104,19 +97,24 @@ class TrialWatch:
             if message.selection is not None:
                 self._selection = message.selection
             self._tracked_after += message.robot_state == RobotState.TRACKING
-        if message.run_id is None or message.state != RunState.RUNNING:
+        if message.run_id is None:
             return
         with self._lock:
-            if self._run_id is None:
+            if self._run_id is None and message.state == RunState.RUNNING:
                 self._run_id = message.run_id
-            if message.run_id == self._run_id:
+            if message.run_id != self._run_id:
+                return
+            if message.state == RunState.RUNNING:
                 self._measure(message)
+            else:
+                self._t = None  # paused: the time until it runs again is not counted
 
     def _measure(self, message: TelemetryMessage) -> None:
         robot, m = message.robot_xy, self._m
-        t_first = message.t_capture if m.t_first is None else m.t_first
+        running = m.running_s + (0.0 if self._t is None else message.t_capture - self._t)
+        self._t = message.t_capture
         if robot is None:
-            self._m = replace(m, t_first=t_first, t_last=message.t_capture)
+            self._m = replace(m, running_s=running)
             return
         start = m.start or robot
         path = m.path_px + (0.0 if self._last is None else math.dist(self._last, robot))
@@ -131,7 +129,7 @@ class TrialWatch:
         if leg is not None and leg not in self._legs and len(message.path) > 1:
             self._legs[leg] = polyline_length(message.path)
         plan = sum(self._legs.values()) if self._legs else None
-        self._m = RunMeasures(collisions, path, plan, start, t_first, message.t_capture)
+        self._m = RunMeasures(collisions, path, plan, start, running)
 
     def on_event(self, event: Event) -> None:
         return None

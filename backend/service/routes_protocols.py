@@ -45,7 +45,7 @@ def _errors() -> Iterator[None]:
     try:
         yield
     except ProtocolInvalid as exc:
-        raise HTTPException(422, exc.problems) from exc
+        raise HTTPException(422, str(exc)) from exc  # each problem named by its field
     except (ProtocolRefused, ProtocolEnded) as exc:
         raise HTTPException(409, str(exc)) from exc
     except UnknownProtocol as exc:

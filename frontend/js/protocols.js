@@ -171,7 +171,7 @@ export class ProtocolsPage {
     const attempts = p.attempts.map((a) => `<tr data-outcome="${esc(a.outcome)}">
       <td>${a.trial + 1}</td><td>${a.repeat + 1}</td><td>${a.attempt}</td>
       <td>${a.run_id === null ? "—" : `<a href="#/runs/${a.run_id}">${a.run_id}</a>`}</td>
-      <td>${esc(a.outcome)}</td><td>${esc(a.reason)}</td><td>${num(a.frames_s)}</td>
+      <td>${esc(a.outcome)}</td><td>${esc(a.reason)}</td><td>${num(a.duration_s)}</td>
       <td>${num(a.path_px, 0)}</td><td>${num(a.plan_px ?? a.straight_px, 0)}</td></tr>`);
     return `<h2>Protocol ${p.id}: ${esc(p.name)}</h2>
       <p id="protocol-state" data-state="${esc(p.state)}">${esc(p.state)}${p.reason ? `: ${esc(p.reason)}` : ""}

@@ -65,9 +65,9 @@ def test_wilson_holds_the_rate_inside_zero_and_one(n: int, data: st.DataObject) 
 
 def test_a_repeat_counts_once_by_its_last_attempt_and_skips_are_left_out() -> None:
     rows = [
-        attempt(0, 0, Outcome.SUCCESS, frames_s=10.0, path_px=120.0, plan_px=100.0),
+        attempt(0, 0, Outcome.SUCCESS, duration_s=10.0, path_px=120.0, plan_px=100.0),
         attempt(0, 1, Outcome.TIMEOUT),
-        attempt(0, 1, Outcome.SUCCESS, n=1, frames_s=20.0, path_px=150.0, straight_px=100.0),
+        attempt(0, 1, Outcome.SUCCESS, n=1, duration_s=20.0, path_px=150.0, straight_px=100.0),
         attempt(0, 2, Outcome.SKIPPED),
         attempt(1, 0, Outcome.LOST),
         attempt(1, 1, Outcome.ABORTED),

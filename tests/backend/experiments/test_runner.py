@@ -180,6 +180,18 @@ def test_the_flow_is_set_per_trial_and_stopped_at_the_end(rig: Rig) -> None:
     assert "flow 2.5 µL/min" in (rig.store.protocol_runs(p.id)[0]["note"] or "")
 
 
+def test_a_pump_that_refuses_the_flow_stops_the_protocol(rig: Rig) -> None:
+    def dead_pump(ul_min: float) -> None:
+        raise TimeoutError("the pump did not answer")
+
+    rig.set_flow = dead_pump  # type: ignore[method-assign]
+    p = rig.finish(rig.start([{"targets": NEAR}, {"targets": NEAR, "flow_ul_min": 3.0}]))
+    assert outcomes(p) == [(0, 0, 0, Outcome.SUCCESS), (1, 0, 0, Outcome.FAIL)]
+    why = "flow 3 µL/min not set: TimeoutError: the pump did not answer"
+    assert (p.state, p.reason, p.attempts[1].reason) == (ProtocolState.STOPPED, why, why)
+    assert len(rig.store.protocol_runs(p.id)) == 1  # no run at the wrong flow
+
+
 def test_the_coils_are_at_zero_between_repeats(rig: Rig) -> None:
     run = rig.start([{"targets": NEAR, "repeats": 2, "rest_s": 0.5}])
     wait_until(lambda: run.progress.state is ProtocolState.RESTING, what="the rest")

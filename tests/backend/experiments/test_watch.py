@@ -40,7 +40,15 @@ def test_contacts_count_at_their_onset_within_r_plus_the_robot_radius() -> None:
     feed(watch, *(frame(i, x) for i, x in enumerate([0, 84, 86, 90, 80, 87, 88])))
     m = watch.measures()
     assert m.collisions == 2 and m.path_px == 84 + 2 + 4 + 10 + 7 + 1
-    assert (m.start, m.t_first, m.t_last, m.seconds) == ((0.0, 0.0), 0.0, 6.0, 6.0)
+    assert (m.start, m.running_s) == ((0.0, 0.0), 6.0)
+
+
+def test_paused_frames_do_not_count_as_running_time() -> None:
+    watch = TrialWatch()
+    watch.begin(robot_radius=1.0)
+    paused = frame(2, 0.0).model_copy(update={"state": RunState.PAUSED})
+    feed(watch, frame(0, 0.0), frame(1, 0.0), paused, frame(5, 0.0), frame(6, 0.0))
+    assert watch.measures().running_s == 2.0  # 0 → 1 and 5 → 6 [s, camera clock]
 
 
 def test_only_the_first_running_run_is_measured() -> None:

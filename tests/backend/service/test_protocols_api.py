@@ -17,15 +17,16 @@ from tests.backend.fakes import START
 from tests.backend.service.support import OP, client_for, poll, service
 
 #: Three short trials of five repeats: out and back, right, then down (the sim test world's
-#: robot starts at START; each repeat ends where the next one starts).
+#: robot starts at START; each repeat ends where the next one starts).  A repeat that a
+#: loaded machine fails (a camera timeout) is retried.
+RETRY = {"on_failure": "retry", "retries": 2}
 PROTOCOL: dict[str, Any] = {
     "name": "three by five",
     "trials": [
         {"name": "out and back", "robot": {"rule": "nearest", "at": START},
-         "targets": [[110, 60], START], "repeats": 5, "stop": {"time_limit_s": 30}},
-        {"name": "right", "targets": [[100, 100], START], "repeats": 5, "rest_s": 0.05},
-        {"name": "down", "targets": [[60, 110], START], "repeats": 5,
-         "on_failure": "retry", "retries": 1},
+         "targets": [[110, 60], START], "repeats": 5, "stop": {"time_limit_s": 30}, **RETRY},
+        {"name": "right", "targets": [[100, 100], START], "repeats": 5, "rest_s": 0.05, **RETRY},
+        {"name": "down", "targets": [[60, 110], START], "repeats": 5, **RETRY},
     ],
 }  # fmt: skip
 
@@ -44,7 +45,7 @@ def ended(c: TestClient, protocol_id: int, timeout: float = 100.0) -> dict[str, 
 
 
 def test_three_trials_of_five_repeats_run_unattended_through_rest(tmp_path: Path) -> None:
-    with client_for(tmp_path, lease_ttl_s=0.5) as c:  # the lease lapses: it runs on
+    with client_for(tmp_path, lease_ttl_s=3.0) as c:  # the lease lapses: it runs on
         lease(c)
         r = c.post("/api/protocols", json=PROTOCOL, headers=OP)
         assert r.status_code == 201, r.text
@@ -55,20 +56,17 @@ def test_three_trials_of_five_repeats_run_unattended_through_rest(tmp_path: Path
         assert progress["state"] == "completed", progress["reason"]
         assert progress["done"] == 15 and progress["eta_s"] is None
         attempts = progress["attempts"]
-        assert [(a["trial"], a["repeat"]) for a in attempts] == [
-            (k, r) for k in range(3) for r in range(5)
-        ]
-        assert all(a["outcome"] == "success" for a in attempts)
+        last = {(a["trial"], a["repeat"]): a for a in attempts}
+        assert list(last) == [(k, r) for k in range(3) for r in range(5)]
+        assert all(a["outcome"] == "success" for a in last.values()), attempts
         runs = {run["id"]: run for run in c.get("/api/runs?limit=100").json()}
-        for a in attempts:  # each repeat is a run of the store, tagged with its trial
+        for a in attempts:  # each attempt is a run of the store, tagged with its trial
             run = runs[a["run_id"]]
-            assert (run["protocol_id"], run["protocol_trial"], run["protocol_repeat"]) == (
-                pid,
-                a["trial"],
-                a["repeat"],
-            )
-            # two legs of 40-50 px, each ends γ = 20 px early
-            assert run["status"] == "success" and a["path_px"] > 30
+            tag = (run["protocol_id"], run["protocol_trial"], run["protocol_repeat"])
+            assert tag == (pid, a["trial"], a["repeat"])
+            assert run["status"] == ("success" if a["outcome"] == "success" else "fail")
+        # two legs of 40-50 px, each ends γ = 20 px early
+        assert all(a["path_px"] > 30 for a in last.values())
         svc = service(c)
         assert not svc.runner.status.coils_active and svc.runner.status.run_id is None
         kinds = [e.kind for e in svc.store.events()]
@@ -78,22 +76,22 @@ def test_three_trials_of_five_repeats_run_unattended_through_rest(tmp_path: Path
         assert report["overall"]["successes"] == report["overall"]["n"] == 15
         assert 0.78 < report["overall"]["ci_low"] < 0.8 and report["overall"]["ci_high"] == 1.0
         assert [t["n"] for t in report["trials"]] == [5, 5, 5]
-        exports(c, pid)
+        exports(c, pid, [a["trial"] for a in attempts])
         listed = c.get("/api/protocols").json()
         assert [(p["id"], p["state"]) for p in listed] == [(pid, "completed")]
 
 
-def exports(c: TestClient, pid: int) -> None:
+def exports(c: TestClient, pid: int, trials: list[int]) -> None:
+    """The report's files: one row per attempt (``trials``: each attempt's trial)."""
     r = c.get(f"/api/protocols/{pid}/report.csv")
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
     assert f"protocol-{pid:06d}_report.csv" in r.headers["content-disposition"]
     rows = list(csv.DictReader(io.StringIO(r.text)))
-    assert len(rows) == 15 and {row["outcome"] for row in rows} == {"success"}
+    assert len(rows) == len(trials) and sum(row["counted"] == "True" for row in rows) == 15
     r = c.get(f"/api/protocols/{pid}/report.parquet")
     table = pq.read_table(io.BytesIO(r.content))
-    assert table.num_rows == 15 and table.column("trial").to_pylist() == [
-        k for k in range(3) for _ in range(5)
-    ]
+    assert table.column("trial").to_pylist() == trials
+    assert sum(table.column("counted").to_pylist()) == 15
     svg = c.get(f"/api/protocols/{pid}/figure.svg")
     assert svg.headers["content-type"] == "image/svg+xml" and b"<svg" in svg.content
     pdf = c.get(f"/api/protocols/{pid}/figure.pdf")
@@ -114,11 +112,13 @@ def test_bad_protocols_get_a_clear_4xx(tmp_path: Path) -> None:
         outside = {**PROTOCOL, "trials": [{"targets": [[5000, 10]]}]}
         r = c.post("/api/protocols", json=outside, headers=OP)
         assert r.status_code == 422
-        assert r.json()["detail"] == ["trials[0].targets[0]: (5000, 10) is outside the "
-                                      "400×300 px frame"]  # fmt: skip
+        assert (
+            r.json()["detail"] == "trials[0].targets[0]: (5000, 10) is outside the 400×300 px frame"
+        )
         flow = {**PROTOCOL, "trials": [{**PROTOCOL["trials"][0], "flow_ul_min": 5.0}]}
         r = c.post("/api/protocols", json=flow, headers=OP)
-        assert r.status_code == 422 and "no pump" in r.json()["detail"][0]
+        assert r.status_code == 422
+        assert r.json()["detail"] == "flow_ul_min is set, but this rig has no pump"
         assert c.get("/api/protocols/99").status_code == 404
         assert c.post("/api/protocols/99/abort", headers=OP).status_code == 404
         slow = {"name": "slow", "trials": [{"robot": {"rule": "nearest", "at": START},

@@ -145,8 +145,11 @@ def test_call_sequences_answer_as_documented(client: TestClient, schema: OpenApi
     # a sequence must replay alike: those reads are fuzzed above, not chained here.  Nor is
     # the bench console's routes (manual drive, field tests, camera, clips, snapshots): their
     # links took the draws the sequences need to start an auto run, and manual commands need
-    # a manual run (the stateless fuzz above covers them all).
-    excluded = r"/(frames|video|telemetry\.csv)|^/api/(manual|field|camera|clips|snapshots)"
+    # a manual run; nor protocols, which start runs of their own (the stateless fuzz above
+    # covers them all).
+    excluded = (
+        r"/(frames|video|telemetry\.csv)|^/api/(manual|field|camera|clips|snapshots|protocols)"
+    )
     workflow = schema.exclude(path_regex=excluded).as_state_machine()
     linked = [name for name in dir(workflow) if name.startswith("POST_api_runs___201_")]
     assert linked, "no link from a started run's id: the response models name no ids"
