@@ -29,6 +29,9 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from backend.experiments.manager import ProtocolManager
+from backend.experiments.progress import ProtocolProgress
+from backend.experiments.watch import Fanout, TrialWatch
 from backend.loop.pump_control import PumpControl
 from backend.loop.runner import Runner, RunnerConfig
 from backend.messages import EventKind, RunState, Severity
@@ -41,6 +44,7 @@ from backend.service import (
     routes_field,
     routes_manual,
     routes_media,
+    routes_protocols,
     routes_pump,
     routes_runs,
     routes_segmentation,
@@ -52,6 +56,7 @@ from backend.service.lease import ControlLease, LeaseWatchdog
 from backend.service.limits import BodySizeLimit, FailureThrottle, HostOriginGuard
 from backend.service.live import LiveHub
 from backend.service.operator_state import Loaded, OperatorState, StateSaver, load_state
+from backend.service.protocol import ProtocolMessage
 from backend.service.restore import Restorer, restored_config
 from backend.service.retention import Pruner
 from backend.service.schemas import CameraIn
@@ -112,6 +117,7 @@ def create_app(settings: Settings | None = None, rig: Rig | None = None) -> Fast
     app.include_router(routes_pump.router)
     app.include_router(routes_calibration.router)
     app.include_router(routes_media.router)
+    app.include_router(routes_protocols.router)
     app.include_router(ws.router)
     _add_docs(app)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
@@ -222,7 +228,8 @@ def _start(
     presets = {o.name: o.um_per_px for o in rig.objectives}
     if config.objective is not None and presets.get(config.objective) != config.um_per_px:
         config = replace(config, objective=None)  # no longer this rig's, or not at that scale
-    runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, hub)
+    watch = TrialWatch()  # a protocol's per-frame measures, after the hub
+    runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, Fanout(hub, watch))
     pump = _start_pump(rig, runner)
     if loaded.state is not None and loaded.state.estop:  # latched before the first frame
         runner.estop("the restart (latched at shutdown)")
@@ -259,9 +266,13 @@ def _start(
         rig.robot_radius_um,
     )
     hub.frame_listeners.append(wizard.on_frame)
+    protocols = ProtocolManager(
+        runner, store, watch, lambda: runner.status.frame_size or rig.frame_size,
+        publish=lambda p: broadcaster.publish_threadsafe(protocol_message(p)),
+    )  # fmt: skip
     service = Service(
-        settings, rig, store, runner, hub, broadcaster, lease, pruner, saver, wizard, own,
-        pump=pump,
+        settings, rig, store, runner, hub, broadcaster, lease, pruner, saver, wizard, protocols,
+        own, pump=pump,
     )  # fmt: skip
     return service, _restore(service, loaded.state)
 
@@ -341,9 +352,15 @@ def _state_health(runner: Runner, ok: bool, why: str | None) -> None:
 
 
 def _lease_expired(service: Service, holder: str, silent_s: float) -> None:
-    """A silent holder lost the lease: a running run pauses (coils at zero), and says why."""
+    """A silent holder lost the lease: a running run pauses (coils at zero), and says why;
+    a protocol's run goes on (a protocol runs unattended; anyone may still press the E-stop)."""
     runner = service.runner
     running = runner.status.state == RunState.RUNNING
+    if service.protocols.owns_run(runner.status.run_id):
+        reason = f"no heartbeat for {silent_s:.1f} s: the protocol's run goes on unattended"
+        runner.event(EventKind.LEASE_EXPIRED, Severity.WARNING, reason, holder)
+        log.warning("control lease of %s expired: %s", holder, reason)
+        return
     if running:
         runner.pause()  # zeroes the coils between cycles on the worker thread
     run_id = runner.status.run_id
@@ -354,7 +371,12 @@ def _lease_expired(service: Service, holder: str, silent_s: float) -> None:
     log.warning("control lease of %s expired: %s", holder, reason)
 
 
+def protocol_message(progress: ProtocolProgress) -> ProtocolMessage:
+    return ProtocolMessage(op="protocol", progress=progress)
+
+
 def _stop(service: Service) -> None:
+    service.protocols.close()  # first: its run ends abort: shutdown, and no other starts
     service.wizard.close()  # a sweep's coils at zero before the runner goes
     service.runner.close()
     if service.pump is not None:

@@ -9,6 +9,7 @@ from typing import TypeVar
 
 from pydantic import JsonValue
 
+from backend.experiments.manager import ProtocolManager
 from backend.loop.pump_control import PumpControl
 from backend.loop.runner import Runner
 from backend.messages import EventKind, Severity
@@ -40,6 +41,7 @@ class Service:
     pruner: Pruner
     saver: StateSaver  # the operator's state across restarts
     wizard: SpeedWizard  # the speed-model calibration (Fig. 8D)
+    protocols: ProtocolManager  # unattended protocols (backend.experiments)
     #: the rig's own segmentation (None: the pipeline has none to tune)
     segmentation_own: SegmentationSettings | None = None
     pump: PumpControl | None = None  # the rig's syringe pump, on its own thread
