@@ -1,6 +1,7 @@
 """``parkour characterise flow``: net velocity against the flow rate, upstream and downstream,
-with the fitted model ``V = v_roll ∓ c φ ū`` (paper Fig. 8G), on the simulated rig or a real
-one (registered by :mod:`backend.cli.characterise_cmd`).
+at one or more field frequencies (Fig. 8G: 20, 40 and 60 Hz), with the fitted model
+``V = v_roll(f) ∓ c φ ū``, on the simulated rig or a real one (registered by
+:mod:`backend.cli.characterise_cmd`).
 
 On the simulated rig (the default) the robot rolls in the straight channel of Fig. 8A
 (:func:`hardware.sim.scenes.flow_channel`) fed by a :class:`~hardware.sim.pump.SimPump`, so the
@@ -17,7 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ from hardware.protocols import DeviceFault, mean_flow_speed
 
 #: Default mean flow speeds [µm/s]: up to 1.5 × the paper's ≈ 400 µm/s (Fig. 7H).
 DEFAULT_SPEEDS_UM_S = (0.0, 150.0, 300.0, 450.0, 600.0)
+DEFAULT_FREQS = "20,40,60"
 
 
 def register_flow(kinds: Any) -> None:
@@ -42,7 +44,8 @@ def register_flow(kinds: Any) -> None:
                    help="real rig: local flow at the robot / mean flow speed")  # fmt: skip
     s.add_argument("--rates", default=None, metavar="Q1,Q2,...",
                    help="flow rates [µL/min] (default: mean flow speeds 0-600 µm/s)")  # fmt: skip
-    s.add_argument("--freq", type=float, default=40.0, help="field frequency [Hz]")
+    s.add_argument("--freqs", default=DEFAULT_FREQS, metavar="F1,F2,...",
+                   help=f"field frequencies [Hz] (default {DEFAULT_FREQS}: Fig. 8G's)")  # fmt: skip
     s.add_argument("--amplitude", type=float, default=5.0, help="field amplitude B0 [mT]")
     s.add_argument("--axis-deg", type=float, default=0.0, help="downstream in the image [°]")
     s.add_argument("--frames", type=int, default=30, help="frames measured per leg")
@@ -54,10 +57,11 @@ def register_flow(kinds: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     _check(args)
-    rig, click, radius_px, truth, close = _build(args)
+    freqs = _freqs(args.freqs)
+    rig, click, radius_px, truth, close = _build(args, freqs)
     try:
         rates = _rates(args.rates, rig)
-        config = FlowSweepConfig(rates, args.freq, args.amplitude, args.frames, args.settle,
+        config = FlowSweepConfig(rates, freqs, args.amplitude, args.frames, args.settle,
                                  math.radians(args.axis_deg))  # fmt: skip
         samples = _sweep(rig, click, radius_px, config)
     finally:
@@ -67,15 +71,16 @@ def run(args: argparse.Namespace) -> int:
             [s.velocity_um_s for s in samples],
             [s.mean_speed_um_s for s in samples],
             [s.upstream for s in samples],
+            [s.frequency_hz for s in samples],
             [s.profile for s in samples],
         )
     except FitError as exc:
         raise UsageError(f"cannot fit the flow model: {exc}") from None
     if args.out is not None:
-        _write(args.out, samples, fit, args.freq)
+        _write(args.out, samples, fit)
     if args.json:
-        doc = {"frequency_hz": args.freq, "samples": [asdict(s) for s in samples],
-               "fit": asdict(fit), "simulator": truth}  # fmt: skip
+        sim = None if truth is None else asdict(truth)
+        doc = {"samples": [asdict(s) for s in samples], "fit": asdict(fit), "simulator": sim}
         print(json.dumps(doc))
         return EXIT_OK
     _print(samples, fit, truth)
@@ -85,12 +90,24 @@ def run(args: argparse.Namespace) -> int:
 def _check(args: argparse.Namespace) -> None:
     if args.frames < 3 or args.settle < 0:
         raise UsageError("--frames must be at least 3 and --settle not negative")
-    for name in ("amplitude", "freq", "depth_um", "profile_factor"):
+    for name in ("amplitude", "depth_um", "profile_factor"):
         value = getattr(args, name)
         if not (math.isfinite(value) and value > 0):
             raise UsageError(f"--{name.replace('_', '-')} must be a positive number")
     if not math.isfinite(args.axis_deg):
         raise UsageError("--axis-deg must be a finite angle [°]")
+
+
+def _freqs(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise UsageError(f"--freqs must be comma-separated numbers [Hz], not {text!r}") from None
+    if not all(math.isfinite(f) and 0 < f <= 1000 for f in values) or len(set(values)) < len(
+        values
+    ):
+        raise UsageError("--freqs must be distinct frequencies in (0, 1000] Hz")
+    return values
 
 
 def _rates(text: str | None, rig: FlowRig) -> tuple[float, ...]:
@@ -126,14 +143,24 @@ def _sweep(
         raise UsageError(f"device fault: {exc}; coils at zero") from None
 
 
-Built = tuple[FlowRig, tuple[float, float], float | None, dict[str, float] | None, Any]
+@dataclass(frozen=True, slots=True)
+class Truth:
+    """The simulator's own parameters: c, v_roll [µm/s] at each swept frequency (ascending),
+    and the channel's cross-section [µm²]."""
+
+    flow_coupling: float
+    v_roll_um_s: tuple[float, ...]
+    channel_area_um2: float
 
 
-def _build(args: argparse.Namespace) -> Built:
-    return _sim(args) if args.rig == "sim" else _real(args)
+Built = tuple[FlowRig, tuple[float, float], float | None, Truth | None, Any]
 
 
-def _sim(args: argparse.Namespace) -> Built:
+def _build(args: argparse.Namespace, freqs: tuple[float, ...]) -> Built:
+    return _sim(args, freqs) if args.rig == "sim" else _real(args)
+
+
+def _sim(args: argparse.Namespace, freqs: tuple[float, ...]) -> Built:
     import numpy as np
 
     from hardware.sim.camera import SimCamera
@@ -157,9 +184,8 @@ def _sim(args: argparse.Namespace) -> Built:
     rig = FlowRig(camera, coils, pump, world.robot.scale.um_per_px,
                   pump.channel.mean_speed_um_s, profile)  # fmt: skip
     params = world.robot.params
-    truth = {"flow_coupling": params.flow_coupling,
-             "v_roll_um_s": rolling_speed(params, args.freq),
-             "channel_area_um2": pump.channel.area_um2}  # fmt: skip
+    rolls = tuple(rolling_speed(params, f) for f in sorted(freqs))
+    truth = Truth(params.flow_coupling, rolls, pump.channel.area_um2)
     click = (float(world.robot.pos[0]), float(world.robot.pos[1]))
 
     def close() -> None:
@@ -194,24 +220,28 @@ def _close(coils: Any, pump: Any, camera: Any) -> None:
         camera.close()
 
 
-def _print(samples: list[FlowSample], fit: FlowFit, truth: dict[str, float] | None) -> None:
-    print(f"{'Q [µL/min]':>11} {'ū [µm/s]':>9} {'leg':>10} {'V [µm/s]':>9} {'model':>8}")
+def _print(samples: list[FlowSample], fit: FlowFit, truth: Truth | None) -> None:
+    print(f"{'Q [µL/min]':>11} {'ū [µm/s]':>9} {'f [Hz]':>7} {'leg':>10} {'V [µm/s]':>9} "
+          f"{'model':>8}")  # fmt: skip
     for s in samples:
-        v = float(model_velocity([s.mean_speed_um_s], [s.upstream], fit.v_roll_um_s,
+        v = float(model_velocity([s.mean_speed_um_s], [s.upstream], fit.v_roll_at(s.frequency_hz),
                                  fit.coupling, [s.profile])[0])  # fmt: skip
         leg = "upstream" if s.upstream else "downstream"
-        print(f"{s.rate_ul_min:11.4g} {s.mean_speed_um_s:9.1f} {leg:>10} "
+        print(f"{s.rate_ul_min:11.4g} {s.mean_speed_um_s:9.1f} {s.frequency_hz:7g} {leg:>10} "
               f"{s.velocity_um_s:9.2f} {v:8.2f}")  # fmt: skip
-    stall = "" if fit.stall_um_s is None else f", upstream stalls at ū ≈ {fit.stall_um_s:.0f} µm/s"
-    print(f"fit: v_roll = {fit.v_roll_um_s:.1f} µm/s, coupling c = {fit.coupling:.4f} "
-          f"(profile φ = {fit.profile:.2f}; k = c·φ = {fit.coupling_mean:.4f} against ū)"
-          f"{stall}, RMS residual {fit.rms_um_s:.2f} µm/s")  # fmt: skip
+    print(
+        f"fit: coupling c = {fit.coupling:.4f} (profile φ = {fit.profile:.2f}; "
+        f"k = c·φ = {fit.coupling_mean:.4f} against ū), RMS residual {fit.rms_um_s:.2f} µm/s"
+    )
+    for f, v, stall in zip(fit.frequencies_hz, fit.v_roll_um_s, fit.stall_um_s, strict=True):
+        at = "" if stall is None else f", upstream stalls at ū ≈ {stall:.0f} µm/s"
+        print(f"  {f:g} Hz: v_roll = {v:.1f} µm/s{at}")
     if truth is not None:
-        print(f"simulator: c = {truth['flow_coupling']:.4f}, "
-              f"v_roll = {truth['v_roll_um_s']:.1f} µm/s")  # fmt: skip
+        at = ", ".join(f"{v:.1f}" for v in truth.v_roll_um_s)
+        print(f"simulator: c = {truth.flow_coupling:.4f}, v_roll = {at} µm/s")
 
 
-def _write(out: Path, samples: list[FlowSample], fit: FlowFit, freq: float) -> None:
+def _write(out: Path, samples: list[FlowSample], fit: FlowFit) -> None:
     import csv
 
     import matplotlib
@@ -223,27 +253,30 @@ def _write(out: Path, samples: list[FlowSample], fit: FlowFit, freq: float) -> N
     out.mkdir(parents=True, exist_ok=True)
     with (out / "flow.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["rate_ul_min", "mean_speed_um_s", "leg", "heading_rad", "velocity_um_s",
-                    "profile", "frames"])  # fmt: skip
-        w.writerows([s.rate_ul_min, s.mean_speed_um_s, "upstream" if s.upstream else
-                     "downstream", s.heading, s.velocity_um_s, s.profile, s.frames]
+        w.writerow(["rate_ul_min", "mean_speed_um_s", "frequency_hz", "leg", "heading_rad",
+                    "velocity_um_s", "profile", "frames"])  # fmt: skip
+        w.writerows([s.rate_ul_min, s.mean_speed_um_s, s.frequency_hz, "upstream" if s.upstream
+                     else "downstream", s.heading, s.velocity_um_s, s.profile, s.frames]
                     for s in samples)  # fmt: skip
     u = np.array([s.mean_speed_um_s for s in samples])
     grid = np.linspace(0.0, u.max() * 1.05, 100)
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    for upstream, colour in ((True, "tab:blue"), (False, "tab:orange")):
-        legs = [s for s in samples if s.upstream == upstream]
-        name = "upstream" if upstream else "downstream"
-        ax.plot([s.mean_speed_um_s for s in legs], [s.velocity_um_s for s in legs], "o",
-                c=colour, label=f"{name}, measured")  # fmt: skip
-        line = model_velocity(grid, np.full(grid.shape, upstream), fit.v_roll_um_s,
-                              fit.coupling, fit.profile)  # fmt: skip
-        ax.plot(grid, line, "-", c=colour, label=f"{name}, fit")
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (f, v_roll) in enumerate(zip(fit.frequencies_hz, fit.v_roll_um_s, strict=True)):
+        colour = colours[k % len(colours)]
+        for upstream, marker, style in ((True, "o", "-"), (False, "s", "--")):
+            legs = [s for s in samples if s.upstream == upstream and s.frequency_hz == f]
+            name = f"{f:g} Hz {'up' if upstream else 'down'}stream"
+            ax.plot([s.mean_speed_um_s for s in legs], [s.velocity_um_s for s in legs], marker,
+                    c=colour, ms=4, label=name)  # fmt: skip
+            line = model_velocity(grid, np.full(grid.shape, upstream), v_roll, fit.coupling,
+                                  fit.profile)  # fmt: skip
+            ax.plot(grid, line, style, c=colour, lw=1)
     ax.axhline(0.0, ls=":", c="grey")
     ax.set(xlabel="mean flow speed ū = Q/A [µm/s]", ylabel="net velocity along heading [µm/s]")
-    ax.set_title(f"f = {freq:g} Hz: v_roll = {fit.v_roll_um_s:.0f} µm/s, "
-                 f"c = {fit.coupling:.3f} (cf. Fig. 8G)", fontsize=9)  # fmt: skip
-    ax.legend(fontsize=7)
+    ax.set_title(f"V = v_roll(f) ∓ c·φ·ū: c = {fit.coupling:.3f}, φ = {fit.profile:.2f} "
+                 "(cf. Fig. 8G)", fontsize=9)  # fmt: skip
+    ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
     fig.savefig(out / "flow.png", dpi=110)
     plt.close(fig)

@@ -23,38 +23,44 @@ from hardware.sim.robot import PRESETS, rolling_speed
 from hardware.sim.scenes import flow_channel
 
 FAST = ["--frames", "10", "--settle", "2"]
+FREQS = (20.0, 60.0)
 
 
 def test_sim_sweep_recovers_the_flow_coupling(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert main(["characterise", "flow", *FAST, "--json", "--out", str(tmp_path)]) == 0
+    args = ["characterise", "flow", "--freqs", "20,60", *FAST, "--json", "--out", str(tmp_path)]
+    assert main(args) == 0
     doc = json.loads(capsys.readouterr().out)
     truth = PRESETS["flow-40hz"]
     fit = doc["fit"]
     assert fit["coupling"] == pytest.approx(truth.flow_coupling, rel=0.10)  # the bound
     assert fit["coupling"] == pytest.approx(truth.flow_coupling, rel=0.03)  # what it achieves
-    assert fit["v_roll_um_s"] == pytest.approx(rolling_speed(truth, 40.0), rel=0.03)
+    assert fit["frequencies_hz"] == list(FREQS)
+    rolls = [rolling_speed(truth, f) for f in FREQS]
+    assert fit["v_roll_um_s"] == pytest.approx(rolls, rel=0.03)
+    assert doc["simulator"]["v_roll_um_s"] == pytest.approx(rolls)
     assert fit["profile"] == pytest.approx(1.5, rel=0.01)  # the robot rolls on the axis
     assert doc["simulator"]["flow_coupling"] == truth.flow_coupling
     samples = doc["samples"]
     speeds = [s["mean_speed_um_s"] for s in samples]
-    assert speeds == pytest.approx([0, 0, 150, 150, 300, 300, 450, 450, 600, 600], abs=0.5)
-    assert [s["upstream"] for s in samples] == [True, False] * 5
-    up = [s["velocity_um_s"] for s in samples if s["upstream"]]
+    assert speeds == pytest.approx(sorted([0, 150, 300, 450, 600] * 4), abs=0.5)
+    assert [s["frequency_hz"] for s in samples] == [20, 20, 60, 60] * 5
+    assert [s["upstream"] for s in samples] == [True, False] * 10
+    up = [s["velocity_um_s"] for s in samples if s["upstream"] and s["frequency_hz"] == 20]
     assert up == sorted(up, reverse=True) and up[-1] < 0 < up[0]  # upstream stalls (Fig. 8E)
     with (tmp_path / "flow.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 10 and rows[0]["leg"] == "upstream"
+    assert len(rows) == 20 and rows[0]["leg"] == "upstream" and rows[0]["frequency_hz"] == "20.0"
     assert (tmp_path / "flow.png").stat().st_size > 1000
 
 
 def test_a_different_preset_gives_a_different_v_roll(capsys: pytest.CaptureFixture[str]) -> None:
-    args = ["characterise", "flow", "--preset", "no-flow-35hz", "--freq", "35", "--rates",
+    args = ["characterise", "flow", "--preset", "no-flow-35hz", "--freqs", "35", "--rates",
             "0,1.08", *FAST, "--json"]  # fmt: skip
     assert main(args) == 0
     fit = json.loads(capsys.readouterr().out)["fit"]
-    assert fit["v_roll_um_s"] == pytest.approx(65.0, rel=0.03)
+    assert fit["v_roll_um_s"] == pytest.approx([65.0], rel=0.03)
     assert fit["coupling"] == pytest.approx(PRESETS["no-flow-35hz"].flow_coupling, rel=0.05)
 
 
@@ -65,7 +71,9 @@ def test_a_different_preset_gives_a_different_v_roll(capsys: pytest.CaptureFixtu
         (["--rates", "1"], "2 or more flow rates"),
         (["--rates", "0,-1"], "2 or more flow rates"),
         (["--frames", "2"], "at least 3"),
-        (["--freq", "nan"], "--freq must be a positive"),
+        (["--freqs", "nan"], "(0, 1000] Hz"),
+        (["--freqs", "40,40"], "distinct"),
+        (["--freqs", "40,x"], "comma-separated numbers [Hz]"),
         (["--depth-um", "0"], "--depth-um must be a positive"),
         (["--preset", "nope"], "unknown preset"),
         (["--rig", "rig.toml"], "needs --robot"),
@@ -92,10 +100,10 @@ def _sim_flow_rig() -> tuple[FlowRig, SimCoils, SimPump, Perceiver]:
 
 def test_the_sweep_ends_with_the_coils_at_zero_and_the_pump_stopped() -> None:
     rig, coils, pump, perceiver = _sim_flow_rig()
-    config = FlowSweepConfig((0.0, 1.0), frames=5, settle_frames=1)
+    config = FlowSweepConfig((0.0, 1.0), (20.0, 40.0), frames=5, settle_frames=1)
     seen: list[FlowSample] = []
     samples = sweep_flow(rig, perceiver, config, seen.append)
-    assert seen == samples and len(samples) == 4
+    assert seen == samples and len(samples) == 8
     assert coils.last_command.is_off and not pump.status().running and pump.stop_count >= 1
 
 
