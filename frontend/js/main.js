@@ -21,6 +21,7 @@ import { noteForEvent, noteForLinkLost, noteForRun, Notifier } from "./notify.js
 import { LivePlots } from "./plots.js";
 import { RunsPage } from "./runs.js";
 import { ScaleTool } from "./scale.js";
+import { SegmentationPanel } from "./segmentation.js";
 import { reachedShown, renderProgress, RunTracker } from "./runstatus.js";
 import { freshness, renderNow, renderStatus } from "./statusbar.js";
 import { createStore } from "./store.js";
@@ -62,6 +63,7 @@ const camera = new CameraPanel(store, view);
 const field = new FieldTest(store);
 const recorder = new Recorder(view);
 const scale = new ScaleTool(store, view);
+const segmentation = new SegmentationPanel(store, view);
 const notifier = new Notifier($("notify-toggle"));
 const tracker = new RunTracker(store, {
   onJoin: (runId, joined) => joined && backfillPlots(runId),
@@ -255,6 +257,8 @@ store.subscribe((s) => manual.render(s), { name: "manual", keys: ["server", "can
 store.subscribe((s) => camera.render(s), { name: "camera", keys: ["canControl"] });
 store.subscribe((s) => field.render(s), { name: "field", keys: ["server", "canControl"] });
 store.subscribe((s) => scale.render(s), { name: "scale", keys: ["canControl"] });
+store.subscribe((s) => segmentation.render(s), { name: "segmentation", keys: ["canControl"] });
+store.subscribe((s) => segmentation.renderTelemetry(s), { name: "segCounts", keys: ["telemetry"] });
 store.subscribe(renderNow, { name: "now", keys: ["now", "telemetry", "robot", "speedUm", "info", "umPerPx"] });
 store.subscribe(renderPoints, { name: "points", keys: ["server", "pending", "progress"] });
 store.subscribe(renderProgress, { name: "progress", keys: ["now", "server", "progress", "robot", "info"] });
@@ -344,4 +348,6 @@ function route() {
 window.addEventListener("hashchange", route);
 route();
 
-window.parkour = { store, view, link, plots, tracker, notifier, manual, camera, field, recorder, scale, hud }; // for the console, debugging and the browser tests
+window.parkour = {
+  store, view, link, plots, tracker, notifier, manual, camera, field, recorder, scale, segmentation, hud,
+}; // for the console, debugging and the browser tests

@@ -182,8 +182,10 @@ export class RunsPage {
   }
 
   template(run, events, video, archive, framesAnswer) {
+    const shown = (v) => (v && typeof v === "object" // a group, e.g. the run's segmentation
+      ? Object.entries(v).map(([k, x]) => `${k} ${x}`).join(", ") : v);
     const params = Object.entries(run.params || {})
-      .map(([k, v]) => `<dt>${esc(k)}</dt><dd>${esc(v)}</dd>`).join("");
+      .map(([k, v]) => `<dt>${esc(k)}</dt><dd>${esc(shown(v))}</dd>`).join("");
     const pts = (p) => (p || []).map(([x, y]) => `(${Math.round(x)}, ${Math.round(y)})`).join(" → ");
     const evs = events.slice(-200).map((e) => `<li data-severity="${esc(e.severity)}">`
       + `<span class="sev sev-${esc(e.severity)}">${esc(e.severity)}</span>${esc(e.kind)}: ${esc(e.message)}</li>`).join("");

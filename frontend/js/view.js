@@ -13,6 +13,8 @@ export class LiveView {
     this.ctx = canvas.getContext("2d");
     this.t = new ViewTransform();
     this.bitmap = null;
+    this.mask = null; // the segmentation mask shown over (overlay) or instead of (mask) the frame
+    this.maskMode = "raw";
     this.frameSize = null; // [w, h] in frame px (server coordinates)
     this.hooks = { onClick, onWheel, drawOverlay, onViewChange };
     this.cssSize = [0, 0];
@@ -93,6 +95,16 @@ export class LiveView {
     this.dirty = true;
   }
 
+  /** The mask to show (`mode` mask: instead of the frame; overlay: over it; raw: none). */
+  setMask(bitmap, mode) {
+    if (this.mask && this.mask !== bitmap) this.mask.close?.();
+    this.mask = bitmap;
+    this.maskMode = mode;
+    this.canvas.dataset.view = mode;
+    if (bitmap) this.canvas.dataset.maskW = String(bitmap.width);
+    this.dirty = true;
+  }
+
   resize() {
     const r = this.canvas.getBoundingClientRect();
     const dpr = window.devicePixelRatio || 1;
@@ -133,11 +145,19 @@ export class LiveView {
     ctx.fillStyle = "#000";
     ctx.fillRect(0, 0, canvas.width, canvas.height);
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-    if (this.bitmap && this.frameSize) {
+    const mask = this.maskMode === "raw" ? null : this.mask;
+    if (this.frameSize) {
       const [fw, fh] = this.frameSize;
       const s = this.t.scale;
       ctx.imageSmoothingEnabled = this.t.zoom < 3;
-      ctx.drawImage(this.bitmap, this.t.tx, this.t.ty, fw * s, fh * s);
+      // the mask view shows the frame only until its first mask arrives
+      if (this.bitmap && !(mask && this.maskMode === "mask")) {
+        ctx.drawImage(this.bitmap, this.t.tx, this.t.ty, fw * s, fh * s);
+      }
+      if (mask) {
+        ctx.imageSmoothingEnabled = false;
+        ctx.drawImage(mask, this.t.tx, this.t.ty, fw * s, fh * s);
+      }
     }
     const drawn = this.hooks.drawOverlay?.(ctx, this.t);
     if (drawn) canvas.dataset.overlay = JSON.stringify(drawn); // what the overlay drew (tests)

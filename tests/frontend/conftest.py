@@ -112,8 +112,8 @@ class Server:
 
     def reset(self) -> None:
         """The operator state a test may leave behind, gone: no run, no E-stop, no targets or
-        waypoints, the sim camera's nominal exposure and gain and the rig's scale, the lease
-        free (the server is shared by the whole session)."""
+        waypoints, the sim camera's nominal exposure and gain, the rig's scale and segmentation,
+        the lease free (the server is shared by the whole session)."""
         op = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "test-reset"}
         assert self.http.post("/api/lease", json={"takeover": True}, headers=op).is_success
         if self.state()["run_id"] is not None:
@@ -123,6 +123,8 @@ class Server:
         assert self.http.put("/api/camera", json=nominal, headers=op).is_success
         rig = {"um_per_px": self.http.get("/api/camera/scale").json()["rig_um_per_px"]}
         assert self.http.put("/api/camera/scale", json=rig, headers=op).is_success
+        own = self.http.get("/api/segmentation").json()["rig"]  # the rig's own segmentation
+        assert self.http.put("/api/segmentation", json=own, headers=op).is_success
         for name in ("targets", "waypoints"):
             assert self.http.delete(f"/api/{name}", headers=op).is_success
         deadline = time.monotonic() + 30

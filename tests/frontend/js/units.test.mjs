@@ -8,6 +8,7 @@ import { frameSeqFor, indexAtOrBefore } from "../../../frontend/js/replay.js";
 import { nearestIndex } from "../../../frontend/js/runs.js";
 import { backoffDelay, FRAME_HEADER_BYTES, parseFrame } from "../../../frontend/js/ws.js";
 import { obstaclesOf, robotOf } from "../../../frontend/js/overlay.js";
+import { foreground } from "../../../frontend/js/segmentation.js";
 
 test("fit keeps the aspect ratio and centres the frame", () => {
   const t = new ViewTransform();
@@ -99,4 +100,14 @@ test("frameSeqFor clamps telemetry seqs into the archived range", () => {
   assert.deepEqual([3, 12, 20, 40, 99].map((s) => frameSeqFor(s, m)), [12, 12, 20, 40, 40]);
   assert.equal(frameSeqFor(20, null), null);
   assert.equal(frameSeqFor(20, { count: 0 }), null);
+});
+
+test("a mask's foreground: white pixels in the mask view, opaque ones in the overlay", () => {
+  const rgba = (...px) => Uint8ClampedArray.from(px.flat());
+  const mask = rgba([255, 255, 255, 255], [0, 0, 0, 255], [0, 0, 0, 255], [255, 255, 255, 255]);
+  assert.equal(foreground(mask, "mask"), 0.5);
+  const tint = rgba([255, 80, 255, 110], [0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]);
+  assert.equal(foreground(tint, "overlay"), 0.25);
+  assert.equal(foreground(tint, "mask"), 0.25); // the tint's red is bright too
+  assert.ok(Number.isNaN(foreground(new Uint8ClampedArray(0), "mask")));
 });
