@@ -198,7 +198,8 @@ async def mask(
 ) -> Response:
     """The newest frame's foreground mask (robot included), newer than ``after`` and than the
     frame before the last processed one, at the stream's size: ``mask`` white objects on
-    black, ``overlay`` a translucent tint over the objects only (PNG with alpha)."""
+    black (a one-bit PNG), ``overlay`` a translucent tint over the objects only (RGBA, about
+    ten times the encoding work; the dashboard tints the mask itself)."""
     tap = _tunable(service).mask_tap()
     since = max(after, service.runner.status.seq - 1)
     shown = await _next_mask(tap, since)

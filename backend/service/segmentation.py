@@ -8,8 +8,9 @@ rig while its own settings are still those: a changed rig config wins over an ol
 
 :func:`render_mask` draws a :class:`~backend.vision.tuning.MaskFrame` as a PNG for the viewer
 that asked (on a worker thread of the request, never the loop's): ``mask`` is white objects on
-black, ``overlay`` a translucent tint over the objects only, for the page to lay over the live
-frame.
+black, one bit per pixel (the dashboard tints it itself for its overlay view); ``overlay`` a
+translucent tint over the objects only, ready to lay over a frame (RGBA: about ten times the
+encoding time, for tools).
 """
 
 from __future__ import annotations
@@ -28,6 +29,11 @@ from backend.vision.tuning import MaskFrame, SegmentationSettings
 #: The overlay's tint (BGR) and opacity (0-255) over the objects.
 TINT_BGR = (255, 80, 255)
 TINT_ALPHA = 110
+_DEFLATE = [cv2.IMWRITE_PNG_COMPRESSION, 3]
+#: Per channel (B, G, R, A): 0 stays 0, an object pixel becomes the tint.
+_TINT_LUTS = [
+    np.where(np.arange(256) > 0, value, 0).astype(np.uint8) for value in (*TINT_BGR, TINT_ALPHA)
+]
 
 
 class MaskView(StrEnum):
@@ -82,13 +88,12 @@ def _brief(s: SegmentationSettings) -> str:
 def render_mask(frame: MaskFrame, width: int, height: int, view: MaskView) -> bytes:
     """``frame``'s mask at ``width`` × ``height`` [px] (the stream's size) as a PNG."""
     mask = cv2.resize(frame.mask, (width, height), interpolation=cv2.INTER_NEAREST)
-    if view is MaskView.MASK:
-        image = mask
+    # OpenCV calls only (each lets go of the GIL): the loop's thread keeps running meanwhile
+    if view is MaskView.MASK:  # one bit per pixel: ~2 ms and ~10 kB at 1024², 10× less than 8
+        ok, png = cv2.imencode(".png", mask, [cv2.IMWRITE_PNG_BILEVEL, 1, *_DEFLATE])
     else:
-        image = np.zeros((height, width, 4), np.uint8)
-        on = mask > 0
-        image[on] = (*TINT_BGR, TINT_ALPHA)
-    ok, png = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+        tinted = cv2.merge([cv2.LUT(mask, t) for t in _TINT_LUTS])
+        ok, png = cv2.imencode(".png", tinted, _DEFLATE)
     if not ok:
         raise RuntimeError("PNG encoding of the mask failed")
     return png.tobytes()

@@ -29,12 +29,13 @@ const sleep = (ms) => new Promise((resolve) => setTimeout(resolve, ms));
 /** @param {string} name */
 const el = (name) => /** @type {HTMLInputElement} */ ($(`seg-${name}`));
 
-/** The fraction of a mask image's RGBA pixels that are objects (white in the mask view; not
- * transparent in the overlay's tint). */
-export function foreground(data, view) {
+const TINT = "rgb(255, 80, 255)"; // the overlay's colour of the objects
+
+/** The fraction of a mask image's RGBA pixels that are objects (white). */
+export function foreground(data) {
   let on = 0;
   const n = data.length / 4;
-  for (let i = 0; i < data.length; i += 4) if (view === "overlay" ? data[i + 3] > 0 : data[i] > 127) on += 1;
+  for (let i = 0; i < data.length; i += 4) if (data[i] > 127) on += 1;
   return n ? on / n : NaN;
 }
 
@@ -309,7 +310,8 @@ export class SegmentationPanel {
         const headers = { "X-Client-Id": clientId() };
         const token = getToken();
         if (token) headers.Authorization = `Bearer ${token}`;
-        const res = await fetch(`/api/segmentation/mask?view=${mode}&after=${this.maskSeq}`, { headers });
+        // the one-bit mask for both views: the overlay's tint is drawn here, not encoded there
+        const res = await fetch(`/api/segmentation/mask?view=mask&after=${this.maskSeq}`, { headers });
         if (!res.ok) throw new Error(`HTTP ${res.status}`);
         const bitmap = await createImageBitmap(await res.blob());
         const seq = Number(res.headers.get("X-Frame-Seq"));
@@ -319,9 +321,10 @@ export class SegmentationPanel {
           continue;
         }
         this.maskSeq = seq;
-        this.view.setMask(bitmap, mode);
+        const fraction = this.measure(bitmap);
+        this.view.setMask(mode === "overlay" ? tinted(bitmap) : bitmap, mode);
         this.counts(Number(res.headers.get("X-Objects")), level === "none" ? null : Number(level),
-          this.measure(bitmap, mode), seq);
+          fraction, seq);
         $("seg-view-info").textContent = `#${seq}`;
         await sleep(MASK_GAP_MS);
       } catch {
@@ -332,11 +335,26 @@ export class SegmentationPanel {
     this.pulling = false;
   }
 
-  measure(bitmap, mode) {
+  measure(bitmap) {
     const ctx = this.sample.getContext("2d", { willReadFrequently: true });
     ctx.clearRect(0, 0, SAMPLE, SAMPLE);
     ctx.imageSmoothingEnabled = false; // nearest pixels: a mask stays binary
     ctx.drawImage(bitmap, 0, 0, SAMPLE, SAMPLE);
-    return foreground(ctx.getImageData(0, 0, SAMPLE, SAMPLE).data, mode);
+    return foreground(ctx.getImageData(0, 0, SAMPLE, SAMPLE).data);
   }
+}
+
+/** The mask in the tint's colour on black (the view screens it over the frame: black adds
+ * nothing, so only the objects are tinted); the bitmap is closed. */
+function tinted(bitmap) {
+  const canvas = document.createElement("canvas");
+  canvas.width = bitmap.width;
+  canvas.height = bitmap.height;
+  const ctx = canvas.getContext("2d");
+  ctx.drawImage(bitmap, 0, 0);
+  ctx.globalCompositeOperation = "multiply";
+  ctx.fillStyle = TINT;
+  ctx.fillRect(0, 0, canvas.width, canvas.height);
+  bitmap.close();
+  return canvas;
 }

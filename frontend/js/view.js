@@ -95,7 +95,8 @@ export class LiveView {
     this.dirty = true;
   }
 
-  /** The mask to show (`mode` mask: instead of the frame; overlay: over it; raw: none). */
+  /** The mask to show (`mode` mask: instead of the frame; overlay: screened over it, so its
+   * black adds nothing; raw: none): an ImageBitmap or a canvas. */
   setMask(bitmap, mode) {
     if (this.mask && this.mask !== bitmap) this.mask.close?.();
     this.mask = bitmap;
@@ -154,9 +155,15 @@ export class LiveView {
       if (this.bitmap && !(mask && this.maskMode === "mask")) {
         ctx.drawImage(this.bitmap, this.t.tx, this.t.ty, fw * s, fh * s);
       }
-      if (mask) {
+      if (mask) { // mask: instead of the frame; overlay: its tint screened over the frame
         ctx.imageSmoothingEnabled = false;
+        if (this.maskMode === "overlay") {
+          ctx.globalCompositeOperation = "screen";
+          ctx.globalAlpha = 0.65; // the cells' own texture shows through
+        }
         ctx.drawImage(mask, this.t.tx, this.t.ty, fw * s, fh * s);
+        ctx.globalCompositeOperation = "source-over";
+        ctx.globalAlpha = 1;
       }
     }
     const drawn = this.hooks.drawOverlay?.(ctx, this.t);

@@ -102,12 +102,10 @@ test("frameSeqFor clamps telemetry seqs into the archived range", () => {
   assert.equal(frameSeqFor(20, { count: 0 }), null);
 });
 
-test("a mask's foreground: white pixels in the mask view, opaque ones in the overlay", () => {
+test("a mask's foreground: the fraction of its pixels that are white", () => {
   const rgba = (...px) => Uint8ClampedArray.from(px.flat());
   const mask = rgba([255, 255, 255, 255], [0, 0, 0, 255], [0, 0, 0, 255], [255, 255, 255, 255]);
-  assert.equal(foreground(mask, "mask"), 0.5);
-  const tint = rgba([255, 80, 255, 110], [0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]);
-  assert.equal(foreground(tint, "overlay"), 0.25);
-  assert.equal(foreground(tint, "mask"), 0.25); // the tint's red is bright too
-  assert.ok(Number.isNaN(foreground(new Uint8ClampedArray(0), "mask")));
+  assert.equal(foreground(mask), 0.5);
+  assert.equal(foreground(rgba([0, 0, 0, 255], [100, 100, 100, 255])), 0); // gray is no object
+  assert.ok(Number.isNaN(foreground(new Uint8ClampedArray(0))));
 });
