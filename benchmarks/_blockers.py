@@ -252,9 +252,11 @@ class Blockers:
         """The flood stops; the export runs to its end (:meth:`counts` waits for it)."""
         self._order()
 
-    def counts(self, timeout: float = 60.0) -> dict[str, int]:
+    def counts(self, timeout: float = 200.0) -> dict[str, int]:
         """The attacker's counts: ping frames ``sent``, connections ``closed`` by the server,
-        reconnections ``refused``, CSV ``lines`` read and ``exports`` finished."""
+        reconnections ``refused``, CSV ``lines`` read and ``exports`` finished; ``timeout``
+        [s] is a freeze bound beyond the attacker's own joins (60 s flood, 120 s export: a
+        loaded machine exports slowly)."""
         out, _ = self.proc.communicate(timeout=timeout)
         counts: dict[str, int] = json.loads(out.splitlines()[-1])
         return counts

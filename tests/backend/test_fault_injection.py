@@ -69,7 +69,7 @@ def oracle_rig(settings: Settings) -> Rig:
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(180)  # 31–92 s measured at load average 14–22 on 2 cores (aim: 30 s)
+@pytest.mark.timeout(480)  # a freeze bound: 31–92 s at load 14–22 on 2 cores, 150+ s at load 20+
 def test_every_blocker_at_once(tmp_path: Path) -> None:
     at = {"start": time.monotonic()}
     with ExitStack() as stack:

@@ -36,11 +36,11 @@ def test_the_browser_s_live_messages_match_the_published_schema(
     assert server.http.post("/api/estop", headers=REST).is_success  # an event and a state
     wait_for(lambda: "event" in {_op(t) for t in texts}, 20, "an event", pg)
     assert server.http.post("/api/estop/clear", headers=REST).is_success
+    wait_for(lambda: len(texts) > 10, 20, "more than ten messages to check", pg)
     errors = [
         f"{_op(t)}: {e.message}" for t in list(texts) for e in validator.iter_errors(json.loads(t))
     ]
     assert errors == [], errors[:5]
-    assert len(texts) > 10
 
 
 def _op(text: str) -> str:

@@ -65,7 +65,10 @@ def test_stalled_client_does_not_starve_others(server: tuple[str, object]) -> No
     seqs: list[list[int]] = [[], [], []]
     stalled: list[Any] = []
 
-    async def scenario() -> int:
+    async def scenario() -> tuple[int, int]:
+        quiet0 = service.hub.encoder.encoded  # the loop's own rate, before the staller
+        await asyncio.sleep(window)  # a measuring window, not a wait for an event
+        quiet = service.hub.encoder.encoded - quiet0
         done = asyncio.Event()
         stall = asyncio.create_task(_staller(address, done))
         deadline = time.monotonic() + 30  # a busy machine may take a while to connect
@@ -78,14 +81,15 @@ def test_stalled_client_does_not_starve_others(server: tuple[str, object]) -> No
         produced: int = service.hub.encoder.encoded - encoded0
         done.set()
         await stall
-        return produced
+        return quiet, produced
 
-    produced = asyncio.run(scenario())
-    assert produced >= 0.7 * window * 25  # the loop kept its camera rate
+    quiet, produced = asyncio.run(scenario())
+    # the loop kept its rate: a stalled send would freeze it (a loaded machine slows both
+    # windows alike, so the bound is relative; the rate itself is a figure of parkour bench)
+    assert produced >= quiet / 2 and produced > 0, (quiet, produced)
     for got in seqs:
         assert len(got) >= 0.9 * produced, (len(got), produced)
         assert got == sorted(got)
-    assert service.runner.status.fps > 20
     assert len(stalled) == 1 and stalled[0].frames_sent < 0.5 * produced  # it really stalled
     r = httpx.get(f"http://{address}/api/state", timeout=5)
     assert r.status_code == 200 and r.json()["state"] == "idle"
