@@ -23,6 +23,7 @@ import { LivePlots } from "./plots.js";
 import { ProtocolPanel, ProtocolsPage } from "./protocols.js";
 import { RunsPage } from "./runs.js";
 import { ScaleTool } from "./scale.js";
+import { SegmentationPanel } from "./segmentation.js";
 import { reachedShown, renderProgress, RunTracker } from "./runstatus.js";
 import { freshness, renderNow, renderStatus } from "./statusbar.js";
 import { createStore } from "./store.js";
@@ -67,6 +68,7 @@ const field = new FieldTest(store);
 const speed = new SpeedWizard(store);
 const recorder = new Recorder(view);
 const scale = new ScaleTool(store, view);
+const segmentation = new SegmentationPanel(store, view);
 const notifier = new Notifier($("notify-toggle"));
 const tracker = new RunTracker(store, {
   onJoin: (runId, joined) => joined && backfillPlots(runId),
@@ -266,6 +268,8 @@ store.subscribe((s) => field.render(s), { name: "field", keys: ["server", "canCo
 store.subscribe((s) => speed.render(s), { name: "speed", keys: ["server", "canControl"] });
 store.subscribe((s) => protocol.render(s), { name: "protocol", keys: ["canControl"] });
 store.subscribe((s) => scale.render(s), { name: "scale", keys: ["canControl"] });
+store.subscribe((s) => segmentation.render(s), { name: "segmentation", keys: ["canControl"] });
+store.subscribe((s) => segmentation.renderTelemetry(s), { name: "segCounts", keys: ["telemetry"] });
 store.subscribe(renderNow, { name: "now", keys: ["now", "telemetry", "robot", "speedUm", "info", "umPerPx"] });
 store.subscribe(renderPoints, { name: "points", keys: ["server", "pending", "progress"] });
 store.subscribe(renderProgress, { name: "progress", keys: ["now", "server", "progress", "robot", "info"] });
@@ -361,4 +365,7 @@ function route() {
 window.addEventListener("hashchange", route);
 route();
 
-window.parkour = { store, view, link, plots, tracker, notifier, manual, camera, field, recorder, scale, hud, speed, protocol }; // for the console, debugging and the browser tests
+window.parkour = {
+  store, view, link, plots, tracker, notifier, manual, camera, field, recorder, scale, segmentation, hud,
+  speed, protocol,
+}; // for the console, debugging and the browser tests

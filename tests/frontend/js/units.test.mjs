@@ -8,6 +8,7 @@ import { frameSeqFor, indexAtOrBefore } from "../../../frontend/js/replay.js";
 import { nearestIndex } from "../../../frontend/js/runs.js";
 import { backoffDelay, FRAME_HEADER_BYTES, parseFrame } from "../../../frontend/js/ws.js";
 import { obstaclesOf, robotOf } from "../../../frontend/js/overlay.js";
+import { foreground } from "../../../frontend/js/segmentation.js";
 
 test("fit keeps the aspect ratio and centres the frame", () => {
   const t = new ViewTransform();
@@ -99,4 +100,12 @@ test("frameSeqFor clamps telemetry seqs into the archived range", () => {
   assert.deepEqual([3, 12, 20, 40, 99].map((s) => frameSeqFor(s, m)), [12, 12, 20, 40, 40]);
   assert.equal(frameSeqFor(20, null), null);
   assert.equal(frameSeqFor(20, { count: 0 }), null);
+});
+
+test("a mask's foreground: the fraction of its pixels that are white", () => {
+  const rgba = (...px) => Uint8ClampedArray.from(px.flat());
+  const mask = rgba([255, 255, 255, 255], [0, 0, 0, 255], [0, 0, 0, 255], [255, 255, 255, 255]);
+  assert.equal(foreground(mask), 0.5);
+  assert.equal(foreground(rgba([0, 0, 0, 255], [100, 100, 100, 255])), 0); // gray is no object
+  assert.ok(Number.isNaN(foreground(new Uint8ClampedArray(0))));
 });
