@@ -106,7 +106,9 @@ test("events become plot markers; stored CSV rows become samples in µm", () => 
   const row = rowFromCsv({ t_capture: "12.5", run_id: "3", distance: "100", speed: "", fps: "9.5",
     "stage.pipeline": "80", "stage.coils": "" }, 0.2);
   assert.deepEqual(row, { t: 12.5, run: 3, distance: 20, speed: null, loopFps: 9.5, streamFps: null,
-    stage: { pipeline: 80 } });
+    stage: { pipeline: 80 }, currents: null });
+  const coils = rowFromCsv({ t_capture: "1", "currents.x": "0.39", "currents.y": "0", "currents.z": "0.15" }, 1);
+  assert.deepEqual(coils.currents, [0.39, 0, 0.15]); // the CSV's currents.x [A] … columns
 });
 
 test("time ticks leave room for their labels", () => {
