@@ -99,7 +99,10 @@ def get_field(service: ServiceDep) -> FieldOut:
 
 @router.post("", responses=documented(*BODY_STATUSES, *CONTROL_STATUSES, 409))
 async def start_field(body: FieldIn, service: ServiceDep, client: ControlDep) -> FieldOut:
-    """Hold a field for ``seconds`` on an idle rig (409: E-stop latched, or a run active)."""
+    """Hold a field for ``seconds`` on an idle rig (409: E-stop latched, a run active, or a
+    speed calibration sweeping)."""
+    if service.wizard.running:
+        raise HTTPException(409, "a speed calibration is running: cancel it first")
     command = body.command()
     try:
         await service.wait(service.runner.start_field_test(command, body.seconds, client))

@@ -38,7 +38,7 @@ from backend.characterise.speed_model import (
 )
 from backend.characterise.speed_sweep import RobotNotTracked, SpeedSample, speed_along
 from backend.loop.contract import SpeedModel
-from backend.loop.field_test import MAX_FIELD_TEST_S
+from backend.loop.field_test import MAX_FIELD_TEST_S, FieldTestInfo
 from backend.loop.runner import Runner
 from backend.loop.status import ActionRejected
 from backend.messages import EventKind, RunState, Severity
@@ -159,6 +159,8 @@ class SpeedWizard:
         with self._lock:
             if self._phase == "running":
                 raise ActionRejected("a speed calibration is already running")
+            if self.runner.field_test is not None:
+                raise ActionRejected("a field test holds the coils: zero it first")
             self._plan, self._phase, self._client = plan, "running", client
             self._samples, self._fit, self._error = [], None, None
             self._cancel.clear()
@@ -168,6 +170,11 @@ class SpeedWizard:
         freqs = ", ".join(f"{f:g}" for f in plan.frequencies_hz)
         self._event(f"speed calibration started: {freqs} Hz at {plan.amplitude_mt:g} mT", client)
         return self._push()
+
+    @property
+    def running(self) -> bool:
+        """A sweep holds (or is about to hold) the coils."""
+        return self._phase == "running"
 
     def cancel(self, reason: str = "cancelled") -> bool:
         """End a running sweep (the coils go to zero now); False when none was running."""
@@ -269,9 +276,8 @@ class SpeedWizard:
         command = FieldCommand.roll_toward(heading, frequency, plan.amplitude_mt)
         self._drain()
         self._collecting = True
-        self.runner.start_field_test(command, limit, self._client, log=False).result(
-            ACTION_TIMEOUT_S
-        )
+        held = self.runner.start_field_test(command, limit, self._client, log=False)
+        info = held.result(ACTION_TIMEOUT_S)
         times: list[float] = []
         positions: list[tuple[float, float]] = []
         seen = 0
@@ -282,7 +288,7 @@ class SpeedWizard:
                 raise SweepEnded(
                     f"no frame for {FRAME_TIMEOUT_S:g} s at {frequency:g} Hz"
                 ) from None
-            self._check(frequency)
+            self._check(frequency, info)
             seen += 1
             if seen <= plan.settle_frames:
                 continue
@@ -295,18 +301,21 @@ class SpeedWizard:
         speed = speed_along(times, positions, heading) * self.um_per_px()
         return SpeedSample(frequency, heading, speed, len(times))
 
-    def _check(self, frequency: float) -> None:
-        """The step's field still holds the coils (else why not)."""
+    def _check(self, frequency: float, info: FieldTestInfo) -> None:
+        """The step's own field (``info``) still holds the coils (else why not)."""
         if self._cancel.is_set():
             raise SweepEnded(self._error or "cancelled")
-        if self.runner.field_test is not None:
+        current = self.runner.field_test
+        if current is info:
             return
+        if current is not None:
+            raise SweepEnded(f"another field test took the coils at {frequency:g} Hz")
         st = self.runner.status
         if st.estop:
             raise SweepEnded(f"E-stop at {frequency:g} Hz")
         if st.state != RunState.IDLE:
             raise SweepEnded(f"a run started at {frequency:g} Hz")
-        raise SweepEnded(f"the step at {frequency:g} Hz outlasted its time limit")
+        raise SweepEnded(f"the field ended at {frequency:g} Hz (zeroed, or the step's time limit)")
 
     def _drain(self) -> None:
         while True:

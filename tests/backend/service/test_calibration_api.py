@@ -160,10 +160,17 @@ def test_a_cancel_zeroes_at_once_and_refusals_say_why(tmp_path: Path) -> None:
             r = c.post("/api/calibration/speed", json=bad, headers=OP)
             assert r.status_code == 422, (bad, r.text)
         armed(c)
+        field = {"uniform_mt": [1.0, 0.0, 0.0], "seconds": 5.0}
+        assert c.post("/api/field", json=field, headers=OP).status_code == 200
+        r = c.post("/api/calibration/speed", json=SWEEP, headers=OP)
+        assert r.status_code == 409 and "field test holds the coils" in r.json()["detail"]
+        assert c.delete("/api/field", headers=OP).status_code == 200
         long = {**SWEEP, "frames": 400, "frequencies_hz": [10, 11, 12]}
         assert c.post("/api/calibration/speed", json=long, headers=OP).status_code == 200
         r = c.post("/api/calibration/speed", json=long, headers=OP)
         assert r.status_code == 409 and "already running" in r.json()["detail"]
+        r = c.post("/api/field", json=field, headers=OP)  # the sweep's coils are its own
+        assert r.status_code == 409 and "speed calibration is running" in r.json()["detail"]
         r = c.post("/api/calibration/speed/discard", headers=OP)
         assert r.status_code == 409 and "cancel it first" in r.json()["detail"]
         svc = service(c)
