@@ -4,8 +4,9 @@ dashboard.
 With the robot selected on an idle rig, :meth:`SpeedWizard.start` sweeps the rotation
 frequency on a thread of its own.  Each step is a field test (the same coil path as manual
 drive and the Field test panel: the E-stop latch is checked under the coil lock, and a timer
-zeroes the coils at the step's limit whatever this thread does): it rolls the robot along +x,
-then −x at the next step (so it stays in view), discards ``settle_frames`` frames, fits the
+zeroes the coils at the step's limit whatever this thread does): it rolls the robot along ±x,
+toward the middle of the frame from where the robot is (so it stays in view, clear of the
+side walls), discards ``settle_frames`` frames, fits the
 tracked positions of ``frames`` frames against their capture times
 (:func:`backend.characterise.speed_sweep.speed_along`) and zeroes the coils.  The frames are
 the runner's own, handed over by :meth:`on_frame` (it only queues), so the camera is read by
@@ -231,8 +232,8 @@ class SpeedWizard:
         plan, client = self._plan, self._client
         phase, error = "failed", None
         try:
-            for i, f in enumerate(plan.frequencies_hz):
-                sample = self._step(plan, f, 0.0 if i % 2 == 0 else math.pi)
+            for f in plan.frequencies_hz:
+                sample = self._step(plan, f, self._toward_middle())
                 with self._lock:
                     self._samples.append(sample)
                 self._push()
@@ -300,6 +301,13 @@ class SpeedWizard:
         self.runner.stop_field_test(self._client, log=False)
         speed = speed_along(times, positions, heading) * self.um_per_px()
         return SpeedSample(frequency, heading, speed, len(times))
+
+    def _toward_middle(self) -> float:
+        """+x [rad 0] when the robot is left of the frame's middle, else −x [rad π]."""
+        st = self.runner.status
+        if st.robot is None or st.frame_size is None:
+            return 0.0
+        return 0.0 if st.robot[0] < st.frame_size[0] / 2 else math.pi
 
     def _check(self, frequency: float, info: FieldTestInfo) -> None:
         """The step's own field (``info``) still holds the coils (else why not)."""

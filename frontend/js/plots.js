@@ -1,10 +1,11 @@
 // @ts-check
 // Live plots over the last N seconds: distance to target [µm], speed [µm/s], per-stage loop
 // time [ms], rates [fps] and the coil pairs' peak currents [A] (telemetry `currents`: the
-// field the coils hold through the rig's coil model, field tests included).  Samples are kept as rows; a null row goes between two samples
-// more than GAP_S apart or of different runs, so no line bridges an idle gap.  A viewer who
-// joins mid-run gets the run's stored telemetry (`backfill`) before the first live sample, and
-// events (target reached, escape, E-stop, run start/end) are vertical markers on every plot.
+// field the coils hold through the rig's coil model, field tests included).  Samples are kept
+// as rows; a null row goes between two samples more than GAP_S apart or of different runs, so
+// no line bridges an idle gap.  A viewer who joins mid-run gets the run's stored telemetry
+// (`backfill`) before the first live sample, and events (target reached, escape, E-stop, run
+// start/end) are vertical markers on every plot.
 
 import { makeChart, MARKERS } from "./charts.js";
 import { num } from "./csv.js";

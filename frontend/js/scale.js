@@ -1,8 +1,9 @@
 // @ts-check
 // The image scale (README "Camera"): the µm/px in use, set by hand, measured on the live view
 // (Measure…, then drag across a feature of known size and give its size in µm) or chosen from
-// the rig's objectives (the Objective list), sent as PUT /api/camera/scale.  The server pushes a new serverInfo to every page, so the HUD's scale
-// bar, the plots' µm/s and the next run's record follow.
+// the rig's objectives (the Objective list), sent as PUT /api/camera/scale.  The server pushes
+// a new serverInfo to every page, so the HUD's scale bar, the plots' µm/s and the next run's
+// record follow.
 
 import { get, put } from "./api.js";
 import { $ } from "./dom.js";

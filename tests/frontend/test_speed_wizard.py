@@ -73,3 +73,5 @@ def test_the_wizard_sweeps_fits_and_accepts_on_the_sim_rig(
     expect(pg.locator("#speed-model")).to_have_text("in use: the rig's own model")
     assert server.state()["speed_model"] is None
     assert not console.errors, console.errors
+    print(f"sim rig: measured {[round(v, 1) for v in measured]} µm/s at 10-40 Hz, "
+          f"accepted κ {model['kappa']:.4f}")  # fmt: skip
