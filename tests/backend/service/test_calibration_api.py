@@ -181,3 +181,22 @@ def test_a_cancel_zeroes_at_once_and_refusals_say_why(tmp_path: Path) -> None:
         done = wait_phase(c, "failed", "fitted")
         assert done["phase"] == "failed" and done["error"] == "cancelled by op1@testclient", done
         assert c.delete("/api/calibration/speed", headers=OP).status_code == 200  # no-op
+
+
+def test_a_robot_lost_mid_sweep_fails_it_with_the_coils_at_zero(tmp_path: Path) -> None:
+    with lockstep_client(tmp_path) as c:
+        armed(c)
+        svc = service(c)
+        pipeline = svc.runner.pipeline
+        assert isinstance(pipeline, StraightLinePipeline)
+        long = {**SWEEP, "frames": 400, "frequencies_hz": [10, 11, 12]}
+        assert c.post("/api/calibration/speed", json=long, headers=OP).status_code == 200
+        poll(lambda: svc.runner.field_test is not None)
+        pipeline.hide_robot = True  # the tracker loses it
+        done = wait_phase(c, "failed", "fitted")
+        assert done["phase"] == "failed" and done["error"].startswith("robot lost at 1"), done
+        assert isinstance(svc.rig.coils, SimCoils) and svc.rig.coils.last_command.is_off
+        assert svc.runner.field_test is None and not svc.runner.status.coils_active
+        events = c.get("/api/events").json()
+        ours = [e for e in events if e["kind"] == "speed_calibration"]
+        assert "failed: robot lost" in ours[-1]["message"] and ours[-1]["severity"] == "warning"
