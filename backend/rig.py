@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 from backend.loop.contract import FramePipeline, PipelineContext, PipelineFactory, SpeedModel
 from backend.settings import REPO_ROOT, Settings
-from hardware.protocols import Camera, CoilDriver
+from hardware.protocols import Camera, CoilDriver, Frame
 
 if TYPE_CHECKING:
     from hardware.magnetics.helmholtz import HelmholtzRig
@@ -51,6 +51,14 @@ class Rig:
     objectives: tuple[ObjectiveConfig, ...] = ()
     robot_radius_um: float = 5.0  # the paper's 10 µm beads
     _own_rolling: tuple[float, float] | None = field(default=None, init=False, repr=False)
+
+    def frame_time(self, frame: Frame) -> float:
+        """When ``frame`` was taken on the clock the robot moves by [s]: the camera's capture
+        time, except on the simulated rig, where each frame is one world step Δ (a paced sim
+        camera stamps wall time, and falls behind it on a busy machine)."""
+        if self.world is None:
+            return frame.t_capture
+        return frame.seq * self.world.dt
 
     def apply_speed_model(self, model: SpeedModel | None) -> None:
         """On the simulated rig, the world's robot rolls by ``model`` (slope κ, step-out f_so)

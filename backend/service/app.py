@@ -240,6 +240,7 @@ def _start(
         broadcaster.publish_threadsafe,
         rig.apply_speed_model,
         rig.robot_radius_um,
+        rig.frame_time,
     )
     hub.frame_listeners.append(wizard.on_frame)
     service = Service(settings, rig, store, runner, hub, broadcaster, lease, pruner, saver, wizard)

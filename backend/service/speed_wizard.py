@@ -7,8 +7,9 @@ drive and the Field test panel: the E-stop latch is checked under the coil lock,
 zeroes the coils at the step's limit whatever this thread does): it rolls the robot along ±x,
 toward the middle of the frame from where the robot is (so it stays in view, clear of the
 side walls), discards ``settle_frames`` frames, fits the
-tracked positions of ``frames`` frames against their capture times
-(:func:`backend.characterise.speed_sweep.speed_along`) and zeroes the coils.  The frames are
+tracked positions of ``frames`` frames against the times they were taken (the rig's frame
+clock, :meth:`backend.rig.Rig.frame_time`: the capture time, or world steps on the sim rig;
+:func:`backend.characterise.speed_sweep.speed_along`) and zeroes the coils.  The frames are
 the runner's own, handed over by :meth:`on_frame` (it only queues), so the camera is read by
 the loop alone.  After the last step the speeds are fitted with κ and f_so
 (:func:`backend.characterise.speed_model.fit_speed_model`, paper Fig. 8D) and the wizard
@@ -82,7 +83,7 @@ class SweepEnded(RuntimeError):
 @dataclass(frozen=True, slots=True)
 class _Seen:
     seq: int
-    t: float  # the camera's capture time [s]
+    t: float  # when it was taken [s] (the rig's frame clock)
     robot: tuple[float, float] | None  # tracked centre [px], None when not tracked
 
 
@@ -100,9 +101,10 @@ class SpeedWizard:
         publish: Callable[[SpeedCalibration], None],
         apply_model: Callable[[SpeedModel | None], None],
         default_radius_um: float,
+        frame_time: Callable[[Frame], float] = lambda frame: frame.t_capture,
     ) -> None:
         self.runner, self.um_per_px, self.publish = runner, um_per_px, publish
-        self.apply_model = apply_model
+        self.apply_model, self.frame_time = apply_model, frame_time
         self._lock = threading.Lock()
         self._plan = SweepPlan((), 0.0, 0, 0, default_radius_um)
         self._phase: str = "idle"
@@ -123,7 +125,7 @@ class SpeedWizard:
         if not self._collecting:
             return
         tracked = message.robot_state is RobotState.TRACKING
-        seen = _Seen(frame.seq, frame.t_capture, message.robot_xy if tracked else None)
+        seen = _Seen(frame.seq, self.frame_time(frame), message.robot_xy if tracked else None)
         with contextlib.suppress(queue.Full):  # a stalled sweep fails on its own timeout
             self._frames.put_nowait(seen)
 

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-from backend.rig import build_rig, load_factory
+from backend.loop.contract import SpeedModel
+from backend.rig import Rig, build_rig, load_factory
 from backend.settings import Settings
 from tests.backend.fakes import StraightLinePipeline
 
@@ -25,6 +27,29 @@ def test_sim_rig_from_settings_uses_the_named_pipeline(tmp_path: Path) -> None:
     finally:
         rig.close()
     assert rig.coils.closed  # type: ignore[attr-defined]
+
+
+def test_the_sim_rig_times_frames_by_world_steps_and_takes_a_fitted_model(tmp_path: Path) -> None:
+    """A paced sim camera stamps wall time; the robot moves one world step Δ per frame, so a
+    speed calibration times the sim's frames by seq · Δ.  An accepted speed model rolls the
+    sim's robot, and None gives it its own back."""
+    rig = build_rig(Settings(data_dir=tmp_path, pipeline="tests.backend.fakes:build_pipeline"))
+    try:
+        frame = rig.camera.read(5.0)
+        assert rig.frame_time(replace(frame, seq=50, t_capture=1e6)) == pytest.approx(50 * 0.04)
+        assert rig.world is not None
+        own = rig.world.robot.params
+        rig.apply_speed_model(SpeedModel(0.05, 45.0, 5.0))
+        assert (rig.world.robot.params.kappa, rig.world.robot.params.step_out_hz) == (0.05, 45.0)
+        rig.apply_speed_model(None)
+        assert rig.world.robot.params == own
+        real = Rig("real", rig.camera, rig.coils, rig.frame_size, 1.0, 25.0, load_factory(
+            "tests.backend.fakes:build_pipeline"), rig.settings)  # fmt: skip
+        assert real.frame_time(replace(frame, t_capture=123.5)) == 123.5
+        real.apply_speed_model(SpeedModel(0.05, 45.0, 5.0))  # a real robot has its own: no-op
+        assert rig.world.robot.params == own
+    finally:
+        rig.close()
 
 
 def test_bad_pipeline_specs_and_missing_rig_config(tmp_path: Path) -> None:
