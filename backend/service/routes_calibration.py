@@ -114,7 +114,7 @@ async def reset_model(service: ServiceDep, client: ControlDep) -> SpeedCalibrati
     """Go back to the rig's own speed model (the simulator's preset; on a real rig, the
     robot's measured speed)."""
     try:
-        await asyncio.to_thread(service.wizard.use, None)
+        await asyncio.to_thread(service.wizard.reset)
     except TimeoutError as exc:
         raise HTTPException(503, "the runner did not answer in time") from exc
     service.log_control(client, "speed_model", reset=True)

@@ -29,6 +29,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Literal
 
 from backend.characterise.speed_model import (
     FIG_8D_KAPPA,
@@ -59,6 +60,7 @@ log = logging.getLogger(__name__)
 FRAME_TIMEOUT_S = 3.0
 #: How long the wizard waits for the runner to apply a step [s].
 ACTION_TIMEOUT_S = 10.0
+Phase = Literal["idle", "running", "fitted", "failed"]
 REFERENCE = SpeedModelOut(
     kappa=FIG_8D_KAPPA, step_out_hz=FIG_8D_STEP_OUT_HZ, radius_um=FIG_8D_RADIUS_UM
 )
@@ -107,7 +109,7 @@ class SpeedWizard:
         self.apply_model, self.frame_time = apply_model, frame_time
         self._lock = threading.Lock()
         self._plan = SweepPlan((), 0.0, 0, 0, default_radius_um)
-        self._phase: str = "idle"
+        self._phase: Phase = "idle"
         self._samples: list[SpeedSample] = []
         self._fit: SpeedFit | None = None
         self._error: str | None = None
@@ -116,7 +118,6 @@ class SpeedWizard:
         self._collecting = False
         self._cancel = threading.Event()
         self._thread: threading.Thread | None = None
-        self.finished = threading.Event()  # set when a sweep ends (tests wait on it)
 
     # -- the loop's side ------------------------------------------------------------------
 
@@ -137,7 +138,7 @@ class SpeedWizard:
             return SpeedCalibration(
                 op="speedCalibration",
                 t=time.time(),
-                phase=self._phase,  # type: ignore[arg-type]
+                phase=self._phase,
                 frequencies_hz=list(plan.frequencies_hz),
                 amplitude_mt=plan.amplitude_mt,
                 radius_um=plan.radius_um,
@@ -167,7 +168,6 @@ class SpeedWizard:
             self._plan, self._phase, self._client = plan, "running", client
             self._samples, self._fit, self._error = [], None, None
             self._cancel.clear()
-            self.finished.clear()
             self._thread = threading.Thread(target=self._work, name="speed-wizard", daemon=True)
             self._thread.start()
         freqs = ", ".join(f"{f:g}" for f in plan.frequencies_hz)
@@ -198,21 +198,27 @@ class SpeedWizard:
                 raise ActionRejected(
                     f"no fitted speed model to accept (the wizard is {self._phase})"
                 )
-            self._phase, self._samples, self._fit = "idle", [], None
         model = SpeedModel(fit.kappa, fit.step_out_hz, plan.radius_um, round(time.time(), 3))
-        self.use(model)
+        self._use(model)  # a runner that does not answer leaves the fit waiting
+        with self._lock:
+            self._phase, self._samples, self._fit = "idle", [], None
+        self._push()
         self._event(
             f"speed model accepted: κ {fit.kappa:.4f}, f_so {fit.step_out_hz:.1f} Hz "
             f"(R {plan.radius_um:g} µm)", client, kappa=fit.kappa, step_out_hz=fit.step_out_hz,
         )  # fmt: skip
         return model
 
-    def use(self, model: SpeedModel | None) -> None:
+    def reset(self) -> None:
+        """Back to the rig's own speed model."""
+        self._use(None)
+        self._push()
+
+    def _use(self, model: SpeedModel | None) -> None:
         """The navigator (the runner's pipeline) and the simulator roll by ``model`` (None: the
         rig's own); the saver files it from the runner's status."""
         self.runner.set_speed_model(model).result(ACTION_TIMEOUT_S)
         self.apply_model(model)
-        self._push()
 
     def discard(self) -> SpeedCalibration:
         """Forget the sweep and its fit (ActionRejected while one runs: cancel it first)."""
@@ -232,7 +238,8 @@ class SpeedWizard:
 
     def _work(self) -> None:
         plan, client = self._plan, self._client
-        phase, error = "failed", None
+        phase: Phase = "failed"
+        error: str | None = None
         try:
             for f in plan.frequencies_hz:
                 sample = self._step(plan, f, self._toward_middle())
@@ -269,7 +276,6 @@ class SpeedWizard:
             self._event(f"speed calibration failed: {error}; coils at zero", client,
                         severity=Severity.WARNING)  # fmt: skip
         self._push()
-        self.finished.set()
 
     def _step(self, plan: SweepPlan, frequency: float, heading: float) -> SpeedSample:
         if self._cancel.is_set():
