@@ -264,6 +264,7 @@ def _start(
         broadcaster.publish_threadsafe,
         rig.apply_speed_model,
         rig.robot_radius_um,
+        rig.frame_time,
     )
     hub.frame_listeners.append(wizard.on_frame)
     protocols = ProtocolManager(

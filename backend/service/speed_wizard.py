@@ -4,10 +4,12 @@ dashboard.
 With the robot selected on an idle rig, :meth:`SpeedWizard.start` sweeps the rotation
 frequency on a thread of its own.  Each step is a field test (the same coil path as manual
 drive and the Field test panel: the E-stop latch is checked under the coil lock, and a timer
-zeroes the coils at the step's limit whatever this thread does): it rolls the robot along +x,
-then −x at the next step (so it stays in view), discards ``settle_frames`` frames, fits the
-tracked positions of ``frames`` frames against their capture times
-(:func:`backend.characterise.speed_sweep.speed_along`) and zeroes the coils.  The frames are
+zeroes the coils at the step's limit whatever this thread does): it rolls the robot along ±x,
+toward the middle of the frame from where the robot is (so it stays in view, clear of the
+side walls), discards ``settle_frames`` frames, fits the
+tracked positions of ``frames`` frames against the times they were taken (the rig's frame
+clock, :meth:`backend.rig.Rig.frame_time`: the capture time, or world steps on the sim rig;
+:func:`backend.characterise.speed_sweep.speed_along`) and zeroes the coils.  The frames are
 the runner's own, handed over by :meth:`on_frame` (it only queues), so the camera is read by
 the loop alone.  After the last step the speeds are fitted with κ and f_so
 (:func:`backend.characterise.speed_model.fit_speed_model`, paper Fig. 8D) and the wizard
@@ -27,6 +29,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Literal
 
 from backend.characterise.speed_model import (
     FIG_8D_KAPPA,
@@ -38,7 +41,7 @@ from backend.characterise.speed_model import (
 )
 from backend.characterise.speed_sweep import RobotNotTracked, SpeedSample, speed_along
 from backend.loop.contract import SpeedModel
-from backend.loop.field_test import MAX_FIELD_TEST_S
+from backend.loop.field_test import MAX_FIELD_TEST_S, FieldTestInfo
 from backend.loop.runner import Runner
 from backend.loop.status import ActionRejected
 from backend.messages import EventKind, RunState, Severity
@@ -57,6 +60,7 @@ log = logging.getLogger(__name__)
 FRAME_TIMEOUT_S = 3.0
 #: How long the wizard waits for the runner to apply a step [s].
 ACTION_TIMEOUT_S = 10.0
+Phase = Literal["idle", "running", "fitted", "failed"]
 REFERENCE = SpeedModelOut(
     kappa=FIG_8D_KAPPA, step_out_hz=FIG_8D_STEP_OUT_HZ, radius_um=FIG_8D_RADIUS_UM
 )
@@ -81,7 +85,7 @@ class SweepEnded(RuntimeError):
 @dataclass(frozen=True, slots=True)
 class _Seen:
     seq: int
-    t: float  # the camera's capture time [s]
+    t: float  # when it was taken [s] (the rig's frame clock)
     robot: tuple[float, float] | None  # tracked centre [px], None when not tracked
 
 
@@ -99,12 +103,13 @@ class SpeedWizard:
         publish: Callable[[SpeedCalibration], None],
         apply_model: Callable[[SpeedModel | None], None],
         default_radius_um: float,
+        frame_time: Callable[[Frame], float] = lambda frame: frame.t_capture,
     ) -> None:
         self.runner, self.um_per_px, self.publish = runner, um_per_px, publish
-        self.apply_model = apply_model
+        self.apply_model, self.frame_time = apply_model, frame_time
         self._lock = threading.Lock()
         self._plan = SweepPlan((), 0.0, 0, 0, default_radius_um)
-        self._phase: str = "idle"
+        self._phase: Phase = "idle"
         self._samples: list[SpeedSample] = []
         self._fit: SpeedFit | None = None
         self._error: str | None = None
@@ -113,7 +118,6 @@ class SpeedWizard:
         self._collecting = False
         self._cancel = threading.Event()
         self._thread: threading.Thread | None = None
-        self.finished = threading.Event()  # set when a sweep ends (tests wait on it)
 
     # -- the loop's side ------------------------------------------------------------------
 
@@ -122,7 +126,7 @@ class SpeedWizard:
         if not self._collecting:
             return
         tracked = message.robot_state is RobotState.TRACKING
-        seen = _Seen(frame.seq, frame.t_capture, message.robot_xy if tracked else None)
+        seen = _Seen(frame.seq, self.frame_time(frame), message.robot_xy if tracked else None)
         with contextlib.suppress(queue.Full):  # a stalled sweep fails on its own timeout
             self._frames.put_nowait(seen)
 
@@ -134,7 +138,7 @@ class SpeedWizard:
             return SpeedCalibration(
                 op="speedCalibration",
                 t=time.time(),
-                phase=self._phase,  # type: ignore[arg-type]
+                phase=self._phase,
                 frequencies_hz=list(plan.frequencies_hz),
                 amplitude_mt=plan.amplitude_mt,
                 radius_um=plan.radius_um,
@@ -159,15 +163,21 @@ class SpeedWizard:
         with self._lock:
             if self._phase == "running":
                 raise ActionRejected("a speed calibration is already running")
+            if self.runner.field_test is not None:
+                raise ActionRejected("a field test holds the coils: zero it first")
             self._plan, self._phase, self._client = plan, "running", client
             self._samples, self._fit, self._error = [], None, None
             self._cancel.clear()
-            self.finished.clear()
             self._thread = threading.Thread(target=self._work, name="speed-wizard", daemon=True)
             self._thread.start()
         freqs = ", ".join(f"{f:g}" for f in plan.frequencies_hz)
         self._event(f"speed calibration started: {freqs} Hz at {plan.amplitude_mt:g} mT", client)
         return self._push()
+
+    @property
+    def running(self) -> bool:
+        """A sweep holds (or is about to hold) the coils."""
+        return self._phase == "running"
 
     def cancel(self, reason: str = "cancelled") -> bool:
         """End a running sweep (the coils go to zero now); False when none was running."""
@@ -188,21 +198,27 @@ class SpeedWizard:
                 raise ActionRejected(
                     f"no fitted speed model to accept (the wizard is {self._phase})"
                 )
-            self._phase, self._samples, self._fit = "idle", [], None
         model = SpeedModel(fit.kappa, fit.step_out_hz, plan.radius_um, round(time.time(), 3))
-        self.use(model)
+        self._use(model)  # a runner that does not answer leaves the fit waiting
+        with self._lock:
+            self._phase, self._samples, self._fit = "idle", [], None
+        self._push()
         self._event(
             f"speed model accepted: κ {fit.kappa:.4f}, f_so {fit.step_out_hz:.1f} Hz "
             f"(R {plan.radius_um:g} µm)", client, kappa=fit.kappa, step_out_hz=fit.step_out_hz,
         )  # fmt: skip
         return model
 
-    def use(self, model: SpeedModel | None) -> None:
+    def reset(self) -> None:
+        """Back to the rig's own speed model."""
+        self._use(None)
+        self._push()
+
+    def _use(self, model: SpeedModel | None) -> None:
         """The navigator (the runner's pipeline) and the simulator roll by ``model`` (None: the
         rig's own); the saver files it from the runner's status."""
         self.runner.set_speed_model(model).result(ACTION_TIMEOUT_S)
         self.apply_model(model)
-        self._push()
 
     def discard(self) -> SpeedCalibration:
         """Forget the sweep and its fit (ActionRejected while one runs: cancel it first)."""
@@ -222,10 +238,11 @@ class SpeedWizard:
 
     def _work(self) -> None:
         plan, client = self._plan, self._client
-        phase, error = "failed", None
+        phase: Phase = "failed"
+        error: str | None = None
         try:
-            for i, f in enumerate(plan.frequencies_hz):
-                sample = self._step(plan, f, 0.0 if i % 2 == 0 else math.pi)
+            for f in plan.frequencies_hz:
+                sample = self._step(plan, f, self._toward_middle())
                 with self._lock:
                     self._samples.append(sample)
                 self._push()
@@ -259,7 +276,6 @@ class SpeedWizard:
             self._event(f"speed calibration failed: {error}; coils at zero", client,
                         severity=Severity.WARNING)  # fmt: skip
         self._push()
-        self.finished.set()
 
     def _step(self, plan: SweepPlan, frequency: float, heading: float) -> SpeedSample:
         if self._cancel.is_set():
@@ -269,9 +285,8 @@ class SpeedWizard:
         command = FieldCommand.roll_toward(heading, frequency, plan.amplitude_mt)
         self._drain()
         self._collecting = True
-        self.runner.start_field_test(command, limit, self._client, log=False).result(
-            ACTION_TIMEOUT_S
-        )
+        held = self.runner.start_field_test(command, limit, self._client, log=False)
+        info = held.result(ACTION_TIMEOUT_S)
         times: list[float] = []
         positions: list[tuple[float, float]] = []
         seen = 0
@@ -282,7 +297,7 @@ class SpeedWizard:
                 raise SweepEnded(
                     f"no frame for {FRAME_TIMEOUT_S:g} s at {frequency:g} Hz"
                 ) from None
-            self._check(frequency)
+            self._check(frequency, info)
             seen += 1
             if seen <= plan.settle_frames:
                 continue
@@ -295,18 +310,28 @@ class SpeedWizard:
         speed = speed_along(times, positions, heading) * self.um_per_px()
         return SpeedSample(frequency, heading, speed, len(times))
 
-    def _check(self, frequency: float) -> None:
-        """The step's field still holds the coils (else why not)."""
+    def _toward_middle(self) -> float:
+        """+x [rad 0] when the robot is left of the frame's middle, else −x [rad π]."""
+        st = self.runner.status
+        if st.robot is None or st.frame_size is None:
+            return 0.0
+        return 0.0 if st.robot[0] < st.frame_size[0] / 2 else math.pi
+
+    def _check(self, frequency: float, info: FieldTestInfo) -> None:
+        """The step's own field (``info``) still holds the coils (else why not)."""
         if self._cancel.is_set():
             raise SweepEnded(self._error or "cancelled")
-        if self.runner.field_test is not None:
+        current = self.runner.field_test
+        if current is info:
             return
+        if current is not None:
+            raise SweepEnded(f"another field test took the coils at {frequency:g} Hz")
         st = self.runner.status
         if st.estop:
             raise SweepEnded(f"E-stop at {frequency:g} Hz")
         if st.state != RunState.IDLE:
             raise SweepEnded(f"a run started at {frequency:g} Hz")
-        raise SweepEnded(f"the step at {frequency:g} Hz outlasted its time limit")
+        raise SweepEnded(f"the field ended at {frequency:g} Hz (zeroed, or the step's time limit)")
 
     def _drain(self) -> None:
         while True:
