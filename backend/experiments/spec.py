@@ -67,10 +67,10 @@ class OnFailure(StrEnum):
 
 class StopConditions(_Strict):
     """When a repeat fails: after ``time_limit_s`` [s] running by the camera's clock (paused
-    time not counted; on an accelerated sim, simulated time),
-    after more than ``max_collisions`` contacts between the robot and an obstacle (None: no
-    limit), or with the robot lost for more than ``lost_robot_frames`` camera frames (None:
-    the runner's setting)."""
+    time not counted; on an accelerated sim, simulated time), after more than
+    ``max_collisions`` collisions of the robot with obstacles
+    (:mod:`backend.experiments.watch`; None: no limit), or with the robot lost for more than
+    ``lost_robot_frames`` camera frames (None: the runner's setting)."""
 
     time_limit_s: float = Field(default=60.0, gt=0.0, le=24 * 3600.0)
     max_collisions: int | None = Field(default=None, ge=0, le=100_000)

@@ -2,12 +2,15 @@
 microseconds: contacts between the robot and obstacles, the length the robot travelled and
 the length of the navigator's plans.
 
-A *contact* starts on a frame where the robot's centre comes within ``R + r`` of an
-obstacle's centre (R the robot radius of the loop parameters, r the obstacle's physical
-radius ½·d from the telemetry, both [px]) and that obstacle was not in contact on the frame
-before; it is the paper's collision (the robot touching a cell or particle, Fig. 7), not an
-entry into a safety zone.  The plan length of a leg is the length of the first plan the
-navigator made for that target (AGP, Algorithm 3).
+The robot *touches* an obstacle on a frame where its centre is within ``R + r`` of the
+obstacle's centre: R the robot radius of the loop parameters, r = ½·d/√2 the radius of the
+round cell whose bounding box has the telemetry's diagonal d (its ``radius`` is ½·d, Eq. 2),
+both [px].  A *collision* is a frame that touches one after a frame
+that touched none: the paper's collision (the robot hitting a cell or particle, Fig. 7), not
+an entry into a safety zone.  Counting contact episodes, not obstacles, keeps a tracker that
+renumbers a cell while the robot leans on it (or a cluster of cells) from counting it again.
+The plan length of a leg is the length of the first plan the navigator made for that target
+(AGP, Algorithm 3).
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ class TrialWatch:
         self._reset()
 
     def _reset(self) -> None:
-        self._contacts: frozenset[int] = frozenset()
+        self._touching = False
         self._last: Point | None = None
         self._legs: dict[int, float] = {}
         self._t: float | None = None  # the last running frame's capture time [s]
@@ -119,12 +122,12 @@ class TrialWatch:
         start = m.start or robot
         path = m.path_px + (0.0 if self._last is None else math.dist(self._last, robot))
         self._last = robot
-        touching = frozenset(
-            o.id for o in message.obstacles
-            if math.dist(o.center, robot) < o.radius + self._robot_radius
-        )  # fmt: skip
-        collisions = m.collisions + len(touching - self._contacts)
-        self._contacts = touching
+        touching = any(
+            math.dist(o.center, robot) < o.radius / math.sqrt(2.0) + self._robot_radius
+            for o in message.obstacles
+        )
+        collisions = m.collisions + (touching and not self._touching)
+        self._touching = touching
         leg = message.target_index
         if leg is not None and leg not in self._legs and len(message.path) > 1:
             self._legs[leg] = polyline_length(message.path)

@@ -19,7 +19,8 @@ def idle(seq: int, **fields: Any) -> TelemetryMessage:
     return row.model_copy(update={"state": RunState.IDLE})
 
 
-OBSTACLE = ObstacleTelemetry(id=3, center=(100.0, 0.0), radius=10.0)
+#: A round cell of radius 10 px: its bounding box's half-diagonal is 10·√2 px.
+OBSTACLE = ObstacleTelemetry(id=3, center=(100.0, 0.0), radius=10.0 * 2**0.5)
 
 
 def frame(seq: int, x: float, **fields: Any) -> TelemetryMessage:
@@ -41,6 +42,15 @@ def test_contacts_count_at_their_onset_within_r_plus_the_robot_radius() -> None:
     m = watch.measures()
     assert m.collisions == 2 and m.path_px == 84 + 2 + 4 + 10 + 7 + 1
     assert (m.start, m.running_s) == ((0.0, 0.0), 6.0)
+
+
+def test_a_contact_counts_once_however_the_tracker_numbers_the_cells() -> None:
+    watch = TrialWatch()
+    watch.begin(robot_radius=5.0)
+    renumbered = [OBSTACLE.model_copy(update={"id": 9}),
+                  OBSTACLE.model_copy(update={"id": 4, "center": (100.0, 20.0)})]  # fmt: skip
+    feed(watch, frame(0, 86.0), frame(1, 87.0).model_copy(update={"obstacles": tuple(renumbered)}))
+    assert watch.measures().collisions == 1  # one contact episode, two track ids
 
 
 def test_paused_frames_do_not_count_as_running_time() -> None:
