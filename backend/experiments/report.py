@@ -155,8 +155,8 @@ def to_parquet(report: Report) -> bytes:
 
 def figure(report: Report, fmt: str) -> bytes:
     """Two panels for a paper: each trial's success rate with its 95 % Wilson interval, and
-    each counted repeat's time to target [s] (successes filled, failures hollow); ``fmt`` is
-    ``svg`` or ``pdf``."""
+    each counted repeat's time [s] (to target when filled; hollow: how long a failure ran);
+    ``fmt`` is ``svg`` or ``pdf`` (any format matplotlib writes)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -164,7 +164,7 @@ def figure(report: Report, fmt: str) -> bytes:
 
     fig = Figure(figsize=(7.0, 2.8), layout="constrained")
     rate_ax, time_ax = fig.subplots(1, 2)
-    labels = [t.name or f"trial {t.trial}" for t in report.trials]
+    labels = [t.name or f"trial {t.trial + 1}" for t in report.trials]  # from 1, as the dashboard
     xs = list(range(len(report.trials)))
     rates = [t.rate or 0.0 for t in report.trials]
     err = [[r - t.ci_low for r, t in zip(rates, report.trials, strict=True)],
@@ -177,7 +177,7 @@ def figure(report: Report, fmt: str) -> bytes:
         ok = row["outcome"] == Outcome.SUCCESS
         face = "tab:blue" if ok else "none"
         time_ax.scatter([row["trial"]], [row["duration_s"]], facecolors=face, edgecolors="tab:blue")
-    time_ax.set(ylabel="time to target [s]", xticks=xs, xticklabels=labels)
+    time_ax.set(ylabel="time [s] (● reached, ○ failed)", xticks=xs, xticklabels=labels)
     fig.suptitle(f"protocol {report.protocol_id}: {report.name} ({report.overall.successes}"
                  f"/{report.overall.n} successes)", fontsize=9)  # fmt: skip
     out = io.BytesIO()
