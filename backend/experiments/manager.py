@@ -6,8 +6,9 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 
+from backend.experiments.flow import FlowSetter
 from backend.experiments.progress import ProtocolProgress, ProtocolRecord
-from backend.experiments.runner import FlowSetter, ProtocolRun
+from backend.experiments.runner import ProtocolRun
 from backend.experiments.spec import ProtocolSpec
 from backend.experiments.watch import TrialWatch
 from backend.loop.runner import Runner

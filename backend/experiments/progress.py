@@ -115,3 +115,28 @@ class ProtocolRecord(_Model):
 
     spec: ProtocolSpec
     progress: ProtocolProgress
+
+
+def estimate_eta(spec: ProtocolSpec, progress: ProtocolProgress) -> float:
+    """Seconds left [s]: each repeat still to run takes the mean duration of its trial's
+    finished attempts (else of all attempts, else its time limit), plus its rest; the repeat
+    under way what it has left of that."""
+    durations = [a.duration_s for a in progress.attempts if a.duration_s is not None]
+    overall = sum(durations) / len(durations) if durations else None
+
+    def expected(k: int) -> float:
+        own = [a.duration_s for a in progress.attempts if a.trial == k and a.duration_s]
+        if own:
+            return sum(own) / len(own)
+        return overall if overall is not None else spec.trials[k].stop.time_limit_s
+
+    cur = progress.current
+    filed = {(a.trial, a.repeat) for a in progress.attempts}
+    left = 0.0
+    for k, trial in enumerate(spec.trials):
+        for r in range(trial.repeats):
+            if cur is not None and (cur.trial, cur.repeat) == (k, r):
+                left += max(0.0, expected(k) - cur.elapsed_s)
+            elif (k, r) not in filed:
+                left += expected(k) + trial.rest_s
+    return round(left, 1)

@@ -22,8 +22,9 @@ import time
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass
-from typing import Protocol, TypeVar
+from typing import TypeVar
 
+from backend.experiments.flow import FlowSetter, NoPump
 from backend.experiments.progress import (
     ENDED,
     FAILURES,
@@ -33,6 +34,7 @@ from backend.experiments.progress import (
     ProtocolProgress,
     ProtocolRecord,
     ProtocolState,
+    estimate_eta,
 )
 from backend.experiments.spec import (
     NearestRobot,
@@ -54,21 +56,6 @@ T = TypeVar("T")
 ACTION_TIMEOUT_S = 10.0
 #: Progress is pushed at least this often while a repeat runs or rests [s].
 PUBLISH_EVERY_S = 1.0
-
-
-class FlowSetter(Protocol):
-    """Sets the channel's flow rate [µL/min] before a trial (the paper's Fig. 8G: syringe
-    pumps); a pump device's ``set_flow`` satisfies it.  It may raise to refuse."""
-
-    def set_flow(self, ul_min: float) -> None: ...
-
-
-class NoPump:
-    """The flow of a rig without a pump: nothing to set (a trial's ``flow_ul_min`` is
-    recorded in its run's note and changes nothing)."""
-
-    def set_flow(self, ul_min: float) -> None:
-        return None
 
 
 class NotStarted(Exception):
@@ -510,28 +497,3 @@ class ProtocolRun:
 
 def _round(value: float | None, digits: int = 3) -> float | None:
     return None if value is None else round(value, digits)
-
-
-def estimate_eta(spec: ProtocolSpec, progress: ProtocolProgress) -> float:
-    """Seconds left [s]: each repeat still to run takes the mean duration of its trial's
-    finished attempts (else of all attempts, else its time limit), plus its rest; the repeat
-    under way what it has left of that."""
-    durations = [a.duration_s for a in progress.attempts if a.duration_s is not None]
-    overall = sum(durations) / len(durations) if durations else None
-
-    def expected(k: int) -> float:
-        own = [a.duration_s for a in progress.attempts if a.trial == k and a.duration_s]
-        if own:
-            return sum(own) / len(own)
-        return overall if overall is not None else spec.trials[k].stop.time_limit_s
-
-    cur = progress.current
-    filed = {(a.trial, a.repeat) for a in progress.attempts}
-    left = 0.0
-    for k, trial in enumerate(spec.trials):
-        for r in range(trial.repeats):
-            if cur is not None and (cur.trial, cur.repeat) == (k, r):
-                left += max(0.0, expected(k) - cur.elapsed_s)
-            elif (k, r) not in filed:
-                left += expected(k) + trial.rest_s
-    return round(left, 1)

@@ -20,8 +20,8 @@ from backend.experiments.progress import (
     ProtocolProgress,
     ProtocolRecord,
     ProtocolState,
+    estimate_eta,
 )
-from backend.experiments.runner import estimate_eta
 from backend.experiments.spec import ProtocolSpec
 
 SPEC = ProtocolSpec.model_validate({"name": "r", "trials": [
