@@ -45,13 +45,15 @@ def register(sub: Any) -> None:
     r.set_defaults(func=run)
 
 
-def _load(path: Path, frame: tuple[int, int]) -> ProtocolSpec:
+def _load(path: Path, frame: tuple[int, int], pump: bool = True) -> ProtocolSpec:
+    """The protocol in ``path``, checked against the frame [px] (and, without a ``pump``,
+    that it sets no flow); :class:`UsageError` naming every problem."""
     try:
         spec = load_protocol(path)
     except ProtocolFileError as exc:
         raise UsageError(str(exc)) from None
     problems = spec.problems(frame)
-    if spec.uses_flow():
+    if spec.uses_flow() and not pump:
         problems.append("flow_ul_min is set, but the simulated rig has no pump")
     if problems:
         raise UsageError(f"{path}: {'; '.join(problems)}")
@@ -92,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     from backend.settings import Settings
 
     frame = _frame(None, args.scene)
-    spec = _load(args.file, frame)
+    spec = _load(args.file, frame, pump=False)
     extra = {"pipeline": args.pipeline} if args.pipeline else {}
     with tempfile.TemporaryDirectory() as tmp:
         data = args.data_dir or Path(tmp)

@@ -32,8 +32,6 @@ def test_the_example_protocol_checks(capsys: pytest.CaptureFixture[str]) -> None
          "trials.0.repaets: Extra inputs are not permitted"),
         ('name = "x"\n[[trials]]\ntargets = [[3000, 1]]\n',
          "trials[0].targets[0]: (3000, 1) is outside the 2000×2000 px frame"),
-        ('name = "x"\n[[trials]]\ntargets = [[1, 1]]\nflow_ul_min = 3\n',
-         "the simulated rig has no pump"),
         ('name = "x"\ntrials = [', "not valid toml"),
     ],
 )  # fmt: skip
@@ -44,6 +42,14 @@ def test_a_bad_file_is_exit_2_naming_the_field(
     path.write_text(text)
     assert main(["protocol", "check", str(path)]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_run_refuses_a_flow_on_the_sim(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "p.toml"
+    path.write_text('name = "x"\n[[trials]]\ntargets = [[1, 1]]\nflow_ul_min = 3\n')
+    assert main(["protocol", "check", str(path)]) == 0  # a real rig may have a pump
+    assert main(["protocol", "run", str(path)]) == 2
+    assert "flow_ul_min is set, but the simulated rig has no pump" in capsys.readouterr().err
 
 
 def test_check_takes_the_rigs_frame(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

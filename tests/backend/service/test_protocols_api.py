@@ -131,3 +131,22 @@ def test_bad_protocols_get_a_clear_4xx(tmp_path: Path) -> None:
         assert ended(c, pid)["progress"]["state"] == "aborted"
         r = c.post(f"/api/protocols/{pid}/skip", headers=OP)
         assert r.status_code == 409 and "has ended" in r.json()["detail"]
+
+
+def test_the_estop_through_rest_aborts_the_protocol_and_marks_its_run(tmp_path: Path) -> None:
+    with client_for(tmp_path) as c:
+        lease(c)
+        long = {"name": "long", "trials": [{"robot": {"rule": "nearest", "at": START},
+                                           "targets": [[300, 220]], "repeats": 5}]}  # fmt: skip
+        pid = c.post("/api/protocols", json=long, headers=OP).json()["id"]
+        poll(lambda: service(c).runner.status.coils_active)  # the first repeat drives
+        assert c.post("/api/estop", headers={"X-Client-Id": "viewer"}).status_code == 200
+        progress = ended(c, pid)["progress"]
+        assert (progress["state"], progress["reason"]) == ("aborted", "E-stop")
+        (attempt,) = progress["attempts"]
+        assert attempt["outcome"] == "aborted"
+        run = c.get(f"/api/runs/{attempt['run_id']}").json()
+        assert (run["status"], run["reason"], run["protocol_id"]) == ("abort", "E-stop", pid)
+        state = c.get("/api/state").json()
+        assert state["estop"] and not state["coils_active"] and state["run_id"] is None
+        assert len(service(c).store.protocol_runs(pid)) == 1  # nothing started after it
