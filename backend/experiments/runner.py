@@ -6,9 +6,10 @@ is the runner's own.
 For each repeat the protocol's thread rests (the runner idle, so the coils are at zero),
 sets the trial's flow (:class:`FlowSetter`), loop parameters, robot, targets and waypoints,
 starts the run tagged with the protocol's id, trial and repeat (:class:`ProtocolTag`), and
-watches it (every ``poll_s``): it ends the run ``fail`` at the time limit (paused time not
-counted) or past the collisions allowed (:class:`~backend.experiments.watch.TrialWatch`); the
-runner itself fails it when the robot is lost.  A failed repeat follows the trial's
+watches it (every ``poll_s``): it ends the run ``fail`` at the time limit (the camera's
+clock, paused time not counted) or past the collisions allowed
+(:class:`~backend.experiments.watch.TrialWatch`); the runner itself fails it when the robot
+is lost.  A failed repeat follows the trial's
 :class:`~backend.experiments.spec.OnFailure` rule.  Pause, resume, skip and abort are requests
 the thread honours within ``poll_s``.  The E-stop (anyone may press it) ends the run
 ``abort: E-stop`` on the runner and aborts the protocol; nothing here is on its path.

@@ -238,6 +238,7 @@ const link = connectLive({
     setState({ conn: "open", openedAt: Date.now() });
     store.refresh();
     loadEvents();
+    protocol.load();
   },
   onClose: (delay) => setState({ conn: "retry", retryMs: delay }),
   onJson,

@@ -52,14 +52,17 @@ export class ProtocolPanel {
       this.render(this.store.get());
     });
     this.dismissed = null; // the ended protocol whose outcome was dismissed
-    this.load();
   }
 
-  /** The newest protocol, in case one runs (a page opened mid-protocol). */
+  /** The newest protocol, on every (re)connection: one running when the page opens, or how
+   * the one shown went on while the link was down (an ended one is not shown afresh). */
   async load() {
     try {
       const [newest] = await get("/api/protocols?limit=1");
-      if (newest && !this.progress && !ENDED.includes(newest.state)) this.onProgress(newest);
+      const shown = this.progress;
+      if (newest && (shown ? newest.id >= shown.id : !ENDED.includes(newest.state))) {
+        this.onProgress(newest);
+      }
     } catch {
       /* the link: the status bar says so */
     }
