@@ -244,6 +244,7 @@ const link = connectLive({
     setState({ conn: "open", openedAt: Date.now() });
     store.refresh();
     loadEvents();
+    protocol.load();
   },
   onClose: (delay) => setState({ conn: "retry", retryMs: delay }),
   onJson,
