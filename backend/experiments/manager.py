@@ -6,7 +6,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 
-from backend.experiments.flow import FlowSetter
+from backend.experiments.flow import FlowSetter, PumpFlow
 from backend.experiments.progress import ProtocolProgress, ProtocolRecord
 from backend.experiments.runner import ProtocolRun
 from backend.experiments.spec import ProtocolSpec
@@ -72,6 +72,9 @@ class ProtocolManager:
         problems = spec.problems(self.frame_size())
         if spec.uses_flow() and self.flow is None:
             problems.append("flow_ul_min is set, but this rig has no pump")
+        elif isinstance(self.flow, PumpFlow):
+            rates = [t.flow_ul_min for t in spec.trials if t.flow_ul_min is not None]
+            problems += self.flow.problems(rates)
         if problems:
             raise ProtocolInvalid(problems)
         with self._lock:

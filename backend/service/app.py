@@ -29,6 +29,7 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from backend.experiments.flow import PumpFlow
 from backend.experiments.manager import ProtocolManager
 from backend.experiments.progress import ProtocolProgress
 from backend.experiments.watch import Fanout, TrialWatch
@@ -269,6 +270,7 @@ def _start(
     hub.frame_listeners.append(wizard.on_frame)
     protocols = ProtocolManager(
         runner, store, watch, lambda: runner.status.frame_size or rig.frame_size,
+        flow=None if pump is None else PumpFlow(pump),
         publish=lambda p: broadcaster.publish_threadsafe(protocol_message(p)),
     )  # fmt: skip
     service = Service(

@@ -106,3 +106,26 @@ def test_shutdown_stops_the_pump(tmp_path: Path) -> None:
         assert c.post("/api/lease", json={}, headers=OP).status_code == 200
         assert c.put("/api/pump", json={"rate_ul_min": 1.5}, headers=OP).status_code == 200
     assert not pump.status().running and pump.closed
+
+
+def test_a_protocol_sets_each_trial_s_flow_through_the_rig_s_pump(tmp_path: Path) -> None:
+    with pump_client(tmp_path) as (c, pump):
+        rates: list[float] = []
+        real = pump.set_flow
+
+        def recorded(rate: float) -> None:
+            rates.append(rate)
+            real(rate)
+
+        pump.set_flow = recorded  # type: ignore[method-assign,assignment]
+        assert c.post("/api/lease", json={}, headers=OP).status_code == 200
+        trial = {"targets": [[800, 200]], "flow_ul_min": 1.5, "stop": {"time_limit_s": 5}}
+        r = c.post("/api/protocols", json={"name": "flow", "trials": [trial]}, headers=OP)
+        assert r.status_code == 201, r.text
+        pid = r.json()["id"]
+        ended = ("completed", "stopped", "aborted")
+        poll(lambda: c.get(f"/api/protocols/{pid}").json()["progress"]["state"] in ended, 60)
+        assert rates[0] == 1.5 and pump.status().rate_ul_min == 0.0  # set, then stopped
+        too_much = {"name": "flow", "trials": [{**trial, "flow_ul_min": 5.0}]}  # over 2 µL/min
+        r = c.post("/api/protocols", json=too_much, headers=OP)
+        assert r.status_code == 422, r.text
