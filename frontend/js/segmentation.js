@@ -109,6 +109,7 @@ export class SegmentationPanel {
     }
     $("seg-auto").addEventListener("click", () => this.auto());
     $("seg-rig").addEventListener("click", () => this.seg && this.apply(this.seg.rig, "Rig's own"));
+    $("seg-badge").addEventListener("click", () => this.setMode("raw"));
   }
 
   // -- sending ---------------------------------------------------------------------------
@@ -291,6 +292,10 @@ export class SegmentationPanel {
 
   setMode(mode) {
     this.mode = mode;
+    /** @type {HTMLSelectElement} */ ($("seg-view")).value = mode;
+    const badge = $("seg-badge"); // seen with the panel shut: the view is not the raw frame
+    badge.hidden = mode === "raw";
+    badge.textContent = `${mode === "mask" ? "Mask" : "Overlay"} view ✕`;
     this.view.setMask(null, mode);
     $("seg-view-info").textContent = mode === "raw" ? "" : "…";
     if (mode !== "raw") this.pull();

@@ -79,8 +79,13 @@ def test_the_mask_follows_the_controls_and_auto_brings_the_polarity_back(
     tinted = newer_mask(pg, int(counts(pg)["seq"]))
     assert 0.01 < float(tinted["foreground"]) < 0.3, tinted
     shot(pg, "32-segmentation-overlay")
-    pg.select_option("#seg-view", "raw")
+    pg.click("#seg-h")  # shut: the toolbar's badge says the view is not the raw frame
+    badge = pg.locator("#seg-badge")
+    expect(badge).to_have_text("Overlay view ✕")
+    badge.click()
     expect(pg.locator("#live-canvas")).to_have_attribute("data-view", "raw")
+    expect(badge).to_be_hidden()
+    expect(pg.locator("#seg-view")).to_have_value("raw")
     assert not console.errors, console.errors
 
 
