@@ -176,7 +176,9 @@ export class SegmentationPanel {
     }
   }
 
-  /** The threshold while the slider moves: one PUT in flight, then the newest value. */
+  /** The threshold while the slider moves: one PUT in flight, then the newest value.  Moving
+   * it while a per-frame method (Otsu, triangle, adaptive) is on picks the fixed level: the
+   * slider starts from the level that method found on the last frame. */
   async sendLive(threshold) {
     const live = this.live;
     live.next = threshold;
@@ -188,7 +190,9 @@ export class SegmentationPanel {
       const value = live.next;
       live.next = null;
       try {
-        this.seg = await put("/api/segmentation", { threshold: value });
+        const method = this.seg?.settings.method;
+        const fix = method && method !== "fixed" && this.seg?.settings.polarity !== "hsv";
+        this.seg = await put("/api/segmentation", fix ? { threshold: value, method: "fixed" } : { threshold: value });
       } catch (err) {
         toast(`Threshold not changed: ${err.detail || err.message}`);
         live.next = null;
@@ -248,15 +252,25 @@ export class SegmentationPanel {
       }
       const editing = document.activeElement === input || input.dataset.dirty || input.dataset.pending;
       if (editing && !all) continue;
-      input.value = String(s[name]);
+      input.value = String(name === "threshold" ? this.level(seg) : s[name]);
     }
-    if (!(document.activeElement === el("threshold") && !all)) $("seg-threshold-value").textContent = String(s.threshold);
+    const slider = el("threshold");
+    if (all || !(document.activeElement === slider || slider.dataset.pending)) {
+      $("seg-threshold-value").textContent = s.method === "fixed" ? String(s.threshold)
+        : `${this.level(seg)} ${s.method === "adaptive" ? "(local)" : "(auto)"}`;
+    }
     const panel = $("seg-panel");
     panel.dataset.polarity = s.polarity;
     panel.dataset.method = s.method;
     $("seg-status").textContent = `${s.polarity} · ${s.method}`;
     this.render(this.store.get());
     if (this.mode === "raw") this.counts(seg.objects, seg.level, NaN, seg.seq);
+  }
+
+  /** Where the slider stands: the fixed level, or the level the frame's method found. */
+  level(seg) {
+    const s = seg.settings;
+    return s.method === "fixed" || seg.level == null ? s.threshold : seg.level;
   }
 
   /** Controls for the lease holder only; the view switch for everyone. */
@@ -267,7 +281,7 @@ export class SegmentationPanel {
     /** @type {HTMLButtonElement} */ ($("seg-rig")).disabled = off;
     const fixed = this.seg?.settings.method === "fixed";
     $("seg-threshold").title = fixed ? "The fixed method's gray level"
-      : "Used by the fixed method only (Otsu and triangle find their level on every frame)";
+      : "The level the method found on the last frame; moving it switches to that fixed level";
   }
 
   /** The live telemetry's obstacle count while the view is raw (the mask gives its own). */

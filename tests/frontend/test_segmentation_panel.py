@@ -5,6 +5,8 @@ value stays in its field with its unit, and a viewer sees it all read-only (but 
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from playwright.sync_api import Page, expect
 
@@ -48,11 +50,16 @@ def test_the_mask_follows_the_controls_and_auto_brings_the_polarity_back(
 
     dash.take_control()
     expect(pg.locator("#seg-threshold")).to_be_enabled()
-    pg.select_option("#seg-method", "fixed")
-    expect(pg.locator("#seg-panel")).to_have_attribute("data-method", "fixed")
     slider = pg.locator("#seg-threshold")
+    otsu = int(first["level"])
+    shown = pg.locator("#seg-threshold-value")
+    expect(shown).to_have_text(re.compile(r"^\d+ \(auto\)$"))  # Otsu's level, frame by frame
+    assert abs(int((shown.text_content() or "").split()[0]) - otsu) <= 3
+    assert abs(int(slider.input_value()) - otsu) <= 3  # the slider starts from it
     for level in (100, 60, 20):  # dragged down: ever fewer pixels are dark enough
         slider.fill(str(level))
+    expect(pg.locator("#seg-panel")).to_have_attribute("data-method", "fixed")  # by moving it
+    expect(pg.locator("#seg-method")).to_have_value("fixed")
     expect(pg.locator("#seg-threshold-value")).to_have_text("20")
     wait_for(
         lambda: server.http.get("/api/segmentation").json()["settings"]["threshold"] == 20,
@@ -72,7 +79,9 @@ def test_the_mask_follows_the_controls_and_auto_brings_the_polarity_back(
     expect(pg.locator("#seg-polarity")).to_have_value("dark")
     expect(pg.locator("#seg-method")).to_have_value("otsu")
     back = newer_mask(pg, int(counts(pg)["seq"]))
-    assert abs(int(back["objects"]) - objects) <= 2 and float(back["foreground"]) < 0.3, back
+    # about as many as at the start (cells drift in and out of view; Auto's min area drops specks)
+    assert abs(int(back["objects"]) - objects) <= max(3, objects // 5), (first, back)
+    assert float(back["foreground"]) < 0.3, back
 
     pg.select_option("#seg-view", "overlay")  # the mask tinted over the frame
     expect(pg.locator("#live-canvas")).to_have_attribute("data-view", "overlay")
