@@ -36,6 +36,8 @@ router = APIRouter(
 #: How long a request waits for a frame (or its mask) before it answers 503 [s].
 FRAME_WAIT_S = 2.0
 MASK_POLL_S = 0.01  # how often a mask request looks for a newer mask [s]
+#: What the auto sets (the rest of the settings stay as they are when it applies them).
+AUTO_PICKS = {"polarity", "method", "threshold", "min_area"}
 
 
 class SegmentationOut(BaseModel):
@@ -131,8 +133,9 @@ async def auto(service: ServiceDep, client: ControlDep) -> AutoOut:
     except NoSegmentation as exc:
         raise HTTPException(422, str(exc)) from exc
     chosen = result.settings
+    picked = chosen.model_dump(include=AUTO_PICKS)  # a grid g set meanwhile stays
     with http_errors():
-        await service.wait(service.runner.set_segmentation(chosen.model_dump()))
+        await service.wait(service.runner.set_segmentation(picked))
     service.log_control(
         client, "segmentation_auto", seq=frame.seq, polarity=str(chosen.polarity),
         method=str(chosen.method), threshold=chosen.threshold, min_area=chosen.min_area,
