@@ -16,12 +16,14 @@ add the noise slice and expand gray → BGR.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from hardware.sim.optics import OOF_CONTRAST, OOF_SIGMA, Look, Optics, draw_rbc, out_of_focus
+from hardware.sim.perturb import Perturbations
 from hardware.sim.world import World, WorldSnapshot
 
 U8 = NDArray[np.uint8]
@@ -34,7 +36,8 @@ _ONE = 1 << _SHIFT
 
 @dataclass(frozen=True, slots=True)
 class RenderConfig:
-    """Renderer settings.  ``scale`` = image px per world px; intensities are 8-bit gray."""
+    """Renderer settings.  ``scale`` = image px per world px; intensities are 8-bit gray;
+    ``perturb``: the hard-camera suite's perturbations (:mod:`hardware.sim.perturb`)."""
 
     scale: float = 1.0
     seed: int = 0
@@ -50,6 +53,7 @@ class RenderConfig:
     robot_bright: int = 235
     noise_sigma: float = 4.0
     blur_sigma: float = 1.2
+    perturb: Perturbations = field(default_factory=Perturbations)
 
 
 #: The exposure the renderer's intensities stand for [ms]: short enough to freeze motion (a
@@ -99,6 +103,7 @@ class Renderer:
         )
         self._static = self._build_static(wall, lumen)
         self._noise = self._build_noise()
+        self._optics = Optics(cfg.perturb, self.size) if Optics.needed(cfg.perturb) else None
         self._previous: U8 | None = None  # the last frame's signal, for motion smear
 
     @classmethod
@@ -122,11 +127,13 @@ class Renderer:
         of this frame with the previous one (weight (e − e₀) / 2Δ, at most ½: an exposure of
         the whole frame period Δ averages the object's positions between the two frames)."""
         img = self._static.copy()
-        for (x, y), r in zip(snap.obstacle_pos, snap.obstacle_radius, strict=True):
-            self._cell(img, x, y, r)
+        for i, ((x, y), r) in enumerate(zip(snap.obstacle_pos, snap.obstacle_radius, strict=True)):
+            self._draw_cell(img, i, x, y, r, snap.frame)
         self._robot(img, snap)
         blurred = cv2.GaussianBlur(img, (3, 3), 0.7, dst=img)
         noise = self._noise_slice(snap.frame)
+        if self._optics is not None:  # the hard-camera suite: optics before the sensor
+            blurred = img = self._optics.optical(np.asarray(blurred, np.uint8), snap.frame)
         previous, smear = self._previous, 0.0 if sensor is None else sensor.smear
         self._previous = (
             np.array(blurred, dtype=np.uint8) if smear > 0.0 else None
@@ -149,6 +156,24 @@ class Renderer:
 
     def _rad(self, r: float) -> int:
         return max(1, round(r * self.config.scale * _ONE))
+
+    def _draw_cell(self, img: U8, i: int, x: float, y: float, r: float, frame: int) -> None:
+        """Cell ``i`` in its look: plain, or (with perturbations) out of focus or a red cell."""
+        optics = self._optics
+        look = Look.PLAIN if optics is None else optics.look(i)
+        if optics is None or look is Look.PLAIN:
+            self._cell(img, x, y, r)
+            return
+        s = self.config.scale
+        centre, radius = (x * s, y * s), r * s
+        if look is Look.RBC:
+            draw_rbc(img, centre, radius, *optics.pose(i, frame))
+            return
+
+        def draw(patch: U8, cx: float, cy: float) -> None:
+            self._cell(patch, cx / s, cy / s, r)
+
+        out_of_focus(img, centre, radius, OOF_SIGMA * radius, OOF_CONTRAST, draw)
 
     def _cell(self, img: U8, x: float, y: float, r: float) -> None:
         cfg, c = self.config, self._pt(x, y)
@@ -190,10 +215,13 @@ class Renderer:
         return cv2.resize(mask, self.size, interpolation=cv2.INTER_NEAREST) > 0
 
     def _build_noise(self) -> NDArray[np.int16]:
+        """The noise tile: σ₀ = ``noise_sigma``, or √(σ₀² + σ²) with the perturbations' extra
+        sensor noise σ (the same pattern, scaled)."""
         cfg = self.config
         rng = np.random.default_rng(cfg.seed)
         w, h = self.size
-        tile = rng.normal(0.0, cfg.noise_sigma, size=(h + 64, w + 64))
+        sigma = math.hypot(cfg.noise_sigma, cfg.perturb.noise)
+        tile = rng.normal(0.0, sigma, size=(h + 64, w + 64))
         return np.round(tile).astype(np.int16)
 
     def _noise_slice(self, frame: int) -> NDArray[np.int16]:
