@@ -5,7 +5,9 @@ seeds S, S+1, …, S+N−1.  ``--paper`` runs the paper's exact settings (replan
 around every zone, no veto, no RL collision filter, no planning budget); ``--replan-every``,
 ``--plan-window`` and ``--budget-ms`` set the navigator's knobs one by one.  ``--plot`` draws
 distance-to-target for every controller (and the straight-line baseline) on one axis for
-seed S, with trajectories (Fig. 6C/D).  Exit code 2
+seed S, with trajectories (Fig. 6C/D).  ``--perturb`` (pipeline mode) runs the hard-camera
+suite's perturbations of the simulated microscope (:mod:`hardware.sim.perturb`), seeded by
+each run's seed; the summary then carries detection figures.  Exit code 2
 for bad input or an unavailable controller (``rl`` without its module or weights).
 """
 
@@ -63,6 +65,15 @@ def register(sub: Any) -> None:
         help="navigator CPU budget per frame; a later plan holds one frame "
         "(default 15, 0 = none; --paper none)",
     )
+    p.add_argument(
+        "--perturb",
+        type=_perturbations,
+        default=None,
+        metavar="NAME=V,…",
+        help="perturb the simulated camera (--mode pipeline): defocus=SIGMA_PX, drift=A, "
+        "drift-period=FRAMES, vignette=V, noise=SIGMA, drop=P, latency=0-3, "
+        "out-of-focus=FRACTION, rbc=FRACTION, touching=PAIRS; e.g. defocus=2.5,latency=2",
+    )
     p.add_argument("--max-frames", type=int, default=None, help="frame budget per run")
     p.add_argument("--video", type=Path, help="MP4 of the first run")
     p.add_argument("--plot", type=Path, help="distance/trajectory plot of every controller")
@@ -79,6 +90,15 @@ def _window(text: str) -> float | None:
     if not value > 0:
         raise argparse.ArgumentTypeError(f"the plan window must be positive or 'all', got {text}")
     return value
+
+
+def _perturbations(text: str) -> Any:
+    from hardware.sim.perturb import Perturbations
+
+    try:
+        return Perturbations.parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def nav_settings(args: argparse.Namespace) -> Any:
@@ -117,6 +137,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(str(exc.args[0])) from exc
     if args.seeds < 1 or (args.max_frames is not None and args.max_frames < 1):
         raise UsageError("--seeds and --max-frames must be positive")
+    if args.perturb is not None and args.mode != "pipeline":
+        raise UsageError("--perturb needs --mode pipeline (the oracle never sees a frame)")
     return _run_batch(spec, args)
 
 
@@ -132,6 +154,7 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
     from backend.scenarios.episode import SeedJob, run_scenario, run_seed
     from backend.scenarios.report import VideoSink, summarise, write_outputs
     from backend.scenarios.types import RunConfig
+    from hardware.sim.perturb import Perturbations
 
     cfg = RunConfig(
         Controller(args.controller),
@@ -140,6 +163,7 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
         args.max_frames,
         not (args.no_veto or args.paper),
         nav_settings(args),
+        args.perturb or Perturbations(),
     )
     results = []
     seeds = list(range(args.seed, args.seed + args.seeds))
@@ -173,6 +197,7 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
         paper=args.paper,
         veto=cfg.safety_filter,
         navigator=asdict(cfg.nav),
+        perturb=cfg.camera.describe(),
     )
     if args.out:
         write_outputs(summary, results, args.out)
@@ -229,9 +254,12 @@ def _print_table(summary: dict[str, Any]) -> None:
         "collisions_total",
         "paper",
         "navigator",
+        "perturb",
     )
     for k in keys:
         print(f"{k:30s} {summary.get(k)}")
+    for k, v in summary.get("detection", {}).items():
+        print(f"  detection {k:20s} {v}")
     for name, pct in summary["stage_ms"].items():
         print(
             f"  stage {name:22s} p50 {pct['p50']:8.3f} ms  p99 {pct['p99']:8.3f} ms"

@@ -15,19 +15,20 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from backend.loop.contract import drawn
 from backend.loop.controllers import make_global_planner
+from backend.scenarios.detection import DetectionTally
 from backend.scenarios.oracle import OracleObserver, physical_clearance
 from backend.scenarios.pipeline_mode import PipelineDriver
 from backend.scenarios.registry import ScenarioSpec
 from backend.scenarios.settings import escape_controller, nav_config
 from backend.scenarios.types import Driver, DriverStep, RunConfig
 from hardware.protocols import FieldCommand
-from hardware.sim.scenes import Scene
+from hardware.sim.scenes import Scene, with_touching
 from hardware.sim.world import WorldSnapshot
 from planners.navigation.navigator import Navigator
 from planners.navigation.types import Mode
@@ -54,6 +55,7 @@ class RunResult:
     stage_ms: dict[str, list[float]] = field(default_factory=dict)
     trajectory: list[tuple[float, float]] = field(default_factory=list)
     distance: list[float] = field(default_factory=list)
+    detection: DetectionTally = field(default_factory=DetectionTally)  # pipeline mode only
 
     @property
     def collision_free(self) -> bool:
@@ -75,6 +77,7 @@ class RunResult:
             "min_clearance": _finite(self.min_clearance),
             "modes": self.modes,
             "stage_ms": {k: _percentiles(v) for k, v in self.stage_ms.items()},
+            **({"detection": asdict(self.detection.summary())} if self.detection.frames else {}),
         }
 
 
@@ -153,11 +156,14 @@ def run_seed(job: SeedJob) -> RunResult:
     return run_scenario(get_scenario(job.scenario), job.seed, job.cfg)
 
 
-def make_driver(scene: Scene, spec: ScenarioSpec, cfg: RunConfig, render: bool = False) -> Driver:
-    """The oracle or pipeline driver for ``cfg.mode``."""
+def make_driver(
+    scene: Scene, spec: ScenarioSpec, cfg: RunConfig, render: bool = False, seed: int = 0
+) -> Driver:
+    """The oracle or pipeline driver for ``cfg.mode`` (``seed`` seeds the camera's
+    perturbations)."""
     if cfg.mode == "oracle":
         return OracleDriver(scene, spec, cfg, render)
-    return PipelineDriver(scene, spec, cfg)
+    return PipelineDriver(scene, spec, cfg, seed)
 
 
 def run_scenario(
@@ -170,9 +176,9 @@ def run_scenario(
 ) -> RunResult:
     """Run one seeded episode; ``sink`` receives every annotated frame (oracle mode renders
     them only with ``render``)."""
-    scene = spec.build(seed)
+    scene = with_touching(spec.build(seed), cfg.camera.touching, seed)
     world = scene.world
-    driver = make_driver(scene, spec, cfg, render)
+    driver = make_driver(scene, spec, cfg, render, seed)
     result = RunResult(seed)
     snap = world.snapshot()
     result.trajectory.append((float(snap.robot_pos[0]), float(snap.robot_pos[1])))
@@ -200,6 +206,8 @@ def _record_step(result: RunResult, step: DriverStep, snap: WorldSnapshot) -> No
     result.targets_reached = max(result.targets_reached, step.target_index)
     for name, ms in step.stage_ms.items():
         result.stage_ms.setdefault(name, []).append(ms)
+    if step.detection is not None:
+        result.detection.add(step.detection)
     k = min(step.target_index, len(snap.targets) - 1)
     result.distance.append(float(np.linalg.norm(snap.targets[k] - snap.robot_pos)))
 

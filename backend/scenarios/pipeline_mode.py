@@ -4,6 +4,13 @@ The robot is selected by a click on its true start position (as the operator wou
 targets are the scene's; the rolling frequency follows the scene's per-target speed.
 Stage times come from the pipeline's telemetry (perception stages, navigate, total) plus
 ``render`` (the simulated microscope, not part of the product loop).
+
+The run's camera perturbations (:class:`hardware.sim.perturb.Perturbations`, seeded by the
+run's seed) act in the renderer and in a :class:`hardware.sim.transport.FrameLink`: the
+pipeline processes the frame the link delivers, and while none arrives (a dropped frame, or
+the first ``latency`` frames) the coils keep the last command, as the rig's firmware does.
+Each processed frame is scored against the snapshot it was rendered from
+(:mod:`backend.scenarios.detection`).
 """
 
 from __future__ import annotations
@@ -13,22 +20,28 @@ from dataclasses import replace
 
 from backend.loop.contract import LoopParams
 from backend.loop.pipeline import FrameView, VisionPipeline
+from backend.scenarios.detection import score_frame
 from backend.scenarios.registry import ScenarioSpec
 from backend.scenarios.types import DriverStep, RunConfig
 from backend.vision.config import PerceptionConfig, RobotConfig
-from hardware.protocols import Frame
-from hardware.sim.render import Renderer
+from hardware.protocols import FieldCommand, Frame
+from hardware.sim.render import RenderConfig, Renderer
 from hardware.sim.scenes import Scene
+from hardware.sim.transport import FrameLink
 from hardware.sim.world import WorldSnapshot
+from planners.navigation.types import Mode
 
 
 class PipelineDriver:
     """Rendered frames → :class:`VisionPipeline` → command."""
 
-    def __init__(self, scene: Scene, spec: ScenarioSpec, cfg: RunConfig) -> None:
+    def __init__(self, scene: Scene, spec: ScenarioSpec, cfg: RunConfig, seed: int = 0) -> None:
         self.scene = scene
         snap = scene.world.snapshot()
-        self.renderer = Renderer.for_world(scene.world)
+        perturb = cfg.camera.with_seed(seed)
+        self.renderer = Renderer.for_world(scene.world, RenderConfig(perturb=perturb))
+        self.link: FrameLink[tuple[Frame, WorldSnapshot]] = FrameLink(perturb)
+        self._held = DriverStep(FieldCommand.off(), str(Mode.IDLE), 0, False, {})
         self.params = LoopParams(
             alpha=spec.alpha,
             robot_radius=snap.robot_radius,
@@ -54,27 +67,35 @@ class PipelineDriver:
         t0 = time.perf_counter()
         frame = Frame(self.renderer.render(snap), snap.t, snap.frame)
         render_ms = (time.perf_counter() - t0) * 1e3
+        arrived = self.link.push(snap.frame, (frame, snap))
+        if arrived is None:  # nothing arrives: the coils keep the last command
+            held = {"render": render_ms}
+            return replace(self._held, finished=False, stage_ms=held, image=None, detection=None)
+        frame, seen = arrived
+        targets = [(float(x), float(y)) for x, y in seen.targets]
         if not self._selected:
             self.pipeline.process(frame, active=False)  # first frame: learn the frame size
-            self.pipeline.select_robot(float(snap.robot_pos[0]), float(snap.robot_pos[1]))
-            self.pipeline.set_targets([(float(x), float(y)) for x, y in snap.targets])
+            self.pipeline.select_robot(float(seen.robot_pos[0]), float(seen.robot_pos[1]))
+            self.pipeline.set_targets(targets)
             self._selected = True
         else:
-            self.pipeline.move_targets([(float(x), float(y)) for x, y in snap.targets])
+            self.pipeline.move_targets(targets)
         out = self.pipeline.process(frame, active=True)
         self._follow_target(out.telemetry.target_index)
         stages = dict(out.telemetry.stage_ms)
         stages["nav"] = stages.get("plan", 0.0) + stages.get("escape", 0.0)
         stages["render"] = render_ms
         mode = str(out.telemetry.mode)
-        return DriverStep(
+        self._held = DriverStep(
             out.command,
             mode,
             self.pipeline.navigator.target_index,
             out.finished,
             stages,
             out.annotated,  # drawn only if the runner's sink asks for it
+            score_frame(out.telemetry, seen, snap, self.renderer.config.scale),
         )
+        return self._held
 
     def _follow_target(self, index: int | None) -> None:
         """Switch the rolling frequency/speed when the navigator moves to the next target."""

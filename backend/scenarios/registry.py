@@ -52,6 +52,8 @@ SCENARIOS: dict[str, ScenarioSpec] = {
               arrival_radius=10.0),
         _spec("single-obstacle", "Fig. S10A: one obstacle crossing the path (try --no-global)",
               max_frames=600),
+        _spec("wall-contact", "hard camera: as straight-phantom, the robot starting against "
+              "the wall", **PHANTOM),
     )
 }  # fmt: skip
 

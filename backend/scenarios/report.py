@@ -8,7 +8,9 @@ Summary (contract, extended only by adding fields)::
 ``compute_ms_*`` are per-frame navigator time (global planning + escape controller) [ms] over
 every frame of every run (wall clock; p50, p99 and max); ``compute_cpu_ms_*`` the navigator's
 thread CPU time, which other processes on a loaded machine do not inflate; ``stage_ms`` adds
-per-stage percentiles (in pipeline mode: perception, navigation, annotation, total).
+per-stage percentiles (in pipeline mode: perception, navigation, annotation, total); in
+pipeline mode ``detection`` pools every run's detection figures
+(:class:`backend.scenarios.detection.DetectionSummary`).
 """
 
 from __future__ import annotations
@@ -16,10 +18,12 @@ from __future__ import annotations
 import csv
 import json
 from collections.abc import Sequence
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
+from backend.scenarios.detection import DetectionTally
 from backend.scenarios.episode import RunResult, _percentiles
 
 CSV_FIELDS = (
@@ -66,8 +70,15 @@ def summarise(
         "stage_ms": {
             k: _percentiles(ms for r in results for ms in r.stage_ms.get(k, [])) for k in stages
         },
+        **_detection(results),
         "per_run": [r.to_json() for r in results],
     }
+
+
+def _detection(results: Sequence[RunResult]) -> dict[str, object]:
+    """``{"detection": pooled figures}`` when some run scored frames (pipeline mode), else {}."""
+    tally = DetectionTally.pooled(r.detection for r in results)
+    return {"detection": asdict(tally.summary())} if tally.frames else {}
 
 
 def write_outputs(summary: dict[str, object], results: Sequence[RunResult], out: Path) -> None:

@@ -7,7 +7,9 @@ from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
 from backend.loop.contract import AnnotatedImage, Controller, NavSettings
+from backend.scenarios.detection import FrameDetection
 from hardware.protocols import FieldCommand
+from hardware.sim.perturb import Perturbations
 from hardware.sim.world import WorldSnapshot
 
 __all__ = ["Driver", "DriverMode", "DriverStep", "NavSettings", "RunConfig"]
@@ -18,8 +20,9 @@ DriverMode = Literal["oracle", "pipeline"]
 @dataclass(frozen=True, slots=True)
 class RunConfig:
     """What to run: controller, local-only (``use_global=False``), driver, frame budget,
-    whether the navigator's collision veto is on (off = the paper's controllers alone) and
-    the navigator settings."""
+    whether the navigator's collision veto is on (off = the paper's controllers alone), the
+    navigator settings and the simulated camera's perturbations (pipeline mode only; their
+    seed is the run's)."""
 
     controller: Controller = Controller.RULE
     use_global: bool = True
@@ -27,12 +30,14 @@ class RunConfig:
     max_frames: int | None = None  # None: the scenario's budget
     safety_filter: bool = True  # the navigator's collision veto (planners.navigation.veto)
     nav: NavSettings = field(default_factory=NavSettings)
+    camera: Perturbations = field(default_factory=Perturbations)
 
 
 @dataclass(frozen=True, slots=True)
 class DriverStep:
-    """One frame's decision: command, navigator mode, target index, stage times [ms] and the
-    annotated frame, or the function drawing it (drawn only when a sink wants frames)."""
+    """One frame's decision: command, navigator mode, target index, stage times [ms], the
+    annotated frame, or the function drawing it (drawn only when a sink wants frames), and in
+    pipeline mode the detection of the frame it acted on (None: no frame arrived)."""
 
     command: FieldCommand
     mode: str
@@ -40,6 +45,7 @@ class DriverStep:
     finished: bool
     stage_ms: dict[str, float]
     image: AnnotatedImage | None = None
+    detection: FrameDetection | None = None
 
 
 class Driver(Protocol):

@@ -32,6 +32,8 @@ __all__ = [
     "single_obstacle",
     "static_field",
     "vascular_phantom",
+    "wall_contact",
+    "with_touching",
 ]
 
 #: Field amplitude B0 [mT] used by scenes (the rolling model does not depend on it).
@@ -113,6 +115,7 @@ def vascular_phantom(
     mean_flow: float = 2.0,
     upstream_speed: float = 3.0,
     downstream_speed: float = 5.0,
+    against_wall: bool = False,
 ) -> Scene:
     """Paper Fig. 6F (other phantoms: Fig. S7C, E): vessel walls, 10 px cells advected by flow
     (left → right), robot R = 8 px.
@@ -123,10 +126,13 @@ def vascular_phantom(
     (cells on the axis move at 1.5×; the rolling robot feels ``c`` × the local flow).
     ``target_speed`` [px/frame] > 0 moves target 2 along the vessel (+x, reflected at the image
     border; Fig. S7D) — meant for the ``straight`` phantom, where that stays in the lumen.
+    ``against_wall`` moves the start against the nearest wall (:func:`_against_wall`).
     """
     rng = np.random.default_rng(seed)
     ph = PHANTOMS[phantom]()
     start, t1, t2 = _mission_points(ph)
+    if against_wall:
+        start = _against_wall(ph, start, robot_radius)
     clear = [(*p, 3.0 * robot_radius) for p in (start, t1, t2)]
     disks = _disks_in_lumen(rng, ph, n_dynamic, n_static, obstacle_radius, clear)
     params = PRESETS["flow-40hz"]
@@ -139,6 +145,71 @@ def vascular_phantom(
     speeds = (upstream_speed, downstream_speed)
     freqs = tuple(world.frequency_for_speed(s) for s in speeds)
     return Scene(name, world, speeds, freqs)
+
+
+def wall_contact(seed: int) -> Scene:
+    """The hard-camera suite's robot against a vessel wall (issue #14): the straight channel of
+    Fig. S7C with the robot starting against the nearest wall (1.5–2 px from it), its dark cap
+    beside the dark wall band."""
+    return vascular_phantom(seed, phantom="straight", name="wall-contact", against_wall=True)
+
+
+def with_touching(scene: Scene, pairs: int, seed: int) -> Scene:
+    """``scene`` with ``pairs`` pairs of its moving cells in contact (the hard-camera suite's
+    touching cells): for each pair, one cell is moved against the other, in a random direction
+    drawn from ``seed``, and given its velocity, so the two drift on as one doublet until a
+    collision parts them.  The cell count is unchanged.  ValueError if there are too few
+    moving cells, or no free place for a pair after many tries."""
+    if pairs == 0:
+        return scene
+    world = scene.world
+    d = world.obstacles
+    moving = np.flatnonzero(~d.static)
+    if len(moving) < 2 * pairs:
+        raise ValueError(f"{scene.name} has {len(moving)} moving cells, too few for {pairs} pairs")
+    rng = np.random.default_rng([seed, 7])
+    pos, vel = d.pos.copy(), d.vel.copy()
+    order = rng.permutation(moving)
+    anchors, movers = list(order[:pairs]), list(order[pairs:])
+    robot = (*world.robot.pos, 2.0 * world.robot.radius_px)
+    clear = [robot] + [(*t.pos, 2.0 * world.robot.radius_px) for t in world.targets]
+    for i in anchors:
+        j = _place_partner(rng, world, pos, d.radius, int(i), movers, clear)
+        movers.remove(j)
+        vel[j] = vel[i]
+    world.obstacles = Disks(pos, vel, d.radius.copy(), d.static.copy())
+    world.drift = world.obstacles.vel.copy()
+    return scene
+
+
+def _place_partner(
+    rng: np.random.Generator,
+    world: World,
+    pos: np.ndarray,
+    radius: np.ndarray,
+    i: int,
+    movers: list[int],
+    clear: list[tuple[float, float, float]],
+    tries: int = 200,
+) -> int:
+    """Move one of ``movers`` against cell ``i`` (in ``pos``, in place); its index."""
+    w, h = world.size
+    for _ in range(tries):
+        j = movers[int(rng.integers(len(movers)))]
+        a = rng.uniform(0.0, 2.0 * math.pi)
+        c = pos[i] + (radius[i] + radius[j]) * np.array([math.cos(a), math.sin(a)])
+        rj = radius[j]
+        if not (rj <= c[0] <= w - rj and rj <= c[1] <= h - rj):
+            continue
+        if world.phantom is not None and world.phantom.contact.distance(c[None, :])[0] < rj + 2.0:
+            continue
+        gap = np.hypot(*(pos - c).T) - radius - rj
+        gap[[i, j]] = np.inf
+        if gap.min() < 2.0 or any(math.hypot(c[0] - x, c[1] - y) < r + rj for x, y, r in clear):
+            continue
+        pos[j] = c
+        return j
+    raise ValueError(f"no free place for a touching pair in {world.size[0]}×{world.size[1]} px")
 
 
 def maze(seed: int, *, robot_radius: float = 8.0, robot_speed: float = 5.0) -> Scene:
@@ -228,6 +299,7 @@ SCENES: dict[str, Callable[[int], Scene]] = {
     ),
     "maze": maze,
     "single-obstacle": single_obstacle,
+    "wall-contact": wall_contact,
 }
 
 
@@ -247,6 +319,18 @@ def _mission_points(ph: Phantom) -> tuple[tuple[float, float], ...]:
     if len(ph.branches) == 1:
         return along(first, 0.85), along(first, 0.15), along(first, 0.6)
     return along(second, 0.85), along(first, 0.25), along(last, 0.85)
+
+
+def _against_wall(ph: Phantom, start: tuple[float, float], radius: float) -> tuple[float, float]:
+    """The pixel nearest ``start`` where a robot of ``radius`` [px] is 1.5–2 px from the wall:
+    against it in the image, but not yet a contact (which the world would count as a
+    collision)."""
+    sdf = ph.contact.sdf
+    iy, ix = np.nonzero((sdf > radius + 1.5) & (sdf <= radius + 2.0))
+    if len(ix) == 0:
+        raise ValueError(f"the {ph.name} phantom has no room for a robot of radius {radius} px")
+    k = int(np.argmin(np.hypot(ix - start[0], iy - start[1])))
+    return (float(ix[k]), float(iy[k]))
 
 
 def _disks_in_lumen(

@@ -1,0 +1,65 @@
+"""``parkour sim --perturb``: the hard-camera suite's text form is parsed into the run, reported
+in the summary with the detection figures, and bad text or a mode without frames is exit 2."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from backend.cli.main import build_parser, main
+from backend.scenarios import registry as scenarios
+from hardware.sim.perturb import Perturbations
+from tests.backend.sim_fixtures import TINY
+
+
+@pytest.fixture
+def tiny_registered(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(scenarios.SCENARIOS, "tiny", TINY)
+
+
+def test_the_option_parses_into_typed_perturbations() -> None:
+    args = build_parser().parse_args(["sim", "tiny", "--perturb", "defocus=2.5,latency=2"])
+    assert args.perturb == Perturbations(defocus=2.5, latency=2)
+    assert build_parser().parse_args(["sim", "tiny"]).perturb is None
+
+
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        ("latency=5", "latency must be in [0, 3]"),
+        ("blur=3", "unknown perturbation 'blur=3'"),
+        ("noise=x", "noise needs a number"),
+    ],
+)
+def test_bad_values_exit_2_with_the_reason(
+    text: str, reason: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["sim", "tiny", "--mode", "pipeline", "--perturb", text])
+    assert exc.value.code == 2
+    assert reason in capsys.readouterr().err
+
+
+def test_perturbations_need_the_pipeline_mode(
+    tiny_registered: None, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["sim", "tiny", "--perturb", "noise=8", "--max-frames", "3"]) == 2
+    assert "--perturb needs --mode pipeline" in capsys.readouterr().err
+
+
+def test_a_perturbed_pipeline_run_reports_its_perturbations_and_detection(
+    tiny_registered: None, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["sim", "tiny", "--mode", "pipeline", "--max-frames", "8", "--json",
+            "--perturb", "noise=8,latency=1"]  # fmt: skip
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["perturb"] == "noise=8,latency=1"
+    detection = summary["detection"]
+    assert detection["frames"] == 7  # the first frame is still in the delay line
+    assert detection["robot_found_rate"] == 1.0 and detection["obstacle_recall"] > 0.8
+    assert summary["per_run"][0]["detection"]["frames"] == 7
+    assert main(["sim", "tiny", "--mode", "pipeline", "--max-frames", "4"]) == 0
+    plain = capsys.readouterr().out
+    assert "perturb" in plain and "detection robot_found_rate" in plain
