@@ -91,11 +91,14 @@ def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
     """The simulated rig on ``world`` (default: the settings' scene and seed)."""
     from hardware.sim.camera import SimCamera
     from hardware.sim.coils import SimCoils
-    from hardware.sim.render import Renderer
+    from hardware.sim.perturb import Perturbations
+    from hardware.sim.render import RenderConfig, Renderer
 
     if world is None:
         world = _sim_world(settings.sim_scene, settings.sim_seed)
-    camera = SimCamera(world, Renderer.for_world(world), mode=settings.sim_camera_mode)
+    perturb = Perturbations.parse(settings.sim_perturb).with_seed(settings.sim_seed)
+    renderer = Renderer.for_world(world, RenderConfig(perturb=perturb))  # ValueError: bad text
+    camera = SimCamera(world, renderer, mode=settings.sim_camera_mode)
     return Rig(
         name="sim",
         camera=camera,
@@ -108,7 +111,8 @@ def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
         world=world,
         monotonic_clock=settings.sim_camera_mode == "paced",
         info={"rig": "sim", "scene": settings.sim_scene, "seed": settings.sim_seed,
-              "camera_mode": settings.sim_camera_mode, "pipeline": settings.pipeline},
+              "camera_mode": settings.sim_camera_mode, "pipeline": settings.pipeline,
+              "perturb": perturb.describe()},
     )  # fmt: skip
 
 

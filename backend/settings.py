@@ -39,6 +39,11 @@ class Settings(BaseSettings):
     )
     sim_seed: int = 0
     sim_scene: Literal["dense", "moving-target", "phantom"] = "dense"
+    sim_perturb: str = Field(
+        default="",
+        description="the sim camera's perturbations, as parkour sim --perturb: "
+        '"defocus=2,latency=1" (hardware/sim/perturb.py)',
+    )
     sim_camera_mode: Literal["paced", "free"] = Field(
         default="paced",
         description='"paced" = 25 fps wall clock; "free" = as fast as the loop runs',

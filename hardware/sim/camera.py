@@ -18,6 +18,10 @@ Settings (:data:`SIM_LIMITS`): exposure [ms] and gain [dB], modelled by the rend
 :class:`~hardware.sim.render.Sensor` (brightness, noise, motion smear).  The frame rate is
 the world's time step and has no setting; nor does auto-exposure (the dashboard's one-shot
 auto works on any camera with an exposure).
+
+The renderer's hard-camera perturbations (:mod:`hardware.sim.perturb`) drop and delay frames
+here, through a :class:`~hardware.sim.transport.FrameLink`: a dropped frame's ``seq`` never
+arrives, and a delayed frame keeps its capture time.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from typing import Literal
 from hardware.camera_settings import check_change
 from hardware.protocols import CameraSettings, CameraTimeout, Frame, SettingName, SettingRange
 from hardware.sim.render import Renderer, Sensor
+from hardware.sim.transport import FrameLink
 from hardware.sim.world import World
 
 __all__ = ["CameraMode", "SimCamera"]
@@ -57,6 +62,7 @@ class SimCamera:
         self._closed = False
         self._seq = 0
         self._sensor = Sensor(period_ms=world.dt * 1e3)
+        self._link: FrameLink[Frame] = FrameLink(renderer.config.perturb)
         self._thread: threading.Thread | None = None
         if mode != "lockstep":
             self._thread = threading.Thread(target=self._run, name="sim-camera", daemon=True)
@@ -67,7 +73,9 @@ class SimCamera:
             with self._cond:
                 if self._closed:
                     raise CameraTimeout("camera closed")
-                return self._capture(simulated_clock=True)
+                while (frame := self._capture(simulated_clock=True)) is None:
+                    pass  # dropped or still delayed: the next period's frame
+                return frame
         deadline = time.monotonic() + timeout
         with self._cond:
             while not self._closed:
@@ -105,12 +113,13 @@ class SimCamera:
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=2.0)
 
-    def _capture(self, simulated_clock: bool) -> Frame:
+    def _capture(self, simulated_clock: bool) -> Frame | None:
+        """Step and render one frame; the frame the link delivers now, if any."""
         snap = self.world.step()
         t = snap.t if simulated_clock else time.monotonic()
         frame = Frame(self.renderer.render(snap, self._sensor), t, self._seq)
         self._seq += 1
-        return frame
+        return self._link.push(frame.seq, frame)
 
     def _run(self) -> None:
         period = self.world.dt
@@ -120,9 +129,10 @@ class SimCamera:
                 if self._closed:
                     return
             frame = self._capture(simulated_clock=self.mode == "free")
-            with self._cond:
-                self._latest = frame
-                self._cond.notify_all()
+            if frame is not None:
+                with self._cond:
+                    self._latest = frame
+                    self._cond.notify_all()
             if self.mode == "paced":
                 next_t += period
                 delay = next_t - time.monotonic()

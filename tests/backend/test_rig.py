@@ -27,6 +27,19 @@ def test_sim_rig_from_settings_uses_the_named_pipeline(tmp_path: Path) -> None:
     assert rig.coils.closed  # type: ignore[attr-defined]
 
 
+def test_the_sim_rigs_camera_takes_the_hard_camera_perturbations(tmp_path: Path) -> None:
+    settings = Settings(data_dir=tmp_path, sim_camera_mode="free", sim_perturb="drop=0.5,noise=8")
+    rig = build_rig(settings)
+    try:
+        assert rig.info["perturb"] == "noise=8,drop=0.5"
+        seqs = [rig.camera.read(5.0).seq for _ in range(6)]
+        assert seqs == sorted(seqs) and seqs[-1] - seqs[0] > 5  # frames were lost on the way
+    finally:
+        rig.close()
+    with pytest.raises(ValueError, match="unknown perturbation 'fog=1'"):
+        build_rig(Settings(data_dir=tmp_path, sim_perturb="fog=1"))
+
+
 def test_bad_pipeline_specs_and_missing_rig_config(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="module:callable"):
         load_factory("nocolon")
