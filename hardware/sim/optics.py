@@ -161,6 +161,7 @@ class Optics:
             field = 1.0 - p.vignette * rho2 / 2.0
             self._vignette = np.round(255.0 * field).astype(np.uint8)
         self._poses: dict[int, RbcPose] = {}
+        self._looks: dict[int, Look] = {}
 
     @staticmethod
     def needed(perturb: Perturbations) -> bool:
@@ -170,10 +171,12 @@ class Optics:
 
     def look(self, cell: int) -> Look:
         """How cell ``cell`` is drawn (out of focus wins over a red cell)."""
-        p = self.perturb
-        if p.chosen(p.out_of_focus, cell, OUT_OF_FOCUS):
-            return Look.OUT_OF_FOCUS
-        return Look.RBC if p.chosen(p.rbc, cell, RBC) else Look.PLAIN
+        if cell not in self._looks:
+            p = self.perturb
+            rbc = Look.RBC if p.chosen(p.rbc, cell, RBC) else Look.PLAIN
+            oof = p.chosen(p.out_of_focus, cell, OUT_OF_FOCUS)
+            self._looks[cell] = Look.OUT_OF_FOCUS if oof else rbc
+        return self._looks[cell]
 
     def pose(self, cell: int, frame: int) -> tuple[float, float]:
         """Red cell ``cell``'s (angle [rad], axis ratio) at ``frame``."""

@@ -53,17 +53,15 @@ def test_a_drop_rate_p_drops_about_p_of_the_frames_and_the_seed_fixes_which() ->
     assert not any(Perturbations(seed=7).dropped(k) for k in range(100))
 
 
-@given(st.floats(0.0, 0.9), st.floats(1.0, 500.0), st.integers(0, 10_000), st.integers(0, 99))
+@given(st.floats(0.0, 0.9), st.integers(1, 500), st.integers(0, 10_000), st.integers(0, 99))
 def test_the_lamp_drifts_as_a_sinusoid_of_the_stated_amplitude_and_period(
-    amplitude: float, period: float, frame: int, seed: int
+    amplitude: float, period: int, frame: int, seed: int
 ) -> None:
-    p = Perturbations(drift=amplitude, drift_period=period, seed=seed)
+    p = Perturbations(drift=amplitude, drift_period=float(period), seed=seed)
     g = p.illumination(frame)
     assert 1.0 - amplitude - 1e-12 <= g <= 1.0 + amplitude + 1e-12
     assert p.illumination(frame) == g  # a pure function of the frame
-    # one period later (whole periods only, so the frame stays an integer)
-    if period.is_integer():
-        assert p.illumination(frame + int(period)) == pytest.approx(g, abs=1e-9)
+    assert p.illumination(frame + period) == pytest.approx(g, abs=1e-9)  # one period later
 
 
 def test_the_drift_reaches_its_amplitude_over_a_period() -> None:
