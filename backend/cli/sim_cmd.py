@@ -139,6 +139,13 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--seeds and --max-frames must be positive")
     if args.perturb is not None and args.mode != "pipeline":
         raise UsageError("--perturb needs --mode pipeline (the oracle never sees a frame)")
+    if args.perturb is not None and args.perturb.touching:
+        from hardware.sim.scenes import with_touching
+
+        try:  # the scene must have room for the pairs (checked on the first seed)
+            with_touching(spec.build(args.seed), args.perturb.touching, args.seed)
+        except ValueError as exc:
+            raise UsageError(f"--perturb touching={args.perturb.touching}: {exc}") from exc
     return _run_batch(spec, args)
 
 

@@ -46,6 +46,9 @@ def test_perturbations_need_the_pipeline_mode(
 ) -> None:
     assert main(["sim", "tiny", "--perturb", "noise=8", "--max-frames", "3"]) == 2
     assert "--perturb needs --mode pipeline" in capsys.readouterr().err
+    argv = ["sim", "tiny", "--mode", "pipeline", "--perturb", "touching=3", "--max-frames", "3"]
+    assert main(argv) == 2  # the tiny scene has 4 moving cells
+    assert "touching=3: tiny has 4 moving cells, too few for 3 pairs" in capsys.readouterr().err
 
 
 def test_a_perturbed_pipeline_run_reports_its_perturbations_and_detection(
