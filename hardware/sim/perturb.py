@@ -79,7 +79,7 @@ class Perturbations:
             name, sep, raw = item.partition("=")
             key = name.strip().replace("-", "_")
             if not sep or key not in _RANGES or key == "seed":
-                known = ", ".join(_cli(n) for n in _RANGES)
+                known = ", ".join(_cli(n) for n in _RANGES if n != "seed")
                 raise ValueError(f"unknown perturbation {item!r}: use NAME=VALUE with {known}")
             if key in values:
                 raise ValueError(f"perturbation {_cli(key)} given twice")
