@@ -138,12 +138,15 @@ def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
     from hardware.rig_config import PAPER_OBJECTIVES
     from hardware.sim.camera import SimCamera
     from hardware.sim.coils import SimCoils
+    from hardware.sim.perturb import Perturbations
     from hardware.sim.pump import SimPump, has_channel
-    from hardware.sim.render import Renderer
+    from hardware.sim.render import RenderConfig, Renderer
 
     if world is None:
         world = _sim_world(settings.sim_scene, settings.sim_seed)
-    camera = SimCamera(world, Renderer.for_world(world), mode=settings.sim_camera_mode)
+    perturb = Perturbations.parse(settings.sim_perturb).with_seed(settings.sim_seed)
+    renderer = Renderer.for_world(world, RenderConfig(perturb=perturb))  # ValueError: bad text
+    camera = SimCamera(world, renderer, mode=settings.sim_camera_mode)
     pump = SimPump(world) if has_channel(world) else None
     return Rig(
         name="sim",
@@ -157,7 +160,8 @@ def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
         world=world,
         monotonic_clock=settings.sim_camera_mode == "paced",
         info={"rig": "sim", "scene": settings.sim_scene, "seed": settings.sim_seed,
-              "camera_mode": settings.sim_camera_mode, "pipeline": settings.pipeline},
+              "camera_mode": settings.sim_camera_mode, "pipeline": settings.pipeline,
+              "perturb": perturb.describe()},
         pump=pump,
         channel_area_um2=None if pump is None else pump.channel.area_um2,
         coil_model=HelmholtzRig(),  # the paper's coils (Table S3) and limits
