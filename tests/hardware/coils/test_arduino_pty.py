@@ -113,7 +113,7 @@ def coils(board: SimBoard) -> Iterator[ArduinoCoils]:
 
 
 def test_handshake_reports_the_banner(coils: ArduinoCoils) -> None:
-    assert isinstance(coils, CoilDriver)
+    _: CoilDriver = coils  # the driver is a CoilDriver (mypy strict checks it)
     assert coils.connected
     ready = coils.ready
     assert ready is not None

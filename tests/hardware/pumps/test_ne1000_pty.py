@@ -33,7 +33,7 @@ def pump(fake: FakeNE1000) -> Iterator[NE1000Pump]:
 def test_handshake_identifies_the_pump_and_sets_the_syringe(
     fake: FakeNE1000, pump: NE1000Pump
 ) -> None:
-    assert isinstance(pump, Pump)
+    _: Pump = pump  # the driver is a Pump (mypy strict checks it)
     assert (pump.identity.model, pump.identity.firmware) == (1000, "3.928")
     with fake.lock:
         assert fake.state.commands == ["VER", "STP", "DIA4.780", "VOL0"]

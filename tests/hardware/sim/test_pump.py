@@ -27,7 +27,8 @@ def test_the_papers_chip_turns_4_8_ul_min_into_400_um_s() -> None:
 def test_set_flow_moves_the_channels_fluid_and_the_robot() -> None:
     world = flow_channel(0).world
     pump = SimPump(world, depth_um=200.0)
-    assert isinstance(pump, Pump) and has_channel(world)
+    _: Pump = pump  # the twin is a Pump (mypy strict checks it)
+    assert has_channel(world)
     assert pump.status().rate_ul_min == 0.0 and not pump.status().running
     axis = np.array([[world.robot.pos[0], world.robot.pos[1]]])
     rate = pump.channel.rate_for_speed(400.0)

@@ -59,7 +59,7 @@ def test_phantom_walls_render_dark() -> None:
 def test_sim_camera_lockstep_steps_world_and_times_out_when_closed() -> None:
     w = _small_scene().world
     cam = SimCamera(w, Renderer.for_world(w), mode="lockstep")
-    assert isinstance(cam, Camera)
+    _: Camera = cam  # the twin is a Camera (mypy strict checks it)
     f0, f1 = cam.read(0.1), cam.read(0.1)
     assert (f0.seq, f1.seq) == (0, 1) and f1.t_capture == pytest.approx(2 * w.dt)
     assert w.frame == 2
@@ -97,7 +97,7 @@ def test_sim_camera_free_running_times_out_without_new_frame() -> None:
 def test_sim_coils_apply_zero_and_faults() -> None:
     w = _small_scene().world
     coils = SimCoils(w)
-    assert isinstance(coils, CoilDriver)
+    _: CoilDriver = coils  # the twin is a CoilDriver (mypy strict checks it)
     cmd = FieldCommand.roll_toward(math.pi / 2, 20.0, 5.0)
     coils.apply(cmd)
     assert coils.last_command == cmd and w.robot.command == cmd

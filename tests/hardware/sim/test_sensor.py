@@ -84,7 +84,7 @@ def test_a_long_exposure_smears_moving_cells() -> None:
 
 def test_the_sim_camera_has_exposure_and_gain_and_refuses_the_rest() -> None:
     cam = SimCamera(_scene(), Renderer.for_world(_scene()), mode="lockstep")
-    assert isinstance(cam, Camera)
+    _: Camera = cam  # the twin is a Camera (mypy strict checks it)
     assert set(cam.limits()) == {"exposure_ms", "gain_db"} == set(SIM_LIMITS)
     assert cam.settings() == CameraSettings(exposure_ms=NOMINAL_EXPOSURE_MS, gain_db=0.0)
     before = _gray(cam.read(1.0).image).mean()
