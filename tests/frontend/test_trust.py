@@ -14,6 +14,7 @@ from playwright.sync_api import Browser, Page, Route, expect
 
 from tests.frontend.conftest import TOKEN, Console, Server, shot
 from tests.frontend.dash import Dash, wait_for
+from tests.frontend.rest import RestOperator
 
 pytestmark = pytest.mark.browser
 REST = {"Authorization": f"Bearer {TOKEN}", "X-Client-Id": "rest-setup"}
@@ -77,14 +78,14 @@ def test_a_field_being_typed_in_keeps_its_value_and_is_sent(
     expect(radius).to_have_value("30")
     assert estops(dash) == 0 and not server.state()["estop"]
 
-    for name in ("alpha", "robot_radius"):  # leave the shared server as it was
-        pg.fill(f"#p-{name}", f"{before[name]:g}")
-        pg.press(f"#p-{name}", "Enter")
-
-        def restored(n: str = name) -> bool:
-            return bool(server.state()["params"][n] == before[n])
-
-        wait_for(restored, 5, name, pg)
+    # leave the shared server as it was (over REST: Enter in a field is test_dashboard's)
+    rest = RestOperator(server, "rest-trust")
+    rest.take()
+    rest.call("PUT", "params", {k: before[k] for k in ("alpha", "robot_radius")})
+    rest.give_back()
+    assert {k: server.state()["params"][k] for k in ("alpha", "robot_radius")} == {
+        k: before[k] for k in ("alpha", "robot_radius")
+    }
 
 
 def test_estop_keys_leave_controls_their_keys_and_viewers_can_press_it(
