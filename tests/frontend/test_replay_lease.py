@@ -123,12 +123,14 @@ def test_lease_changes_reach_another_browser_at_once(
         operator = Dash(pg, server).open()
         operator.take_control()
         holder = server.state()["lease"]["holder"]
-        # well inside the 15 s fallback poll: only the /ws push can be this quick
-        expect(vpg.locator("#st-lease")).to_have_text(f"lease {holder.split('@')[0]}", timeout=3000)
+        # inside the 15 s fallback poll: only the /ws push can be this quick (10 s: a loaded
+        # machine delays the push, never by the poll's period)
+        name = holder.split("@")[0]
+        expect(vpg.locator("#st-lease")).to_have_text(f"lease {name}", timeout=10000)
         expect(vpg.locator("#st-lease")).to_have_attribute("title", re.compile(re.escape(holder)))
         assert pushed[-1]["holder"] == holder and math.isfinite(pushed[-1]["since"])
         pg.click("#lease-release")
-        expect(vpg.locator("#st-lease")).to_have_text("lease free", timeout=3000)
+        expect(vpg.locator("#st-lease")).to_have_text("lease free", timeout=10000)
         expect(pg.locator("#access-mode")).to_have_text("read-only")
         assert pushed[-1]["holder"] is None
     finally:

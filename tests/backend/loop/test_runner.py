@@ -31,6 +31,7 @@ def _run(bench: Bench, run_id: int) -> dict[str, Any]:
 
 def _ended(bench: Bench, run_id: int) -> dict[str, Any]:
     wait_until(lambda: _run(bench, run_id)["status"] != "running", 60, what="run end")
+    assert bench.store.sync(30)  # the end is committed: n_frames counts every filed row
     return _run(bench, run_id)
 
 
