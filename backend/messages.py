@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import Protocol
 
 from pydantic import JsonValue
 
@@ -154,3 +155,17 @@ class Event:
             "client": self.client,
             "data": self.data,
         }
+
+
+class RecordEvent(Protocol):
+    """Store an event and send it to the observer (the runner's ``event``, handed to the
+    safety paths and the pump's thread)."""
+
+    def __call__(
+        self,
+        kind: EventKind,
+        severity: Severity,
+        message: str,
+        client: str | None = None,
+        **data: JsonValue,
+    ) -> Event: ...

@@ -24,12 +24,9 @@ import queue
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future
-from typing import Protocol
-
-from pydantic import JsonValue
 
 from backend.loop.status import ActionRejected
-from backend.messages import Event, EventKind, Severity
+from backend.messages import EventKind, RecordEvent, Severity
 from hardware.protocols import Pump, PumpFault, PumpStatus, mean_flow_speed
 
 log = logging.getLogger(__name__)
@@ -37,17 +34,6 @@ log = logging.getLogger(__name__)
 POLL_S = 2.0
 #: Longest ``close`` waits for the pump to stop [s].
 CLOSE_TIMEOUT_S = 5.0
-
-
-class RecordEvent(Protocol):
-    def __call__(
-        self,
-        kind: EventKind,
-        severity: Severity,
-        message: str,
-        client: str | None = None,
-        **data: JsonValue,
-    ) -> Event: ...
 
 
 PumpListener = Callable[[PumpStatus], None]

@@ -24,11 +24,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol
 
-from pydantic import JsonValue
-
 from backend.loop.contract import StepOutput
 from backend.loop.status import ActionRejected, ManualCommand, RunnerStatus
-from backend.messages import Event, EventKind, ExitStatus, Severity
+from backend.messages import EventKind, ExitStatus, RecordEvent, Severity
 from hardware.protocols import Camera, CameraTimeout, CoilDriver, DeviceFault, FieldCommand, Frame
 
 log = logging.getLogger(__name__)
@@ -60,18 +58,6 @@ class Fault:
 class Update(Protocol):
     def __call__(self, **changes: Any) -> None:
         """Replace fields of the runner's status snapshot and publish it."""
-
-
-class RecordEvent(Protocol):
-    def __call__(
-        self,
-        kind: EventKind,
-        severity: Severity,
-        message: str,
-        client: str | None = None,
-        **data: JsonValue,
-    ) -> Event:
-        """Store an event and send it to the observer."""
 
 
 class EndRun(Protocol):
