@@ -10,6 +10,7 @@ import pyarrow as pa
 from backend.batch.jobs import TIMING_FIELDS
 from backend.batch.spec import SweepSpec
 from backend.batch.store import SCHEMA
+from models.presets import TrainPreset
 
 TINY = """
 name = "tiny"
@@ -63,3 +64,19 @@ def _cell_id(row: Row) -> str:
 def outcome_rows(table: pa.Table) -> list[Row]:
     rows: list[Row] = table.select(OUTCOME_COLUMNS).to_pylist()
     return sorted(rows, key=_cell_id)
+
+
+def tiny_recipe(name: str = "tiny") -> TrainPreset:
+    """A DQN recipe that trains in seconds: 600 steps, an evaluation every 200 on 5 episodes."""
+    return TrainPreset(
+        name=name,
+        total_steps=600,
+        n_envs=2,
+        buffer_size=2_000,
+        batch_size=32,
+        learning_starts=100,
+        target_update_interval=100,
+        eval_every=200,
+        eval_episodes=5,
+        net_arch=(16, 16),
+    )
