@@ -154,6 +154,7 @@ class Store:
         self._ids = threading.Lock()  # id counters only; never held across I/O
         self._ended: dict[int, tuple[str, str, float]] = {}  # run → (status, reason, ended_at)
         self._started: dict[int, dict[str, Any]] = {}
+        self._queued: dict[int, int] = {}  # run → telemetry rows queued by this process
         self._local = threading.local()
         self._readers: list[sqlite3.Connection] = []
         self._sink_faults: dict[str, str] = {}
@@ -282,11 +283,20 @@ class Store:
             run = dict(self._started[run_id])
         if run is None:
             return None
-        if run_id in self._ended and run["status"] == "running":
+        degraded = self.recording_degraded(run_id)
+        if run["status"] == "running" and run_id in self._started:
+            # END_RUN counts the rows; until it commits, count them here: every row queued,
+            # or, once rows have been dropped, only those really filed.
+            run["n_frames"] = self._filed(run_id) if degraded else self._queued.get(run_id, 0)
+        if run["status"] == "running" and run_id in self._ended:
             run["status"], run["reason"], run["ended_at"] = self._ended[run_id]
-        if self.recording_degraded(run_id):
+        if degraded:
             run["recording"] = "degraded"
         return run
+
+    def _filed(self, run_id: int) -> int:
+        row = self._read().execute("SELECT COUNT(*) FROM telemetry WHERE run_id=?", (run_id,))
+        return int(row.fetchone()[0])
 
     def run_kind(self, run_id: int) -> str | None:
         """Who drove the run, ``auto`` or ``manual`` (None: no such run)."""
@@ -409,6 +419,7 @@ class Store:
         (``batch_rows``, ``flush_s``)."""
         data, overlay = filed_row(message)
         row = (run_id, message.seq, message.t_capture, data, overlay)
+        self._queued[run_id] = self._queued.get(run_id, 0) + 1
         self._writer.put_row(Write("", row, run_id))
 
     def telemetry(self, run_id: int) -> list[TelemetryMessage]:

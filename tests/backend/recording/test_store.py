@@ -125,7 +125,8 @@ def test_writes_return_at_once_while_another_process_holds_the_write_lock(
         took = time.perf_counter() - t0
         wait_until(lambda: store.health.failures > 0, what="a failed commit")
         assert not store.health.ok and "locked" in str(store.health.reason)
-        assert _get(store, run_id)["status"] == "abort"  # the end is known while queued
+        run = _get(store, run_id)  # the end and the frames are known while queued
+        assert (run["status"], run["n_frames"]) == ("abort", 100)
     finally:
         blocker.execute("ROLLBACK")
         blocker.close()
@@ -154,7 +155,8 @@ def test_a_full_disk_degrades_the_recording_and_the_run_still_ends_cleanly(
     assert not store.health.ok and "full" in str(store.health.reason)
     assert store.health.dropped > 0 and _get(store, run_id)["recording"] == "degraded"
     store.end_run(run_id, ExitStatus.ABORT, "operator stop")
-    assert _get(store, run_id)["status"] == "abort"
+    run = _get(store, run_id)  # while degraded, only the rows really filed count
+    assert (run["status"], run["n_frames"]) == ("abort", 10)
     space_comes_back(store)
     assert store.sync(30) and store.health.ok
     run = _get(store, run_id)
