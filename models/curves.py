@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import numpy as np
@@ -15,17 +16,25 @@ def _smooth(y: np.ndarray, window: int = 5) -> np.ndarray:
     return np.concatenate([head, np.convolve(y, kernel, mode="valid")])
 
 
-def plot_learning_curve(eval_csv: Path, png: Path, baseline: tuple[float, float]) -> None:
-    """Eval return (left) and success rate (right) vs steps; random baseline dashed."""
+def plot_learning_curve(
+    eval_csv: Path, png: Path, baseline: tuple[float, float], title: str = ""
+) -> None:
+    """Eval return (left) and success rate (right) vs steps; random baseline dashed; the
+    title names the recipe and env version."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    data = np.atleast_2d(np.loadtxt(eval_csv, delimiter=",", skiprows=1))
+    with eval_csv.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), constrained_layout=True)
-    if data.size:
-        steps, success, ret = data[:, 0], data[:, 1] * 100.0, data[:, 2]
+    if title:
+        fig.suptitle(title, fontsize=10)
+    if rows:
+        steps = np.array([float(r["steps"]) for r in rows])
+        success = np.array([float(r["success_rate"]) for r in rows]) * 100.0
+        ret = np.array([float(r["mean_return"]) for r in rows])
         for ax, y in zip(axes, (ret, success), strict=True):
             ax.plot(steps, y, "o-", color="tab:blue", alpha=0.3, lw=1, ms=3, label="evaluation")
             ax.plot(steps, _smooth(y), color="tab:blue", lw=2, label="smoothed")

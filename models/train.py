@@ -23,7 +23,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from models.double_dqn import DoubleDQN
-from models.escape_env import EscapeEnv, EscapeEnvConfig
+from models.escape_env import ENV_ID, EscapeEnv, EscapeEnvConfig
 from models.features import DerivedFlatten, ScaledFlatten, position_scale
 from models.policy import save_weights
 from models.presets import TrainPreset
@@ -138,8 +138,10 @@ def train(
         episodes=preset.eval_episodes,
         csv_path=out / "eval.csv",
         snapshot=lambda m: export_npz(m, out / "best.npz", meta),
+        recipe=preset.name,
     )
-    callbacks: list[BaseCallback] = [evaluator, TqdmBar(total)] if progress else [evaluator]
+    bar = TqdmBar(total, evaluator)
+    callbacks: list[BaseCallback] = [evaluator, bar] if progress else [evaluator]
     model.learn(total_timesteps=total, callback=callbacks, log_interval=50)
     wall = time.perf_counter() - t0
     export_npz(model, out / "final.npz", meta)
@@ -150,6 +152,7 @@ def train(
         export_npz(model, out / "best.npz", meta)
     summary = {
         "preset": preset.as_dict(),
+        "env": ENV_ID,
         "seed": seed,
         "steps": total,
         "wall_time_s": wall,
@@ -158,11 +161,11 @@ def train(
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    _plot(out, baseline)
+    _plot(out, baseline, f"{preset.name} on {ENV_ID}, seed {seed}")
     return TrainResult(out, wall, evaluator.best, baseline)
 
 
-def _plot(out: Path, baseline: tuple[float, float]) -> None:
+def _plot(out: Path, baseline: tuple[float, float], title: str) -> None:
     from models.curves import plot_learning_curve
 
-    plot_learning_curve(out / "eval.csv", out / "learning_curve.png", baseline)
+    plot_learning_curve(out / "eval.csv", out / "learning_curve.png", baseline, title)

@@ -11,9 +11,11 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
 
-from models.escape_env import EscapeEnv
+from models.escape_env import ENV_ID, EscapeEnv
 
 EVAL_SEED0 = 10_000_000  # evaluation episodes use seeds EVAL_SEED0 + i, disjoint from training
+#: The columns of ``eval.csv``: one row per in-training evaluation.
+EVAL_COLUMNS = ("steps", "success_rate", "mean_return", "mean_length", "env", "recipe")
 
 
 def run_episodes(
@@ -40,6 +42,7 @@ class EvalSnapshot(BaseCallback):
 
     Logs mean return, length and success rate (CSV + SB3 logger) and calls ``snapshot``
     when success beats the best so far, ties broken by higher return (paper, Evaluation).
+    Every CSV row names the env version and the recipe it comes from.
     """
 
     def __init__(
@@ -48,17 +51,20 @@ class EvalSnapshot(BaseCallback):
         episodes: int,
         csv_path: Path,
         snapshot: Callable[[Any], None],
+        recipe: str = "",
     ) -> None:
         super().__init__()
         self.every, self.episodes = every, episodes
         self.csv_path, self.snapshot = csv_path, snapshot
+        self.recipe = recipe
         self.env = EscapeEnv()
         self.best: tuple[float, float] = (-1.0, -np.inf)
+        self.last: tuple[float, float] | None = None
         self._next = every
 
     def _on_training_start(self) -> None:
         with self.csv_path.open("w", newline="") as fh:
-            csv.writer(fh).writerow(["steps", "success_rate", "mean_return", "mean_length"])
+            csv.writer(fh).writerow(EVAL_COLUMNS)
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self._next:
@@ -77,7 +83,9 @@ class EvalSnapshot(BaseCallback):
         self.logger.record("eval/mean_return", ret)
         self.logger.record("eval/mean_length", float(lengths.mean()))
         with self.csv_path.open("a", newline="") as fh:
-            csv.writer(fh).writerow([self.num_timesteps, rate, ret, float(lengths.mean())])
+            row = [self.num_timesteps, rate, ret, float(lengths.mean()), ENV_ID, self.recipe]
+            csv.writer(fh).writerow(row)
+        self.last = (rate, ret)
         if (rate, ret) > self.best:
             self.best = (rate, ret)
             self.snapshot(self.model)
@@ -85,12 +93,15 @@ class EvalSnapshot(BaseCallback):
 
 
 class TqdmBar(BaseCallback):
-    """A tqdm progress bar over environment transitions."""
+    """A tqdm progress bar over environment transitions, with the last evaluation's success
+    rate and the best so far."""
 
-    def __init__(self, total: int) -> None:
+    def __init__(self, total: int, evaluator: EvalSnapshot | None = None) -> None:
         super().__init__()
         self.total = total
+        self.evaluator = evaluator
         self.bar: tqdm[Any] | None = None
+        self._shown: tuple[float, float] | None = None
 
     def _on_training_start(self) -> None:
         self.bar = tqdm(total=self.total, unit="step", mininterval=5.0, dynamic_ncols=True)
@@ -98,6 +109,12 @@ class TqdmBar(BaseCallback):
     def _on_step(self) -> bool:
         assert self.bar is not None
         self.bar.update(self.num_timesteps - self.bar.n)
+        last = self.evaluator.last if self.evaluator is not None else None
+        if last is not None and last != self._shown:
+            assert self.evaluator is not None
+            self._shown = last
+            best = self.evaluator.best[0]
+            self.bar.set_postfix_str(f"success {last[0]:.0%} (best {best:.0%})", refresh=False)
         return True
 
     def _on_training_end(self) -> None:

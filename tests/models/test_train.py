@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 from collections.abc import Callable
 from dataclasses import replace
@@ -9,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 from numpy.typing import NDArray
 from stable_baselines3 import DQN
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -68,7 +70,9 @@ def test_global_phase_never_reaches_replay_buffer() -> None:
         assert all(envs[a].seen[o.astype(np.float32).tobytes()] < 0.0 for o in nxt[live])
 
 
-def test_smoke_training_saves_loads_and_predicts(tmp_path: Path) -> None:
+def test_smoke_training_saves_loads_and_predicts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     tiny = replace(
         PAPER,
         name="smoke",
@@ -85,12 +89,17 @@ def test_smoke_training_saves_loads_and_predicts(tmp_path: Path) -> None:
         position_scale_px=100.0,
         derived_features=True,
     )
-    result = train(tiny, tmp_path, seed=1, steps=400, vec="dummy", progress=False)
+    result = train(tiny, tmp_path, seed=1, steps=400, vec="dummy", progress=True)
+    bar = capsys.readouterr().err.replace("\r", "\n").splitlines()[-1]
+    assert "400/400" in bar and "success" in bar and "(best" in bar  # the last evaluation
     for name in ("best.npz", "final.npz", "final_model.zip", "eval.csv", "learning_curve.png"):
         assert (tmp_path / name).stat().st_size > 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["steps"] == 400 and summary["wall_time_s"] == result.wall_time_s > 0
-    assert len((tmp_path / "eval.csv").read_text().splitlines()) == 1 + 2
+    rows = list(csv.DictReader((tmp_path / "eval.csv").read_text().splitlines()))
+    assert [r["steps"] for r in rows] == ["200", "400"]
+    assert {(r["env"], r["recipe"]) for r in rows} == {("VascularParkour/Escape-v0", "smoke")}
+    assert summary["env"] == "VascularParkour/Escape-v0"
     net = load_policy(tmp_path / "final.npz")
     model = DQN.load(tmp_path / "final_model.zip", device="cpu")
     obs = np.stack([model.observation_space.sample() for _ in range(200)])
