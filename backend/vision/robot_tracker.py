@@ -2,9 +2,13 @@
 
 The operator's click takes the nearest blob within ``click_radius``.  Each frame the robot is
 searched in a window around the α–β prediction (as many camera frames ahead as were dropped
-since the last processed one); a missing measurement makes the filter coast (re-acquired when
-the robot reappears), and after ``lost_after`` missed camera frames the state is ``LOST`` (the
-loop's cue for coils-off).  When the selected robot is a Janus bead (dark half cap
+since the last processed one; window and gate widen with √gap); a missing measurement makes
+the filter coast (re-acquired when the robot reappears), and after ``lost_after`` missed
+camera frames the state is ``LOST`` (the loop's cue for coils-off).  While it is missing, the
+robot is also searched where it was last measured: with the coils at zero a microrobot stops
+at once (no inertia at low Reynolds number), so the coasting prediction runs away from it.
+
+When the selected robot is a Janus bead (dark half cap
 beside a bright half, :mod:`backend.vision.robot_measure`), it is measured from its cap on
 the full-resolution gray window instead of the shared mask, so a touching or overlapping
 cell neither merges with it nor biases its centre; re-acquisition then also needs a
@@ -65,6 +69,7 @@ class RobotTracker:
         self._measured = False
         self._janus: JanusModel | None = None  # learned cap appearance (Janus beads only)
         self._last_frame = 0  # frame index of the last select/update
+        self._seen: NDArray[np.float64] | None = None  # the last measured centre [px]
 
     @property
     def state(self) -> RobotState:
@@ -91,7 +96,8 @@ class RobotTracker:
         """Start tracking the blob centred at ``at`` [px] with box side ``extent`` [px]
         (a blob chosen by :func:`pick_blob`)."""
         half = max(self.cfg.gate, extent) + 4.0
-        comp = self._measure(gray, mask, scale, np.asarray(at, np.float64), half, reference=False)
+        at_px = np.asarray(at, np.float64)
+        comp = self._measure(gray, mask, scale, at_px, half, self.cfg.gate, reference=False)
         if comp is None:
             raise VisionError(f"no blob at ({at[0]:g}, {at[1]:g}) to track")
         self.clear()
@@ -100,12 +106,15 @@ class RobotTracker:
         self.radius = measured_r if self.cfg.radius is None else self.cfg.radius
         self._janus = self._learn(gray, comp.center, half + self.radius)
         if self._janus is not None:
-            janus = self._measure_janus(gray, np.asarray(comp.center), half + self.radius)
+            janus = self._measure_janus(
+                gray, np.asarray(comp.center), half + self.radius, self.cfg.gate
+            )
             comp = janus or comp
         self._filter = AlphaBeta(comp.center, self.cfg.alpha, self.cfg.beta)
         self._window.clear()
         self._window.add(frame, comp.center)
         self._last_frame = frame
+        self._seen = np.asarray(comp.center, np.float64)
         self.missed = 0
         self._measured = True
 
@@ -122,25 +131,41 @@ class RobotTracker:
         self._last_frame = frame
         pred = self._filter.predict(gap)
         lost = self.state is RobotState.LOST
-        half = self.cfg.gate * (2.0 if lost else 1.0) * math.sqrt(gap) + 2.0 * max(self.radius, 4.0)
-        if self._janus is not None:
-            comp = self._measure_janus(gray, pred, half)
-        else:
-            comp = self._measure(gray, mask, scale, pred, half, reference=True)
+        gate = self.cfg.gate * (2.0 if lost else 1.0) * math.sqrt(gap)
+        half = gate + 2.0 * max(self.radius, 4.0)
+        comp = self._find(gray, mask, scale, pred, half, gate)
+        seen, stopped = self._seen, False
+        if comp is None and self.missed > 0 and seen is not None and _apart(pred, seen):
+            comp = self._find(gray, mask, scale, seen, half, gate)  # stopped where last seen
+            stopped = comp is not None
         if comp is None:
             if not lost:  # coast while the loss is short; once lost, hold the last estimate
                 self._filter.coast(gap)
             self.missed += gap
             self._measured = False
             return
-        if self.missed >= self.cfg.lost_after:  # re-acquired after a loss: restart the filter
+        if stopped or self.missed >= self.cfg.lost_after:  # the coasted motion was wrong
             self._filter = AlphaBeta(comp.center, self.cfg.alpha, self.cfg.beta)
             self._window.clear()
         else:
             self._filter.update(comp.center, gap)
         self._window.add(frame, comp.center)
+        self._seen = np.asarray(comp.center, np.float64)
         self.missed = 0
         self._measured = True
+
+    def _find(
+        self,
+        gray: NDArray[np.uint8],
+        mask: NDArray[np.uint8],
+        scale: int,
+        around: NDArray[np.float64],
+        half: float,
+        gate: float,
+    ) -> _Component | None:
+        if self._janus is not None:
+            return self._measure_janus(gray, around, half, gate)
+        return self._measure(gray, mask, scale, around, half, gate, reference=True)
 
     def erase(self, mask: NDArray[np.uint8], scale: int) -> None:
         """Zero the robot's disk (R + margin) in the obstacle ``mask`` (in place)."""
@@ -185,9 +210,9 @@ class RobotTracker:
         return model
 
     def _measure_janus(
-        self, gray: NDArray[np.uint8], around: NDArray[np.float64], half: float
+        self, gray: NDArray[np.uint8], around: NDArray[np.float64], half: float, gate: float
     ) -> _Component | None:
-        """The cap nearest ``around`` within the gate whose area matches the learned one."""
+        """The cap nearest ``around`` within ``gate`` [px] whose area matches the learned one."""
         assert self._janus is not None
         win = _window(gray, around, half)
         if win is None:
@@ -196,7 +221,6 @@ class RobotTracker:
         ratio, model = self.cfg.area_ratio, self._janus
         area_range = (model.area / ratio, model.area * ratio)
         cands = cap_candidates(roi, origin, model.threshold, model.radius, area_range)
-        gate = self.cfg.gate * (2.0 if self.state is RobotState.LOST else 1.0)
         best: _Component | None = None
         best_d = gate
         for c in cands:
@@ -213,9 +237,11 @@ class RobotTracker:
         scale: int,
         around: NDArray[np.float64],
         half: float,
+        gate: float,
         reference: bool,
     ) -> _Component | None:
-        gate = self.cfg.gate * (2.0 if self.state is RobotState.LOST else 1.0)
+        """The blob nearest ``around`` within ``gate`` [px] (of the learned area when
+        ``reference``), searched in the window ``around`` ± ``half`` [px]."""
         use_gray = self.cfg.dark_threshold is not None
         s = 1 if use_gray else scale
         h, w = gray.shape
@@ -247,6 +273,10 @@ class RobotTracker:
         i = int(np.argmin(np.where(ok, dist, np.inf)))
         size = (int(st[i, 2]) * s, int(st[i, 3]) * s)
         return _Component((float(cx[i]), float(cy[i])), float(area[i]), size)
+
+
+def _apart(a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
+    return float(np.hypot(*(a - b))) > 1.0
 
 
 def _window(

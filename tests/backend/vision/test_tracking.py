@@ -179,6 +179,48 @@ def test_robot_short_loss_is_bridged_by_the_filter() -> None:
     assert np.hypot(r.position[0] - truth.robot[0], r.position[1] - truth.robot[1]) < 2.0
 
 
+@pytest.mark.parametrize("dark_threshold", [70, None], ids=["gray", "mask"])
+def test_a_robot_that_stops_while_unseen_is_found_where_it_was_last_seen(
+    dark_threshold: int | None,
+) -> None:
+    """A fast robot (8 px/frame) goes unseen for 5 frames and stops meanwhile, as it does
+    when the loop zeroes the coils on a miss: the coasting prediction runs 40 px past it, but
+    the search where it was last seen finds it before it counts as lost."""
+    fast = Ellipse((60.0, 240.0), (12.0, 12.0), 0.0, (8.0, 0.0))
+    renderer = Renderer(Scene(640, 480, (), fast, None, noise=4.0, blur=1.0, seed=3))
+    config = RobotConfig(lost_after=10, dark_threshold=dark_threshold)
+    perceiver = Perceiver(PerceptionConfig(robot=config))
+    perceiver.select_robot(fast.at(0))
+    for t in range(10):
+        perceiver.process(Frame(renderer.frame(t)[0], t / 25, t))
+    stopped, truth = renderer.frame(10)
+    blank = np.full_like(stopped, int(np.median(stopped)))
+    for t in range(10, 15):
+        assert not perceiver.process(Frame(blank, t / 25, t)).robot.measured
+    back = perceiver.process(Frame(stopped, 15 / 25, 15)).robot
+    assert back.state is RobotState.TRACKING and back.measured
+    assert back.position is not None and truth.robot is not None
+    assert np.hypot(back.position[0] - truth.robot[0], back.position[1] - truth.robot[1]) < 1.5
+
+
+def test_after_dropped_frames_the_gate_widens_with_the_gap() -> None:
+    """Twenty camera frames dropped while the robot turned: it is 42 px from the constant-
+    velocity prediction, past the 30 px gate of one frame but inside 30·√21 px."""
+    renderer = Renderer(video_scene())
+    perceiver = Perceiver(PerceptionConfig(robot=RobotConfig(dark_threshold=70)))
+    perceiver.select_robot(ROBOT.at(0))
+    for t in range(10):
+        perceiver.process(Frame(renderer.frame(t)[0], t / 25, t))
+    image, truth = renderer.frame(30)
+    assert truth.robot is not None
+    turned = np.roll(image, 42, axis=0)  # the robot 42 px below where it would be
+    got = perceiver.process(Frame(turned, 30 / 25, 30)).robot
+    assert got.state is RobotState.TRACKING and got.measured and got.position is not None
+    # the α–β estimate moves α = 0.85 of the way to the measurement
+    off = np.hypot(got.position[0] - truth.robot[0], got.position[1] - truth.robot[1] - 42)
+    assert off < 0.15 * 42 + 1.5
+
+
 def test_default_mask_tracking_without_dark_threshold(still: Still) -> None:
     _, image, truth = still
     assert truth.robot is not None
