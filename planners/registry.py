@@ -27,6 +27,7 @@ class PlannerOptions:
 
 PLANNERS: dict[str, str] = {
     "agp": "planners.agp.agp2d",
+    "agp-faithful": "planners.agp.faithful",
     "agp3d": "planners.agp.agp3d",
     "optimal": "planners.exact.optimal",
     "wastar": "planners.baselines.wastar",

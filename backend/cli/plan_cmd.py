@@ -21,7 +21,7 @@ def register(sub: Any) -> None:
     parser.add_argument(
         "--planner",
         default="agp",
-        help="agp, optimal, wastar, pso, rrt (3D scenes: agp, i.e. agp3d)",
+        help="agp, agp-faithful, optimal, wastar, pso, rrt (3D scenes: agp, i.e. agp3d)",
     )
     parser.add_argument("--alpha", type=float, default=6.0, help="AGP strip factor α (Eq. 4)")
     parser.add_argument("--spacing", type=float, default=10.0, help="waypoint spacing h [px]")

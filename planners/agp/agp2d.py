@@ -36,14 +36,38 @@ The construction loop, the endpoint test and the waypoint insertion run compiled
 last bit as their Python references (:func:`planners.agp.construct.construct_reference`,
 :func:`planners.geometry.endpoint_status`, :func:`planners.geometry.insert_waypoints`).
 
+Modes (:class:`Mode`).  ``faithful`` (registry name ``agp-faithful``) is Algorithm 3 with the
+repairs above, and gives the plans of the stored references
+(``tests/planners/agp/test_reference_plans.py``) unchanged.  ``short`` (the default, registry
+name ``agp``) deviates from Algorithm 3 in documented ways, for shorter paths and a cheaper
+repair (issue 15; figures in ``docs/benchmarks.md``, "Issue 15: AGP's length and its tail"):
+
+* every path is pulled taut (:func:`planners.agp.shorten.shortcut`, then
+  :func:`planners.agp.shorten.relax`): Algorithm 3 puts every node on a perpendicular line
+  L_j, so its path zig-zags between the lines; the passes take only clear segments, so the
+  path stays valid and never gets longer;
+* the construction runs with a smaller step budget (``SHORT_BUDGET_PER_CIRCLE`` per driving
+  circle, against 4), and when it completes the same loop also runs on the reversed leg E→S
+  (pruned along E→S); the shorter taut path wins (status ``exact``, ``info["direction"]``).
+  The greedy advance picks each cluster's side by the shortest step, so one direction often
+  wraps a cluster that the other passes;
+* when the forward construction does not complete, the coarse grid search
+  :func:`planners.agp.shorten.grid_path` (pulled taut the same way) replaces the
+  restore-pruned rebuild (``repaired``, ``info["repair"] = "grid"``); only when the grid finds
+  nothing do the separation test (``infeasible``) and the exact-planner repairs (b, c) run,
+  and their path is pulled taut too.
+
 The output is deterministic (no randomness, stable sorts).  AGP 3D plans its slices through
-the lean entry :func:`solve_slice` (same construction and statuses, no waypoints, the exact
-validity check left to the caller's 3D test).
+the lean entry :func:`solve_slice` (the ``faithful`` construction and statuses, no waypoints,
+the exact validity check left to the caller's 3D test).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
+from functools import cache
+from types import ModuleType
 
 import numpy as np
 
@@ -60,6 +84,7 @@ from planners.agp.jit import AVAILABLE
 from planners.exact.optimal import plan_optimal
 from planners.geometry import (
     CLEARANCE_TOL,
+    binding_bounds,
     endpoint_status,
     insert_waypoints,
     point_clearance,
@@ -80,6 +105,29 @@ from planners.types import (
 )
 
 NAME = "agp"
+FAITHFUL_NAME = "agp-faithful"
+
+#: [px] sample spacing of the shortcut pass, and its passes (``short`` mode)
+SHORTCUT_SPACING = 10.0
+SHORTCUT_PASSES = 2
+#: sweeps and bisection steps of the corner relaxation after it (``short`` mode)
+RELAX_SWEEPS = 3
+RELAX_STEPS = 10
+#: construction steps per driving circle in the ``short`` mode (the faithful mode allows
+#: :func:`planners.agp.construct.step_budget`'s 4): a dead end costs less, the grid repairs it
+SHORT_BUDGET_PER_CIRCLE = 1
+#: cells along the longer side of the workspace for the grid repair (``short`` mode)
+GRID_CELLS = 80
+#: weight of the grid search's heuristic (weighted A*; the shortcut pass tightens the path)
+GRID_WEIGHT = 2.0
+
+
+class Mode(StrEnum):
+    """How AGP 2D builds a leg: ``faithful`` is Algorithm 3 with its repairs, ``short`` the
+    default with the documented deviations (module docstring)."""
+
+    FAITHFUL = "faithful"
+    SHORT = "short"
 
 
 def plan_agp(
@@ -88,14 +136,19 @@ def plan_agp(
     alpha: float = 6.0,
     spacing: float = 10.0,
     until: TerminationCondition | None = None,
+    mode: Mode = Mode.SHORT,
 ) -> Plan:
-    """Plan S→(via…)→E with AGP 2D; see the module docstring for statuses.  ``until`` stops
-    the planner with TIMEOUT once it expires."""
+    """Plan S→(via…)→E with AGP 2D; see the module docstring for statuses and modes.
+    ``until`` stops the planner with TIMEOUT once it expires."""
     if problem.dim != 2:
         raise ValueError("plan_agp is the 2D planner; 3D scenes need AGP 3D")
     if alpha <= 0 or spacing <= 0:
         raise ValueError("alpha and spacing must be positive")
-    return plan_through_via(problem, NAME, lambda leg: _plan_leg(leg, alpha, spacing, until))
+    mode = Mode(mode)
+    name = NAME if mode is Mode.SHORT else FAITHFUL_NAME
+    return plan_through_via(
+        problem, name, lambda leg: _plan_leg(leg, alpha, spacing, until, mode, name)
+    )
 
 
 def kept_obstacles(problem: Problem, alpha: float = 6.0) -> np.ndarray:
@@ -105,18 +158,26 @@ def kept_obstacles(problem: Problem, alpha: float = 6.0) -> np.ndarray:
 
 
 def _plan_leg(
-    problem: Problem, alpha: float, spacing: float, stop: TerminationCondition | None
+    problem: Problem,
+    alpha: float,
+    spacing: float,
+    stop: TerminationCondition | None,
+    mode: Mode,
+    name: str,
 ) -> Plan:
     with stopwatch() as elapsed:
         bad = _endpoint_status(problem)
         if bad is not None:
-            return failed_plan(NAME, problem, bad, elapsed())
-        nodes, path, status, info = _solve(problem, alpha, spacing, stop=stop)
+            return failed_plan(name, problem, bad, elapsed())
+        if mode is Mode.SHORT and AVAILABLE:
+            nodes, path, status, info = _solve_short(problem, alpha, spacing, stop)
+        else:  # without Numba the short mode's passes would cost more than they save
+            nodes, path, status, info = _solve(problem, alpha, spacing, stop=stop)
         if nodes is None:
-            return failed_plan(NAME, problem, status, elapsed())
+            return failed_plan(name, problem, status, elapsed())
         waypoints = _waypoints(nodes, spacing) if path is None else path
         length = polyline_length(waypoints)
-    return Plan(NAME, status, nodes, waypoints, length, elapsed(), info)
+    return Plan(name, status, nodes, waypoints, length, elapsed(), info)
 
 
 def _endpoint_status(problem: Problem) -> PlanStatus | None:
@@ -205,6 +266,111 @@ def _solve(
     return _repair_with_optimal(problem, first, spacing, info, stop)
 
 
+def _solve_short(
+    problem: Problem, alpha: float, spacing: float, stop: TerminationCondition | None
+) -> Solution:
+    """The ``short`` mode's leg (module docstring): both directions, shortcut, grid repair."""
+    s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
+    line = ideal_line(s, e, c)
+    idx, t = prune(s, e, c, r, alpha, line)
+    info: dict[str, float | int | str] = {"kept": len(idx)}
+    if line is None:
+        return np.vstack([s, e]), None, PlanStatus.EXACT, info
+    steps = SHORT_BUDGET_PER_CIRCLE * len(idx) + 8
+    first = construct(s, e, c[idx], r[idx], t, (c, r), problem.bounds, steps, stop, line)
+    if first.stopped:
+        return None, None, PlanStatus.TIMEOUT, info
+    second = first  # a failed forward run goes to the grid: the reverse rarely rescues it
+    if first.complete:
+        back = ideal_line(e, s, c)
+        idx_b, t_b = prune(e, s, c, r, alpha, back)
+        steps = SHORT_BUDGET_PER_CIRCLE * len(idx_b) + 8
+        second = construct(e, s, c[idx_b], r[idx_b], t_b, (c, r), problem.bounds, steps, stop, back)
+        if second.stopped:
+            return None, None, PlanStatus.TIMEOUT, info
+    sh = compiled_shorten()
+    circ = sh.sorted_circles(
+        np.ascontiguousarray(c, dtype=np.float64).reshape(-1, 2),
+        np.ascontiguousarray(r, dtype=np.float64),
+    )
+    rmax = float(r.max(initial=0.0))
+    best: FloatArray | None = None
+    for built, direction in ((first, "forward"), (second, "reverse")):
+        if built.complete:
+            nodes = built.nodes if direction == "forward" else built.nodes[::-1]
+            taut = _shortcut(sh, nodes, circ, rmax)
+            if best is None or polyline_length(taut) < polyline_length(best):
+                best, info["direction"] = taut, direction
+    if best is not None:  # each new segment passed the exact test against every zone
+        info["repair"] = "none"
+        return best, None, PlanStatus.EXACT, info
+    if stop is not None and stop.expired():
+        return None, None, PlanStatus.TIMEOUT, info
+    grid = _grid(sh, problem, circ, rmax)
+    if grid is not None:
+        info["repair"] = "grid"
+        return grid, None, PlanStatus.REPAIRED, info
+    if stop is not None and stop.expired():
+        return None, None, PlanStatus.TIMEOUT, info
+    if proves_infeasible(problem):
+        return None, None, PlanStatus.INFEASIBLE, info
+    exact, path, status, info = _repair_with_optimal(problem, first, spacing, info, stop)
+    if exact is None or path is None:
+        return exact, path, status, info
+    return _shortcut(sh, path, circ, rmax), None, status, info
+
+
+def _shortcut(sh: ModuleType, path: FloatArray, circ: FloatArray, rmax: float) -> FloatArray:
+    """:func:`planners.agp.shorten.shortcut` of a valid polyline."""
+    if len(path) < 3:
+        return np.ascontiguousarray(path, dtype=np.float64)
+    taut = np.ascontiguousarray(path, dtype=np.float64)
+    taut = sh.shortcut(taut, circ, rmax, SHORTCUT_SPACING, SHORTCUT_PASSES)
+    return sh.relax(taut, circ, rmax, RELAX_SWEEPS, RELAX_STEPS)
+
+
+def _grid(sh: ModuleType, problem: Problem, circ: FloatArray, rmax: float) -> FloatArray | None:
+    """The grid repair's shortened nodes, or None when the grid finds no path.
+
+    The grid covers the binding workspace, else the box around S, E and every zone; the
+    search runs in the box's own coordinates (origin at its corner).  The result is checked
+    once more with the exact segment test (the translation rounds).
+    """
+    s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
+    box = binding_bounds(problem)
+    if box is None:
+        pts = np.vstack([s[None, :], e[None, :], c - r[:, None], c + r[:, None]])
+        origin = pts.min(axis=0) - 1.0
+        box = pts.max(axis=0) + 1.0 - origin
+    else:
+        origin = np.zeros(2)
+    cell = float(max(box[0], box[1])) / GRID_CELLS
+    local = circ.copy()
+    local[0] -= origin[0]
+    local[1] -= origin[1]
+    a, b = s - origin, e - origin
+    found = sh.grid_path(
+        local, rmax, float(a[0]), float(a[1]), float(b[0]), float(b[1]),
+        float(box[0]), float(box[1]), cell, GRID_WEIGHT,
+    )  # fmt: skip
+    if len(found) == 0:
+        return None
+    found = found + origin
+    found[0], found[-1] = s, e
+    if not sh.path_free(found, circ, rmax):
+        return None
+    return _shortcut(sh, found, circ, rmax)
+
+
+@cache
+def compiled_shorten() -> ModuleType:
+    """:mod:`planners.agp.shorten`, imported (compiled, or loaded from Numba's cache) at its
+    first use; :class:`AGPPlanner` calls it at construction, as for the kernel."""
+    from planners.agp import shorten
+
+    return shorten
+
+
 def _repair_with_optimal(
     problem: Problem,
     first: Construction,
@@ -276,19 +442,27 @@ class AGPPlanner:
 
     alpha: float = 6.0
     spacing: float = 10.0
-    name: str = NAME
+    mode: Mode = Mode.SHORT
 
     def __post_init__(self) -> None:
         if AVAILABLE:
             compiled_kernel()
+            if self.mode is Mode.SHORT:
+                compiled_shorten()
+
+    @property
+    def name(self) -> str:
+        return NAME if self.mode is Mode.SHORT else FAITHFUL_NAME
 
     def plan(self, problem: Problem) -> Plan:
-        return plan_agp(problem, alpha=self.alpha, spacing=self.spacing)
+        return plan_agp(problem, alpha=self.alpha, spacing=self.spacing, mode=self.mode)
 
     def plan_until(self, problem: Problem, deadline: TerminationCondition) -> Plan:
-        return plan_agp(problem, alpha=self.alpha, spacing=self.spacing, until=deadline)
+        return plan_agp(
+            problem, alpha=self.alpha, spacing=self.spacing, until=deadline, mode=self.mode
+        )
 
 
 def make(options: PlannerOptions) -> AGPPlanner:
-    """Registry factory (planners.registry)."""
+    """Registry factory (planners.registry): ``agp``, the ``short`` mode."""
     return AGPPlanner(alpha=options.alpha, spacing=options.spacing)

@@ -2,7 +2,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 
 from backend.scene_io import SceneModel, parse_scene
-from planners.agp.agp2d import AGPPlanner, kept_obstacles, make, plan_agp
+from planners.agp.agp2d import AGPPlanner, Mode, kept_obstacles, make, plan_agp
 from planners.exact.optimal import plan_optimal
 from planners.geometry import path_is_valid, point_clearance, polyline_length
 from planners.registry import PlannerOptions, make_planner
@@ -99,16 +99,28 @@ def test_pruned_obstacle_is_still_avoided() -> None:
     assert_valid_plan(plan, p)
 
 
-def test_dead_end_is_repaired_by_restoring_pruned_obstacles() -> None:
+def dead_end() -> Problem:
     # two overlapping circles wall off the goal side; the pruned construction runs dry
     c = [(912.8, 381.2), (610.4, 1500.4), (849.7, 159.3)]
-    p = Problem.create(
+    return Problem.create(
         (1770.6, 291.1), (794.8, 291.1), c, [118.8, 87.0, 121.2], bounds=(2000, 2000)
     )
-    plan = plan_agp(p)
-    assert plan.status is PlanStatus.REPAIRED
+
+
+def test_dead_end_is_repaired_by_restoring_pruned_obstacles() -> None:
+    p = dead_end()
+    plan = plan_agp(p, mode=Mode.FAITHFUL)
+    assert plan.status is PlanStatus.REPAIRED and plan.planner == "agp-faithful"
     assert plan.info["repair"] == "restore-pruned"
     assert_valid_plan(plan, p)
+
+
+def test_short_mode_repairs_a_dead_end_with_the_grid_and_is_shorter() -> None:
+    p = dead_end()
+    plan, faithful = plan_agp(p), plan_agp(p, mode=Mode.FAITHFUL)
+    assert plan.status is PlanStatus.REPAIRED and plan.info["repair"] == "grid"
+    assert_valid_plan(plan, p)
+    assert plan.length < faithful.length
 
 
 def test_pruning_by_projection_and_strip() -> None:
@@ -136,8 +148,9 @@ def scene(inflate: float) -> SceneModel:
 def test_inflation_raises_clearance_only_near_that_obstacle() -> None:
     base_scene, inflated_scene = scene(0), scene(60)
     assert inflated_scene.to_problem().radii.tolist() == [75.0, 135.0]
-    base = plan_agp(base_scene.to_problem())
-    fat = plan_agp(inflated_scene.to_problem())
+    # Algorithm 3 as written: the nodes away from the inflated zone stay where they were
+    base = plan_agp(base_scene.to_problem(), mode=Mode.FAITHFUL)
+    fat = plan_agp(inflated_scene.to_problem(), mode=Mode.FAITHFUL)
     assert base.status is PlanStatus.EXACT and fat.status is PlanStatus.EXACT
     assert_valid_plan(fat, inflated_scene.to_problem())
     p = base_scene.to_problem()
@@ -150,6 +163,9 @@ def test_inflation_raises_clearance_only_near_that_obstacle() -> None:
     assert abs(clearance(fat, 0) - clearance(base, 0)) < 1e-9
     first_half = base.waypoints[:, 0] <= 500  # the path up to obstacle 0 is unchanged
     np.testing.assert_array_equal(fat.waypoints[: first_half.sum()], base.waypoints[first_half])
+    short = plan_agp(inflated_scene.to_problem())  # the short mode keeps the margin too
+    assert_valid_plan(short, inflated_scene.to_problem())
+    assert clearance(short, 1) >= 60 - 1e-6 and short.length <= fat.length
 
 
 def test_operator_waypoints_visited_in_order() -> None:
@@ -184,7 +200,7 @@ def test_lean_slice_entry_agrees_with_plan_agp() -> None:
 
     seen = set()
     for problem in random_problems(150, seed=3):
-        plan = plan_agp(problem, spacing=np.inf)
+        plan = plan_agp(problem, spacing=np.inf, mode=Mode.FAITHFUL)
         if not plan.ok:
             continue
         repair = str(plan.info["repair"])
