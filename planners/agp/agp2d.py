@@ -117,7 +117,7 @@ RELAX_STEPS = 10
 #: :func:`planners.agp.construct.step_budget`'s 4): a dead end costs less, the grid repairs it
 SHORT_BUDGET_PER_CIRCLE = 1
 #: cells along the longer side of the workspace for the grid repair (``short`` mode)
-GRID_CELLS = 80
+GRID_CELLS = 64
 #: weight of the grid search's heuristic (weighted A*; the shortcut pass tightens the path)
 GRID_WEIGHT = 2.0
 
