@@ -54,8 +54,9 @@ repair (issue 15; figures in ``docs/benchmarks.md``, "Issue 15: AGP's length and
 * when the forward construction does not complete, the coarse grid search
   :func:`planners.agp.shorten.grid_path` (pulled taut the same way) replaces the
   restore-pruned rebuild (``repaired``, ``info["repair"] = "grid"``); only when the grid finds
-  nothing do the separation test (``infeasible``) and the exact-planner repairs (b, c) run,
-  and their path is pulled taut too.
+  nothing does the separation test run (``infeasible``), then the grid at twice the
+  resolution (``"grid-fine"``), and last the exact-planner repairs (b, c), whose path is
+  pulled taut too.
 
 The output is deterministic (no randomness, stable sorts).  AGP 3D plans its slices through
 the lean entry :func:`solve_slice` (the ``faithful`` construction and statuses, no waypoints,
@@ -306,7 +307,7 @@ def _solve_short(
         return best, None, PlanStatus.EXACT, info
     if stop is not None and stop.expired():
         return None, None, PlanStatus.TIMEOUT, info
-    grid = _grid(sh, problem, circ, rmax)
+    grid = _grid(sh, problem, circ, rmax, GRID_CELLS)
     if grid is not None:
         info["repair"] = "grid"
         return grid, None, PlanStatus.REPAIRED, info
@@ -314,6 +315,12 @@ def _solve_short(
         return None, None, PlanStatus.TIMEOUT, info
     if proves_infeasible(problem):
         return None, None, PlanStatus.INFEASIBLE, info
+    grid = _grid(sh, problem, circ, rmax, 2 * GRID_CELLS)  # a passage between two cells
+    if grid is not None:
+        info["repair"] = "grid-fine"
+        return grid, None, PlanStatus.REPAIRED, info
+    if stop is not None and stop.expired():
+        return None, None, PlanStatus.TIMEOUT, info
     exact, path, status, info = _repair_with_optimal(problem, first, spacing, info, stop)
     if exact is None or path is None:
         return exact, path, status, info
@@ -329,8 +336,11 @@ def _shortcut(sh: ModuleType, path: FloatArray, circ: FloatArray, rmax: float) -
     return sh.relax(taut, circ, rmax, RELAX_SWEEPS, RELAX_STEPS)
 
 
-def _grid(sh: ModuleType, problem: Problem, circ: FloatArray, rmax: float) -> FloatArray | None:
-    """The grid repair's shortened nodes, or None when the grid finds no path.
+def _grid(
+    sh: ModuleType, problem: Problem, circ: FloatArray, rmax: float, cells: int
+) -> FloatArray | None:
+    """The grid repair's taut nodes on ``cells`` cells along the longer side, or None when
+    the grid finds no path.
 
     The grid covers the binding workspace, else the box around S, E and every zone; the
     search runs in the box's own coordinates (origin at its corner).  The result is checked
@@ -344,7 +354,7 @@ def _grid(sh: ModuleType, problem: Problem, circ: FloatArray, rmax: float) -> Fl
         box = pts.max(axis=0) + 1.0 - origin
     else:
         origin = np.zeros(2)
-    cell = float(max(box[0], box[1])) / GRID_CELLS
+    cell = float(max(box[0], box[1])) / cells
     local = circ.copy()
     local[0] -= origin[0]
     local[1] -= origin[1]
