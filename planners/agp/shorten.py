@@ -73,12 +73,16 @@ def _free(circ: FloatArray, rmax: float, ax: float, ay: float, bx: float, by: fl
             first = mid + 1
         else:
             last = mid
+    ylo = (ay if ay < by else by) - rmax
+    yhi = (by if ay < by else ay) + rmax
     abx, aby = bx - ax, by - ay
     den = abx * abx + aby * aby
     inv = 1.0 / den if den > 0.0 else 0.0
     for k in range(first, n):
         if circ[0, k] > hi:
             break
+        if circ[1, k] < ylo or circ[1, k] > yhi:
+            continue
         acx, acy = circ[0, k] - ax, circ[1, k] - ay
         u = (acx * abx + acy * aby) * inv
         u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
