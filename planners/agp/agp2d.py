@@ -46,11 +46,12 @@ repair (issue 15; figures in ``docs/benchmarks.md``, "Issue 15: AGP's length and
   :func:`planners.agp.shorten.relax`): Algorithm 3 puts every node on a perpendicular line
   L_j, so its path zig-zags between the lines; the passes take only clear segments, so the
   path stays valid and never gets longer;
-* the construction runs with a smaller step budget (``SHORT_BUDGET_PER_CIRCLE`` per driving
-  circle, against 4), and when it completes the same loop also runs on the reversed leg E→S
-  (pruned along E→S); the shorter taut path wins (status ``exact``, ``info["direction"]``).
-  The greedy advance picks each cluster's side by the shortest step, so one direction often
-  wraps a cluster that the other passes;
+* the forward construction is the faithful mode's first one (same circles, same budget), and
+  when it completes the same loop also runs on the reversed leg E→S (pruned along E→S, with
+  ``REVERSE_BUDGET_PER_CIRCLE`` steps per driving circle); the shorter taut path wins (status
+  ``exact``, ``info["direction"]``).  The greedy advance picks each cluster's side by the
+  shortest step, so one direction often wraps a cluster that the other passes.  So a leg
+  that Algorithm 3 completes without a repair never gets a longer path than Algorithm 3's;
 * when the forward construction does not complete, the coarse grid search
   :func:`planners.agp.shorten.grid_path` (pulled taut the same way) replaces the
   restore-pruned rebuild (``repaired``, ``info["repair"] = "grid"``); only when the grid finds
@@ -114,9 +115,9 @@ SHORTCUT_PASSES = 2
 #: sweeps and bisection steps of the corner relaxation after it (``short`` mode)
 RELAX_SWEEPS = 3
 RELAX_STEPS = 10
-#: construction steps per driving circle in the ``short`` mode (the faithful mode allows
-#: :func:`planners.agp.construct.step_budget`'s 4): a dead end costs less, the grid repairs it
-SHORT_BUDGET_PER_CIRCLE = 1
+#: steps per driving circle of the reverse construction (``short`` mode; the forward one has
+#: :func:`planners.agp.construct.step_budget`'s 4): it only offers a second side
+REVERSE_BUDGET_PER_CIRCLE = 1
 #: cells along the longer side of the workspace for the grid repair (``short`` mode)
 GRID_CELLS = 64
 #: weight of the grid search's heuristic (weighted A*; the shortcut pass tightens the path)
@@ -277,15 +278,14 @@ def _solve_short(
     info: dict[str, float | int | str] = {"kept": len(idx)}
     if line is None:
         return np.vstack([s, e]), None, PlanStatus.EXACT, info
-    steps = SHORT_BUDGET_PER_CIRCLE * len(idx) + 8
-    first = construct(s, e, c[idx], r[idx], t, (c, r), problem.bounds, steps, stop, line)
+    first = construct(s, e, c[idx], r[idx], t, (c, r), problem.bounds, stop=stop, line=line)
     if first.stopped:
         return None, None, PlanStatus.TIMEOUT, info
-    second = first  # a failed forward run goes to the grid: the reverse rarely rescues it
+    second = first  # a failed forward run goes to the grid (the reverse rarely rescues it)
     if first.complete:
         back = ideal_line(e, s, c)
         idx_b, t_b = prune(e, s, c, r, alpha, back)
-        steps = SHORT_BUDGET_PER_CIRCLE * len(idx_b) + 8
+        steps = REVERSE_BUDGET_PER_CIRCLE * len(idx_b) + 8
         second = construct(e, s, c[idx_b], r[idx_b], t_b, (c, r), problem.bounds, steps, stop, back)
         if second.stopped:
             return None, None, PlanStatus.TIMEOUT, info

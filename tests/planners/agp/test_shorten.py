@@ -150,7 +150,18 @@ def stored_scenes() -> list[Problem]:
     return [problem for _, problem in cases(rows)]
 
 
-def test_short_mode_never_longer_where_algorithm_3_needs_no_repair() -> None:
+@FAST
+@given(problems())
+def test_short_mode_never_longer_where_algorithm_3_needs_no_repair(problem: Problem) -> None:
+    # the forward construction is Algorithm 3's own, and the taut passes never lengthen it
+    faithful = plan_agp(problem, mode=Mode.FAITHFUL)
+    if faithful.status is PlanStatus.EXACT:
+        short = plan_agp(problem)
+        assert short.status is PlanStatus.EXACT
+        assert short.length <= faithful.length * (1 + 1e-9)
+
+
+def test_short_mode_on_the_stored_scenes() -> None:
     # the stored scenes of every generated family and the property scenes
     compared = 0
     for problem in stored_scenes():
