@@ -1,6 +1,7 @@
 """AGP on the paper's six arenas against the exact optimum, plus random property scenes.
 
-Per arena and planner (agp, optimal): median elapsed over ``--runs`` runs [ms], path length
+Per arena and planner (agp, i.e. the ``short`` mode; agp-faithful, Algorithm 3 as written;
+WA*, Fig. 3's closest rival; optimal): median elapsed over ``--runs`` runs [ms], path length
 [px], ratio to the optimum, status and validity (exact segment–circle check against every
 zone).  Then ``--scenes`` random property-distribution scenes count exact / repaired / failed
 / invalid AGP results.  Writes CSV, JSON and a PNG panel of the six solutions (AGP solid, the
@@ -17,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 HELP = "AGP vs the exact optimum on the six paper arenas and random scenes"
-PLANNERS = ("agp", "optimal")
+PLANNERS = ("agp", "agp-faithful", "wastar", "optimal")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,6 +38,9 @@ def run(args: argparse.Namespace) -> int:
     rows, plans = _arena_rows(args.runs)
     _write_rows(rows, out)
     _print_table(rows)
+    for name in ("agp", "agp-faithful"):
+        wins, total = shorter_than(rows, name, "wastar")
+        print(f"{name} shorter than wastar in {wins} of {total} arenas")
     _panel(plans, out / "arenas.png")
     counts = _random_counts(args.scenes, args.seed)
     (out / "random.json").write_text(json.dumps(counts, indent=1) + "\n")
@@ -77,6 +81,13 @@ def _arena_rows(runs: int) -> tuple[list[dict[str, Any]], dict[int, Any]]:
             )
         plans[count] = (scene, results["agp"][0], results["optimal"][0])
     return rows, plans
+
+
+def shorter_than(rows: list[dict[str, Any]], name: str, rival: str) -> tuple[int, int]:
+    """(arenas where ``name``'s path is strictly shorter than ``rival``'s, arenas)."""
+    length = {(r["arena"], r["planner"]): r["length"] for r in rows}
+    arenas = sorted({r["arena"] for r in rows})
+    return sum(length[a, name] < length[a, rival] for a in arenas), len(arenas)
 
 
 def _write_rows(rows: list[dict[str, Any]], out: Path) -> None:
