@@ -342,16 +342,19 @@ def _grid(
     """The grid repair's taut nodes on ``cells`` cells along the longer side, or None when
     the grid finds no path.
 
-    The grid covers the binding workspace, else the box around S, E and every zone; the
-    search runs in the box's own coordinates (origin at its corner).  The result is checked
-    once more with the exact segment test (the translation rounds).
+    The grid covers the binding workspace, else the box around S, E and every zone with a
+    margin of four cells; the search runs in the box's own coordinates (origin at its
+    corner).  The result is checked once more with the exact segment test (the translation
+    rounds).
     """
     s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
     box = binding_bounds(problem)
-    if box is None:
+    if box is None:  # room for a few cells around every zone, to pass the outermost ones
         pts = np.vstack([s[None, :], e[None, :], c - r[:, None], c + r[:, None]])
-        origin = pts.min(axis=0) - 1.0
-        box = pts.max(axis=0) + 1.0 - origin
+        low, high = pts.min(axis=0), pts.max(axis=0)
+        margin = 4.0 * float(np.max(high - low)) / cells + 1.0
+        origin = low - margin
+        box = high + margin - origin
     else:
         origin = np.zeros(2)
     cell = float(max(box[0], box[1])) / cells
