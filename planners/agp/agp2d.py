@@ -47,11 +47,12 @@ repair (issue 15; figures in ``docs/benchmarks.md``, "Issue 15: AGP's length and
   L_j, so its path zig-zags between the lines; the passes take only clear segments, so the
   path stays valid and never gets longer;
 * the forward construction is the faithful mode's first one (same circles, same budget), and
-  when it completes the same loop also runs on the reversed leg E→S (pruned along E→S, with
-  ``REVERSE_BUDGET_PER_CIRCLE`` steps per driving circle); the shorter taut path wins (status
-  ``exact``, ``info["direction"]``).  The greedy advance picks each cluster's side by the
-  shortest step, so one direction often wraps a cluster that the other passes.  So a leg
-  that Algorithm 3 completes without a repair never gets a longer path than Algorithm 3's;
+  when it completes the same loop also runs on the reversed leg E→S (the same kept circles,
+  in reverse order, t ↦ 1 − t; ``REVERSE_BUDGET_PER_CIRCLE`` steps per driving circle); the
+  shorter taut path wins (status ``exact``, ``info["direction"]``).  The greedy advance picks
+  each cluster's side by the shortest step, so one direction often wraps a cluster that the
+  other passes.  So a leg that Algorithm 3 completes without a repair never gets a longer
+  path than Algorithm 3's;
 * when the forward construction does not complete, the coarse grid search
   :func:`planners.agp.shorten.grid_path` (pulled taut the same way) replaces the
   restore-pruned rebuild (``repaired``, ``info["repair"] = "grid"``); only when the grid finds
@@ -75,6 +76,7 @@ import numpy as np
 
 from planners.agp.construct import (
     Construction,
+    Line,
     compiled_kernel,
     construct,
     ideal_line,
@@ -283,8 +285,9 @@ def _solve_short(
         return None, None, PlanStatus.TIMEOUT, info
     second = first  # a failed forward run goes to the grid (the reverse rarely rescues it)
     if first.complete:
-        back = ideal_line(e, s, c)
-        idx_b, t_b = prune(e, s, c, r, alpha, back)
+        # E→S: the same kept circles (the strip is symmetric) in reverse t-order, t ↦ 1 − t
+        back = Line(c - e, s - e, line.dd, 1.0 - line.t, line.order[::-1].copy())
+        idx_b, t_b = idx[::-1].copy(), 1.0 - t[::-1]
         steps = REVERSE_BUDGET_PER_CIRCLE * len(idx_b) + 8
         second = construct(e, s, c[idx_b], r[idx_b], t_b, (c, r), problem.bounds, steps, stop, back)
         if second.stopped:
@@ -296,12 +299,14 @@ def _solve_short(
     )
     rmax = float(r.max(initial=0.0))
     best: FloatArray | None = None
+    best_length = np.inf
     for built, direction in ((first, "forward"), (second, "reverse")):
         if built.complete:
             nodes = built.nodes if direction == "forward" else built.nodes[::-1]
             taut = _shortcut(sh, nodes, circ, rmax)
-            if best is None or polyline_length(taut) < polyline_length(best):
-                best, info["direction"] = taut, direction
+            length = polyline_length(taut)
+            if length < best_length:
+                best, best_length, info["direction"] = taut, length, direction
     if best is not None:  # each new segment passed the exact test against every zone
         info["repair"] = "none"
         return best, None, PlanStatus.EXACT, info
