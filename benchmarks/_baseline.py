@@ -41,6 +41,10 @@ class Baseline:
             self._planners[name] = self._registry.make_planner(name)
         return self._planners[name]
 
+    def has(self, name: str) -> bool:
+        """Does commit ``rev`` register a planner called ``name``?"""
+        return name in self._registry.PLANNERS
+
     def plan(self, name: str, problem: Any) -> Any:
         """Plan ``problem`` (today's :class:`planners.types.Problem`) with the old planner."""
         old = self._types.Problem.create(

@@ -3,8 +3,8 @@
 For every n of ``--n`` it draws ``--arenas`` scenes from :mod:`benchmarks.scenes` (the five
 families in turn, seeds ``--seed`` + k) and plans each with every planner of ``--planners``,
 interleaved per scene so that machine drift hits all planners alike.  With ``--baseline REV``
-every planner of ``--planners`` at commit REV (:mod:`benchmarks._baseline`) runs in the same
-loop, as ``agp@REV``, ``optimal@REV`` ….
+every planner of ``--planners`` that commit REV has (:mod:`benchmarks._baseline`) runs in the
+same loop, as ``agp@REV``, ``optimal@REV`` ….
 
 ``--clock cpu`` times each call in CPU time of the calling thread (``time.thread_time``), which a
 busy machine inflates far less than wall time; ``--repeat K`` plans each scene K times per
@@ -78,7 +78,8 @@ def _runners(names: list[str], baseline: str | None) -> dict[str, Any]:
 
         old = Baseline(baseline)
         for name in names:
-            runners[f"{name}@{baseline}"] = lambda problem, name=name: old.plan(name, problem)
+            if old.has(name):  # a planner newer than REV has no baseline
+                runners[f"{name}@{baseline}"] = lambda problem, name=name: old.plan(name, problem)
     return runners
 
 

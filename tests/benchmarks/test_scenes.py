@@ -105,4 +105,5 @@ def test_baseline_imports_a_commits_planners_beside_todays() -> None:
     problem = generate("uniform", 60, 3).problem
     plan = old.plan("agp", problem)
     assert type(old.planner("agp")).__module__.startswith("planners_HEAD.")
+    assert old.has("agp") and not old.has("agp-never-registered")
     assert plan.length == pytest.approx(plan_agp(problem).length)
