@@ -24,7 +24,6 @@ loads it from Numba's cache): import it where it is first needed, as
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import numpy as np
@@ -253,6 +252,40 @@ def relax(path: FloatArray, circ: FloatArray, rmax: float, sweeps: int, steps: i
     return out
 
 
+@inlined
+def _push(keys: FloatArray, vals: IntArray, size: int, key: float, val: int) -> int:
+    """Push (key, val) onto the heap of ``size`` entries; the new size."""
+    j = size
+    while j > 0:
+        parent = (j - 1) // 2
+        if keys[parent] <= key:
+            break
+        keys[j], vals[j] = keys[parent], vals[parent]
+        j = parent
+    keys[j], vals[j] = key, val
+    return size + 1
+
+
+@inlined
+def _pop(keys: FloatArray, vals: IntArray, size: int) -> int:
+    """Drop the heap's least entry (its root); the new size."""
+    size -= 1
+    key, val = keys[size], vals[size]
+    j = 0
+    while True:
+        child = 2 * j + 1
+        if child >= size:
+            break
+        if child + 1 < size and keys[child + 1] < keys[child]:
+            child += 1
+        if keys[child] >= key:
+            break
+        keys[j], vals[j] = keys[child], vals[child]
+        j = child
+    keys[j], vals[j] = key, val
+    return size
+
+
 @compiled(f"{_F2}({_F2}, f8, f8, f8, f8, f8, f8, f8, f8, f8)")
 def grid_path(
     circ: FloatArray,
@@ -314,8 +347,12 @@ def grid_path(
     parent = np.full(goal + 1, -1, dtype=np.int64)
     done = np.zeros(goal + 1, dtype=np.bool_)
     last = np.full(goal, math.inf)  # cost of the final step cell → E, where E is visible
-    heap = [(0.0, np.int64(0))]
-    heap.pop()
+    # binary min-heap of (f, node) in two arrays; a node is pushed once per improvement
+    # (at most 8 per expansion, plus S's cells and E)
+    cap = 9 * (goal + 1) + 2 * (2 * _REACH + 1) ** 2
+    keys = np.empty(cap)
+    vals = np.empty(cap, dtype=np.int64)
+    size = 0
     si, sj = int(sx / cell), int(sy / cell)
     ei, ej = int(gx / cell), int(gy / cell)
     for di in range(-_REACH, _REACH + 1):
@@ -332,11 +369,12 @@ def grid_path(
                         if c < cost[u]:
                             cost[u] = c
                             h = math.sqrt((px - gx) ** 2 + (py - gy) ** 2)
-                            heapq.heappush(heap, (c + weight * h, np.int64(u)))
+                            size = _push(keys, vals, size, c + weight * h, u)
                 elif _free(circ, rmax, px, py, gx, gy):
                     last[u] = math.sqrt((px - gx) ** 2 + (py - gy) ** 2)
-    while heap:
-        u = int(heapq.heappop(heap)[1])
+    while size > 0:
+        u = int(vals[0])
+        size = _pop(keys, vals, size)
         if done[u]:
             continue
         done[u] = True
@@ -344,7 +382,7 @@ def grid_path(
             break
         if last[u] < math.inf and cost[u] + last[u] < cost[goal]:
             cost[goal], parent[goal] = cost[u] + last[u], u
-            heapq.heappush(heap, (cost[goal], np.int64(goal)))
+            size = _push(keys, vals, size, cost[goal], goal)
         ui, uj = u // rows, u % rows
         for di in range(-1, 2):
             for dj in range(-1, 2):
@@ -364,7 +402,7 @@ def grid_path(
                     cost[v], parent[v] = c, u
                     px, py = (i + 0.5) * cell, (j + 0.5) * cell
                     h = math.sqrt((px - gx) ** 2 + (py - gy) ** 2)
-                    heapq.heappush(heap, (c + weight * h, np.int64(v)))
+                    size = _push(keys, vals, size, c + weight * h, v)
     if not done[goal]:
         return np.empty((0, 2))
     steps, w = 0, int(parent[goal])
