@@ -40,6 +40,13 @@ def test_pooled_histogram_quantiles_land_in_the_right_bin() -> None:
     assert histogram([1e9])[-1] == 1 and len(histogram([])) == len(HIST_EDGES_MS)
 
 
+def test_the_wilson_interval_holds_the_estimate() -> None:
+    for n in range(1, 201):  # 30 of 30 once came out with an upper end below 1
+        for k in (0, 1, n // 2, n - 1, n):
+            lo, hi = wilson(k, n)
+            assert 0.0 <= lo <= k / n <= hi <= 1.0, (k, n)
+
+
 def test_wilson_interval_known_values() -> None:
     lo, hi = wilson(0, 2)
     assert lo == 0.0 and math.isclose(hi, 0.6576, abs_tol=1e-4)
