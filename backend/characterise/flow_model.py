@@ -27,6 +27,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
+from backend.characterise.uncertainty import standard_errors
+
 FloatArray = NDArray[np.float64]
 
 
@@ -44,8 +46,10 @@ def model_velocity(
 class FlowFit:
     """The frequencies [Hz] and v_roll at each [µm/s] (in that order), the coupling c to the
     local flow [-], the mean profile φ̄ [-] and the slope k = c φ̄ against the mean flow speed
-    [-], the fit's RMS residual [µm/s], the number of samples, and the mean flow speed at which
-    upstream motion stalls at each frequency, v_roll / k [µm/s] (None: never)."""
+    [-], the fit's RMS residual [µm/s], the number of samples, the mean flow speed at which
+    upstream motion stalls at each frequency, v_roll / k [µm/s] (None: never), and the
+    standard errors of each v_roll [µm/s] and of c [-] (:mod:`backend.characterise.uncertainty`;
+    None: the samples cannot tell)."""
 
     frequencies_hz: tuple[float, ...]
     v_roll_um_s: tuple[float, ...]
@@ -55,6 +59,8 @@ class FlowFit:
     rms_um_s: float
     n: int
     stall_um_s: tuple[float | None, ...]
+    v_roll_se_um_s: tuple[float | None, ...] = ()
+    coupling_se: float | None = None
 
     def v_roll_at(self, frequency_hz: float) -> float:
         """v_roll [µm/s] fitted at ``frequency_hz`` (KeyError for a frequency not swept)."""
@@ -108,4 +114,5 @@ def fit_flow_model(
     rms = float(np.sqrt(np.mean(residual(res.x) ** 2)))
     stall = tuple(vr / k if k > 0 and math.isfinite(vr / k) else None for vr in v_roll)
     keys = tuple(float(fk) for fk in freqs)
-    return FlowFit(keys, v_roll, c, phi_mean, k, rms, len(v), stall)
+    *v_roll_se, c_se = standard_errors(res.jac, residual(res.x))
+    return FlowFit(keys, v_roll, c, phi_mean, k, rms, len(v), stall, tuple(v_roll_se), c_se)

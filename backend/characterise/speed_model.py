@@ -19,6 +19,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
+from backend.characterise.uncertainty import standard_errors
+
 FloatArray = NDArray[np.float64]
 
 
@@ -32,13 +34,16 @@ def model_speed(f_hz: ArrayLike, kappa: float, step_out_hz: float, radius_um: fl
 @dataclass(frozen=True, slots=True)
 class SpeedFit:
     """κ [-], step-out frequency f_so [Hz], the top speed v(f_so) [µm/s], the fit's RMS
-    residual [µm/s] and the number of samples it used."""
+    residual [µm/s], the number of samples it used, and the standard errors of κ [-] and f_so
+    [Hz] (:mod:`backend.characterise.uncertainty`; None: the samples cannot tell)."""
 
     kappa: float
     step_out_hz: float
     top_speed_um_s: float
     rms_um_s: float
     n: int
+    kappa_se: float | None = None
+    step_out_se_hz: float | None = None
 
 
 #: The paper's Fig. 8D (the sim's ``characterisation`` preset): a 10 µm bead reaching about
@@ -78,4 +83,5 @@ def fit_speed_model(
     kappa, f_so = float(res.x[0]), float(res.x[1])
     rms = float(np.sqrt(np.mean(residual(res.x) ** 2)))
     top = float(model_speed(np.array([f_so]), kappa, f_so, radius_um)[0])
-    return SpeedFit(kappa, f_so, top, rms, len(f))
+    kappa_se, f_so_se = standard_errors(res.jac, residual(res.x))
+    return SpeedFit(kappa, f_so, top, rms, len(f), kappa_se, f_so_se)

@@ -1,11 +1,13 @@
 """Speed against rotation frequency on a rig (paper Fig. 8D), through the product's own
-camera → perception → tracking path, so the same sweep runs on the simulated and the real rig.
+camera → perception → tracking path, so the same sweep runs on the simulated and the real rig,
+from the command line (:class:`~backend.characterise.field_rig.DirectRig`), the dashboard's
+speed-model wizard and a characterisation protocol (the runner's field tests).
 
-For each frequency the coils roll the robot along a heading that alternates between +x and −x
-(so it stays in view); ``settle_frames`` frames are discarded, then the tracked positions of
-``frames`` frames are fitted against their capture times (least squares), and the slope along
-the heading is the speed [µm/s].  The coils go to zero between frequencies, and always at the
-end, even when a step fails.
+For each frequency the coils roll the robot along ±x, toward the middle of the frame from
+where it is (so it stays in view, clear of the side walls); ``settle_frames`` frames are
+discarded, then the tracked positions of ``frames`` frames are fitted against the times they
+were taken (least squares), and the slope along the heading is the speed [µm/s].  The coils
+go to zero between frequencies, and always at the end, even when a step fails.
 """
 
 from __future__ import annotations
@@ -16,12 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from backend.vision.perceive import Perceiver
-from backend.vision.types import RobotState
-from hardware.protocols import Camera, CoilDriver, FieldCommand
-
-#: Frame-read timeout [s] during a sweep.
-READ_TIMEOUT_S = 2.0
+from backend.characterise.field_rig import (
+    FieldRig,
+    RobotNotTracked,
+    StepGate,
+    TrackedFrame,
+    run_steps,
+    track,
+)
+from hardware.protocols import FieldCommand
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,55 +49,50 @@ class SpeedSample:
     frames: int
 
 
-class RobotNotTracked(RuntimeError):
-    """The robot was lost during a step (the sweep stops with the coils at zero)."""
-
-
 def sweep_speed(
-    camera: Camera,
-    coils: CoilDriver,
-    perceiver: Perceiver,
+    rig: FieldRig,
     um_per_px: float,
     config: SweepConfig,
     progress: Callable[[SpeedSample], None] | None = None,
+    gate: StepGate | None = None,
 ) -> list[SpeedSample]:
-    """Run the sweep with the robot already selected in ``perceiver``; see the module doc."""
-    samples: list[SpeedSample] = []
-    try:
-        for i, f in enumerate(config.frequencies_hz):
-            heading = 0.0 if i % 2 == 0 else math.pi
-            coils.apply(FieldCommand.roll_toward(heading, f, config.amplitude_mT))
-            sample = _measure(camera, perceiver, um_per_px, config, f, heading)
-            coils.zero()
-            samples.append(sample)
-            if progress is not None:
-                progress(sample)
-    finally:
-        coils.zero()
-    return samples
+    """Run the sweep with the robot already selected; see the module doc.  ``progress`` hears
+    of each sample, ``gate`` (a protocol) may rest, pause, skip or end before each step."""
+    _, last = track(rig, "before the sweep")
+    seen = [last]
+
+    def measure(frequency: float) -> SpeedSample:
+        sample, seen[0] = _measure(rig, um_per_px, config, frequency, seen[0])
+        if progress is not None:
+            progress(sample)
+        return sample
+
+    return run_steps(rig, config.frequencies_hz, lambda f: f"{f:g} Hz", measure,
+                     lambda s: f"{s.speed_um_s:.1f} µm/s", gate)  # fmt: skip
+
+
+def toward_middle(frame: TrackedFrame) -> float:
+    """+x [rad 0] when the robot is left of the frame's middle (or not seen), else −x [π]."""
+    return 0.0 if frame.robot is None or frame.robot[0] < frame.width / 2 else math.pi
 
 
 def _measure(
-    camera: Camera,
-    perceiver: Perceiver,
-    um_per_px: float,
-    config: SweepConfig,
-    frequency: float,
-    heading: float,
-) -> SpeedSample:
+    rig: FieldRig, um_per_px: float, config: SweepConfig, frequency: float, last: TrackedFrame
+) -> tuple[SpeedSample, TrackedFrame]:
+    heading = toward_middle(last)
+    rig.hold(FieldCommand.roll_toward(heading, frequency, config.amplitude_mT),
+             config.settle_frames + config.frames)  # fmt: skip
     times: list[float] = []
     positions: list[tuple[float, float]] = []
     for k in range(config.settle_frames + config.frames):
-        perc = perceiver.process(camera.read(READ_TIMEOUT_S))
-        robot = perc.robot
-        if robot.state is not RobotState.TRACKING or robot.position is None:
+        last = rig.next_frame()
+        if last.robot is None:
             raise RobotNotTracked(f"robot lost at {frequency:g} Hz; coils at zero")
         if k >= config.settle_frames:
-            times.append(perc.t_capture)
-            positions.append(robot.position)
-    return SpeedSample(
-        frequency, heading, speed_along(times, positions, heading) * um_per_px, len(times)
-    )
+            times.append(last.t)
+            positions.append(last.robot)
+    speed = speed_along(times, positions, heading) * um_per_px
+    return SpeedSample(frequency, heading, speed, len(times)), last
 
 
 def speed_along(

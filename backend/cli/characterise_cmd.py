@@ -19,8 +19,9 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from backend.characterise.field_rig import RobotNotTracked
 from backend.characterise.speed_model import FitError, SpeedFit, fit_speed_model, model_speed
-from backend.characterise.speed_sweep import RobotNotTracked, SpeedSample, SweepConfig
+from backend.characterise.speed_sweep import SpeedSample, SweepConfig
 from backend.cli.characterise_flow import register_flow
 from backend.cli.errors import EXIT_OK, UsageError
 
@@ -95,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace, config: SweepConfig) -> tuple[list[SpeedSample], float]:
+    from backend.characterise.field_rig import DirectRig
     from backend.characterise.speed_sweep import sweep_speed
     from backend.vision.config import PerceptionConfig, RobotConfig
     from backend.vision.perceive import Perceiver
@@ -107,7 +109,7 @@ def _sweep(args: argparse.Namespace, config: SweepConfig) -> tuple[list[SpeedSam
     try:
         perceiver.select_robot(click)
         perceiver.process(camera.read(2.0))
-        return sweep_speed(camera, coils, perceiver, um_per_px, config), radius_um
+        return sweep_speed(DirectRig(camera, coils, perceiver), um_per_px, config), radius_um
     except RobotNotTracked as exc:
         raise UsageError(str(exc)) from None
     finally:

@@ -18,15 +18,19 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from backend.characterise.field_rig import DirectRig, RobotNotTracked
 from backend.characterise.flow_model import FitError, FlowFit, fit_flow_model, model_velocity
-from backend.characterise.flow_sweep import FlowRig, FlowSample, FlowSweepConfig
-from backend.characterise.speed_sweep import RobotNotTracked
+from backend.characterise.flow_sweep import FlowPump, FlowRig, FlowSample, FlowSweepConfig
 from backend.cli.errors import EXIT_OK, UsageError
-from hardware.protocols import DeviceFault, mean_flow_speed
+from hardware.protocols import Camera, CoilDriver, DeviceFault, mean_flow_speed
+
+if TYPE_CHECKING:
+    from backend.vision.perceive import Perceiver
 
 #: Default mean flow speeds [µm/s]: up to 1.5 × the paper's ≈ 400 µm/s (Fig. 7H).
 DEFAULT_SPEEDS_UM_S = (0.0, 150.0, 300.0, 450.0, 600.0)
@@ -110,7 +114,7 @@ def _freqs(text: str) -> tuple[float, ...]:
     return values
 
 
-def _rates(text: str | None, rig: FlowRig) -> tuple[float, ...]:
+def _rates(text: str | None, rig: Devices) -> tuple[float, ...]:
     if text is None:  # the default speeds, as rates through this channel
         unit = rig.mean_speed(1.0)  # [µm/s] per µL/min
         return tuple(round(u / unit, 4) for u in DEFAULT_SPEEDS_UM_S)
@@ -126,7 +130,7 @@ def _rates(text: str | None, rig: FlowRig) -> tuple[float, ...]:
 
 
 def _sweep(
-    rig: FlowRig, click: tuple[float, float], radius_px: float | None, config: FlowSweepConfig
+    rig: Devices, click: tuple[float, float], radius_px: float | None, config: FlowSweepConfig
 ) -> list[FlowSample]:
     from backend.characterise.flow_sweep import sweep_flow
     from backend.vision.config import PerceptionConfig, RobotConfig
@@ -136,7 +140,7 @@ def _sweep(
     try:
         perceiver.select_robot(click)
         perceiver.process(rig.camera.read(2.0))
-        return sweep_flow(rig, perceiver, config)
+        return sweep_flow(rig.flow_rig(perceiver), config)
     except RobotNotTracked as exc:
         raise UsageError(str(exc)) from None
     except DeviceFault as exc:
@@ -153,7 +157,24 @@ class Truth:
     channel_area_um2: float
 
 
-Built = tuple[FlowRig, tuple[float, float], float | None, Truth | None, Any]
+@dataclass(frozen=True, slots=True)
+class Devices:
+    """The sweep's devices, image scale [µm/px], ū [µm/s] of a rate [µL/min] and φ at a point."""
+
+    camera: Camera
+    coils: CoilDriver
+    pump: FlowPump
+    um_per_px: float
+    mean_speed: Callable[[float], float]
+    profile: Callable[[tuple[float, float]], float]
+
+    def flow_rig(self, perceiver: Perceiver) -> FlowRig:
+        field = DirectRig(self.camera, self.coils, perceiver)
+        return FlowRig(field, self.pump, self.um_per_px, self.mean_speed, self.profile)
+
+
+#: The devices, the robot's click [px], R [px] (None: measured), the truth, and the closer.
+Built = tuple[Devices, tuple[float, float], float | None, Truth | None, Callable[[], None]]
 
 
 def _build(args: argparse.Namespace, freqs: tuple[float, ...]) -> Built:
@@ -161,8 +182,6 @@ def _build(args: argparse.Namespace, freqs: tuple[float, ...]) -> Built:
 
 
 def _sim(args: argparse.Namespace, freqs: tuple[float, ...]) -> Built:
-    import numpy as np
-
     from hardware.sim.camera import SimCamera
     from hardware.sim.coils import SimCoils
     from hardware.sim.pump import SimPump
@@ -175,14 +194,8 @@ def _sim(args: argparse.Namespace, freqs: tuple[float, ...]) -> Built:
     world = flow_channel(0, preset=args.preset).world
     camera = SimCamera(world, Renderer.for_world(world), mode="lockstep")
     coils, pump = SimCoils(world), SimPump(world, depth_um=args.depth_um)
-    assert world.phantom is not None
-    unit_flow = world.phantom.flow(1.0)  # φ = |u| / ū, read off the channel at ū = 1
-
-    def profile(p: tuple[float, float]) -> float:
-        return float(np.hypot(*unit_flow.velocity(np.array([p]))[0]))
-
-    rig = FlowRig(camera, coils, pump, world.robot.scale.um_per_px,
-                  pump.channel.mean_speed_um_s, profile)  # fmt: skip
+    rig = Devices(camera, coils, pump, world.robot.scale.um_per_px,
+                  pump.channel.mean_speed_um_s, pump.profile)  # fmt: skip
     params = world.robot.params
     rolls = tuple(rolling_speed(params, f) for f in sorted(freqs))
     truth = Truth(params.flow_coupling, rolls, pump.channel.area_um2)
@@ -206,7 +219,7 @@ def _real(args: argparse.Namespace) -> Built:
         rig.close()
         raise UsageError(f"{args.rig} has no [pump] section: nothing sets the flow")
     area, phi = rig.channel_area_um2, args.profile_factor
-    flow_rig = FlowRig(rig.camera, rig.coils, rig.pump, rig.um_per_px,
+    flow_rig = Devices(rig.camera, rig.coils, rig.pump, rig.um_per_px,
                        lambda q: mean_flow_speed(q, area), lambda p: phi)  # fmt: skip
     return flow_rig, parse_click(args.robot), None, None, rig.close
 

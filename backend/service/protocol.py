@@ -143,13 +143,16 @@ class SpeedSampleOut(_Strict):
 
 
 class SpeedFitOut(_Strict):
-    """The sweep's fit: κ [-], f_so [Hz], top speed v(f_so) [µm/s], RMS residual [µm/s], n."""
+    """The sweep's fit: κ [-], f_so [Hz], top speed v(f_so) [µm/s], RMS residual [µm/s], n,
+    and the standard errors of κ [-] and f_so [Hz] (None: the samples cannot tell)."""
 
     kappa: float
     step_out_hz: float
     top_speed_um_s: float
     rms_um_s: float
     n: int
+    kappa_se: float | None = None
+    step_out_se_hz: float | None = None
 
 
 class SpeedCalibration(_Strict):

@@ -2,35 +2,29 @@
 dashboard.
 
 With the robot selected on an idle rig, :meth:`SpeedWizard.start` sweeps the rotation
-frequency on a thread of its own.  Each step is a field test (the same coil path as manual
-drive and the Field test panel: the E-stop latch is checked under the coil lock, and a timer
-zeroes the coils at the step's limit whatever this thread does): it rolls the robot along ±x,
-toward the middle of the frame from where the robot is (so it stays in view, clear of the
-side walls), discards ``settle_frames`` frames, fits the
-tracked positions of ``frames`` frames against the times they were taken (the rig's frame
-clock, :meth:`backend.rig.Rig.frame_time`: the capture time, or world steps on the sim rig;
-:func:`backend.characterise.speed_sweep.speed_along`) and zeroes the coils.  The frames are
-the runner's own, handed over by :meth:`on_frame` (it only queues), so the camera is read by
-the loop alone.  After the last step the speeds are fitted with κ and f_so
-(:func:`backend.characterise.speed_model.fit_speed_model`, paper Fig. 8D) and the wizard
-waits for Accept (the model goes to the navigator, the simulator and the saved operator state,
-and into every later run's parameters) or Discard.  The E-stop, a run that starts, a lost
-robot, a missing frame or a cancel end the sweep with the coils at zero and the reason.
-Every change is pushed to the pages (``op: speedCalibration``).
+frequency on a thread of its own: the sweep of ``parkour characterise speed``
+(:func:`backend.characterise.speed_sweep.sweep_speed`) on the served rig, where each step is
+a field test of the runner measured on the runner's own frames
+(:class:`backend.characterise.runner_rig.RunnerFieldRig`: :meth:`on_frame` only queues them,
+so the camera is read by the loop alone).  After the last step the speeds are fitted with κ
+and f_so (:func:`backend.characterise.speed_model.fit_speed_model`, paper Fig. 8D) and the
+wizard waits for Accept (the model goes to the navigator, the simulator and the saved
+operator state, and into every later run's parameters) or Discard.  The E-stop, a run that
+starts, a lost robot, a missing frame or a cancel end the sweep with the coils at zero and the
+reason.  Every change is pushed to the pages (``op: speedCalibration``).
 """
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import math
-import queue
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Literal
 
+from backend.characterise.field_rig import RobotNotTracked
+from backend.characterise.runner_rig import RunnerFieldRig, SweepEnded
 from backend.characterise.speed_model import (
     FIG_8D_KAPPA,
     FIG_8D_RADIUS_UM,
@@ -39,9 +33,8 @@ from backend.characterise.speed_model import (
     SpeedFit,
     fit_speed_model,
 )
-from backend.characterise.speed_sweep import RobotNotTracked, SpeedSample, speed_along
+from backend.characterise.speed_sweep import SpeedSample, SweepConfig, sweep_speed
 from backend.loop.contract import SpeedModel
-from backend.loop.field_test import MAX_FIELD_TEST_S, FieldTestInfo
 from backend.loop.runner import Runner
 from backend.loop.status import ActionRejected
 from backend.messages import EventKind, RunState, Severity
@@ -52,13 +45,10 @@ from backend.service.protocol import (
     SpeedSampleOut,
 )
 from backend.telemetry import TelemetryMessage
-from backend.vision.types import RobotState
-from hardware.protocols import FieldCommand, Frame
+from hardware.protocols import Frame
 
 log = logging.getLogger(__name__)
-#: No frame for this long during a step fails the sweep [s].
-FRAME_TIMEOUT_S = 3.0
-#: How long the wizard waits for the runner to apply a step [s].
+#: How long the wizard waits for the runner to take the accepted model [s].
 ACTION_TIMEOUT_S = 10.0
 Phase = Literal["idle", "running", "fitted", "failed"]
 REFERENCE = SpeedModelOut(
@@ -78,17 +68,6 @@ class SweepPlan:
     radius_um: float
 
 
-class SweepEnded(RuntimeError):
-    """The sweep cannot go on (the reason is the operator's)."""
-
-
-@dataclass(frozen=True, slots=True)
-class _Seen:
-    seq: int
-    t: float  # when it was taken [s] (the rig's frame clock)
-    robot: tuple[float, float] | None  # tracked centre [px], None when not tracked
-
-
 def model_out(model: SpeedModel | None) -> SpeedModelOut | None:
     return None if model is None else SpeedModelOut(**asdict(model))
 
@@ -106,7 +85,8 @@ class SpeedWizard:
         frame_time: Callable[[Frame], float] = lambda frame: frame.t_capture,
     ) -> None:
         self.runner, self.um_per_px, self.publish = runner, um_per_px, publish
-        self.apply_model, self.frame_time = apply_model, frame_time
+        self.apply_model = apply_model
+        self._rig = RunnerFieldRig(runner, frame_time)
         self._lock = threading.Lock()
         self._plan = SweepPlan((), 0.0, 0, 0, default_radius_um)
         self._phase: Phase = "idle"
@@ -114,21 +94,13 @@ class SpeedWizard:
         self._fit: SpeedFit | None = None
         self._error: str | None = None
         self._client: str | None = None
-        self._frames: queue.Queue[_Seen] = queue.Queue(maxsize=1000)
-        self._collecting = False
-        self._cancel = threading.Event()
         self._thread: threading.Thread | None = None
 
     # -- the loop's side ------------------------------------------------------------------
 
     def on_frame(self, frame: Frame, message: TelemetryMessage) -> None:
-        """Every processed frame (the runner's observer): queued while a step measures."""
-        if not self._collecting:
-            return
-        tracked = message.robot_state is RobotState.TRACKING
-        seen = _Seen(frame.seq, self.frame_time(frame), message.robot_xy if tracked else None)
-        with contextlib.suppress(queue.Full):  # a stalled sweep fails on its own timeout
-            self._frames.put_nowait(seen)
+        """Every processed frame (the runner's observer): queued while a sweep runs."""
+        self._rig.on_frame(frame, message)
 
     # -- the operator's side --------------------------------------------------------------
 
@@ -167,7 +139,7 @@ class SpeedWizard:
                 raise ActionRejected("a field test holds the coils: zero it first")
             self._plan, self._phase, self._client = plan, "running", client
             self._samples, self._fit, self._error = [], None, None
-            self._cancel.clear()
+            self._rig.open(client)
             self._thread = threading.Thread(target=self._work, name="speed-wizard", daemon=True)
             self._thread.start()
         freqs = ", ".join(f"{f:g}" for f in plan.frequencies_hz)
@@ -186,8 +158,7 @@ class SpeedWizard:
             if running:
                 self._error = reason
         if running:
-            self._cancel.set()
-            self.runner.stop_field_test(self._client, log=False)
+            self._rig.interrupt(SweepEnded(reason))  # the coils go to zero now
         return running
 
     def accept(self, client: str | None) -> SpeedModel:
@@ -232,7 +203,7 @@ class SpeedWizard:
         self.cancel("shutdown")
         thread = self._thread
         if thread is not None:
-            thread.join(timeout=ACTION_TIMEOUT_S + FRAME_TIMEOUT_S)
+            thread.join(timeout=2 * ACTION_TIMEOUT_S)
 
     # -- the sweep ------------------------------------------------------------------------
 
@@ -240,14 +211,10 @@ class SpeedWizard:
         plan, client = self._plan, self._client
         phase: Phase = "failed"
         error: str | None = None
+        config = SweepConfig(plan.frequencies_hz, plan.amplitude_mt, plan.frames,
+                             plan.settle_frames)  # fmt: skip
         try:
-            for f in plan.frequencies_hz:
-                sample = self._step(plan, f, self._toward_middle())
-                with self._lock:
-                    self._samples.append(sample)
-                self._push()
-            with self._lock:
-                samples = list(self._samples)
+            samples = sweep_speed(self._rig, self.um_per_px(), config, self._sampled)
             fit = fit_speed_model(
                 [s.frequency_hz for s in samples], [s.speed_um_s for s in samples], plan.radius_um
             )
@@ -260,8 +227,7 @@ class SpeedWizard:
             log.exception("the speed calibration failed")
             error = f"{type(exc).__name__}: {exc}"
         finally:
-            self._collecting = False
-            self.runner.stop_field_test(client, log=False)  # coils at zero, whatever happened
+            self._rig.close()  # coils at zero, whatever happened
         with self._lock:
             self._phase = phase
             if phase == "failed":
@@ -277,68 +243,10 @@ class SpeedWizard:
                         severity=Severity.WARNING)  # fmt: skip
         self._push()
 
-    def _step(self, plan: SweepPlan, frequency: float, heading: float) -> SpeedSample:
-        if self._cancel.is_set():
-            raise SweepEnded(self._error or "cancelled")
-        frames = plan.settle_frames + plan.frames
-        limit = min(MAX_FIELD_TEST_S, 5.0 + 4.0 * frames / max(self.runner.status.fps, 5.0))
-        command = FieldCommand.roll_toward(heading, frequency, plan.amplitude_mt)
-        self._drain()
-        self._collecting = True
-        held = self.runner.start_field_test(command, limit, self._client, log=False)
-        info = held.result(ACTION_TIMEOUT_S)
-        times: list[float] = []
-        positions: list[tuple[float, float]] = []
-        seen = 0
-        while len(times) < plan.frames:
-            try:
-                item = self._frames.get(timeout=FRAME_TIMEOUT_S)
-            except queue.Empty:
-                raise SweepEnded(
-                    f"no frame for {FRAME_TIMEOUT_S:g} s at {frequency:g} Hz"
-                ) from None
-            self._check(frequency, info)
-            seen += 1
-            if seen <= plan.settle_frames:
-                continue
-            if item.robot is None:
-                raise RobotNotTracked(f"robot lost at {frequency:g} Hz")
-            times.append(item.t)
-            positions.append(item.robot)
-        self._collecting = False
-        self.runner.stop_field_test(self._client, log=False)
-        speed = speed_along(times, positions, heading) * self.um_per_px()
-        return SpeedSample(frequency, heading, speed, len(times))
-
-    def _toward_middle(self) -> float:
-        """+x [rad 0] when the robot is left of the frame's middle, else −x [rad π]."""
-        st = self.runner.status
-        if st.robot is None or st.frame_size is None:
-            return 0.0
-        return 0.0 if st.robot[0] < st.frame_size[0] / 2 else math.pi
-
-    def _check(self, frequency: float, info: FieldTestInfo) -> None:
-        """The step's own field (``info``) still holds the coils (else why not)."""
-        if self._cancel.is_set():
-            raise SweepEnded(self._error or "cancelled")
-        current = self.runner.field_test
-        if current is info:
-            return
-        if current is not None:
-            raise SweepEnded(f"another field test took the coils at {frequency:g} Hz")
-        st = self.runner.status
-        if st.estop:
-            raise SweepEnded(f"E-stop at {frequency:g} Hz")
-        if st.state != RunState.IDLE:
-            raise SweepEnded(f"a run started at {frequency:g} Hz")
-        raise SweepEnded(f"the field ended at {frequency:g} Hz (zeroed, or the step's time limit)")
-
-    def _drain(self) -> None:
-        while True:
-            try:
-                self._frames.get_nowait()
-            except queue.Empty:
-                return
+    def _sampled(self, sample: SpeedSample) -> None:
+        with self._lock:
+            self._samples.append(sample)
+        self._push()
 
     def _push(self) -> SpeedCalibration:
         message = self.status()

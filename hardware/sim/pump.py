@@ -25,6 +25,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 from hardware.protocols import PumpFault, PumpStatus, mean_flow_speed
 from hardware.sim.flow import CentrelineFlow, FlowField, PoiseuilleChannel
 from hardware.sim.world import World
@@ -81,6 +83,7 @@ class SimPump:
             raise ValueError(f"channel depth must be a positive number of µm, not {depth_um}")
         self.world = world
         half_width, mean_px, self._flow_for = _channel_of(world)
+        self._unit_flow = self._flow_for(1.0)
         scale = world.robot.scale
         self.channel = Channel(half_width, depth_um, scale.um_per_px, scale.dt_s)
         self._rate = mean_px * scale.um_per_px / scale.dt_s * self.channel.area_um2 * 60.0
@@ -122,6 +125,11 @@ class SimPump:
     def mean_speed_um_s(self) -> float:
         """The channel's mean flow speed ū [µm/s] now."""
         return self.channel.mean_speed_um_s(self._rate)
+
+    def profile(self, point: tuple[float, float]) -> float:
+        """φ at an image point [px]: the local flow speed over the mean ū [-] (1.5 on the axis
+        of a plane-Poiseuille channel), read off the channel's flow at ū = 1."""
+        return float(np.hypot(*self._unit_flow.velocity(np.array([point], dtype=float))[0]))
 
     def _check(self) -> None:
         if self.closed:

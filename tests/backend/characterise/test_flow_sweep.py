@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from backend.characterise.field_rig import DirectRig
 from backend.characterise.flow_sweep import FlowRig, FlowSample, FlowSweepConfig, sweep_flow
 from backend.cli.main import main
 from backend.vision.config import PerceptionConfig, RobotConfig
@@ -86,29 +87,29 @@ def test_bad_arguments_exit_2_with_a_reason(
     assert reason in capsys.readouterr().err
 
 
-def _sim_flow_rig() -> tuple[FlowRig, SimCoils, SimPump, Perceiver]:
+def _sim_flow_rig() -> tuple[FlowRig, SimCoils, SimPump]:
     world = flow_channel(0).world
     camera = SimCamera(world, Renderer.for_world(world), mode="lockstep")
     coils, pump = SimCoils(world), SimPump(world)
-    rig = FlowRig(camera, coils, pump, world.robot.scale.um_per_px,
-                  pump.channel.mean_speed_um_s, lambda p: 1.5)  # fmt: skip
     perceiver = Perceiver(PerceptionConfig(robot=RobotConfig(radius=world.robot.radius_px)))
     perceiver.select_robot((float(world.robot.pos[0]), float(world.robot.pos[1])))
     perceiver.process(camera.read(2.0))
-    return rig, coils, pump, perceiver
+    rig = FlowRig(DirectRig(camera, coils, perceiver), pump, world.robot.scale.um_per_px,
+                  pump.channel.mean_speed_um_s, pump.profile)  # fmt: skip
+    return rig, coils, pump
 
 
 def test_the_sweep_ends_with_the_coils_at_zero_and_the_pump_stopped() -> None:
-    rig, coils, pump, perceiver = _sim_flow_rig()
+    rig, coils, pump = _sim_flow_rig()
     config = FlowSweepConfig((0.0, 1.0), (20.0, 40.0), frames=5, settle_frames=1)
     seen: list[FlowSample] = []
-    samples = sweep_flow(rig, perceiver, config, seen.append)
+    samples = sweep_flow(rig, config, seen.append)
     assert seen == samples and len(samples) == 8
     assert coils.last_command.is_off and not pump.status().running and pump.stop_count >= 1
 
 
 def test_a_pump_that_stops_answering_ends_the_sweep_with_the_coils_at_zero() -> None:
-    rig, coils, pump, perceiver = _sim_flow_rig()
+    rig, coils, pump = _sim_flow_rig()
     done: list[FlowSample] = []
 
     def die(sample: FlowSample) -> None:
@@ -116,5 +117,5 @@ def test_a_pump_that_stops_answering_ends_the_sweep_with_the_coils_at_zero() -> 
         pump.dead = True  # the pump goes silent after the first leg
 
     with pytest.raises(PumpFault, match="no reply"):
-        sweep_flow(rig, perceiver, FlowSweepConfig((0.5, 1.0), frames=4, settle_frames=0), die)
+        sweep_flow(rig, FlowSweepConfig((0.5, 1.0), frames=4, settle_frames=0), die)
     assert len(done) == 2 and coils.last_command.is_off

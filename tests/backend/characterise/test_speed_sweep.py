@@ -24,7 +24,8 @@ def test_sim_sweep_recovers_the_preset(tmp_path: Path, capsys: pytest.CaptureFix
     assert doc["fit"]["kappa"] == pytest.approx(truth.kappa, rel=0.03)
     assert doc["fit"]["step_out_hz"] == pytest.approx(truth.step_out_hz, rel=0.05)
     assert [s["frequency_hz"] for s in doc["samples"]] == [20, 40, 60, 80, 100]
-    assert [s["heading"] for s in doc["samples"]] == pytest.approx([0, math.pi] * 2 + [0])
+    # each step rolls toward the middle of the arena from where the robot is, so both ways
+    assert {s["heading"] for s in doc["samples"]} == {0.0, math.pi}
     with (tmp_path / "speed.csv").open() as fh:
         assert len(list(csv.DictReader(fh))) == 5
     assert (tmp_path / "speed.png").stat().st_size > 1000
