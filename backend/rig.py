@@ -15,6 +15,7 @@ from __future__ import annotations
 import importlib
 import importlib.metadata
 import subprocess
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -60,6 +61,9 @@ class Rig:
     coil_model: HelmholtzRig | None = None
     objectives: tuple[ObjectiveConfig, ...] = ()
     robot_radius_um: float = 5.0  # the paper's 10 µm beads
+    #: φ at an image point [px]: the local flow over the channel's mean ū (the simulated
+    #: channel's own; None: unknown, a flow characterisation then takes 1 or its own factor)
+    flow_profile: Callable[[tuple[float, float]], float] | None = None
     _own_rolling: tuple[float, float] | None = field(default=None, init=False, repr=False)
 
     def frame_time(self, frame: Frame) -> float:
@@ -164,6 +168,7 @@ def build_sim_rig(settings: Settings, world: World | None = None) -> Rig:
               "perturb": perturb.describe()},
         pump=pump,
         channel_area_um2=None if pump is None else pump.channel.area_um2,
+        flow_profile=None if pump is None else pump.profile,
         coil_model=HelmholtzRig(),  # the paper's coils (Table S3) and limits
         objectives=PAPER_OBJECTIVES,  # the paper's camera behind the common objectives
         robot_radius_um=world.robot.params.radius_um,
@@ -177,6 +182,8 @@ def _sim_world(scene: str, seed: int) -> World:
         return scenes.vascular_phantom(seed).world
     if scene == "channel":
         return scenes.flow_channel(seed).world
+    if scene == "open":  # an empty arena: characterising the robot (Fig. 8D)
+        return scenes.open_field(seed, n_dynamic=0, n_static=0).world
     return scenes.dense_field(seed, moving_target=scene == "moving-target").world
 
 

@@ -40,8 +40,12 @@ class PumpFlow:
     def __init__(self, pump: QueuedPump, answer_s: float = 10.0) -> None:
         self.pump, self.answer_s = pump, answer_s
 
-    def set_flow(self, ul_min: float) -> None:
-        self.pump.set_flow(ul_min, "protocol").result(timeout=self.answer_s)
+    def set_flow(self, ul_per_min: float) -> None:
+        self.pump.set_flow(ul_per_min, "protocol").result(timeout=self.answer_s)
+
+    def stop(self) -> None:
+        """Stop the flow (a rate of 0), waiting for the pump's answer."""
+        self.set_flow(0.0)
 
     def problems(self, rates: list[float]) -> list[str]:
         """Why the pump would refuse some of ``rates`` [µL/min] (checked before a protocol

@@ -1,5 +1,7 @@
-"""The protocols of one rig: at most one runs at a time; the others are filed in the store
-(their spec and progress) and read back from it, so a protocol's report outlives a restart."""
+"""The protocols of one rig: at most one runs at a time, of any kind (a list of trials,
+:class:`~backend.experiments.runner.ProtocolRun`; a characterisation,
+:class:`~backend.experiments.sweep_run.SweepRun`); the others are filed in the store (their
+spec, progress and result) and read back from it, so a protocol's report outlives a restart."""
 
 from __future__ import annotations
 
@@ -9,15 +11,17 @@ from collections.abc import Callable
 from backend.experiments.flow import FlowSetter, PumpFlow
 from backend.experiments.progress import ProtocolProgress, ProtocolRecord
 from backend.experiments.runner import ProtocolRun
-from backend.experiments.spec import ProtocolSpec
+from backend.experiments.spec import AnyProtocol, ProtocolSpec
+from backend.experiments.sweep_run import SweepContext, SweepRun
+from backend.experiments.thread import ProtocolThread
 from backend.experiments.watch import TrialWatch
 from backend.loop.runner import Runner
 from backend.recording.store import Store
 
 
 class ProtocolRefused(Exception):
-    """A protocol the rig cannot take now (HTTP 409): one is running, a run is active, the
-    E-stop is latched."""
+    """A protocol the rig cannot take now (HTTP 409): one is running, a run is active, a field
+    test holds the coils, the E-stop is latched."""
 
 
 class ProtocolInvalid(ValueError):
@@ -37,7 +41,8 @@ class ProtocolEnded(Exception):
 
 
 class ProtocolManager:
-    """Starts protocols on ``runner`` and answers for them; thread-safe."""
+    """Starts protocols on ``runner`` and answers for them; thread-safe.  ``sweeps`` is what
+    a characterisation needs of the rig (None: the rig runs none)."""
 
     def __init__(
         self,
@@ -48,14 +53,16 @@ class ProtocolManager:
         flow: FlowSetter | None = None,
         publish: Callable[[ProtocolProgress], None] | None = None,
         poll_s: float = 0.02,
+        sweeps: SweepContext | None = None,
     ) -> None:
         self.runner, self.store, self.watch = runner, store, watch
         self.frame_size, self.flow, self.publish, self.poll_s = frame_size, flow, publish, poll_s
+        self.sweeps = sweeps
         self._lock = threading.Lock()
-        self._active: ProtocolRun | None = None
+        self._active: ProtocolThread | None = None
 
     @property
-    def active(self) -> ProtocolRun | None:
+    def active(self) -> ProtocolThread | None:
         """The protocol running now (None: none)."""
         run = self._active
         return None if run is None or run.ended else run
@@ -66,15 +73,10 @@ class ProtocolManager:
         current = None if active is None else active.progress.current
         return run_id is not None and current is not None and current.run_id == run_id
 
-    def start(self, spec: ProtocolSpec, operator: str | None) -> ProtocolProgress:
+    def start(self, spec: AnyProtocol, operator: str | None) -> ProtocolProgress:
         """Check ``spec`` against the rig and start it (:class:`ProtocolInvalid`,
         :class:`ProtocolRefused`)."""
-        problems = spec.problems(self.frame_size())
-        if spec.uses_flow() and self.flow is None:
-            problems.append("flow_ul_min is set, but this rig has no pump")
-        elif isinstance(self.flow, PumpFlow):
-            rates = [t.flow_ul_min for t in spec.trials if t.flow_ul_min is not None]
-            problems += self.flow.problems(rates)
+        problems = self._problems(spec)
         if problems:
             raise ProtocolInvalid(problems)
         with self._lock:
@@ -85,13 +87,34 @@ class ProtocolManager:
                 raise ProtocolRefused("E-stop is latched: clear it first")
             if st.run_id is not None:
                 raise ProtocolRefused(f"run {st.run_id} is active: stop it first")
-            run = ProtocolRun(
-                self.store.new_protocol_id(), spec, self.runner, self.store, self.watch,
-                operator, self.flow, self.publish, self.poll_s,
-            )  # fmt: skip
+            if self.runner.field_test is not None:
+                raise ProtocolRefused("a field test holds the coils: zero it first")
+            run: ProtocolThread
+            pid = self.store.new_protocol_id()
+            if isinstance(spec, ProtocolSpec):
+                run = ProtocolRun(pid, spec, self.runner, self.store, self.watch, operator,
+                                  self.flow, self.publish, self.poll_s)  # fmt: skip
+            else:
+                assert self.sweeps is not None  # checked with the problems
+                run = SweepRun(pid, spec, self.runner, self.store, self.watch, self.sweeps,
+                               operator, self.publish, self.poll_s)  # fmt: skip
             self._active = run
             run.start()
         return run.progress
+
+    def _problems(self, spec: AnyProtocol) -> list[str]:
+        """Why this rig cannot run ``spec`` at all, each problem named by its field."""
+        problems = spec.problems(self.frame_size())
+        if not isinstance(spec, ProtocolSpec):
+            if self.sweeps is None:
+                return [*problems, f"this rig runs no {spec.kind} characterisation"]
+            return problems + self.sweeps.problems(spec)
+        if spec.uses_flow() and self.flow is None:
+            problems.append("flow_ul_min is set, but this rig has no pump")
+        elif isinstance(self.flow, PumpFlow):
+            rates = [t.flow_ul_min for t in spec.trials if t.flow_ul_min is not None]
+            problems += self.flow.problems(rates)
+        return problems
 
     def get(self, protocol_id: int) -> ProtocolRecord:
         run = self._active
@@ -109,7 +132,7 @@ class ProtocolManager:
         run = self._active
         return [run.progress if run is not None and p.id == run.id else p for p in out]
 
-    def running(self, protocol_id: int) -> ProtocolRun:
+    def running(self, protocol_id: int) -> ProtocolThread:
         """The running protocol ``protocol_id`` (:class:`UnknownProtocol`,
         :class:`ProtocolEnded`)."""
         active = self._active

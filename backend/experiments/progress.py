@@ -2,16 +2,21 @@
 answers, what ``/ws`` pushes (``op: protocol``) and what the store files with the protocol.
 
 Each repeat of a trial is one *attempt* (a retry is another attempt of the same repeat), and
-each attempt that started is one run of the store.  Times are Unix epoch [s], durations [s],
-lengths [px]."""
+each attempt that started is one run of the store.  A characterisation protocol (``kind``
+``speed`` or ``flow``) is one trial whose repeats are its steps: each step is an attempt with
+no run (its fields are field tests), labelled with what it sets and what it measured, and its
+points and fit are the record's ``result``.  Times are Unix epoch [s], durations [s], lengths
+[px]."""
 
 from __future__ import annotations
 
 from enum import StrEnum
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from backend.experiments.spec import ProtocolSpec
+from backend.experiments.spec import AnyProtocol, ProtocolSpec
+from backend.experiments.sweep_result import SweepResult
 
 
 class ProtocolState(StrEnum):
@@ -79,8 +84,9 @@ class Attempt(_Model):
 
 
 class Current(_Model):
-    """The repeat under way: trial k and repeat r (from 0), its attempt, its run, and how
-    long it has run [s] (camera clock, pauses excluded)."""
+    """The repeat under way: trial k and repeat r (from 0; a characterisation's step), its
+    attempt, its run, how long it has run [s] (camera clock, pauses excluded), and a
+    characterisation step's label (``40 Hz``)."""
 
     trial: int
     repeat: int
@@ -88,14 +94,16 @@ class Current(_Model):
     run_id: int | None
     elapsed_s: float
     collisions: int = 0
+    label: str | None = None
 
 
 class ProtocolProgress(_Model):
-    """A protocol's progress: its id, name, state (and why it ended), who started it, when
-    [epoch s], the repeats in all and done, the one under way, the estimated time left [s]
-    (None once ended), and every attempt so far, in order."""
+    """A protocol's progress: its id, kind, name, state (and why it ended), who started it,
+    when [epoch s], the repeats (a characterisation's steps) in all and done, the one under
+    way, the estimated time left [s] (None once ended), and every attempt so far, in order."""
 
     id: int
+    kind: Literal["trials", "speed", "flow"] = "trials"
     name: str
     state: ProtocolState
     reason: str | None = None
@@ -111,10 +119,11 @@ class ProtocolProgress(_Model):
 
 
 class ProtocolRecord(_Model):
-    """A protocol as filed: its spec and its progress."""
+    """A protocol as filed: its spec, its progress and (a characterisation) its result."""
 
-    spec: ProtocolSpec
+    spec: AnyProtocol
     progress: ProtocolProgress
+    result: SweepResult | None = Field(default=None, discriminator="kind")
 
 
 def estimate_eta(spec: ProtocolSpec, progress: ProtocolProgress) -> float:

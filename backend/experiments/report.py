@@ -18,6 +18,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict
 
 from backend.experiments.progress import FAILURES, Attempt, Outcome, ProtocolRecord
+from backend.experiments.spec import ProtocolSpec
 
 #: z of the two-sided 95 % interval.
 Z95 = 1.959963984540054
@@ -84,7 +85,11 @@ def path_ratio(a: Attempt) -> float | None:
 
 
 def build_report(record: ProtocolRecord) -> Report:
+    """The report of a protocol of trials (TypeError for a characterisation's:
+    :func:`backend.experiments.sweep_report.report_of` answers for both)."""
     spec, progress = record.spec, record.progress
+    if not isinstance(spec, ProtocolSpec):
+        raise TypeError(f"protocol {progress.id} is a {spec.kind} characterisation")
     last = {(a.trial, a.repeat): a for a in progress.attempts}
     rows = []
     for a in progress.attempts:

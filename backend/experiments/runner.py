@@ -18,66 +18,40 @@ the thread honours within ``poll_s``.  The E-stop (anyone may press it) ends the
 from __future__ import annotations
 
 import logging
-import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import Future
-from dataclasses import dataclass
-from typing import TypeVar
 
 from backend.experiments.flow import FlowSetter, NoPump
 from backend.experiments.progress import (
-    ENDED,
     FAILURES,
     Attempt,
     Current,
     Outcome,
     ProtocolProgress,
-    ProtocolRecord,
     ProtocolState,
     estimate_eta,
 )
-from backend.experiments.spec import (
-    NearestRobot,
-    OnFailure,
-    PreviousRobot,
-    ProtocolSpec,
-    TrialSpec,
-)
+from backend.experiments.spec import OnFailure, PreviousRobot, ProtocolSpec, TrialSpec
+from backend.experiments.thread import ACTION_TIMEOUT_S, NotStarted, ProtocolThread
 from backend.experiments.watch import TrialWatch, polyline_length
 from backend.loop.contract import OperatorError
 from backend.loop.runner import Runner
 from backend.loop.status import ActionRejected
-from backend.messages import EventKind, ExitStatus, RunState, Severity
+from backend.messages import ExitStatus, RunState
 from backend.recording.store import ProtocolTag, Store
 
 log = logging.getLogger(__name__)
-T = TypeVar("T")
-#: Longest the protocol waits for the runner to apply one action, or to end a run [s].
-ACTION_TIMEOUT_S = 10.0
-#: Progress is pushed at least this often while a repeat runs or rests [s].
-PUBLISH_EVERY_S = 1.0
-
-
-class NotStarted(Exception):
-    """A repeat that could not start (the reason is the message)."""
 
 
 class Halted(Exception):
     """The protocol cannot go on, e.g. the pump refused the flow (the reason is the message)."""
 
 
-@dataclass
-class _Requests:
-    """The operator's requests, read by the protocol's thread between polls."""
+class ProtocolRun(ProtocolThread):
+    """One protocol of trials on its own thread (:meth:`start`); public methods are
+    thread-safe."""
 
-    pause: bool = False
-    skip: str | None = None  # who asked
-    abort: str | None = None  # why
-
-
-class ProtocolRun:
-    """One protocol on its own thread (:meth:`start`); public methods are thread-safe."""
+    spec: ProtocolSpec
 
     def __init__(
         self,
@@ -91,69 +65,20 @@ class ProtocolRun:
         publish: Callable[[ProtocolProgress], None] | None = None,
         poll_s: float = 0.02,
     ) -> None:
-        self.id, self.spec, self.runner, self.store, self.watch = (
-            protocol_id, spec, runner, store, watch,
-        )  # fmt: skip
-        self.flow = flow or NoPump()
-        self._publish = publish or (lambda p: None)
-        self.poll_s = poll_s
-        self._lock = threading.Lock()
-        self._wake = threading.Event()
-        self._req = _Requests()
-        self._progress = ProtocolProgress(
+        progress = ProtocolProgress(
             id=protocol_id, name=spec.name, state=ProtocolState.RUNNING, operator=operator,
             started_at=time.time(), n_trials=len(spec.trials), n_repeats=spec.n_repeats, done=0,
         )  # fmt: skip
+        super().__init__(protocol_id, spec, runner, store, watch, progress, publish, poll_s)
+        self.flow = flow or NoPump()
         self._first = True
         self._applied: bool | None = False  # the pause request last applied to the run
-        self._last_push = 0.0
-        self._thread = threading.Thread(target=self._main, name=f"protocol-{protocol_id}")
-        self._thread.daemon = True
-
-    # -- any thread ------------------------------------------------------------------------
-
-    @property
-    def progress(self) -> ProtocolProgress:
-        with self._lock:
-            return self._progress
-
-    @property
-    def ended(self) -> bool:
-        return self.progress.state in ENDED
-
-    def record(self) -> ProtocolRecord:
-        return ProtocolRecord(spec=self.spec, progress=self.progress)
-
-    def start(self) -> None:
-        self._save()
-        self._event(EventKind.PROTOCOL_STARTED, f"protocol {self.id} ({self.spec.name}) started")
-        self._thread.start()
-
-    def pause(self) -> None:
-        self._request(pause=True)
 
     def resume(self) -> None:
         """Resume the protocol, and its run however it was paused."""
         with self._lock:
             self._applied = None  # resume the run even if the pause was not this protocol's
-        self._request(pause=False)
-
-    def skip(self, client: str | None) -> None:
-        """Skip the repeat under way (or, while resting or paused between repeats, the next)."""
-        self._request(skip=client or "unknown")
-
-    def abort(self, why: str) -> None:
-        self._request(abort=why)
-
-    def join(self, timeout: float | None = None) -> bool:
-        self._thread.join(timeout)
-        return not self._thread.is_alive()
-
-    def _request(self, **changes: object) -> None:
-        with self._lock:
-            for name, value in changes.items():
-                setattr(self._req, name, value)
-        self._wake.set()
+        super().resume()
 
     # -- the protocol's thread ---------------------------------------------------------------
 
@@ -242,31 +167,6 @@ class ProtocolRun:
             )
         )  # fmt: skip
 
-    def _rest(self, rest_s: float) -> tuple[Outcome, str] | None:
-        """Wait ``rest_s`` [s] with the runner idle (coils at zero), and while paused; the
-        attempt's outcome and reason when it must not start."""
-        left = rest_s
-        last = time.monotonic()
-        while True:
-            req = self._requests()
-            if req.abort is not None:
-                return Outcome.ABORTED, f"protocol {self.id} aborted: {req.abort}"
-            if self.runner.status.estop:
-                return Outcome.ABORTED, "E-stop"
-            if req.skip is not None:
-                self._request(skip=None)
-                return Outcome.SKIPPED, f"skipped by {req.skip}"
-            now = time.monotonic()
-            if not req.pause:
-                left -= now - last
-            last = now
-            state = ProtocolState.PAUSED if req.pause else ProtocolState.RESTING
-            if left <= 0 and not req.pause:
-                return None
-            self._set_state(state)
-            self._tick()
-            self._sleep()
-
     def _arm_and_start(self, k: int, trial: TrialSpec, repeat: int) -> int:
         """Set the trial up on the runner and start its run (its id); :class:`NotStarted` when
         the runner refuses."""
@@ -297,34 +197,6 @@ class ProtocolRun:
             self._file(Attempt(trial=k, repeat=repeat, attempt=attempt, outcome=Outcome.FAIL,
                                reason=why))  # fmt: skip
             raise Halted(why) from exc
-
-    def _select(self, rule: NearestRobot | PreviousRobot) -> None:
-        """Select the robot by ``rule``: nearest its point, or keep the one tracked (clicked
-        again where it was last seen when the tracker has lost it)."""
-        st = self.runner.status
-        if isinstance(rule, NearestRobot):
-            at = rule.at
-        elif self.watch.tracking:
-            return
-        elif st.robot is not None:
-            at = st.robot
-        else:
-            raise NotStarted("no robot is selected (rule: previous)")
-        self.watch.clicked()
-        self._wait(self.runner.select_robot(*at))
-        self._confirm_selection()
-
-    def _confirm_selection(self) -> None:
-        """Wait for the frame that selects the robot (:class:`NotStarted` with its error)."""
-        deadline = time.monotonic() + ACTION_TIMEOUT_S
-        while time.monotonic() < deadline:
-            known, error = self.watch.selected()
-            if known and error is not None:
-                raise NotStarted(f"robot selection: {error}")
-            if known:
-                return
-            time.sleep(self.poll_s)
-        raise NotStarted(f"no frame selected the robot within {ACTION_TIMEOUT_S:g} s")
 
     def _tried(self, k: int) -> bool:
         """Whether trial ``k`` already had an attempt (a retry keeps its robot)."""
@@ -437,63 +309,10 @@ class ProtocolRun:
                 self.flow.set_flow(0.0)
             except Exception as exc:
                 log.error("protocol %d: the flow could not be stopped: %s", self.id, exc)
-        self._update(state=state, reason=reason, ended_at=time.time(), current=None, eta_s=None)
-        self._save()
-        severity = Severity.INFO if state is ProtocolState.COMPLETED else Severity.WARNING
-        self._event(EventKind.PROTOCOL_ENDED, f"protocol {self.id} {state}: {reason}", severity)
-        self._push()
+        self._finished(state, reason)
 
-    # -- helpers -------------------------------------------------------------------------
-
-    def _wait(self, fut: Future[T]) -> T:
-        return fut.result(ACTION_TIMEOUT_S)
-
-    def _requests(self) -> _Requests:
-        with self._lock:
-            return _Requests(self._req.pause, self._req.skip, self._req.abort)
-
-    def _sleep(self) -> None:
-        self._wake.wait(self.poll_s)
-        self._wake.clear()
-
-    def _file(self, attempt: Attempt) -> tuple[Outcome, str]:
-        self._update(attempts=[*self.progress.attempts, attempt])
-        self._save()
-        self._push()
-        return attempt.outcome, attempt.reason
-
-    def _set_state(self, state: ProtocolState) -> None:
-        if self.progress.state != state:
-            self._update(state=state)
-            self._push()
-
-    def _update(self, **changes: object) -> None:
-        with self._lock:
-            self._progress = self._progress.model_copy(update=changes)
-        if "eta_s" not in changes and not self.ended:
-            eta = estimate_eta(self.spec, self._progress)
-            with self._lock:
-                self._progress = self._progress.model_copy(update={"eta_s": eta})
-
-    def _tick(self) -> None:
-        if time.monotonic() - self._last_push >= PUBLISH_EVERY_S:
-            self._push()
-
-    def _push(self) -> None:
-        self._last_push = time.monotonic()
-        try:
-            self._publish(self.progress)
-        except Exception:
-            log.exception("protocol %d: progress not published", self.id)
-
-    def _save(self) -> None:
-        p = self.progress
-        self.store.save_protocol(
-            self.id, p.name, str(p.state), p.started_at, self.record().model_dump_json()
-        )
-
-    def _event(self, kind: EventKind, message: str, severity: Severity = Severity.INFO) -> None:
-        self.runner.event(kind, severity, message, self.progress.operator, protocol=self.id)
+    def _eta(self, progress: ProtocolProgress) -> float:
+        return estimate_eta(self.spec, progress)
 
 
 def _round(value: float | None, digits: int = 3) -> float | None:

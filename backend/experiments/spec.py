@@ -10,6 +10,12 @@ pixels [px] (x right, y down), times seconds [s], frequencies [Hz], amplitudes [
 
 The batches of trials are those of the paper's Fig. 7 (runs among cells and particles) and
 Fig. 8G (a flow per trial, set through :class:`backend.experiments.runner.FlowSetter`).
+
+Two built-in kinds characterise the robot instead (``kind = "speed"``, ``kind = "flow"``;
+:mod:`backend.experiments.sweep_run`): speed against the rotation frequency, fitted with its
+step-out (Fig. 8D, :class:`SpeedProtocol`), and net velocity against the flow rate, upstream
+and downstream, fitted with the flow coupling (Fig. 8G, :class:`FlowProtocol`).  A file
+without ``kind`` is a list of trials (``kind = "trials"``).
 """
 
 from __future__ import annotations
@@ -19,9 +25,19 @@ import tomllib
 from dataclasses import replace
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    TypeAdapter,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from backend.loop.contract import Controller, LoopParams
 from backend.loop.status import MAX_AMPLITUDE_MT, MAX_FREQUENCY_HZ
@@ -121,6 +137,7 @@ class TrialSpec(_Strict):
 class ProtocolSpec(_Strict):
     """A protocol: its name, an optional note, and its trials (run in order)."""
 
+    kind: Literal["trials"] = "trials"
     name: str = Field(min_length=1, max_length=80)
     note: str | None = Field(default=None, max_length=500)
     trials: list[TrialSpec] = Field(min_length=1, max_length=MAX_TRIALS)
@@ -158,11 +175,111 @@ class ProtocolSpec(_Strict):
         return out
 
 
+Frequency = Annotated[float, Field(gt=0.0, le=MAX_FREQUENCY_HZ, description="[Hz]")]
+
+
+class _Sweep(_Strict):
+    """What both characterisations share: the name, a note, the robot (selected before the
+    first step), the field's amplitude B0 [mT], the frames discarded and measured per step (or
+    leg), and the rest [s] with the coils at zero before each step after the first."""
+
+    name: str = Field(min_length=1, max_length=80)
+    note: str | None = Field(default=None, max_length=500)
+    robot: RobotRule = PreviousRobot()
+    amplitude_mt: float = Field(default=5.0, gt=0.0, le=MAX_AMPLITUDE_MT, description="[mT]")
+    frames: int = Field(default=30, ge=3, le=2000)
+    settle_frames: int = Field(default=5, ge=0, le=1000)
+    rest_s: float = Field(default=0.0, ge=0.0, le=3600.0)
+
+    @field_validator("frequencies_hz", check_fields=False)
+    @classmethod
+    def _distinct(cls, values: list[float]) -> list[float]:
+        if len(set(values)) < len(values):
+            raise ValueError("frequencies must be distinct")
+        return values
+
+    def problems(self, frame_size: tuple[int, int]) -> list[str]:
+        width, height = frame_size
+        if isinstance(self.robot, NearestRobot):
+            x, y = self.robot.at
+            if not (0 <= x < width and 0 <= y < height):
+                return [f"robot.at: ({x:g}, {y:g}) is outside the {width}×{height} px frame"]
+        return []
+
+
+class SpeedProtocol(_Sweep):
+    """Speed against the rotation frequency with its step-out (paper Fig. 8D): one step per
+    frequency [Hz] (≥ 3 distinct, some beyond the step-out to see it), each rolling the robot
+    along ±x toward the frame's middle; fitted with κ and f_so for a bead of ``radius_um``
+    [µm] (None: the rig's).  :func:`backend.characterise.speed_sweep.sweep_speed`."""
+
+    kind: Literal["speed"]
+    frequencies_hz: list[Frequency] = Field(min_length=3, max_length=50)
+    radius_um: float | None = Field(default=None, gt=0.0, le=1000.0, description="R [µm]")
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.frequencies_hz)
+
+
+class FlowProtocol(_Sweep):
+    """Net velocity against the flow rate, upstream and downstream (paper Fig. 8G): one step
+    per flow rate [µL/min] (≥ 2 distinct, one of them non-zero) and field frequency [Hz], each
+    setting the pump's rate and rolling the robot upstream then downstream along the flow
+    (``axis_deg`` [°]: downstream in the image), recentred when it wandered more than
+    ``recentre_px`` [px]; fitted with v_roll per frequency and the flow coupling c.  φ, the
+    local flow over the mean at the robot, is ``profile_factor`` (None: the rig's: the
+    simulated channel's own, 1 on a real rig).  The pump stops at the end.
+    :func:`backend.characterise.flow_sweep.sweep_flow`."""
+
+    kind: Literal["flow"]
+    rates_ul_min: list[float] = Field(min_length=2, max_length=50)
+    frequencies_hz: list[Frequency] = Field(default=[40.0], min_length=1, max_length=10)
+    axis_deg: float = Field(default=0.0, ge=-360.0, le=360.0)
+    profile_factor: float | None = Field(default=None, gt=0.0, le=10.0)
+    recentre_px: float = Field(default=150.0, gt=0.0, le=10_000.0)
+
+    @field_validator("rates_ul_min")
+    @classmethod
+    def _rates(cls, values: list[float]) -> list[float]:
+        if not all(0.0 <= q <= 10_000.0 for q in values):
+            raise ValueError("flow rates must lie in [0, 10000] µL/min")
+        if len(set(values)) < 2 or not any(values):
+            raise ValueError("need 2 or more distinct flow rates, one of them non-zero")
+        return values
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.rates_ul_min) * len(self.frequencies_hz)
+
+
+SweepProtocol = SpeedProtocol | FlowProtocol
+
+
+KINDS = ("trials", "speed", "flow")
+
+
+def _kind(value: Any) -> Any:
+    """The protocol's kind: its ``kind`` key (``trials`` when it has none; another value is
+    an error that lists the kinds)."""
+    return value.get("kind", "trials") if isinstance(value, dict) else getattr(value, "kind", None)
+
+
+#: Any protocol, by its ``kind``: trials (the default), or a characterisation.
+AnyProtocol = Annotated[
+    Annotated[ProtocolSpec, Tag("trials")]
+    | Annotated[SpeedProtocol, Tag("speed")]
+    | Annotated[FlowProtocol, Tag("flow")],
+    Discriminator(_kind),
+]
+ANY_PROTOCOL: TypeAdapter[AnyProtocol] = TypeAdapter(AnyProtocol)
+
+
 class ProtocolFileError(ValueError):
     """A protocol file that cannot be read or is invalid (the message names the field)."""
 
 
-def load_protocol(path: Path) -> ProtocolSpec:
+def load_protocol(path: Path) -> AnyProtocol:
     """Read a ``.toml`` or ``.json`` protocol file (:class:`ProtocolFileError` when it cannot
     be used, with every field that is wrong)."""
     try:
@@ -175,13 +292,20 @@ def load_protocol(path: Path) -> ProtocolSpec:
         kind = path.suffix.lstrip(".") or "JSON"
         raise ProtocolFileError(f"{path}: not valid {kind}: {exc}") from exc
     try:
-        return ProtocolSpec.model_validate(data)
+        return ANY_PROTOCOL.validate_python(data)
     except ValidationError as exc:
         raise ProtocolFileError(f"{path}: {describe(exc)}") from exc
 
 
 def describe(exc: ValidationError) -> str:
     """pydantic's errors as one line each: ``trials.0.repeats: Input should be …``."""
-    return "; ".join(
-        f"{'.'.join(str(p) for p in e['loc']) or '(protocol)'}: {e['msg']}" for e in exc.errors()
-    )
+    return "; ".join(f"{where(e['loc']) or '(protocol)'}: {e['msg']}" for e in exc.errors())
+
+
+def where(loc: tuple[int | str, ...] | list[int | str]) -> str:
+    """An error's place in the protocol, ``trials.0.repeats``, without the kind that the
+    protocol was validated as (pydantic puts it first)."""
+    parts = list(loc)
+    if len(parts) > 1 and parts[0] in KINDS:
+        parts = parts[1:]
+    return ".".join(str(p) for p in parts)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from backend.loop.contract import AnnotatedImage
@@ -48,6 +49,8 @@ class TrialWatch:
     the protocol's thread reads :meth:`measures` (a snapshot under a lock)."""
 
     def __init__(self) -> None:
+        #: Told of every frame first (a characterisation's field rig), on the runner's thread.
+        self.frame_listener: Callable[[Frame, TelemetryMessage], None] | None = None
         self._lock = threading.Lock()
         self._run_id: int | None = None
         self._robot_radius = 0.0
@@ -95,6 +98,9 @@ class TrialWatch:
         return self._tracking
 
     def on_frame(self, image: AnnotatedImage, frame: Frame, message: TelemetryMessage) -> None:
+        listener = self.frame_listener
+        if listener is not None:
+            listener(frame, message)
         self._tracking = message.robot_state == RobotState.TRACKING
         with self._lock:
             if message.selection is not None:

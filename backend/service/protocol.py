@@ -177,7 +177,8 @@ class SpeedCalibration(_Strict):
 
 class ProtocolMessage(_Strict):
     """A protocol's progress (``GET /api/protocols/{id}``'s ``progress``): on every change
-    of its state or attempts, and at least once a second while it runs."""
+    of its state or attempts, and at least once a second while a trial runs or rests (a
+    characterisation: at each step and leg)."""
 
     op: Literal["protocol"]
     progress: ProtocolProgress

@@ -13,9 +13,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi import APIRouter, Body, HTTPException, Query, Response
 
-from backend.experiments import report as reports
+from backend.experiments import sweep_report as sweeps
 from backend.experiments.manager import (
     ProtocolEnded,
     ProtocolInvalid,
@@ -24,8 +24,8 @@ from backend.experiments.manager import (
     UnknownProtocol,
 )
 from backend.experiments.progress import ProtocolProgress, ProtocolRecord
-from backend.experiments.runner import ProtocolRun
-from backend.experiments.spec import ProtocolSpec
+from backend.experiments.spec import AnyProtocol, ProtocolSpec
+from backend.experiments.thread import ProtocolThread
 from backend.service.core import Service
 from backend.service.deps import CONTROL_STATUSES, ControlDep, ServiceDep
 from backend.service.errors import BODY_STATUSES, GUARD_STATUSES, documented
@@ -58,12 +58,18 @@ def _manager(service: Service) -> ProtocolManager:
 
 @router.post("", status_code=201,
              responses=documented(*BODY_STATUSES, *CONTROL_STATUSES, 409))  # fmt: skip
-def start_protocol(body: ProtocolSpec, service: ServiceDep, client: ControlDep) -> ProtocolProgress:
-    """Start a protocol (the body: its trials, as in ``docs/examples/protocol.toml``); it runs
-    unattended until it ends, and the lease's expiry does not pause it.  422: invalid, or
-    points outside the frame, or a flow on a rig without a pump (each problem named by its
-    field); 409: a protocol or a run is active, or the E-stop is latched."""
-    service.log_control(client, "protocol_start", name=body.name, repeats=body.n_repeats)
+def start_protocol(
+    body: Annotated[AnyProtocol, Body()], service: ServiceDep, client: ControlDep
+) -> ProtocolProgress:
+    """Start a protocol: a list of trials (``docs/examples/protocol.toml``), or a built-in
+    characterisation, ``kind`` ``speed`` (Fig. 8D, ``docs/examples/speed.toml``) or ``flow``
+    (Fig. 8G, ``docs/examples/flow.toml``); it runs unattended until it ends, and the lease's
+    expiry does not pause it.  422: invalid, or points outside the frame, or a flow on a rig
+    without a pump (each problem named by its field); 409: a protocol, a run or a field test
+    is active, or the E-stop is latched."""
+    repeats = body.n_repeats if isinstance(body, ProtocolSpec) else body.n_steps
+    service.log_control(client, "protocol_start", name=body.name, protocol_kind=body.kind,
+                        repeats=repeats)  # fmt: skip
     with _errors():
         return _manager(service).start(body, client)
 
@@ -85,7 +91,7 @@ def get_protocol(protocol_id: PathId, service: ServiceDep) -> ProtocolRecord:
         return _manager(service).get(protocol_id)
 
 
-def _steer(service: Service, protocol_id: int, client: str, action: str) -> ProtocolRun:
+def _steer(service: Service, protocol_id: int, client: str, action: str) -> ProtocolThread:
     service.log_control(client, f"protocol_{action}", protocol=protocol_id)
     with _errors():
         return _manager(service).running(protocol_id)
@@ -131,11 +137,12 @@ def abort_protocol(
 
 
 @router.get("/{protocol_id}/report", responses=READ)
-def protocol_report(protocol_id: PathId, service: ServiceDep) -> reports.Report:
-    """Per-attempt rows, each trial's success rate with its 95 % Wilson interval, the time to
-    target [s] and the path against the plan."""
+def protocol_report(protocol_id: PathId, service: ServiceDep) -> sweeps.AnyReport:
+    """A list of trials: per-attempt rows, each trial's success rate with its 95 % Wilson
+    interval, the time to target [s] and the path against the plan.  A characterisation: its
+    points as rows and the fitted parameters with their standard errors."""
     with _errors():
-        return reports.build_report(_manager(service).get(protocol_id))
+        return sweeps.report_of(_manager(service).get(protocol_id))
 
 
 def _download(protocol_id: int, service: Service, suffix: str, body: bytes) -> Response:
@@ -151,16 +158,17 @@ def _file_docs(kind: str) -> dict[int | str, dict[str, Any]]:
 
 @router.get("/{protocol_id}/report.csv", response_class=Response, responses=_file_docs("csv"))
 def protocol_csv(protocol_id: PathId, service: ServiceDep) -> Response:
-    """The report's rows as CSV (one per attempt; :data:`backend.experiments.report.COLUMNS`)."""
+    """The report's rows as CSV: one per attempt (:data:`backend.experiments.report.COLUMNS`),
+    or a characterisation's points (:func:`backend.experiments.sweep_report.columns`)."""
     report = protocol_report(protocol_id, service)
-    return _download(protocol_id, service, "report.csv", reports.to_csv(report).encode())
+    return _download(protocol_id, service, "report.csv", sweeps.to_csv(report).encode())
 
 
 @router.get("/{protocol_id}/report.parquet", response_class=Response,
             responses=_file_docs("parquet"))  # fmt: skip
 def protocol_parquet(protocol_id: PathId, service: ServiceDep) -> Response:
     report = protocol_report(protocol_id, service)
-    return _download(protocol_id, service, "report.parquet", reports.to_parquet(report))
+    return _download(protocol_id, service, "report.parquet", sweeps.to_parquet(report))
 
 
 @router.get("/{protocol_id}/figure.{fmt}", response_class=Response,
@@ -170,6 +178,10 @@ def protocol_parquet(protocol_id: PathId, service: ServiceDep) -> Response:
 def protocol_figure(
     protocol_id: PathId, fmt: Literal["svg", "pdf"], service: ServiceDep
 ) -> Response:
-    """The report's figure for a paper: success rates with their intervals, times to target."""
-    report = protocol_report(protocol_id, service)
-    return _download(protocol_id, service, f"figure.{fmt}", reports.figure(report, fmt))
+    """The report's figure for a paper: success rates with their intervals and times to
+    target, or a characterisation's points with its fitted model (Fig. 8D, 8G)."""
+    with _errors():
+        record = _manager(service).get(protocol_id)
+    report = sweeps.report_of(record)
+    body = sweeps.figure(report, record.result, fmt)
+    return _download(protocol_id, service, f"figure.{fmt}", body)

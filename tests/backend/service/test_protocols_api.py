@@ -106,7 +106,8 @@ def test_bad_protocols_get_a_clear_4xx(tmp_path: Path) -> None:
         bad = {**PROTOCOL, "trials": [{**PROTOCOL["trials"][0], "repeats": 0}]}
         r = c.post("/api/protocols", json=bad, headers=OP)
         assert r.status_code == 422
-        assert r.json()["detail"][0]["loc"] == ["body", "trials", 0, "repeats"]
+        # the kind it was validated as comes first (no `kind`: a list of trials)
+        assert r.json()["detail"][0]["loc"] == ["body", "trials", "trials", 0, "repeats"]
         typo = {**PROTOCOL, "trials": [{**PROTOCOL["trials"][0], "repeat": 3}]}
         assert c.post("/api/protocols", json=typo, headers=OP).status_code == 422
         outside = {**PROTOCOL, "trials": [{"targets": [[5000, 10]]}]}
