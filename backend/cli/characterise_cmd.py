@@ -154,28 +154,15 @@ def _real_rig(args: argparse.Namespace) -> SimParts:
 
 
 def _write(out: Path, samples: list[SpeedSample], fit: SpeedFit, radius_um: float) -> None:
-    import csv
+    """``speed.csv`` and ``speed.png``: the characterisation protocol's points and figure."""
+    from backend.experiments.sweep_report import points_csv, sweep_figure
+    from backend.experiments.sweep_result import SpeedResult, speed_parameters, speed_point
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
+    points, parameters = [speed_point(s) for s in samples], speed_parameters(fit, radius_um)
+    result = SpeedResult(radius_um=radius_um, points=points, parameters=parameters,
+                         rms_um_s=fit.rms_um_s)  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
-    with (out / "speed.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["frequency_hz", "heading_rad", "speed_um_s", "frames"])
-        w.writerows([s.frequency_hz, s.heading, s.speed_um_s, s.frames] for s in samples)
-    f = np.array([s.frequency_hz for s in samples])
-    grid = np.linspace(0, f.max() * 1.05, 200)
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    ax.plot(f, [s.speed_um_s for s in samples], "o", label="measured")
-    ax.plot(grid, model_speed(grid, fit.kappa, fit.step_out_hz, radius_um), "-", label="fit")
-    ax.axvline(fit.step_out_hz, ls=":", c="grey")
-    ax.set(xlabel="rotation frequency f [Hz]", ylabel="speed [µm/s]")
-    ax.set_title(f"κ = {fit.kappa:.4f}, f_so = {fit.step_out_hz:.1f} Hz (cf. Fig. 8D)")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "speed.png", dpi=110)
-    plt.close(fig)
+    (out / "speed.csv").write_text(points_csv(result))
+    (out / "speed.png").write_bytes(
+        sweep_figure(result, "png", "speed against frequency (cf. Fig. 8D)")
+    )

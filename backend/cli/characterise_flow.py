@@ -255,41 +255,14 @@ def _print(samples: list[FlowSample], fit: FlowFit, truth: Truth | None) -> None
 
 
 def _write(out: Path, samples: list[FlowSample], fit: FlowFit) -> None:
-    import csv
+    """``flow.csv`` and ``flow.png``: the characterisation protocol's points and figure."""
+    from backend.experiments.sweep_report import points_csv, sweep_figure
+    from backend.experiments.sweep_result import FlowResult, flow_parameters, flow_point
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
+    result = FlowResult(points=[flow_point(s) for s in samples],
+                        parameters=flow_parameters(fit), rms_um_s=fit.rms_um_s)  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
-    with (out / "flow.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["rate_ul_min", "mean_speed_um_s", "frequency_hz", "leg", "heading_rad",
-                    "velocity_um_s", "profile", "frames"])  # fmt: skip
-        w.writerows([s.rate_ul_min, s.mean_speed_um_s, s.frequency_hz, "upstream" if s.upstream
-                     else "downstream", s.heading, s.velocity_um_s, s.profile, s.frames]
-                    for s in samples)  # fmt: skip
-    u = np.array([s.mean_speed_um_s for s in samples])
-    grid = np.linspace(0.0, u.max() * 1.05, 100)
-    fig, ax = plt.subplots(figsize=(5.5, 3.8))
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for k, (f, v_roll) in enumerate(zip(fit.frequencies_hz, fit.v_roll_um_s, strict=True)):
-        colour = colours[k % len(colours)]
-        for upstream, marker, style in ((True, "o", "-"), (False, "s", "--")):
-            legs = [s for s in samples if s.upstream == upstream and s.frequency_hz == f]
-            name = f"{f:g} Hz {'up' if upstream else 'down'}stream"
-            ax.plot([s.mean_speed_um_s for s in legs], [s.velocity_um_s for s in legs], marker,
-                    c=colour, ms=4, label=name)  # fmt: skip
-            line = model_velocity(grid, np.full(grid.shape, upstream), v_roll, fit.coupling,
-                                  fit.profile)  # fmt: skip
-            ax.plot(grid, line, style, c=colour, lw=1)
-    ax.axhline(0.0, ls=":", c="grey")
-    ax.set(xlabel="mean flow speed ū = Q/A [µm/s]", ylabel="net velocity along heading [µm/s]")
-    ax.set_title(f"V = v_roll(f) ∓ c·φ·ū: c = {fit.coupling:.3f}, φ = {fit.profile:.2f} "
-                 "(cf. Fig. 8G)", fontsize=9)  # fmt: skip
-    ax.legend(fontsize=6, ncol=2)
-    fig.tight_layout()
-    fig.savefig(out / "flow.png", dpi=110)
-    plt.close(fig)
+    (out / "flow.csv").write_text(points_csv(result))
+    (out / "flow.png").write_bytes(
+        sweep_figure(result, "png", "velocity against flow (cf. Fig. 8G)")
+    )

@@ -56,9 +56,11 @@ from backend.experiments.sweep_result import (
 )
 from backend.experiments.thread import NotStarted, ProtocolThread
 from backend.experiments.watch import TrialWatch
+from backend.loop.pump_control import PumpControl
 from backend.loop.runner import Runner
 from backend.loop.status import ActionRejected
 from backend.recording.store import Store
+from backend.rig import Rig
 from hardware.protocols import DeviceFault, Frame
 
 log = logging.getLogger(__name__)
@@ -88,6 +90,18 @@ class SweepContext:
         if self.mean_speed is None or self.mean_speed(1.0) is None:
             return ["the channel's cross-section is unknown, so ū = Q/A cannot be computed"]
         return []
+
+
+def sweep_context(
+    runner: Runner, rig: Rig, pump: PumpControl | None, flow: FlowPump | None
+) -> SweepContext:
+    """The context of ``rig`` served by ``runner``, with its pump on its own thread (``flow``:
+    the protocols' handle on it): its scale now, frame clock, bead radius, ū and φ."""
+    return SweepContext(
+        um_per_px=lambda: runner.status.um_per_px or rig.um_per_px,
+        frame_time=rig.frame_time, radius_um=rig.robot_radius_um, pump=flow,
+        mean_speed=None if pump is None else pump.mean_speed_um_s, profile=rig.flow_profile,
+    )  # fmt: skip
 
 
 class Aborted(Exception):

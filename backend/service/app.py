@@ -32,7 +32,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from backend.experiments.flow import PumpFlow
 from backend.experiments.manager import ProtocolManager
 from backend.experiments.progress import ProtocolProgress
-from backend.experiments.sweep_run import SweepContext
+from backend.experiments.sweep_run import sweep_context
 from backend.experiments.watch import Fanout, TrialWatch
 from backend.loop.pump_control import PumpControl
 from backend.loop.runner import Runner, RunnerConfig
@@ -295,18 +295,6 @@ def _start_segmentation(
     start, not_restored = restored_segmentation(state, rig.name, own)
     tunable.set_segmentation(start)  # no worker thread yet: nothing else touches the pipeline
     return own, not_restored
-
-
-def sweep_context(
-    runner: Runner, rig: Rig, pump: PumpControl | None, flow: PumpFlow | None
-) -> SweepContext:
-    """What a characterisation protocol needs of the rig: its scale now, frame clock, bead
-    radius, the pump and the channel's ū and φ."""
-    return SweepContext(
-        um_per_px=lambda: runner.status.um_per_px or rig.um_per_px,
-        frame_time=rig.frame_time, radius_um=rig.robot_radius_um, pump=flow,
-        mean_speed=None if pump is None else pump.mean_speed_um_s, profile=rig.flow_profile,
-    )  # fmt: skip
 
 
 def _start_pump(rig: Rig, runner: Runner) -> PumpControl | None:
