@@ -64,3 +64,15 @@ def test_bad_samples_are_refused_with_a_reason(
 ) -> None:
     with pytest.raises(FitError, match=reason):
         fit_speed_model(freqs, speeds, radius)
+
+
+def test_the_fit_s_standard_errors_cover_the_truth_of_noisy_samples() -> None:
+    p = PRESETS["characterisation"]
+    rng = np.random.default_rng(7)
+    f = np.array(FREQS)
+    v = model_speed(f, p.kappa, p.step_out_hz, p.radius_um) + rng.normal(0.0, 2.0, f.size)
+    fit = fit_speed_model(list(f), list(v), p.radius_um)
+    assert fit.kappa_se is not None and fit.step_out_se_hz is not None
+    assert 0 < fit.kappa_se < 0.05 * p.kappa and 0 < fit.step_out_se_hz < 5.0
+    assert abs(fit.kappa - p.kappa) < 4 * fit.kappa_se
+    assert abs(fit.step_out_hz - p.step_out_hz) < 4 * fit.step_out_se_hz

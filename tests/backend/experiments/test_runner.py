@@ -59,7 +59,7 @@ class Rig:
         )
         self.manager.start(spec, "tester")
         run = self.manager.active
-        assert run is not None
+        assert isinstance(run, ProtocolRun)
         return run
 
     def finish(self, run: ProtocolRun) -> ProtocolProgress:

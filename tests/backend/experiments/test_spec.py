@@ -12,13 +12,17 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from backend.experiments.spec import (
+    ANY_PROTOCOL,
     MAX_RUNS,
+    FlowProtocol,
     NearestRobot,
     OnFailure,
     PreviousRobot,
     ProtocolFileError,
     ProtocolSpec,
+    SpeedProtocol,
     TrialParams,
+    describe,
     load_protocol,
 )
 from backend.loop.contract import Controller, LoopParams
@@ -29,6 +33,7 @@ EXAMPLE = REPO_ROOT / "docs" / "examples" / "protocol.toml"
 
 def test_the_example_loads_with_its_rules_and_defaults() -> None:
     spec = load_protocol(EXAMPLE)
+    assert isinstance(spec, ProtocolSpec)  # no kind: a list of trials
     assert spec.n_repeats == 15 and len(spec.trials) == 3
     first, second, third = spec.trials
     assert first.robot == NearestRobot(at=(60.0, 60.0)) and second.robot == PreviousRobot()
@@ -114,3 +119,42 @@ def test_trial_params_change_only_what_they_name(
     assert params.robot_radius == (base.robot_radius if radius is None else radius)
     assert params.controller == (base.controller if controller is None else controller)
     assert params.amplitude == 3.0 and params.loop_targets is False  # a repeat must end
+
+
+@pytest.mark.parametrize("name", ["speed", "flow"])
+def test_the_example_characterisations_load_as_their_kind(name: str) -> None:
+    spec = load_protocol(REPO_ROOT / "docs" / "examples" / f"{name}.toml")
+    assert isinstance(spec, SpeedProtocol if name == "speed" else FlowProtocol)
+    assert spec.kind == name and spec.problems((2000, 2000)) == []
+    assert spec.n_steps == (10 if name == "speed" else 5 * 3)
+    assert spec.problems((50, 50))[0].startswith("robot.at: ")
+
+
+def test_a_file_without_kind_is_a_list_of_trials_and_an_unknown_kind_is_named() -> None:
+    trials = ANY_PROTOCOL.validate_python({"name": "x", "trials": [{"targets": [[1, 1]]}]})
+    assert isinstance(trials, ProtocolSpec) and trials.kind == "trials"
+    with pytest.raises(ValidationError) as bad:
+        ANY_PROTOCOL.validate_python({"kind": "sped", "name": "x"})
+    assert "'trials', 'speed', 'flow'" in describe(bad.value)
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ({"kind": "speed", "frequencies_hz": [10, 20]}, "frequencies_hz: List should have"),
+        ({"kind": "speed", "frequencies_hz": [10, 20, 20]}, "frequencies must be distinct"),
+        ({"kind": "speed", "frequencies_hz": [10, 20, 101]}, "frequencies_hz.2: Input should"),
+        ({"kind": "speed", "frequencies_hz": [1, 2, 3], "frames": 2}, "frames: Input should be"),
+        ({"kind": "flow", "rates_ul_min": [0, 0]}, "2 or more distinct flow rates"),
+        ({"kind": "flow", "rates_ul_min": [0, -1]}, "flow rates must lie in [0, 10000]"),
+        ({"kind": "flow", "rates_ul_min": [0, 1], "frequencies_hz": [40, 40]}, "distinct"),
+        ({"kind": "flow", "rates_ul_min": [0, 1], "targets": [[1, 1]]}, "targets: Extra inputs"),
+    ],
+)  # fmt: skip
+def test_a_bad_characterisation_names_the_field_without_its_kind(
+    body: dict[str, object], message: str
+) -> None:
+    with pytest.raises(ValidationError) as bad:
+        ANY_PROTOCOL.validate_python({"name": "x", **body})
+    text = describe(bad.value)
+    assert message in text and not text.startswith(("speed.", "flow."))
