@@ -287,14 +287,21 @@ def load_protocol(path: Path) -> AnyProtocol:
     except OSError as exc:
         raise ProtocolFileError(f"{path}: {exc.strerror or exc}") from exc
     try:
-        data = tomllib.loads(text) if path.suffix.lower() == ".toml" else json.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-        kind = path.suffix.lstrip(".") or "JSON"
-        raise ProtocolFileError(f"{path}: not valid {kind}: {exc}") from exc
-    try:
-        return ANY_PROTOCOL.validate_python(data)
+        return parse_protocol(text, "toml" if path.suffix.lower() == ".toml" else "json")
+    except ProtocolFileError as exc:
+        raise ProtocolFileError(f"{path}: {exc}") from exc
     except ValidationError as exc:
         raise ProtocolFileError(f"{path}: {describe(exc)}") from exc
+
+
+def parse_protocol(text: str, fmt: Literal["toml", "json"]) -> AnyProtocol:
+    """A protocol from its file's text: :class:`ProtocolFileError` when it is not valid TOML
+    or JSON (with the line), pydantic's ``ValidationError`` naming every wrong field."""
+    try:
+        data = tomllib.loads(text) if fmt == "toml" else json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise ProtocolFileError(f"not valid {fmt}: {exc}") from exc
+    return ANY_PROTOCOL.validate_python(data)
 
 
 def describe(exc: ValidationError) -> str:
@@ -305,7 +312,10 @@ def describe(exc: ValidationError) -> str:
 def where(loc: tuple[int | str, ...] | list[int | str]) -> str:
     """An error's place in the protocol, ``trials.0.repeats``, without the kind that the
     protocol was validated as (pydantic puts it first)."""
+    return ".".join(str(p) for p in place(loc))
+
+
+def place(loc: tuple[int | str, ...] | list[int | str]) -> list[int | str]:
+    """:func:`where` as a list of keys and indices."""
     parts = list(loc)
-    if len(parts) > 1 and parts[0] in KINDS:
-        parts = parts[1:]
-    return ".".join(str(p) for p in parts)
+    return parts[1:] if len(parts) > 1 and parts[0] in KINDS else parts

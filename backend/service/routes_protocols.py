@@ -4,7 +4,9 @@ resume, skip or abort it, and its report with the CSV, Parquet and figure export
 Starting and steering a protocol needs the token and the control lease, like every control
 route; reading needs neither.  A protocol is an ordinary list of runs of the runner (each
 tagged with the protocol's id, trial and repeat), so the E-stop stops it as it stops any run.
-Its progress is also pushed on ``/ws`` (``op: protocol``).  Downloads are named
+Its progress is also pushed on ``/ws`` (``op: protocol``).  The dashboard starts one from a
+file's text (``POST /api/protocols/text``), pasted or picked among the bundled examples
+(``GET /api/protocols/examples``).  Downloads are named
 ``protocol-000003_report.csv`` and so on."""
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ from contextlib import contextmanager
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, HTTPException, Query, Response
+from fastapi.exceptions import RequestValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from backend.experiments import sweep_report as sweeps
 from backend.experiments.manager import (
@@ -24,18 +28,31 @@ from backend.experiments.manager import (
     UnknownProtocol,
 )
 from backend.experiments.progress import ProtocolProgress, ProtocolRecord
-from backend.experiments.spec import AnyProtocol, ProtocolSpec
+from backend.experiments.spec import (
+    AnyProtocol,
+    ProtocolFileError,
+    ProtocolSpec,
+    load_protocol,
+    parse_protocol,
+    place,
+)
 from backend.experiments.thread import ProtocolThread
 from backend.service.core import Service
 from backend.service.deps import CONTROL_STATUSES, ControlDep, ServiceDep
 from backend.service.errors import BODY_STATUSES, GUARD_STATUSES, documented
-from backend.service.schemas import PathId, QueryOffset
+from backend.service.schemas import PathId, QueryOffset, Strict
+from backend.settings import REPO_ROOT
 
 router = APIRouter(prefix="/api/protocols", tags=["protocols"],
                    responses=documented(*GUARD_STATUSES))  # fmt: skip
 #: A request to the running protocol: the lease, no such protocol, or not running.
 STEER = documented(*CONTROL_STATUSES, 404, 409)
 READ = documented(404, 422)
+#: The bundled protocols, offered in this order on the dashboard.
+EXAMPLES = REPO_ROOT / "docs" / "examples"
+EXAMPLE_ORDER = {"protocol": 0, "speed": 1, "flow": 2}
+#: The longest protocol text taken [characters] (the 100 trials of the largest file fit).
+MAX_TEXT_CHARS = 200_000
 FILES = {"csv": "text/csv", "parquet": "application/vnd.apache.parquet",
          "svg": "image/svg+xml", "pdf": "application/pdf"}  # fmt: skip
 
@@ -82,6 +99,59 @@ def list_protocols(
 ) -> list[ProtocolProgress]:
     """The protocols, newest first, with their progress."""
     return _manager(service).list(limit, offset)
+
+
+class ProtocolText(Strict):
+    """A protocol file's text, as pasted or picked on the dashboard: TOML or JSON."""
+
+    text: str = Field(min_length=1, max_length=MAX_TEXT_CHARS)
+    format: Literal["toml", "json"] = "toml"
+
+
+class ProtocolExample(BaseModel):
+    """A protocol bundled with the software (``docs/examples/``): its file, name, kind and
+    text, to load on the dashboard."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    file: str
+    name: str
+    kind: str
+    text: str
+
+
+@router.get("/examples")
+def protocol_examples() -> list[ProtocolExample]:
+    """The bundled example protocols: a list of trials, the speed characterisation (Fig. 8D)
+    and the flow characterisation (Fig. 8G); none when the examples are not installed."""
+    out = []
+    for path in sorted(EXAMPLES.glob("*.toml"), key=lambda p: EXAMPLE_ORDER.get(p.stem, 99)):
+        try:
+            spec = load_protocol(path)
+        except ProtocolFileError:
+            continue  # a broken example is not offered (its test fails)
+        out.append(ProtocolExample(file=path.name, name=spec.name, kind=spec.kind,
+                                   text=path.read_text(encoding="utf-8")))  # fmt: skip
+    return out
+
+
+@router.post("/text", status_code=201,
+             responses=documented(*BODY_STATUSES, *CONTROL_STATUSES, 409))  # fmt: skip
+def start_protocol_text(
+    body: ProtocolText, service: ServiceDep, client: ControlDep
+) -> ProtocolProgress:
+    """Start a protocol from its file's text (the dashboard's Protocol panel), as ``POST
+    /api/protocols`` does.  422: not valid TOML or JSON (the reason, with its line), or each
+    invalid field as pydantic's issue at ``body.text.<field>``, or the rig's problems."""
+    try:
+        spec = parse_protocol(body.text, body.format)
+    except ProtocolFileError as exc:
+        raise HTTPException(422, str(exc)) from exc
+    except ValidationError as exc:
+        issues = [{**e, "loc": ("body", "text", *place(e["loc"]))}
+                  for e in exc.errors(include_url=False, include_context=False)]  # fmt: skip
+        raise RequestValidationError(issues) from exc
+    return start_protocol(spec, service, client)
 
 
 @router.get("/{protocol_id}", responses=READ)

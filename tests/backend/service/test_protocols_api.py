@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 from pathlib import Path
 from typing import Any
 
@@ -151,3 +152,39 @@ def test_the_estop_through_rest_aborts_the_protocol_and_marks_its_run(tmp_path: 
         state = c.get("/api/state").json()
         assert state["estop"] and not state["coils_active"] and state["run_id"] is None
         assert len(service(c).store.protocol_runs(pid)) == 1  # nothing started after it
+
+
+def test_a_protocol_starts_from_its_file_s_text_and_the_examples_are_served(
+    tmp_path: Path,
+) -> None:
+    with client_for(tmp_path) as c:
+        examples = c.get("/api/protocols/examples").json()
+        assert [(e["file"], e["kind"]) for e in examples] == [
+            ("protocol.toml", "trials"), ("speed.toml", "speed"), ("flow.toml", "flow"),
+        ]  # fmt: skip
+        assert examples[1]["text"].startswith("# A built-in characterisation")
+        text = {"text": examples[0]["text"]}
+        assert c.post("/api/protocols/text", json=text, headers=OP).status_code == 403  # lease
+        lease(c)
+        r = c.post("/api/protocols/text", json=text, headers=OP)  # the dense field's points
+        assert r.status_code == 422 and "outside the 400×300 px frame" in r.json()["detail"]
+        r = c.post("/api/protocols/text", json={"text": 'name = "x"\ntrials = ['}, headers=OP)
+        assert r.status_code == 422 and r.json()["detail"].startswith("not valid toml: ")
+        bad = 'name = "x"\n[[trials]]\ntargets = [[10, 10]]\nrepeats = 0\n'
+        r = c.post("/api/protocols/text", json={"text": bad}, headers=OP)
+        assert r.status_code == 422
+        (issue,) = r.json()["detail"]
+        assert issue["loc"] == ["body", "text", "trials", 0, "repeats"]  # without the kind
+        assert issue["msg"] == "Input should be greater than or equal to 1"
+        r = c.post("/api/protocols/text", json={"text": "{}", "format": "json"}, headers=OP)
+        assert r.status_code == 422 and {"name", "trials"} <= {
+            i["loc"][-1] for i in r.json()["detail"]
+        }
+        good = {"name": "from text", "trials": [{"robot": {"rule": "nearest", "at": START},
+                                                 "targets": [[300, 220]]}]}  # fmt: skip
+        r = c.post("/api/protocols/text", json={"text": json.dumps(good), "format": "json"},
+                   headers=OP)  # fmt: skip
+        assert r.status_code == 201, r.text
+        pid = r.json()["id"]
+        assert c.post(f"/api/protocols/{pid}/abort", headers=OP).status_code == 200
+        assert ended(c, pid)["progress"]["name"] == "from text"
