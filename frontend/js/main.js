@@ -21,6 +21,8 @@ import { drawOverlay, robotOf } from "./overlay.js";
 import { noteForEvent, noteForLinkLost, noteForRun, Notifier } from "./notify.js";
 import { LivePlots } from "./plots.js";
 import { ProtocolPanel, ProtocolsPage } from "./protocols.js";
+import { ProtocolStarter } from "./protocol_start.js";
+import { PumpPanel } from "./pump.js";
 import { RunsPage } from "./runs.js";
 import { ScaleTool } from "./scale.js";
 import { SegmentationPanel } from "./segmentation.js";
@@ -62,6 +64,8 @@ const plots = new LivePlots($("live-plots"), $("plot-window"));
 const runs = new RunsPage(store);
 const protocol = new ProtocolPanel(store);
 const protocols = new ProtocolsPage();
+const starter = new ProtocolStarter(store, (p) => protocol.onProgress(p));
+const pump = new PumpPanel(store);
 const manual = new ManualDrive(store);
 const camera = new CameraPanel(store, view);
 const field = new FieldTest(store);
@@ -223,6 +227,9 @@ function onJson(msg) {
     plots.mark(msg);
     tracker.onEvent(msg);
     notifier.show(noteForEvent(msg));
+    if (msg.kind.startsWith("pump_") || msg.kind.startsWith("estop") || msg.data?.action === "pump") {
+      pump.refresh(); // the pump stopped (E-stop), failed, recovered, or another client set it
+    }
     const why = msg.data?.reason; // the takeover event's data: {previous, reason}
     if (msg.kind === "lease_takeover" && why && !$("lease-notice").hidden) showDisplacedReason(why);
   }
@@ -245,6 +252,7 @@ const link = connectLive({
     store.refresh();
     loadEvents();
     protocol.load();
+    pump.refresh();
   },
   onClose: (delay) => setState({ conn: "retry", retryMs: delay }),
   onJson,
@@ -268,6 +276,8 @@ store.subscribe((s) => camera.render(s), { name: "camera", keys: ["canControl"] 
 store.subscribe((s) => field.render(s), { name: "field", keys: ["server", "canControl"] });
 store.subscribe((s) => speed.render(s), { name: "speed", keys: ["server", "canControl"] });
 store.subscribe((s) => protocol.render(s), { name: "protocol", keys: ["canControl"] });
+store.subscribe((s) => starter.render(s), { name: "protocolStart", keys: ["canControl"] });
+store.subscribe((s) => pump.render(s), { name: "pump", keys: ["server", "canControl"] });
 store.subscribe((s) => scale.render(s), { name: "scale", keys: ["canControl"] });
 store.subscribe((s) => segmentation.render(s), { name: "segmentation", keys: ["canControl"] });
 store.subscribe((s) => segmentation.renderTelemetry(s), { name: "segCounts", keys: ["telemetry"] });
@@ -368,5 +378,5 @@ route();
 
 window.parkour = {
   store, view, link, plots, tracker, notifier, manual, camera, field, recorder, scale, segmentation, hud,
-  speed, protocol,
+  speed, protocol, starter, pump,
 }; // for the console, debugging and the browser tests

@@ -1,11 +1,12 @@
 // @ts-check
 // Protocols (README "Protocols"; issue #20): the live page's Protocol panel, shown while one
-// runs (trial k of n, repeat, ETA, Pause/Resume, Skip, Abort; the buttons need control, like
-// every control) and, once it ended, with how it ended until dismissed; fed by
-// `op: protocol` on /ws; and the Protocols page (#/protocols,
+// runs (trial k of n, repeat, ETA, Pause/Resume, Skip, Abort; a characterisation's step k of
+// n; the buttons need control, like every control) and, once it ended, with how it ended until
+// dismissed; fed by `op: protocol` on /ws; and the Protocols page (#/protocols,
 // #/protocols/ID): the list, and one protocol's report (each trial's success rate with its 95 %
-// Wilson interval, time to target, path against the plan, every attempt with its run) with its
-// CSV, Parquet, SVG and PDF exports.
+// Wilson interval, time to target, path against the plan, every attempt with its run; a
+// characterisation's fitted parameters with their standard errors, its figure and steps) with
+// its CSV, Parquet, SVG and PDF exports.  Starting one from the page: protocol_start.js.
 
 import { get, post } from "./api.js";
 import { $, esc } from "./dom.js";
@@ -15,10 +16,16 @@ import { toast } from "./toast.js";
 const ENDED = ["completed", "stopped", "aborted"];
 const button = (id) => /** @type {HTMLButtonElement} */ (document.getElementById(id));
 
-/** "trial 2 of 3 · repeat 4 of 5" for a progress record (the trial and repeat from 1). */
+/** "trial 2 of 3 · repeat 4 of 5" for a progress record (the trial and repeat from 1); a
+ * characterisation's "step 3 of 8 · 30 Hz". */
 export function where(p, spec = null) {
   const cur = p.current;
-  if (!cur) return ENDED.includes(p.state) ? `${p.done} of ${p.n_repeats} repeats done` : "starting";
+  const sweep = p.kind && p.kind !== "trials";
+  if (!cur) {
+    if (!ENDED.includes(p.state)) return "starting";
+    return `${p.done} of ${p.n_repeats} ${sweep ? "steps" : "repeats"} done`;
+  }
+  if (sweep) return `step ${cur.repeat + 1} of ${p.n_repeats}${cur.label ? ` · ${cur.label}` : ""}`;
   const repeats = spec?.trials?.[cur.trial]?.repeats;
   const of = repeats ? ` of ${repeats}` : "";
   const retry = cur.attempt ? ` (retry ${cur.attempt})` : "";
@@ -163,10 +170,9 @@ export class ProtocolsPage {
   }
 
   reportHtml(record, report) {
+    if (report.kind === "speed" || report.kind === "flow") return this.sweepHtml(record, report);
     const p = record.progress;
     const base = `/api/protocols/${p.id}`;
-    const links = [["report.csv", "CSV"], ["report.parquet", "Parquet"], ["figure.svg", "SVG"],
-      ["figure.pdf", "PDF"]].map(([f, label]) => `<a class="proto-export" href="${base}/${f}" download>${label}</a>`);
     const rate = (t, label) => `<tr><th scope="row">${esc(label)}</th><td>${t.successes}/${t.n}</td>
       <td>${pct(t.rate)}</td><td>${pct(t.ci_low)}–${pct(t.ci_high)}</td>
       <td>${num(t.time_to_target_s)}</td><td>${num(t.path_ratio, 2)}</td></tr>`;
@@ -176,10 +182,8 @@ export class ProtocolsPage {
       <td>${a.run_id === null ? "—" : `<a href="#/runs/${a.run_id}">${a.run_id}</a>`}</td>
       <td>${esc(a.outcome)}</td><td>${esc(a.reason)}</td><td>${num(a.duration_s)}</td>
       <td>${num(a.path_px, 0)}</td><td>${num(a.plan_px ?? a.straight_px, 0)}</td></tr>`);
-    return `<h2>Protocol ${p.id}: ${esc(p.name)}</h2>
-      <p id="protocol-state" data-state="${esc(p.state)}">${esc(p.state)}${p.reason ? `: ${esc(p.reason)}` : ""}
-        · ${p.done} of ${p.n_repeats} repeats · started by ${esc(p.operator)}</p>
-      <p class="proto-exports" aria-label="Export the report">Export: ${links.join(" ")}</p>
+    return `${header(p, "repeats")}
+      <p class="proto-exports" aria-label="Export the report">Export: ${exportLinks(p.id)}</p>
       <table class="proto-rates" aria-label="Success rates"><thead><tr><th scope="col">Trial</th>
         <th scope="col">Successes</th><th scope="col">Rate</th><th scope="col">95 % CI (Wilson)</th>
         <th scope="col">Time to target [s]</th><th scope="col">Path / plan</th></tr></thead>
@@ -192,4 +196,46 @@ export class ProtocolsPage {
         <th scope="col">Path [px]</th><th scope="col">Plan [px]</th></tr></thead>
         <tbody>${attempts.join("")}</tbody></table></div>`;
   }
+
+  /** A characterisation's report: the fitted parameters with their standard errors, the
+   * figure (points and the fitted model), the exports, and each step. */
+  sweepHtml(record, report) {
+    const p = record.progress;
+    const base = `/api/protocols/${p.id}`;
+    const at = (q) => (q.frequency_hz === null ? "" : ` at ${q.frequency_hz} Hz`);
+    const params = report.parameters.map((q) => `<tr data-name="${esc(q.name)}"><th scope="row">${esc(q.symbol)}${esc(at(q))}</th>
+      <td>${num(q.value, 4)}</td><td>${q.stderr === null ? "—" : `± ${q.stderr.toPrecision(2)}`}</td>
+      <td>${esc(q.unit)}</td></tr>`);
+    const fit = report.fit_error ? `<p class="muted">Not fitted: ${esc(report.fit_error)}</p>`
+      : `<p class="muted">RMS residual ${num(report.rms_um_s, 2)} µm/s over ${report.rows.length} points.</p>`;
+    const steps = p.attempts.map((a) => `<tr data-outcome="${esc(a.outcome)}"><td>${a.repeat + 1}</td>
+      <td>${esc(a.outcome)}</td><td>${esc(a.reason)}</td><td>${num(a.duration_s)}</td></tr>`);
+    const figure = report.kind === "speed" ? "Speed against rotation frequency with the fitted model (Fig. 8D)"
+      : "Net velocity against mean flow speed, upstream and downstream, with the fitted model (Fig. 8G)";
+    return `${header(p, "steps")}
+      <p class="proto-exports" aria-label="Export the report">Export: ${exportLinks(p.id)}</p>
+      <table class="proto-rates" id="protocol-fit" aria-label="Fitted parameters"><thead><tr>
+        <th scope="col">Parameter</th><th scope="col">Value</th><th scope="col">Standard error</th>
+        <th scope="col">Unit</th></tr></thead><tbody>${params.join("")}</tbody></table>
+      ${fit}
+      <img class="proto-figure" src="${base}/figure.svg?done=${p.done}" alt="${figure}">
+      <h3>Steps</h3>
+      <div class="runs-scroll"><table id="protocol-attempts" aria-label="Steps"><thead><tr>
+        <th scope="col">Step</th><th scope="col">Outcome</th><th scope="col">Measured</th>
+        <th scope="col">Time [s]</th></tr></thead><tbody>${steps.join("")}</tbody></table></div>`;
+  }
+}
+
+/** The report's title and state line. */
+function header(p, what) {
+  return `<h2>Protocol ${p.id}: ${esc(p.name)}</h2>
+      <p id="protocol-state" data-state="${esc(p.state)}">${esc(p.state)}${p.reason ? `: ${esc(p.reason)}` : ""}
+        · ${p.done} of ${p.n_repeats} ${what} · started by ${esc(p.operator)}</p>`;
+}
+
+/** The CSV, Parquet, SVG and PDF downloads of protocol `id`. */
+function exportLinks(id) {
+  return [["report.csv", "CSV"], ["report.parquet", "Parquet"], ["figure.svg", "SVG"], ["figure.pdf", "PDF"]]
+    .map(([f, label]) => `<a class="proto-export" href="/api/protocols/${id}/${f}" download>${label}</a>`)
+    .join(" ");
 }

@@ -12,6 +12,14 @@ interface Window {
  * HTMLElement (index.html, and the run page's markup in runs.js); other ids are HTMLElement.
  */
 interface PageElements {
+  "proto-load-panel": HTMLDetailsElement;
+  "proto-example": HTMLSelectElement;
+  "proto-text": HTMLTextAreaElement;
+  "proto-start": HTMLButtonElement;
+  "pump-panel": HTMLDetailsElement;
+  "pump-rate": HTMLInputElement;
+  "pump-set": HTMLButtonElement;
+  "pump-stop": HTMLButtonElement;
   "csv-download": HTMLAnchorElement;
   "estop": HTMLButtonElement;
   "estop-clear": HTMLButtonElement;
