@@ -55,18 +55,25 @@ def free_port() -> int:
 class Server:
     """``parkour serve --rig sim`` as a subprocess with a bearer token configured."""
 
-    def __init__(self, data: Path, port: int | None = None) -> None:
+    def __init__(
+        self, data: Path, port: int | None = None, env: dict[str, str] | None = None
+    ) -> None:
         self.data = data
         self.port = port or free_port()
+        self.extra_env = env or {}  # e.g. PARKOUR_SIM_SCENE for a rig with a pump
         self.url = f"http://127.0.0.1:{self.port}"
         self.log = data / f"serve-{self.port}.log"
-        env = os.environ | {
-            "PYTHONPATH": str(REPO_ROOT),
-            "PARKOUR_PIPELINE": PIPELINE,
-            "PARKOUR_TOKEN": TOKEN,
-            "PARKOUR_STREAM_MAX_WIDTH": "512",
-            "PARKOUR_TELEMETRY_BATCH_ROWS": "10",
-        }
+        env = (
+            os.environ
+            | {
+                "PYTHONPATH": str(REPO_ROOT),
+                "PARKOUR_PIPELINE": PIPELINE,
+                "PARKOUR_TOKEN": TOKEN,
+                "PARKOUR_STREAM_MAX_WIDTH": "512",
+                "PARKOUR_TELEMETRY_BATCH_ROWS": "10",
+            }
+            | self.extra_env
+        )
         cmd = [sys.executable, "-m", "backend.cli.main", "serve", "--rig", "sim", "--host",
                "127.0.0.1", "--port", str(self.port), "--data-dir", str(data)]  # fmt: skip
         with self.log.open("ab") as out:
@@ -93,7 +100,7 @@ class Server:
         self.stop()
         if not keep_operator_state:
             (self.data / "operator_state.json").unlink(missing_ok=True)
-        self.__init__(self.data, self.port)  # type: ignore[misc]
+        self.__init__(self.data, self.port, self.extra_env)  # type: ignore[misc]
 
     def state(self) -> dict[str, Any]:
         return dict(self.http.get("/api/state").json())
