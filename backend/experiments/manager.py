@@ -11,7 +11,7 @@ from collections.abc import Callable
 from backend.experiments.flow import FlowSetter, PumpFlow
 from backend.experiments.progress import ProtocolProgress, ProtocolRecord
 from backend.experiments.runner import ProtocolRun
-from backend.experiments.spec import AnyProtocol, ProtocolSpec
+from backend.experiments.spec import AnyProtocol, FlowProtocol, ProtocolSpec
 from backend.experiments.sweep_run import SweepContext, SweepRun
 from backend.experiments.thread import ProtocolThread
 from backend.experiments.watch import TrialWatch
@@ -42,7 +42,8 @@ class ProtocolEnded(Exception):
 
 class ProtocolManager:
     """Starts protocols on ``runner`` and answers for them; thread-safe.  ``sweeps`` is what
-    a characterisation needs of the rig (None: the rig runs none)."""
+    a characterisation needs of the rig (None: the rig runs none); ``busy`` says why the rig
+    cannot take a protocol now (a speed calibration sweeping), or None."""
 
     def __init__(
         self,
@@ -54,10 +55,11 @@ class ProtocolManager:
         publish: Callable[[ProtocolProgress], None] | None = None,
         poll_s: float = 0.02,
         sweeps: SweepContext | None = None,
+        busy: Callable[[], str | None] = lambda: None,
     ) -> None:
         self.runner, self.store, self.watch = runner, store, watch
         self.frame_size, self.flow, self.publish, self.poll_s = frame_size, flow, publish, poll_s
-        self.sweeps = sweeps
+        self.sweeps, self.busy = sweeps, busy
         self._lock = threading.Lock()
         self._active: ProtocolThread | None = None
 
@@ -89,6 +91,8 @@ class ProtocolManager:
                 raise ProtocolRefused(f"run {st.run_id} is active: stop it first")
             if self.runner.field_test is not None:
                 raise ProtocolRefused("a field test holds the coils: zero it first")
+            if (why := self.busy()) is not None:
+                raise ProtocolRefused(why)
             run: ProtocolThread
             pid = self.store.new_protocol_id()
             if isinstance(spec, ProtocolSpec):
@@ -108,7 +112,10 @@ class ProtocolManager:
         if not isinstance(spec, ProtocolSpec):
             if self.sweeps is None:
                 return [*problems, f"this rig runs no {spec.kind} characterisation"]
-            return problems + self.sweeps.problems(spec)
+            problems += self.sweeps.problems(spec)
+            if isinstance(spec, FlowProtocol) and isinstance(self.flow, PumpFlow):
+                problems += self.flow.problems(spec.rates_ul_min)
+            return problems
         if spec.uses_flow() and self.flow is None:
             problems.append("flow_ul_min is set, but this rig has no pump")
         elif isinstance(self.flow, PumpFlow):

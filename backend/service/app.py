@@ -274,6 +274,7 @@ def _start(
         runner, store, watch, lambda: runner.status.frame_size or rig.frame_size, flow=flow,
         publish=lambda p: broadcaster.publish_threadsafe(protocol_message(p)),
         sweeps=sweep_context(runner, rig, pump, flow),
+        busy=lambda: "a speed calibration is running: cancel it first" if wizard.running else None,
     )  # fmt: skip
     service = Service(
         settings, rig, store, runner, hub, broadcaster, lease, pruner, saver, wizard, protocols,

@@ -68,6 +68,9 @@ def get_calibration(service: ServiceDep) -> SpeedCalibration:
 @router.post("", responses=documented(*BODY_STATUSES, *CONTROL_STATUSES, 409))
 def start_calibration(body: SweepIn, service: ServiceDep, client: ControlDep) -> SpeedCalibration:
     """Sweep the frequency with the selected robot on the idle rig (409 with the reason)."""
+    active = service.protocols.active
+    if active is not None:  # its fields are the runner's, as the sweep's would be
+        raise HTTPException(409, f"protocol {active.id} is running: abort it first")
     radius = body.radius_um or service.rig.robot_radius_um
     plan = SweepPlan(tuple(body.frequencies_hz), body.amplitude_mt, body.frames,
                      body.settle_frames, radius)  # fmt: skip

@@ -181,6 +181,10 @@ def test_the_estop_aborts_a_sweep_and_stops_the_pump(tmp_path: Path) -> None:
         robot = service(c).rig.world.robot.pos  # type: ignore[union-attr]
         body = {"kind": "flow", "name": "long", "rates_ul_min": [0.5, 1.0], "frames": 2000,
                 "robot": {"rule": "nearest", "at": [float(robot[0]), float(robot[1])]}}  # fmt: skip
+        assert c.post("/api/lease", json={}, headers=OP).status_code == 200
+        fast = {**body, "rates_ul_min": [0, 20]}  # beyond the rig's ±10 µL/min
+        r = c.post("/api/protocols", json=fast, headers=OP)
+        assert r.status_code == 422 and "outside ±10 µL/min" in r.json()["detail"]
         pid = start(c, body)
         svc = service(c)
         poll(lambda: svc.runner.field_test is not None and pump.status().running)
@@ -217,6 +221,8 @@ def test_skip_and_pause_end_the_step_under_way_and_bad_sweeps_get_a_422(tmp_path
         pid = start(c, slow)
         svc = service(c)
         poll(lambda: svc.runner.field_test is not None)  # the first step holds the coils
+        r = c.post("/api/calibration/speed", json={"frequencies_hz": [10, 20, 30]}, headers=OP)
+        assert r.status_code == 409 and f"protocol {pid} is running" in r.json()["detail"]
         assert c.post(f"/api/protocols/{pid}/pause", headers=OP).status_code == 200
         poll(lambda: c.get(f"/api/protocols/{pid}").json()["progress"]["state"] == "paused")
         assert svc.runner.field_test is None  # the step ended at once, coils at zero
@@ -229,3 +235,14 @@ def test_skip_and_pause_end_the_step_under_way_and_bad_sweeps_get_a_422(tmp_path
         first = progress["attempts"][0]
         assert (first["repeat"], first["outcome"]) == (0, "skipped")
         assert svc.runner.field_test is None and not svc.runner.status.coils_active
+
+
+def test_a_protocol_waits_for_the_speed_wizard_s_sweep(tmp_path: Path) -> None:
+    with speed_client(tmp_path) as c:
+        assert c.post("/api/lease", json={}, headers=OP).status_code == 200
+        assert c.post("/api/robot", json={"x": CENTRE[0], "y": CENTRE[1]}, headers=OP).is_success
+        sweep = {"frequencies_hz": [10, 11, 12], "frames": 400}
+        assert c.post("/api/calibration/speed", json=sweep, headers=OP).status_code == 200
+        r = c.post("/api/protocols", json=SPEED, headers=OP)
+        assert r.status_code == 409 and "speed calibration is running" in r.json()["detail"]
+        assert c.delete("/api/calibration/speed", headers=OP).status_code == 200
