@@ -89,10 +89,10 @@ class ProtocolManager:
                 raise ProtocolRefused("E-stop is latched: clear it first")
             if st.run_id is not None:
                 raise ProtocolRefused(f"run {st.run_id} is active: stop it first")
-            if self.runner.field_test is not None:
-                raise ProtocolRefused("a field test holds the coils: zero it first")
             if (why := self.busy()) is not None:
                 raise ProtocolRefused(why)
+            if self.runner.field_test is not None:
+                raise ProtocolRefused("a field test holds the coils: zero it first")
             run: ProtocolThread
             pid = self.store.new_protocol_id()
             if isinstance(spec, ProtocolSpec):
