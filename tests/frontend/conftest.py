@@ -63,17 +63,14 @@ class Server:
         self.extra_env = env or {}  # e.g. PARKOUR_SIM_SCENE for a rig with a pump
         self.url = f"http://127.0.0.1:{self.port}"
         self.log = data / f"serve-{self.port}.log"
-        env = (
-            os.environ
-            | {
-                "PYTHONPATH": str(REPO_ROOT),
-                "PARKOUR_PIPELINE": PIPELINE,
-                "PARKOUR_TOKEN": TOKEN,
-                "PARKOUR_STREAM_MAX_WIDTH": "512",
-                "PARKOUR_TELEMETRY_BATCH_ROWS": "10",
-            }
-            | self.extra_env
-        )
+        env = os.environ | {
+            "PYTHONPATH": str(REPO_ROOT),
+            "PARKOUR_PIPELINE": PIPELINE,
+            "PARKOUR_TOKEN": TOKEN,
+            "PARKOUR_STREAM_MAX_WIDTH": "512",
+            "PARKOUR_TELEMETRY_BATCH_ROWS": "10",
+        }
+        env |= self.extra_env
         cmd = [sys.executable, "-m", "backend.cli.main", "serve", "--rig", "sim", "--host",
                "127.0.0.1", "--port", str(self.port), "--data-dir", str(data)]  # fmt: skip
         with self.log.open("ab") as out:
