@@ -28,3 +28,10 @@ test("a steering answer older than the pushed end of the protocol is ignored", (
   assert.equal(isOlder(at("running", 0, 2), at("aborted", 3)), false); // another protocol
   assert.equal(isOlder(at("running", 0), null), false);
 });
+
+test("a characterisation says step k of n and what the step sets", () => {
+  const sweep = (current, state = "running") => ({ ...progress(current, state), kind: "speed", n_repeats: 8 });
+  assert.equal(where(sweep({ trial: 0, repeat: 2, attempt: 0, label: "30 Hz" })), "step 3 of 8 · 30 Hz");
+  assert.equal(where(sweep({ trial: 0, repeat: 0, attempt: 0, label: null })), "step 1 of 8");
+  assert.equal(where(sweep(null, "completed")), "6 of 8 steps done");
+});
