@@ -101,6 +101,6 @@ export class PumpPanel {
       el.disabled = Boolean(why) || this.busy;
       el.title = why;
     }
-    $("pump-why").textContent = this.refusal || why;
+    $("pump-why").textContent = why || this.refusal; // why it is disabled, else the last refusal
   }
 }

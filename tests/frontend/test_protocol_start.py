@@ -79,7 +79,10 @@ def test_a_protocol_starts_from_the_dashboard_and_its_progress_is_watched(
     pg.click("#proto-report")
     expect(pg.locator("#protocol-state")).to_have_attribute("data-state", progress["state"])
     expect(pg.locator("#protocol-attempts tbody tr")).to_have_count(len(progress["attempts"]))
-    if progress["state"] == "completed":
+    if progress["state"] == "completed":  # κ with its error; no step-out below 30 Hz
         kappa = pg.locator("#protocol-fit tr[data-name='kappa'] td")
-        expect(kappa.nth(1)).to_have_text(re.compile(r"^± "))  # a value with its error
-    assert console.errors == []
+        expect(kappa.nth(1)).to_have_text(re.compile(r"^± "))
+        expect(pg.locator("#protocol-fit tr[data-name='step_out'] td").nth(1)).to_have_text("—")
+    refused = "Failed to load resource: the server responded with a status of 422"
+    assert [e for e in console.errors if not e.startswith(refused)] == []
+    assert len(console.errors) == 2  # the two refusals provoked above

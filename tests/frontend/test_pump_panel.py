@@ -49,7 +49,7 @@ def test_the_pump_panel_sets_the_flow_and_shows_it_stopped_after_an_estop(
     pg.fill("#pump-rate", "500")
     pg.click("#pump-set")
     expect(pg.locator("#pump-why")).to_have_text(
-        re.compile(r"^Refused: flow rate 500 µL/min is outside ±")
+        re.compile(r"^Refused: flow rate 500(\.0)? µL/min is outside ±100 µL/min$")
     )
     expect(line).to_contain_text("pumping · 0.54 µL/min")  # the refused rate changed nothing
 
@@ -60,4 +60,6 @@ def test_the_pump_panel_sets_the_flow_and_shows_it_stopped_after_an_estop(
     assert channel.http.get("/api/pump").json()["running"] is False
     assert channel.http.post("/api/lease", json={"takeover": True}, headers=OP).is_success
     assert channel.http.post("/api/estop/clear", headers=OP).is_success
-    assert console.errors == []
+    refused = "Failed to load resource: the server responded with a status of 422"
+    assert [e for e in console.errors if not e.startswith(refused)] == []
+    assert len(console.errors) == 1  # the refusal provoked above

@@ -34,3 +34,12 @@ def test_too_few_samples_or_a_singular_design_tell_nothing() -> None:
     assert standard_errors(np.ones((2, 2)), np.zeros(2)) == [None, None]
     same = np.column_stack([np.ones(5), np.ones(5)])
     assert standard_errors(same, np.ones(5)) == [None, None]
+
+
+def test_a_parameter_the_samples_do_not_move_has_no_error_and_spoils_none_other() -> None:
+    x = np.arange(6.0)
+    design = np.column_stack([np.ones(6), x, np.zeros(6)])  # the third moves nothing
+    r = np.array([0.1, -0.2, 0.1, 0.05, -0.1, 0.05])
+    with_it = standard_errors(design, r)
+    alone = standard_errors(design[:, :2], r)
+    assert with_it[2] is None and with_it[:2] == pytest.approx(alone)
