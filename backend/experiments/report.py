@@ -13,12 +13,16 @@ from __future__ import annotations
 import csv
 import io
 import math
-from typing import Any
+import warnings
+from typing import TYPE_CHECKING, Any
 
 from pydantic import BaseModel, ConfigDict
 
 from backend.experiments.progress import FAILURES, Attempt, Outcome, ProtocolRecord
 from backend.experiments.spec import ProtocolSpec
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: z of the two-sided 95 % interval.
 Z95 = 1.959963984540054
@@ -185,6 +189,14 @@ def figure(report: Report, fmt: str) -> bytes:
     time_ax.set(ylabel="time [s] (● reached, ○ failed)", xticks=xs, xticklabels=labels)
     fig.suptitle(f"protocol {report.protocol_id}: {report.name} ({report.overall.successes}"
                  f"/{report.overall.n} successes)", fontsize=9)  # fmt: skip
+    return save(fig, fmt)
+
+
+def save(fig: Figure, fmt: str, dpi: float = 100.0) -> bytes:
+    """``fig`` in ``fmt``; a character the font lacks (in a protocol's name) is drawn as a
+    box, not a warning."""
     out = io.BytesIO()
-    fig.savefig(out, format=fmt, metadata={"Date": None} if fmt == "svg" else None)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", r"Glyph \d+ .* missing from font", UserWarning)
+        fig.savefig(out, format=fmt, dpi=dpi, metadata={"Date": None} if fmt == "svg" else None)
     return out.getvalue()

@@ -141,9 +141,7 @@ def sweep_figure(result: SweepResult, fmt: str, title: str = "") -> bytes:
         _flow_axes(ax, result)
     fit = _fit_line(result.parameters)
     fig.suptitle("\n".join(t for t in (title, fit) if t), fontsize=8)
-    out = io.BytesIO()
-    fig.savefig(out, format=fmt, dpi=110, metadata={"Date": None} if fmt == "svg" else None)
-    return out.getvalue()
+    return trials_report.save(fig, fmt, dpi=110)
 
 
 def _fit_line(parameters: list[Parameter]) -> str:

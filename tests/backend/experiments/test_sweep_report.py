@@ -18,7 +18,14 @@ from backend.characterise.speed_model import SpeedFit
 from backend.experiments import report as trials_report
 from backend.experiments.progress import ProtocolProgress, ProtocolRecord, ProtocolState
 from backend.experiments.spec import ANY_PROTOCOL
-from backend.experiments.sweep_report import SweepReport, figure, report_of, to_csv, to_parquet
+from backend.experiments.sweep_report import (
+    SweepReport,
+    figure,
+    report_of,
+    sweep_figure,
+    to_csv,
+    to_parquet,
+)
 from backend.experiments.sweep_result import (
     FlowPoint,
     FlowResult,
@@ -99,3 +106,8 @@ def test_a_list_of_trials_gets_its_success_rates() -> None:
     report = report_of(ProtocolRecord(spec=spec, progress=p))
     assert isinstance(report, trials_report.Report) and report.overall.n == 0
     assert to_csv(report).startswith("protocol_id,trial,")
+
+
+def test_a_name_in_characters_the_font_lacks_still_draws() -> None:
+    result = SpeedResult(radius_um=5.0)
+    assert sweep_figure(result, "svg", "protocol 1: \U00064e88").startswith(b"<?xml")
