@@ -182,8 +182,6 @@ def _sim_world(scene: str, seed: int) -> World:
         return scenes.vascular_phantom(seed).world
     if scene == "channel":
         return scenes.flow_channel(seed).world
-    if scene == "open":  # an empty arena: characterising the robot (Fig. 8D)
-        return scenes.open_field(seed, n_dynamic=0, n_static=0).world
     return scenes.dense_field(seed, moving_target=scene == "moving-target").world
 
 

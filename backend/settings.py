@@ -38,7 +38,7 @@ class Settings(BaseSettings):
         description="module:callable that builds the FramePipeline from a PipelineContext",
     )
     sim_seed: int = 0
-    sim_scene: Literal["dense", "moving-target", "phantom", "channel", "open"] = "dense"
+    sim_scene: Literal["dense", "moving-target", "phantom", "channel"] = "dense"
     sim_perturb: str = Field(
         default="",
         description="the sim camera's perturbations, as parkour sim --perturb: "

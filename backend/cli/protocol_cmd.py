@@ -8,14 +8,13 @@ rig, in-process, through the same :class:`~backend.loop.runner.Runner` as ``park
 one line per attempt as it ends, then each trial's success rate with its 95 % Wilson
 interval, the time to target [s] and the path ratio (a characterisation: one line per step,
 then the fitted parameters with their standard errors); ``--out DIR`` writes the report's
-CSV, Parquet and figure (SVG, PDF).  ``--scene open`` is an empty arena for the speed
-characterisation, ``--scene channel`` the straight channel of Fig. 8A with its simulated pump
-for the flow characterisation (and trials that set a flow).  The sim runs lock-stepped by
-default: every frame is rendered and processed, as fast as the loop goes, and times (time
-limits too) are the sim's clock; ``--paced`` runs it at 25 fps of wall clock, as ``parkour
-serve`` does.  Ctrl-C aborts the protocol (its run ends ``abort``, the coils go to zero, the
-pump stops).  Exit 0 when the protocol
-completed, 1 when a failure rule stopped it or it was aborted, 2 for a bad file.
+CSV, Parquet and figure (SVG, PDF).  ``--scene channel`` is the straight channel of Fig. 8A
+with its simulated pump, for the flow characterisation (and trials that set a flow).  The
+sim runs lock-stepped by default: every frame is rendered and processed, as fast as the loop
+goes, and times (time limits too) are the sim's clock; ``--paced`` runs it at 25 fps of wall
+clock, as ``parkour serve`` does.  Ctrl-C aborts the protocol (its run ends ``abort``, the
+coils go to zero, the pump stops).  Exit 0 when the protocol completed, 1 when a failure rule
+stopped it or it was aborted, 2 for a bad file.
 """
 
 from __future__ import annotations
@@ -29,7 +28,7 @@ from backend.cli.errors import EXIT_OK, UsageError
 from backend.experiments.spec import AnyProtocol, ProtocolFileError, ProtocolSpec, load_protocol
 
 EXIT_ENDED_EARLY = 1
-SCENES = ("dense", "moving-target", "phantom", "channel", "open")
+SCENES = ("dense", "moving-target", "phantom", "channel")
 #: The sim scenes with a channel, and so a simulated pump.
 PUMPED = ("phantom", "channel")
 

@@ -98,21 +98,21 @@ def test_a_flow_characterisation_needs_the_channel(
     assert "needs a pump: run it with --scene channel" in capsys.readouterr().err
 
 
-def test_run_a_speed_characterisation_on_the_open_scene(
+def test_run_a_speed_characterisation_on_the_channel(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     path = tmp_path / "speed.toml"
     path.write_text(
-        'kind = "speed"\nname = "quick"\nrobot = { rule = "nearest", at = [60, 60] }\n'
+        'kind = "speed"\nname = "quick"\nrobot = { rule = "nearest", at = [560, 200] }\n'
         "frequencies_hz = [20, 40, 60, 80, 100]\nframes = 10\nsettle_frames = 2\n"
     )
     out_dir = tmp_path / "out"
-    args = ["protocol", "run", str(path), "--scene", "open", "--pipeline", FAKE]
+    args = ["protocol", "run", str(path), "--scene", "channel", "--pipeline", FAKE]
     code = main([*args, "--out", str(out_dir)])
     out = capsys.readouterr().out
     assert code == 0, out
     assert "step 5 of 5: success" in out and "completed (all 5 steps ran; fitted: κ" in out
-    assert "f_so = 60 ±" in out  # the open scene's robot steps out at 60 Hz (oracle tracking)
+    assert "f_so = 60 ±" in out  # the channel's robot steps out at 60 Hz (oracle tracking)
     rows = list(csv.DictReader((out_dir / "protocol-000001_report.csv").read_text().splitlines()))
     assert [float(r["frequency_hz"]) for r in rows] == [20, 40, 60, 80, 100]
     for name in ("report.parquet", "figure.svg", "figure.pdf"):
