@@ -123,14 +123,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _lockstep(rig: Any) -> Any:
-    """The rig with a lock-stepped sim camera: each read steps the world once and renders it."""
+    """The rig with a lock-stepped sim camera: each read steps the world once and renders it
+    (with the paced camera's renderer, so ``PARKOUR_SIM_PERTURB`` applies)."""
     from dataclasses import replace
 
     from hardware.sim.camera import SimCamera
-    from hardware.sim.render import Renderer
 
     rig.camera.close()
-    camera = SimCamera(rig.world, Renderer.for_world(rig.world), mode="lockstep")
+    camera = SimCamera(rig.world, rig.camera.renderer, mode="lockstep")
     return replace(rig, camera=camera, monotonic_clock=False)
 
 
