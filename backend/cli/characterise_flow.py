@@ -18,15 +18,19 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from backend.characterise.field_rig import DirectRig, RobotNotTracked
 from backend.characterise.flow_model import FitError, FlowFit, fit_flow_model, model_velocity
-from backend.characterise.flow_sweep import FlowRig, FlowSample, FlowSweepConfig
-from backend.characterise.speed_sweep import RobotNotTracked
+from backend.characterise.flow_sweep import FlowPump, FlowRig, FlowSample, FlowSweepConfig
 from backend.cli.errors import EXIT_OK, UsageError
-from hardware.protocols import DeviceFault, mean_flow_speed
+from hardware.protocols import Camera, CoilDriver, DeviceFault, mean_flow_speed
+
+if TYPE_CHECKING:
+    from backend.vision.perceive import Perceiver
 
 #: Default mean flow speeds [µm/s]: up to 1.5 × the paper's ≈ 400 µm/s (Fig. 7H).
 DEFAULT_SPEEDS_UM_S = (0.0, 150.0, 300.0, 450.0, 600.0)
@@ -110,7 +114,7 @@ def _freqs(text: str) -> tuple[float, ...]:
     return values
 
 
-def _rates(text: str | None, rig: FlowRig) -> tuple[float, ...]:
+def _rates(text: str | None, rig: Devices) -> tuple[float, ...]:
     if text is None:  # the default speeds, as rates through this channel
         unit = rig.mean_speed(1.0)  # [µm/s] per µL/min
         return tuple(round(u / unit, 4) for u in DEFAULT_SPEEDS_UM_S)
@@ -126,7 +130,7 @@ def _rates(text: str | None, rig: FlowRig) -> tuple[float, ...]:
 
 
 def _sweep(
-    rig: FlowRig, click: tuple[float, float], radius_px: float | None, config: FlowSweepConfig
+    rig: Devices, click: tuple[float, float], radius_px: float | None, config: FlowSweepConfig
 ) -> list[FlowSample]:
     from backend.characterise.flow_sweep import sweep_flow
     from backend.vision.config import PerceptionConfig, RobotConfig
@@ -136,7 +140,7 @@ def _sweep(
     try:
         perceiver.select_robot(click)
         perceiver.process(rig.camera.read(2.0))
-        return sweep_flow(rig, perceiver, config)
+        return sweep_flow(rig.flow_rig(perceiver), config)
     except RobotNotTracked as exc:
         raise UsageError(str(exc)) from None
     except DeviceFault as exc:
@@ -153,7 +157,24 @@ class Truth:
     channel_area_um2: float
 
 
-Built = tuple[FlowRig, tuple[float, float], float | None, Truth | None, Any]
+@dataclass(frozen=True, slots=True)
+class Devices:
+    """The sweep's devices, image scale [µm/px], ū [µm/s] of a rate [µL/min] and φ at a point."""
+
+    camera: Camera
+    coils: CoilDriver
+    pump: FlowPump
+    um_per_px: float
+    mean_speed: Callable[[float], float]
+    profile: Callable[[tuple[float, float]], float]
+
+    def flow_rig(self, perceiver: Perceiver) -> FlowRig:
+        field = DirectRig(self.camera, self.coils, perceiver)
+        return FlowRig(field, self.pump, self.um_per_px, self.mean_speed, self.profile)
+
+
+#: The devices, the robot's click [px], R [px] (None: measured), the truth, and the closer.
+Built = tuple[Devices, tuple[float, float], float | None, Truth | None, Callable[[], None]]
 
 
 def _build(args: argparse.Namespace, freqs: tuple[float, ...]) -> Built:
@@ -161,8 +182,6 @@ def _build(args: argparse.Namespace, freqs: tuple[float, ...]) -> Built:
 
 
 def _sim(args: argparse.Namespace, freqs: tuple[float, ...]) -> Built:
-    import numpy as np
-
     from hardware.sim.camera import SimCamera
     from hardware.sim.coils import SimCoils
     from hardware.sim.pump import SimPump
@@ -175,14 +194,8 @@ def _sim(args: argparse.Namespace, freqs: tuple[float, ...]) -> Built:
     world = flow_channel(0, preset=args.preset).world
     camera = SimCamera(world, Renderer.for_world(world), mode="lockstep")
     coils, pump = SimCoils(world), SimPump(world, depth_um=args.depth_um)
-    assert world.phantom is not None
-    unit_flow = world.phantom.flow(1.0)  # φ = |u| / ū, read off the channel at ū = 1
-
-    def profile(p: tuple[float, float]) -> float:
-        return float(np.hypot(*unit_flow.velocity(np.array([p]))[0]))
-
-    rig = FlowRig(camera, coils, pump, world.robot.scale.um_per_px,
-                  pump.channel.mean_speed_um_s, profile)  # fmt: skip
+    rig = Devices(camera, coils, pump, world.robot.scale.um_per_px,
+                  pump.channel.mean_speed_um_s, pump.profile)  # fmt: skip
     params = world.robot.params
     rolls = tuple(rolling_speed(params, f) for f in sorted(freqs))
     truth = Truth(params.flow_coupling, rolls, pump.channel.area_um2)
@@ -206,7 +219,7 @@ def _real(args: argparse.Namespace) -> Built:
         rig.close()
         raise UsageError(f"{args.rig} has no [pump] section: nothing sets the flow")
     area, phi = rig.channel_area_um2, args.profile_factor
-    flow_rig = FlowRig(rig.camera, rig.coils, rig.pump, rig.um_per_px,
+    flow_rig = Devices(rig.camera, rig.coils, rig.pump, rig.um_per_px,
                        lambda q: mean_flow_speed(q, area), lambda p: phi)  # fmt: skip
     return flow_rig, parse_click(args.robot), None, None, rig.close
 
@@ -242,41 +255,14 @@ def _print(samples: list[FlowSample], fit: FlowFit, truth: Truth | None) -> None
 
 
 def _write(out: Path, samples: list[FlowSample], fit: FlowFit) -> None:
-    import csv
+    """``flow.csv`` and ``flow.png``: the characterisation protocol's points and figure."""
+    from backend.experiments.sweep_report import points_csv, sweep_figure
+    from backend.experiments.sweep_result import FlowResult, flow_parameters, flow_point
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
+    result = FlowResult(points=[flow_point(s) for s in samples],
+                        parameters=flow_parameters(fit), rms_um_s=fit.rms_um_s)  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
-    with (out / "flow.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["rate_ul_min", "mean_speed_um_s", "frequency_hz", "leg", "heading_rad",
-                    "velocity_um_s", "profile", "frames"])  # fmt: skip
-        w.writerows([s.rate_ul_min, s.mean_speed_um_s, s.frequency_hz, "upstream" if s.upstream
-                     else "downstream", s.heading, s.velocity_um_s, s.profile, s.frames]
-                    for s in samples)  # fmt: skip
-    u = np.array([s.mean_speed_um_s for s in samples])
-    grid = np.linspace(0.0, u.max() * 1.05, 100)
-    fig, ax = plt.subplots(figsize=(5.5, 3.8))
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for k, (f, v_roll) in enumerate(zip(fit.frequencies_hz, fit.v_roll_um_s, strict=True)):
-        colour = colours[k % len(colours)]
-        for upstream, marker, style in ((True, "o", "-"), (False, "s", "--")):
-            legs = [s for s in samples if s.upstream == upstream and s.frequency_hz == f]
-            name = f"{f:g} Hz {'up' if upstream else 'down'}stream"
-            ax.plot([s.mean_speed_um_s for s in legs], [s.velocity_um_s for s in legs], marker,
-                    c=colour, ms=4, label=name)  # fmt: skip
-            line = model_velocity(grid, np.full(grid.shape, upstream), v_roll, fit.coupling,
-                                  fit.profile)  # fmt: skip
-            ax.plot(grid, line, style, c=colour, lw=1)
-    ax.axhline(0.0, ls=":", c="grey")
-    ax.set(xlabel="mean flow speed ū = Q/A [µm/s]", ylabel="net velocity along heading [µm/s]")
-    ax.set_title(f"V = v_roll(f) ∓ c·φ·ū: c = {fit.coupling:.3f}, φ = {fit.profile:.2f} "
-                 "(cf. Fig. 8G)", fontsize=9)  # fmt: skip
-    ax.legend(fontsize=6, ncol=2)
-    fig.tight_layout()
-    fig.savefig(out / "flow.png", dpi=110)
-    plt.close(fig)
+    (out / "flow.csv").write_text(points_csv(result))
+    (out / "flow.png").write_bytes(
+        sweep_figure(result, "png", "velocity against flow (cf. Fig. 8G)")
+    )

@@ -32,6 +32,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from backend.experiments.flow import PumpFlow
 from backend.experiments.manager import ProtocolManager
 from backend.experiments.progress import ProtocolProgress
+from backend.experiments.sweep_run import sweep_context
 from backend.experiments.watch import Fanout, TrialWatch
 from backend.loop.pump_control import PumpControl
 from backend.loop.runner import Runner, RunnerConfig
@@ -268,10 +269,12 @@ def _start(
         rig.frame_time,
     )
     hub.frame_listeners.append(wizard.on_frame)
+    flow = None if pump is None else PumpFlow(pump)
     protocols = ProtocolManager(
-        runner, store, watch, lambda: runner.status.frame_size or rig.frame_size,
-        flow=None if pump is None else PumpFlow(pump),
+        runner, store, watch, lambda: runner.status.frame_size or rig.frame_size, flow=flow,
         publish=lambda p: broadcaster.publish_threadsafe(protocol_message(p)),
+        sweeps=sweep_context(runner, rig, pump, flow),
+        busy=lambda: "a speed calibration is running: cancel it first" if wizard.running else None,
     )  # fmt: skip
     service = Service(
         settings, rig, store, runner, hub, broadcaster, lease, pruner, saver, wizard, protocols,

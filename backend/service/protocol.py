@@ -143,13 +143,16 @@ class SpeedSampleOut(_Strict):
 
 
 class SpeedFitOut(_Strict):
-    """The sweep's fit: κ [-], f_so [Hz], top speed v(f_so) [µm/s], RMS residual [µm/s], n."""
+    """The sweep's fit: κ [-], f_so [Hz], top speed v(f_so) [µm/s], RMS residual [µm/s], n,
+    and the standard errors of κ [-] and f_so [Hz] (None: the samples cannot tell)."""
 
     kappa: float
     step_out_hz: float
     top_speed_um_s: float
     rms_um_s: float
     n: int
+    kappa_se: float | None = None
+    step_out_se_hz: float | None = None
 
 
 class SpeedCalibration(_Strict):
@@ -174,7 +177,8 @@ class SpeedCalibration(_Strict):
 
 class ProtocolMessage(_Strict):
     """A protocol's progress (``GET /api/protocols/{id}``'s ``progress``): on every change
-    of its state or attempts, and at least once a second while it runs."""
+    of its state or attempts, and at least once a second while a trial runs or rests (a
+    characterisation: at each step and leg)."""
 
     op: Literal["protocol"]
     progress: ProtocolProgress
