@@ -34,6 +34,9 @@ def protocol(server: Server, pid: int) -> dict[str, Any]:
     return body
 
 
+# Its own waits add up to more than the suite's 120 s per test (a repeat alone may take 120 s
+# on a loaded machine), so it gets a bound of its own.
+@pytest.mark.timeout(360)
 def test_a_watched_protocol_is_aborted_from_its_panel(
     page: tuple[Page, Console], server: Server
 ) -> None:
