@@ -16,6 +16,10 @@ The workspace ``bounds`` are enforced when S and E lie inside them (the path sta
 frame, as AGP's does); otherwise the free space is the unbounded plane.  Deterministic: the
 same input gives bit-identical output.
 
+The graph's two hot tests (the segment test over a grid of the circles, the arcs' cover
+test) run compiled with Numba (:mod:`planners.exact.kernel`), with the verdicts of their numpy
+references to the bit; building an :class:`OptimalPlanner` (or :func:`load_kernel`) loads them.
+
 Statuses: ``exact`` (the optimum), ``start_/goal_in_collision``; ``infeasible`` when the first
 search bound finds nothing and the separation test (:mod:`planners.separation`) proves that
 zones cut S from E (so the graph is not rebuilt at the larger bounds); ``timeout`` when the
@@ -31,11 +35,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
+from planners.agp.jit import AVAILABLE
 from planners.exact.visibility import (
     IntArray,
     TangentGraph,
     arc_vertices,
     build_graph,
+    compiled_kernel,
     segments_free,
 )
 from planners.geometry import (
@@ -78,13 +84,23 @@ def _trace(pred: IntArray, goal: int) -> list[int]:
     return path[::-1]
 
 
-def _arc_span(graph: TangentGraph, x: int, y: int) -> float:
-    """Signed span of the lightest arc edge joining nodes x → y [rad]."""
-    fwd = (graph.u == x) & (graph.v == y)
-    bwd = (graph.u == y) & (graph.v == x)
-    w = np.where(fwd | bwd, graph.weight, np.inf)
-    k = int(np.argmin(w))
-    return float(graph.span[k] if fwd[k] else -graph.span[k])
+def _arc_span(graph: TangentGraph, out_arc: IntArray, x: int, y: int) -> float:
+    """Signed span of the lightest arc edge joining nodes x → y [rad] (on a tie, the first
+    edge).  Only arcs join two nodes of one circle, and a node starts at most one arc (to its
+    ccw neighour, ``out_arc``), so the edges are ``out_arc[x]`` (x → y) and ``out_arc[y]``."""
+    fwd, bwd = int(out_arc[x]), int(out_arc[y])
+    edges = [k for k, end in ((fwd, y), (bwd, x)) if k >= 0 and graph.v[k] == end]
+    k = min(edges, key=lambda e: (graph.weight[e], e))
+    return float(graph.span[k] if k == fwd else -graph.span[k])
+
+
+def _out_arcs(graph: TangentGraph) -> IntArray:
+    """Per node, the index of the arc edge that starts at it (-1: none)."""
+    cu = graph.circle[graph.u]
+    arcs = np.flatnonzero((cu >= 0) & (cu == graph.circle[graph.v]))
+    out = np.full(len(graph.points), -1, dtype=np.int64)
+    out[graph.u[arcs]] = arcs
+    return out
 
 
 def _polyline(
@@ -92,10 +108,11 @@ def _polyline(
 ) -> FloatArray:
     """Path nodes joined by straight tangents and sampled arcs, S first, E last."""
     parts = [graph.points[:1]]
+    out_arc = _out_arcs(graph)
     for x, y in zip(path[:-1], path[1:], strict=True):
         c = int(graph.circle[x])
         if c >= 0 and c == graph.circle[y]:
-            span = _arc_span(graph, x, y)
+            span = _arc_span(graph, out_arc, x, y)
             parts.append(arc_vertices(centers[c], radii[c], graph.angle[x], span, steps[c]))
         parts.append(graph.points[y : y + 1])
     return np.vstack(parts)
@@ -208,6 +225,15 @@ def _shortest(
     return Candidate(len(radii), optimum, (graph.points[path], waypoints, info))
 
 
+def load_kernel() -> None:
+    """Compile (or load from Numba's cache, ≈ 0.1–0.3 s) the graph's compiled tests
+    (:mod:`planners.exact.kernel`) now, not in a first plan: a frame budget is CPU time.
+    Callers whose plans may reach this planner (AGP's repairs) call it at start-up; without
+    Numba it does nothing (the numpy references run)."""
+    if AVAILABLE:
+        compiled_kernel()
+
+
 def plan_optimal(
     problem: Problem,
     *,
@@ -235,11 +261,15 @@ def plan_optimal(
 @dataclass(slots=True)
 class OptimalPlanner:
     """:class:`planners.types.Planner` and :class:`planners.types.BudgetedPlanner` around
-    :func:`plan_optimal` (``prove_infeasible`` False: the search alone, for tests)."""
+    :func:`plan_optimal` (``prove_infeasible`` False: the search alone, for tests).  Building
+    one loads the compiled graph tests (:func:`load_kernel`), so that no plan pays for it."""
 
     spacing: float = 10.0
     prove_infeasible: bool = True
     name: str = NAME
+
+    def __post_init__(self) -> None:
+        load_kernel()
 
     def plan(self, problem: Problem) -> Plan:
         return plan_optimal(problem, spacing=self.spacing, prove_infeasible=self.prove_infeasible)

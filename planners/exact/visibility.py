@@ -10,18 +10,25 @@ the circles; edges are
   zone touches the arc (arcs whose sampled polygon could bulge into a neighbour are checked
   on that polygon).
 
-Everything is vectorised in numpy; angles are polar angles [rad] about a circle's centre in
-image coordinates (x right, y down), lengths are [px].
+Everything is vectorised in numpy, except the two hot tests, which run compiled when Numba
+is installed (:mod:`planners.exact.kernel`: the segment test over a grid of the circles, the
+arcs' cover test per circle; same verdicts to the bit as the numpy references
+:func:`segments_free_reference` and :func:`_arcs_free_reference`).  Blocker pairs come from
+one sweep per build (:func:`near_pairs`) instead of all n² pairs per blocker set.  Angles are
+polar angles [rad] about a circle's centre in image coordinates (x right, y down), lengths
+are [px].
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
+from planners.agp.jit import AVAILABLE
 from planners.geometry import CLEARANCE_TOL
 from planners.types import FloatArray, TerminationCondition
 
@@ -30,7 +37,20 @@ TWO_PI = 2.0 * np.pi
 _START, _GOAL = -1, -2  # pseudo circle indices of S and E in candidate segments
 _MIN_WEIGHT = 1e-12  # csgraph drops zero-weight entries; coincident nodes stay joined
 _CULL_DEPTH = 1e-3  # [px] points deeper than this inside another zone are culled early
-_CHUNK_ELEMENTS = 32768  # (segments × circles) entries per block of the segment test
+_CHUNK_ELEMENTS = 32768  # (segments × circles) entries per block of the numpy segment test
+_CHUNK_SEGMENTS = 2048  # segments per block of the compiled segment test (between checkpoints)
+_MAX_CELLS = 512  # grid cells per axis, at most
+#: blockers (i, j, φ_ij, ψ_ij) of :func:`_blockers`
+Blockers = tuple[IntArray, IntArray, FloatArray, FloatArray]
+
+
+def compiled_kernel() -> ModuleType:
+    """:mod:`planners.exact.kernel`, imported (hence compiled, or loaded from Numba's cache)
+    at its first use; :class:`planners.exact.optimal.OptimalPlanner` calls it when it is
+    built, so that no plan pays for it.  Needs Numba (:data:`planners.agp.jit.AVAILABLE`)."""
+    from planners.exact import kernel
+
+    return kernel
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,20 +126,76 @@ def bitangents(
 def segments_free(a: FloatArray, b: FloatArray, c: FloatArray, r: FloatArray) -> NDArray[np.bool_]:
     """Boolean (K,) — does segment a_k→b_k clear every zone (same rule as segments_blocked)?
 
+    Compiled over a grid of the circles when Numba is installed (:class:`SegmentTest`), else
+    :func:`segments_free_reference`; the same verdicts.
+    """
+    free = SegmentTest(c, r).free_until(a, b, None)
+    assert free is not None
+    return free
+
+
+def segments_free_reference(
+    a: FloatArray, b: FloatArray, c: FloatArray, r: FloatArray
+) -> NDArray[np.bool_]:
+    """:func:`segments_free` in numpy (the reference of the compiled test).
+
     Two (K, N) matrix products give every centre's offset across and along each segment;
     only pairs within r + 1 px of the segment's supporting line *and* of its extent along
     it get the exact segment distance, the others are clear by more than 1 px.  Rows are
     processed in cache-sized chunks.
     """
-    free = _segments_free_until(a, b, c, r, None)
+    free = _reference_free_until(a, b, c, r, None)
     assert free is not None
     return free
 
 
-def _segments_free_until(
+class SegmentTest:
+    """The exact segment test against one set of circles (centres ``c`` (N, 2), radii ``r``
+    [px]): a segment is free when every centre lies at least r − ``CLEARANCE_TOL`` from it.
+
+    With Numba the circles are binned once into a uniform grid (:func:`planners.exact.kernel.grid`;
+    cell size about one diameter, at most ``_MAX_CELLS`` per axis) and each segment tests the
+    circles of the cells it crosses, stopping at its first blocker; else the numpy reference.
+    """
+
+    def __init__(self, c: FloatArray, r: FloatArray, compiled: bool = AVAILABLE) -> None:
+        self.c, self.r = np.ascontiguousarray(c, np.float64), np.ascontiguousarray(r, np.float64)
+        self.kernel = compiled_kernel() if compiled and len(self.r) else None
+        if self.kernel is not None:
+            lo = (self.c - self.r[:, None]).min(axis=0) - 2.0 * self.kernel.PAD
+            hi = (self.c + self.r[:, None]).max(axis=0) + 2.0 * self.kernel.PAD
+            extent = float((hi - lo).max())
+            h = max(2.0 * float(self.r.mean()), extent / _MAX_CELLS, 1.0)
+            nx, ny = (int(np.ceil(v / h)) + 1 for v in hi - lo)
+            self.params = np.array([lo[0], lo[1], h, float(nx), float(ny)])
+            self.start, self.items = self.kernel.grid(self.c, self.r, self.params)
+
+    def free_until(
+        self, a: FloatArray, b: FloatArray, stop: TerminationCondition | None
+    ) -> NDArray[np.bool_] | None:
+        """Boolean (K,) free segments a_k→b_k, or None when ``stop`` expires between two
+        chunks of segments."""
+        if self.kernel is None:
+            return _reference_free_until(a, b, self.c, self.r, stop)
+        a = np.ascontiguousarray(a, np.float64).reshape(-1, 2)
+        b = np.ascontiguousarray(b, np.float64).reshape(-1, 2)
+        parts = []
+        for k in range(0, len(a), _CHUNK_SEGMENTS):
+            if stop is not None and stop.expired():
+                return None
+            args = (self.c, self.r, CLEARANCE_TOL, self.params, self.start, self.items)
+            parts.append(
+                self.kernel.segments_free(
+                    a[k : k + _CHUNK_SEGMENTS], b[k : k + _CHUNK_SEGMENTS], *args
+                )
+            )
+        return np.concatenate(parts) if parts else np.ones(0, dtype=bool)
+
+
+def _reference_free_until(
     a: FloatArray, b: FloatArray, c: FloatArray, r: FloatArray, stop: TerminationCondition | None
 ) -> NDArray[np.bool_] | None:
-    """:func:`segments_free`, or None when ``stop`` expires between two chunks."""
+    """:func:`segments_free_reference`, or None when ``stop`` expires between two chunks."""
     if len(c) == 0 or len(a) == 0:
         return np.ones(len(a), dtype=bool)
     origin = c.mean(axis=0)
@@ -196,24 +272,68 @@ def _candidates(
     return ca.astype(np.int64), ta, cb.astype(np.int64), tb
 
 
-def _blockers(
-    c: FloatArray, r: FloatArray, margin: FloatArray
-) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
-    """Pairs (i, j) where zone j grown by ``margin[i]`` reaches circle i's boundary.
+@dataclass(frozen=True, slots=True)
+class Neighbours:
+    """Ordered zone pairs (i, j), i ≠ j, with the distance ‖c_j − c_i‖ [px] and direction
+    φ_ij of c_j from c_i [rad]: a superset of the pairs of every blocker set of one build."""
+
+    i: IntArray
+    j: IntArray
+    dist: FloatArray
+    phi: FloatArray
+
+
+def near_pairs(c: FloatArray, r: FloatArray, reach: float) -> Neighbours:
+    """The ordered pairs (i, j), i ≠ j, among them every pair with ‖c_j − c_i‖ < r_i + r_j +
+    ``reach`` [px] (a sweep along x, then a box test: a superset, each pair in both orders).
+
+    After sorting by x, zone k can only come within reach of the zones that follow it within
+    r_k + r_max + reach in x, so only those are looked at.
+    """
+    n = len(r)
+    if n < 2:
+        i = j = np.zeros(0, dtype=np.int64)
+    else:
+        order = np.argsort(c[:, 0], kind="stable")
+        xs, ys, rs = c[order, 0], c[order, 1], r[order]
+        pad = reach + 1.0  # [px] round-off margin: the pairs are a superset
+        end = np.searchsorted(xs, xs + rs + (float(rs.max()) + pad), side="right")
+        count = np.maximum(end - np.arange(1, n + 1), 0)
+        i = np.repeat(np.arange(n), count)
+        j = i + 1 + (np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count))
+        near = np.abs(ys[j] - ys[i]) < rs[i] + rs[j] + pad
+        lo, hi = order[i[near]].astype(np.int64), order[j[near]].astype(np.int64)
+        i, j = np.concatenate([lo, hi]), np.concatenate([hi, lo])
+    rel = c[j] - c[i]
+    return Neighbours(i, j, np.linalg.norm(rel, axis=1), np.arctan2(rel[:, 1], rel[:, 0]))
+
+
+def all_pairs(c: FloatArray) -> Neighbours:
+    """Every ordered pair (i, j), i ≠ j (the pairs of the numpy reference)."""
+    i, j = np.nonzero(~np.eye(len(c), dtype=bool))
+    rel = c[j] - c[i]
+    return Neighbours(
+        i.astype(np.int64),
+        j.astype(np.int64),
+        np.linalg.norm(rel, axis=1),
+        np.arctan2(rel[:, 1], rel[:, 0]),
+    )
+
+
+def _blockers(r: FloatArray, margin: FloatArray, pairs: Neighbours) -> Blockers:
+    """Pairs (i, j) where zone j grown by ``margin[i]`` reaches circle i's boundary, among
+    ``pairs`` (:func:`near_pairs` with a reach ≥ max(margin, 0), or :func:`all_pairs`).
 
     Returns (i, j, direction φ_ij of c_j from c_i, half-width ψ_ij of the covered arc).
     """
-    n = len(r)
-    i, j = np.nonzero(~np.eye(n, dtype=bool))
-    rel = c[j] - c[i]
-    dist = np.linalg.norm(rel, axis=1)
+    i, j, dist = pairs.i, pairs.j, pairs.dist
     grown = r[j] + margin[i]
     hit = (dist < r[i] + grown) & (dist + grown > r[i]) & (grown > 0.0)
-    i, j, rel, dist, grown = i[hit], j[hit], rel[hit], dist[hit], grown[hit]
+    i, j, dist, grown, phi = i[hit], j[hit], dist[hit], grown[hit], pairs.phi[hit]
     ri = r[i]
     cos_psi = (ri**2 + dist**2 - grown**2) / (2.0 * ri * np.maximum(dist, 1e-12))
     psi = np.arccos(np.clip(cos_psi, -1.0, 1.0))
-    return i.astype(np.int64), j.astype(np.int64), np.arctan2(rel[:, 1], rel[:, 0]), psi
+    return i, j, phi, psi
 
 
 def _arcs(circle: IntArray, angle: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
@@ -238,10 +358,30 @@ def _arcs_free(
     circle: IntArray,
     start: FloatArray,
     span: FloatArray,
-    blockers: tuple[IntArray, IntArray, FloatArray, FloatArray],
+    blockers: Blockers,
+    n_circles: int,
+    compiled: bool = AVAILABLE,
+) -> NDArray[np.bool_]:
+    """Boolean mask of arcs (on ``circle`` from ``start`` ccw by ``span``) no blocker covers
+    (compiled when Numba is installed: :func:`planners.exact.kernel.arcs_free`)."""
+    if not compiled:
+        return _arcs_free_reference(circle, start, span, blockers, n_circles)
+    return compiled_kernel().arcs_free(
+        np.ascontiguousarray(circle, np.int64),
+        np.ascontiguousarray(start, np.float64),
+        np.ascontiguousarray(span, np.float64),
+        *_csr(blockers, n_circles),
+    )
+
+
+def _arcs_free_reference(
+    circle: IntArray,
+    start: FloatArray,
+    span: FloatArray,
+    blockers: Blockers,
     n_circles: int,
 ) -> NDArray[np.bool_]:
-    """Boolean mask of arcs (on ``circle`` from ``start`` ccw by ``span``) no blocker covers."""
+    """:func:`_arcs_free` in numpy (every arc against every blocker of its circle)."""
     bi, _, phi, psi = blockers
     order = np.argsort(bi, kind="stable")
     bi, phi, psi = bi[order], phi[order], psi[order]
@@ -261,13 +401,14 @@ def _arcs_free(
 def _outside(
     circ: IntArray,
     angle: FloatArray,
-    blockers: tuple[IntArray, IntArray, FloatArray, FloatArray],
+    blockers: Blockers,
     n_circles: int,
 ) -> NDArray[np.bool_]:
     """False for tangent points covered by a blocker of their circle (S/E rows stay True)."""
     on = circ >= 0
     out = np.ones(len(circ), dtype=bool)
-    out[on] = _arcs_free(circ[on], angle[on], np.zeros(int(on.sum())), blockers, n_circles)
+    zero = np.zeros(int(on.sum()))
+    out[on] = _arcs_free_reference(circ[on], angle[on], zero, blockers, n_circles)
     return out
 
 
@@ -279,6 +420,7 @@ def build_graph(
     arc_step: FloatArray,
     bounds: FloatArray | None = None,
     stop: TerminationCondition | None = None,
+    compiled: bool = AVAILABLE,
 ) -> TangentGraph | None:
     """Tangent visibility graph for S→E among circles (``radii`` > 0); None when ``stop``
     expires first (it is asked between the build's phases and between chunks of the segment
@@ -290,32 +432,20 @@ def build_graph(
     (width, height) [px] the graph keeps only tangent points inside [0, w] × [0, h] and arcs
     that stay inside (their sampled polygon may bulge past the border by the arc margin,
     ≤ 0.03 px); straight edges then stay inside by convexity, and shortest paths in a convex
-    box never bend at its border, so the graph stays exact.
+    box never bend at its border, so the graph stays exact.  ``compiled`` False builds it
+    with the numpy references only (the same graph: the test of the compiled tests).
     """
     ca, ta, cb, tb = _candidates(start, goal, centers, radii)
+    margins = arc_margins(radii, arc_step)
+    # one sweep finds the zone pairs of all three blocker sets (cull, arc bulge, exact)
+    pairs = near_pairs(centers, radii, max(float(margins.max(initial=0.0)), 0.0))
     # Cheap cull: tangent points clearly inside another zone (angular intervals per circle).
-    inner = _blockers(centers, radii, np.full(len(radii), -_CULL_DEPTH))
-    both = _outside(np.concatenate([ca, cb]), np.concatenate([ta, tb]), inner, len(radii))
-    keep = both[: len(ca)] & both[len(ca) :]
-    ca, ta, cb, tb = ca[keep], ta[keep], cb[keep], tb[keep]
-    pa = _endpoint_coords(ca, ta, start, goal, centers, radii)
-    pb = _endpoint_coords(cb, tb, start, goal, centers, radii)
-    if bounds is not None:
-        inside = _in_box(pa, bounds) & _in_box(pb, bounds)
-        ca, ta, cb, tb, pa, pb = (
-            ca[inside],
-            ta[inside],
-            cb[inside],
-            tb[inside],
-            pa[inside],
-            pb[inside],
-        )
-    if stop is not None and stop.expired():
+    inner = _blockers(radii, np.full(len(radii), -_CULL_DEPTH), pairs)
+    test = SegmentTest(centers, radii, compiled)
+    straight = _free_tangents((ca, ta, cb, tb), start, goal, inner, bounds, test, stop)
+    if straight is None or (stop is not None and stop.expired()):
         return None
-    free = _segments_free_until(pa, pb, centers, radii, stop)
-    if free is None or (stop is not None and stop.expired()):
-        return None
-    ca, ta, cb, tb, pa, pb = ca[free], ta[free], cb[free], tb[free], pa[free], pb[free]
+    ca, ta, cb, tb, pa, pb = straight
     k = len(ca)
     # Node ids: 0 = S, 1 = E, then endpoint a of segment q is 2 + q and b is 2 + k + q.
     ua = np.where(ca >= 0, 2 + np.arange(k), np.where(ca == _START, 0, 1))
@@ -324,7 +454,9 @@ def build_graph(
     circle = np.concatenate([[-1, -1], np.where(ca >= 0, ca, -1), cb]).astype(np.int64)
     angle = np.mod(np.concatenate([[0.0, 0.0], ta, tb]), TWO_PI)
     au, av, aspan = _arcs(circle, angle)
-    ok = _free_arcs(points, circle, angle, (au, av, aspan), centers, radii, arc_step)
+    ok = _free_arcs(
+        points, circle, angle, (au, av, aspan), centers, radii, arc_step, margins, pairs, test
+    )
     if bounds is not None:
         ok &= _arcs_in_box(centers, radii, circle[au], angle[au], aspan, bounds)
     au, av, aspan = au[ok], av[ok], aspan[ok]
@@ -340,6 +472,75 @@ def build_graph(
         weight=np.concatenate([seg_len, radii[circle[au]] * aspan]),
         span=np.concatenate([np.zeros(k), aspan]),
     )
+
+
+Tangents = tuple[IntArray, FloatArray, IntArray, FloatArray]
+
+
+def _free_tangents(
+    tangents: Tangents,
+    start: FloatArray,
+    goal: FloatArray,
+    inner: Blockers,
+    bounds: FloatArray | None,
+    test: SegmentTest,
+    stop: TerminationCondition | None,
+) -> tuple[IntArray, FloatArray, IntArray, FloatArray, FloatArray, FloatArray] | None:
+    """The candidate tangents (circle a, angle a, circle b, angle b) whose tangent points lie
+    outside the ``inner`` blockers and inside ``bounds`` and whose segments clear every zone,
+    with their end points: (ca, ta, cb, tb, pa, pb); None when ``stop`` expires first.
+
+    Compiled (:func:`planners.exact.kernel.tangents_free`, in chunks between checkpoints) when
+    ``test`` is, else in numpy; the same survivors, in the same order, with the same points.
+    """
+    ca, ta, cb, tb = tangents
+    c, r = test.c, test.r
+    if test.kernel is None:
+        n = len(r)
+        both = _outside(np.concatenate([ca, cb]), np.concatenate([ta, tb]), inner, n)
+        keep = both[: len(ca)] & both[len(ca) :]
+        ca, ta, cb, tb = ca[keep], ta[keep], cb[keep], tb[keep]
+        pa = _endpoint_coords(ca, ta, start, goal, c, r)
+        pb = _endpoint_coords(cb, tb, start, goal, c, r)
+        if bounds is not None:
+            keep = _in_box(pa, bounds) & _in_box(pb, bounds)
+            ca, ta, cb, tb, pa, pb = ca[keep], ta[keep], cb[keep], tb[keep], pa[keep], pb[keep]
+        if stop is not None and stop.expired():
+            return None
+        free = test.free_until(pa, pb, stop)
+        if free is None:
+            return None
+        return ca[free], ta[free], cb[free], tb[free], pa[free], pb[free]
+    first, phi, psi = _csr(inner, len(r))
+    unit = np.ascontiguousarray(np.stack([np.cos(ta), np.sin(ta), np.cos(tb), np.sin(tb)], axis=1))
+    box = [-np.inf, -np.inf, np.inf, np.inf] if bounds is None else [0.0, 0.0, *bounds[:2]]
+    ends = np.array([*start[:2], *goal[:2], *box], dtype=np.float64)
+    keep_parts, pa_parts, pb_parts = [], [], []
+    for k in range(0, len(ca), _CHUNK_SEGMENTS):
+        if stop is not None and stop.expired():
+            return None
+        part = slice(k, k + _CHUNK_SEGMENTS)
+        keep, pa, pb = test.kernel.tangents_free(
+            ca[part], ta[part], cb[part], tb[part], unit[part], ends, c, r, first, phi, psi,
+            CLEARANCE_TOL, test.params, test.start, test.items,
+        )  # fmt: skip
+        keep_parts.append(keep)
+        pa_parts.append(pa[keep])
+        pb_parts.append(pb[keep])
+    if not keep_parts:
+        empty = np.zeros((0, 2))
+        return ca, ta, cb, tb, empty, empty
+    keep = np.concatenate(keep_parts)
+    return ca[keep], ta[keep], cb[keep], tb[keep], np.vstack(pa_parts), np.vstack(pb_parts)
+
+
+def _csr(blockers: Blockers, n_circles: int) -> tuple[IntArray, FloatArray, FloatArray]:
+    """Blockers grouped by circle: ``first`` (n + 1,) offsets into ``phi``, ``psi``."""
+    bi, _, phi, psi = blockers
+    order = np.argsort(bi, kind="stable")
+    first = np.zeros(n_circles + 1, dtype=np.int64)
+    np.cumsum(np.bincount(bi, minlength=n_circles), out=first[1:])
+    return first, np.ascontiguousarray(phi[order]), np.ascontiguousarray(psi[order])
 
 
 def _in_box(points: FloatArray, bounds: FloatArray) -> NDArray[np.bool_]:
@@ -398,21 +599,28 @@ def _free_arcs(
     centers: FloatArray,
     radii: FloatArray,
     steps: FloatArray,
+    margins: FloatArray,
+    pairs: Neighbours,
+    test: SegmentTest,
 ) -> NDArray[np.bool_]:
-    """Mask of usable arcs: clear of grown zones, or exactly free as sampled polygons."""
+    """Mask of usable arcs: clear of zones grown by ``margins`` (the polygons' bulge), or
+    exactly free as sampled polygons (``pairs`` from :func:`near_pairs`, ``test`` over the
+    same circles)."""
     au, av, span = arcs
     n = len(radii)
     circ, start = circle[au], angle[au]
-    ok = _arcs_free(circ, start, span, _blockers(centers, radii, arc_margins(radii, steps)), n)
+    fast = test.kernel is not None
+    ok = _arcs_free(circ, start, span, _blockers(radii, margins, pairs), n, fast)
     tight = np.flatnonzero(~ok)
     if len(tight) == 0:
         return ok
     exact = _arcs_free(
-        circ[tight], start[tight], span[tight], _blockers(centers, radii, 0 * radii), n
+        circ[tight], start[tight], span[tight], _blockers(radii, 0 * radii, pairs), n, fast
     )
     for k in tight[exact]:  # rare: arcs passing within the bulge of another zone
         c = int(circ[k])
         inner = arc_vertices(centers[c], float(radii[c]), float(start[k]), float(span[k]), steps[c])
         poly = np.vstack([points[au[k] : au[k] + 1], inner, points[av[k] : av[k] + 1]])
-        ok[k] = bool(segments_free(poly[:-1], poly[1:], centers, radii).all())
+        free = test.free_until(poly[:-1], poly[1:], None)
+        ok[k] = free is not None and bool(free.all())
     return ok
