@@ -260,3 +260,53 @@ def arcs_free(
     for k in range(len(circle)):
         free[k] = not _covered(start[k], 0.5 * span[k], circle[k], first, phi, psi)
     return free
+
+
+@compiled(f"Tuple(({_I1}, {_I1}, {_F1}))({_I1}, {_F1})")
+def arcs(circle: IntArray, angle: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
+    """Arcs (u, v, ccw span) between angularly consecutive nodes on each circle: the arcs of
+    :func:`planners.exact.visibility._arcs_reference`, in its order (nodes sorted by circle,
+    then angle, then index; a circle's last node joins its first)."""
+    on = np.flatnonzero(circle >= 0)
+    by_angle = on[np.argsort(angle[on], kind="mergesort")]
+    order = by_angle[np.argsort(circle[by_angle], kind="mergesort")]
+    m = len(order)
+    u = np.empty(m, dtype=np.int64)
+    v = np.empty(m, dtype=np.int64)
+    span = np.empty(m)
+    q = 0
+    head = 0
+    for k in range(m):
+        if k > 0 and circle[order[k]] != circle[order[k - 1]]:
+            head = k
+        last = k + 1 == m or circle[order[k + 1]] != circle[order[k]]
+        nxt = order[head] if last else order[k + 1]
+        if nxt != order[k]:
+            u[q], v[q] = order[k], nxt
+            span[q] = (angle[nxt] - angle[order[k]]) % TWO_PI
+            q += 1
+    return u[:q], v[:q], span[:q]
+
+
+@compiled(f"{_B1}({_F2}, {_F1}, {_I1}, {_F1}, {_F1}, f8, f8)")
+def arcs_in_box(
+    c: FloatArray,
+    reach: FloatArray,
+    circ: IntArray,
+    start: FloatArray,
+    span: FloatArray,
+    w: float,
+    h: float,
+) -> BoolArray:
+    """:func:`planners.exact.visibility._arcs_in_box_reference`, operation by operation."""
+    ok = np.ones(len(circ), dtype=np.bool_)
+    for q in range(len(circ)):
+        i = circ[q]
+        for k in range(4):
+            axis = k % 2
+            sign = 1.0 if k < 2 else -1.0
+            if (k * math.pi / 2 - start[q]) % TWO_PI <= span[q]:
+                extreme = c[i, axis] + sign * reach[i]
+                if not (extreme >= 0.0 and extreme <= (w if axis == 0 else h)):
+                    ok[q] = False
+    return ok

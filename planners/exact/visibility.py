@@ -336,8 +336,20 @@ def _blockers(r: FloatArray, margin: FloatArray, pairs: Neighbours) -> Blockers:
     return i, j, phi, psi
 
 
-def _arcs(circle: IntArray, angle: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
-    """Arcs (u, v, ccw span) between angularly consecutive nodes on each circle."""
+def _arcs(
+    circle: IntArray, angle: FloatArray, compiled: bool = AVAILABLE
+) -> tuple[IntArray, IntArray, FloatArray]:
+    """Arcs (u, v, ccw span) between angularly consecutive nodes on each circle (compiled
+    when Numba is installed: :func:`planners.exact.kernel.arcs`)."""
+    if compiled:
+        return compiled_kernel().arcs(  # type: ignore[no-any-return]
+            np.ascontiguousarray(circle, np.int64), np.ascontiguousarray(angle, np.float64)
+        )
+    return _arcs_reference(circle, angle)
+
+
+def _arcs_reference(circle: IntArray, angle: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
+    """:func:`_arcs` in numpy."""
     on = np.flatnonzero(circle >= 0)
     order = on[np.lexsort((angle[on], circle[on]))]
     circ = circle[order]
@@ -453,12 +465,13 @@ def build_graph(
     points = np.vstack([start[None, :], goal[None, :], pa, pb])
     circle = np.concatenate([[-1, -1], np.where(ca >= 0, ca, -1), cb]).astype(np.int64)
     angle = np.mod(np.concatenate([[0.0, 0.0], ta, tb]), TWO_PI)
-    au, av, aspan = _arcs(circle, angle)
+    fast = test.kernel is not None
+    au, av, aspan = _arcs(circle, angle, fast)
     ok = _free_arcs(
         points, circle, angle, (au, av, aspan), centers, radii, arc_step, margins, pairs, test
     )
     if bounds is not None:
-        ok &= _arcs_in_box(centers, radii, circle[au], angle[au], aspan, bounds)
+        ok &= _arcs_in_box(centers, radii, circle[au], angle[au], aspan, bounds, fast)
     au, av, aspan = au[ok], av[ok], aspan[ok]
     if stop is not None and stop.expired():
         return None
@@ -549,6 +562,31 @@ def _in_box(points: FloatArray, bounds: FloatArray) -> NDArray[np.bool_]:
 
 
 def _arcs_in_box(
+    centers: FloatArray,
+    reach: FloatArray,
+    circ: IntArray,
+    start: FloatArray,
+    span: FloatArray,
+    bounds: FloatArray,
+    compiled: bool = AVAILABLE,
+) -> NDArray[np.bool_]:
+    """:func:`_arcs_in_box_reference`, compiled when Numba is installed
+    (:func:`planners.exact.kernel.arcs_in_box`)."""
+    if not compiled:
+        return _arcs_in_box_reference(centers, reach, circ, start, span, bounds)
+    f8 = np.float64
+    return compiled_kernel().arcs_in_box(  # type: ignore[no-any-return]
+        np.ascontiguousarray(centers, f8),
+        np.ascontiguousarray(reach, f8),
+        np.ascontiguousarray(circ, np.int64),
+        np.ascontiguousarray(start, f8),
+        np.ascontiguousarray(span, f8),
+        float(bounds[0]),
+        float(bounds[1]),
+    )
+
+
+def _arcs_in_box_reference(
     centers: FloatArray,
     reach: FloatArray,
     circ: IntArray,

@@ -62,7 +62,16 @@ def frame_plan(
     kept = cache.reuse(obs.robot, target, len(via), problem.centers, true_radii)
     if kept is not None:
         return kept
+    warm = cache.policy.warm_ms
+    fallback = None
+    if deadline is not None and warm is not None:
+        fallback = cache.incumbent(obs.robot, target, len(via), problem.centers, true_radii)
+    if fallback is not None and warm is not None and deadline is not None:
+        deadline = min(deadline, Deadline.after_ms(warm), key=lambda d: d.at)
     plan = fresh_plan(planner, problem, config.infeasibility_test, deadline)
+    if plan.status is PlanStatus.TIMEOUT and fallback is not None:
+        cache.retry_later(fallback)  # a routine replan ran out of time: the kept plan holds
+        return replace(fallback, info={**fallback.info, "warm": "kept"})
     if plan.status is PlanStatus.TIMEOUT:
         cache.clear()  # not known to be blocked: try again next frame
     else:

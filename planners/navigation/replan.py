@@ -44,6 +44,8 @@ class ReplanPolicy:
     horizon: float = 400.0
     track_slack: float = 30.0
     target_slack: float = 5.0
+    warm_ms: float | None = 3.0
+    warm_retry: int = 3
 
 
 class PlanCache:
@@ -73,15 +75,52 @@ class PlanCache:
         """The kept plan trimmed to start at the robot, or None when a replan is due."""
         p = self.policy
         plan = self.plan
-        if plan is None or self.goal is None or self.age + 1 >= p.replan_every:
-            return None
-        if via_count != self.via_count or np.linalg.norm(goal - self.goal) > p.target_slack:
+        if plan is None or self.age + 1 >= p.replan_every or not self._same_goal(goal, via_count):
             return None
         if not plan.ok or len(plan.waypoints) == 0:  # still blocked: hold a while longer
             if self.age + 1 >= p.failed_hold:
                 return None
             self.age += 1
             return plan
+        rest = self._still_valid(robot, centers, radii)
+        if rest is not None:
+            self.age += 1
+        return rest
+
+    def incumbent(
+        self,
+        robot: FloatArray,
+        goal: FloatArray,
+        via_count: int,
+        centers: FloatArray,
+        radii: FloatArray,
+    ) -> Plan | None:
+        """The kept plan trimmed to start at the robot while :meth:`reuse` would keep it
+        but for its age (the robot on it, its horizon clear of every current zone, the same
+        goal), else None: the fallback of a routine replan that runs out of its budget."""
+        plan = self.plan
+        if plan is None or not plan.ok or not self._same_goal(goal, via_count):
+            return None
+        return self._still_valid(robot, centers, radii)
+
+    def retry_later(self, incumbent: Plan) -> None:
+        """Keep ``incumbent`` (a routine replan ran out of time) and replan again
+        ``policy.warm_retry`` frames later (while it stays valid)."""
+        self.plan = incumbent
+        self.age = max(self.policy.replan_every - 1 - self.policy.warm_retry, 0)
+
+    def _same_goal(self, goal: FloatArray, via_count: int) -> bool:
+        if self.goal is None or via_count != self.via_count:
+            return False
+        return bool(np.linalg.norm(goal - self.goal) <= self.policy.target_slack)
+
+    def _still_valid(
+        self, robot: FloatArray, centers: FloatArray, radii: FloatArray
+    ) -> Plan | None:
+        """The kept (valid) plan from the robot on, if the robot is on it and the next
+        ``horizon`` px clear every zone."""
+        p, plan = self.policy, self.plan
+        assert plan is not None
         w = plan.waypoints
         d = np.linalg.norm(w - robot[None, :], axis=1)
         j = int(np.argmin(d))
@@ -90,7 +129,6 @@ class PlanCache:
         rest = np.vstack([robot[None, :], w[j + 1 :]]) if j + 1 < len(w) else w[-1:]
         if not _horizon_clear(rest, centers, radii, p.horizon):
             return None
-        self.age += 1
         return replace(plan, waypoints=rest, length=polyline_length(rest), elapsed_ms=0.0)
 
 

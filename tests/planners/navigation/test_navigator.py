@@ -371,3 +371,63 @@ def test_a_budgeted_planner_gets_the_deadline_and_a_timeout_is_retried() -> None
         assert d.mode is Mode.HOLD and d.plan is not None
         assert d.plan.status is PlanStatus.TIMEOUT
     assert len(planner.deadlines) == 2 and planner.calls == 0  # plan_until, never plan
+
+
+class TimingOutAfterFirstPlanner(CountingPlanner):
+    """A budgeted AGP that plans once, then always runs out of time; it records how much
+    CPU time each deadline left it when it was called [ms]."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.left_ms: list[float] = []
+
+    def plan_until(self, problem: Problem, deadline: Deadline) -> Plan:
+        self.left_ms.append(deadline.remaining_ms())
+        if len(self.left_ms) == 1:
+            return self.inner.plan(problem)
+        return failed_plan(self.name, problem, PlanStatus.TIMEOUT, 0.0)
+
+
+def test_a_routine_replan_out_of_time_keeps_the_valid_plan_and_retries_later() -> None:
+    planner = TimingOutAfterFirstPlanner()
+    policy = ReplanPolicy(replan_every=2, warm_ms=2.0, warm_retry=1)
+    config = NavConfig(safety_filter=False, frame_budget_ms=50.0, replan=policy)
+    nav = Navigator(planner, None, config)
+    nav.set_targets([(1000.0, 0.0)])
+    first = nav.step(obs((0.0, 0.0)))
+    assert first.mode is Mode.GLOBAL and first.plan is not None and first.plan.ok
+    assert planner.left_ms[0] > 2.0  # a fresh plan without a valid one gets the frame's budget
+    kept = nav.step(obs((10.0, 0.0)))  # reused: no call
+    assert len(planner.left_ms) == 1 and kept.mode is Mode.GLOBAL
+    due = nav.step(obs((20.0, 0.0)))  # the replan is due, the kept plan still valid
+    assert len(planner.left_ms) == 2 and planner.left_ms[1] <= 2.0  # the warm budget only
+    assert due.mode is Mode.GLOBAL and due.plan is not None and due.plan.ok
+    assert due.plan.info.get("warm") == "kept" and not due.over_budget
+    np.testing.assert_array_equal(due.plan.waypoints[0], (20.0, 0.0))
+    nav.step(obs((30.0, 0.0)))  # warm_retry = 1: one more frame on the kept plan
+    assert len(planner.left_ms) == 2
+    nav.step(obs((40.0, 0.0)))
+    assert len(planner.left_ms) == 3
+
+
+def test_a_replan_out_of_time_without_a_valid_plan_holds() -> None:
+    planner = TimingOutAfterFirstPlanner()
+    policy = ReplanPolicy(replan_every=2, warm_ms=2.0)
+    nav = Navigator(
+        planner, None, NavConfig(safety_filter=False, frame_budget_ms=50.0, replan=policy)
+    )
+    nav.set_targets([(1000.0, 0.0)])
+    assert nav.step(obs((0.0, 0.0))).mode is Mode.GLOBAL
+    # a zone now sits on the kept plan's horizon: no fallback, the full budget, then HOLD
+    d = nav.step(obs((10.0, 0.0), [(150.0, 0.0)], [40.0]))
+    assert len(planner.left_ms) == 2 and planner.left_ms[1] > 2.0
+    assert d.mode is Mode.HOLD and d.plan is not None and d.plan.status is PlanStatus.TIMEOUT
+
+
+def test_without_a_frame_budget_no_replan_is_cut_short() -> None:
+    planner = TimingOutAfterFirstPlanner()
+    nav = Navigator(planner, None, NavConfig(safety_filter=False, replan=ReplanPolicy(2)))
+    nav.set_targets([(1000.0, 0.0)])
+    for x in (0.0, 10.0, 20.0):
+        assert nav.step(obs((x, 0.0))).mode is Mode.GLOBAL
+    assert planner.left_ms == [] and planner.calls == 2  # plan(), never plan_until
