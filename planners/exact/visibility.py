@@ -342,7 +342,7 @@ def _arcs(
     """Arcs (u, v, ccw span) between angularly consecutive nodes on each circle (compiled
     when Numba is installed: :func:`planners.exact.kernel.arcs`)."""
     if compiled:
-        return compiled_kernel().arcs(  # type: ignore[no-any-return]
+        return compiled_kernel().arcs(
             np.ascontiguousarray(circle, np.int64), np.ascontiguousarray(angle, np.float64)
         )
     return _arcs_reference(circle, angle)
@@ -575,7 +575,7 @@ def _arcs_in_box(
     if not compiled:
         return _arcs_in_box_reference(centers, reach, circ, start, span, bounds)
     f8 = np.float64
-    return compiled_kernel().arcs_in_box(  # type: ignore[no-any-return]
+    return compiled_kernel().arcs_in_box(
         np.ascontiguousarray(centers, f8),
         np.ascontiguousarray(reach, f8),
         np.ascontiguousarray(circ, np.int64),
