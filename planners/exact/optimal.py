@@ -210,6 +210,8 @@ def _shortest(
     if graph is None:
         return None
     dist, pred = dijkstra(graph.matrix(), directed=True, indices=0, return_predecessors=True)
+    if stop is not None and stop.expired():
+        return None
     optimum = float(dist[1])
     if not np.isfinite(optimum):
         return Candidate(len(radii), optimum, None)

@@ -448,6 +448,8 @@ def build_graph(
     with the numpy references only (the same graph: the test of the compiled tests).
     """
     ca, ta, cb, tb = _candidates(start, goal, centers, radii)
+    if stop is not None and stop.expired():
+        return None
     margins = arc_margins(radii, arc_step)
     # one sweep finds the zone pairs of all three blocker sets (cull, arc bulge, exact)
     pairs = near_pairs(centers, radii, max(float(margins.max(initial=0.0)), 0.0))

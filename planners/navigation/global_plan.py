@@ -17,6 +17,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from planners.exact.optimal import load_kernel
 from planners.navigation.replan import PlanCache
 from planners.navigation.steering import replanning_problem
 from planners.navigation.types import NavConfig, NavObservation
@@ -32,6 +33,13 @@ from planners.types import (
     failed_plan,
     stopwatch,
 )
+
+
+def warm_up(planner: Planner | None) -> None:
+    """Load the compiled code a fresh plan may reach (the exact planner's graph tests, which
+    AGP's repairs call) now, so that no frame's CPU budget pays for loading it."""
+    if planner is not None:
+        load_kernel()
 
 
 def frame_plan(

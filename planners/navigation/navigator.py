@@ -46,13 +46,24 @@ from dataclasses import replace
 import numpy as np
 
 from planners.escape.types import EscapeController, EscapeDecision
-from planners.navigation.global_plan import frame_plan
+from planners.navigation.global_plan import frame_plan, warm_up
 from planners.navigation.handoff import escape_decision, escape_motion, motion_heading
 from planners.navigation.replan import PlanCache
 from planners.navigation.steering import bearing, first_unreached, steer_point
 from planners.navigation.types import Mode, NavConfig, NavDecision, NavObservation
 from planners.navigation.veto import veto
 from planners.types import Deadline, FloatArray, Plan, Planner, stopwatch
+
+#: of a frame budget B [ms], PLAN_RESERVE_MS (at most 1 − PLAN_SHARE of B) is kept for what
+#: follows the planner's deadline (its last phase before it next asks the deadline, the
+#: collision veto), so that the whole step stays within B
+PLAN_SHARE = 0.8
+PLAN_RESERVE_MS = 2.0
+
+
+def _planning_ms(budget: float) -> float:
+    """The planner's share of a frame budget [ms] (:data:`PLAN_RESERVE_MS`)."""
+    return max(budget - PLAN_RESERVE_MS, PLAN_SHARE * budget)
 
 
 def _points(points: Sequence[Sequence[float]] | FloatArray) -> FloatArray:
@@ -70,6 +81,7 @@ class Navigator:
     ) -> None:
         self.config = config or NavConfig()
         self.planner = planner if self.config.use_global else None
+        warm_up(self.planner)
         self.escape = escape
         self.targets = np.zeros((0, 2))
         self.waypoints = np.zeros((0, 2))
@@ -128,7 +140,7 @@ class Navigator:
         """Decide this frame's heading (or HOLD) from the observation."""
         cpu0 = time.thread_time()
         budget = self.config.frame_budget_ms
-        self._deadline = None if budget is None else Deadline.after_ms(budget, cpu0)
+        self._deadline = None if budget is None else Deadline.after_ms(_planning_ms(budget), cpu0)
         decision = self._decide(obs)
         if self.config.safety_filter and decision.mode in (Mode.GLOBAL, Mode.ESCAPE, Mode.HOLD):
             decision = self._filtered(obs, decision)
