@@ -44,6 +44,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
+from numpy.typing import NDArray
 
 from planners.escape.types import EscapeController, EscapeDecision
 from planners.navigation.global_plan import frame_plan, warm_up
@@ -64,6 +65,41 @@ PLAN_RESERVE_MS = 2.0
 def _planning_ms(budget: float) -> float:
     """The planner's share of a frame budget [ms] (:data:`PLAN_RESERVE_MS`)."""
     return max(budget - PLAN_RESERVE_MS, PLAN_SHARE * budget)
+
+
+#: [px] obstacles whose forecast clearance stays above this cannot change the veto's answer:
+#: it compares clearances with its margin (2 px) and caps them at its comfort (20 px)
+VETO_REACH = 40.0
+
+
+def veto_reach(obs: NavObservation, horizon: int) -> NDArray[np.bool_]:
+    """Mask of the obstacles that may come within :data:`VETO_REACH` of the robot in the
+    veto's forecast (:func:`planners.navigation.veto.forecast_clearance`), by a bound: the
+    robot moves at most v_m per frame, obstacle i at most |v_i| (static ones count for one
+    frame only), the box clip moves the robot by at most its distance outside the box, and a
+    bounce at the border moves an obstacle by at most twice its distance outside the bounce
+    box.  The veto decides the same with only these (its answer depends on a clearance only
+    below its comfort cap), and it costs O(T · K · N) with N obstacles."""
+    n = len(obs.radii)
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    v = obs.velocities
+    moving = np.any(v != 0.0, axis=1)
+    frames = np.where(moving, float(horizon), 1.0)
+    body = obs.contact_radii
+    gap = np.linalg.norm(obs.centers - obs.robot[None, :], axis=1) - body
+    gap -= frames * (obs.robot_speed + np.hypot(v[:, 0], v[:, 1]))
+    box = obs.box()
+    if box is not None:
+        lo, hi = box
+        gap -= float(np.linalg.norm(np.clip(obs.robot, lo, hi) - obs.robot))
+        r_phys = np.maximum(body - lo[0], 0.0)[:, None]
+        c = obs.centers
+        inside = np.clip(c, r_phys, (hi + lo)[None, :] - r_phys)
+        gap -= np.where(moving, 2.0 * np.linalg.norm(c - inside, axis=1), 0.0)
+        huge = 2.0 * r_phys[:, 0] >= float((hi + lo).min())  # no room to bounce: keep it
+        gap[moving & huge] = -np.inf
+    return np.asarray(gap < VETO_REACH)
 
 
 def _points(points: Sequence[Sequence[float]] | FloatArray) -> FloatArray:
@@ -155,14 +191,16 @@ class Navigator:
         return replace(decision, cpu_ms=(time.thread_time() - cpu0) * 1e3)
 
     def _filtered(self, obs: NavObservation, decision: NavDecision) -> NavDecision:
-        """Apply the collision veto (:mod:`planners.navigation.veto`) to the proposed heading."""
+        """Apply the collision veto (:mod:`planners.navigation.veto`) to the proposed heading,
+        shown only the obstacles that can matter to it (:func:`veto_reach`)."""
+        near = veto_reach(obs, self.config.filter_horizon)
         heading, vetoed = veto(
             obs.robot,
             decision.heading,
             obs.robot_speed,
-            obs.centers,
-            obs.velocities,
-            obs.contact_radii,
+            obs.centers[near],
+            obs.velocities[near],
+            obs.contact_radii[near],
             horizon=self.config.filter_horizon,
             box=obs.box(),
         )

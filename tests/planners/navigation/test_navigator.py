@@ -13,10 +13,11 @@ from hypothesis import strategies as st
 from planners.escape.rule import RuleEscapeController
 from planners.escape.types import EscapeCase
 from planners.geometry import point_clearance
-from planners.navigation.navigator import Navigator
+from planners.navigation.navigator import Navigator, veto_reach
 from planners.navigation.replan import ReplanPolicy
 from planners.navigation.steering import clamp_radii, steer_point
 from planners.navigation.types import Mode, NavConfig, NavObservation
+from planners.navigation.veto import veto
 from planners.registry import make_planner
 from planners.types import Deadline, Plan, PlanStatus, Problem, failed_plan
 
@@ -431,3 +432,67 @@ def test_without_a_frame_budget_no_replan_is_cut_short() -> None:
     for x in (0.0, 10.0, 20.0):
         assert nav.step(obs((x, 0.0))).mode is Mode.GLOBAL
     assert planner.left_ms == [] and planner.calls == 2  # plan(), never plan_until
+
+
+def crowded_frame(rng: np.random.Generator) -> tuple[NavObservation, float | None]:
+    """A frame of 0–40 obstacles round a robot that may sit by the border: a third static,
+    most within a few body radii (clearances from −5 to 150 px), some closing in fast."""
+    n = int(rng.integers(0, 41))
+    w, h = 1000.0, 800.0
+    robot = rng.uniform([5.0, 5.0], [w - 5.0, h - 5.0])
+    body = rng.uniform(10.0, 60.0, n)
+    theta = rng.uniform(0.0, 2.0 * np.pi, n)
+    unit = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    centers = robot + (body + rng.uniform(-5.0, 150.0, n))[:, None] * unit
+    speed = rng.uniform(0.0, 8.0, n) * (rng.random(n) < 0.66)
+    velocities = -speed[:, None] * unit + rng.normal(0.0, 1.0, (n, 2)) * (speed[:, None] > 0)
+    frame = obs(
+        robot,
+        centers,
+        body + 20.0,
+        velocities,
+        speed=float(rng.uniform(2.0, 12.0)),
+        bounds=(w, h),
+        body_radii=body,
+        robot_radius=float(rng.uniform(0.0, 30.0)),
+    )
+    heading = None if rng.random() < 0.1 else float(rng.uniform(-math.pi, math.pi))
+    return frame, heading
+
+
+def veto_with(o: NavObservation, heading: float | None, keep: np.ndarray) -> object:
+    return veto(
+        o.robot,
+        heading,
+        o.robot_speed,
+        o.centers[keep],
+        o.velocities[keep],
+        o.contact_radii[keep],
+        box=o.box(),
+    )
+
+
+def test_the_veto_decides_the_same_with_only_the_obstacles_in_reach() -> None:
+    rng = np.random.default_rng(14)
+    closer = 0  # frames where a smaller reach (the comfort cap, 20 px) would change the answer
+    for _ in range(600):
+        o, heading = crowded_frame(rng)
+        near = veto_reach(o, 10)
+        every = veto_with(o, heading, np.ones(len(o.radii), dtype=bool))
+        assert veto_with(o, heading, near) == every
+        gap = np.linalg.norm(o.centers - o.robot, axis=1) - o.contact_radii
+        closer += veto_with(o, heading, gap < 10.0) != every
+    assert closer >= 20  # the frames are ones where dropping an obstacle too many shows
+
+
+def test_the_veto_reach_drops_far_obstacles_and_keeps_a_fast_one() -> None:
+    o = obs(
+        (500.0, 400.0),
+        [(900.0, 400.0), (700.0, 400.0), (540.0, 400.0)],
+        [30.0, 30.0, 30.0],
+        [(0.0, 0.0), (-20.0, 0.0), (0.0, 0.0)],
+        bounds=(1000.0, 800.0),
+        body_radii=[10.0, 10.0, 10.0],
+    )
+    # far and static: out; 200 px away but closing at 20 px/frame: in; 40 px away: in
+    assert veto_reach(o, 10).tolist() == [False, True, True]
