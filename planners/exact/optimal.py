@@ -39,7 +39,6 @@ from planners.agp.jit import AVAILABLE
 from planners.exact.visibility import (
     IntArray,
     TangentGraph,
-    arc_vertices,
     build_graph,
     compiled_kernel,
     segments_free,
@@ -106,16 +105,29 @@ def _out_arcs(graph: TangentGraph) -> IntArray:
 def _polyline(
     graph: TangentGraph, path: list[int], centers: FloatArray, radii: FloatArray, steps: FloatArray
 ) -> FloatArray:
-    """Path nodes joined by straight tangents and sampled arcs, S first, E last."""
-    parts = [graph.points[:1]]
+    """Path nodes joined by straight tangents and sampled arcs, S first, E last (every arc's
+    polygon at once: the vertices of :func:`arc_vertices`, operation by operation)."""
     out_arc = _out_arcs(graph)
-    for x, y in zip(path[:-1], path[1:], strict=True):
-        c = int(graph.circle[x])
-        if c >= 0 and c == graph.circle[y]:
-            span = _arc_span(graph, out_arc, x, y)
-            parts.append(arc_vertices(centers[c], radii[c], graph.angle[x], span, steps[c]))
-        parts.append(graph.points[y : y + 1])
-    return np.vstack(parts)
+    arcs = [
+        (k, int(graph.circle[x]), float(graph.angle[x]), _arc_span(graph, out_arc, x, y))
+        for k, (x, y) in enumerate(zip(path[:-1], path[1:], strict=True))
+        if graph.circle[x] >= 0 and graph.circle[x] == graph.circle[y]
+    ]
+    nodes = graph.points[path]
+    if not arcs:
+        return nodes
+    hop, circ, theta0, span = (np.array(v) for v in zip(*arcs, strict=True))
+    n = np.maximum(1, np.ceil(np.abs(span) / steps[circ] - 1e-9).astype(np.int64))
+    n[np.abs(span) < 1e-12] = 0
+    d = span / np.maximum(n, 1)
+    arc = np.repeat(np.arange(len(n)), n)
+    local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    theta = theta0[arc] + (local + 0.5) * d[arc]
+    rho = radii[circ] / np.cos(0.5 * d)
+    verts = centers[circ[arc]] + rho[arc, None] * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    # node k of the path, then the vertices of the arc from node k (if any), in path order
+    slot = np.concatenate([np.arange(len(path)) * 1.0, hop[arc] + 0.5])
+    return np.vstack([nodes, verts])[np.argsort(slot, kind="stable")]
 
 
 def _clears(waypoints: FloatArray, problem: Problem) -> bool:

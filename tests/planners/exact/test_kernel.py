@@ -7,14 +7,17 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from scipy.sparse.csgraph import dijkstra
 
-from planners.exact.optimal import arc_steps
+from planners.exact.optimal import _polyline, _trace, arc_steps
 from planners.exact.visibility import (
     SegmentTest,
+    TangentGraph,
     _arcs_free,
     _arcs_free_reference,
     _blockers,
     all_pairs,
+    arc_vertices,
     build_graph,
     near_pairs,
     segments_free,
@@ -137,3 +140,42 @@ def test_the_compiled_graph_is_the_reference_graph_on_seeded_and_unbounded_scene
         assert_same_graph(
             Problem.create(problem.start, problem.goal, problem.centers, problem.radii)
         )
+
+
+def polyline_per_arc(
+    graph: TangentGraph, path: list[int], c: FloatArray, r: FloatArray, steps: FloatArray
+) -> FloatArray:
+    """The path's polyline arc by arc (the way it was built before the arcs were batched)."""
+    parts = [graph.points[:1]]
+    for x, y in zip(path[:-1], path[1:], strict=True):
+        k = int(graph.circle[x])
+        if k >= 0 and k == graph.circle[y]:
+            fwd = (graph.u == x) & (graph.v == y)
+            w = np.where(fwd | ((graph.u == y) & (graph.v == x)), graph.weight, np.inf)
+            e = int(np.argmin(w))
+            span = float(graph.span[e] if fwd[e] else -graph.span[e])
+            parts.append(arc_vertices(c[k], r[k], graph.angle[x], span, steps[k]))
+        parts.append(graph.points[y : y + 1])
+    return np.vstack(parts)
+
+
+def test_the_batched_arc_polygons_are_the_per_arc_ones() -> None:
+    arcs = 0
+    for problem in random_problems(40, 23):
+        c, r = problem.centers, problem.radii
+        steps = arc_steps(r, 10.0)
+        graph = build_graph(problem.start, problem.goal, c, r, steps, binding_bounds(problem))
+        if graph is None or len(r) == 0:
+            continue
+        dist, pred = dijkstra(graph.matrix(), directed=True, indices=0, return_predecessors=True)
+        if not np.isfinite(dist[1]):
+            continue
+        path = _trace(pred, 1)
+        arcs += sum(
+            graph.circle[x] >= 0 and graph.circle[x] == graph.circle[y]
+            for x, y in zip(path[:-1], path[1:], strict=True)
+        )
+        np.testing.assert_array_equal(
+            _polyline(graph, path, c, r, steps), polyline_per_arc(graph, path, c, r, steps)
+        )
+    assert arcs >= 40
