@@ -310,3 +310,71 @@ def arcs_in_box(
                 if not (extreme >= 0.0 and extreme <= (w if axis == 0 else h)):
                     ok[q] = False
     return ok
+
+
+@inlined
+def _norm2(x: float, y: float) -> float:
+    """``np.linalg.norm`` of one (2,) row: sqrt(x² + y²), in that order."""
+    return math.sqrt(x * x + y * y)
+
+
+@inlined
+def _acos_clipped(x: float) -> float:
+    """``np.arccos(np.clip(x, −1, 1))``."""
+    return math.acos(min(max(x, -1.0), 1.0))
+
+
+@compiled(f"Tuple(({_I1}, {_F1}, {_I1}, {_F1}))({_F1}, {_F1}, {_F2}, {_F1})")
+def candidates(
+    s: FloatArray, e: FloatArray, c: FloatArray, r: FloatArray
+) -> tuple[IntArray, FloatArray, IntArray, FloatArray]:
+    """The candidate tangent segments of :func:`planners.exact.visibility._candidates_reference`
+    as (circle a, angle a, circle b, angle b), in its order: S's two tangents to each circle,
+    E's, then the outer (+, −) and inner (+, −) bitangents of the pairs i < j (row-major),
+    each block in pair order.  The same operations (``atan2``, ``acos`` and ``sqrt`` of libm,
+    as numpy's ufuncs call them)."""
+    n = len(r)
+    n_out = 0
+    n_in = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = _norm2(c[j, 0] - c[i, 0], c[j, 1] - c[i, 1])
+            n_out += d > abs(r[i] - r[j])
+            n_in += d > r[i] + r[j]
+    m = 4 * n + 2 * n_out + 2 * n_in
+    ca = np.empty(m, dtype=np.int64)
+    ta = np.zeros(m)
+    cb = np.empty(m, dtype=np.int64)
+    tb = np.empty(m)
+    for end in range(2):
+        px, py = (s[0], s[1]) if end == 0 else (e[0], e[1])
+        for k in range(n):
+            rx, ry = px - c[k, 0], py - c[k, 1]
+            phi = math.atan2(ry, rx)
+            beta = _acos_clipped(r[k] / max(_norm2(rx, ry), 1e-300))
+            q = 2 * (end * n + k)
+            ca[q] = ca[q + 1] = -1 - end
+            cb[q] = cb[q + 1] = k
+            tb[q], tb[q + 1] = phi + beta, phi - beta
+    o1 = 4 * n
+    o2, i1 = o1 + n_out, o1 + 2 * n_out
+    i2 = i1 + n_in
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx, dy = c[j, 0] - c[i, 0], c[j, 1] - c[i, 1]
+            d = _norm2(dx, dy)
+            phi = math.atan2(dy, dx)
+            safe = max(d, 1e-300)
+            if d > abs(r[i] - r[j]):
+                b = _acos_clipped((r[i] - r[j]) / safe)
+                ca[o1], cb[o1], ta[o1], tb[o1] = i, j, phi + b, phi + b
+                ca[o2], cb[o2], ta[o2], tb[o2] = i, j, phi - b, phi - b
+                o1 += 1
+                o2 += 1
+            if d > r[i] + r[j]:
+                b = _acos_clipped((r[i] + r[j]) / safe)
+                ca[i1], cb[i1], ta[i1], tb[i1] = i, j, phi + b, phi + b + math.pi
+                ca[i2], cb[i2], ta[i2], tb[i2] = i, j, phi - b, phi - b + math.pi
+                i1 += 1
+                i2 += 1
+    return ca, ta, cb, tb

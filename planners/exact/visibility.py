@@ -256,9 +256,25 @@ def _endpoint_coords(
 
 
 def _candidates(
+    s: FloatArray, e: FloatArray, c: FloatArray, r: FloatArray, compiled: bool = AVAILABLE
+) -> tuple[IntArray, FloatArray, IntArray, FloatArray]:
+    """Every candidate straight tangent segment as (circle a, angle a, circle b, angle b)
+    (compiled when Numba is installed: :func:`planners.exact.kernel.candidates`)."""
+    if compiled:
+        f8 = np.float64
+        return compiled_kernel().candidates(
+            np.ascontiguousarray(s, f8),
+            np.ascontiguousarray(e, f8),
+            np.ascontiguousarray(c, f8).reshape(-1, 2),
+            np.ascontiguousarray(r, f8),
+        )
+    return _candidates_reference(s, e, c, r)
+
+
+def _candidates_reference(
     s: FloatArray, e: FloatArray, c: FloatArray, r: FloatArray
 ) -> tuple[IntArray, FloatArray, IntArray, FloatArray]:
-    """Every candidate straight tangent segment as (circle a, angle a, circle b, angle b)."""
+    """:func:`_candidates` in numpy."""
     n = len(r)
     bi, ba, bj, bb = bitangents(c, r)
     st = point_tangent_angles(s, c, r).reshape(-1)
@@ -447,7 +463,7 @@ def build_graph(
     box never bend at its border, so the graph stays exact.  ``compiled`` False builds it
     with the numpy references only (the same graph: the test of the compiled tests).
     """
-    ca, ta, cb, tb = _candidates(start, goal, centers, radii)
+    ca, ta, cb, tb = _candidates(start, goal, centers, radii, compiled)
     if stop is not None and stop.expired():
         return None
     margins = arc_margins(radii, arc_step)
