@@ -8,7 +8,9 @@ allows.  A fresh plan is answered INFEASIBLE without a search when the exact sep
 (:mod:`planners.separation`) proves the robot cut off from a goal; otherwise the planner runs,
 stopped at the frame's :class:`planners.types.Deadline` when it is a
 :class:`planners.types.BudgetedPlanner` (TIMEOUT).  A TIMEOUT is not stored (the next frame
-tries again); any other answer, a failure included, is kept under the replanning policy.
+tries again); any other answer, a failure included, is kept under the replanning policy.  A
+replan due only to the kept plan's age is a warm start (:mod:`planners.navigation.replan`): it
+gets ``ReplanPolicy.warm_ms`` of the budget, and on TIMEOUT the still valid plan is used.
 """
 
 from __future__ import annotations
@@ -72,10 +74,10 @@ def frame_plan(
         return kept
     warm = cache.policy.warm_ms
     fallback = None
-    if deadline is not None and warm is not None:
+    if deadline is not None and warm is not None:  # a warm start: the budget's first warm_ms
         fallback = cache.incumbent(obs.robot, target, len(via), problem.centers, true_radii)
-    if fallback is not None and warm is not None and deadline is not None:
-        deadline = min(deadline, Deadline.after_ms(warm), key=lambda d: d.at)
+        if fallback is not None:
+            deadline = min(deadline, Deadline.after_ms(warm), key=lambda d: d.at)
     plan = fresh_plan(planner, problem, config.infeasibility_test, deadline)
     if plan.status is PlanStatus.TIMEOUT and fallback is not None:
         cache.retry_later(fallback)  # a routine replan ran out of time: the kept plan holds

@@ -24,14 +24,18 @@ validation" and Algorithm 2):
    γ.  If the plan fails, nothing is known to be safe and the navigator HOLDs (field off,
    f = 0).  Before a fresh plan the exact separation test (:mod:`planners.separation`)
    answers a blocked lumen INFEASIBLE without a search (:mod:`.global_plan`).  With
-   ``frame_budget_ms`` a plan that arrives after the frame's deadline is kept for the next
-   frame but not acted on: HOLD this frame (a budgeted planner, AGP 2D or the exact one,
-   stops at the deadline with TIMEOUT and HOLDs too).  Without a planner
-   (``use_global=False``: local-only mode; the straight-line baseline when there is no
-   controller either) the robot steers straight at the next waypoint or target.
+   ``frame_budget_ms`` B the planner's deadline falls :data:`PLAN_RESERVE_MS` before the end
+   of B (at most a fifth of B): a planner sees the deadline only at its next checkpoint, and
+   the veto runs after it, so the whole step stays within B.  A plan that arrives after the
+   deadline is kept for the next frame but not acted on: HOLD this frame (a budgeted planner,
+   AGP 2D or the exact one, stops at the deadline with TIMEOUT and HOLDs too).  A replan due
+   only to the kept plan's age is a warm start (:mod:`planners.navigation.replan`).  Without
+   a planner (``use_global=False``: local-only mode; the straight-line baseline when there is
+   no controller either) the robot steers straight at the next waypoint or target.
 5. *Veto* (``safety_filter``, not in the paper): the chosen heading is checked against a
    constant-velocity forecast and replaced by the closest safe one if it would collide
-   within ``filter_horizon`` frames (:mod:`planners.navigation.veto`).
+   within ``filter_horizon`` frames (:mod:`planners.navigation.veto`), shown only the
+   obstacles that can come near enough to matter (:func:`veto_reach`).
 
 Controller ``none`` (AGP only) never enters ESCAPE: zones that contain the robot are shrunk
 and AGP keeps replanning from inside them (the paper's "AGP alone collides").

@@ -13,6 +13,13 @@ A failed plan (no path: the navigator holds) is kept for up to ``failed_hold`` f
 blocked scene is re-planned five times a second rather than on every frame; the robot holds
 meanwhile, exactly as a fresh failure would make it.
 
+Warm start.  When a plan is replanned only because of its age (it is still valid by the
+rules above: :meth:`PlanCache.incumbent`), the fresh plan gets at most ``warm_ms`` of the
+frame's CPU budget; if it runs out (TIMEOUT), the valid plan is kept and the replan retried
+``warm_retry`` frames later.  So a routine replan never costs a frame more than ``warm_ms``
+of planning, and the robot keeps a valid plan instead of holding.  Without a frame budget
+(the paper's setting) nothing changes.
+
 A kept plan is trimmed to start at the robot.  This changes nothing a fresh plan would make
 unsafe in that horizon; it cuts the per-frame planning time (AGP's repair steps cost tens of
 ms on crowded frames) and it keeps the route from flickering between homotopy classes.
@@ -36,7 +43,8 @@ class ReplanPolicy:
     checked against the true zones, so a plan (tangent to its zones) survives about a frame
     of obstacle motion.  Off by default: on Fig. 6A (100 seeds) slack 8 px raised AGP + rule
     from 96 to 97–98 % collision-free but lowered AGP + RL from 99 to 95 %, and it closes
-    narrow lumens in the vascular phantom."""
+    narrow lumens in the vascular phantom.  ``warm_ms`` [ms of CPU] (None: off) and
+    ``warm_retry`` [frames]: the warm start of the module docstring."""
 
     replan_every: int = 10
     failed_hold: int = 5
