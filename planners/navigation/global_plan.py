@@ -15,6 +15,7 @@ gets ``ReplanPolicy.warm_ms`` of the budget, and on TIMEOUT the still valid plan
 
 from __future__ import annotations
 
+import gc
 from dataclasses import replace
 
 import numpy as np
@@ -38,10 +39,17 @@ from planners.types import (
 
 
 def warm_up(planner: Planner | None) -> None:
-    """Load the compiled code a fresh plan may reach (the exact planner's graph tests, which
-    AGP's repairs call) now, so that no frame's CPU budget pays for loading it."""
+    """Keep one-off costs out of every frame's CPU budget: load the compiled code a fresh plan
+    may reach (the exact planner's graph tests, which AGP's repairs call), then collect and
+    freeze the heap (``gc.freeze``).  A full collection of the cyclic garbage collector walks
+    every tracked object, ≈ 150 000 once numpy, scipy and Numba are loaded: 70–85 ms of CPU,
+    which lands in whatever frame allocates when it fires (one frame of 78 ms in 100 Fig. 6A
+    runs).  Frozen objects are never walked again; only cyclic garbage made before the freeze
+    and freed after it would stay, so the heap is collected first."""
     if planner is not None:
         load_kernel()
+    gc.collect()
+    gc.freeze()
 
 
 def frame_plan(
