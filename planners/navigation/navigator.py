@@ -63,7 +63,7 @@ from planners.types import Deadline, FloatArray, Plan, Planner, stopwatch
 #: follows the planner's deadline (its last phase before it next asks the deadline, the
 #: collision veto), so that the whole step stays within B
 PLAN_SHARE = 0.8
-PLAN_RESERVE_MS = 2.0
+PLAN_RESERVE_MS = 3.0
 
 
 def _planning_ms(budget: float) -> float:
