@@ -1,18 +1,22 @@
-"""The tangent graph's two hot tests compiled with Numba (issue 15: the exact planner's speed).
+"""The tangent graph's hot loops compiled with Numba (issue 15: the exact planner's speed).
 
-* :func:`segments_free`, the exact segment–circle test of
-  :func:`planners.exact.visibility.segments_free_reference`, over a uniform grid of the circles
-  (:func:`grid`): a segment tests only the circles of the cells it crosses, each once, and
-  stops at its first blocker.
-* :func:`arcs_free`, the angular cover test of :func:`planners.exact.visibility._arcs_free`
-  (does a blocker of the arc's circle cover it?), over each circle's blockers in CSR form,
-  stopping at the first one that covers.
+* :func:`candidates`: the candidate tangent segments of
+  :func:`planners.exact.visibility._candidates_reference`, in its order.
+* :func:`tangents_free`: their cull (tangent points inside another zone), end points, box test
+  and segment test in one pass; :func:`segments_free`, the exact segment–circle test of
+  :func:`planners.exact.visibility.segments_free_reference`.  Both run over a uniform grid of
+  the circles (:func:`grid`): a segment tests only the circles of the cells it crosses, each
+  once, and stops at its first blocker.
+* :func:`arcs`, :func:`arcs_free`, :func:`arcs_in_box`: the arcs between consecutive nodes of a
+  circle, their angular cover test and their box test, as in the numpy references of
+  :mod:`planners.exact.visibility`.
 
-Both use only additions, multiplications, divisions, ``sqrt``, ``%`` and comparisons, in the
-order of the numpy references (no fast-math, so no fused multiply-add): the verdicts are the
-references' bit for bit.  The transcendental functions (angles) stay in numpy.  Importing this
-module compiles it (or loads it from Numba's cache): import it where it is first needed
-(:func:`planners.exact.visibility.compiled_kernel`).  Lengths [px], angles [rad].
+All use the operations of the numpy references in their order (no fast-math, so no fused
+multiply-add; ``sqrt``, ``atan2``, ``acos`` from libm, which numpy's ufuncs call on this
+machine): the results are the references' bit for bit, which ``tests/planners/exact/test_kernel.py``
+checks graph by graph.  Importing this module compiles it (or loads it from Numba's cache):
+import it where it is first needed (:func:`planners.exact.visibility.compiled_kernel`).
+Lengths [px], angles [rad].
 
 Grid (``params`` = x₀, y₀, cell size h, nx, ny): circle i is listed in every cell that its
 box [c − r − PAD, c + r + PAD] meets.  A segment visits, column by column, the cells its

@@ -16,9 +16,10 @@ The workspace ``bounds`` are enforced when S and E lie inside them (the path sta
 frame, as AGP's does); otherwise the free space is the unbounded plane.  Deterministic: the
 same input gives bit-identical output.
 
-The graph's two hot tests (the segment test over a grid of the circles, the arcs' cover
-test) run compiled with Numba (:mod:`planners.exact.kernel`), with the verdicts of their numpy
-references to the bit; building an :class:`OptimalPlanner` (or :func:`load_kernel`) loads them.
+The graph's hot loops (the candidate tangents, their cull and segment test over a grid of the
+circles, the arcs and their tests) run compiled with Numba (:mod:`planners.exact.kernel`), with
+the results of their numpy references to the bit; building an :class:`OptimalPlanner` (or
+:func:`load_kernel`) loads them.
 
 Statuses: ``exact`` (the optimum), ``start_/goal_in_collision``; ``infeasible`` when the first
 search bound finds nothing and the separation test (:mod:`planners.separation`) proves that
@@ -86,7 +87,7 @@ def _trace(pred: IntArray, goal: int) -> list[int]:
 def _arc_span(graph: TangentGraph, out_arc: IntArray, x: int, y: int) -> float:
     """Signed span of the lightest arc edge joining nodes x → y [rad] (on a tie, the first
     edge).  Only arcs join two nodes of one circle, and a node starts at most one arc (to its
-    ccw neighour, ``out_arc``), so the edges are ``out_arc[x]`` (x → y) and ``out_arc[y]``."""
+    ccw neighbour, ``out_arc``), so the edges are ``out_arc[x]`` (x → y) and ``out_arc[y]``."""
     fwd, bwd = int(out_arc[x]), int(out_arc[y])
     edges = [k for k, end in ((fwd, y), (bwd, x)) if k >= 0 and graph.v[k] == end]
     k = min(edges, key=lambda e: (graph.weight[e], e))
@@ -240,7 +241,7 @@ def _shortest(
 
 
 def load_kernel() -> None:
-    """Compile (or load from Numba's cache, ≈ 0.1–0.3 s) the graph's compiled tests
+    """Compile (or load from Numba's cache, ≈ 0.1–0.3 s) the graph's compiled loops
     (:mod:`planners.exact.kernel`) now, not in a first plan: a frame budget is CPU time.
     Callers whose plans may reach this planner (AGP's repairs) call it at start-up; without
     Numba it does nothing (the numpy references run)."""
@@ -276,7 +277,7 @@ def plan_optimal(
 class OptimalPlanner:
     """:class:`planners.types.Planner` and :class:`planners.types.BudgetedPlanner` around
     :func:`plan_optimal` (``prove_infeasible`` False: the search alone, for tests).  Building
-    one loads the compiled graph tests (:func:`load_kernel`), so that no plan pays for it."""
+    one loads the compiled graph loops (:func:`load_kernel`), so that no plan pays for it."""
 
     spacing: float = 10.0
     prove_infeasible: bool = True

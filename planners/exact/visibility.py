@@ -10,11 +10,12 @@ the circles; edges are
   zone touches the arc (arcs whose sampled polygon could bulge into a neighbour are checked
   on that polygon).
 
-Everything is vectorised in numpy, except the two hot tests, which run compiled when Numba
-is installed (:mod:`planners.exact.kernel`: the segment test over a grid of the circles, the
-arcs' cover test per circle; same verdicts to the bit as the numpy references
-:func:`segments_free_reference` and :func:`_arcs_free_reference`).  Blocker pairs come from
-one sweep per build (:func:`near_pairs`) instead of all n² pairs per blocker set.  Angles are
+Everything is vectorised in numpy, except the hot loops, which run compiled when Numba is
+installed (:mod:`planners.exact.kernel`: the candidate tangents, their cull and segment test
+over a grid of the circles, the arcs and their tests; the same results to the bit as the numpy
+references kept here, :func:`segments_free_reference`, :func:`_arcs_free_reference` and the
+others, which ``build_graph(compiled=False)`` uses).  Blocker pairs come from one sweep per
+build (:func:`near_pairs`) instead of all n² pairs per blocker set.  Angles are
 polar angles [rad] about a circle's centre in image coordinates (x right, y down), lengths
 are [px].
 """
