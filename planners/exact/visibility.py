@@ -325,21 +325,9 @@ def near_pairs(c: FloatArray, r: FloatArray, reach: float) -> Neighbours:
     return Neighbours(i, j, np.linalg.norm(rel, axis=1), np.arctan2(rel[:, 1], rel[:, 0]))
 
 
-def all_pairs(c: FloatArray) -> Neighbours:
-    """Every ordered pair (i, j), i ≠ j (the pairs of the numpy reference)."""
-    i, j = np.nonzero(~np.eye(len(c), dtype=bool))
-    rel = c[j] - c[i]
-    return Neighbours(
-        i.astype(np.int64),
-        j.astype(np.int64),
-        np.linalg.norm(rel, axis=1),
-        np.arctan2(rel[:, 1], rel[:, 0]),
-    )
-
-
 def _blockers(r: FloatArray, margin: FloatArray, pairs: Neighbours) -> Blockers:
     """Pairs (i, j) where zone j grown by ``margin[i]`` reaches circle i's boundary, among
-    ``pairs`` (:func:`near_pairs` with a reach ≥ max(margin, 0), or :func:`all_pairs`).
+    ``pairs`` (:func:`near_pairs` with a reach ≥ max(margin, 0), or any superset).
 
     Returns (i, j, direction φ_ij of c_j from c_i, half-width ψ_ij of the covered arc).
     """

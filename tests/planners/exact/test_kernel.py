@@ -11,12 +11,12 @@ from scipy.sparse.csgraph import dijkstra
 
 from planners.exact.optimal import _polyline, _trace, arc_steps
 from planners.exact.visibility import (
+    Neighbours,
     SegmentTest,
     TangentGraph,
     _arcs_free,
     _arcs_free_reference,
     _blockers,
-    all_pairs,
     arc_vertices,
     build_graph,
     near_pairs,
@@ -30,6 +30,14 @@ from tests.planners.strategies import problems
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 seeds = st.integers(0, 2**32 - 1)
+
+
+def all_pairs(c: FloatArray) -> Neighbours:
+    """Every ordered pair (i, j), i ≠ j, with its distance and direction (all n² pairs)."""
+    i, j = np.nonzero(~np.eye(len(c), dtype=bool))
+    rel = c[j] - c[i]
+    dist, phi = np.linalg.norm(rel, axis=1), np.arctan2(rel[:, 1], rel[:, 0])
+    return Neighbours(i.astype(np.int64), j.astype(np.int64), dist, phi)
 
 
 def grazing_segments(
