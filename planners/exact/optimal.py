@@ -16,6 +16,11 @@ The workspace ``bounds`` are enforced when S and E lie inside them (the path sta
 frame, as AGP's does); otherwise the free space is the unbounded plane.  Deterministic: the
 same input gives bit-identical output.
 
+The graph's hot loops (the candidate tangents, their cull and segment test over a grid of the
+circles, the arcs and their tests) run compiled with Numba (:mod:`planners.exact.kernel`), with
+the results of their numpy references to the bit; building an :class:`OptimalPlanner` (or
+:func:`load_kernel`) loads them.
+
 Statuses: ``exact`` (the optimum), ``start_/goal_in_collision``; ``infeasible`` when the first
 search bound finds nothing and the separation test (:mod:`planners.separation`) proves that
 zones cut S from E (so the graph is not rebuilt at the larger bounds); ``timeout`` when the
@@ -31,11 +36,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
+from planners.agp.jit import AVAILABLE
 from planners.exact.visibility import (
     IntArray,
     TangentGraph,
-    arc_vertices,
     build_graph,
+    compiled_kernel,
     segments_free,
 )
 from planners.geometry import (
@@ -78,27 +84,51 @@ def _trace(pred: IntArray, goal: int) -> list[int]:
     return path[::-1]
 
 
-def _arc_span(graph: TangentGraph, x: int, y: int) -> float:
-    """Signed span of the lightest arc edge joining nodes x → y [rad]."""
-    fwd = (graph.u == x) & (graph.v == y)
-    bwd = (graph.u == y) & (graph.v == x)
-    w = np.where(fwd | bwd, graph.weight, np.inf)
-    k = int(np.argmin(w))
-    return float(graph.span[k] if fwd[k] else -graph.span[k])
+def _arc_span(graph: TangentGraph, out_arc: IntArray, x: int, y: int) -> float:
+    """Signed span of the lightest arc edge joining nodes x → y [rad] (on a tie, the first
+    edge).  Only arcs join two nodes of one circle, and a node starts at most one arc (to its
+    ccw neighbour, ``out_arc``), so the edges are ``out_arc[x]`` (x → y) and ``out_arc[y]``."""
+    fwd, bwd = int(out_arc[x]), int(out_arc[y])
+    edges = [k for k, end in ((fwd, y), (bwd, x)) if k >= 0 and graph.v[k] == end]
+    k = min(edges, key=lambda e: (graph.weight[e], e))
+    return float(graph.span[k] if k == fwd else -graph.span[k])
+
+
+def _out_arcs(graph: TangentGraph) -> IntArray:
+    """Per node, the index of the arc edge that starts at it (-1: none)."""
+    cu = graph.circle[graph.u]
+    arcs = np.flatnonzero((cu >= 0) & (cu == graph.circle[graph.v]))
+    out = np.full(len(graph.points), -1, dtype=np.int64)
+    out[graph.u[arcs]] = arcs
+    return out
 
 
 def _polyline(
     graph: TangentGraph, path: list[int], centers: FloatArray, radii: FloatArray, steps: FloatArray
 ) -> FloatArray:
-    """Path nodes joined by straight tangents and sampled arcs, S first, E last."""
-    parts = [graph.points[:1]]
-    for x, y in zip(path[:-1], path[1:], strict=True):
-        c = int(graph.circle[x])
-        if c >= 0 and c == graph.circle[y]:
-            span = _arc_span(graph, x, y)
-            parts.append(arc_vertices(centers[c], radii[c], graph.angle[x], span, steps[c]))
-        parts.append(graph.points[y : y + 1])
-    return np.vstack(parts)
+    """Path nodes joined by straight tangents and sampled arcs, S first, E last (every arc's
+    polygon at once: the vertices of :func:`arc_vertices`, operation by operation)."""
+    out_arc = _out_arcs(graph)
+    arcs = [
+        (k, int(graph.circle[x]), float(graph.angle[x]), _arc_span(graph, out_arc, x, y))
+        for k, (x, y) in enumerate(zip(path[:-1], path[1:], strict=True))
+        if graph.circle[x] >= 0 and graph.circle[x] == graph.circle[y]
+    ]
+    nodes = graph.points[path]
+    if not arcs:
+        return nodes
+    hop, circ, theta0, span = (np.array(v) for v in zip(*arcs, strict=True))
+    n = np.maximum(1, np.ceil(np.abs(span) / steps[circ] - 1e-9).astype(np.int64))
+    n[np.abs(span) < 1e-12] = 0
+    d = span / np.maximum(n, 1)
+    arc = np.repeat(np.arange(len(n)), n)
+    local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    theta = theta0[arc] + (local + 0.5) * d[arc]
+    rho = radii[circ] / np.cos(0.5 * d)
+    verts = centers[circ[arc]] + rho[arc, None] * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    # node k of the path, then the vertices of the arc from node k (if any), in path order
+    slot = np.concatenate([np.arange(len(path)) * 1.0, hop[arc] + 0.5])
+    return np.vstack([nodes, verts])[np.argsort(slot, kind="stable")]
 
 
 def _clears(waypoints: FloatArray, problem: Problem) -> bool:
@@ -193,6 +223,8 @@ def _shortest(
     if graph is None:
         return None
     dist, pred = dijkstra(graph.matrix(), directed=True, indices=0, return_predecessors=True)
+    if stop is not None and stop.expired():
+        return None
     optimum = float(dist[1])
     if not np.isfinite(optimum):
         return Candidate(len(radii), optimum, None)
@@ -206,6 +238,15 @@ def _shortest(
         "graph_edges": len(graph.u),
     }
     return Candidate(len(radii), optimum, (graph.points[path], waypoints, info))
+
+
+def load_kernel() -> None:
+    """Compile (or load from Numba's cache, ≈ 0.1–0.3 s) the graph's compiled loops
+    (:mod:`planners.exact.kernel`) now, not in a first plan: a frame budget is CPU time.
+    Callers whose plans may reach this planner (AGP's repairs) call it at start-up; without
+    Numba it does nothing (the numpy references run)."""
+    if AVAILABLE:
+        compiled_kernel()
 
 
 def plan_optimal(
@@ -235,11 +276,15 @@ def plan_optimal(
 @dataclass(slots=True)
 class OptimalPlanner:
     """:class:`planners.types.Planner` and :class:`planners.types.BudgetedPlanner` around
-    :func:`plan_optimal` (``prove_infeasible`` False: the search alone, for tests)."""
+    :func:`plan_optimal` (``prove_infeasible`` False: the search alone, for tests).  Building
+    one loads the compiled graph loops (:func:`load_kernel`), so that no plan pays for it."""
 
     spacing: float = 10.0
     prove_infeasible: bool = True
     name: str = NAME
+
+    def __post_init__(self) -> None:
+        load_kernel()
 
     def plan(self, problem: Problem) -> Plan:
         return plan_optimal(problem, spacing=self.spacing, prove_infeasible=self.prove_infeasible)

@@ -8,15 +8,19 @@ allows.  A fresh plan is answered INFEASIBLE without a search when the exact sep
 (:mod:`planners.separation`) proves the robot cut off from a goal; otherwise the planner runs,
 stopped at the frame's :class:`planners.types.Deadline` when it is a
 :class:`planners.types.BudgetedPlanner` (TIMEOUT).  A TIMEOUT is not stored (the next frame
-tries again); any other answer, a failure included, is kept under the replanning policy.
+tries again); any other answer, a failure included, is kept under the replanning policy.  A
+replan due only to the kept plan's age is a warm start (:mod:`planners.navigation.replan`): it
+gets ``ReplanPolicy.warm_ms`` of the budget, and on TIMEOUT the still valid plan is used.
 """
 
 from __future__ import annotations
 
+import gc
 from dataclasses import replace
 
 import numpy as np
 
+from planners.exact.optimal import load_kernel
 from planners.navigation.replan import PlanCache
 from planners.navigation.steering import replanning_problem
 from planners.navigation.types import NavConfig, NavObservation
@@ -32,6 +36,20 @@ from planners.types import (
     failed_plan,
     stopwatch,
 )
+
+
+def warm_up(planner: Planner | None) -> None:
+    """Keep one-off costs out of every frame's CPU budget: load the compiled code a fresh plan
+    may reach (the exact planner's graph tests, which AGP's repairs call), then collect and
+    freeze the heap (``gc.freeze``).  A full collection of the cyclic garbage collector walks
+    every tracked object, ≈ 150 000 once numpy, scipy and Numba are loaded: 70–85 ms of CPU,
+    which lands in whatever frame allocates when it fires (one frame of 78 ms in 100 Fig. 6A
+    runs).  Frozen objects are never walked again; only cyclic garbage made before the freeze
+    and freed after it would stay, so the heap is collected first."""
+    if planner is not None:
+        load_kernel()
+    gc.collect()
+    gc.freeze()
 
 
 def frame_plan(
@@ -62,7 +80,16 @@ def frame_plan(
     kept = cache.reuse(obs.robot, target, len(via), problem.centers, true_radii)
     if kept is not None:
         return kept
+    warm = cache.policy.warm_ms
+    fallback = None
+    if deadline is not None and warm is not None:  # a warm start: the budget's first warm_ms
+        fallback = cache.incumbent(obs.robot, target, len(via), problem.centers, true_radii)
+        if fallback is not None:
+            deadline = min(deadline, Deadline.after_ms(warm), key=lambda d: d.at)
     plan = fresh_plan(planner, problem, config.infeasibility_test, deadline)
+    if plan.status is PlanStatus.TIMEOUT and fallback is not None:
+        cache.retry_later(fallback)  # a routine replan ran out of time: the kept plan holds
+        return replace(fallback, info={**fallback.info, "warm": "kept"})
     if plan.status is PlanStatus.TIMEOUT:
         cache.clear()  # not known to be blocked: try again next frame
     else:

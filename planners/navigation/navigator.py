@@ -24,14 +24,18 @@ validation" and Algorithm 2):
    γ.  If the plan fails, nothing is known to be safe and the navigator HOLDs (field off,
    f = 0).  Before a fresh plan the exact separation test (:mod:`planners.separation`)
    answers a blocked lumen INFEASIBLE without a search (:mod:`.global_plan`).  With
-   ``frame_budget_ms`` a plan that arrives after the frame's deadline is kept for the next
-   frame but not acted on: HOLD this frame (a budgeted planner, AGP 2D or the exact one,
-   stops at the deadline with TIMEOUT and HOLDs too).  Without a planner
-   (``use_global=False``: local-only mode; the straight-line baseline when there is no
-   controller either) the robot steers straight at the next waypoint or target.
+   ``frame_budget_ms`` B the planner's deadline falls :data:`PLAN_RESERVE_MS` before the end
+   of B (at most a fifth of B): a planner sees the deadline only at its next checkpoint, and
+   the veto runs after it, so the whole step stays within B.  A plan that arrives after the
+   deadline is kept for the next frame but not acted on: HOLD this frame (a budgeted planner,
+   AGP 2D or the exact one, stops at the deadline with TIMEOUT and HOLDs too).  A replan due
+   only to the kept plan's age is a warm start (:mod:`planners.navigation.replan`).  Without
+   a planner (``use_global=False``: local-only mode; the straight-line baseline when there is
+   no controller either) the robot steers straight at the next waypoint or target.
 5. *Veto* (``safety_filter``, not in the paper): the chosen heading is checked against a
    constant-velocity forecast and replaced by the closest safe one if it would collide
-   within ``filter_horizon`` frames (:mod:`planners.navigation.veto`).
+   within ``filter_horizon`` frames (:mod:`planners.navigation.veto`), shown only the
+   obstacles that can come near enough to matter (:func:`veto_reach`).
 
 Controller ``none`` (AGP only) never enters ESCAPE: zones that contain the robot are shrunk
 and AGP keeps replanning from inside them (the paper's "AGP alone collides").
@@ -44,15 +48,62 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
+from numpy.typing import NDArray
 
 from planners.escape.types import EscapeController, EscapeDecision
-from planners.navigation.global_plan import frame_plan
+from planners.navigation.global_plan import frame_plan, warm_up
 from planners.navigation.handoff import escape_decision, escape_motion, motion_heading
 from planners.navigation.replan import PlanCache
 from planners.navigation.steering import bearing, first_unreached, steer_point
 from planners.navigation.types import Mode, NavConfig, NavDecision, NavObservation
 from planners.navigation.veto import veto
 from planners.types import Deadline, FloatArray, Plan, Planner, stopwatch
+
+#: of a frame budget B [ms], PLAN_RESERVE_MS (at most 1 − PLAN_SHARE of B) is kept for what
+#: follows the planner's deadline (its last phase before it next asks the deadline, the
+#: collision veto), so that the whole step stays within B
+PLAN_SHARE = 0.8
+PLAN_RESERVE_MS = 3.0
+
+
+def _planning_ms(budget: float) -> float:
+    """The planner's share of a frame budget [ms] (:data:`PLAN_RESERVE_MS`)."""
+    return max(budget - PLAN_RESERVE_MS, PLAN_SHARE * budget)
+
+
+#: [px] obstacles whose forecast clearance stays above this cannot change the veto's answer:
+#: it compares clearances with its margin (2 px) and caps them at its comfort (20 px)
+VETO_REACH = 40.0
+
+
+def veto_reach(obs: NavObservation, horizon: int) -> NDArray[np.bool_]:
+    """Mask of the obstacles that may come within :data:`VETO_REACH` of the robot in the
+    veto's forecast (:func:`planners.navigation.veto.forecast_clearance`), by a bound: the
+    robot moves at most v_m per frame, obstacle i at most |v_i| (static ones count for one
+    frame only), the box clip moves the robot by at most its distance outside the box, and a
+    bounce at the border moves an obstacle by at most twice its distance outside the bounce
+    box.  The veto decides the same with only these (its answer depends on a clearance only
+    below its comfort cap), and it costs O(T · K · N) with N obstacles."""
+    n = len(obs.radii)
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    v = obs.velocities
+    moving = np.any(v != 0.0, axis=1)
+    frames = np.where(moving, float(horizon), 1.0)
+    body = obs.contact_radii
+    gap = np.linalg.norm(obs.centers - obs.robot[None, :], axis=1) - body
+    gap -= frames * (obs.robot_speed + np.hypot(v[:, 0], v[:, 1]))
+    box = obs.box()
+    if box is not None:
+        lo, hi = box
+        gap -= float(np.linalg.norm(np.clip(obs.robot, lo, hi) - obs.robot))
+        r_phys = np.maximum(body - lo[0], 0.0)[:, None]
+        c = obs.centers
+        inside = np.clip(c, r_phys, (hi + lo)[None, :] - r_phys)
+        gap -= np.where(moving, 2.0 * np.linalg.norm(c - inside, axis=1), 0.0)
+        huge = 2.0 * r_phys[:, 0] >= float((hi + lo).min())  # no room to bounce: keep it
+        gap[moving & huge] = -np.inf
+    return np.asarray(gap < VETO_REACH)
 
 
 def _points(points: Sequence[Sequence[float]] | FloatArray) -> FloatArray:
@@ -70,6 +121,7 @@ class Navigator:
     ) -> None:
         self.config = config or NavConfig()
         self.planner = planner if self.config.use_global else None
+        warm_up(self.planner)
         self.escape = escape
         self.targets = np.zeros((0, 2))
         self.waypoints = np.zeros((0, 2))
@@ -128,7 +180,7 @@ class Navigator:
         """Decide this frame's heading (or HOLD) from the observation."""
         cpu0 = time.thread_time()
         budget = self.config.frame_budget_ms
-        self._deadline = None if budget is None else Deadline.after_ms(budget, cpu0)
+        self._deadline = None if budget is None else Deadline.after_ms(_planning_ms(budget), cpu0)
         decision = self._decide(obs)
         if self.config.safety_filter and decision.mode in (Mode.GLOBAL, Mode.ESCAPE, Mode.HOLD):
             decision = self._filtered(obs, decision)
@@ -143,14 +195,16 @@ class Navigator:
         return replace(decision, cpu_ms=(time.thread_time() - cpu0) * 1e3)
 
     def _filtered(self, obs: NavObservation, decision: NavDecision) -> NavDecision:
-        """Apply the collision veto (:mod:`planners.navigation.veto`) to the proposed heading."""
+        """Apply the collision veto (:mod:`planners.navigation.veto`) to the proposed heading,
+        shown only the obstacles that can matter to it (:func:`veto_reach`)."""
+        near = veto_reach(obs, self.config.filter_horizon)
         heading, vetoed = veto(
             obs.robot,
             decision.heading,
             obs.robot_speed,
-            obs.centers,
-            obs.velocities,
-            obs.contact_radii,
+            obs.centers[near],
+            obs.velocities[near],
+            obs.contact_radii[near],
             horizon=self.config.filter_horizon,
             box=obs.box(),
         )

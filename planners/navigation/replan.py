@@ -13,6 +13,13 @@ A failed plan (no path: the navigator holds) is kept for up to ``failed_hold`` f
 blocked scene is re-planned five times a second rather than on every frame; the robot holds
 meanwhile, exactly as a fresh failure would make it.
 
+Warm start.  When a plan is replanned only because of its age (it is still valid by the
+rules above: :meth:`PlanCache.incumbent`), the fresh plan gets at most ``warm_ms`` of the
+frame's CPU budget; if it runs out (TIMEOUT), the valid plan is kept and the replan retried
+``warm_retry`` frames later.  So a routine replan never costs a frame more than ``warm_ms``
+of planning, and the robot keeps a valid plan instead of holding.  Without a frame budget
+(the paper's setting) nothing changes.
+
 A kept plan is trimmed to start at the robot.  This changes nothing a fresh plan would make
 unsafe in that horizon; it cuts the per-frame planning time (AGP's repair steps cost tens of
 ms on crowded frames) and it keeps the route from flickering between homotopy classes.
@@ -36,7 +43,8 @@ class ReplanPolicy:
     checked against the true zones, so a plan (tangent to its zones) survives about a frame
     of obstacle motion.  Off by default: on Fig. 6A (100 seeds) slack 8 px raised AGP + rule
     from 96 to 97–98 % collision-free but lowered AGP + RL from 99 to 95 %, and it closes
-    narrow lumens in the vascular phantom."""
+    narrow lumens in the vascular phantom.  ``warm_ms`` [ms of CPU] (None: off) and
+    ``warm_retry`` [frames]: the warm start of the module docstring."""
 
     replan_every: int = 10
     failed_hold: int = 5
@@ -44,6 +52,8 @@ class ReplanPolicy:
     horizon: float = 400.0
     track_slack: float = 30.0
     target_slack: float = 5.0
+    warm_ms: float | None = 3.0
+    warm_retry: int = 3
 
 
 class PlanCache:
@@ -73,15 +83,52 @@ class PlanCache:
         """The kept plan trimmed to start at the robot, or None when a replan is due."""
         p = self.policy
         plan = self.plan
-        if plan is None or self.goal is None or self.age + 1 >= p.replan_every:
-            return None
-        if via_count != self.via_count or np.linalg.norm(goal - self.goal) > p.target_slack:
+        if plan is None or self.age + 1 >= p.replan_every or not self._same_goal(goal, via_count):
             return None
         if not plan.ok or len(plan.waypoints) == 0:  # still blocked: hold a while longer
             if self.age + 1 >= p.failed_hold:
                 return None
             self.age += 1
             return plan
+        rest = self._still_valid(robot, centers, radii)
+        if rest is not None:
+            self.age += 1
+        return rest
+
+    def incumbent(
+        self,
+        robot: FloatArray,
+        goal: FloatArray,
+        via_count: int,
+        centers: FloatArray,
+        radii: FloatArray,
+    ) -> Plan | None:
+        """The kept plan trimmed to start at the robot while :meth:`reuse` would keep it
+        but for its age (the robot on it, its horizon clear of every current zone, the same
+        goal), else None: the fallback of a routine replan that runs out of its budget."""
+        plan = self.plan
+        if plan is None or not plan.ok or not self._same_goal(goal, via_count):
+            return None
+        return self._still_valid(robot, centers, radii)
+
+    def retry_later(self, incumbent: Plan) -> None:
+        """Keep ``incumbent`` (a routine replan ran out of time) and replan again
+        ``policy.warm_retry`` frames later (while it stays valid)."""
+        self.plan = incumbent
+        self.age = max(self.policy.replan_every - 1 - self.policy.warm_retry, 0)
+
+    def _same_goal(self, goal: FloatArray, via_count: int) -> bool:
+        if self.goal is None or via_count != self.via_count:
+            return False
+        return bool(np.linalg.norm(goal - self.goal) <= self.policy.target_slack)
+
+    def _still_valid(
+        self, robot: FloatArray, centers: FloatArray, radii: FloatArray
+    ) -> Plan | None:
+        """The kept (valid) plan from the robot on, if the robot is on it and the next
+        ``horizon`` px clear every zone."""
+        p, plan = self.policy, self.plan
+        assert plan is not None
         w = plan.waypoints
         d = np.linalg.norm(w - robot[None, :], axis=1)
         j = int(np.argmin(d))
@@ -90,7 +137,6 @@ class PlanCache:
         rest = np.vstack([robot[None, :], w[j + 1 :]]) if j + 1 < len(w) else w[-1:]
         if not _horizon_clear(rest, centers, radii, p.horizon):
             return None
-        self.age += 1
         return replace(plan, waypoints=rest, length=polyline_length(rest), elapsed_ms=0.0)
 
 
