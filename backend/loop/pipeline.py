@@ -9,7 +9,8 @@ Each frame:
    Eq. 2, r_i = ½·d_i + R + δ_i; walls and large contours as g×g cells);
 2. :func:`observation` turns the perception into a :class:`NavObservation` (cells inherit
    their obstacle's velocity; contact radii for the collision veto are the physical radius
-   ½·d_i/√2 + R of a round blob, ½·g + R for a cell);
+   ½·d_i/√2 + R of a round blob, ½·g + R for a cell; a round blob's safety radius is at
+   least its contact radius plus the paper's one-frame buffer δ = v_m + v̂_c,max);
 3. :class:`planners.navigation.navigator.Navigator` decides a heading or HOLD;
 4. the command is ``FieldCommand.roll_toward(θ, f, B0)`` (α = θ + π/2, β = π/2;
    Algorithm 2) or ``FieldCommand.off()`` when holding, arrived, inactive or the robot is lost;
@@ -71,11 +72,21 @@ class FrameView(StrEnum):
     ANNOTATED = "annotated"  # plan, markers, case label and HUD burned in (offline videos)
 
 
-def observation(perc: Perception, robot_speed: float) -> NavObservation | None:
-    """Navigator input from one perception result; None while the robot is not tracked."""
+def observation(
+    perc: Perception, robot_speed: float, buffer: bool = False
+) -> NavObservation | None:
+    """Navigator input from one perception result; None while the robot is not tracked.
+
+    With ``buffer`` (the ``buffer`` fix of ``parkour sim``), a round obstacle's safety radius is at least its contact radius plus the
+    one-frame buffer δ = v_m + v̂_c,max of the paper's simulation (v̂_c,max the fastest
+    tracked obstacle [px/frame]): r_i = max(½·d_i, ½·d_i/√2 + δ) + R + δ_i, the zone of
+    oracle mode (:mod:`backend.scenarios.oracle`) and the one the DQN's one-frame collision
+    filter assumes (it subtracts δ to get the contact radius).  Without it, a 25 px disk's zone
+    (√2·25 + R) is 7.6 px smaller than that (issue #14 item 2)."""
     r = perc.robot
     if r.state is not RobotState.TRACKING or r.position is None:
         return None
+    delta = robot_speed + _fastest(perc) if buffer else 0.0
     centres, radii, vel, body = [], [], [], []
     for ob in perc.obstacles:
         if ob.discretised:
@@ -86,9 +97,10 @@ def observation(perc: Perception, robot_speed: float) -> NavObservation | None:
             body.append(np.full(k, ob.cell_radius - half_diag * (1.0 - 1.0 / _SQRT2)))
             vel.append(np.tile(ob.velocity, (k, 1)))
         else:
+            contact = ob.radius - ob.diameter * (0.5 - 0.5 / _SQRT2)  # ½·d/√2 + R + δ_i
             centres.append(np.array([ob.center]))
-            radii.append(np.array([ob.radius]))
-            body.append(np.array([ob.radius - ob.diameter * (0.5 - 0.5 / _SQRT2)]))
+            radii.append(np.array([max(ob.radius, contact + delta)]))
+            body.append(np.array([contact]))
             vel.append(np.array([ob.velocity]))
     h, w = perc.shape
     return NavObservation.create(
@@ -102,6 +114,12 @@ def observation(perc: Perception, robot_speed: float) -> NavObservation | None:
         np.concatenate(body) if body else None,
         r.radius,
     )
+
+
+def _fastest(perc: Perception) -> float:
+    """v̂_c,max: the fastest round obstacle's speed [px/frame] (0 without one)."""
+    speeds = [math.hypot(*ob.velocity) for ob in perc.obstacles if not ob.discretised]
+    return max(speeds, default=0.0)
 
 
 def _nav_key(p: LoopParams) -> tuple[object, ...]:
@@ -124,8 +142,10 @@ class VisionPipeline:
         annotate_width: int | None = 1024,
         fps: float = 25.0,
         view: FrameView = FrameView.RAW,
+        zone_buffer: bool = False,
     ) -> None:
         self.params = params or LoopParams()
+        self.zone_buffer = zone_buffer  # the one-frame buffer δ in the zones (observation)
         self.fps = fps  # camera frame rate [Hz]: px/frame → µm/s
         self.perceiver = Perceiver(perception)
         self.perceiver.robot.radius = self.params.robot_radius
@@ -286,8 +306,17 @@ class VisionPipeline:
             return max(1.0, self.speed_model(self.params.frequency * fraction))
         return max(1.0, perc.robot.window_speed)
 
+    @property
+    def perception(self) -> Perception | None:
+        """The last frame's perception (None before the first frame)."""
+        return self._last
+
+    def observe(self, perc: Perception) -> NavObservation | None:
+        """The navigator's input from ``perc`` (None while the robot is not tracked)."""
+        return observation(perc, self._speed(perc), self.zone_buffer)
+
     def _navigate(self, perc: Perception) -> NavDecision | None:
-        obs = observation(perc, self._speed(perc))
+        obs = self.observe(perc)
         return None if obs is None else self.navigator.step(obs)
 
     def _command(self, decision: NavDecision | None) -> FieldCommand:

@@ -21,15 +21,24 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
 from backend.telemetry import FrameTelemetry
 from backend.vision.types import RobotState
 from hardware.sim.world import WorldSnapshot
 
-__all__ = ["DetectionSummary", "DetectionTally", "FrameDetection", "score_frame"]
+__all__ = [
+    "DetectionSummary",
+    "DetectionTally",
+    "FrameDetection",
+    "Matches",
+    "match",
+    "score_frame",
+]
 
 WALL_FACTOR = 3.0
+_FAR = 1e9
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,6 +127,43 @@ def _pct(values: list[float], q: float) -> float | None:
     return round(float(np.percentile(values, q)), 3) if values else None
 
 
+@dataclass(frozen=True, slots=True)
+class Matches:
+    """Detections matched one to one to true cells: detection rows, cell columns, and the
+    centre distance of each pair [px]."""
+
+    rows: NDArray[np.int64]
+    cols: NDArray[np.int64]
+    distance: NDArray[np.float64]
+
+
+def match(
+    det: NDArray[np.float64],
+    centres: NDArray[np.float64],
+    radii: NDArray[np.float64],
+    size: tuple[float, float],
+) -> Matches:
+    """Match detected centres (M, 2) to true cells (centres (N, 2), radii (N,), in a frame of
+    ``size`` (W, H), all [px]) one to one on centre distance (Hungarian): a pair counts within
+    ½·r of a cell wholly inside the frame, within r of one cut by the border; cells wholly
+    outside are never matched."""
+    w, h = size
+    x, y = centres[:, 0], centres[:, 1]
+    visible = (x > -radii) & (x < w + radii) & (y > -radii) & (y < h + radii)
+    inside = (x >= radii) & (x <= w - radii) & (y >= radii) & (y <= h - radii)
+    cols = np.flatnonzero(visible)
+    none = Matches(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
+    if len(det) == 0 or len(cols) == 0:
+        return none
+    dist = np.hypot(*(det[:, None, :] - centres[None, cols, :]).transpose(2, 0, 1))
+    gate = np.where(inside[cols], 0.5, 1.0) * radii[cols]
+    cost = np.where(dist <= gate[None, :], dist, _FAR)
+    rows, picked = linear_sum_assignment(cost)
+    ok = cost[rows, picked] < _FAR
+    rows, picked = rows[ok], picked[ok]
+    return Matches(rows.astype(np.int64), cols[picked].astype(np.int64), dist[rows, picked])
+
+
 def score_frame(
     tel: FrameTelemetry, seen: WorldSnapshot, now: WorldSnapshot, scale: float = 1.0
 ) -> FrameDetection:
@@ -133,28 +179,18 @@ def score_frame(
     centres, radii = scale * seen.obstacle_pos, scale * seen.obstacle_radius
     w, h = scale * seen.size[0], scale * seen.size[1]
     x, y = centres[:, 0], centres[:, 1]
-    visible = (x > -radii) & (x < w + radii) & (y > -radii) & (y < h + radii)
     inside = (x >= radii) & (x <= w - radii) & (y >= radii) & (y <= h - radii)
     largest = WALL_FACTOR * float(radii.max(initial=0.0))
     det = np.array([o.center for o in tel.obstacles if o.radius <= largest], float).reshape(-1, 2)
-    cols = np.flatnonzero(visible)
-    recalled, matched, errors = 0, 0, []
-    if len(det) and len(cols):
-        dist = np.hypot(*(det[:, None, :] - centres[None, cols, :]).transpose(2, 0, 1))
-        gate = np.where(inside[cols], 0.5, 1.0) * radii[cols]
-        cost = np.where(dist <= gate[None, :], dist, 1e9)
-        rows, picked = linear_sum_assignment(cost)
-        ok = cost[rows, picked] < 1e9
-        matched = int(ok.sum())
-        recalled = int(inside[cols[picked[ok]]].sum())
-        errors = [round(float(e), 3) for e in dist[rows[ok], picked[ok]]]
+    m = match(det, centres, radii, (w, h))
+    errors = [round(float(e), 3) for e in m.distance]
     return FrameDetection(
         robot_found=found,
         robot_error=robot_error,
         lag_error=lag_error,
         cells=int(inside.sum()),
-        recalled=recalled,
+        recalled=int(inside[m.cols].sum()),
         detections=len(det),
-        true_detections=matched,
+        true_detections=len(m.rows),
         cell_errors=tuple(errors),
     )

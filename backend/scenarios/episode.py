@@ -23,6 +23,7 @@ from backend.loop.contract import drawn
 from backend.loop.controllers import make_global_planner
 from backend.scenarios.detection import DetectionTally
 from backend.scenarios.oracle import OracleObserver, physical_clearance
+from backend.scenarios.perception_error import PerceptionErrorTally
 from backend.scenarios.pipeline_mode import PipelineDriver
 from backend.scenarios.registry import ScenarioSpec
 from backend.scenarios.settings import escape_controller, nav_config
@@ -56,6 +57,7 @@ class RunResult:
     trajectory: list[tuple[float, float]] = field(default_factory=list)
     distance: list[float] = field(default_factory=list)
     detection: DetectionTally = field(default_factory=DetectionTally)  # pipeline mode only
+    perception: PerceptionErrorTally = field(default_factory=PerceptionErrorTally)  # pipeline
 
     @property
     def collision_free(self) -> bool:
@@ -78,7 +80,16 @@ class RunResult:
             "modes": self.modes,
             "stage_ms": {k: _percentiles(v) for k, v in self.stage_ms.items()},
             **({"detection": asdict(self.detection.summary())} if self.detection.frames else {}),
+            **self._perception_json(),
         }
+
+    def _perception_json(self) -> dict[str, object]:
+        """Pipeline mode: this run's collision causes (the pooled figures are the summary's)."""
+        if not self.perception.frames:
+            return {}
+        s = self.perception.summary()
+        return {"perception": {"causes": s.causes,
+                               "collisions": [asdict(c) for c in s.collisions]}}  # fmt: skip
 
 
 def _finite(x: float) -> float | None:
@@ -198,6 +209,8 @@ def run_scenario(
         snap = world.step()
         _record_world(result, snap, prev, before)
     result.frames = int(snap.frame)
+    if isinstance(driver, PipelineDriver):
+        result.perception = driver.probe.finish(snap)
     return result
 
 

@@ -10,7 +10,9 @@ run's seed) act in the renderer and in a :class:`hardware.sim.transport.FrameLin
 pipeline processes the frame the link delivers, and while none arrives (a dropped frame, or
 the first ``latency`` frames) the coils keep the last command, as the rig's firmware does.
 Each processed frame is scored against the snapshot it was rendered from
-(:mod:`backend.scenarios.detection`).
+(:mod:`backend.scenarios.detection`), and :attr:`PipelineDriver.probe` measures the
+perception's error against the truth and traces every collision to its decision
+(:mod:`backend.scenarios.perception_error`).
 """
 
 from __future__ import annotations
@@ -21,15 +23,19 @@ from dataclasses import replace
 from backend.loop.contract import LoopParams
 from backend.loop.pipeline import FrameView, VisionPipeline
 from backend.scenarios.detection import score_frame
+from backend.scenarios.perception_error import PerceptionProbe
 from backend.scenarios.registry import ScenarioSpec
 from backend.scenarios.types import DriverStep, RunConfig
-from backend.vision.config import PerceptionConfig, RobotConfig
+from backend.vision.config import PerceptionConfig, RobotConfig, TrackConfig
 from hardware.protocols import FieldCommand, Frame
 from hardware.sim.render import RenderConfig, Renderer
 from hardware.sim.scenes import Scene
 from hardware.sim.transport import FrameLink
 from hardware.sim.world import WorldSnapshot
 from planners.navigation.types import Mode
+
+#: The obstacle tracker's manoeuvre gate [px] of the ``manoeuvre`` fix.
+MANOEUVRE_PX = 2.0
 
 
 class PipelineDriver:
@@ -51,7 +57,8 @@ class PipelineDriver:
             controller=cfg.controller,
             use_global=cfg.use_global,
         )
-        perception = PerceptionConfig(robot=RobotConfig(radius=snap.robot_radius))
+        track = TrackConfig(manoeuvre_px=MANOEUVRE_PX if cfg.fixes.manoeuvre else None)
+        perception = PerceptionConfig(robot=RobotConfig(radius=snap.robot_radius), track=track)
         self.pipeline = VisionPipeline(
             self.params,
             perception,
@@ -59,11 +66,14 @@ class PipelineDriver:
             nav=cfg.nav,
             safety_filter=cfg.safety_filter,
             view=FrameView.ANNOTATED,  # its videos keep the burned-in plan and HUD
+            zone_buffer=cfg.fixes.buffer,
         )
         self.index = 0
         self._selected = False
+        self.probe = PerceptionProbe(seed, self.renderer.config.scale)
 
     def act(self, snap: WorldSnapshot) -> DriverStep:
+        self.probe.world(snap)
         t0 = time.perf_counter()
         frame = Frame(self.renderer.render(snap), snap.t, snap.frame)
         render_ms = (time.perf_counter() - t0) * 1e3
@@ -81,6 +91,7 @@ class PipelineDriver:
         else:
             self.pipeline.move_targets(targets)
         out = self.pipeline.process(frame, active=True)
+        self._probe(out.command, str(out.telemetry.mode), out.telemetry.vetoed, seen, snap)
         self._follow_target(out.telemetry.target_index)
         stages = dict(out.telemetry.stage_ms)
         stages["nav"] = stages.get("plan", 0.0) + stages.get("escape", 0.0)
@@ -96,6 +107,21 @@ class PipelineDriver:
             score_frame(out.telemetry, seen, snap, self.renderer.config.scale),
         )
         return self._held
+
+    def _probe(
+        self,
+        command: FieldCommand,
+        mode: str,
+        vetoed: bool,
+        seen: WorldSnapshot,
+        now: WorldSnapshot,
+    ) -> None:
+        """Hand the frame the loop just acted on to :attr:`probe`."""
+        perc = self.pipeline.perception
+        if perc is None:
+            return
+        heading = None if command.is_off else command.heading
+        self.probe.frame(perc, self.pipeline.observe(perc), heading, mode, vetoed, seen, now)
 
     def _follow_target(self, index: int | None) -> None:
         """Switch the rolling frequency/speed when the navigator moves to the next target."""

@@ -10,7 +10,9 @@ every frame of every run (wall clock; p50, p99 and max); ``compute_cpu_ms_*`` th
 thread CPU time, which other processes on a loaded machine do not inflate; ``stage_ms`` adds
 per-stage percentiles (in pipeline mode: perception, navigation, annotation, total); in
 pipeline mode ``detection`` pools every run's detection figures
-(:class:`backend.scenarios.detection.DetectionSummary`).
+(:class:`backend.scenarios.detection.DetectionSummary`) and ``perception`` its perception
+errors and the cause of every collision
+(:class:`backend.scenarios.perception_error.PerceptionErrorSummary`).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import numpy as np
 
 from backend.scenarios.detection import DetectionTally
 from backend.scenarios.episode import RunResult, _percentiles
+from backend.scenarios.perception_error import PerceptionErrorTally
 
 CSV_FIELDS = (
     "seed",
@@ -71,6 +74,7 @@ def summarise(
             k: _percentiles(ms for r in results for ms in r.stage_ms.get(k, [])) for k in stages
         },
         **_detection(results),
+        **_perception(results),
         "per_run": [r.to_json() for r in results],
     }
 
@@ -79,6 +83,12 @@ def _detection(results: Sequence[RunResult]) -> dict[str, object]:
     """``{"detection": pooled figures}`` when some run scored frames (pipeline mode), else {}."""
     tally = DetectionTally.pooled(r.detection for r in results)
     return {"detection": asdict(tally.summary())} if tally.frames else {}
+
+
+def _perception(results: Sequence[RunResult]) -> dict[str, object]:
+    """``{"perception": pooled errors and collision causes}`` in pipeline mode, else {}."""
+    tally = PerceptionErrorTally.pooled([r.perception for r in results])
+    return {"perception": asdict(tally.summary())} if tally.frames else {}
 
 
 def write_outputs(summary: dict[str, object], results: Sequence[RunResult], out: Path) -> None:

@@ -12,17 +12,47 @@ from hardware.protocols import FieldCommand
 from hardware.sim.perturb import Perturbations
 from hardware.sim.world import WorldSnapshot
 
-__all__ = ["Driver", "DriverMode", "DriverStep", "NavSettings", "RunConfig"]
+__all__ = ["Driver", "DriverMode", "DriverStep", "NavSettings", "PerceptionFixes", "RunConfig"]
 
 DriverMode = Literal["oracle", "pipeline"]
+
+
+@dataclass(frozen=True, slots=True)
+class PerceptionFixes:
+    """Pipeline mode's perception fixes of issue #14 item 2, each switchable so that what it
+    buys can be measured (``parkour bench perception-error --fixes``): ``manoeuvre`` restarts an
+    obstacle track's velocity fit at a bounce (:class:`backend.vision.config.TrackConfig`
+    ``manoeuvre_px``), ``buffer`` puts the one-frame buffer δ = v_m + v̂_c,max in the safety
+    zones (:func:`backend.loop.pipeline.observation`)."""
+
+    manoeuvre: bool = False
+    buffer: bool = False
+
+    @classmethod
+    def parse(cls, text: str) -> PerceptionFixes:
+        """``none``, ``all`` or a comma-separated subset of ``manoeuvre,buffer``."""
+        names = {n.strip() for n in text.split(",") if n.strip()}
+        if names == {"all"}:
+            return cls(manoeuvre=True, buffer=True)
+        if names == {"none"}:
+            return cls()
+        unknown = names - {"manoeuvre", "buffer"}
+        if unknown or not names:
+            raise ValueError(f"unknown fix {sorted(unknown)[0] if unknown else text!r}; "
+                             "choose none, all or any of manoeuvre, buffer")  # fmt: skip
+        return cls(manoeuvre="manoeuvre" in names, buffer="buffer" in names)
+
+    def describe(self) -> str:
+        on = [n for n, v in (("manoeuvre", self.manoeuvre), ("buffer", self.buffer)) if v]
+        return ",".join(on) or "none"
 
 
 @dataclass(frozen=True, slots=True)
 class RunConfig:
     """What to run: controller, local-only (``use_global=False``), driver, frame budget,
     whether the navigator's collision veto is on (off = the paper's controllers alone), the
-    navigator settings and the simulated camera's perturbations (pipeline mode only; their
-    seed is the run's)."""
+    navigator settings, the simulated camera's perturbations (pipeline mode only; their
+    seed is the run's) and the perception fixes (pipeline mode only)."""
 
     controller: Controller = Controller.RULE
     use_global: bool = True
@@ -31,6 +61,7 @@ class RunConfig:
     safety_filter: bool = True  # the navigator's collision veto (planners.navigation.veto)
     nav: NavSettings = field(default_factory=NavSettings)
     camera: Perturbations = field(default_factory=Perturbations)
+    fixes: PerceptionFixes = field(default_factory=PerceptionFixes)
 
 
 @dataclass(frozen=True, slots=True)

@@ -116,7 +116,11 @@ class TrackConfig(_Frozen):
     """Hungarian obstacle association with a distance gate [px] and velocity window.
 
     A sample whose box diagonal differs from the track's by more than ``size_tolerance``
-    (relative) is treated as occluded or merged for up to ``max_odd`` frames.
+    (relative) is treated as occluded or merged for up to ``max_odd`` frames.  A sample further
+    than ``manoeuvre_px`` [px] (and ``manoeuvre_sigmas`` × the track's RMS residual) from the
+    track's prediction is a change of motion, a bounce: the velocity fit restarts from the
+    track's last sample, so the new velocity is known a frame later instead of after half a
+    window (None: never restart).
     """
 
     gate: Pos = 40.0
@@ -126,6 +130,8 @@ class TrackConfig(_Frozen):
     max_odd: Annotated[int, Field(ge=0)] = 25
     window: Annotated[int, Field(ge=2)] = 15
     edge_margin: NonNeg = 2.0
+    manoeuvre_px: Pos | None = None
+    manoeuvre_sigmas: NonNeg = 4.0
 
 
 class PerceptionConfig(_Frozen):

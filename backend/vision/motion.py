@@ -101,3 +101,11 @@ class WindowVelocity:
         self._t.clear()
         self._p.clear()
         self._sums = [0.0] * 6
+
+    def restart(self) -> None:
+        """Keep only the last sample: the fit starts again from it (a change of motion)."""
+        if not self._t:
+            return
+        frame, position = self._t[-1], self._p[-1]
+        self.clear()
+        self.add(frame, position)

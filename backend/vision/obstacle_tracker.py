@@ -1,7 +1,10 @@
 """Obstacle association across frames: Hungarian assignment with gating (scipy).
 
 Tracks keep stable ids, so per-obstacle inflation δ_i sticks to a moving cell.  A track's
-velocity [px/frame] is the least-squares slope over its last ``window`` clean samples.
+velocity [px/frame] is the least-squares slope over its last ``window`` clean samples; a
+sample far off the prediction (a bounce) restarts the fit from the track's last sample
+(``TrackConfig.manoeuvre_px``), so the velocity follows a bounce within a frame or two
+instead of half a window.
 A detection whose box diagonal jumps away from the track's size (partial occlusion, a merge
 with a neighbour, the robot's disk erased from it) keeps the id but the track coasts on its
 prediction; an unmatched track whose prediction lies inside another detection is occluded
@@ -37,6 +40,7 @@ class _Track:
     missed: int = 0
     occluded: int = 0
     odd: int = 0  # consecutive size-inconsistent samples
+    resid2: float = 0.0  # running mean square of the prediction residual [px²]
 
     def predict(self, frame: int) -> tuple[float, float]:
         dt = frame - self.frame
@@ -116,9 +120,22 @@ class ObstacleTracker:
             track.size = d
         track.odd = 0
         track.size = 0.8 * track.size + 0.2 * d
+        self._check_manoeuvre(track, frame, point)
         track.window.add(frame, point)
         track.v = track.window.velocity()
         track.pos, track.frame = point, frame
+
+    def _check_manoeuvre(self, track: _Track, frame: int, point: tuple[float, float]) -> None:
+        """Restart the velocity fit when ``point`` is off the prediction (see TrackConfig)."""
+        gate_px = self.cfg.manoeuvre_px
+        if gate_px is None or len(track.window) < 2:
+            return
+        px, py = track.predict(frame)
+        resid = float(np.hypot(point[0] - px, point[1] - py))
+        if resid > max(gate_px, self.cfg.manoeuvre_sigmas * float(np.sqrt(track.resid2))):
+            track.window.restart()
+        else:
+            track.resid2 = 0.9 * track.resid2 + 0.1 * resid * resid
 
     def _unmatched(
         self,
