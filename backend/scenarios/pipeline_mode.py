@@ -1,7 +1,10 @@
 """Pipeline mode of ``parkour sim``: render the world, run the product :class:`VisionPipeline`.
 
 The robot is selected by a click on its true start position (as the operator would), the
-targets are the scene's; the rolling frequency follows the scene's per-target speed.
+targets are the scene's; the rolling frequency follows the scene's per-target speed.  While the
+robot is not tracked (the click found no robot, or the tracker lost it) the operator clicks
+again on its true position, ``RECLICK_FRAMES`` frames after the loss and as often again while
+it lasts (:attr:`PipelineDriver.clicks`).
 Stage times come from the pipeline's telemetry (perception stages, navigate, total) plus
 ``render`` (the simulated microscope, not part of the product loop).
 
@@ -27,6 +30,7 @@ from backend.scenarios.perception_error import PerceptionProbe
 from backend.scenarios.registry import ScenarioSpec
 from backend.scenarios.types import DriverStep, RunConfig
 from backend.vision.config import PerceptionConfig, RobotConfig, TrackConfig
+from backend.vision.types import RobotState
 from hardware.protocols import FieldCommand, Frame
 from hardware.sim.render import RenderConfig, Renderer
 from hardware.sim.scenes import Scene
@@ -36,6 +40,8 @@ from planners.navigation.types import Mode
 
 #: The obstacle tracker's manoeuvre gate [px] of the ``manoeuvre`` fix.
 MANOEUVRE_PX = 2.0
+#: Frames an operator takes to click again on a robot that is not tracked (1 s at 25 fps).
+RECLICK_FRAMES = 25
 
 
 class PipelineDriver:
@@ -69,7 +75,9 @@ class PipelineDriver:
             zone_buffer=cfg.fixes.buffer,
         )
         self.index = 0
-        self._selected = False
+        self._started = False
+        self.clicks: list[int] = []  # world frames of every robot click
+        self._untracked: int | None = None  # world frame since which the robot is not tracked
         self.probe = PerceptionProbe(seed, self.renderer.config.scale)
 
     def act(self, snap: WorldSnapshot) -> DriverStep:
@@ -83,14 +91,20 @@ class PipelineDriver:
             return replace(self._held, finished=False, stage_ms=held, image=None, detection=None)
         frame, seen = arrived
         targets = [(float(x), float(y)) for x, y in seen.targets]
-        if not self._selected:
+        if not self._started:
             self.pipeline.process(frame, active=False)  # first frame: learn the frame size
-            self.pipeline.select_robot(float(seen.robot_pos[0]), float(seen.robot_pos[1]))
             self.pipeline.set_targets(targets)
-            self._selected = True
+            self._started = True
         else:
             self.pipeline.move_targets(targets)
+        if self._click_due(int(snap.frame)):
+            self.pipeline.select_robot(float(seen.robot_pos[0]), float(seen.robot_pos[1]))
+            self.clicks.append(int(snap.frame))
         out = self.pipeline.process(frame, active=True)
+        if out.telemetry.robot_state is RobotState.TRACKING:
+            self._untracked = None
+        elif self._untracked is None:
+            self._untracked = int(snap.frame)
         self._probe(out.command, str(out.telemetry.mode), out.telemetry.vetoed, seen, snap)
         self._follow_target(out.telemetry.target_index)
         stages = dict(out.telemetry.stage_ms)
@@ -107,6 +121,15 @@ class PipelineDriver:
             score_frame(out.telemetry, seen, snap, self.renderer.config.scale),
         )
         return self._held
+
+    def _click_due(self, frame: int) -> bool:
+        """The first frame, or RECLICK_FRAMES since the robot stopped being tracked and since
+        the last click."""
+        if not self.clicks:
+            return True
+        if self._untracked is None:
+            return False
+        return frame - max(self._untracked, self.clicks[-1]) >= RECLICK_FRAMES
 
     def _probe(
         self,

@@ -11,8 +11,9 @@ import pytest
 
 from backend.loop.contract import Controller, StepOutput
 from backend.scenarios.episode import run_scenario
-from backend.scenarios.pipeline_mode import PipelineDriver
+from backend.scenarios.pipeline_mode import RECLICK_FRAMES, PipelineDriver
 from backend.scenarios.types import RunConfig
+from backend.vision.types import RobotState
 from hardware.protocols import Frame
 from hardware.sim.perturb import Perturbations
 from tests.backend.sim_fixtures import TINY
@@ -92,3 +93,16 @@ def test_a_clean_pipeline_run_detects_the_tiny_scene_well() -> None:
     assert s.obstacle_recall > 0.95 and s.obstacle_precision > 0.95
     assert s.robot_error_p95 is not None and s.robot_error_p95 < 2.0
     assert np.isfinite(r.min_clearance)
+
+
+def test_an_untracked_robot_is_clicked_again_after_reclick_frames() -> None:
+    driver, _ = _driver(Perturbations())
+    steps = _drive(driver, 10)
+    assert driver.clicks == [0] and not steps[-1].command.is_off
+    driver.pipeline.perceiver.clear_robot()  # as if the tracker had lost it
+    steps = _drive(driver, RECLICK_FRAMES + 5)
+    assert driver.clicks == [0, 10 + RECLICK_FRAMES]
+    off = [s.command.is_off for s in steps]
+    assert all(off[:RECLICK_FRAMES]) and not any(off[RECLICK_FRAMES + 1 :])
+    assert driver.pipeline.perception is not None
+    assert driver.pipeline.perception.robot.state is RobotState.TRACKING
