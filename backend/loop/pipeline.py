@@ -77,7 +77,7 @@ def observation(
 ) -> NavObservation | None:
     """Navigator input from one perception result; None while the robot is not tracked.
 
-    With ``buffer`` (the ``buffer`` fix of ``parkour sim``), a round obstacle's safety radius is at least its contact radius plus the
+    With ``buffer``, a round obstacle's safety radius is at least its contact radius plus the
     one-frame buffer δ = v_m + v̂_c,max of the paper's simulation (v̂_c,max the fastest
     tracked obstacle [px/frame]): r_i = max(½·d_i, ½·d_i/√2 + δ) + R + δ_i, the zone of
     oracle mode (:mod:`backend.scenarios.oracle`) and the one the DQN's one-frame collision

@@ -127,14 +127,30 @@ class Perceiver:
         mask: NDArray[np.uint8],
         shape: tuple[int, int],
     ) -> Blobs:
-        """Pick the robot blob at ``click``, start tracking it, and drop it from the blobs."""
-        i = pick_blob(blobs, click, shape, self.config.robot.click_radius)
+        """Pick the robot blob at ``click``, start tracking it, and drop it from the blobs.
+
+        When no blob of the robot's size is at the click (the mask merged the bead with a
+        vessel wall or a cell), a Janus bead of known radius R is selected from its cap in
+        the gray image (:meth:`RobotTracker.select_bead`) and the blobs are kept."""
+        try:
+            i = pick_blob(blobs, click, shape, self.config.robot.click_radius)
+        except VisionError:
+            if self.robot.select_bead(self._frame, gray, click):
+                return blobs
+            raise
+        if self._too_big(blobs, i) and self.robot.select_bead(self._frame, gray, click):
+            return blobs
         c = blobs.centers[i]
         extent = float(blobs.bbox[i, 2:4].max())
         self.robot.select(self._frame, gray, mask, blobs.scale, (float(c[0]), float(c[1])), extent)
         if self.robot.state is not RobotState.TRACKING:
             raise VisionError("robot selection failed")
         return blobs.without(i)
+
+    def _too_big(self, blobs: Blobs, i: int) -> bool:
+        """Blob ``i`` is far larger than a robot of the configured radius R (merged)."""
+        r = self.config.robot.radius
+        return r is not None and float(blobs.bbox[i, 2:4].max()) > 4.0 * r
 
     def _obstacles(self, blobs: Blobs, assignment: Assignment) -> tuple[Obstacle, ...]:
         """Build the typed obstacles; per-blob values are converted to Python lists once."""

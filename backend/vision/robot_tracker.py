@@ -8,8 +8,10 @@ loop's cue for coils-off).  When the selected robot is a Janus bead (dark half c
 beside a bright half, :mod:`backend.vision.robot_measure`), it is measured from its cap on
 the full-resolution gray window instead of the shared mask, so a touching or overlapping
 cell neither merges with it nor biases its centre; re-acquisition then also needs a
-cap-shaped dark component of the learned area.  The robot's disk is erased from the
-obstacle mask, so it is never reported as an obstacle.
+cap-shaped dark component of the learned area.  A click where the mask holds no blob of the
+robot's size (a bead against a vessel wall, merged with it) selects a Janus bead of the known
+radius from its cap alone (:meth:`RobotTracker.select_bead`).  The robot's disk is erased from
+the obstacle mask, so it is never reported as an obstacle.
 """
 
 from __future__ import annotations
@@ -108,6 +110,32 @@ class RobotTracker:
         self._last_frame = frame
         self.missed = 0
         self._measured = True
+
+    def select_bead(self, frame: int, gray: NDArray[np.uint8], at: tuple[float, float]) -> bool:
+        """Start tracking a Janus bead of the known radius R at ``at`` [px] from its cap in
+        the gray image alone, whatever the mask merged it with (a vessel wall, a touching
+        cell); False (state unchanged) when R is unknown or no bead is there."""
+        if self.cfg.radius is None or self.cfg.radius < 2.0:
+            return False
+        half = self.cfg.gate + 2.0 * self.cfg.radius
+        model = self._learn(gray, at, half)
+        if model is None:
+            return False
+        previous = self._janus
+        self._janus = model
+        comp = self._measure_janus(gray, np.asarray(at, np.float64), half)
+        if comp is None:
+            self._janus = previous
+            return False
+        self.clear()
+        self._janus = model
+        self.radius = self.cfg.radius
+        self._area = comp.area
+        self._filter = AlphaBeta(comp.center, self.cfg.alpha, self.cfg.beta)
+        self._window.add(frame, comp.center)
+        self._last_frame = frame
+        self._measured = True
+        return True
 
     def update(
         self, frame: int, gray: NDArray[np.uint8], mask: NDArray[np.uint8], scale: int

@@ -12,6 +12,7 @@ import pytest
 from backend.loop.contract import Controller, StepOutput
 from backend.scenarios.episode import run_scenario
 from backend.scenarios.pipeline_mode import RECLICK_FRAMES, PipelineDriver
+from backend.scenarios.registry import get_scenario
 from backend.scenarios.types import RunConfig
 from backend.vision.types import RobotState
 from hardware.protocols import Frame
@@ -106,3 +107,15 @@ def test_an_untracked_robot_is_clicked_again_after_reclick_frames() -> None:
     assert all(off[:RECLICK_FRAMES]) and not any(off[RECLICK_FRAMES + 1 :])
     assert driver.pipeline.perception is not None
     assert driver.pipeline.perception.robot.state is RobotState.TRACKING
+
+
+def test_a_bead_against_a_vessel_wall_is_selected_and_tracked() -> None:
+    """The mask merges the bead with the wall band; the click finds it by its cap."""
+    spec = get_scenario("wall-contact")
+    cfg = RunConfig(Controller.RULE, mode="pipeline")
+    driver = PipelineDriver(spec.build(1000), spec, cfg, 1000)
+    steps = _drive(driver, 6)
+    assert driver.clicks == [0]
+    for s in steps:
+        assert s.detection is not None and s.detection.robot_found
+        assert s.detection.robot_error is not None and s.detection.robot_error < 2.0
