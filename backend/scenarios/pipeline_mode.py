@@ -64,7 +64,10 @@ class PipelineDriver:
             use_global=cfg.use_global,
         )
         track = TrackConfig(manoeuvre_px=MANOEUVRE_PX if cfg.fixes.manoeuvre else None)
-        perception = PerceptionConfig(robot=RobotConfig(radius=snap.robot_radius), track=track)
+        robot = RobotConfig(radius=snap.robot_radius)
+        if cfg.fixes.robot:
+            robot = robot.model_copy(update={"alpha": 1.0})
+        perception = PerceptionConfig(robot=robot, track=track)
         self.pipeline = VisionPipeline(
             self.params,
             perception,

@@ -23,28 +23,33 @@ class PerceptionFixes:
     buys can be measured (``parkour bench perception-error --fixes``): ``manoeuvre`` restarts an
     obstacle track's velocity fit at a bounce (:class:`backend.vision.config.TrackConfig`
     ``manoeuvre_px``), ``buffer`` puts the one-frame buffer δ = v_m + v̂_c,max in the safety
-    zones (:func:`backend.loop.pipeline.observation`)."""
+    zones (:func:`backend.loop.pipeline.observation`), ``robot`` reports the robot where it was
+    measured (α = 1 in its α–β filter, :class:`backend.vision.config.RobotConfig`) instead of
+    15 % of the way back toward the prediction, which lags a turn."""
 
     manoeuvre: bool = False
     buffer: bool = False
+    robot: bool = False
 
     @classmethod
     def parse(cls, text: str) -> PerceptionFixes:
         """``none``, ``all`` or a comma-separated subset of ``manoeuvre,buffer``."""
         names = {n.strip() for n in text.split(",") if n.strip()}
         if names == {"all"}:
-            return cls(manoeuvre=True, buffer=True)
+            return cls(manoeuvre=True, buffer=True, robot=True)
         if names == {"none"}:
             return cls()
-        unknown = names - {"manoeuvre", "buffer"}
+        unknown = names - set(FIXES)
         if unknown or not names:
             raise ValueError(f"unknown fix {sorted(unknown)[0] if unknown else text!r}; "
-                             "choose none, all or any of manoeuvre, buffer")  # fmt: skip
-        return cls(manoeuvre="manoeuvre" in names, buffer="buffer" in names)
+                             f"choose none, all or any of {', '.join(FIXES)}")  # fmt: skip
+        return cls(**{n: n in names for n in FIXES})
 
     def describe(self) -> str:
-        on = [n for n, v in (("manoeuvre", self.manoeuvre), ("buffer", self.buffer)) if v]
-        return ",".join(on) or "none"
+        return ",".join(n for n in FIXES if getattr(self, n)) or "none"
+
+
+FIXES = ("manoeuvre", "buffer", "robot")
 
 
 @dataclass(frozen=True, slots=True)

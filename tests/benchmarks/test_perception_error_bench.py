@@ -29,7 +29,7 @@ def test_a_row_per_variant_and_the_command_in_the_header(
         "--controllers rule --fixes none all --oracle --max-frames 3`"
     )
     assert lines[3].startswith("| rule pipeline fixes=none | 1 | 0 | 0 (0–79) | ")
-    assert lines[4].startswith("| rule pipeline fixes=manoeuvre,buffer | 1 |")
+    assert lines[4].startswith("| rule pipeline fixes=manoeuvre,buffer,robot | 1 |")
     assert lines[5].startswith("| rule oracle | 1 |") and "| – |" in lines[5]
     assert main([*argv, "--json"]) == 0
     report = json.loads(capsys.readouterr().out)

@@ -18,7 +18,7 @@ from backend.scenarios.perception_error import (
     PerceptionErrorTally,
     PerceptionProbe,
 )
-from backend.scenarios.types import RunConfig
+from backend.scenarios.types import PerceptionFixes, RunConfig
 from backend.vision.types import Obstacle, Perception, RobotEstimate, RobotState
 from hardware.protocols import FieldCommand
 from hardware.sim.world import WorldSnapshot
@@ -189,3 +189,12 @@ def test_a_rendered_run_reports_small_errors_and_traces_its_collisions() -> None
     assert s.contact_error.p50 is not None and abs(s.contact_error.p50) < 1.5
     assert len(s.collisions) == r.collisions + r.wall_collisions
     assert "perception" in r.to_json()
+
+
+def test_fixes_parse_by_name() -> None:
+    assert PerceptionFixes.parse("none") == PerceptionFixes()
+    assert PerceptionFixes.parse("all").describe() == "manoeuvre,buffer,robot"
+    both = PerceptionFixes(manoeuvre=True, buffer=True)
+    assert PerceptionFixes.parse("buffer, manoeuvre") == both
+    with pytest.raises(ValueError, match="unknown fix 'fog'"):
+        PerceptionFixes.parse("buffer,fog")
