@@ -72,9 +72,7 @@ class FrameView(StrEnum):
     ANNOTATED = "annotated"  # plan, markers, case label and HUD burned in (offline videos)
 
 
-def observation(
-    perc: Perception, robot_speed: float, buffer: bool = False
-) -> NavObservation | None:
+def observation(perc: Perception, robot_speed: float, buffer: bool = True) -> NavObservation | None:
     """Navigator input from one perception result; None while the robot is not tracked.
 
     With ``buffer``, a round obstacle's safety radius is at least its contact radius plus the
@@ -142,7 +140,7 @@ class VisionPipeline:
         annotate_width: int | None = 1024,
         fps: float = 25.0,
         view: FrameView = FrameView.RAW,
-        zone_buffer: bool = False,
+        zone_buffer: bool = True,
     ) -> None:
         self.params = params or LoopParams()
         self.zone_buffer = zone_buffer  # the one-frame buffer δ in the zones (observation)

@@ -38,8 +38,8 @@ from hardware.sim.transport import FrameLink
 from hardware.sim.world import WorldSnapshot
 from planners.navigation.types import Mode
 
-#: The obstacle tracker's manoeuvre gate [px] of the ``manoeuvre`` fix.
-MANOEUVRE_PX = 2.0
+#: The robot filter's α before the ``robot`` fix (:class:`backend.scenarios.types.PerceptionFixes`).
+ALPHA_BEFORE = 0.85
 #: Frames an operator takes to click again on a robot that is not tracked (1 s at 25 fps).
 RECLICK_FRAMES = 25
 
@@ -63,10 +63,10 @@ class PipelineDriver:
             controller=cfg.controller,
             use_global=cfg.use_global,
         )
-        track = TrackConfig(manoeuvre_px=MANOEUVRE_PX if cfg.fixes.manoeuvre else None)
+        track = TrackConfig() if cfg.fixes.manoeuvre else TrackConfig(manoeuvre_px=None)
         robot = RobotConfig(radius=snap.robot_radius)
-        if cfg.fixes.robot:
-            robot = robot.model_copy(update={"alpha": 1.0})
+        if not cfg.fixes.robot:
+            robot = robot.model_copy(update={"alpha": ALPHA_BEFORE})
         perception = PerceptionConfig(robot=robot, track=track)
         self.pipeline = VisionPipeline(
             self.params,

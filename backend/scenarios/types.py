@@ -25,20 +25,21 @@ class PerceptionFixes:
     ``manoeuvre_px``), ``buffer`` puts the one-frame buffer δ = v_m + v̂_c,max in the safety
     zones (:func:`backend.loop.pipeline.observation`), ``robot`` reports the robot where it was
     measured (α = 1 in its α–β filter, :class:`backend.vision.config.RobotConfig`) instead of
-    15 % of the way back toward the prediction, which lags a turn."""
+    15 % of the way back toward the prediction, which lags a turn.  All three are the
+    product's defaults; ``none`` is the pipeline before them."""
 
-    manoeuvre: bool = False
-    buffer: bool = False
-    robot: bool = False
+    manoeuvre: bool = True
+    buffer: bool = True
+    robot: bool = True
 
     @classmethod
     def parse(cls, text: str) -> PerceptionFixes:
         """``none``, ``all`` or a comma-separated subset of ``manoeuvre,buffer``."""
         names = {n.strip() for n in text.split(",") if n.strip()}
         if names == {"all"}:
-            return cls(manoeuvre=True, buffer=True, robot=True)
-        if names == {"none"}:
             return cls()
+        if names == {"none"}:
+            return cls(manoeuvre=False, buffer=False, robot=False)
         unknown = names - set(FIXES)
         if unknown or not names:
             raise ValueError(f"unknown fix {sorted(unknown)[0] if unknown else text!r}; "

@@ -95,6 +95,10 @@ class CellConfig(_Frozen):
 class RobotConfig(_Frozen):
     """Click selection and the α–β tracker of the microrobot.
 
+    ``alpha`` = 1 reports the robot where it was measured (the filter's velocity still
+    predicts the search window and bridges missed frames); a smaller α pulls the estimate back
+    toward the prediction, which lags every turn (α = 0.85 until issue #14: robot error p95
+    1.8 px against 0.2 px in pipeline mode, docs/benchmarks.md).
     ``dark_threshold`` (optional) measures the robot in its search window from
     ``gray < dark_threshold`` (an opaque Ni-capped bead is darker than cells), which keeps it
     separable from a touching cell; otherwise the shared mask is used.
@@ -102,7 +106,7 @@ class RobotConfig(_Frozen):
 
     click_radius: Pos = 40.0
     radius: NonNeg | None = None  # R [px]; None = measured from the selected blob
-    alpha: Annotated[float, Field(gt=0.0, le=1.0)] = 0.85
+    alpha: Annotated[float, Field(gt=0.0, le=1.0)] = 1.0
     beta: Annotated[float, Field(gt=0.0, le=2.0)] = 0.3
     gate: Pos = 30.0
     area_ratio: Annotated[float, Field(gt=1.0)] = 1.4
@@ -130,7 +134,7 @@ class TrackConfig(_Frozen):
     max_odd: Annotated[int, Field(ge=0)] = 25
     window: Annotated[int, Field(ge=2)] = 15
     edge_margin: NonNeg = 2.0
-    manoeuvre_px: Pos | None = None
+    manoeuvre_px: Pos | None = 2.0
     manoeuvre_sigmas: NonNeg = 4.0
 
 

@@ -2,7 +2,8 @@
 
 The operator's click takes the nearest blob within ``click_radius``.  Each frame the robot is
 searched in a window around the α–β prediction (as many camera frames ahead as were dropped
-since the last processed one); a missing measurement makes the filter coast (re-acquired when
+since the last processed one), then, if it is not there (the coils turned or reversed it),
+around its last estimate; a missing measurement makes the filter coast (re-acquired when
 the robot reappears), and after ``lost_after`` missed camera frames the state is ``LOST`` (the
 loop's cue for coils-off).  When the selected robot is a Janus bead (dark half cap
 beside a bright half, :mod:`backend.vision.robot_measure`), it is measured from its cap on
@@ -151,10 +152,9 @@ class RobotTracker:
         pred = self._filter.predict(gap)
         lost = self.state is RobotState.LOST
         half = self.cfg.gate * (2.0 if lost else 1.0) * math.sqrt(gap) + 2.0 * max(self.radius, 4.0)
-        if self._janus is not None:
-            comp = self._measure_janus(gray, pred, half)
-        else:
-            comp = self._measure(gray, mask, scale, pred, half, reference=True)
+        comp = self._search(gray, mask, scale, pred, half)
+        if comp is None and not lost:  # a commanded turn or reversal: not where it was heading
+            comp = self._search(gray, mask, scale, self._filter.x, half)
         if comp is None:
             if not lost:  # coast while the loss is short; once lost, hold the last estimate
                 self._filter.coast(gap)
@@ -169,6 +169,19 @@ class RobotTracker:
         self._window.add(frame, comp.center)
         self.missed = 0
         self._measured = True
+
+    def _search(
+        self,
+        gray: NDArray[np.uint8],
+        mask: NDArray[np.uint8],
+        scale: int,
+        around: NDArray[np.float64],
+        half: float,
+    ) -> _Component | None:
+        """The robot nearest ``around`` [px], by its cap or in the mask."""
+        if self._janus is not None:
+            return self._measure_janus(gray, around, half)
+        return self._measure(gray, mask, scale, around, half, reference=True)
 
     def erase(self, mask: NDArray[np.uint8], scale: int) -> None:
         """Zero the robot's disk (R + margin) in the obstacle ``mask`` (in place)."""

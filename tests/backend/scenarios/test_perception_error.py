@@ -192,9 +192,10 @@ def test_a_rendered_run_reports_small_errors_and_traces_its_collisions() -> None
 
 
 def test_fixes_parse_by_name() -> None:
-    assert PerceptionFixes.parse("none") == PerceptionFixes()
-    assert PerceptionFixes.parse("all").describe() == "manoeuvre,buffer,robot"
-    both = PerceptionFixes(manoeuvre=True, buffer=True)
+    assert PerceptionFixes.parse("all") == PerceptionFixes()
+    assert PerceptionFixes.parse("none").describe() == "none"
+    assert PerceptionFixes().describe() == "manoeuvre,buffer,robot"
+    both = PerceptionFixes(robot=False)
     assert PerceptionFixes.parse("buffer, manoeuvre") == both
     with pytest.raises(ValueError, match="unknown fix 'fog'"):
         PerceptionFixes.parse("buffer,fog")

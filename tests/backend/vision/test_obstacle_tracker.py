@@ -14,7 +14,7 @@ from backend.vision.segment import Blobs
 
 SHAPE = (600, 600)
 BOUNCE = 20  # frame of the change of velocity
-ON, OFF = TrackConfig(manoeuvre_px=2.0), TrackConfig()
+ON, OFF = TrackConfig(), TrackConfig(manoeuvre_px=None)
 
 
 def _blobs(centre: tuple[float, float], r: float = 20.0) -> Blobs:
