@@ -34,7 +34,7 @@ class PerceptionFixes:
 
     @classmethod
     def parse(cls, text: str) -> PerceptionFixes:
-        """``none``, ``all`` or a comma-separated subset of ``manoeuvre,buffer``."""
+        """``none``, ``all`` or a comma-separated subset of ``manoeuvre,buffer,robot``."""
         names = {n.strip() for n in text.split(",") if n.strip()}
         if names == {"all"}:
             return cls()
