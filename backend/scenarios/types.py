@@ -12,17 +12,53 @@ from hardware.protocols import FieldCommand
 from hardware.sim.perturb import Perturbations
 from hardware.sim.world import WorldSnapshot
 
-__all__ = ["Driver", "DriverMode", "DriverStep", "NavSettings", "RunConfig"]
+__all__ = ["Driver", "DriverMode", "DriverStep", "NavSettings", "PerceptionFixes", "RunConfig"]
 
 DriverMode = Literal["oracle", "pipeline"]
+
+
+@dataclass(frozen=True, slots=True)
+class PerceptionFixes:
+    """Pipeline mode's perception fixes of issue #14 item 2, each switchable so that what it
+    buys can be measured (``parkour bench perception-error --fixes``): ``manoeuvre`` restarts an
+    obstacle track's velocity fit at a bounce (:class:`backend.vision.config.TrackConfig`
+    ``manoeuvre_px``), ``buffer`` puts the one-frame buffer δ = v_m + v̂_c,max in the safety
+    zones (:func:`backend.loop.pipeline.observation`), ``robot`` reports the robot where it was
+    measured (α = 1 in its α–β filter, :class:`backend.vision.config.RobotConfig`) instead of
+    15 % of the way back toward the prediction, which lags a turn.  All three are the
+    product's defaults; ``none`` is the pipeline before them."""
+
+    manoeuvre: bool = True
+    buffer: bool = True
+    robot: bool = True
+
+    @classmethod
+    def parse(cls, text: str) -> PerceptionFixes:
+        """``none``, ``all`` or a comma-separated subset of ``manoeuvre,buffer,robot``."""
+        names = {n.strip() for n in text.split(",") if n.strip()}
+        if names == {"all"}:
+            return cls()
+        if names == {"none"}:
+            return cls(manoeuvre=False, buffer=False, robot=False)
+        unknown = names - set(FIXES)
+        if unknown or not names:
+            raise ValueError(f"unknown fix {sorted(unknown)[0] if unknown else text!r}; "
+                             f"choose none, all or any of {', '.join(FIXES)}")  # fmt: skip
+        return cls(**{n: n in names for n in FIXES})
+
+    def describe(self) -> str:
+        return ",".join(n for n in FIXES if getattr(self, n)) or "none"
+
+
+FIXES = ("manoeuvre", "buffer", "robot")
 
 
 @dataclass(frozen=True, slots=True)
 class RunConfig:
     """What to run: controller, local-only (``use_global=False``), driver, frame budget,
     whether the navigator's collision veto is on (off = the paper's controllers alone), the
-    navigator settings and the simulated camera's perturbations (pipeline mode only; their
-    seed is the run's)."""
+    navigator settings, the simulated camera's perturbations (pipeline mode only; their
+    seed is the run's) and the perception fixes (pipeline mode only)."""
 
     controller: Controller = Controller.RULE
     use_global: bool = True
@@ -31,6 +67,7 @@ class RunConfig:
     safety_filter: bool = True  # the navigator's collision veto (planners.navigation.veto)
     nav: NavSettings = field(default_factory=NavSettings)
     camera: Perturbations = field(default_factory=Perturbations)
+    fixes: PerceptionFixes = field(default_factory=PerceptionFixes)
 
 
 @dataclass(frozen=True, slots=True)

@@ -2,18 +2,21 @@
 
 The operator's click takes the nearest blob within ``click_radius``.  Each frame the robot is
 searched in a window around the α–β prediction (as many camera frames ahead as were dropped
-since the last processed one; window and gate widen with √gap); a missing measurement makes
-the filter coast (re-acquired when the robot reappears), and after ``lost_after`` missed
-camera frames the state is ``LOST`` (the loop's cue for coils-off).  While it is missing, the
-robot is also searched where it was last measured: with the coils at zero a microrobot stops
-at once (no inertia at low Reynolds number), so the coasting prediction runs away from it.
+since the last processed one; window and gate widen with √gap).  When it is not there, it is
+searched around its last estimate (the coils turned or reversed it) and, while it is missing,
+where it was last measured: with the coils at zero a microrobot stops at once (no inertia at
+low Reynolds number), so the coasting prediction runs away from it.  A missing measurement
+makes the filter coast (re-acquired when the robot reappears), and after ``lost_after``
+missed camera frames the state is ``LOST`` (the loop's cue for coils-off).
 
 When the selected robot is a Janus bead (dark half cap
 beside a bright half, :mod:`backend.vision.robot_measure`), it is measured from its cap on
 the full-resolution gray window instead of the shared mask, so a touching or overlapping
 cell neither merges with it nor biases its centre; re-acquisition then also needs a
-cap-shaped dark component of the learned area.  The robot's disk is erased from the
-obstacle mask, so it is never reported as an obstacle.
+cap-shaped dark component of the learned area.  A click where the mask holds no blob of the
+robot's size (a bead against a vessel wall, merged with it) selects a Janus bead of the known
+radius from its cap alone (:meth:`RobotTracker.select_bead`).  The robot's disk is erased from
+the obstacle mask, so it is never reported as an obstacle.
 """
 
 from __future__ import annotations
@@ -118,6 +121,33 @@ class RobotTracker:
         self.missed = 0
         self._measured = True
 
+    def select_bead(self, frame: int, gray: NDArray[np.uint8], at: tuple[float, float]) -> bool:
+        """Start tracking a Janus bead of the known radius R at ``at`` [px] from its cap in
+        the gray image alone, whatever the mask merged it with (a vessel wall, a touching
+        cell); False (state unchanged) when R is unknown or no bead is there."""
+        if self.cfg.radius is None or self.cfg.radius < 2.0:
+            return False
+        half = self.cfg.gate + 2.0 * self.cfg.radius
+        model = self._learn(gray, at, half)
+        if model is None:
+            return False
+        previous = self._janus
+        self._janus = model
+        comp = self._measure_janus(gray, np.asarray(at, np.float64), half, self.cfg.gate)
+        if comp is None:
+            self._janus = previous
+            return False
+        self.clear()
+        self._janus = model
+        self.radius = self.cfg.radius
+        self._area = comp.area
+        self._filter = AlphaBeta(comp.center, self.cfg.alpha, self.cfg.beta)
+        self._window.add(frame, comp.center)
+        self._last_frame = frame
+        self._seen = np.asarray(comp.center, np.float64)
+        self._measured = True
+        return True
+
     def update(
         self, frame: int, gray: NDArray[np.uint8], mask: NDArray[np.uint8], scale: int
     ) -> None:
@@ -133,10 +163,12 @@ class RobotTracker:
         lost = self.state is RobotState.LOST
         gate = self.cfg.gate * (2.0 if lost else 1.0) * math.sqrt(gap)
         half = gate + 2.0 * max(self.radius, 4.0)
-        comp = self._find(gray, mask, scale, pred, half, gate)
+        comp = self._search(gray, mask, scale, pred, half, gate)
+        if comp is None and not lost:  # a commanded turn or reversal: not where it was heading
+            comp = self._search(gray, mask, scale, self._filter.x, half, gate)
         seen, stopped = self._seen, False
         if comp is None and self.missed > 0 and seen is not None and _apart(pred, seen):
-            comp = self._find(gray, mask, scale, seen, half, gate)  # stopped where last seen
+            comp = self._search(gray, mask, scale, seen, half, gate)  # stopped where last seen
             stopped = comp is not None
         if comp is None:
             if not lost:  # coast while the loss is short; once lost, hold the last estimate
@@ -154,7 +186,7 @@ class RobotTracker:
         self.missed = 0
         self._measured = True
 
-    def _find(
+    def _search(
         self,
         gray: NDArray[np.uint8],
         mask: NDArray[np.uint8],
@@ -163,6 +195,7 @@ class RobotTracker:
         half: float,
         gate: float,
     ) -> _Component | None:
+        """The robot nearest ``around`` [px] within ``gate`` [px], by its cap or in the mask."""
         if self._janus is not None:
             return self._measure_janus(gray, around, half, gate)
         return self._measure(gray, mask, scale, around, half, gate, reference=True)
