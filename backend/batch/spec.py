@@ -250,6 +250,18 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise SpecError(f"{path}: not valid TOML: {exc}") from None
 
 
+def load_params(path: Path) -> Params:
+    """The ``[params]`` table of a parameter file (``parkour tune``'s ``best.toml``); a file
+    with anything else, or an unknown or invalid parameter, is a :class:`SpecError`."""
+    data = read_toml(path)
+    if set(data) != {"params"} or not isinstance(data["params"], dict):
+        raise SpecError(f"{path}: a parameter file holds one table, [params]")
+    try:
+        return Params.model_validate(data["params"])
+    except ValidationError as exc:
+        raise SpecError(format_error(path, exc)) from None
+
+
 def load_sweep(path: Path) -> SweepSpec:
     """The validated sweep file at ``path`` (SpecError with one line otherwise)."""
     try:

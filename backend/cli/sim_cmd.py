@@ -31,7 +31,14 @@ def register(sub: Any) -> None:
     p.add_argument("--no-global", action="store_true", help="local only, no AGP (Fig. S10)")
     p.add_argument("--seeds", type=int, default=1, help="number of runs N")
     p.add_argument("--seed", type=int, default=0, help="first seed S")
-    p.add_argument("--mode", default="oracle", choices=("oracle", "pipeline"))
+    p.add_argument("--mode", default=None, choices=("oracle", "pipeline"), help="default oracle")
+    p.add_argument(
+        "--params",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a parameter file ([params], e.g. parkour tune's best.toml); switches override it",
+    )
     p.add_argument(
         "--no-veto",
         action="store_true",
@@ -109,6 +116,17 @@ def nav_settings(args: argparse.Namespace) -> Any:
     from backend.scenarios.types import NavSettings
 
     nav = NavSettings.paper() if args.paper else NavSettings()
+    file = getattr(args, "file_params", None)
+    if file is not None:
+        given = file.given()
+        for name in ("replan_every", "rl_filter"):
+            if name in given:
+                nav = replace(nav, **{name: given[name]})
+        if "plan_window" in given:
+            window = given["plan_window"]
+            nav = replace(nav, plan_window=None if window == "all" else window)
+        if "frame_budget_ms" in given:
+            nav = replace(nav, frame_budget_ms=given["frame_budget_ms"] or None)
     if args.replan_every is not None:
         if args.replan_every < 1:
             raise UsageError(f"--replan-every must be at least 1, got {args.replan_every}")
@@ -135,6 +153,7 @@ def run(args: argparse.Namespace) -> int:
         spec = get_scenario(args.scenario)
     except KeyError as exc:
         raise UsageError(str(exc.args[0])) from exc
+    spec = _apply_params(spec, args)
     if args.seeds < 1 or (args.max_frames is not None and args.max_frames < 1):
         raise UsageError("--seeds and --max-frames must be positive")
     if args.perturb is not None and args.mode != "pipeline":
@@ -149,12 +168,39 @@ def run(args: argparse.Namespace) -> int:
     return _run_batch(spec, args)
 
 
+def _apply_params(spec: Any, args: argparse.Namespace) -> Any:
+    """``--params FILE``: its scenario settings (α, γ, g) on ``spec``, and what the switches
+    left at their defaults (mode, frame budget, veto, AGP) on ``args``; the navigator's
+    settings are read by :func:`nav_settings`.  Without a file only ``--mode`` is resolved."""
+    from dataclasses import replace
+
+    from backend.batch.jobs import SCENARIO_PARAMS
+    from backend.batch.spec import SpecError, load_params
+
+    args.file_params = None
+    if args.params is not None:
+        try:
+            args.file_params = load_params(args.params)
+        except SpecError as exc:
+            raise UsageError(str(exc)) from exc
+        given = args.file_params.given()
+        spec = replace(spec, **{k: given[k] for k in SCENARIO_PARAMS if k in given})
+        args.mode = args.mode or given.get("mode")
+        if args.max_frames is None:
+            args.max_frames = given.get("max_frames")
+        args.no_veto = args.no_veto or given.get("veto") is False
+        args.no_global = args.no_global or given.get("use_global") is False
+    args.mode = args.mode or "oracle"
+    return spec
+
+
 def _run_batch(spec: Any, args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
     from tqdm import tqdm
 
     from backend.batch.executor import Executor, ExecutorError
+    from backend.batch.jobs import SCENARIO_PARAMS
     from backend.batch.options import executor_config
     from backend.loop.contract import Controller
     from backend.loop.controllers import ControllerUnavailable
@@ -185,7 +231,8 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
             finally:
                 sink.close()
             bar.update()
-        jobs = [SeedJob(spec.name, seed, cfg) for seed in seeds]
+        settings = tuple((k, getattr(spec, k)) for k in SCENARIO_PARAMS)
+        jobs = [SeedJob(spec.name, seed, cfg, settings) for seed in seeds]
         with Executor(executor_config(args)) as ex:
             results += ex.map(run_seed, jobs, on_result=lambda i, r: bar.update())
     except ControllerUnavailable as exc:

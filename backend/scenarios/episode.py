@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -153,18 +154,21 @@ class OracleDriver:
 
 @dataclass(frozen=True, slots=True)
 class SeedJob:
-    """One seed of a scenario, as a picklable job for the batch executor."""
+    """One seed of a scenario, as a picklable job for the batch executor; ``settings``
+    overrides the scenario's AGP α, arrival radius γ [px] or wall grid g [px]."""
 
     scenario: str
     seed: int
     cfg: RunConfig
+    settings: tuple[tuple[str, Any], ...] = ()
 
 
 def run_seed(job: SeedJob) -> RunResult:
     """:func:`run_scenario` for one :class:`SeedJob` (no video; runs in any worker)."""
     from backend.scenarios.registry import get_scenario
 
-    return run_scenario(get_scenario(job.scenario), job.seed, job.cfg)
+    spec = replace(get_scenario(job.scenario), **dict(job.settings))
+    return run_scenario(spec, job.seed, job.cfg)
 
 
 def make_driver(

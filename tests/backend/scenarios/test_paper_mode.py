@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -108,3 +109,54 @@ def test_paper_run_replans_every_frame_and_reports_its_settings(
     for running[0], nav in (("product", NavSettings()), ("paper", NavSettings.paper())):
         run_scenario(TINY, 1, RunConfig(Controller.RULE, max_frames=20, nav=nav))
     assert calls.count("paper") == 20 > calls.count("product")  # one fresh plan per frame
+
+
+def test_a_parameter_file_sets_the_run_and_switches_override_it(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """``--params best.toml`` (what ``parkour tune`` writes) sets the navigator, the scenario's
+    α and the veto; an explicit switch still wins."""
+    monkeypatch.setitem(scenarios.SCENARIOS, "tiny", TINY)
+    best = tmp_path / "best.toml"
+    best.write_text(
+        '[params]\nalpha = 5.0\nframe_budget_ms = 0.0\nplan_window = "all"\nreplan_every = 1\n'
+        "veto = false\nmax_frames = 20\n"
+    )
+    seen: list[float] = []
+    make = make_global_planner
+
+    def spy(alpha: float, use_global: bool = True) -> Planner | None:
+        seen.append(alpha)
+        return make(alpha, use_global)
+
+    monkeypatch.setattr(episode, "make_global_planner", spy)
+    assert main(["sim", "tiny", "--params", str(best), "--replan-every", "4", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["navigator"] == {
+        "replan_every": 4, "plan_window": None, "frame_budget_ms": None, "rl_filter": True
+    }  # fmt: skip
+    assert summary["veto"] is False and seen == [5.0]
+    assert summary["runs"] == 1 and summary["mode"] == "oracle"
+
+
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        ("alpha = 5.0\n", "one table, [params]"),
+        ("[params]\nalpha = -1.0\n", "alpha"),
+        ("[params]\nspeed = 3\n", "speed"),
+        ("[params\n", "not valid TOML"),
+    ],
+)
+def test_a_bad_parameter_file_exits_2_with_the_reason(
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path,
+    text: str,
+    reason: str,
+) -> None:
+    monkeypatch.setitem(scenarios.SCENARIOS, "tiny", TINY)
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text)
+    assert main(["sim", "tiny", "--params", str(bad), "--max-frames", "2"]) == 2
+    assert reason in capsys.readouterr().err
