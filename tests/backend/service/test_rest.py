@@ -8,7 +8,7 @@ import re
 import sqlite3
 from collections.abc import Iterator
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import pytest
 from fastapi.testclient import TestClient
@@ -25,7 +25,15 @@ def test_full_run_reaches_target_and_has_telemetry_csv(tmp_path: Path) -> None:
         r = c.post("/api/runs", json={"note": "first"}, headers=OP)
         assert r.status_code == 201
         run_id = r.json()["run_id"]
-        run = poll(lambda: (x := c.get(f"/api/runs/{run_id}").json())["status"] != "running" and x)
+
+        def ended_and_filed() -> dict[str, Any] | bool:
+            # The run's end shows at once; on a loaded machine the writer may still be filing
+            # its rows (n_frames counts those queued, n_telemetry those committed): wait.
+            x: dict[str, Any] = c.get(f"/api/runs/{run_id}").json()
+            return x["status"] != "running" and x["n_telemetry"] == x["n_frames"] and x
+
+        run = poll(ended_and_filed, 60)
+        assert isinstance(run, dict)
         assert (run["status"], run["reason"]) == ("success", "all targets reached")
         assert run["note"] == "first"  # the note sent with the start is on the run record
         assert run["n_telemetry"] == run["n_frames"] > 5
