@@ -451,8 +451,7 @@ class Store:
 
     def count_telemetry(self, run_id: int) -> int:
         self._settle()
-        row = self._read().execute("SELECT COUNT(*) FROM telemetry WHERE run_id=?", (run_id,))
-        return int(row.fetchone()[0])
+        return self._filed(run_id)
 
     def iter_telemetry_csv(self, run_id: int) -> Iterator[str]:
         """The run's CSV in chunks, from a read-only connection of its own (bounded memory)."""

@@ -113,13 +113,7 @@ class RobotTracker:
                 gray, np.asarray(comp.center), half + self.radius, self.cfg.gate
             )
             comp = janus or comp
-        self._filter = AlphaBeta(comp.center, self.cfg.alpha, self.cfg.beta)
-        self._window.clear()
-        self._window.add(frame, comp.center)
-        self._last_frame = frame
-        self._seen = np.asarray(comp.center, np.float64)
-        self.missed = 0
-        self._measured = True
+        self._track_from(frame, comp.center)
 
     def select_bead(self, frame: int, gray: NDArray[np.uint8], at: tuple[float, float]) -> bool:
         """Start tracking a Janus bead of the known radius R at ``at`` [px] from its cap in
@@ -141,11 +135,7 @@ class RobotTracker:
         self._janus = model
         self.radius = self.cfg.radius
         self._area = comp.area
-        self._filter = AlphaBeta(comp.center, self.cfg.alpha, self.cfg.beta)
-        self._window.add(frame, comp.center)
-        self._last_frame = frame
-        self._seen = np.asarray(comp.center, np.float64)
-        self._measured = True
+        self._track_from(frame, comp.center)
         return True
 
     def update(
@@ -177,12 +167,21 @@ class RobotTracker:
             self._measured = False
             return
         if stopped or self.missed >= self.cfg.lost_after:  # the coasted motion was wrong
-            self._filter = AlphaBeta(comp.center, self.cfg.alpha, self.cfg.beta)
-            self._window.clear()
-        else:
-            self._filter.update(comp.center, gap)
+            self._track_from(frame, comp.center)
+            return
+        self._filter.update(comp.center, gap)
         self._window.add(frame, comp.center)
         self._seen = np.asarray(comp.center, np.float64)
+        self.missed = 0
+        self._measured = True
+
+    def _track_from(self, frame: int, center: tuple[float, float]) -> None:
+        """(Re)start the filter and the velocity window at a measured ``center`` [px]."""
+        self._filter = AlphaBeta(center, self.cfg.alpha, self.cfg.beta)
+        self._window.clear()
+        self._window.add(frame, center)
+        self._last_frame = frame
+        self._seen = np.asarray(center, np.float64)
         self.missed = 0
         self._measured = True
 
