@@ -49,33 +49,50 @@ def test_a_watched_protocol_is_aborted_from_its_panel(
     rest.take()
     r = rest.call("POST", "protocols", PROTOCOL)
     pid = int(r.json()["id"])
+    # Paused at once, so that what the panels show cannot run ahead of the checks: on a fast
+    # machine a repeat takes about a second and the 15 of them can end before a page loads.
+    rest.call("POST", f"protocols/{pid}/pause")
     rest.give_back()
+    wait_for(lambda: protocol(server, pid)["progress"]["state"] == "paused", 30, "paused", pg)
     expect(panel).to_be_visible()
     expect(pg.locator("#proto-name")).to_have_text(f"Protocol {pid}: browser: 3 × 5")
     where = pg.locator("#proto-where")
-    expect(where).to_have_text(re.compile(r"^trial 1 of 3 · repeat [1-5] of 5"))
+    expect(where).to_have_text(re.compile(r"^trial 1 of 3 · repeat 1 of 5$"))
+    expect(pg.locator("#proto-state")).to_have_text("paused")
     expect(pg.locator("#proto-eta")).to_have_text(re.compile(r"^ETA \d+:\d\d$"))
     expect(pg.locator("#proto-abort")).to_be_disabled()  # a viewer cannot steer it
     dash.take_control()
     expect(pg.locator("#proto-abort")).to_be_enabled()
 
-    def mid_run() -> bool:  # a repeat done, the next one's run under way
-        p = protocol(server, pid)["progress"]
-        cur = p["current"]
-        return len(p["attempts"]) >= 1 and cur is not None and cur["run_id"] is not None
-
     phone = pg.context.browser.new_context(viewport={"width": 390, "height": 844})  # type: ignore[union-attr]
     try:  # on a phone the panel shows the same, and the page does not scroll sideways
         ppg = phone.new_page()
         Dash(ppg, server).open()
-        expect(ppg.locator("#proto-where")).to_have_text(re.compile(r"^trial [1-3] of 3"))
+        expect(ppg.locator("#proto-where")).to_have_text("trial 1 of 3 · repeat 1 of 5")
         assert ppg.evaluate("document.documentElement.scrollWidth") <= 390
         box = ppg.locator("#protocol-panel").bounding_box()
         assert box is not None and box["x"] >= 0 and box["x"] + box["width"] <= 390
     finally:
         phone.close()
-    wait_for(mid_run, 120, "a repeat done and the next under way", pg,
-             explain=lambda: protocol(server, pid)["progress"])  # fmt: skip
+
+    def paused_mid_run() -> bool:  # a repeat done, the next one's run under way, paused
+        p = protocol(server, pid)["progress"]
+        cur = p["current"]
+        ran = len(p["attempts"]) >= 1 and cur is not None and cur["run_id"] is not None
+        return bool(ran and p["state"] == "paused")
+
+    pause = pg.locator("#proto-pause")
+    for _ in range(5):  # resumed from the panel, then paused again in the middle of a run
+        expect(pause).to_have_text("Resume")
+        pause.click()
+        expect(pause).to_have_text("Pause")
+        wait_for(lambda: len(protocol(server, pid)["progress"]["attempts"]) >= 1, 120,
+                 "a repeat done", pg, explain=lambda: protocol(server, pid)["progress"])  # fmt: skip
+        pause.click()
+        wait_for(lambda: protocol(server, pid)["progress"]["state"] == "paused", 30, "paused", pg)
+        if paused_mid_run():
+            break  # (the pause can land between two repeats; then go on to the next run)
+    assert paused_mid_run(), protocol(server, pid)["progress"]
     expect(where).to_have_text(re.compile(r"^trial [1-3] of 3 · repeat [2-5] of 5|^trial [23]"))
     pg.once("dialog", lambda d: d.accept())
     pg.click("#proto-abort")
