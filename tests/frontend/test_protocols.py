@@ -86,8 +86,8 @@ def test_a_watched_protocol_is_aborted_from_its_panel(
         expect(pause).to_have_text("Resume")
         pause.click()
         expect(pause).to_have_text("Pause")
-        wait_for(lambda: len(protocol(server, pid)["progress"]["attempts"]) >= 1, 120,
-                 "a repeat done", pg, explain=lambda: protocol(server, pid)["progress"])  # fmt: skip
+        wait_for(lambda: protocol(server, pid)["progress"]["attempts"], 120, "a repeat done", pg,
+                 explain=lambda: protocol(server, pid)["progress"])  # fmt: skip
         pause.click()
         wait_for(lambda: protocol(server, pid)["progress"]["state"] == "paused", 30, "paused", pg)
         if paused_mid_run():
