@@ -21,7 +21,14 @@ from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
-from backend.loop.contract import FramePipeline, PipelineContext, PipelineFactory, SpeedModel
+from backend.loop.contract import (
+    FramePipeline,
+    NavSettings,
+    PipelineContext,
+    PipelineFactory,
+    SpeedModel,
+)
+from backend.param_file import Params
 from backend.settings import REPO_ROOT, Settings
 from hardware.protocols import Camera, CoilDriver, Frame, Pump
 
@@ -85,8 +92,10 @@ class Rig:
         kappa, step_out = self._own_rolling if model is None else (model.kappa, model.step_out_hz)
         self.world.set_rolling(kappa, step_out)
 
-    def build_pipeline(self) -> FramePipeline:
+    def build_pipeline(self, params: Params | None = None) -> FramePipeline:
+        """The pipeline, its navigator set by ``params`` (a parameter file) where it says."""
         speed = None if self.world is None else self.world.speed_for_frequency
+        given = {} if params is None else params.given()
         ctx = PipelineContext(
             frame_size=self.frame_size,
             um_per_px=self.um_per_px,
@@ -94,6 +103,8 @@ class Rig:
             stream_max_width=self.settings.stream_max_width,
             speed_model=speed,
             world=self.world,
+            nav=NavSettings() if params is None else params.nav_settings(NavSettings()),
+            safety_filter=bool(given.get("veto", True)),
         )
         return self.pipeline_factory(ctx)
 

@@ -37,6 +37,11 @@ class Settings(BaseSettings):
         default="backend.loop.pipeline:build_pipeline",
         description="module:callable that builds the FramePipeline from a PipelineContext",
     )
+    params_file: Path | None = Field(
+        default=None,
+        description="a parameter file ([params], parkour tune's best.toml): the loop's starting "
+        "α, γ, global planner, navigator settings and veto (backend/param_file.py)",
+    )
     sim_seed: int = 0
     sim_scene: Literal["dense", "moving-target", "phantom", "channel"] = "dense"
     sim_perturb: str = Field(

@@ -20,14 +20,13 @@ A sweep is scenario families × controllers × (a parameter grid × random draws
     params.arrival_radius = { low = 10.0, high = 30.0 }
     params.plan_window = { choices = [300.0, 600.0, "all"] }
 
-The parameters are those of :class:`Params` (their units are in its docstring).  A bad file
+The parameters are those of :class:`backend.param_file.Params` (units in its docstring).  A bad file
 is answered by :class:`SpecError` with one line: the file, where in it, and what is wrong.
 """
 
 from __future__ import annotations
 
 import itertools
-import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -41,42 +40,20 @@ from pydantic import (
     model_validator,
 )
 
-PositiveInt = Annotated[int, Field(gt=0)]
-PositiveFloat = Annotated[float, Field(gt=0)]
+from backend import param_file
+from backend.param_file import (
+    ParamFileError,
+    Params,
+    PositiveInt,
+    error_message,
+    format_error,
+)
+
 ControllerName = Literal["none", "rule", "rl"]
 
 
 class SpecError(ValueError):
     """A sweep or tune file that cannot be run; the message is one line."""
-
-
-class Params(BaseModel):
-    """Every parameter a configuration may set; absent ones keep the scenario's or the
-    navigator's default.
-
-    ``use_global`` False = local-only (no AGP); ``veto`` the navigator's collision veto;
-    ``mode`` oracle or pipeline; ``max_frames`` the frame budget; ``alpha`` AGP α;
-    ``arrival_radius`` γ [px]; ``wall_grid`` g [px]; ``replan_every`` [frames] a plan may be
-    kept; ``plan_window`` [px] or "all"; ``frame_budget_ms`` [ms CPU] per frame, 0 = none;
-    ``rl_filter`` the DQN controller's one-step collision filter.
-    """
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    use_global: bool | None = None
-    veto: bool | None = None
-    mode: Literal["oracle", "pipeline"] | None = None
-    max_frames: PositiveInt | None = None
-    alpha: PositiveFloat | None = None
-    arrival_radius: PositiveFloat | None = None
-    wall_grid: PositiveInt | None = None
-    replan_every: PositiveInt | None = None
-    plan_window: PositiveFloat | Literal["all"] | None = None
-    frame_budget_ms: Annotated[float, Field(ge=0)] | None = None
-    rl_filter: bool | None = None
-
-    def given(self) -> dict[str, Any]:
-        return self.model_dump(exclude_none=True)
 
 
 PARAM_NAMES = tuple(Params.model_fields)
@@ -99,7 +76,7 @@ def check_param(name: str, value: Any) -> Any:
     try:
         return getattr(Params.model_validate({name: value}), name)
     except ValidationError as exc:
-        raise ValueError(f"{name} = {value!r}: {_message(exc.errors()[0])}") from None
+        raise ValueError(f"{name} = {value!r}: {error_message(exc.errors()[0])}") from None
 
 
 def check_space(params: dict[str, Range | Choices]) -> dict[str, Range | Choices]:
@@ -225,41 +202,12 @@ class SweepSpec(BaseModel):
         return [{**self.fixed.given(), **g, **d} for g in grid for d in draws]
 
 
-def _message(error: Any) -> str:
-    msg = str(error["msg"])
-    return msg.removeprefix("Value error, ")
-
-
-def format_error(path: Path | str, exc: ValidationError) -> str:
-    """One line: the file, the location of the first error and its message."""
-    errors = exc.errors()
-    first = errors[0]
-    loc = ".".join(str(p) for p in first["loc"] if not str(p).startswith(("function-", "union")))
-    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
-    where = f"{loc}: " if loc else ""
-    return f"{path}: {where}{_message(first)}{more}"
-
-
 def read_toml(path: Path) -> dict[str, Any]:
     """The TOML file as a dict (SpecError for a missing or malformed file)."""
     try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SpecError(f"{path}: no such file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise SpecError(f"{path}: not valid TOML: {exc}") from None
-
-
-def load_params(path: Path) -> Params:
-    """The ``[params]`` table of a parameter file (``parkour tune``'s ``best.toml``); a file
-    with anything else, or an unknown or invalid parameter, is a :class:`SpecError`."""
-    data = read_toml(path)
-    if set(data) != {"params"} or not isinstance(data["params"], dict):
-        raise SpecError(f"{path}: a parameter file holds one table, [params]")
-    try:
-        return Params.model_validate(data["params"])
-    except ValidationError as exc:
-        raise SpecError(format_error(path, exc)) from None
+        return param_file.read_toml(path)
+    except ParamFileError as exc:
+        raise SpecError(str(exc)) from None
 
 
 def load_sweep(path: Path) -> SweepSpec:

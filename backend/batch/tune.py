@@ -37,17 +37,15 @@ from backend.batch.jobs import EpisodeOutcome, run_episode
 from backend.batch.spec import (
     Choices,
     ControllerName,
-    Params,
-    PositiveInt,
     Range,
     Seeds,
     SpecError,
     check_scenarios,
     check_space,
-    format_error,
     read_toml,
 )
 from backend.batch.sweep import make_job
+from backend.param_file import Params, PositiveInt, format_error
 
 TIE_WEIGHT = 1e-4
 

@@ -1,7 +1,10 @@
-"""``parkour serve [--rig sim|CONFIG] [--host 127.0.0.1] [--port 8000] [--data-dir DIR]``.
+"""``parkour serve [--rig sim|CONFIG] [--host 127.0.0.1] [--port 8000] [--data-dir DIR]
+[--params FILE]``.
 
 Starts the FastAPI service under uvicorn and prints its URL.  Binding anything but loopback
 needs ``PARKOUR_TOKEN``.  SIGTERM and Ctrl-C end the lifespan: coils to zero, run aborted.
+``--params`` (or ``PARKOUR_PARAMS_FILE``) starts the loop with a parameter file's settings,
+``parkour tune``'s ``best.toml``: they win over the operator's saved ones.
 """
 
 from __future__ import annotations
@@ -19,6 +22,12 @@ def register(sub: Any) -> None:
     p.add_argument("--host", help="interface to bind (default 127.0.0.1)")
     p.add_argument("--port", type=int, help="TCP port (default 8000)")
     p.add_argument("--data-dir", type=Path, help="runs, telemetry and video (default ./data)")
+    p.add_argument(
+        "--params",
+        type=Path,
+        metavar="FILE",
+        help="start with a parameter file's settings ([params], e.g. parkour tune's best.toml)",
+    )
     p.set_defaults(func=run)
 
 
@@ -28,7 +37,13 @@ def run(args: argparse.Namespace) -> int:
 
     from backend.settings import BindRefused, Settings, check_bind
 
-    given = {"rig": args.rig, "host": args.host, "port": args.port, "data_dir": args.data_dir}
+    given = {
+        "rig": args.rig,
+        "host": args.host,
+        "port": args.port,
+        "data_dir": args.data_dir,
+        "params_file": args.params,
+    }
     try:
         settings = Settings(**{k: v for k, v in given.items() if v is not None})
         check_bind(settings)
@@ -39,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
     except BindRefused as exc:
         raise UsageError(str(exc)) from exc
     check_data_dir(settings.data_dir)
+    if settings.params_file is not None:
+        print(params_line(settings.params_file), flush=True)
     if settings.rig != "sim" and not Path(settings.rig).is_file():
         raise UsageError(f"rig config {settings.rig} not found (use --rig sim)")
 
@@ -87,3 +104,18 @@ def check_data_dir(data_dir: Path) -> None:
     except OSError as exc:
         reason = exc.strerror or str(exc)
         raise UsageError(f"data dir {data_dir} is not writable: {reason}") from exc
+
+
+def params_line(path: Path) -> str:
+    """What the served loop takes from the parameter file at ``path`` (UsageError when the
+    file is bad), and what it leaves: the settings only a simulated episode has."""
+    from backend.param_file import SIM_ONLY, ParamFileError, load_params
+
+    try:
+        given = load_params(path).given()
+    except ParamFileError as exc:
+        raise UsageError(str(exc)) from exc
+    used = ", ".join(f"{k} = {v}" for k, v in given.items() if k not in SIM_ONLY) or "nothing"
+    line = f"parameters from {path}: {used}"
+    left = [k for k in SIM_ONLY if k in given]
+    return line + (f" (not used by serve: {', '.join(left)})" if left else "")

@@ -118,15 +118,7 @@ def nav_settings(args: argparse.Namespace) -> Any:
     nav = NavSettings.paper() if args.paper else NavSettings()
     file = getattr(args, "file_params", None)
     if file is not None:
-        given = file.given()
-        for name in ("replan_every", "rl_filter"):
-            if name in given:
-                nav = replace(nav, **{name: given[name]})
-        if "plan_window" in given:
-            window = given["plan_window"]
-            nav = replace(nav, plan_window=None if window == "all" else window)
-        if "frame_budget_ms" in given:
-            nav = replace(nav, frame_budget_ms=given["frame_budget_ms"] or None)
+        nav = file.nav_settings(nav)
     if args.replan_every is not None:
         if args.replan_every < 1:
             raise UsageError(f"--replan-every must be at least 1, got {args.replan_every}")
@@ -175,13 +167,13 @@ def _apply_params(spec: Any, args: argparse.Namespace) -> Any:
     from dataclasses import replace
 
     from backend.batch.jobs import SCENARIO_PARAMS
-    from backend.batch.spec import SpecError, load_params
+    from backend.param_file import ParamFileError, load_params
 
     args.file_params = None
     if args.params is not None:
         try:
             args.file_params = load_params(args.params)
-        except SpecError as exc:
+        except ParamFileError as exc:
             raise UsageError(str(exc)) from exc
         given = args.file_params.given()
         spec = replace(spec, **{k: given[k] for k in SCENARIO_PARAMS if k in given})

@@ -246,7 +246,8 @@ class PipelineContext:
     the stream's width cap [px], and on the simulated rig its speed model (rotation frequency
     [Hz] → rolling speed [px/frame]) and its world (both ``None`` on a real rig).  The world
     is an opaque ``object`` here: the loop never depends on the simulator; only composition
-    roots and test doubles narrow it."""
+    roots and test doubles narrow it.  ``nav`` and ``safety_filter`` (the collision veto) are
+    the navigator's settings (``parkour serve --params``)."""
 
     frame_size: tuple[int, int]
     um_per_px: float
@@ -254,6 +255,8 @@ class PipelineContext:
     stream_max_width: int
     speed_model: Callable[[float], float] | None = None
     world: object | None = None
+    nav: NavSettings = NavSettings()
+    safety_filter: bool = True
 
 
 PipelineFactory = Callable[[PipelineContext], FramePipeline]

@@ -358,8 +358,9 @@ def _nav_event(name: str, message: str) -> StepEvent:
 def build_pipeline(ctx: PipelineContext) -> VisionPipeline:
     """The product pipeline for ``parkour serve`` (``PARKOUR_PIPELINE`` default).
 
-    Perception reports µm/px from the rig; R and every navigator parameter come from the
-    runner's :class:`LoopParams` through :meth:`VisionPipeline.set_params`.  The stream
+    Perception reports µm/px from the rig; R and the operator's navigator parameters come
+    from the runner's :class:`LoopParams` through :meth:`VisionPipeline.set_params`, the
+    navigator's settings and veto from the context (``parkour serve --params``).  The stream
     carries the raw frame.  On the simulated
     rig the commanded speed v_m follows the world's rolling model for the chosen frequency;
     on a real rig it is the robot's measured speed.
@@ -369,5 +370,7 @@ def build_pipeline(ctx: PipelineContext) -> VisionPipeline:
         speed_model=ctx.speed_model,
         annotate_width=ctx.stream_max_width,
         fps=ctx.fps,
+        nav=ctx.nav,
+        safety_filter=ctx.safety_filter,
         view=FrameView.RAW,  # the dashboard draws overlay and HUD (frontend/js/overlay.js, hud.js)
     )

@@ -37,6 +37,7 @@ from backend.experiments.watch import Fanout, TrialWatch
 from backend.loop.pump_control import PumpControl
 from backend.loop.runner import Runner, RunnerConfig
 from backend.messages import EventKind, RunState, Severity
+from backend.param_file import load_params
 from backend.recording.store import Store
 from backend.rig import Rig, build_rig, software_version
 from backend.service import (
@@ -226,12 +227,17 @@ def _start(
         coil_currents=None if rig.coil_model is None else rig.coil_model.axis_currents,
     )
     config = restored_config(config, loaded.state, rig.name)
+    params = None if settings.params_file is None else load_params(settings.params_file)
+    if params is not None:  # the file's values win over the saved ones
+        config = replace(config, params=params.loop_params(config.params))
+        log.info("parameters from %s: %s", settings.params_file, params.given())
     rig.apply_speed_model(config.speed_model)  # the simulator rolls by the accepted fit
     presets = {o.name: o.um_per_px for o in rig.objectives}
     if config.objective is not None and presets.get(config.objective) != config.um_per_px:
         config = replace(config, objective=None)  # no longer this rig's, or not at that scale
     watch = TrialWatch()  # a protocol's per-frame measures, after the hub
-    runner = Runner(rig.camera, rig.coils, rig.build_pipeline(), store, config, Fanout(hub, watch))
+    pipeline = rig.build_pipeline(params)
+    runner = Runner(rig.camera, rig.coils, pipeline, store, config, Fanout(hub, watch))
     pump = _start_pump(rig, runner)
     if loaded.state is not None and loaded.state.estop:  # latched before the first frame
         runner.estop("the restart (latched at shutdown)")

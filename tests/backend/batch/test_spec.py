@@ -88,7 +88,7 @@ BAD = [
     ),
     (
         "name = 'x'\nscenarios = ['maze']\nseeds = [0]\n[grid]\nalpha = [-1.0]\n",
-        "grid: alpha = -1.0: Input should be greater than 0",
+        "grid: alpha = -1.0: Input should be greater than or equal to 1",
     ),
     ("name = 'x'\nscenarios = ['maze']\nseeds = { count = 0 }\n", "seeds"),
     ("name = 'x'\nscenarios = ['maze']\nseeds = [0]\ncontrollers = ['pid']\n", "controllers.0"),
