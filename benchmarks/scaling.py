@@ -10,6 +10,10 @@ same loop, as ``agp@REV``, ``optimal@REV`` ….
 busy machine inflates far less than wall time; ``--repeat K`` plans each scene K times per
 planner and keeps the fastest call (the plan is deterministic, so only the time differs).
 
+Each scene is one job of the batch executor (:mod:`backend.batch.executor`): in-process with
+``--workers 1`` (the default: timed jobs side by side share the cores), on a local Ray or a
+cluster (``--address``) otherwise, where every worker warms its planners up once.
+
 Printed per n and planner: time p50, p95, p99 and max [ms]; the mean length ratio to
 the optimum (scenes where both succeed); statuses; and the count of *invalid* paths, i.e. an
 ``exact``/``repaired`` status whose waypoints do not run S→E clear of every zone and inside the
@@ -21,14 +25,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from collections import Counter
-from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 from typing import Any
 
 HELP = "planner cost against the number of zones n, on generated scenes (p50…max, slope)"
 DEFAULT_N = (10, 30, 60, 100, 200, 500, 1000)
+#: The seed of the warm-up scene, outside every seed range a run uses.
+WARM_SEED = 2**31 - 1
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,6 +50,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--clock", choices=["wall", "cpu"], default="wall", help="wall time or thread CPU time"
     )
     parser.add_argument("--repeat", type=int, default=1, help="calls per scene; the fastest counts")
+    from backend.batch.options import add_executor_arguments
+
+    add_executor_arguments(parser, default_workers=1)  # timed jobs: workers share the cores
+
+
+@dataclass(frozen=True, slots=True)
+class SceneJob:
+    """Plan scene ``k`` of the ``n``-zone set drawn from ``seed`` with every planner."""
+
+    n: int
+    k: int
+    seed: int
+    planners: tuple[str, ...]
+    baseline: str | None
+    clock: str
+    repeat: int
+
+
+@dataclass(frozen=True, slots=True)
+class SceneTiming:
+    """One scene's figures per planner: the fastest call [ms], the path length [px] (inf
+    unless exact or repaired), the status, and whether a path it gave is invalid."""
+
+    n: int
+    zones: int
+    ms: dict[str, float]
+    length: dict[str, float]
+    status: dict[str, str]
+    invalid: dict[str, bool]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -49,15 +86,20 @@ def run(args: argparse.Namespace) -> int:
 
     if args.arenas < 1 or min(args.n) < 1 or args.repeat < 1:
         raise UsageError("--arenas, --repeat and every --n must be ≥ 1")
-    runners = _runners(args.planners, args.baseline)
-    clock = time.thread_time if args.clock == "cpu" else time.perf_counter
-    print(f"clock: {args.clock} ({clock.__name__}), fastest of {args.repeat} call(s) per scene")
-    rows = [_measure(n, args.arenas, args.seed, runners, clock, args.repeat) for n in args.n]
-    _print_rows(rows, list(runners))
-    slopes = _slopes(rows, list(runners))
+    jobs = [
+        SceneJob(n, k, args.seed, tuple(args.planners), args.baseline, args.clock, args.repeat)
+        for n in args.n
+        for k in range(args.arenas)
+    ]
+    timings = _time_all(jobs, args)
+    runners = list(timings[0].ms)
+    print(f"clock: {args.clock}, fastest of {args.repeat} call(s) per scene")
+    rows = [_row(n, [t for t in timings if t.n == n]) for n in args.n]
+    _print_rows(rows, runners)
+    slopes = _slopes(rows, runners)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    _plot(rows, list(runners), out)
+    _plot(rows, runners, out)
     summary = {
         "arenas": args.arenas, "seed": args.seed, "clock": args.clock, "repeat": args.repeat,
         "rows": rows, "slopes": slopes,
@@ -69,7 +111,27 @@ def run(args: argparse.Namespace) -> int:
     return 0 if invalid == 0 else 1
 
 
-def _runners(names: list[str], baseline: str | None) -> dict[str, Any]:
+def _time_all(jobs: list[SceneJob], args: argparse.Namespace) -> list[SceneTiming]:
+    """Every job on the batch executor behind a tqdm bar, in the jobs' order."""
+    from tqdm import tqdm
+
+    from backend.batch.executor import Executor, ExecutorError
+    from backend.batch.options import executor_config
+    from backend.cli.errors import UsageError
+
+    try:
+        bar = tqdm(total=len(jobs), desc="bench scaling", unit="scene", file=sys.stderr)
+        with bar, Executor(executor_config(args)) as ex:
+            return ex.map(time_scene, jobs, on_result=lambda _i, _r: bar.update())
+    except ExecutorError as exc:
+        raise UsageError(str(exc)) from exc
+
+
+@cache
+def _runners(names: tuple[str, ...], baseline: str | None) -> dict[str, Any]:
+    """This process's planners (and ``name@REV`` for those commit REV has), warmed up on a
+    scene of their own so that imports, caches and compilation stay out of the figures."""
+    from benchmarks.scenes import scene_set
     from planners.registry import make_planner
 
     runners: dict[str, Any] = {name: make_planner(name).plan for name in names}
@@ -80,52 +142,53 @@ def _runners(names: list[str], baseline: str | None) -> dict[str, Any]:
         for name in names:
             if old.has(name):  # a planner newer than REV has no baseline
                 runners[f"{name}@{baseline}"] = lambda problem, name=name: old.plan(name, problem)
+    warm = scene_set(60, 1, seed=WARM_SEED)[0].problem
+    for run_ in runners.values():
+        run_(warm)
     return runners
 
 
-def _measure(
-    n: int,
-    arenas: int,
-    seed: int,
-    runners: dict[str, Any],
-    clock: Callable[[], float] = time.perf_counter,
-    repeat: int = 1,
-) -> dict[str, Any]:
-    import numpy as np
-
-    from benchmarks.scenes import scene_set
+def time_scene(job: SceneJob) -> SceneTiming:
+    """Plan one scene with every planner, interleaved, each ``job.repeat`` times (the fastest
+    call counts), and check every path it calls valid (exact segment–circle test)."""
+    from benchmarks.scenes import FAMILIES, generate
     from planners.geometry import path_is_valid, stays_in_bounds
 
-    scenes = scene_set(n, arenas, seed)
-    for run_ in runners.values():  # warm-up: imports and caches stay out of the figures
-        run_(scenes[0].problem)
-    times: dict[str, list[float]] = {name: [] for name in runners}
-    lengths: dict[str, list[float]] = {name: [] for name in runners}
-    status: dict[str, Counter[str]] = {name: Counter() for name in runners}
-    invalid = Counter[str]()
-    for scene in scenes:
-        problem = scene.problem
-        for name, run_ in runners.items():
-            best = float("inf")
-            for _ in range(repeat):
-                t0 = clock()
-                plan = run_(problem)
-                best = min(best, clock() - t0)
-            times[name].append(best * 1e3)
-            ok = plan.status in ("exact", "repaired")
-            status[name][str(plan.status)] += 1
-            good = path_is_valid(plan.waypoints, problem) and stays_in_bounds(
-                plan.waypoints, problem
-            )
-            invalid[name] += int(ok and not good)
-            lengths[name].append(float(plan.length) if ok else np.inf)
-    reference = np.array(lengths.get("optimal", lengths[next(iter(runners))]))
+    clock = time.thread_time if job.clock == "cpu" else time.perf_counter
+    problem = generate(FAMILIES[job.k % len(FAMILIES)], job.n, job.seed + job.k).problem
+    ms, length, status, invalid = {}, {}, {}, {}
+    for name, run_ in _runners(job.planners, job.baseline).items():
+        best = float("inf")
+        for _ in range(job.repeat):
+            t0 = clock()
+            plan = run_(problem)
+            best = min(best, clock() - t0)
+        ok = plan.status in ("exact", "repaired")
+        good = path_is_valid(plan.waypoints, problem) and stays_in_bounds(plan.waypoints, problem)
+        ms[name], status[name], invalid[name] = best * 1e3, str(plan.status), ok and not good
+        length[name] = float(plan.length) if ok else float("inf")
+    return SceneTiming(job.n, len(problem.radii), ms, length, status, invalid)
+
+
+def _row(n: int, timings: list[SceneTiming]) -> dict[str, Any]:
+    """The figures of one n over its scenes; lengths against the optimum (or the first)."""
+    import numpy as np
+
+    names = list(timings[0].ms)
+    ref = "optimal" if "optimal" in names else names[0]
+    reference = np.array([t.length[ref] for t in timings])
     return {
         "n": n,
-        "zones_mean": float(np.mean([len(s.problem.radii) for s in scenes])),
+        "zones_mean": float(np.mean([t.zones for t in timings])),
         "planners": {
-            name: _stats(times[name], lengths[name], reference, status[name], invalid[name])
-            for name in runners
+            name: _stats(
+                [t.ms[name] for t in timings],
+                [t.length[name] for t in timings],
+                reference,
+                Counter(t.status[name] for t in timings),
+                sum(t.invalid[name] for t in timings),
+            )
+            for name in names
         },
     }
 
