@@ -14,7 +14,9 @@ line: the file, where in it, and what is wrong.
 
 from __future__ import annotations
 
+import json
 import tomllib
+from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -119,3 +121,10 @@ def load_params(path: Path) -> Params:
         return Params.model_validate(data["params"])
     except ValidationError as exc:
         raise ParamFileError(format_error(path, exc)) from None
+
+
+def dump_params(point: Mapping[str, Any], comment: str) -> str:
+    """``point`` (names of :class:`Params`) as a parameter file, under a ``# comment`` line."""
+    lines = [f"# {comment}", "[params]"]
+    lines += [f"{k} = {json.dumps(v)}" for k, v in sorted(point.items())]
+    return "\n".join(lines) + "\n"

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -194,8 +195,10 @@ def write_report(
     out: Path,
     wall_s: float | None = None,
     with_plot: bool = True,
+    extra: Sequence[str] = (),
 ) -> Path:
-    """``out/report.md`` (and ``out/arrival.png``); returns the Markdown path."""
+    """``out/report.md`` (and ``out/arrival.png``), then the ``extra`` lines; returns the
+    Markdown path."""
     summaries = summarise(rows)
     path = out / "report.md"
     out.mkdir(parents=True, exist_ok=True)
@@ -203,5 +206,7 @@ def write_report(
     if with_plot and summaries:
         plot(summaries, out / "arrival.png")
         text += "\n![collision-free arrival per configuration](arrival.png)\n"
+    if extra:
+        text += "\n" + "\n".join(extra)
     path.write_text(text)
     return path

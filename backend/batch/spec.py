@@ -20,6 +20,9 @@ A sweep is scenario families × controllers × (a parameter grid × random draws
     params.arrival_radius = { low = 10.0, high = 30.0 }
     params.plan_window = { choices = [300.0, 600.0, "all"] }
 
+    [heldout]                              # optional: the best configuration against the
+    seeds = { first = 1000, count = 50 }   # defaults on seeds (and families) it never saw
+
 The parameters are those of :class:`backend.param_file.Params` (units in its docstring).  A bad file
 is answered by :class:`SpecError` with one line: the file, where in it, and what is wrong.
 """
@@ -111,6 +114,16 @@ class Seeds(BaseModel):
         return list(range(self.first, self.first + self.count))
 
 
+class SceneSet(BaseModel):
+    """Scenario families × seeds (a tuning run's training or held-out scenes)."""
+
+    model_config = ConfigDict(extra="forbid")
+    scenarios: Annotated[list[str], Field(min_length=1)]
+    seeds: Seeds
+
+    _check = field_validator("scenarios")(lambda names: check_scenarios(names))
+
+
 class Range(BaseModel):
     """A uniform draw in [low, high] (``log``: log-uniform; ``integer``: rounded)."""
 
@@ -160,6 +173,17 @@ class RandomDraws(BaseModel):
         ]
 
 
+class HeldOutSeeds(BaseModel):
+    """``[heldout]`` of a sweep: after it, its best configuration and the defaults both play
+    these seeds (of ``scenarios``, default the sweep's own), paired."""
+
+    model_config = ConfigDict(extra="forbid")
+    seeds: Seeds
+    scenarios: Annotated[list[str], Field(min_length=1)] | None = None
+
+    _check = field_validator("scenarios")(lambda names: names and check_scenarios(names))
+
+
 class SweepSpec(BaseModel):
     """A validated sweep file (see the module docstring)."""
 
@@ -171,8 +195,17 @@ class SweepSpec(BaseModel):
     fixed: Params = Params()
     grid: dict[str, Annotated[list[Any], Field(min_length=1)]] = {}
     random: RandomDraws | None = None
+    heldout: HeldOutSeeds | None = None
 
     _scenarios = field_validator("scenarios")(lambda names: check_scenarios(names))
+
+    def heldout_scenes(self) -> SceneSet | None:
+        """The held-out scenes (the sweep's families unless the table names others)."""
+        if self.heldout is None:
+            return None
+        return SceneSet(
+            scenarios=self.heldout.scenarios or self.scenarios, seeds=self.heldout.seeds
+        )
 
     @field_validator("grid")
     @classmethod
@@ -186,6 +219,10 @@ class SweepSpec(BaseModel):
             raise ValueError(f"{name} is both in [grid] and in [random.params]")
         for name in sorted(set(self.fixed.given()) & (set(self.grid) | drawn)):
             raise ValueError(f"{name} is both fixed and swept")
+        if self.heldout is not None:
+            both = sorted(set(self.seed_list()) & set(self.heldout.seeds.values()))
+            if both:
+                raise ValueError(f"heldout.seeds overlap the sweep's seeds (seed {both[0]})")
         return self
 
     def seed_list(self) -> list[int]:

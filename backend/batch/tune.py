@@ -2,11 +2,9 @@
 navigator's parameters.
 
 Each trial runs the training scenes (scenario families × seeds) in its own worker and reports
-``score`` = collision-free arrival rate − 10⁻⁴ · (mean frames to target of the collision-free
-arrivals ÷ frame budget): arrival decides, and time to target only breaks ties, since one
-more arrival is worth at least 1/n > 10⁻⁴.  The winner and the defaults are then both played
-on the *held-out* seeds and families, paired episode by episode (exact McNemar test on the
-discordant pairs), and the winner is written as a parameter file::
+their :func:`backend.batch.heldout.score` (arrival decides, time to target breaks ties).  The
+winner and the defaults are then compared on the *held-out* seeds and families, paired
+(:mod:`backend.batch.heldout`), and the winner is written as a parameter file::
 
     name = "tune-fig6a"
     controller = "rule"
@@ -24,38 +22,25 @@ discordant pairs), and the winner is written as a parameter file::
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from backend.batch.executor import Executor
-from backend.batch.jobs import EpisodeOutcome, run_episode
+from backend.batch.heldout import HeldOut, compare, play, score
+from backend.batch.jobs import run_episode
 from backend.batch.spec import (
     Choices,
     ControllerName,
     Range,
-    Seeds,
+    SceneSet,
     SpecError,
-    check_scenarios,
     check_space,
     read_toml,
 )
-from backend.batch.sweep import make_job
-from backend.param_file import Params, PositiveInt, format_error
-
-TIE_WEIGHT = 1e-4
-
-
-class SceneSet(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    scenarios: Annotated[list[str], Field(min_length=1)]
-    seeds: Seeds
-
-    _check = field_validator("scenarios")(lambda names: check_scenarios(names))
+from backend.param_file import Params, PositiveInt, dump_params, format_error
 
 
 class TuneSpec(BaseModel):
@@ -79,21 +64,6 @@ def load_tune(path: Path) -> TuneSpec:
         return TuneSpec.model_validate(read_toml(path))
     except ValidationError as exc:
         raise SpecError(format_error(path, exc)) from None
-
-
-def play(controller: str, point: dict[str, Any], scenes: SceneSet) -> list[Any]:
-    """The jobs of one parameter set on a scene set, by scenario then seed."""
-    return [make_job(s, controller, point, seed) for s in scenes.scenarios
-            for seed in scenes.seeds.values()]  # fmt: skip
-
-
-def score(outcomes: list[EpisodeOutcome]) -> dict[str, float]:
-    """Collision-free arrival rate, mean frames to target of those, and the tuned score."""
-    ok = [o for o in outcomes if o.collision_free_arrival]
-    rate = len(ok) / len(outcomes)
-    budget = max(int(o.params["max_frames"]) for o in outcomes)
-    ttt = float(np.mean([o.frames_to_target for o in ok])) if ok else float(budget)
-    return {"cfa": rate, "ttt": ttt, "score": rate - TIE_WEIGHT * ttt / budget}
 
 
 def trial(config: dict[str, Any]) -> dict[str, float]:
@@ -122,18 +92,13 @@ class TuneResult:
     best: dict[str, Any]
     train_score: dict[str, float]
     trials: int
-    heldout_best: dict[str, float]
-    heldout_default: dict[str, float]
-    only_best: int  # held-out episodes only the winner got through collision-free
-    only_default: int
-    p_value: float
+    heldout: HeldOut
 
 
 def run_tune(spec: TuneSpec, out: Path, ex: Executor) -> TuneResult:
     """Tune on the training scenes, then compare winner and defaults on the held-out ones."""
     from ray import tune
     from ray.tune.search.optuna import OptunaSearch
-    from scipy.stats import binomtest
 
     search = OptunaSearch(optuna_space(spec), metric="score", mode="max", seed=spec.seed)
     tuner = tune.Tuner(
@@ -152,39 +117,24 @@ def run_tune(spec: TuneSpec, out: Path, ex: Executor) -> TuneResult:
         raise RuntimeError(f"no trial of {spec.name} reported a score: {best.error}")
     params = {k: v for k, v in best.config.items() if k != "spec"}
     winner = {**spec.fixed.given(), **params}
-    a = ex.map(run_episode, play(spec.controller, winner, spec.heldout))
-    b = ex.map(run_episode, play(spec.controller, spec.fixed.given(), spec.heldout))
-    pairs = [(x.collision_free_arrival, y.collision_free_arrival)
-             for x, y in zip(a, b, strict=True)]  # fmt: skip
-    only_a = sum(x and not y for x, y in pairs)
-    only_b = sum(y and not x for x, y in pairs)
-    p = binomtest(only_a, only_a + only_b).pvalue if only_a + only_b else 1.0
+    held = compare(ex, spec.controller, winner, spec.fixed.given(), spec.heldout)
     metrics = {k: float(best.metrics[k]) for k in ("cfa", "ttt", "score")}
-    return TuneResult(winner, metrics, len(grid), score(a), score(b), only_a, only_b, float(p))
+    return TuneResult(winner, metrics, len(grid), held)
 
 
 def params_toml(result: TuneResult) -> str:
     """The winner as a parameter file (``[params]``, names of :class:`Params`)."""
-    lines = ["# parkour tune: the winner on the training scenes (see report.md)", "[params]"]
-    lines += [f"{k} = {json.dumps(v)}" for k, v in sorted(result.best.items())]
-    return "\n".join(lines) + "\n"
+    return dump_params(
+        result.best, "parkour tune: the winner on the training scenes (see report.md)"
+    )
 
 
 def report(spec: TuneSpec, r: TuneResult) -> str:
-    def row(label: str, s: dict[str, float]) -> str:
-        return f"| {label} | {s['cfa']:.3f} | {s['ttt']:.1f} |"
-
-    n = len(spec.heldout.scenarios) * spec.heldout.seeds.count
     return "\n".join([
         f"# Tune {spec.name}", "",
         f"{r.trials} trials (OptunaSearch, seed {spec.seed}) on {spec.train.scenarios} × "
         f"{spec.train.seeds.count} seeds; controller `{spec.controller}`.", "",
         "Winner: " + ", ".join(f"`{k}={v}`" for k, v in sorted(r.best.items())),
         f"(training score {r.train_score['score']:.4f}).", "",
-        f"Held-out: {spec.heldout.scenarios} × seeds {spec.heldout.seeds.first}…"
-        f"{spec.heldout.seeds.first + spec.heldout.seeds.count - 1} ({n} paired episodes).", "",
-        "| | collision-free arrival | mean frames to target |", "|---|---|---|",
-        row("winner", r.heldout_best), row("defaults", r.heldout_default), "",
-        f"Discordant pairs: {r.only_best} only the winner, {r.only_default} only the defaults; "
-        f"exact McNemar p = {r.p_value:.3g}.", "",
+        *r.heldout.markdown(spec.heldout, "winner"),
     ])  # fmt: skip

@@ -45,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     if args.spec is None:
         raise UsageError("a sweep file is required (or --bench)")
     from backend.batch.executor import Executor, ExecutorError
+    from backend.batch.heldout import heldout_lines, read_heldout
     from backend.batch.options import executor_config
     from backend.batch.report import write_report
     from backend.batch.spec import SpecError, load_sweep
@@ -67,24 +68,49 @@ def run(args: argparse.Namespace) -> int:
             f"{len(cells)} cells → {out}"
         )
         return EXIT_OK
-    wall = None
+    wall, held = None, None
     if not args.report_only:
         try:
             with Executor(config) as ex:
                 print(f"{spec.name}: {mode}, {ex.cpus} CPU(s) → {out}", file=sys.stderr)
                 done = run_sweep(spec, out, ex, progress=not args.no_progress)
+                print(
+                    f"{done.ran} episodes run, {done.skipped} skipped (already done) in "
+                    f"{done.wall_s:.1f} s"
+                )
+                held = _heldout(spec, out, ex)
         except ControllerUnavailable as exc:
             raise UsageError(str(exc)) from exc
         wall = done.wall_s
-        print(
-            f"{done.ran} episodes run, {done.skipped} skipped (already done) in {done.wall_s:.1f} s"
-        )
     rows = read_table(out).to_pylist()
     if not rows:
         raise UsageError(f"{out} holds no episodes yet")
-    report = write_report(spec.name, rows, out, wall, with_plot=not args.no_plot)
+    if held is None:
+        held = read_heldout(out)
+    report = write_report(spec.name, rows, out, wall, with_plot=not args.no_plot,
+                          extra=heldout_lines(spec, held))  # fmt: skip
     print(f"report: {report}")
     return EXIT_OK
+
+
+def _heldout(spec: Any, out: Path, ex: Any) -> Any:
+    """With a ``[heldout]`` table: per controller, the best configuration against the
+    defaults on the held-out seeds (written to ``OUT/heldout.json`` and ``best-C.toml``)."""
+    from backend.batch.heldout import best_point, compare, write_heldout
+    from backend.batch.store import read_table
+
+    scenes = spec.heldout_scenes()
+    if scenes is None:
+        return None
+    rows = read_table(out).to_pylist()
+    held = {}
+    for controller in spec.controllers:
+        best = best_point(spec, rows, controller)
+        print(f"held out, {controller}: the best configuration {best} against the defaults",
+              file=sys.stderr)  # fmt: skip
+        held[controller] = compare(ex, controller, best, spec.fixed.given(), scenes)
+    write_heldout(out, held)
+    return held
 
 
 def _bench(args: argparse.Namespace) -> int:
