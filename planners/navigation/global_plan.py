@@ -2,9 +2,11 @@
 
 The replanning problem runs robot → remaining operator waypoints → current target around
 the observed zones (:func:`planners.navigation.steering.replanning_problem`: contained points
-shrink their zones, only zones within ``plan_window``, each moving zone grown by its speed up
-to ``ReplanPolicy.slack``).  Last frame's plan is kept while :mod:`planners.navigation.replan`
-allows.  A fresh plan is answered INFEASIBLE without a search when the exact separation test
+shrink their zones, only moving zones within ``plan_window`` and every static one, each
+moving zone grown by its speed up to ``ReplanPolicy.slack``, each static one by the steering
+chord's cut, :func:`planners.navigation.steering.chord_slack`).  Last frame's plan is kept
+while :mod:`planners.navigation.replan` allows.  A fresh plan is answered INFEASIBLE without
+a search when the exact separation test
 (:mod:`planners.separation`) proves the robot cut off from a goal; otherwise the planner runs,
 stopped at the frame's :class:`planners.types.Deadline` when it is a
 :class:`planners.types.BudgetedPlanner` (TIMEOUT).  A TIMEOUT is not stored (the next frame
@@ -22,7 +24,7 @@ import numpy as np
 
 from planners.exact.optimal import load_kernel
 from planners.navigation.replan import PlanCache
-from planners.navigation.steering import replanning_problem
+from planners.navigation.steering import chord_slack, replanning_problem
 from planners.navigation.types import NavConfig, NavObservation
 from planners.separation import blocked_leg
 from planners.types import (
@@ -62,8 +64,13 @@ def frame_plan(
     deadline: Deadline | None,
 ) -> Plan:
     """Last frame's plan if the replanning policy keeps it, else a fresh plan (stored)."""
-    # each moving zone is planned a frame of its motion larger (at most ReplanPolicy.slack)
+    # each moving zone is planned a frame of its motion larger (at most ReplanPolicy.slack),
+    # each static one by the steering chord's cut (chord_slack), and every static one is
+    # planned around, whatever the window
     speed = np.hypot(obs.velocities[:, 0], obs.velocities[:, 1])
+    static = speed == 0.0
+    slack = np.where(static, chord_slack(obs.radii, config.arrival_radius),
+                     np.minimum(speed, cache.policy.slack))  # fmt: skip
     problem, true_radii = replanning_problem(
         obs.robot,
         target,
@@ -73,7 +80,8 @@ def frame_plan(
         obs.bounds,
         config.clamp_margin,
         config.plan_window,
-        np.minimum(speed, cache.policy.slack),
+        slack,
+        static,
     )
     # checked against the true zones (shrunk where they contain the robot), so a robot
     # on a zone boundary does not throw away a valid plan every frame

@@ -23,7 +23,7 @@ import numpy as np
 
 from planners.escape.types import unit
 from planners.navigation.types import NavObservation
-from planners.types import FloatArray, Problem
+from planners.types import BoolArray, FloatArray, Problem
 
 
 def bearing(frm: FloatArray, to: FloatArray) -> float:
@@ -52,23 +52,39 @@ def replanning_problem(
     margin: float,
     window: float | None = None,
     slack: FloatArray | None = None,
+    static: BoolArray | None = None,
 ) -> tuple[Problem, FloatArray]:
     """Problem robot → via… → goal with zones containing any of those points shrunk, and the
     true radii of its zones.
 
     Zones are planned ``slack`` (N,) [px] larger than they are (the true radii, also shrunk
     around those points, are returned for checking a kept plan).  With ``window`` [px], only
-    zones whose boundary lies within that distance of the robot are planned around (far
-    obstacles move before the robot gets there; the plan is recomputed as they come near).
+    the moving zones whose boundary lies within that distance of the robot are planned
+    around (far obstacles move before the robot gets there; the plan is recomputed as they
+    come near); the ``static`` ones (N,) never move, so every one is planned around, however
+    far: a wall beyond the window still closes the way (a maze's corridors, Fig. S5E).
     """
     grown = radii if slack is None else radii + slack
     if window is not None and len(centers):
         near = np.linalg.norm(centers - robot[None, :], axis=1) - grown <= window
+        if static is not None:
+            near |= static
         centers, radii, grown = centers[near], radii[near], grown[near]
     points = np.vstack([robot[None, :], via.reshape(-1, 2), goal[None, :]])
     clamped = clamp_radii(points, centers, grown, margin)
     problem = Problem(robot.copy(), goal.copy(), centers, clamped, bounds, via.reshape(-1, 2))
     return problem, np.minimum(radii, clamped)
+
+
+def chord_slack(radii: FloatArray, gamma: float) -> FloatArray:
+    """How much larger a zone of radius r [px] must be planned so that the robot's straight
+    run to its steer point stays out of it while the plan follows its boundary:
+    √(r² + γ²) − r.  The steer point is a waypoint about γ ahead (Algorithm 2), so the robot
+    runs along a chord of the planned circle, of half-length at most γ; a chord of half-length
+    γ with both ends on a circle of radius √(r² + γ²) passes the centre at r.  Without it a
+    plan tangent to a wall's zones leads the arrow tip into them at every bend, and the
+    escape controller pushes the robot back out: a limit cycle (the maze of Fig. S5E)."""
+    return np.sqrt(radii * radii + gamma * gamma) - radii
 
 
 def steer_point(waypoints: FloatArray, robot: FloatArray, gamma: float) -> FloatArray:

@@ -154,3 +154,20 @@ def test_the_video_rings_the_robot_with_the_dqn_s_q_values_while_it_steers(
     steered = r.modes.get("escape", 0) + r.modes.get("hold", 0)
     ringed = sum(_has_orange(f) for f in frames)  # the action taken, in orange
     assert steered > 0 and ringed == (steered if controller is Controller.RL else 0), r.modes
+
+
+@pytest.mark.parametrize("controller", [Controller.RULE, Controller.NONE])
+def test_the_maze_is_solved_through_its_serpentine(controller: Controller) -> None:
+    """Fig. S5E with the product's plan window: walls beyond it still close the way (every
+    static zone is planned around), and a plan that follows a wall's zones keeps the steering
+    chord's clearance from them, so the escape controller never has to push the robot back
+    at a bend (a limit cycle before: the robot stood at the first corner for good)."""
+    from backend.loop.contract import NavSettings
+
+    nav = NavSettings(frame_budget_ms=None)  # no CPU budget: the same run on any machine
+    cfg = RunConfig(controller, True, "oracle", 1500, True, nav)
+    assert nav.plan_window == 600.0  # the product's window, smaller than the maze
+    r = run_scenario(scenarios.get_scenario("maze"), 1000, cfg)
+    assert r.reached and r.collision_free, (r.frames, r.modes)
+    assert r.frames_to_target is not None and r.frames_to_target < 900
+    assert r.modes.get("escape", 0) <= 5

@@ -283,7 +283,8 @@ def test_veto_ignores_static_obstacles_beyond_the_next_frame() -> None:
 def test_plans_keep_the_slack_and_survive_a_zone_creeping_closer() -> None:
     # a zone moving 6 px/frame across the line: the (tangent) optimal plan clears it by
     # min(ReplanPolicy.slack, fastest obstacle speed), so the next frame, with the zone 4 px
-    # closer, keeps the plan; without slack, or for static zones, it plans tangent to them
+    # closer, keeps the plan; without slack it plans tangent to them, and a static zone is
+    # cleared by the steering chord's cut, √(r² + γ²) − r (chord_slack)
     vel = [(0.0, -6.0)]
     for slack, calls in ((8.0, 1), (0.0, 2)):
         planner = CountingPlanner("optimal")
@@ -301,7 +302,8 @@ def test_plans_keep_the_slack_and_survive_a_zone_creeping_closer() -> None:
     still.set_targets([(1000.0, 0.0)])
     plan = still.step(obs((0.0, 0.0), [(300.0, 20.0)], [80.0])).plan
     assert plan is not None
-    assert abs(point_clearance(plan.waypoints, *zone).min()) < 0.05
+    cut = math.sqrt(80.0**2 + 20.0**2) - 80.0  # γ = 20 px, NavConfig's default
+    assert abs(point_clearance(plan.waypoints, *zone).min() - cut) < 0.05
 
 
 WALL = [(500.0, 70.0 * k) for k in range(10)]  # edge to edge across a 1000 × 600 frame
