@@ -167,5 +167,9 @@ def _start_ray(config: ExecutorConfig, mode: ExecutorMode) -> Any:
         _temp_dir=config.temp_dir,
         log_to_driver=False,
         configure_logging=False,
+        # Ray runs its workers at niceness 15 to keep its own control plane responsive; here
+        # the workers are the job, and at 15 any other load starves them (a 10 s training
+        # task did not finish in 184 s beside two CPU hogs)
+        _system_config={"worker_niceness": 0},
     )
     return ray

@@ -5,7 +5,8 @@ spread over seeds, beside the paper's Fig. 5B.
 
 A job trains in its worker's own temporary directory with one process (``DummyVecEnv``, one
 torch thread) and sends its checkpoints back as bytes, so on a cluster only the driver writes
-files.  Training is seeded end to end.
+files.  Training is seeded end to end, so a recipe and seed give the same curve and weights
+in-process or on any worker.
 """
 
 from __future__ import annotations

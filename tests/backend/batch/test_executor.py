@@ -1,6 +1,7 @@
 """The executor on an embedded local Ray (2 CPUs, 127.0.0.1, a temporary session directory)
 against the in-process loop: the same cells give the same rows."""
 
+import io
 import os
 import shutil
 import subprocess
@@ -9,6 +10,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pytest
 
@@ -17,13 +19,18 @@ from backend.batch.executor import Executor, ExecutorConfig, ExecutorError
 from backend.batch.jobs import EpisodeJob, run_episode
 from backend.batch.store import read_table
 from backend.batch.sweep import run_sweep
+from backend.batch.train_seeds import TrainJob, run_training
 from models.evaluate import play
 
-from .support import outcome_rows, tiny
+from .support import outcome_rows, tiny, tiny_recipe
 
 
 def square(x: int) -> int:
     return x * x
+
+
+def niceness(_: int) -> int:
+    return os.nice(0)
 
 
 @pytest.fixture(scope="module")
@@ -98,3 +105,19 @@ def test_escape_evaluation_on_two_ray_workers_equals_the_in_process_one(
     here = play(policy, episodes=45, seed=3)
     for name in ("success", "collided", "truncated", "returns", "lengths"):
         assert getattr(on_ray, name).tolist() == getattr(here, name).tolist(), name
+
+
+def test_a_training_on_a_ray_worker_equals_the_in_process_one(local_ray: Executor) -> None:
+    jobs = [TrainJob(tiny_recipe(), 4)]
+    (on_ray,) = local_ray.map(run_training, jobs)
+    here = run_training(jobs[0])
+    assert on_ray.curve == here.curve and len(here.curve) == 3
+    a, b = (np.load(io.BytesIO(o.files["final.npz"])) for o in (on_ray, here))
+    assert sorted(a.files) == sorted(b.files)
+    for name in a.files:
+        assert np.array_equal(a[name], b[name]), name
+
+
+def test_ray_workers_run_at_the_drivers_priority(local_ray: Executor) -> None:
+    """Not Ray's default niceness 15, at which any other load on the machine starves them."""
+    assert local_ray.map(niceness, [0, 1]) == [os.nice(0)] * 2
