@@ -33,15 +33,21 @@ The answer is exact for circles in a rectangle, up to that tolerance (complete: 
 separation by the shrunk zones has such a cycle; sound: a reported one is real).  It is only
 ever *used* to say "infeasible": anything degenerate (S or G inside a shrunk zone or not
 strictly inside the frame) returns None and the caller plans as usual.  Cost: a sweep along
-x for the overlapping pairs (numpy) and a union-find over those pairs per leg.
+x for the overlapping pairs and a union-find over those pairs per leg, compiled with Numba
+(:mod:`planners.separation_kernel`, ≈ 10–30 µs at 60 zones) when Numba is installed; the numpy
+version, :func:`blocked_leg_reference` (0.1–0.5 ms), is its reference and the fallback.
 """
 
 from __future__ import annotations
+
+from functools import cache
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import NDArray
 
 from planners.geometry import CLEARANCE_TOL
+from planners.jit import AVAILABLE
 from planners.types import FloatArray, Problem
 
 #: how far [px] every zone is shrunk for the test: the planners' clearance tolerance plus a
@@ -55,7 +61,49 @@ def blocked_leg(problem: Problem) -> int | None:
     """Index of the first leg (S→w₁, w₁→w₂, …, →G) that zones provably cut off, else None.
 
     None also when the test does not apply (3D, a point inside a zone or off the frame).
+    Compiled (:mod:`planners.separation_kernel`) when Numba is installed, with the answers
+    of :func:`blocked_leg_reference`.
     """
+    if problem.dim != 2:
+        return None
+    if not AVAILABLE:  # pragma: no cover - numba is a pinned dependency
+        return blocked_leg_reference(problem)
+    points = np.vstack([problem.start[None, :], problem.via, problem.goal[None, :]])
+    bounds = problem.bounds
+    w, h = (0.0, 0.0) if bounds is None else (float(bounds[0]), float(bounds[1]))
+    leg = int(
+        compiled_kernel().blocked(
+            np.ascontiguousarray(points, dtype=np.float64),
+            np.ascontiguousarray(problem.centers, dtype=np.float64).reshape(-1, 2),
+            np.ascontiguousarray(problem.radii, dtype=np.float64),
+            w,
+            h,
+            bounds is not None,
+            SHRINK,
+        )
+    )
+    return leg if leg >= 0 else None
+
+
+@cache
+def compiled_kernel() -> ModuleType:
+    """:mod:`planners.separation_kernel`, imported (compiled, or loaded from Numba's cache) at
+    its first use: :func:`load_kernel`."""
+    from planners import separation_kernel
+
+    return separation_kernel
+
+
+def load_kernel() -> None:
+    """Compile (or load from Numba's cache) the compiled test now, not in a first plan: a
+    frame budget is CPU time.  The navigator, AGP 2D and the exact planner call it when they
+    are built; without Numba it does nothing (the numpy reference runs)."""
+    if AVAILABLE:
+        compiled_kernel()
+
+
+def blocked_leg_reference(problem: Problem) -> int | None:
+    """:func:`blocked_leg` on numpy (the reference of :mod:`planners.separation_kernel`)."""
     if problem.dim != 2:
         return None
     points = np.vstack([problem.start[None, :], problem.via, problem.goal[None, :]])

@@ -25,9 +25,9 @@ and is not tested a second time (the stitched path of an exact-planner repair is
 3. ``infeasible``: before the optimal repairs (b, c) the separation test
    (:mod:`planners.separation`) proves that zones cut S from E, so the exact searches that
    would fail are not run;
-4. ``timeout``: :meth:`AGPPlanner.plan_until`'s termination condition expired (asked at
-   every construction step, before each repair and inside the exact planner); no path is
-   returned, never a partial one;
+4. ``timeout``: :meth:`AGPPlanner.plan_until`'s termination condition expired (asked
+   every :data:`planners.agp.construct.STOP_EVERY` construction steps, before each repair
+   and inside the exact planner); no path is returned, never a partial one;
 5. ``failed``: nothing valid was found; ``start_/goal_in_collision`` for endpoints inside
    a zone (planners.geometry.endpoint_status).
 
@@ -53,12 +53,12 @@ repair (issue 15; figures in ``docs/benchmarks.md``, "Issue 15: AGP's length and
   each cluster's side by the shortest step, so one direction often wraps a cluster that the
   other passes.  So a leg that Algorithm 3 completes without a repair never gets a longer
   path than Algorithm 3's;
-* when the forward construction does not complete, the coarse grid search
-  :func:`planners.agp.shorten.grid_path` (pulled taut the same way) replaces the
-  restore-pruned rebuild (``repaired``, ``info["repair"] = "grid"``); only when the grid finds
-  nothing does the separation test run (``infeasible``), then the grid at twice the
-  resolution (``"grid-fine"``), and last the exact-planner repairs (b, c), whose path is
-  pulled taut too.
+* when the forward construction does not complete, the separation test runs first
+  (``infeasible``; compiled, tens of µs, so a blocked leg no longer pays for a grid search
+  that must fail), then the coarse grid search :func:`planners.agp.shorten.grid_path` (pulled
+  taut the same way) replaces the restore-pruned rebuild (``repaired``, ``info["repair"] =
+  "grid"``); when the grid finds nothing, the grid at twice the resolution (``"grid-fine"``),
+  and last the exact-planner repairs (b, c), whose path is pulled taut too.
 
 The output is deterministic (no randomness, stable sorts).  AGP 3D plans its slices through
 the lean entry :func:`solve_slice` (the ``faithful`` construction and statuses, no waypoints,
@@ -84,7 +84,6 @@ from planners.agp.construct import (
     prune,
     step_budget,
 )
-from planners.agp.jit import AVAILABLE
 from planners.exact.optimal import plan_optimal
 from planners.geometry import (
     CLEARANCE_TOL,
@@ -95,7 +94,9 @@ from planners.geometry import (
     polyline_length,
     segment_clearances,
 )
+from planners.jit import AVAILABLE
 from planners.registry import PlannerOptions
+from planners.separation import load_kernel as load_separation
 from planners.separation import proves_infeasible
 from planners.sequential import plan_through_via
 from planners.types import (
@@ -312,14 +313,14 @@ def _solve_short(
         return best, None, PlanStatus.EXACT, info
     if stop is not None and stop.expired():
         return None, None, PlanStatus.TIMEOUT, info
+    if proves_infeasible(problem):  # compiled, ~30 µs: before the grid that would fail
+        return None, None, PlanStatus.INFEASIBLE, info
     grid = _grid(sh, problem, circ, rmax, GRID_CELLS)
     if grid is not None:
         info["repair"] = "grid"
         return grid, None, PlanStatus.REPAIRED, info
     if stop is not None and stop.expired():
         return None, None, PlanStatus.TIMEOUT, info
-    if proves_infeasible(problem):
-        return None, None, PlanStatus.INFEASIBLE, info
     grid = _grid(sh, problem, circ, rmax, 2 * GRID_CELLS)  # a passage between two cells
     if grid is not None:
         info["repair"] = "grid-fine"
@@ -465,6 +466,7 @@ class AGPPlanner:
     def __post_init__(self) -> None:
         if AVAILABLE:
             compiled_kernel()
+            load_separation()
             if self.mode is Mode.SHORT:
                 compiled_shorten()
 

@@ -46,9 +46,9 @@ from types import ModuleType
 
 import numpy as np
 
-from planners.agp.jit import AVAILABLE
 from planners.agp.scalar import Circles, TangentRays
 from planners.geometry import CLEARANCE_TOL
+from planners.jit import AVAILABLE
 from planners.types import FloatArray, TerminationCondition
 
 _EPS_T = 1e-12
@@ -56,8 +56,10 @@ _MAX_SKIP = 3
 _BUDGET_PER_CIRCLE = 4
 _WIDEN = 6  # circles tried after the two nearest
 _DEAD_RADIUS = 4.0  # [px] a candidate this close to a dead end on its line is skipped
-#: construction steps between two questions to a termination condition (compiled loop)
-STOP_EVERY = 1
+#: construction steps between two questions to a termination condition (compiled loop): a
+#: step costs a few µs, a return to Python to ask the clock about as much again (with 1, a
+#: deadline made AGP's median plan 1.3× slower); 16 steps overrun a deadline by ≲ 0.1 ms
+STOP_EVERY = 16
 
 
 @dataclass(frozen=True, slots=True)
@@ -244,7 +246,7 @@ def _workspace(bounds: FloatArray | None) -> tuple[float, float]:
 def compiled_kernel() -> ModuleType:
     """:mod:`planners.agp.kernel`, imported (hence compiled, or loaded from Numba's cache) at
     its first use; call it at start-up to keep that cost (≈ 0.3–1 s from the cache) out of
-    the first plan.  Needs Numba (:data:`planners.agp.jit.AVAILABLE`)."""
+    the first plan.  Needs Numba (:data:`planners.jit.AVAILABLE`)."""
     from planners.agp import kernel
 
     return kernel
@@ -272,8 +274,8 @@ def construct_reference(
     """Algorithm 3's while-loop over retained circles (already sorted by t).
 
     ``steps`` caps the loop (default :func:`step_budget` of the retained circles); ``stop``
-    is asked at every step (advance or backtrack) and ends the loop, ``stopped``, once it
-    has expired.
+    is asked before every ``STOP_EVERY``-th step (advances or backtracks), as the compiled
+    loop asks it, and ends the loop, ``stopped``, once it has expired.
 
     ``centers, radii, t`` are the retained circles that drive the advancement; ``every``
     holds all safety circles, against which candidates and the finishing test are checked.
@@ -299,8 +301,8 @@ def construct_reference(
     stack = [_Frame(s, 0.0, active, _successors(sc, s, 0.0, active))]
     deepest = [s]
     dead_ends: dict[float, list[tuple[float, float]]] = {}  # line t_j → dead nodes on it
-    for _ in range(step_budget(len(sc.rl)) if steps is None else steps):
-        if stop is not None and stop.expired():
+    for step in range(step_budget(len(sc.rl)) if steps is None else steps):
+        if stop is not None and step % STOP_EVERY == 0 and stop.expired():
             return Construction(np.array(deepest), False, True)
         top = stack[-1]
         if sc.circles.clear_xy(top.v[0], top.v[1], gx, gy):

@@ -29,8 +29,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from planners.agp.jit import compiled, inlined
 from planners.geometry import CLEARANCE_TOL
+from planners.jit import compiled, inlined
 from planners.types import FloatArray
 
 IntArray = NDArray[np.int64]

@@ -32,7 +32,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from planners.agp.jit import compiled, inlined
+from planners.jit import compiled, inlined
 from planners.types import FloatArray
 
 IntArray = NDArray[np.int64]

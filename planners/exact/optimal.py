@@ -36,7 +36,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from planners.agp.jit import AVAILABLE
 from planners.exact.visibility import (
     IntArray,
     TangentGraph,
@@ -52,7 +51,9 @@ from planners.geometry import (
     polyline_length,
     segments_blocked,
 )
+from planners.jit import AVAILABLE
 from planners.registry import PlannerOptions
+from planners.separation import load_kernel as load_separation
 from planners.separation import proves_infeasible
 from planners.sequential import plan_through_via
 from planners.types import (
@@ -242,11 +243,13 @@ def _shortest(
 
 def load_kernel() -> None:
     """Compile (or load from Numba's cache, ≈ 0.1–0.3 s) the graph's compiled loops
-    (:mod:`planners.exact.kernel`) now, not in a first plan: a frame budget is CPU time.
-    Callers whose plans may reach this planner (AGP's repairs) call it at start-up; without
-    Numba it does nothing (the numpy references run)."""
+    (:mod:`planners.exact.kernel`) and the compiled separation test
+    (:func:`planners.separation.load_kernel`) now, not in a first plan: a frame budget is CPU
+    time.  Callers whose plans may reach this planner (AGP's repairs) call it at start-up;
+    without Numba it does nothing (the numpy references run)."""
     if AVAILABLE:
         compiled_kernel()
+        load_separation()
 
 
 def plan_optimal(

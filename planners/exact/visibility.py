@@ -29,8 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
-from planners.agp.jit import AVAILABLE
 from planners.geometry import CLEARANCE_TOL
+from planners.jit import AVAILABLE
 from planners.types import FloatArray, TerminationCondition
 
 IntArray = NDArray[np.int64]
@@ -48,7 +48,7 @@ Blockers = tuple[IntArray, IntArray, FloatArray, FloatArray]
 def compiled_kernel() -> ModuleType:
     """:mod:`planners.exact.kernel`, imported (hence compiled, or loaded from Numba's cache)
     at its first use; :class:`planners.exact.optimal.OptimalPlanner` calls it when it is
-    built, so that no plan pays for it.  Needs Numba (:data:`planners.agp.jit.AVAILABLE`)."""
+    built, so that no plan pays for it.  Needs Numba (:data:`planners.jit.AVAILABLE`)."""
     from planners.exact import kernel
 
     return kernel

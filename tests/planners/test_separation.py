@@ -9,8 +9,9 @@ from hypothesis import strategies as st
 from planners.exact.optimal import OptimalPlanner
 from planners.geometry import CLEARANCE_TOL, path_is_valid
 from planners.registry import make_planner
-from planners.separation import SHRINK, blocked_leg, proves_infeasible
+from planners.separation import SHRINK, blocked_leg, blocked_leg_reference, proves_infeasible
 from planners.types import PlanStatus, Problem
+from tests.planners.scenes import random_problems
 
 FRAME = (1000.0, 600.0)
 SEARCH_ONLY = OptimalPlanner(prove_infeasible=False)  # the exact search, without this test
@@ -154,3 +155,77 @@ def test_a_grazing_path_through_a_wall_is_never_called_infeasible(
         assert not path_is_valid(straight, p)
     if depth < 1.9:
         assert not proves_infeasible(p)
+
+
+def _tour(seed: int, n: int, r_max: float, vias: int, bounded: bool) -> Problem:
+    """A random frame: a wavy wall of overlapping zones from edge to edge (a zone missing now
+    and then, which leaves a gap), ``n`` zones of clutter, a tour through ``vias`` waypoints
+    (points inside zones or off the frame now and then: no answer)."""
+    rng = np.random.default_rng(seed)
+    r_wall = rng.uniform(20.0, 40.0)
+    ys = np.arange(-20.0, 430.0, 1.6 * r_wall)
+    xs = 200.0 + np.cumsum(rng.normal(0.0, 0.3 * r_wall, len(ys)))
+    wall = np.stack([xs, ys], axis=1)[rng.uniform(size=len(ys)) > 0.04]
+    clutter = rng.uniform(-30.0, 430.0, (n, 2))
+    centers = np.vstack([wall, clutter])
+    radii = np.concatenate([np.full(len(wall), r_wall), rng.uniform(SHRINK / 2, r_max, n)])
+    points = rng.uniform(-5.0, 405.0, (vias + 2, 2))
+    return Problem.create(
+        points[0], points[-1], centers, radii, bounds=(400.0, 400.0) if bounded else None,
+        via=points[1:-1],
+    )  # fmt: skip
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(0, 30),
+    st.floats(15.0, 60.0),
+    st.integers(0, 3),
+    st.booleans(),
+)
+def test_the_compiled_test_answers_as_the_numpy_reference(
+    seed: int, n: int, r_max: float, vias: int, bounded: bool
+) -> None:
+    """planners.separation_kernel against blocked_leg_reference on random tours."""
+    p = _tour(seed, n, r_max, vias, bounded)
+    assert blocked_leg(p) == blocked_leg_reference(p)
+
+
+def test_the_random_tours_cover_every_answer() -> None:
+    """The tours above are blocked on some leg, free, or out of the test's scope, each often
+    (so the comparison is not between two Nones); both tests agree on these too."""
+    answers = {"blocked": 0, "later leg": 0, "none": 0}
+    for seed in range(400):
+        p = _tour(seed, seed % 12, 20.0 + seed % 40, seed % 4, seed % 3 > 0)
+        leg = blocked_leg(p)
+        assert leg == blocked_leg_reference(p)
+        answers["none" if leg is None else "later leg" if leg > 0 else "blocked"] += 1
+    assert answers["blocked"] >= 20 and answers["later leg"] >= 10 and answers["none"] >= 100, (
+        answers
+    )
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(20.0, 80.0), st.floats(0.0, 4.0), st.integers(1, 3), st.booleans())
+def test_the_compiled_test_decides_grazing_walls_as_the_reference(
+    r: float, depth: float, gap: int, bounded: bool
+) -> None:
+    """Walls whose neighbours overlap by 0–4 CLEARANCE_TOL (the overlap test at its
+    round-off), crossed at a pinch, at a zone's centre and beyond the wall's end."""
+    overlap = depth * CLEARANCE_TOL
+    ys = np.arange(0.0, 400.0 + 2 * r, 2 * r - overlap)
+    centers = np.stack([np.full(len(ys), 200.0), ys], axis=1)
+    for y in (float(ys[gap - 1] + r - overlap / 2), float(ys[gap]), 399.0):
+        p = Problem.create(
+            (50.0, y), (350.0, 400.0 - y), centers, np.full(len(ys), r),
+            bounds=(400.0, 400.0) if bounded else None,
+        )  # fmt: skip
+        assert blocked_leg(p) == blocked_leg_reference(p)
+
+
+def test_the_compiled_test_finds_what_the_reference_finds_on_property_scenes() -> None:
+    """Both answers on the planners' 2D property scenes (0–80 overlapping circles of 10–160 px
+    in 2000² px, a third of them unbounded; seldom blocked: the tours above cover that)."""
+    for p in random_problems(300, seed=41):
+        assert blocked_leg(p) == blocked_leg_reference(p)

@@ -13,8 +13,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from planners import jit
 from planners.agp import construct as C
-from planners.agp import jit
 from planners.agp.scalar import Circles
 from planners.geometry import CLEARANCE_TOL, insert_waypoints, point_clearance
 from planners.types import Deadline, FloatArray, Problem
