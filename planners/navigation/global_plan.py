@@ -77,15 +77,20 @@ def frame_plan(
     )
     # checked against the true zones (shrunk where they contain the robot), so a robot
     # on a zone boundary does not throw away a valid plan every frame
-    kept = cache.reuse(obs.robot, target, len(via), problem.centers, true_radii)
+    warm = cache.policy.warm_ms
+    kept, fallback = cache.lookup(
+        obs.robot,
+        target,
+        len(via),
+        problem.centers,
+        true_radii,
+        incumbent=deadline is not None and warm is not None,
+    )
     if kept is not None:
         return kept
-    warm = cache.policy.warm_ms
-    fallback = None
-    if deadline is not None and warm is not None:  # a warm start: the budget's first warm_ms
-        fallback = cache.incumbent(obs.robot, target, len(via), problem.centers, true_radii)
-        if fallback is not None:
-            deadline = min(deadline, Deadline.after_ms(warm), key=lambda d: d.at)
+    if fallback is not None and deadline is not None and warm is not None:
+        # a warm start: the budget's first warm_ms
+        deadline = min(deadline, Deadline.after_ms(warm), key=lambda d: d.at)
     plan = fresh_plan(planner, problem, config.infeasibility_test, deadline)
     if plan.status is PlanStatus.TIMEOUT and fallback is not None:
         cache.retry_later(fallback)  # a routine replan ran out of time: the kept plan holds

@@ -14,7 +14,7 @@ blocked scene is re-planned five times a second rather than on every frame; the 
 meanwhile, exactly as a fresh failure would make it.
 
 Warm start.  When a plan is replanned only because of its age (it is still valid by the
-rules above: :meth:`PlanCache.incumbent`), the fresh plan gets at most ``warm_ms`` of the
+rules above: :meth:`PlanCache.lookup`'s fallback), the fresh plan gets at most ``warm_ms`` of the
 frame's CPU budget; if it runs out (TIMEOUT), the valid plan is kept and the replan retried
 ``warm_retry`` frames later.  So a routine replan never costs a frame more than ``warm_ms``
 of planning, and the robot keeps a valid plan instead of holding.  Without a frame budget
@@ -72,44 +72,39 @@ class PlanCache:
     def store(self, plan: Plan, goal: FloatArray, via_count: int) -> None:
         self.plan, self.goal, self.via_count, self.age = plan, goal, via_count, 0
 
-    def reuse(
+    def lookup(
         self,
         robot: FloatArray,
         goal: FloatArray,
         via_count: int,
         centers: FloatArray,
         radii: FloatArray,
-    ) -> Plan | None:
-        """The kept plan trimmed to start at the robot, or None when a replan is due."""
+        *,
+        incumbent: bool = False,
+    ) -> tuple[Plan | None, Plan | None]:
+        """(kept, fallback).  ``kept``: the kept plan trimmed to start at the robot, or None
+        when a replan is due.  ``fallback`` (only with ``incumbent``, when a replan is due):
+        the kept plan trimmed to start at the robot while it would be kept but for its age
+        (the robot on it, its horizon clear of every current zone, the same goal), else None;
+        the fallback of a warm start that runs out of its budget.  The horizon test, the
+        costly part, runs at most once per call."""
         p = self.policy
         plan = self.plan
-        if plan is None or self.age + 1 >= p.replan_every or not self._same_goal(goal, via_count):
-            return None
+        if plan is None or not self._same_goal(goal, via_count):
+            return None, None
+        due = self.age + 1 >= p.replan_every
         if not plan.ok or len(plan.waypoints) == 0:  # still blocked: hold a while longer
-            if self.age + 1 >= p.failed_hold:
-                return None
+            if due or self.age + 1 >= p.failed_hold:
+                return None, None
             self.age += 1
-            return plan
+            return plan, None
+        if due and not incumbent:
+            return None, None
         rest = self._still_valid(robot, centers, radii)
-        if rest is not None:
+        if not due and rest is not None:
             self.age += 1
-        return rest
-
-    def incumbent(
-        self,
-        robot: FloatArray,
-        goal: FloatArray,
-        via_count: int,
-        centers: FloatArray,
-        radii: FloatArray,
-    ) -> Plan | None:
-        """The kept plan trimmed to start at the robot while :meth:`reuse` would keep it
-        but for its age (the robot on it, its horizon clear of every current zone, the same
-        goal), else None: the fallback of a routine replan that runs out of its budget."""
-        plan = self.plan
-        if plan is None or not plan.ok or not self._same_goal(goal, via_count):
-            return None
-        return self._still_valid(robot, centers, radii)
+            return rest, None
+        return None, rest if incumbent else None
 
     def retry_later(self, incumbent: Plan) -> None:
         """Keep ``incumbent`` (a routine replan ran out of time) and replan again

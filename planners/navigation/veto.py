@@ -8,7 +8,10 @@ its *contact* radius (physical radius + R, :attr:`NavObservation.body_radii`) pl
 away.  Otherwise the candidate (``n_headings`` evenly spaced headings, or staying put) that is
 safe and closest in angle to θ is chosen; if none is safe, the one with the largest forecast
 clearance.  So the paper's decision stands whenever it does not drive into an obstacle within
-the horizon, and the veto never steers into a collision it can see.
+the horizon, and the veto never steers into a collision it can see.  The proposal's forecast
+is computed first and alone: when it is safe (most frames) the other candidates are not
+forecast at all (each candidate's clearance is computed elementwise, so it is the same alone
+or among the others).
 """
 
 from __future__ import annotations
@@ -83,14 +86,22 @@ def veto(
     """(heading to command or None for hold, whether the proposal was overridden)."""
     if len(centers) == 0:
         return heading, False
+    proposed = None
+    if heading is not None:  # most proposals are safe: their forecast alone decides
+        proposed = speed * np.array([math.cos(heading), math.sin(heading)])
+        ahead = forecast_clearance(
+            robot, proposed[None, :], centers, velocities, body, horizon, box
+        )
+        if ahead[0] >= margin:
+            return heading, False
     angles = np.arange(n_headings) * (2.0 * math.pi / n_headings)
     cand = [np.zeros(2)] + [speed * np.array([math.cos(a), math.sin(a)]) for a in angles]
     headings: list[float | None] = [HOLD, *angles.tolist()]
-    if heading is not None:
-        cand.insert(0, speed * np.array([math.cos(heading), math.sin(heading)]))
+    if proposed is not None:
+        cand.insert(0, proposed)
         headings.insert(0, heading)
     clear = forecast_clearance(robot, np.array(cand), centers, velocities, body, horizon, box)
-    if clear[0] >= margin:
+    if heading is None and clear[0] >= margin:
         return heading, False
     ref = heading if heading is not None else 0.0
     off = np.array([_angle_off(h, ref) for h in headings])

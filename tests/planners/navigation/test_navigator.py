@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TypedDict, Unpack
+from typing import Any, TypedDict, Unpack
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -17,7 +18,7 @@ from planners.navigation.navigator import Navigator, veto_reach
 from planners.navigation.replan import ReplanPolicy
 from planners.navigation.steering import clamp_radii, steer_point
 from planners.navigation.types import Mode, NavConfig, NavObservation
-from planners.navigation.veto import veto
+from planners.navigation.veto import forecast_clearance, veto
 from planners.registry import make_planner
 from planners.types import Deadline, Plan, PlanStatus, Problem, failed_plan
 
@@ -496,3 +497,82 @@ def test_the_veto_reach_drops_far_obstacles_and_keeps_a_fast_one() -> None:
     )
     # far and static: out; 200 px away but closing at 20 px/frame: in; 40 px away: in
     assert veto_reach(o, 10).tolist() == [False, True, True]
+
+
+def veto_all_candidates(o: NavObservation, heading: float | None) -> tuple[float | None, bool]:
+    """The veto as it was before its safe-proposal shortcut: every candidate forecast at once
+    (the proposal first), the proposal kept when its clearance ≥ the 2 px margin."""
+    if len(o.radii) == 0:
+        return heading, False
+    angles = np.arange(32) * (2.0 * math.pi / 32)
+    cand = [np.zeros(2)] + [o.robot_speed * np.array([math.cos(a), math.sin(a)]) for a in angles]
+    headings: list[float | None] = [None, *angles.tolist()]
+    if heading is not None:
+        cand.insert(0, o.robot_speed * np.array([math.cos(heading), math.sin(heading)]))
+        headings.insert(0, heading)
+    clear = forecast_clearance(
+        o.robot, np.array(cand), o.centers, o.velocities, o.contact_radii, 10, o.box()
+    )
+    if clear[0] >= 2.0:
+        return heading, False
+    ref = heading if heading is not None else 0.0
+    off = np.array(
+        [
+            math.pi + 1.0 if h is None else abs((h - ref + math.pi) % (2 * math.pi) - math.pi)
+            for h in headings
+        ]
+    )
+    score = np.minimum(clear, 20.0) - 2.0 * off
+    return headings[int(np.argmax(score))], True
+
+
+def test_the_veto_forecasting_a_safe_proposal_alone_decides_as_with_every_candidate() -> None:
+    rng = np.random.default_rng(15)
+    vetoed = 0
+    for _ in range(600):
+        o, heading = crowded_frame(rng)
+        answer = veto_with(o, heading, np.ones(len(o.radii), dtype=bool))
+        assert answer == veto_all_candidates(o, heading)
+        vetoed += answer[1]
+    assert 60 <= vetoed <= 540  # both branches, many times
+
+
+def test_the_plan_cache_tests_a_kept_plans_horizon_at_most_once_per_frame(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """lookup gives reuse's answer and the warm start's fallback from one horizon test."""
+    from planners.navigation import replan
+
+    tests: list[int] = []
+    real = replan._horizon_clear
+
+    def counted(*args: Any) -> bool:
+        tests.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(replan, "_horizon_clear", counted)
+    w = np.stack([np.linspace(0.0, 500.0, 51), np.zeros(51)], axis=1)
+    plan = Plan("agp", PlanStatus.EXACT, w[[0, -1]], w, 500.0, 0.0)
+    goal, robot = np.array([500.0, 0.0]), np.array([0.0, 0.0])
+    clear, none = np.array([[250.0, 200.0]]), np.array([40.0])
+    blocked = np.array([[250.0, 10.0]])
+    cache = replan.PlanCache(ReplanPolicy(replan_every=3))
+
+    def look(centers: np.ndarray, incumbent: bool) -> tuple[Plan | None, Plan | None]:
+        tests.clear()
+        return cache.lookup(robot, goal, 0, centers, none, incumbent=incumbent)
+
+    cache.store(plan, goal, 0)
+    kept, fallback = look(clear, True)  # age 0 → 1: kept, no fallback needed
+    assert kept is not None and fallback is None and len(tests) == 1
+    kept, fallback = look(blocked, True)  # the horizon is blocked: replan, nothing to fall on
+    assert kept is None and fallback is None and len(tests) == 1
+    kept, fallback = look(clear, True)  # age 1 → 2
+    assert kept is not None and len(tests) == 1
+    kept, fallback = look(clear, True)  # due by age: the still valid plan is the fallback
+    assert kept is None and fallback is not None and len(tests) == 1
+    assert np.array_equal(fallback.waypoints[0], robot)
+    kept, fallback = look(clear, False)  # due, no warm start: no horizon test at all
+    assert kept is None and fallback is None and tests == []
+    cache.store(plan, goal + 50.0, 0)  # another goal: nothing to keep, nothing tested
+    assert look(clear, True) == (None, None) and tests == []
