@@ -32,6 +32,13 @@ def polyline_length(points: FloatArray) -> float:
     return float(np.sqrt(steps, out=steps).sum())
 
 
+def distances(points: FloatArray, p: FloatArray) -> FloatArray:
+    """‖points_k − p‖ for (K, dim) points [px], per coordinate: the same to the last bit as
+    ``np.linalg.norm(points - p, axis=1)`` at a fraction of its per-call cost (the navigator
+    forms a dozen such norms per frame)."""
+    return np.sqrt(_sum_sq(points[:, k] - p[k] for k in range(points.shape[1])))
+
+
 def point_clearance(points: FloatArray, centers: FloatArray, radii: FloatArray) -> FloatArray:
     """Signed clearance ``min_i ||p - c_i|| - r_i`` for each point (J,) [px]; +inf if N = 0."""
     pts = np.atleast_2d(points)

@@ -51,6 +51,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planners.escape.types import EscapeController, EscapeDecision
+from planners.geometry import distances
 from planners.navigation.global_plan import frame_plan, warm_up
 from planners.navigation.handoff import escape_decision, escape_motion, motion_heading
 from planners.navigation.replan import PlanCache
@@ -91,7 +92,7 @@ def veto_reach(obs: NavObservation, horizon: int) -> NDArray[np.bool_]:
     moving = np.any(v != 0.0, axis=1)
     frames = np.where(moving, float(horizon), 1.0)
     body = obs.contact_radii
-    gap = np.linalg.norm(obs.centers - obs.robot[None, :], axis=1) - body
+    gap = distances(obs.centers, obs.robot) - body
     gap -= frames * (obs.robot_speed + np.hypot(v[:, 0], v[:, 1]))
     box = obs.box()
     if box is not None:
@@ -100,7 +101,8 @@ def veto_reach(obs: NavObservation, horizon: int) -> NDArray[np.bool_]:
         r_phys = np.maximum(body - lo[0], 0.0)[:, None]
         c = obs.centers
         inside = np.clip(c, r_phys, (hi + lo)[None, :] - r_phys)
-        gap -= np.where(moving, 2.0 * np.linalg.norm(c - inside, axis=1), 0.0)
+        ox, oy = c[:, 0] - inside[:, 0], c[:, 1] - inside[:, 1]
+        gap -= np.where(moving, 2.0 * np.sqrt(ox * ox + oy * oy), 0.0)
         huge = 2.0 * r_phys[:, 0] >= float((hi + lo).min())  # no room to bounce: keep it
         gap[moving & huge] = -np.inf
     return np.asarray(gap < VETO_REACH)

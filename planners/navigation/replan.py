@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from planners.geometry import CLEARANCE_TOL, polyline_length, segment_clearances
+from planners.geometry import CLEARANCE_TOL, distances, polyline_length, segment_clearances
 from planners.types import FloatArray, Plan
 
 
@@ -125,7 +125,7 @@ class PlanCache:
         p, plan = self.policy, self.plan
         assert plan is not None
         w = plan.waypoints
-        d = np.linalg.norm(w - robot[None, :], axis=1)
+        d = distances(w, robot)
         j = int(np.argmin(d))
         if d[j] > p.track_slack:
             return None
@@ -141,6 +141,7 @@ def _horizon_clear(
     """Does the first ``horizon`` px of ``path`` clear every zone?"""
     if len(path) < 2 or len(centers) == 0:
         return True
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    dx, dy = path[1:, 0] - path[:-1, 0], path[1:, 1] - path[:-1, 1]
+    seg = np.sqrt(dx * dx + dy * dy)
     n = int(np.searchsorted(np.cumsum(seg), horizon)) + 2
     return bool(segment_clearances(path[:n], centers, radii).min() >= -CLEARANCE_TOL)

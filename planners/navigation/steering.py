@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from planners.escape.types import unit
+from planners.geometry import distances
 from planners.navigation.types import NavObservation
 from planners.types import FloatArray, Problem
 
@@ -38,7 +39,9 @@ def clamp_radii(
     """Safety radii shrunk so that no point in ``points`` (K, 2) lies inside any zone."""
     if len(centers) == 0 or len(points) == 0:
         return radii.copy()
-    dist = np.linalg.norm(points[:, None, :] - centers[None, :, :], axis=2).min(axis=0)
+    dx = points[:, None, 0] - centers[None, :, 0]
+    dy = points[:, None, 1] - centers[None, :, 1]
+    dist = np.sqrt(dx * dx + dy * dy).min(axis=0)  # linalg.norm's x² + y², per coordinate
     return np.minimum(radii, np.maximum(dist - margin, 0.0))
 
 
@@ -63,7 +66,7 @@ def replanning_problem(
     """
     grown = radii if slack is None else radii + slack
     if window is not None and len(centers):
-        near = np.linalg.norm(centers - robot[None, :], axis=1) - grown <= window
+        near = distances(centers, robot) - grown <= window
         centers, radii, grown = centers[near], radii[near], grown[near]
     points = np.vstack([robot[None, :], via.reshape(-1, 2), goal[None, :]])
     clamped = clamp_radii(points, centers, grown, margin)
@@ -75,7 +78,7 @@ def steer_point(waypoints: FloatArray, robot: FloatArray, gamma: float) -> Float
     """First waypoint farther than γ from the robot; the last waypoint if none is."""
     if len(waypoints) == 0:
         raise ValueError("a plan without waypoints cannot be tracked")
-    d = np.linalg.norm(waypoints - robot[None, :], axis=1)
+    d = distances(waypoints, robot)
     beyond = np.flatnonzero(d > gamma)
     return waypoints[int(beyond[0]) if len(beyond) else len(waypoints) - 1]
 
@@ -102,7 +105,7 @@ def zone_triggered(obs: NavObservation, heading: float) -> bool:
     speeds = np.hypot(obs.velocities[:, 0], obs.velocities[:, 1])
     reach = obs.robot_speed + float(speeds.max())
     tip = obs.robot + reach * np.array([math.cos(heading), math.sin(heading)])
-    return bool((np.linalg.norm(obs.centers - tip[None, :], axis=1) < obs.radii).any())
+    return bool((distances(obs.centers, tip) < obs.radii).any())
 
 
 def away_from_deepest(obs: NavObservation) -> FloatArray | None:

@@ -12,6 +12,7 @@ from enum import StrEnum
 import numpy as np
 
 from planners.escape.types import EscapeCase
+from planners.geometry import distances
 from planners.navigation.replan import ReplanPolicy
 from planners.types import FloatArray, Plan
 
@@ -131,7 +132,7 @@ class NavObservation:
 
     def clearances(self) -> FloatArray:
         """Signed clearance φ_i = ‖m − c_i‖ − r_i of the robot centre to every zone [px]."""
-        return np.linalg.norm(self.centers - self.robot[None, :], axis=1) - self.radii
+        return distances(self.centers, self.robot) - self.radii
 
 
 @dataclass(frozen=True, slots=True)

@@ -3,6 +3,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planners.geometry import (
+    distances,
     insert_waypoints,
     path_clearance,
     point_clearance,
@@ -86,3 +87,20 @@ def test_per_coordinate_forms_equal_the_broadcast_ones_bit_for_bit() -> None:
             frac = np.concatenate([np.arange(p) / p for p in pieces])
             np.testing.assert_array_equal(dense[:-1], starts + frac[:, None] * seg)
             np.testing.assert_array_equal(dense[-1], a[-1])
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.tuples(coord, coord, coord), min_size=0, max_size=30),
+    st.tuples(coord, coord, coord),
+    st.sampled_from([2, 3]),
+)
+def test_distances_are_linalg_norm_to_the_bit(
+    points: list[tuple[float, float, float]], p: tuple[float, float, float], dim: int
+) -> None:
+    pts = np.array(points, dtype=np.float64).reshape(-1, 3)[:, :dim]
+    q = np.array(p)[:dim]
+    np.testing.assert_array_equal(distances(pts, q), np.linalg.norm(pts - q, axis=1))
+    rng = np.random.default_rng(len(points))
+    scaled = pts * 10.0 ** rng.uniform(-8, 8)  # far from the integers the floats draw near
+    np.testing.assert_array_equal(distances(scaled, q), np.linalg.norm(scaled - q, axis=1))
