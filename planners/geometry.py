@@ -36,7 +36,14 @@ def distances(points: FloatArray, p: FloatArray) -> FloatArray:
     """‖points_k − p‖ for (K, dim) points [px], per coordinate: the same to the last bit as
     ``np.linalg.norm(points - p, axis=1)`` at a fraction of its per-call cost (the navigator
     forms a dozen such norms per frame)."""
-    return np.sqrt(_sum_sq(points[:, k] - p[k] for k in range(points.shape[1])))
+    if points.shape[1] != 2:
+        return np.sqrt(_sum_sq(points[:, k] - p[k] for k in range(points.shape[1])))
+    dx = points[:, 0] - float(p[0])
+    dy = points[:, 1] - float(p[1])
+    dx *= dx
+    dy *= dy
+    dx += dy
+    return np.sqrt(dx, out=dx)
 
 
 def point_clearance(points: FloatArray, centers: FloatArray, radii: FloatArray) -> FloatArray:

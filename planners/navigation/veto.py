@@ -36,36 +36,52 @@ def forecast_clearance(
 ) -> FloatArray:
     """Min over t = 1..horizon and obstacles of ‖m_t,k − c_i − t·v_i‖ − body_i per (K,)
     candidate step s_k [px/frame], with m_t,k = m + t·s_k clipped to ``box`` (lo, hi) — the
-    image border stops the robot, so running into it is no escape."""
-    t = np.arange(1, horizon + 1, dtype=np.float64)[:, None, None]  # (T, 1, 1)
-    pos = robot[None, None, :] + t * steps[None, :, :]  # (T, K, 2)
-    ahead = centers[None, :, :] + t * velocities[None, :, :]  # (T, N, 2)
-    if box is not None:
-        pos = np.clip(pos, box[0], box[1])
-        ahead = _bounce(ahead, velocities, body, box)
-    rel = pos[:, :, None, :] - ahead[:, None, :, :]  # (T, K, N, 2)
-    dist = np.sqrt(np.einsum("tkni,tkni->tkn", rel, rel)) - body[None, None, :]
+    image border stops the robot, so running into it is no escape.
+
+    Formed one coordinate at a time ((T, K, N) planes, not a (T, K, N, 2) broadcast), with
+    the operations of the broadcast in its order, so the clearances are the same to the bit.
+    """
+    t = np.arange(1, horizon + 1, dtype=np.float64)[:, None]  # (T, 1)
     # a static obstacle cannot come closer on its own: the next decision (one frame on) can
     # still turn away, so only t = 1 counts for it (else a bend in the plan looks unsafe)
-    static = ~np.any(velocities != 0.0, axis=1)
-    dist[1:, :, static] = np.inf
+    moving = np.any(velocities != 0.0, axis=1)
+    sq = None
+    for k in range(2):
+        pos = robot[k] + t * steps[None, :, k]  # (T, K)
+        ahead = centers[None, :, k] + t * velocities[None, :, k]  # (T, N)
+        if box is not None:
+            pos = np.minimum(np.maximum(pos, box[0][k]), box[1][k])
+            ahead = _bounce(ahead, moving, body, box, k)
+        rel = pos[:, :, None] - ahead[:, None, :]  # (T, K, N)
+        rel *= rel
+        if sq is None:
+            sq = rel
+        else:
+            sq += rel
+    assert sq is not None
+    dist = np.sqrt(sq, out=sq)
+    dist -= body[None, None, :]
+    dist[1:, :, ~moving] = np.inf
     return dist.min(axis=(0, 2))
 
 
 def _bounce(
-    ahead: FloatArray, velocities: FloatArray, body: FloatArray, box: tuple[FloatArray, FloatArray]
+    ahead: FloatArray,
+    moving: np.ndarray,
+    body: FloatArray,
+    box: tuple[FloatArray, FloatArray],
+    axis: int,
 ) -> FloatArray:
-    """Moving obstacles' forecast centres reflected once at the border (they bounce
-    elastically off it); the border for obstacle i is its physical radius body_i − R inside
-    the image, with R = ``box[0]``."""
-    moving = np.any(velocities != 0.0, axis=1)
+    """Moving obstacles' forecast centres (coordinate ``axis``, (T, N)) reflected once at the
+    border (they bounce elastically off it); the border for obstacle i is its physical
+    radius body_i − R inside the image, with R = ``box[0]``."""
     if not moving.any():
         return ahead
-    r_phys = np.maximum(body - box[0][0], 0.0)[:, None]  # (N, 1)
-    lo, hi = r_phys, (box[1] + box[0])[None, :] - r_phys  # image size = hi + R
+    lo = np.maximum(body - box[0][0], 0.0)  # (N,) physical radii
+    hi = (box[1][axis] + box[0][axis]) - lo  # image size = hi + R
     out = np.where(ahead < lo, 2.0 * lo - ahead, ahead)
     out = np.where(out > hi, 2.0 * hi - out, out)
-    return np.where(moving[None, :, None], out, ahead)
+    return np.where(moving[None, :], out, ahead)
 
 
 def veto(
