@@ -125,6 +125,9 @@ REVERSE_BUDGET_PER_CIRCLE = 1
 GRID_CELLS = 64
 #: weight of the grid search's heuristic (weighted A*; the shortcut pass tightens the path)
 GRID_WEIGHT = 2.0
+#: A* expansions of the grid search per step of its search from E's side, which ends a
+#: hopeless search early (:func:`planners.agp.shorten.grid_path`; the same answers)
+GRID_FLOOD_EVERY = 1
 
 
 class Mode(StrEnum):
@@ -370,7 +373,7 @@ def _grid(
     a, b = s - origin, e - origin
     found = sh.grid_path(
         local, rmax, float(a[0]), float(a[1]), float(b[0]), float(b[1]),
-        float(box[0]), float(box[1]), cell, GRID_WEIGHT,
+        float(box[0]), float(box[1]), cell, GRID_WEIGHT, GRID_FLOOD_EVERY,
     )  # fmt: skip
     if len(found) == 0:
         return None

@@ -14,7 +14,8 @@ Algorithm 3 as written (its ``faithful`` mode uses neither):
   joined to S and E by exactly tested segments.  A move between two cells that lie wholly
   outside every zone (centre clearance ≥ g/√2) runs inside them and is not tested; every
   other move is tested exactly, so every grid path is valid as it stands.  A passage that no
-  row of cell centres threads is missed, and the exact planner repairs those scenes.
+  row of cell centres threads is missed, and the exact planner repairs those scenes.  A
+  search from E's side beside it ends a hopeless search early, when E lies in a small pocket.
 
 Circles arrive sorted by x (:func:`sorted_circles`), so a segment is tested only against the
 circles whose x-extent reaches its own.  Lengths [px].  Importing this module compiles it (or
@@ -286,7 +287,49 @@ def _pop(keys: FloatArray, vals: IntArray, size: int) -> int:
     return size
 
 
-@compiled(f"{_F2}({_F2}, f8, f8, f8, f8, f8, f8, f8, f8, f8)")
+@inlined
+def _flood_step(
+    circ: FloatArray,
+    rmax: float,
+    near: IntArray,
+    count: IntArray,
+    state: NDArray[np.int8],
+    seen: NDArray[np.bool_],
+    seeds: NDArray[np.bool_],
+    stack: IntArray,
+    top: int,
+    cols: int,
+    rows: int,
+    cell: float,
+) -> int:
+    """One step of the search from E's side (:func:`grid_path`): pop a cell, push the unseen
+    cells that could step onto it, each move tested as A* would test it (from the cell
+    nearer S); the new stack size, or −1 once a cell that S joins is pushed."""
+    top -= 1
+    w = stack[top]
+    wi, wj = w // rows, w % rows
+    for di in range(-1, 2):
+        for dj in range(-1, 2):
+            i, j = wi + di, wj + dj
+            if (di == 0 and dj == 0) or not (0 <= i < cols and 0 <= j < rows):
+                continue
+            x = i * rows + j
+            if seen[x] or state[x] == 0:
+                continue
+            if (state[x] < 2 or state[w] < 2) and not _move_free(
+                circ, rmax, near, count, x, w, (i + 0.5) * cell, (j + 0.5) * cell,
+                (wi + 0.5) * cell, (wj + 0.5) * cell,
+            ):  # fmt: skip
+                continue
+            if seeds[x]:
+                return -1
+            seen[x] = True
+            stack[top] = x
+            top += 1
+    return top
+
+
+@compiled(f"{_F2}({_F2}, f8, f8, f8, f8, f8, f8, f8, f8, f8, i8)")
 def grid_path(
     circ: FloatArray,
     rmax: float,
@@ -298,6 +341,7 @@ def grid_path(
     height: float,
     cell: float,
     weight: float,
+    flood_every: int,
 ) -> FloatArray:
     """S, the centres of an A* path over free cells of side ``cell`` [px] in the box
     [0, width] × [0, height], then E; an empty (0, 2) array when the search finds none.
@@ -307,6 +351,14 @@ def grid_path(
     merely outside every zone is tested exactly.  S and E join the cells within ``_REACH``
     cells of theirs by exactly tested segments.  ``weight`` ≥ 1 inflates the Euclidean
     heuristic (weighted A*).
+
+    With ``flood_every`` k ≥ 1, a search from E's side runs beside A*, one step per k of its
+    expansions: it collects the cells from which E's cells can be reached, testing each move
+    in the direction A* would.  Once it has collected them all without meeting a cell that S
+    joins, A* cannot succeed and the search stops (empty); once it meets one, it stops and A*
+    goes on.  So the answer is A*'s alone, to the bit; only a failure costs less when E lies in
+    a small pocket (A* would first search every cell on S's side: 2.3 against 0.2 ms on a
+    128² grid of a Fig. 6A frame).  k = 0: A* alone.
     """
     cols = max(int(math.ceil(width / cell)), 1)
     rows = max(int(math.ceil(height / cell)), 1)
@@ -372,7 +424,32 @@ def grid_path(
                             size = _push(keys, vals, size, c + weight * h, u)
                 elif _free(circ, rmax, px, py, gx, gy):
                     last[u] = math.sqrt((px - gx) ** 2 + (py - gy) ** 2)
+    # the search from E's side: E's cells first (when one of them is also one of S's,
+    # it has nothing to find)
+    flood = flood_every > 0
+    seen = np.zeros(goal, dtype=np.bool_)
+    seeds = cost[:goal] < math.inf  # the cells S joins
+    stack = np.empty(goal, dtype=np.int64)
+    top = 0
+    if flood:
+        for u in range(goal):
+            if last[u] < math.inf:
+                if seeds[u]:
+                    flood = False
+                    break
+                seen[u] = True
+                stack[top] = u
+                top += 1
+    expansions = 0
     while size > 0:
+        if flood and expansions % flood_every == 0:
+            if top == 0:  # every cell that leads to E is known, and S joins none of them
+                return np.empty((0, 2))
+            top = _flood_step(
+                circ, rmax, near, count, state, seen, seeds, stack, top, cols, rows, cell
+            )
+            flood = top >= 0
+        expansions += 1
         u = int(vals[0])
         size = _pop(keys, vals, size)
         if done[u]:

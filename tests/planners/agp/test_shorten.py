@@ -118,11 +118,28 @@ def wall(gap: float | None) -> Problem:
     )
 
 
-def grid(problem: Problem, cells: int = 80) -> FloatArray:
+def grid(problem: Problem, cells: int = 80, flood_every: int = 2) -> FloatArray:
     circ, rmax = circles(problem)
     s, e = problem.start, problem.goal
     cell = 2000.0 / cells
-    return sh().grid_path(circ, rmax, s[0], s[1], e[0], e[1], 2000.0, 2000.0, cell, 2.0)
+    return sh().grid_path(
+        circ, rmax, s[0], s[1], e[0], e[1], 2000.0, 2000.0, cell, 2.0, flood_every
+    )
+
+
+def pocket(gap: float | None, ring: float, around_goal: bool) -> Problem:
+    """A ring of 30 px zones (radius ``ring``) round the goal or the start, open by ``gap`` px
+    (None: closed), among a few free-standing zones."""
+    centre = np.array([1500.0, 1500.0]) if around_goal else np.array([500.0, 500.0])
+    step = 2.0 * 30.0 - 4.0 if gap is None else 2.0 * 30.0 + gap
+    k = int(2.0 * math.pi * ring / step)
+    a = 2.0 * math.pi * np.arange(k) / k + 0.3
+    ring_c = centre + ring * np.stack([np.cos(a), np.sin(a)], axis=1)
+    others = [(1000.0, 700.0), (700.0, 1200.0), (1300.0, 900.0)]
+    centers = np.vstack([ring_c, others])
+    return Problem.create(
+        (500.0, 500.0), (1500.0, 1500.0), centers, [30.0] * len(centers), bounds=(2000, 2000)
+    )
 
 
 def test_grid_threads_a_gap_and_stops_at_a_closed_wall() -> None:
@@ -134,6 +151,33 @@ def test_grid_threads_a_gap_and_stops_at_a_closed_wall() -> None:
     assert abs(crossing[1] - 1000.0) < 40.0 + 25.0  # through the gap
     assert len(grid(wall(gap=None))) == 0  # closed: the circles overlap everywhere
     assert plan_agp(wall(gap=None)).status is PlanStatus.INFEASIBLE
+
+
+def test_the_search_from_e_changes_no_answer_and_ends_a_pocket_early() -> None:
+    """grid_path with its search from E's side (every 1 or 2 A* expansions) gives A*'s
+    answer alone, to the bit: rings round E or S, open by a few px to a cell and more, or
+    closed, at three grid sizes."""
+    found = failed = 0
+    for gap in (None, 2.0, 10.0, 30.0, 60.0):
+        for ring in (90.0, 160.0, 300.0):
+            for around_goal in (True, False):
+                problem = pocket(gap, ring, around_goal)
+                for cells in (64, 128, 200):
+                    alone = grid(problem, cells, flood_every=0)
+                    for k in (1, 2):
+                        np.testing.assert_array_equal(grid(problem, cells, k), alone)
+                    found += len(alone) > 0
+                    failed += len(alone) == 0
+    assert found >= 20 and failed >= 20
+
+
+@FAST
+@given(problems())
+def test_the_search_from_e_changes_no_answer_on_property_scenes(problem: Problem) -> None:
+    for cells in (40, 100):
+        alone = grid(problem, cells, flood_every=0)
+        for k in (1, 2, 5):
+            np.testing.assert_array_equal(grid(problem, cells, k), alone)
 
 
 @FAST
