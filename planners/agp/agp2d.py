@@ -126,8 +126,10 @@ GRID_CELLS = 64
 #: weight of the grid search's heuristic (weighted A*; the shortcut pass tightens the path)
 GRID_WEIGHT = 2.0
 #: A* expansions of the grid search per step of its search from E's side, which ends a
-#: hopeless search early (:func:`planners.agp.shorten.grid_path`; the same answers)
-GRID_FLOOD_EVERY = 1
+#: hopeless search early (:func:`planners.agp.shorten.grid_path`; the same answers): with 1
+#: a succeeding search cost up to 1.6× as much on bench scenes, with 8 up to 1.12×, while a
+#: Fig. 6A frame's failing 128² search fell from 2.2 to 0.2 (1) and 0.5 ms (8)
+GRID_FLOOD_EVERY = 8
 
 
 class Mode(StrEnum):

@@ -295,18 +295,21 @@ def _flood_step(
     count: IntArray,
     state: NDArray[np.int8],
     seen: NDArray[np.bool_],
-    seeds: NDArray[np.bool_],
-    stack: IntArray,
-    top: int,
+    cost: FloatArray,
+    queue: IntArray,
+    head: int,
+    tail: int,
     cols: int,
     rows: int,
     cell: float,
-) -> int:
-    """One step of the search from E's side (:func:`grid_path`): pop a cell, push the unseen
-    cells that could step onto it, each move tested as A* would test it (from the cell
-    nearer S); the new stack size, or −1 once a cell that S joins is pushed."""
-    top -= 1
-    w = stack[top]
+) -> tuple[int, int]:
+    """One step of the search from E's side (:func:`grid_path`, breadth first, so that it
+    stays round E, where A* arrives): take the next cell, queue the unseen cells that could
+    step onto it, each move tested as A* would test it (from the cell nearer S); the new
+    (head, tail) of the queue, or head −1 once it meets a cell that A* has reached (S joins
+    it, or a path from S does): then A* will reach E too."""
+    w = queue[head]
+    head += 1
     wi, wj = w // rows, w % rows
     for di in range(-1, 2):
         for dj in range(-1, 2):
@@ -321,12 +324,12 @@ def _flood_step(
                 (wi + 0.5) * cell, (wj + 0.5) * cell,
             ):  # fmt: skip
                 continue
-            if seeds[x]:
-                return -1
+            if cost[x] < math.inf:
+                return -1, tail
             seen[x] = True
-            stack[top] = x
-            top += 1
-    return top
+            queue[tail] = x
+            tail += 1
+    return head, tail
 
 
 @compiled(f"{_F2}({_F2}, f8, f8, f8, f8, f8, f8, f8, f8, f8, i8)")
@@ -355,10 +358,11 @@ def grid_path(
     With ``flood_every`` k ≥ 1, a search from E's side runs beside A*, one step per k of its
     expansions: it collects the cells from which E's cells can be reached, testing each move
     in the direction A* would.  Once it has collected them all without meeting a cell that S
-    joins, A* cannot succeed and the search stops (empty); once it meets one, it stops and A*
-    goes on.  So the answer is A*'s alone, to the bit; only a failure costs less when E lies in
-    a small pocket (A* would first search every cell on S's side: 2.3 against 0.2 ms on a
-    128² grid of a Fig. 6A frame).  k = 0: A* alone.
+    joins, A* cannot succeed and the search stops (empty); once it meets a cell that A* has
+    reached, it stops and A* goes on.  So the answer is A*'s alone, to the bit; only a failure
+    costs less when E lies in a small pocket (A* would first search every cell on S's side:
+    2.2 against 0.5 ms on a 128² grid of a Fig. 6A frame, k = 8; a search that succeeds
+    costs up to 1/k more).  k = 0: A* alone.
     """
     cols = max(int(math.ceil(width / cell)), 1)
     rows = max(int(math.ceil(height / cell)), 1)
@@ -405,6 +409,9 @@ def grid_path(
     keys = np.empty(cap)
     vals = np.empty(cap, dtype=np.int64)
     size = 0
+    seen = np.zeros(goal, dtype=np.bool_)  # the search from E's side: its cells, its queue
+    queue = np.empty(goal, dtype=np.int64)
+    head = tail = 0
     si, sj = int(sx / cell), int(sy / cell)
     ei, ej = int(gx / cell), int(gy / cell)
     for di in range(-_REACH, _REACH + 1):
@@ -424,31 +431,22 @@ def grid_path(
                             size = _push(keys, vals, size, c + weight * h, u)
                 elif _free(circ, rmax, px, py, gx, gy):
                     last[u] = math.sqrt((px - gx) ** 2 + (py - gy) ** 2)
-    # the search from E's side: E's cells first (when one of them is also one of S's,
-    # it has nothing to find)
+                    if not seen[u]:  # E's cells start the search from E's side
+                        seen[u] = True
+                        queue[tail] = u
+                        tail += 1
     flood = flood_every > 0
-    seen = np.zeros(goal, dtype=np.bool_)
-    seeds = cost[:goal] < math.inf  # the cells S joins
-    stack = np.empty(goal, dtype=np.int64)
-    top = 0
-    if flood:
-        for u in range(goal):
-            if last[u] < math.inf:
-                if seeds[u]:
-                    flood = False
-                    break
-                seen[u] = True
-                stack[top] = u
-                top += 1
+    for k in range(tail):  # one of E's cells is one of S's: nothing to find
+        flood = flood and cost[queue[k]] == math.inf
     expansions = 0
     while size > 0:
         if flood and expansions % flood_every == 0:
-            if top == 0:  # every cell that leads to E is known, and S joins none of them
+            if head == tail:  # every cell that leads to E is known, and S joins none of them
                 return np.empty((0, 2))
-            top = _flood_step(
-                circ, rmax, near, count, state, seen, seeds, stack, top, cols, rows, cell
+            head, tail = _flood_step(
+                circ, rmax, near, count, state, seen, cost, queue, head, tail, cols, rows, cell
             )
-            flood = top >= 0
+            flood = head >= 0
         expansions += 1
         u = int(vals[0])
         size = _pop(keys, vals, size)
