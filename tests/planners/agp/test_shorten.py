@@ -153,7 +153,7 @@ def test_grid_threads_a_gap_and_stops_at_a_closed_wall() -> None:
     assert plan_agp(wall(gap=None)).status is PlanStatus.INFEASIBLE
 
 
-def test_the_search_from_e_changes_no_answer_and_ends_a_pocket_early() -> None:
+def test_the_search_from_e_changes_no_answer_round_pockets() -> None:
     """grid_path with its search from E's side (every 1 or 2 A* expansions) gives A*'s
     answer alone, to the bit: rings round E or S, open by a few px to a cell and more, or
     closed, at three grid sizes."""
