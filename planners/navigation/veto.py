@@ -45,24 +45,34 @@ def forecast_clearance(
     # a static obstacle cannot come closer on its own: the next decision (one frame on) can
     # still turn away, so only t = 1 counts for it (else a bend in the plan looks unsafe)
     moving = np.any(velocities != 0.0, axis=1)
-    sq = None
-    for k in range(2):
-        pos = robot[k] + t * steps[None, :, k]  # (T, K)
-        ahead = centers[None, :, k] + t * velocities[None, :, k]  # (T, N)
-        if box is not None:
-            pos = np.minimum(np.maximum(pos, box[0][k]), box[1][k])
-            ahead = _bounce(ahead, moving, body, box, k)
-        rel = pos[:, :, None] - ahead[:, None, :]  # (T, K, N)
-        rel *= rel
-        if sq is None:
-            sq = rel
-        else:
-            sq += rel
-    assert sq is not None
-    dist = np.sqrt(sq, out=sq)
+    dist = _squared_offsets(robot, steps, centers, velocities, body, box, moving, t, 0)
+    dist += _squared_offsets(robot, steps, centers, velocities, body, box, moving, t, 1)
+    np.sqrt(dist, out=dist)
     dist -= body[None, None, :]
     dist[1:, :, ~moving] = np.inf
     return dist.min(axis=(0, 2))
+
+
+def _squared_offsets(
+    robot: FloatArray,
+    steps: FloatArray,
+    centers: FloatArray,
+    velocities: FloatArray,
+    body: FloatArray,
+    box: tuple[FloatArray, FloatArray] | None,
+    moving: np.ndarray,
+    t: FloatArray,
+    axis: int,
+) -> FloatArray:
+    """(m_t,k − c_i(t))² along coordinate ``axis``, (T, K, N) [px²]."""
+    pos = robot[axis] + t * steps[None, :, axis]  # (T, K)
+    ahead = centers[None, :, axis] + t * velocities[None, :, axis]  # (T, N)
+    if box is not None:
+        pos = np.minimum(np.maximum(pos, box[0][axis]), box[1][axis])
+        ahead = _bounce(ahead, moving, body, box, axis)
+    rel = pos[:, :, None] - ahead[:, None, :]
+    rel *= rel
+    return rel
 
 
 def _bounce(
