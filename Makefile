@@ -17,12 +17,13 @@ $(STAMP): pyproject.toml
 	@# The benchmarks (and the tests' helpers) stay out of the wheel; the dev venv sees the checkout.
 	$(PY) -c 'import site, pathlib; pathlib.Path(site.getsitepackages()[0], "vascular_parkour_checkout.pth").write_text("$(CURDIR)\n")'
 	@# Compile AGP's construction and its short mode's passes (~35 s once), the exact
-	@# planner's graph tests (~4 s) and the separation test (~5 s) into Numba's on-disk
-	@# cache now, not at a first plan.
+	@# planner's graph tests (~4 s), the separation test and the veto's forecast (~5 s each)
+	@# into Numba's on-disk cache now, not at a first plan.
 	$(PY) -c 'from planners.agp.construct import compiled_kernel; compiled_kernel()'
 	$(PY) -c 'from planners.agp.agp2d import compiled_shorten; compiled_shorten()'
 	$(PY) -c 'from planners.exact.optimal import load_kernel; load_kernel()'
 	$(PY) -c 'from planners.separation import load_kernel; load_kernel()'
+	$(PY) -c 'from planners.navigation.veto import load_kernel; load_kernel()'
 	@touch $(STAMP)
 
 check-env: $(STAMP)

@@ -24,6 +24,7 @@ from planners.exact.optimal import load_kernel
 from planners.navigation.replan import PlanCache
 from planners.navigation.steering import replanning_problem
 from planners.navigation.types import NavConfig, NavObservation
+from planners.navigation.veto import load_kernel as load_veto
 from planners.separation import blocked_leg
 from planners.types import (
     BudgetedPlanner,
@@ -39,8 +40,9 @@ from planners.types import (
 
 
 def warm_up(planner: Planner | None) -> None:
-    """Keep one-off costs out of every frame's CPU budget: load the compiled code a fresh plan
-    may reach (the exact planner's graph tests, which AGP's repairs call), then collect and
+    """Keep one-off costs out of every frame's CPU budget: load the compiled code a frame may
+    reach (the exact planner's graph tests, which AGP's repairs call, the separation test and
+    the veto's forecast), then collect and
     freeze the heap (``gc.freeze``).  A full collection of the cyclic garbage collector walks
     every tracked object, ≈ 150 000 once numpy, scipy and Numba are loaded: 70–85 ms of CPU,
     which lands in whatever frame allocates when it fires (one frame of 78 ms in 100 Fig. 6A
@@ -48,6 +50,7 @@ def warm_up(planner: Planner | None) -> None:
     and freed after it would stay, so the heap is collected first."""
     if planner is not None:
         load_kernel()
+    load_veto()
     gc.collect()
     gc.freeze()
 

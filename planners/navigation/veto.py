@@ -10,16 +10,19 @@ safe and closest in angle to θ is chosen; if none is safe, the one with the lar
 clearance.  So the paper's decision stands whenever it does not drive into an obstacle within
 the horizon, and the veto never steers into a collision it can see.  The proposal's forecast
 is computed first and alone: when it is safe (most frames) the other candidates are not
-forecast at all (each candidate's clearance is computed elementwise, so it is the same alone
-or among the others).
+forecast at all (each candidate's clearance is computed on its own, so it is the same alone
+or among the others).  The forecast runs compiled (:mod:`planners.navigation.veto_kernel`).
 """
 
 from __future__ import annotations
 
 import math
+from functools import cache
+from types import ModuleType
 
 import numpy as np
 
+from planners.jit import AVAILABLE
 from planners.types import FloatArray
 
 HOLD = None
@@ -36,62 +39,84 @@ def forecast_clearance(
 ) -> FloatArray:
     """Min over t = 1..horizon and obstacles of ‖m_t,k − c_i − t·v_i‖ − body_i per (K,)
     candidate step s_k [px/frame], with m_t,k = m + t·s_k clipped to ``box`` (lo, hi) — the
-    image border stops the robot, so running into it is no escape.
-
-    Formed one coordinate at a time ((T, K, N) planes, not a (T, K, N, 2) broadcast), with
-    the operations of the broadcast in its order, so the clearances are the same to the bit.
-    """
-    t = np.arange(1, horizon + 1, dtype=np.float64)[:, None]  # (T, 1)
-    # a static obstacle cannot come closer on its own: the next decision (one frame on) can
-    # still turn away, so only t = 1 counts for it (else a bend in the plan looks unsafe)
-    moving = np.any(velocities != 0.0, axis=1)
-    dist = _squared_offsets(robot, steps, centers, velocities, body, box, moving, t, 0)
-    dist += _squared_offsets(robot, steps, centers, velocities, body, box, moving, t, 1)
-    np.sqrt(dist, out=dist)
-    dist -= body[None, None, :]
-    dist[1:, :, ~moving] = np.inf
-    return dist.min(axis=(0, 2))
+    image border stops the robot, so running into it is no escape.  Compiled
+    (:mod:`planners.navigation.veto_kernel`) when Numba is installed, with the clearances of
+    :func:`forecast_clearance_reference` to the bit."""
+    if not AVAILABLE:  # pragma: no cover - numba is a pinned dependency
+        return forecast_clearance_reference(robot, steps, centers, velocities, body, horizon, box)
+    lo, hi = (_NO_BOX, _NO_BOX) if box is None else box
+    return compiled_kernel().forecast(
+        _f1(robot), _f2(steps), _f2(centers), _f2(velocities), _f1(body), horizon,
+        box is not None, _f1(lo), _f1(hi),
+    )  # fmt: skip
 
 
-def _squared_offsets(
+_NO_BOX = np.zeros(2)
+
+
+def _f1(a: FloatArray) -> FloatArray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _f2(a: FloatArray) -> FloatArray:
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
+
+
+@cache
+def compiled_kernel() -> ModuleType:
+    """:mod:`planners.navigation.veto_kernel`, imported (compiled, or loaded from Numba's
+    cache) at its first use: :func:`load_kernel`."""
+    from planners.navigation import veto_kernel
+
+    return veto_kernel
+
+
+def load_kernel() -> None:
+    """Compile (or load from Numba's cache) the compiled forecast now, not in a frame (the
+    navigator calls it when it is built); without Numba it does nothing."""
+    if AVAILABLE:
+        compiled_kernel()
+
+
+def forecast_clearance_reference(
     robot: FloatArray,
     steps: FloatArray,
     centers: FloatArray,
     velocities: FloatArray,
     body: FloatArray,
-    box: tuple[FloatArray, FloatArray] | None,
-    moving: np.ndarray,
-    t: FloatArray,
-    axis: int,
+    horizon: int,
+    box: tuple[FloatArray, FloatArray] | None = None,
 ) -> FloatArray:
-    """(m_t,k − c_i(t))² along coordinate ``axis``, (T, K, N) [px²]."""
-    pos = robot[axis] + t * steps[None, :, axis]  # (T, K)
-    ahead = centers[None, :, axis] + t * velocities[None, :, axis]  # (T, N)
+    """:func:`forecast_clearance` on numpy (the reference of the compiled forecast)."""
+    t = np.arange(1, horizon + 1, dtype=np.float64)[:, None, None]  # (T, 1, 1)
+    pos = robot[None, None, :] + t * steps[None, :, :]  # (T, K, 2)
+    ahead = centers[None, :, :] + t * velocities[None, :, :]  # (T, N, 2)
     if box is not None:
-        pos = np.minimum(np.maximum(pos, box[0][axis]), box[1][axis])
-        ahead = _bounce(ahead, moving, body, box, axis)
-    rel = pos[:, :, None] - ahead[:, None, :]
-    rel *= rel
-    return rel
+        pos = np.clip(pos, box[0], box[1])
+        ahead = _bounce(ahead, velocities, body, box)
+    rel = pos[:, :, None, :] - ahead[:, None, :, :]  # (T, K, N, 2)
+    dist = np.sqrt(np.einsum("tkni,tkni->tkn", rel, rel)) - body[None, None, :]
+    # a static obstacle cannot come closer on its own: the next decision (one frame on) can
+    # still turn away, so only t = 1 counts for it (else a bend in the plan looks unsafe)
+    static = ~np.any(velocities != 0.0, axis=1)
+    dist[1:, :, static] = np.inf
+    return dist.min(axis=(0, 2))
 
 
 def _bounce(
-    ahead: FloatArray,
-    moving: np.ndarray,
-    body: FloatArray,
-    box: tuple[FloatArray, FloatArray],
-    axis: int,
+    ahead: FloatArray, velocities: FloatArray, body: FloatArray, box: tuple[FloatArray, FloatArray]
 ) -> FloatArray:
-    """Moving obstacles' forecast centres (coordinate ``axis``, (T, N)) reflected once at the
-    border (they bounce elastically off it); the border for obstacle i is its physical
-    radius body_i − R inside the image, with R = ``box[0]``."""
+    """Moving obstacles' forecast centres reflected once at the border (they bounce
+    elastically off it); the border for obstacle i is its physical radius body_i − R inside
+    the image, with R = ``box[0]``."""
+    moving = np.any(velocities != 0.0, axis=1)
     if not moving.any():
         return ahead
-    lo = np.maximum(body - box[0][0], 0.0)  # (N,) physical radii
-    hi = (box[1][axis] + box[0][axis]) - lo  # image size = hi + R
+    r_phys = np.maximum(body - box[0][0], 0.0)[:, None]  # (N, 1)
+    lo, hi = r_phys, (box[1] + box[0])[None, :] - r_phys  # image size = hi + R
     out = np.where(ahead < lo, 2.0 * lo - ahead, ahead)
     out = np.where(out > hi, 2.0 * hi - out, out)
-    return np.where(moving[None, :], out, ahead)
+    return np.where(moving[None, :, None], out, ahead)
 
 
 def veto(

@@ -18,7 +18,7 @@ from planners.navigation.navigator import Navigator, veto_reach
 from planners.navigation.replan import ReplanPolicy
 from planners.navigation.steering import clamp_radii, steer_point
 from planners.navigation.types import Mode, NavConfig, NavObservation
-from planners.navigation.veto import forecast_clearance, veto
+from planners.navigation.veto import forecast_clearance, forecast_clearance_reference, veto
 from planners.registry import make_planner
 from planners.types import Deadline, Plan, PlanStatus, Problem, failed_plan
 
@@ -578,35 +578,7 @@ def test_the_plan_cache_tests_a_kept_plans_horizon_at_most_once_per_frame(
     assert look(clear, True) == (None, None) and tests == []
 
 
-def forecast_broadcast(
-    robot: np.ndarray,
-    steps: np.ndarray,
-    centers: np.ndarray,
-    velocities: np.ndarray,
-    body: np.ndarray,
-    horizon: int,
-    box: tuple[np.ndarray, np.ndarray] | None,
-) -> np.ndarray:
-    """forecast_clearance as it was: one (T, K, N, 2) broadcast, the norm by einsum."""
-    t = np.arange(1, horizon + 1, dtype=np.float64)[:, None, None]
-    pos = robot[None, None, :] + t * steps[None, :, :]
-    ahead = centers[None, :, :] + t * velocities[None, :, :]
-    moving = np.any(velocities != 0.0, axis=1)
-    if box is not None:
-        pos = np.clip(pos, box[0], box[1])
-        if moving.any():
-            r_phys = np.maximum(body - box[0][0], 0.0)[:, None]
-            lo, hi = r_phys, (box[1] + box[0])[None, :] - r_phys
-            out = np.where(ahead < lo, 2.0 * lo - ahead, ahead)
-            out = np.where(out > hi, 2.0 * hi - out, out)
-            ahead = np.where(moving[None, :, None], out, ahead)
-    rel = pos[:, :, None, :] - ahead[:, None, :, :]
-    dist = np.sqrt(np.einsum("tkni,tkni->tkn", rel, rel)) - body[None, None, :]
-    dist[1:, :, ~moving] = np.inf
-    return np.asarray(dist.min(axis=(0, 2)))
-
-
-def test_the_forecast_per_coordinate_is_the_broadcast_one_to_the_bit() -> None:
+def test_the_compiled_forecast_is_the_numpy_one_to_the_bit() -> None:
     rng = np.random.default_rng(16)
     for k in range(600):
         o, _ = crowded_frame(rng)
@@ -615,4 +587,6 @@ def test_the_forecast_per_coordinate_is_the_broadcast_one_to_the_bit() -> None:
         steps = rng.normal(0.0, 8.0, (1 if k % 3 == 0 else 35, 2))
         box = None if k % 5 == 0 else o.box()
         args = (o.robot, steps, o.centers, o.velocities, o.contact_radii, 10, box)
-        np.testing.assert_array_equal(forecast_clearance(*args), forecast_broadcast(*args))
+        np.testing.assert_array_equal(
+            forecast_clearance(*args), forecast_clearance_reference(*args)
+        )
