@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import gc
 from dataclasses import replace
+from typing import cast
 
 import numpy as np
 
@@ -116,6 +117,20 @@ def fresh_plan(
         if leg is not None:
             plan = failed_plan(planner.name, problem, PlanStatus.INFEASIBLE, elapsed())
             return replace(plan, info={"leg": leg})
-    if deadline is not None and isinstance(planner, BudgetedPlanner):
-        return planner.plan_until(problem, deadline)
+    if deadline is not None and _budgeted(planner):
+        return cast(BudgetedPlanner, planner).plan_until(problem, deadline)
     return planner.plan(problem)
+
+
+_BUDGETED: dict[type, bool] = {}
+
+
+def _budgeted(planner: Planner) -> bool:
+    """Does ``planner`` take a deadline?  A protocol check walks the protocol's members
+    (≈ 25 µs a frame); its answer depends on the planner's class, so it is asked once per
+    class."""
+    kind = type(planner)
+    known = _BUDGETED.get(kind)
+    if known is None:
+        known = _BUDGETED[kind] = isinstance(planner, BudgetedPlanner)
+    return known
