@@ -59,13 +59,15 @@ class NavSettings:
     ``replan_every`` [frames] a valid plan may be kept (1 = replan every frame, the paper);
     ``plan_window`` [px] plans around zones within that distance only (None = every zone, the
     paper); ``frame_budget_ms`` [ms of thread CPU time] per navigator step (None = unbounded,
-    the paper); ``rl_filter`` the DQN controller's one-step collision filter (off = the
-    paper's greedy policy).  :meth:`paper` is the paper's exact setting.
+    the paper; 10 ms since issue 15: the phantoms and 100 Fig. 6A seeds keep every
+    collision-free arrival, docs/benchmarks.md "Issue 15: the tails"); ``rl_filter`` the DQN
+    controller's one-step collision filter (off = the paper's greedy policy).  :meth:`paper`
+    is the paper's exact setting.
     """
 
     replan_every: int = 10
     plan_window: float | None = 600.0
-    frame_budget_ms: float | None = 15.0
+    frame_budget_ms: float | None = 10.0
     rl_filter: bool = True
 
     def nav_config(

@@ -30,7 +30,7 @@ def settings_of(*argv: str) -> NavSettings:
 
 
 def test_switches_resolve_over_the_product_or_the_paper_defaults() -> None:
-    assert settings_of() == NavSettings(10, 600.0, 15.0, True)
+    assert settings_of() == NavSettings(10, 600.0, 10.0, True)
     assert settings_of("--paper") == NavSettings(1, None, None, False)
     assert settings_of("--paper", "--replan-every", "3", "--plan-window", "400") == NavSettings(
         3, 400.0, None, False

@@ -59,7 +59,7 @@ def test_the_served_loop_starts_with_the_files_settings(tmp_path: Path) -> None:
     with client_for(tmp_path) as c:  # without the file: the product's defaults
         cfg = pipeline(c).navigator.config
         assert cfg.replan.replan_every == 10 and cfg.plan_window == 600.0
-        assert cfg.frame_budget_ms == 15.0 and cfg.safety_filter
+        assert cfg.frame_budget_ms == 10.0 and cfg.safety_filter
 
 
 def test_the_file_wins_over_the_saved_parameters_and_the_rest_are_kept(tmp_path: Path) -> None:
