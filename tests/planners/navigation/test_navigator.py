@@ -578,6 +578,22 @@ def test_the_plan_cache_tests_a_kept_plans_horizon_at_most_once_per_frame(
     assert look(clear, True) == (None, None) and tests == []
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 40), st.integers(1, 12), st.booleans())
+def test_the_compiled_forecast_is_the_numpy_one_on_any_frame(
+    seed: int, k: int, horizon: int, boxed: bool
+) -> None:
+    rng = np.random.default_rng(seed)
+    o, _ = crowded_frame(rng)
+    steps = rng.normal(0.0, 10.0, (k, 2)) * (rng.random((k, 1)) > 0.1)  # some stay put
+    box = o.box() if boxed else None
+    args = (o.robot, steps, o.centers, o.velocities, o.contact_radii, horizon, box)
+    if len(o.radii):
+        np.testing.assert_array_equal(
+            forecast_clearance(*args), forecast_clearance_reference(*args)
+        )
+
+
 def test_the_compiled_forecast_is_the_numpy_one_to_the_bit() -> None:
     rng = np.random.default_rng(16)
     for k in range(600):
