@@ -14,7 +14,8 @@ Algorithm 3 as written (its ``faithful`` mode uses neither):
   joined to S and E by exactly tested segments.  A move between two cells that lie wholly
   outside every zone (centre clearance ≥ g/√2) runs inside them and is not tested; every
   other move is tested exactly, so every grid path is valid as it stands.  A passage that no
-  row of cell centres threads is missed, and the exact planner repairs those scenes.
+  row of cell centres threads is missed, and the exact planner repairs those scenes.  A
+  search from E's side beside it ends a hopeless search early, when E lies in a small pocket.
 
 Circles arrive sorted by x (:func:`sorted_circles`), so a segment is tested only against the
 circles whose x-extent reaches its own.  Lengths [px].  Importing this module compiles it (or
@@ -29,8 +30,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from planners.agp.jit import compiled, inlined
 from planners.geometry import CLEARANCE_TOL
+from planners.jit import compiled, inlined
 from planners.types import FloatArray
 
 IntArray = NDArray[np.int64]
@@ -286,7 +287,52 @@ def _pop(keys: FloatArray, vals: IntArray, size: int) -> int:
     return size
 
 
-@compiled(f"{_F2}({_F2}, f8, f8, f8, f8, f8, f8, f8, f8, f8)")
+@inlined
+def _flood_step(
+    circ: FloatArray,
+    rmax: float,
+    near: IntArray,
+    count: IntArray,
+    state: NDArray[np.int8],
+    seen: NDArray[np.bool_],
+    cost: FloatArray,
+    queue: IntArray,
+    head: int,
+    tail: int,
+    cols: int,
+    rows: int,
+    cell: float,
+) -> tuple[int, int]:
+    """One step of the search from E's side (:func:`grid_path`, breadth first, so that it
+    stays round E, where A* arrives): take the next cell, queue the unseen cells that could
+    step onto it, each move tested as A* would test it (from the cell nearer S); the new
+    (head, tail) of the queue, or head −1 once it meets a cell that A* has reached (S joins
+    it, or a path from S does): then A* will reach E too."""
+    w = queue[head]
+    head += 1
+    wi, wj = w // rows, w % rows
+    for di in range(-1, 2):
+        for dj in range(-1, 2):
+            i, j = wi + di, wj + dj
+            if (di == 0 and dj == 0) or not (0 <= i < cols and 0 <= j < rows):
+                continue
+            x = i * rows + j
+            if seen[x] or state[x] == 0:
+                continue
+            if (state[x] < 2 or state[w] < 2) and not _move_free(
+                circ, rmax, near, count, x, w, (i + 0.5) * cell, (j + 0.5) * cell,
+                (wi + 0.5) * cell, (wj + 0.5) * cell,
+            ):  # fmt: skip
+                continue
+            if cost[x] < math.inf:
+                return -1, tail
+            seen[x] = True
+            queue[tail] = x
+            tail += 1
+    return head, tail
+
+
+@compiled(f"{_F2}({_F2}, f8, f8, f8, f8, f8, f8, f8, f8, f8, i8)")
 def grid_path(
     circ: FloatArray,
     rmax: float,
@@ -298,6 +344,7 @@ def grid_path(
     height: float,
     cell: float,
     weight: float,
+    flood_every: int,
 ) -> FloatArray:
     """S, the centres of an A* path over free cells of side ``cell`` [px] in the box
     [0, width] × [0, height], then E; an empty (0, 2) array when the search finds none.
@@ -307,6 +354,15 @@ def grid_path(
     merely outside every zone is tested exactly.  S and E join the cells within ``_REACH``
     cells of theirs by exactly tested segments.  ``weight`` ≥ 1 inflates the Euclidean
     heuristic (weighted A*).
+
+    With ``flood_every`` k ≥ 1, a search from E's side runs beside A*, one step per k of its
+    expansions: it collects the cells from which E's cells can be reached, testing each move
+    in the direction A* would.  Once it has collected them all without meeting a cell that S
+    joins, A* cannot succeed and the search stops (empty); once it meets a cell that A* has
+    reached, it stops and A* goes on.  So the answer is A*'s alone, to the bit; only a failure
+    costs less when E lies in a small pocket (A* would first search every cell on S's side:
+    2.2 against 0.5 ms on a 128² grid of a Fig. 6A frame, k = 8; a search that succeeds
+    costs up to 1/k more).  k = 0: A* alone.
     """
     cols = max(int(math.ceil(width / cell)), 1)
     rows = max(int(math.ceil(height / cell)), 1)
@@ -353,6 +409,9 @@ def grid_path(
     keys = np.empty(cap)
     vals = np.empty(cap, dtype=np.int64)
     size = 0
+    seen = np.zeros(goal, dtype=np.bool_)  # the search from E's side: its cells, its queue
+    queue = np.empty(goal, dtype=np.int64)
+    head = tail = 0
     si, sj = int(sx / cell), int(sy / cell)
     ei, ej = int(gx / cell), int(gy / cell)
     for di in range(-_REACH, _REACH + 1):
@@ -372,7 +431,23 @@ def grid_path(
                             size = _push(keys, vals, size, c + weight * h, u)
                 elif _free(circ, rmax, px, py, gx, gy):
                     last[u] = math.sqrt((px - gx) ** 2 + (py - gy) ** 2)
+                    if not seen[u]:  # E's cells start the search from E's side
+                        seen[u] = True
+                        queue[tail] = u
+                        tail += 1
+    flood = flood_every > 0
+    for k in range(tail):  # one of E's cells is one of S's: nothing to find
+        flood = flood and cost[queue[k]] == math.inf
+    expansions = 0
     while size > 0:
+        if flood and expansions % flood_every == 0:
+            if head == tail:  # every cell that leads to E is known, and S joins none of them
+                return np.empty((0, 2))
+            head, tail = _flood_step(
+                circ, rmax, near, count, state, seen, cost, queue, head, tail, cols, rows, cell
+            )
+            flood = head >= 0
+        expansions += 1
         u = int(vals[0])
         size = _pop(keys, vals, size)
         if done[u]:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import gc
 from dataclasses import replace
+from typing import cast
 
 import numpy as np
 
@@ -26,6 +27,7 @@ from planners.exact.optimal import load_kernel
 from planners.navigation.replan import PlanCache
 from planners.navigation.steering import chord_slack, replanning_problem
 from planners.navigation.types import NavConfig, NavObservation
+from planners.navigation.veto import load_kernel as load_veto
 from planners.separation import blocked_leg
 from planners.types import (
     BudgetedPlanner,
@@ -41,8 +43,9 @@ from planners.types import (
 
 
 def warm_up(planner: Planner | None) -> None:
-    """Keep one-off costs out of every frame's CPU budget: load the compiled code a fresh plan
-    may reach (the exact planner's graph tests, which AGP's repairs call), then collect and
+    """Keep one-off costs out of every frame's CPU budget: load the compiled code a frame may
+    reach (the exact planner's graph tests, which AGP's repairs call, the separation test and
+    the veto's forecast), then collect and
     freeze the heap (``gc.freeze``).  A full collection of the cyclic garbage collector walks
     every tracked object, ≈ 150 000 once numpy, scipy and Numba are loaded: 70–85 ms of CPU,
     which lands in whatever frame allocates when it fires (one frame of 78 ms in 100 Fig. 6A
@@ -50,6 +53,7 @@ def warm_up(planner: Planner | None) -> None:
     and freed after it would stay, so the heap is collected first."""
     if planner is not None:
         load_kernel()
+    load_veto()
     gc.collect()
     gc.freeze()
 
@@ -85,15 +89,20 @@ def frame_plan(
     )
     # checked against the true zones (shrunk where they contain the robot), so a robot
     # on a zone boundary does not throw away a valid plan every frame
-    kept = cache.reuse(obs.robot, target, len(via), problem.centers, true_radii)
+    warm = cache.policy.warm_ms
+    kept, fallback = cache.lookup(
+        obs.robot,
+        target,
+        len(via),
+        problem.centers,
+        true_radii,
+        incumbent=deadline is not None and warm is not None,
+    )
     if kept is not None:
         return kept
-    warm = cache.policy.warm_ms
-    fallback = None
-    if deadline is not None and warm is not None:  # a warm start: the budget's first warm_ms
-        fallback = cache.incumbent(obs.robot, target, len(via), problem.centers, true_radii)
-        if fallback is not None:
-            deadline = min(deadline, Deadline.after_ms(warm), key=lambda d: d.at)
+    if fallback is not None and deadline is not None and warm is not None:
+        # a warm start: the budget's first warm_ms
+        deadline = min(deadline, Deadline.after_ms(warm), key=lambda d: d.at)
     plan = fresh_plan(planner, problem, config.infeasibility_test, deadline)
     if plan.status is PlanStatus.TIMEOUT and fallback is not None:
         cache.retry_later(fallback)  # a routine replan ran out of time: the kept plan holds
@@ -116,6 +125,20 @@ def fresh_plan(
         if leg is not None:
             plan = failed_plan(planner.name, problem, PlanStatus.INFEASIBLE, elapsed())
             return replace(plan, info={"leg": leg})
-    if deadline is not None and isinstance(planner, BudgetedPlanner):
-        return planner.plan_until(problem, deadline)
+    if deadline is not None and _budgeted(planner):
+        return cast(BudgetedPlanner, planner).plan_until(problem, deadline)
     return planner.plan(problem)
+
+
+_BUDGETED: dict[type, bool] = {}
+
+
+def _budgeted(planner: Planner) -> bool:
+    """Does ``planner`` take a deadline?  A protocol check walks the protocol's members
+    (≈ 25 µs a frame); its answer depends on the planner's class, so it is asked once per
+    class."""
+    kind = type(planner)
+    known = _BUDGETED.get(kind)
+    if known is None:
+        known = _BUDGETED[kind] = isinstance(planner, BudgetedPlanner)
+    return known
