@@ -10,7 +10,9 @@ snapshot when a long exposure smears motion (:class:`Sensor`).
 
 Speed: the static part (illumination, walls, outside of the vessel) is rendered and blurred
 once; per frame we copy it, draw ~3 anti-aliased circles per object with OpenCV, blur 3×3,
-add the noise slice and expand gray → BGR.
+add the noise slice and expand gray → BGR.  A rectangular obstacle (Fig. S9B) has the cells'
+look in its own shape: a bright halo band of ``halo_px``, the dark body and a lighter core of
+0.45 × its sides, each an anti-aliased filled polygon, under the same blur, optics and noise.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from numpy.typing import NDArray
 
 from hardware.sim.optics import OOF_CONTRAST, OOF_SIGMA, Look, Optics, draw_rbc, out_of_focus
 from hardware.sim.perturb import Perturbations
+from hardware.sim.rects import Rects
 from hardware.sim.world import World, WorldSnapshot
 
 U8 = NDArray[np.uint8]
@@ -129,6 +132,8 @@ class Renderer:
         img = self._static.copy()
         for i, ((x, y), r) in enumerate(zip(snap.obstacle_pos, snap.obstacle_radius, strict=True)):
             self._draw_cell(img, i, x, y, r, snap.frame)
+        if snap.rects.n:
+            self._rects(img, snap.rects, len(snap.obstacle_pos), snap.frame)
         self._robot(img, snap)
         blurred = cv2.GaussianBlur(img, (3, 3), 0.7, dst=img)
         noise = self._noise_slice(snap.frame)
@@ -181,6 +186,36 @@ class Renderer:
         cv2.circle(img, c, self._rad(r + cfg.halo_px / cfg.scale), cfg.halo, -1, aa, _SHIFT)
         cv2.circle(img, c, self._rad(r), cfg.cell, -1, aa, _SHIFT)
         cv2.circle(img, c, self._rad(0.45 * r), cfg.cell_centre, -1, aa, _SHIFT)
+
+    def _rects(self, img: U8, rects: Rects, first: int, frame: int) -> None:
+        """The rectangles, obstacle indices ``first``…; out of focus in the hard-camera suite
+        (a red-cell look does not apply to a rectangle: it is drawn plain)."""
+        cfg, optics = self.config, self._optics
+        s = cfg.scale
+        for k in range(rects.n):
+            one = rects.pick(k)
+            if optics is None or optics.look(first + k) is not Look.OUT_OF_FOCUS:
+                self._rect(img, one, 0.0, 0.0)
+                continue
+            x, y = rects.pos[k]
+            radius = float(rects.circumradius[k]) * s
+
+            def draw(patch: U8, cx: float, cy: float, one: Rects = one, x: float = x,
+                     y: float = y) -> None:  # fmt: skip
+                self._rect(patch, one, cx / s - x, cy / s - y)
+
+            out_of_focus(img, (x * s, y * s), radius, OOF_SIGMA * radius, OOF_CONTRAST, draw)
+
+    def _rect(self, img: U8, one: Rects, dx: float, dy: float) -> None:
+        """One rectangle (a one-element :class:`Rects`) shifted by (dx, dy) [world px]."""
+        cfg = self.config
+        aa, shift = cv2.LINE_AA, np.array([dx, dy])
+        halo = cfg.halo_px / cfg.scale
+        for grow, scale, shade in ((halo, 1.0, cfg.halo), (0.0, 1.0, cfg.cell),
+                                   (0.0, 0.45, cfg.cell_centre)):  # fmt: skip
+            part = Rects(one.pos + shift, one.vel, scale * one.half + grow, one.angle, one.static)
+            pts = np.round(part.corners()[0] * cfg.scale * _ONE).astype(np.int32)
+            cv2.fillConvexPoly(img, pts, shade, aa, _SHIFT)
 
     def _robot(self, img: U8, snap: WorldSnapshot) -> None:
         cfg = self.config

@@ -4,11 +4,14 @@ The world advances in frames of Δ = ``scale.dt_s`` (0.04 s, 25 fps; paper table
 environment parameters").  Each :meth:`World.step`:
 
 1. sets advected obstacles' velocity to their own drift plus the local flow (overdamped cells;
-   only when ``advect_obstacles``, default: when a phantom is present);
+   only when ``advect_obstacles``, default: when a phantom is present), or plus
+   ``obstacle_coupling`` × the local flow for cells on the floor (per cell, like the robot's c);
 2. splits the frame into substeps so that neither a disk nor the robot moves more than
    ``max_fraction`` × the smallest radius per substep (no tunnelling), and in each substep
-   moves the disks (:func:`step_disks`, elastic), keeps them inside the phantom lumen, moves
-   the robot by ``V = v_roll ĥ + c·u`` (:mod:`.robot`) and pushes it out of obstacles and walls;
+   moves the disks (:func:`step_disks`, elastic) and the rectangles (:func:`step_rects`, Fig.
+   S9B), keeps the disks inside the phantom lumen, moves the robot by ``V = v_roll ĥ + c·u``
+   (:mod:`.robot`) and pushes it out of obstacles (a rectangle by its true signed distance) and
+   walls;
 3. moves targets (reflecting at the image border), respawns cells that left through the
    outlet at the inlet, and counts collisions.
 
@@ -33,6 +36,8 @@ from hardware.protocols import FieldCommand
 from hardware.sim.disks import Disks, n_substeps, step_disks
 from hardware.sim.flow import FlowField, NoFlow
 from hardware.sim.phantoms import Phantom
+from hardware.sim.rects import Rects, push_out_of_rects, step_rects
+from hardware.sim.rects import n_substeps as rect_substeps
 from hardware.sim.robot import RollingRobot, frequency_for_speed, push_out_of_disks, rolling_speed
 
 FloatArray = NDArray[np.float64]
@@ -74,10 +79,16 @@ class WorldSnapshot:
     wall_collisions: int
     contact_frames: int
     in_contact: bool
+    rects: Rects = field(default_factory=Rects.empty)  # rectangular obstacles (copies)
 
 
 class World:
-    """Obstacles, optional phantom walls, flow, rolling robot and targets; seeded by ``seed``."""
+    """Obstacles, optional phantom walls, flow, rolling robot and targets; seeded by ``seed``.
+
+    ``rects`` are rectangular obstacles (Fig. S9B), moving in an open arena: a world holds disks
+    or rectangles, not both, and no phantom with rectangles (they would not collide with each
+    other's kind, nor keep to a lumen).  ``obstacle_coupling`` (N,) is the fraction of the local
+    flow that advects each cell (None: all of it)."""
 
     def __init__(
         self,
@@ -91,10 +102,18 @@ class World:
         seed: int = 0,
         advect_obstacles: bool | None = None,
         max_fraction: float = 0.25,
+        rects: Rects | None = None,
+        obstacle_coupling: FloatArray | None = None,
     ) -> None:
         self.size = size
         self.robot = robot
         self.obstacles = obstacles if obstacles is not None else Disks.empty()
+        self.rects = rects if rects is not None else Rects.empty()
+        if self.rects.n and (self.obstacles.n or phantom is not None):
+            raise ValueError("a world with rectangles holds no disks and no phantom")
+        self.coupling = None if obstacle_coupling is None else np.asarray(obstacle_coupling, float)
+        if self.coupling is not None and self.coupling.shape != (self.obstacles.n,):
+            raise ValueError("obstacle_coupling needs one value per obstacle")
         self.phantom = phantom
         self.flow: FlowField = flow if flow is not None else NoFlow()
         self.targets = list(targets)
@@ -144,7 +163,10 @@ class World:
         disks, robot = self.obstacles, self.robot
         moving = ~disks.static
         if self.advect and disks.n:
-            disks.vel[moving] = self.drift[moving] + self.flow.velocity(disks.pos[moving])
+            u = self.flow.velocity(disks.pos[moving])
+            if self.coupling is not None:
+                u = self.coupling[moving, None] * u
+            disks.vel[moving] = self.drift[moving] + u
         start = robot.pos.copy()
         v_robot = robot.net_velocity(self.flow.velocity(robot.pos[None, :])[0])
         steps = self._substeps(float(np.hypot(*v_robot)))
@@ -152,11 +174,16 @@ class World:
         touched: set[int] = set()
         on_wall = False
         bounds = None if self.phantom is not None else self._bounds()
+        rects, offset = self.rects, disks.n  # rectangle k is obstacle offset + k
         for _ in range(steps):
             step_disks(disks, bounds, dt=h, max_fraction=self.max_fraction)
             self._keep_disks_in_lumen()
             robot.pos += v_robot * h
             touched |= push_out_of_disks(robot.pos, robot.radius_px, disks)
+            if rects.n:
+                step_rects(rects, bounds, dt=h, max_fraction=self.max_fraction)
+                pushed = push_out_of_rects(robot.pos, robot.radius_px, rects)
+                touched |= {offset + k for k in pushed}
             on_wall |= self._keep_robot_inside()
         robot.pos += robot.brownian(self.rng, 1.0)
         on_wall |= self._keep_robot_inside()
@@ -172,8 +199,11 @@ class World:
     def _substeps(self, robot_speed: float) -> int:
         disks = self.obstacles
         r_min = min([self.robot.radius_px, *disks.radius.tolist()])
+        if self.rects.n:
+            r_min = min(r_min, float(self.rects.half.min()))
         n_robot = math.ceil(robot_speed / (self.max_fraction * r_min)) if robot_speed else 1
-        return max(1, n_robot, n_substeps(disks, 1.0, self.max_fraction))
+        n_rects = rect_substeps(self.rects, 1.0, self.max_fraction)
+        return max(1, n_robot, n_substeps(disks, 1.0, self.max_fraction), n_rects)
 
     def _keep_disks_in_lumen(self) -> None:
         if self.phantom is None or self.obstacles.n == 0:
@@ -257,4 +287,5 @@ class World:
                 wall_collisions=self.wall_collisions,
                 contact_frames=self.contact_frames,
                 in_contact=bool(self._touching) or self._on_wall,
+                rects=self.rects.copy(),
             )
