@@ -7,7 +7,10 @@ around every zone, no veto, no RL collision filter, no planning budget); ``--rep
 distance-to-target for every controller (and the straight-line baseline) on one axis for
 seed S, with trajectories (Fig. 6C/D).  ``--perturb`` (pipeline mode) runs the hard-camera
 suite's perturbations of the simulated microscope (:mod:`hardware.sim.perturb`), seeded by
-each run's seed; the summary then carries detection figures.  Exit code 2
+each run's seed; the summary then carries detection figures.  ``--flow-ul-min Q`` sets the
+syringe pump of a scene with a channel (``flow-channel``, ``blood``, the phantoms) to Q
+[µL/min], converted through the channel's cross-section (:class:`hardware.sim.pump.SimPump`).
+Exit code 2
 for bad input or an unavailable controller (``rl`` without its module or weights).
 """
 
@@ -15,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -81,6 +85,15 @@ def register(sub: Any) -> None:
         "drift-period=FRAMES, vignette=V, noise=SIGMA, drop=P, latency=0-3, "
         "out-of-focus=FRACTION, rbc=FRACTION, touching=PAIRS; e.g. defocus=2.5,latency=2",
     )
+    p.add_argument(
+        "--flow-ul-min",
+        type=_flow_rate,
+        default=None,
+        metavar="Q",
+        help="syringe-pump rate [µL/min] of a scene with a channel, through its cross-section "
+        f"(flow-channel, blood: 4.8 = 400 µm/s in the paper's chip; |Q| ≤ {MAX_FLOW_UL_MIN:g}, "
+        "negative withdraws)",
+    )
     p.add_argument("--max-frames", type=int, default=None, help="frame budget per run")
     p.add_argument("--video", type=Path, help="MP4 of the first run")
     p.add_argument("--plot", type=Path, help="distance/trajectory plot of every controller")
@@ -96,6 +109,23 @@ def _window(text: str) -> float | None:
     value = float(text)
     if not value > 0:
         raise argparse.ArgumentTypeError(f"the plan window must be positive or 'all', got {text}")
+    return value
+
+
+#: The largest pump rate ``--flow-ul-min`` accepts [µL/min]: 10× the paper's (ū = 4 mm/s in
+#: its chip, a cell on the axis crossing 380 px a frame, beyond what 25 fps can follow).
+MAX_FLOW_UL_MIN = 48.0
+
+
+def _flow_rate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"needs a number of µL/min, got {text!r}") from None
+    if not math.isfinite(value) or abs(value) > MAX_FLOW_UL_MIN:
+        raise argparse.ArgumentTypeError(
+            f"must be a finite rate within ±{MAX_FLOW_UL_MIN:g} µL/min, got {text}"
+        )
     return value
 
 
@@ -154,6 +184,14 @@ def run(args: argparse.Namespace) -> int:
     except KeyError as exc:
         raise UsageError(str(exc.args[0])) from exc
     spec = _apply_params(spec, args)
+    if args.flow_ul_min is not None:
+        from dataclasses import replace
+
+        spec = replace(spec, flow_ul_min=args.flow_ul_min)
+        try:  # the scene must have a channel (checked on the first seed)
+            spec.scene(args.seed)
+        except ValueError as exc:
+            raise UsageError(f"--flow-ul-min: {exc}") from exc
     if args.seeds < 1 or (args.max_frames is not None and args.max_frames < 1):
         raise UsageError("--seeds and --max-frames must be positive")
     if args.perturb is not None and args.mode != "pipeline":
@@ -162,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
         from hardware.sim.scenes import with_touching
 
         try:  # the scene must have room for the pairs (checked on the first seed)
-            with_touching(spec.build(args.seed), args.perturb.touching, args.seed)
+            with_touching(spec.scene(args.seed), args.perturb.touching, args.seed)
         except ValueError as exc:
             raise UsageError(f"--perturb touching={args.perturb.touching}: {exc}") from exc
     return _run_batch(spec, args)
@@ -231,7 +269,7 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
             finally:
                 sink.close()
             bar.update()
-        settings = tuple((k, getattr(spec, k)) for k in SCENARIO_PARAMS)
+        settings = tuple((k, getattr(spec, k)) for k in (*SCENARIO_PARAMS, "flow_ul_min"))
         jobs = [SeedJob(spec.name, seed, cfg, settings) for seed in seeds]
         with Executor(executor_config(args)) as ex:
             results += ex.map(run_seed, jobs, on_result=lambda i, r: bar.update())
@@ -252,6 +290,7 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
         veto=cfg.safety_filter,
         navigator=asdict(cfg.nav),
         perturb=cfg.camera.describe(),
+        **({} if spec.flow_ul_min is None else {"flow_ul_min": spec.flow_ul_min}),
     )
     if args.out:
         write_outputs(summary, results, args.out)
@@ -288,7 +327,7 @@ def _plot(spec: Any, args: argparse.Namespace) -> None:
             runs[label] = run_scenario(spec, args.seed, cfg)
         except ControllerUnavailable:
             continue
-    targets = spec.build(args.seed).world.snapshot().targets
+    targets = spec.scene(args.seed).world.snapshot().targets
     plot_comparison(runs, args.plot, f"{spec.name}, seed {args.seed}", targets)
 
 

@@ -177,6 +177,9 @@ def score_frame(
         lag_error = float(np.linalg.norm(est - scale * now.robot_pos))
     found = robot_error is not None and robot_error <= scale * seen.robot_radius
     centres, radii = scale * seen.obstacle_pos, scale * seen.obstacle_radius
+    if seen.rects.n:  # a rectangle is found where its blob's box centre is, within its reach
+        centres = np.vstack([centres, scale * seen.rects.pos])
+        radii = np.concatenate([radii, scale * seen.rects.circumradius])
     w, h = scale * seen.size[0], scale * seen.size[1]
     x, y = centres[:, 0], centres[:, 1]
     inside = (x >= radii) & (x <= w - radii) & (y >= radii) & (y <= h - radii)

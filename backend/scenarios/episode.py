@@ -148,7 +148,7 @@ class OracleDriver:
         if self.render:
             from backend.scenarios.overlay import draw_oracle
 
-            image = draw_oracle(self.scene.world, snap, d)
+            image = draw_oracle(self.scene, snap, d)
         return DriverStep(cmd, str(d.mode), nav.target_index, d.mode is Mode.ARRIVED, stages, image)
 
 
@@ -191,7 +191,7 @@ def run_scenario(
 ) -> RunResult:
     """Run one seeded episode; ``sink`` receives every annotated frame (oracle mode renders
     them only with ``render``)."""
-    scene = with_touching(spec.build(seed), cfg.camera.touching, seed)
+    scene = with_touching(spec.scene(seed), cfg.camera.touching, seed)
     world = scene.world
     driver = make_driver(scene, spec, cfg, render, seed)
     result = RunResult(seed)

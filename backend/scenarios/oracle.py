@@ -5,18 +5,31 @@ Safety radii follow the paper's simulation (RL-controller section, "Simulation e
 speed plus the fastest obstacle speed, [px/frame]).  Phantom walls become the paper's grid of
 g×g cells over the wall band ("boundary safety zone ... grid of width 30 px"), each with
 ``r_cell = ½·√2·g + R`` (cf. :mod:`backend.vision.cells`).
+
+A rectangle (Fig. S9B) gets the zone the camera pipeline gives the blob it segments
+(:func:`rect_zones`, :func:`backend.loop.pipeline.observation`): the paper's Eq. 2 circle from
+its bounding box's diagonal d, r = max(½·d, ½·d/√2 + δ) + R, with the contact radius
+½·d/√2 + R; or, when the pipeline would discretise it (elongated, large or at the frame
+border, :class:`backend.vision.config.CellConfig`), the g×g cells holding its outline, each
+r_cell = ½·√2·g + R with contact radius ½·g + R.  Collisions are the world's, against the true
+rectangle.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from backend.vision.config import CellConfig
+from hardware.sim.rects import Rects, signed_distance
 from hardware.sim.world import WorldSnapshot
 from planners.navigation.types import NavObservation
 from planners.types import FloatArray
+
+_SQRT2 = math.sqrt(2.0)
 
 
 def wall_cells(wall: NDArray[np.uint8] | None, g: int) -> FloatArray:
@@ -33,18 +46,99 @@ def wall_cells(wall: NDArray[np.uint8] | None, g: int) -> FloatArray:
     return np.stack([c * g + half, r * g + half], axis=1).astype(np.float64)
 
 
+@dataclass(frozen=True, slots=True)
+class Zones:
+    """Safety zones of one kind of obstacle: centres (K, 2) [px], safety and contact radii
+    (K,) [px], velocities (K, 2) [px/frame]."""
+
+    centers: FloatArray
+    radii: FloatArray
+    body: FloatArray
+    vel: FloatArray
+
+    @classmethod
+    def empty(cls) -> Zones:
+        return cls(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros((0, 2)))
+
+
+def discretised(rects: Rects, size: tuple[int, int], cfg: CellConfig) -> NDArray[np.bool_]:
+    """Which rectangles the pipeline's blob of them would turn into cells
+    (:func:`backend.vision.cells.select_for_cells`): elongated bounding box, large area, or
+    touching the frame border."""
+    ext = rects.extent
+    aspect = ext.max(axis=1) / np.maximum(ext.min(axis=1), 0.5)
+    pick = np.zeros(rects.n, np.bool_)
+    if cfg.elongated:
+        pick |= aspect >= cfg.min_aspect
+    if cfg.large:
+        pick |= 4.0 * rects.half[:, 0] * rects.half[:, 1] >= cfg.min_area
+    if cfg.border:
+        lo, hi = rects.pos - ext, rects.pos + ext
+        pick |= (lo <= 0.0).any(axis=1) | (hi >= np.asarray(size, float) - 1.0).any(axis=1)
+    return pick
+
+
+def outline_cells(rects: Rects, k: int, g: int) -> FloatArray:
+    """Centres (K, 2) [px] of the g×g cells, anchored at rectangle ``k``'s bounding-box corner,
+    that hold a pixel of its outline (:func:`backend.vision.cells.discretise`)."""
+    corners = rects.corners()[k]
+    edges = np.roll(corners, -1, axis=0) - corners
+    pts = [corners[i] + np.linspace(0.0, 1.0, max(2, int(np.hypot(*edges[i])) + 2))[:, None]
+           * edges[i] for i in range(4)]  # fmt: skip
+    outline = np.floor(np.concatenate(pts))
+    origin = outline.min(axis=0)
+    occupied = np.unique(((outline - origin) // g).astype(np.int64), axis=0)
+    return origin + occupied * g + (g - 1) / 2.0
+
+
+def rect_zones(
+    rects: Rects, robot_radius: float, delta: float, size: tuple[int, int], cfg: CellConfig
+) -> Zones:
+    """The safety zones of the rectangles, as the pipeline gives their blobs (module
+    docstring); ``delta`` the one-frame buffer δ [px]."""
+    if rects.n == 0:
+        return Zones.empty()
+    split = discretised(rects, size, cfg)
+    ext = rects.extent
+    half_d = np.hypot(ext[:, 0], ext[:, 1])  # ½·d, the bounding box's half-diagonal
+    centers, radii, body, vel = [], [], [], []
+    for k in range(rects.n):
+        if split[k]:
+            cells = outline_cells(rects, k, cfg.g)
+            n = len(cells)
+            centers.append(cells)
+            radii.append(np.full(n, 0.5 * _SQRT2 * cfg.g + robot_radius))
+            body.append(np.full(n, 0.5 * cfg.g + robot_radius))
+            vel.append(np.tile(rects.vel[k], (n, 1)))
+        else:
+            contact = half_d[k] / _SQRT2 + robot_radius
+            centers.append(rects.pos[k : k + 1])
+            radii.append(np.array([max(half_d[k] + robot_radius, contact + delta)]))
+            body.append(np.array([contact]))
+            vel.append(rects.vel[k : k + 1])
+    return Zones(np.concatenate(centers), np.concatenate(radii), np.concatenate(body),
+                 np.concatenate(vel))  # fmt: skip
+
+
 class OracleObserver:
     """Turns world snapshots into :class:`NavObservation`; wall cells are computed once."""
 
-    def __init__(self, snap: WorldSnapshot, wall_grid: int = 30) -> None:
+    def __init__(
+        self, snap: WorldSnapshot, wall_grid: int = 30, rect_cells: CellConfig | None = None
+    ) -> None:
+        self.rect_cells = rect_cells or CellConfig()  # the pipeline's, for rectangles
         self.cells = wall_cells(snap.wall, wall_grid)
         self.cell_radius = 0.5 * math.sqrt(2.0) * wall_grid + snap.robot_radius
         self.bounds = np.array(snap.size, dtype=np.float64)
         self.cell_body = np.full(len(self.cells), 0.5 * wall_grid + snap.robot_radius)
 
     def buffer(self, snap: WorldSnapshot, robot_speed: float) -> float:
-        """δ = v_m + v_c,max [px]."""
+        """δ = v_m + v_c,max [px] (v_c,max over the disks and the rectangles with one round
+        zone, as the pipeline's :func:`backend.loop.pipeline._fastest`)."""
         vel = snap.obstacle_vel
+        rects = snap.rects
+        if rects.n:
+            vel = np.vstack([vel, rects.vel[~discretised(rects, snap.size, self.rect_cells)]])
         v_c_max = float(np.hypot(vel[:, 0], vel[:, 1]).max()) if len(vel) else 0.0
         return robot_speed + v_c_max
 
@@ -53,25 +147,33 @@ class OracleObserver:
         delta = self.buffer(snap, robot_speed)
         radii = snap.obstacle_radius + snap.robot_radius + delta
         n_cells = len(self.cells)
-        centers = np.vstack([snap.obstacle_pos.reshape(-1, 2), self.cells])
-        all_radii = np.concatenate([radii, np.full(n_cells, self.cell_radius)])
-        vel = np.vstack([snap.obstacle_vel.reshape(-1, 2), np.zeros((n_cells, 2))])
+        body = snap.obstacle_radius + snap.robot_radius
+        centers, vel = snap.obstacle_pos.reshape(-1, 2), snap.obstacle_vel.reshape(-1, 2)
+        if snap.rects.n:
+            z = rect_zones(snap.rects, snap.robot_radius, delta, snap.size, self.rect_cells)
+            centers, vel = np.vstack([centers, z.centers]), np.vstack([vel, z.vel])
+            radii, body = np.concatenate([radii, z.radii]), np.concatenate([body, z.body])
         return NavObservation(
             snap.robot_pos.astype(np.float64),
             float(robot_speed),
             snap.robot_vel.astype(np.float64),
-            centers,
-            all_radii,
-            vel,
+            np.vstack([centers, self.cells]),
+            np.concatenate([radii, np.full(n_cells, self.cell_radius)]),
+            np.vstack([vel, np.zeros((n_cells, 2))]),
             self.bounds,
-            np.concatenate([snap.obstacle_radius + snap.robot_radius, self.cell_body]),
+            np.concatenate([body, self.cell_body]),
             float(snap.robot_radius),
         )
 
 
 def physical_clearance(snap: WorldSnapshot) -> float:
-    """min_i ‖m − c_i‖ − r_i − R [px] against the obstacles (< 0 means overlap)."""
-    if len(snap.obstacle_pos) == 0:
-        return math.inf
-    d = np.linalg.norm(snap.obstacle_pos - snap.robot_pos[None, :], axis=1)
-    return float((d - snap.obstacle_radius - snap.robot_radius).min())
+    """min_i ‖m − c_i‖ − r_i − R [px] against the obstacles, and the true signed distance to
+    each rectangle minus R (< 0 means overlap)."""
+    gap = math.inf
+    if len(snap.obstacle_pos):
+        d = np.linalg.norm(snap.obstacle_pos - snap.robot_pos[None, :], axis=1)
+        gap = float((d - snap.obstacle_radius - snap.robot_radius).min())
+    if snap.rects.n:
+        sd = signed_distance(snap.robot_pos, snap.rects)[0]
+        gap = min(gap, float(sd.min()) - snap.robot_radius)
+    return gap

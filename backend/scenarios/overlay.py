@@ -8,19 +8,22 @@ import cv2
 import numpy as np
 
 from backend.vision.annotate import draw_q_compass
-from hardware.sim.render import Renderer
-from hardware.sim.world import World, WorldSnapshot
+from hardware.sim.render import RenderConfig, Renderer
+from hardware.sim.scenes import Scene
+from hardware.sim.world import WorldSnapshot
 from planners.navigation.types import NavDecision
 
 _RENDERERS: dict[int, Renderer] = {}
 
 
-def draw_oracle(world: World, snap: WorldSnapshot, decision: NavDecision) -> np.ndarray:
-    """BGR frame of ``snap`` with ``decision`` drawn on it."""
+def draw_oracle(scene: Scene, snap: WorldSnapshot, decision: NavDecision) -> np.ndarray:
+    """BGR frame of ``snap`` (with the scene's cell looks) with ``decision`` drawn on it."""
+    world = scene.world
     renderer = _RENDERERS.get(id(world))
     if renderer is None:
         _RENDERERS.clear()
-        renderer = _RENDERERS[id(world)] = Renderer.for_world(world)
+        config = RenderConfig(perturb=scene.camera(RenderConfig().perturb))
+        renderer = _RENDERERS[id(world)] = Renderer.for_world(world, config)
     img = renderer.render(snap)
     thick = max(1, round(max(img.shape[:2]) / 700))
     if decision.plan is not None and len(decision.plan.waypoints) > 1:

@@ -50,7 +50,7 @@ class PipelineDriver:
     def __init__(self, scene: Scene, spec: ScenarioSpec, cfg: RunConfig, seed: int = 0) -> None:
         self.scene = scene
         snap = scene.world.snapshot()
-        perturb = cfg.camera.with_seed(seed)
+        perturb = scene.camera(cfg.camera.with_seed(seed))
         self.renderer = Renderer.for_world(scene.world, RenderConfig(perturb=perturb))
         self.link: FrameLink[tuple[Frame, WorldSnapshot]] = FrameLink(perturb)
         self._held = DriverStep(FieldCommand.off(), str(Mode.IDLE), 0, False, {})

@@ -4,7 +4,9 @@ of the scene builders of :data:`hardware.sim.scenes.SCENES`, the one place scene
 Each :class:`ScenarioSpec` builds a seeded :class:`hardware.sim.scenes.Scene` and carries the
 navigation settings of that figure (AGP α, arrival radius γ [px], wall grid g [px], frame
 budget).  Local-only versus with-AGP is not a scenario but ``--no-global`` on any of them
-(Fig. 6D, Fig. S10).
+(Fig. 6D, Fig. S10).  ``flow_ul_min`` sets the syringe pump of a scene with a channel
+(``parkour sim --flow-ul-min``), converted through the channel's cross-section by
+:class:`hardware.sim.pump.SimPump`.
 """
 
 from __future__ import annotations
@@ -12,12 +14,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from hardware.sim.pump import SimPump, has_channel
 from hardware.sim.scenes import SCENES, Scene
 
 
 @dataclass(frozen=True, slots=True)
 class ScenarioSpec:
-    """One named scenario.  ``build(seed)`` returns a fresh seeded scene."""
+    """One named scenario.  ``scene(seed)`` returns a fresh seeded scene (``build(seed)``,
+    then the pump at ``flow_ul_min`` [µL/min] when set)."""
 
     name: str
     help: str
@@ -26,6 +30,17 @@ class ScenarioSpec:
     alpha: float = 6.0
     arrival_radius: float = 20.0
     wall_grid: int = 30
+    flow_ul_min: float | None = None
+
+    def scene(self, seed: int) -> Scene:
+        """The seeded scene, its channel fed at ``flow_ul_min`` when that is set (ValueError
+        for a scene without a channel)."""
+        scene = self.build(seed)
+        if self.flow_ul_min is not None:
+            if not has_channel(scene.world):
+                raise ValueError(f"{self.name} has no channel to pump through")
+            SimPump(scene.world).set_flow(self.flow_ul_min)
+        return scene
 
 
 def _spec(name: str, help: str, **settings: float) -> ScenarioSpec:
@@ -54,6 +69,11 @@ SCENARIOS: dict[str, ScenarioSpec] = {
               max_frames=600),
         _spec("wall-contact", "hard camera: as straight-phantom, the robot starting against "
               "the wall", **PHANTOM),
+        _spec("rectangles", "Fig. S9B: as Fig. 6A with 50 moving + 5 static rectangles"),
+        _spec("flow-channel", "Fig. 8A: the 1000 µm chip channel, 4.8 µL/min (--flow-ul-min); "
+              "down- then upstream at 40 Hz", max_frames=2500, arrival_radius=10.0),
+        _spec("blood", "Fig. 7H: the chip channel with flowing red blood cells; up- then "
+              "downstream at 40 Hz", **PHANTOM),
     )
 }  # fmt: skip
 

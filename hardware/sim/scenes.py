@@ -1,7 +1,8 @@
-"""Scene builders for the paper's simulations (Fig. 6A/E/F, Figs. S5E, S6, S7, S10A; Table 1
-"Simulation environment parameters").  Each returns a :class:`Scene`: a seeded :class:`World`
-plus what the runner needs to drive it — targets in visiting order and, per target, the
-commanded rolling speed [px/frame] and the field frequency [Hz] that produces it.
+"""Scene builders for the paper's simulations (Fig. 6A/E/F, Figs. S5E, S6, S7, S9B, S10A;
+Table 1 "Simulation environment parameters") and its microfluidic chip (Figs. 7H, 8A).  Each
+returns a :class:`Scene`: a seeded :class:`World` plus what the runner needs to drive it —
+targets in visiting order and, per target, the commanded rolling speed [px/frame] and the
+field frequency [Hz] that produces it.
 
 Pixel scenes are tied to physics through the robot: a 10 µm bead (R = 5 µm) drawn with
 radius R_px gives the scale ``5/R_px`` µm/px, and the rolling preset turns px/frame into Hz.
@@ -12,24 +13,31 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from hardware.sim.disks import Disks, random_disks
+from hardware.sim.perturb import Perturbations
 from hardware.sim.phantoms import PHANTOMS, Phantom, straight
+from hardware.sim.pump import DEFAULT_DEPTH_UM, SimPump
+from hardware.sim.rects import random_rects
 from hardware.sim.robot import PRESETS, RollingRobot, Scale
 from hardware.sim.world import Target, World
 
 __all__ = [
+    "PAPER_FLOW_UL_MIN",
     "SCENES",
     "Scene",
+    "blood",
+    "chip_channel",
     "common_direction",
     "dense_field",
     "flow_channel",
     "maze",
     "open_field",
     "random_motion",
+    "rectangles",
     "single_obstacle",
     "static_field",
     "vascular_phantom",
@@ -43,13 +51,21 @@ DEFAULT_AMPLITUDE_MT = 5.0
 
 @dataclass(frozen=True)
 class Scene:
-    """A world and its mission: visit ``world.targets`` in order at ``speeds_px`` [px/frame]."""
+    """A world and its mission: visit ``world.targets`` in order at ``speeds_px`` [px/frame].
+    ``look`` is how the microscope draws its cells (``blood``: every cell a red blood cell),
+    merged into any hard-camera perturbations by :meth:`camera`."""
 
     name: str
     world: World
     speeds_px: tuple[float, ...]
     frequencies_hz: tuple[float, ...]
     amplitude_mt: float = DEFAULT_AMPLITUDE_MT
+    look: Perturbations = Perturbations()
+
+    def camera(self, perturb: Perturbations) -> Perturbations:
+        """``perturb`` with the scene's own cell looks (the larger fraction of each)."""
+        return replace(perturb, rbc=max(perturb.rbc, self.look.rbc),
+                       out_of_focus=max(perturb.out_of_focus, self.look.out_of_focus))  # fmt: skip
 
 
 def open_field(
@@ -173,6 +189,105 @@ def flow_channel(
     world = World(ph.size, robot, Disks.empty(), phantom=ph, flow=ph.flow(0.0), targets=(goal,),
                   seed=seed)  # fmt: skip
     return Scene("flow-channel", world, (robot_speed,), (world.frequency_for_speed(robot_speed),))
+
+
+#: The paper's flow rate through its chip [µL/min]: ū ≈ 400 µm/s (Fig. 7H) in a channel
+#: 1000 µm wide and 200 µm deep (Materials and Methods; Fig. 8A), Q = ū·w·D.
+PAPER_FLOW_UL_MIN = 4.8
+CHIP_WIDTH_UM = 1000.0
+#: A red blood cell's diameter [µm] (the Evans–Fung cell of :mod:`hardware.sim.optics`).
+RBC_DIAMETER_UM = 7.82
+
+
+def chip_channel(
+    seed: int,
+    *,
+    name: str = "flow-channel",
+    flow_ul_min: float = PAPER_FLOW_UL_MIN,
+    depth_um: float = DEFAULT_DEPTH_UM,
+    n_cells: int = 0,
+    robot_radius: float = 8.0,
+    length: int = 2000,
+    frequency_hz: float = 40.0,
+    stops: tuple[float, ...] = (0.5, 0.85, 0.15),
+) -> Scene:
+    """The paper's chip (Fig. 8A): one straight channel ``CHIP_WIDTH_UM`` wide and ``depth_um``
+    deep across the image, at the scale of a 10 µm bead drawn with radius ``robot_radius`` [px]
+    (0.625 µm/px for 8 px), fed at ``flow_ul_min`` [µL/min] by a syringe pump
+    (:class:`hardware.sim.pump.SimPump` converts the rate through the cross-section: 4.8 µL/min
+    is ū = 400 µm/s).  The robot rolls at ``frequency_hz`` (40 Hz, the paper's flow
+    experiments; ``flow-40hz`` preset) through the points ``stops`` (fractions of the length,
+    on the axis): the first is the start, the others the targets in order.
+
+    ``n_cells`` red blood cells (Fig. 7H; Movie S9, S10: "flowing human red blood cells"; their
+    number is our choice, the paper gives none) of diameter ``RBC_DIAMETER_UM`` are drawn as
+    biconcave discs that spin and tumble (:func:`hardware.sim.optics.draw_rbc`; the world's
+    disk is the outline's bound).  Cells that can meet a bead rolling on the floor lie within
+    its height: each cell's centre height z is uniform in [a, 2R] (a its radius, R the bead's)
+    and it is advected at the fluid speed there, 6(z/D)(1 − z/D) × the depth-averaged flow,
+    as the bead's own coupling ``c`` is derived (:mod:`hardware.sim.robot`)."""
+    rng = np.random.default_rng(seed)
+    params = PRESETS["flow-40hz"]
+    scale = Scale.for_robot(params.radius_um, robot_radius)
+    half_width = 0.5 * CHIP_WIDTH_UM / scale.um_per_px
+    height = int(math.ceil(2.0 * half_width + 100.0))
+    ph = straight((length, height), half_width)
+    points = [np.array([f * (length - 1), height / 2.0]) for f in stops]
+    robot = RollingRobot(points[0], robot_radius, scale, params)
+    disks, coupling = Disks.empty(), None
+    if n_cells:
+        a = 0.5 * RBC_DIAMETER_UM
+        clear = [(float(p[0]), float(p[1]), 3.0 * robot_radius) for p in points]
+        disks = _disks_in_lumen(rng, ph, n_cells, 0, a / scale.um_per_px, clear)
+        z = rng.uniform(a, 2.0 * params.radius_um, size=n_cells) / depth_um
+        coupling = 6.0 * z * (1.0 - z)
+    targets = tuple(Target(p) for p in points[1:])
+    world = World(ph.size, robot, disks, phantom=ph, flow=ph.flow(0.0), targets=targets,
+                  seed=seed, obstacle_coupling=coupling)  # fmt: skip
+    SimPump(world, depth_um).set_flow(flow_ul_min)
+    speed = world.speed_for_frequency(frequency_hz)
+    look = Perturbations(rbc=1.0 if n_cells else 0.0)
+    return Scene(name, world, (speed,) * len(targets), (frequency_hz,) * len(targets), look=look)
+
+
+def blood(seed: int, *, flow_ul_min: float = PAPER_FLOW_UL_MIN, n_cells: int = 150) -> Scene:
+    """Fig. 7H, Movies S9–S10: the chip's channel with flowing red blood cells (ū ≈ 400 µm/s at
+    the paper's rate); the robot rolls upstream to target 1, then downstream to target 2, at
+    40 Hz (:func:`chip_channel`)."""
+    return chip_channel(seed, name="blood", flow_ul_min=flow_ul_min, n_cells=n_cells,
+                        stops=(0.85, 0.15, 0.6))  # fmt: skip
+
+
+def rectangles(
+    seed: int,
+    *,
+    size: tuple[int, int] = (2000, 2000),
+    n_dynamic: int = 50,
+    n_static: int = 5,
+    long_range: tuple[float, float] = (50.0, 120.0),
+    aspect_range: tuple[float, float] = (1.0, 4.0),
+    speed_range: tuple[float, float] = (4.0, 8.0),
+    robot_radius: float = 25.0,
+    robot_speed: float = 10.0,
+) -> Scene:
+    """Fig. S9B (Movie S5 ii): Fig. 6A's arena with rectangular obstacles
+    (:mod:`hardware.sim.rects`), 50 moving at 4–8 px/frame in 16 directions and 5 static, long
+    side 50–120 px, aspect 1–4, orientation uniform; robot R = 25 px at 10 px/frame from the
+    upper-left to the lower-right corner.  The paper gives no numbers for this scene; these
+    are Fig. 6A's, with sides that cover about the same range of sizes as its 25–50 px radii."""
+    rng = np.random.default_rng(seed)
+    w, h = size
+    margin = 2.4 * robot_radius
+    start, goal = (margin, margin), (w - margin, h - margin)
+    clear = [(*start, 2.0 * robot_radius), (*goal, 2.0 * robot_radius)]
+    rects = random_rects(rng, n_dynamic, n_static, long_range, aspect_range, speed_range, size,
+                         keep_clear=clear, gap=2.0)  # fmt: skip
+    params = PRESETS["no-flow-35hz"]
+    robot = RollingRobot(
+        np.asarray(start), robot_radius, Scale.for_robot(params.radius_um, robot_radius), params
+    )
+    world = World(size, robot, targets=(Target(np.asarray(goal)),), seed=seed, rects=rects)
+    return Scene("rectangles", world, (robot_speed,), (world.frequency_for_speed(robot_speed),))
 
 
 def wall_contact(seed: int) -> Scene:
@@ -328,6 +443,9 @@ SCENES: dict[str, Callable[[int], Scene]] = {
     "maze": maze,
     "single-obstacle": single_obstacle,
     "wall-contact": wall_contact,
+    "rectangles": rectangles,
+    "flow-channel": chip_channel,
+    "blood": blood,
 }
 
 

@@ -1,0 +1,182 @@
+"""The scenarios of issue #14 item 4 (rectangles, flow-channel, blood): the registry, the
+pump switch, oracle zones that agree with the camera pipeline's, and the disk scenes' runs
+unchanged."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from backend.cli.main import main
+from backend.loop.pipeline import observation
+from backend.scenarios.episode import run_scenario
+from backend.scenarios.oracle import OracleObserver, physical_clearance, rect_zones
+from backend.scenarios.registry import SCENARIOS, get_scenario
+from backend.scenarios.types import NavSettings, RunConfig
+from backend.vision.config import CellConfig, PerceptionConfig, RobotConfig
+from backend.vision.perceive import Perceiver
+from hardware.protocols import Frame
+from hardware.sim.pump import SimPump
+from hardware.sim.rects import Rects, signed_distance
+from hardware.sim.render import Renderer
+from hardware.sim.robot import PRESETS, RollingRobot, Scale
+from hardware.sim.world import World, WorldSnapshot
+from planners.navigation.types import NavObservation
+
+
+def _rects(pos: object, vel: object, half: object, angle: object, static: object) -> Rects:
+    f = np.float64
+    return Rects(np.array(pos, f), np.array(vel, f), np.array(half, f), np.array(angle, f),
+                 np.array(static, bool))  # fmt: skip
+
+
+REFERENCE = Path(__file__).with_name("reference_dense_seed3_run.json")
+R = 25.0
+
+
+def test_the_new_scenes_are_scenarios_with_their_figures() -> None:
+    helps = {name: SCENARIOS[name].help for name in ("rectangles", "flow-channel", "blood")}
+    assert "Fig. S9B" in helps["rectangles"]
+    assert "Fig. 8A" in helps["flow-channel"] and "µL/min" in helps["flow-channel"]
+    assert "Fig. 7H" in helps["blood"] and "red blood cells" in helps["blood"]
+
+
+def test_a_dense_fixed_target_run_is_the_one_recorded_before_rectangles() -> None:
+    ref = json.loads(REFERENCE.read_text())
+    cfg = RunConfig(max_frames=100, nav=NavSettings(frame_budget_ms=None))
+    result = run_scenario(get_scenario("dense-fixed-target"), 3, cfg)
+    assert [list(p) for p in result.trajectory] == ref["trajectory"]  # bit for bit
+    assert result.collisions == ref["collisions"] and result.modes == ref["modes"]
+
+
+@pytest.mark.parametrize(("name", "rate"), [("flow-channel", 2.4), ("blood", 9.6)])
+def test_the_scenario_pump_sets_the_rate_through_the_cross_section(name: str, rate: float) -> None:
+    from dataclasses import replace
+
+    spec = replace(get_scenario(name), flow_ul_min=rate)
+    pump = SimPump(spec.scene(0).world)
+    assert pump.status().rate_ul_min == pytest.approx(rate)
+    assert pump.mean_speed_um_s == pytest.approx(rate * 1e9 / 60 / (1000.0 * 200.0))
+
+
+def test_a_scene_without_a_channel_refuses_a_pump_rate() -> None:
+    from dataclasses import replace
+
+    with pytest.raises(ValueError, match="no channel"):
+        replace(get_scenario("rectangles"), flow_ul_min=1.0).scene(0)
+
+
+@pytest.mark.parametrize(
+    ("argv", "reason"),
+    [
+        (["flow-channel", "--flow-ul-min", "fast"], "needs a number of µL/min"),
+        (["flow-channel", "--flow-ul-min", "nan"], "finite rate"),
+        (["blood", "--flow-ul-min", "100"], "within ±48"),
+        (["rectangles", "--flow-ul-min", "2"], "rectangles has no channel"),
+    ],
+)
+def test_a_bad_flow_rate_exits_2_with_the_reason(
+    argv: list[str], reason: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    try:
+        code = main(["sim", *argv, "--max-frames", "2"])
+    except SystemExit as exc:  # argparse's own exit for a bad switch value
+        code = int(exc.code or 0)
+    assert code == 2
+    assert reason in capsys.readouterr().err
+
+
+def test_the_flow_rate_reaches_the_runs_and_the_summary(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sim", "flow-channel", "--flow-ul-min", "0", "--max-frames", "3", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["flow_ul_min"] == 0.0
+    # no flow: the robot rolls at v_roll alone, 7.232 px/frame toward the downstream target
+    assert summary["per_run"][0]["path_length"] == pytest.approx(3 * 7.232, rel=1e-3)
+
+
+@pytest.mark.parametrize("name", ["rectangles", "flow-channel", "blood"])
+@pytest.mark.parametrize("mode", ["oracle", "pipeline"])
+def test_each_new_scene_runs_in_both_modes(
+    name: str, mode: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["sim", name, "--mode", mode, "--max-frames", "12", "--json"]) == 0
+    run = json.loads(capsys.readouterr().out)["per_run"][0]
+    driven = sum(run["modes"].get(m, 0) for m in ("global", "escape", "hold"))
+    assert run["frames"] == 12 and driven >= 10  # the robot was found and driven
+
+
+def _static_world(rects: Rects) -> World:
+    robot = RollingRobot(np.array([80.0, 700.0]), R, Scale.for_robot(5.0, R),
+                         PRESETS["no-flow-35hz"])  # fmt: skip
+    return World((800, 800), robot, rects=rects)
+
+
+def _pipeline_observation(world: World) -> NavObservation:
+    img = Renderer.for_world(world).render(world.snapshot())
+    perceiver = Perceiver(PerceptionConfig(robot=RobotConfig(radius=R)))
+    perceiver.select_robot((80.0, 700.0))
+    obs = observation(perceiver.process(Frame(img, 0.0, 0)), 10.0)
+    assert obs is not None
+    return obs
+
+
+def _sorted(centers: np.ndarray, *cols: np.ndarray) -> np.ndarray:
+    rows = np.c_[centers, *cols]
+    return rows[np.lexsort((rows[:, 1], rows[:, 0]))]
+
+
+def test_a_compact_rectangle_gets_the_eq_2_circle_the_pipeline_gives_its_blob() -> None:
+    rects = _rects([[200, 200], [500, 220], [300, 520], [620, 560]], np.zeros((4, 2)),
+                   [[30, 25], [50, 12], [20, 20], [45, 30]], [0.0, 0.6, math.pi / 4, 2.0],
+                   [True] * 4)  # fmt: skip
+    z = rect_zones(rects, R, 10.0, (800, 800), CellConfig())
+    ext = rects.extent
+    half_d = np.hypot(*ext.T)  # ½·d of the bounding box (Eq. 2)
+    assert z.radii == pytest.approx(np.maximum(half_d + R, half_d / math.sqrt(2) + R + 10.0))
+    assert z.body == pytest.approx(half_d / math.sqrt(2) + R)
+    assert (z.radii - R >= rects.circumradius - 1e-9).all()  # the zone holds the rectangle
+    obs = _pipeline_observation(_static_world(rects))
+    oracle = _sorted(z.centers, z.radii, z.body)
+    assert obs.body_radii is not None
+    seen = _sorted(obs.centers, obs.radii, obs.body_radii)
+    assert seen.shape == oracle.shape
+    assert seen == pytest.approx(oracle, abs=1.5)  # the blob's box is whole pixels
+
+
+def test_an_elongated_rectangle_gets_the_pipelines_grid_cells() -> None:
+    rects = _rects([[300, 300], [500, 550]], np.zeros((2, 2)), [[60, 8], [50, 10]], [0.2, 1.5],
+                   [True, True])  # fmt: skip
+    cfg = CellConfig()
+    z = rect_zones(rects, R, 10.0, (800, 800), cfg)
+    assert z.radii == pytest.approx(0.5 * math.sqrt(2) * cfg.g + R)  # r_cell, no buffer
+    assert z.body == pytest.approx(0.5 * cfg.g + R)
+    obs = _pipeline_observation(_static_world(rects))
+    assert obs.radii == pytest.approx(0.5 * math.sqrt(2) * cfg.g + R)
+    assert abs(len(obs.centers) - len(z.centers)) <= 2
+    gap = np.hypot(*(obs.centers[:, None, :] - z.centers[None, :, :]).transpose(2, 0, 1))
+    assert gap.min(axis=1).max() <= 2.0  # every pipeline cell has its oracle twin
+    # every outline point of each rectangle is covered by some cell's safety zone
+    c = rects.corners()
+    for k in range(2):
+        for i in range(4):
+            for t in np.linspace(0.0, 1.0, 30):
+                p = c[k, i] + t * (c[k, (i + 1) % 4] - c[k, i])
+                assert (np.hypot(*(z.centers - p).T) <= z.radii - R).any()
+
+
+def test_the_oracle_sees_rectangles_and_measures_the_true_clearance() -> None:
+    rects = _rects([[300, 300]], [[3.0, 4.0]], [[40, 20]], [0.0], [False])
+    world = _static_world(rects)
+    world.robot.pos[:] = (300.0, 360.0)  # 40 px below the long face
+    snap: WorldSnapshot = world.snapshot()
+    obs = OracleObserver(snap).observe(snap, 10.0)
+    assert len(obs.centers) == 1 and obs.velocities[0].tolist() == [3.0, 4.0]
+    delta = 10.0 + 5.0  # v_m + the rectangle's speed
+    half_d = math.hypot(40, 20)
+    assert obs.radii[0] == pytest.approx(max(half_d + R, half_d / math.sqrt(2) + R + delta))
+    assert physical_clearance(snap) == pytest.approx(40.0 - R)
+    assert float(signed_distance(snap.robot_pos, snap.rects)[0, 0]) == pytest.approx(40.0)
