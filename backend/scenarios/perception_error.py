@@ -23,7 +23,8 @@ over the run, and per track for tracks that saw a change).  Missed and false det
 from :mod:`backend.scenarios.detection` (recall and precision of the same frames).
 
 A *collision* (the world's count grows) is traced to the disk it hit (the nearest after the
-step) and to the decision that drove into it, the last frame the loop acted on
+step; a rectangle's is only named ``rectangle``, the probe matches disks) and to the decision
+that drove into it, the last frame the loop acted on
 (:class:`CollisionCause`): was that disk detected, its track's age, its estimated against its
 true position and velocity, and the veto's constant-velocity forecast
 (:func:`planners.navigation.veto.forecast_clearance`) of the commanded step against it on
@@ -89,6 +90,7 @@ class Cause(StrEnum):
     FORESEEN = "foreseen"  # the estimate forecast it too (no safe heading, or the veto is off)
     UNFORESEEN = "unforeseen"  # the truth's forecast did not see it either (a future bounce)
     WALL = "wall"  # a vessel wall, not a disk
+    RECTANGLE = "rectangle"  # a rectangle (Fig. S9B): the probe traces disks only
 
 
 @dataclass(frozen=True, slots=True)
@@ -412,6 +414,9 @@ class PerceptionProbe:
         d = self._history[-1]
         held = d.heading is None
         frame = int(snap.frame)
+        if not wall and snap.rects.n:
+            return CollisionCause(self.seed, frame, -1, Cause.RECTANGLE, False, d.mode, held,
+                                  d.vetoed)  # fmt: skip
         if wall or len(snap.obstacle_pos) == 0:
             return CollisionCause(self.seed, frame, -1, Cause.WALL, False, d.mode, held, d.vetoed)
         gap = np.hypot(*(snap.obstacle_pos - snap.robot_pos).T) - snap.obstacle_radius

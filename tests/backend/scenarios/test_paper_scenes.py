@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,10 +16,12 @@ from backend.cli.main import main
 from backend.loop.pipeline import observation
 from backend.scenarios.episode import run_scenario
 from backend.scenarios.oracle import OracleObserver, physical_clearance, rect_zones
+from backend.scenarios.perception_error import Cause, PerceptionProbe
 from backend.scenarios.registry import SCENARIOS, get_scenario
 from backend.scenarios.types import NavSettings, RunConfig
 from backend.vision.config import CellConfig, PerceptionConfig, RobotConfig
 from backend.vision.perceive import Perceiver
+from backend.vision.types import Perception, RobotEstimate, RobotState
 from hardware.protocols import Frame
 from hardware.sim.pump import SimPump
 from hardware.sim.rects import Rects, signed_distance
@@ -55,8 +58,6 @@ def test_a_dense_fixed_target_run_is_the_one_recorded_before_rectangles() -> Non
 
 @pytest.mark.parametrize(("name", "rate"), [("flow-channel", 2.4), ("blood", 9.6)])
 def test_the_scenario_pump_sets_the_rate_through_the_cross_section(name: str, rate: float) -> None:
-    from dataclasses import replace
-
     spec = replace(get_scenario(name), flow_ul_min=rate)
     pump = SimPump(spec.scene(0).world)
     assert pump.status().rate_ul_min == pytest.approx(rate)
@@ -64,8 +65,6 @@ def test_the_scenario_pump_sets_the_rate_through_the_cross_section(name: str, ra
 
 
 def test_a_scene_without_a_channel_refuses_a_pump_rate() -> None:
-    from dataclasses import replace
-
     with pytest.raises(ValueError, match="no channel"):
         replace(get_scenario("rectangles"), flow_ul_min=1.0).scene(0)
 
@@ -180,3 +179,17 @@ def test_the_oracle_sees_rectangles_and_measures_the_true_clearance() -> None:
     assert obs.radii[0] == pytest.approx(max(half_d + R, half_d / math.sqrt(2) + R + delta))
     assert physical_clearance(snap) == pytest.approx(40.0 - R)
     assert float(signed_distance(snap.robot_pos, snap.rects)[0, 0]) == pytest.approx(40.0)
+
+
+def test_the_perception_probe_names_a_rectangle_collision_as_such() -> None:
+    rects = _rects([[300, 300]], [[0.0, 0.0]], [[40, 20]], [0.0], [True])
+    world = _static_world(rects)
+    world.robot.pos[:] = (300.0, 350.0)
+    truth = world.snapshot()
+    probe = PerceptionProbe(seed=3)
+    probe.world(truth)
+    est = RobotEstimate(RobotState.TRACKING, position=(300.0, 350.0), radius=R)
+    perc = Perception(0, 0.0, (800, 800), est, (), {})
+    probe.frame(perc, observation(perc, 10.0), -math.pi / 2, "global", False, truth, truth)
+    tally = probe.finish(replace(truth, frame=1, collisions=1))
+    assert [c.cause for c in tally.collisions] == [Cause.RECTANGLE]
