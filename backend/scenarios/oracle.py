@@ -78,10 +78,10 @@ def discretised(rects: Rects, size: tuple[int, int], cfg: CellConfig) -> NDArray
     return pick
 
 
-def outline_cells(rects: Rects, k: int, g: int) -> FloatArray:
-    """Centres (K, 2) [px] of the g×g cells, anchored at rectangle ``k``'s bounding-box corner,
-    that hold a pixel of its outline (:func:`backend.vision.cells.discretise`)."""
-    corners = rects.corners()[k]
+def outline_cells(corners: FloatArray, g: int) -> FloatArray:
+    """Centres (K, 2) [px] of the g×g cells, anchored at the bounding-box corner of the
+    rectangle with ``corners`` (4, 2) [px], that hold a pixel of its outline
+    (:func:`backend.vision.cells.discretise`)."""
     edges = np.roll(corners, -1, axis=0) - corners
     pts = [corners[i] + np.linspace(0.0, 1.0, max(2, int(np.hypot(*edges[i])) + 2))[:, None]
            * edges[i] for i in range(4)]  # fmt: skip
@@ -99,12 +99,13 @@ def rect_zones(
     if rects.n == 0:
         return Zones.empty()
     split = discretised(rects, size, cfg)
+    corners = rects.corners()
     ext = rects.extent
     half_d = np.hypot(ext[:, 0], ext[:, 1])  # ½·d, the bounding box's half-diagonal
     centers, radii, body, vel = [], [], [], []
     for k in range(rects.n):
         if split[k]:
-            cells = outline_cells(rects, k, cfg.g)
+            cells = outline_cells(corners[k], cfg.g)
             n = len(cells)
             centers.append(cells)
             radii.append(np.full(n, 0.5 * _SQRT2 * cfg.g + robot_radius))

@@ -177,7 +177,9 @@ def flow_channel(
     """Paper Fig. 8A: a straight channel across the image (flow left → right), no cells, the
     robot (R = ``robot_radius`` px) on its axis at ``robot_x`` × the width, and no flow until a
     pump (:class:`hardware.sim.pump.SimPump`) sets one.  The target is on the axis downstream.
-    The image shows the channel's width; its depth is the pump's business (``depth_um``)."""
+    The image shows the channel's width; its depth is the pump's business (``depth_um``).
+    At its defaults the channel is 300 µm wide (0.5 µm/px), narrower than the paper's chip, which
+    :func:`chip_channel` builds (the ``flow-channel`` scenario)."""
     w, h = size
     ph = straight(size, half_width)
     params = PRESETS[preset]
