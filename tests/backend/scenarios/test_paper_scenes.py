@@ -15,7 +15,7 @@ import pytest
 from backend.cli.main import main
 from backend.loop.pipeline import observation
 from backend.scenarios.episode import run_scenario
-from backend.scenarios.oracle import OracleObserver, physical_clearance, rect_zones
+from backend.scenarios.oracle import OracleObserver, discretised, physical_clearance, rect_zones
 from backend.scenarios.perception_error import Cause, PerceptionProbe
 from backend.scenarios.registry import SCENARIOS, get_scenario
 from backend.scenarios.types import NavSettings, RunConfig
@@ -193,3 +193,17 @@ def test_the_perception_probe_names_a_rectangle_collision_as_such() -> None:
     probe.frame(perc, observation(perc, 10.0), -math.pi / 2, "global", False, truth, truth)
     tally = probe.finish(replace(truth, frame=1, collisions=1))
     assert [c.cause for c in tally.collisions] == [Cause.RECTANGLE]
+
+
+def test_the_oracle_discretises_the_rectangles_the_pipeline_would() -> None:
+    cfg = CellConfig()
+    rects = _rects(
+        [[200, 200], [200, 400], [5, 600], [500, 500]],
+        np.zeros((4, 2)),
+        [[20, 15], [40, 10], [20, 15], [80, 70]],  # compact, elongated, at the border, large
+        [0.0, 0.0, 0.0, 0.0],
+        [True] * 4,
+    )
+    assert discretised(rects, (800, 800), cfg).tolist() == [False, True, True, True]
+    off = cfg.model_copy(update={"elongated": False, "border": False, "large": False})
+    assert not discretised(rects, (800, 800), off).any()
