@@ -89,11 +89,6 @@ class Rects:
         """(N,) half-diagonal √(a² + b²) [px]: the smallest circle about the centre holding it."""
         return np.hypot(self.half[:, 0], self.half[:, 1])
 
-    @property
-    def mass(self) -> FloatArray:
-        """Mass ∝ area (unit density); +inf for static rectangles."""
-        return np.where(self.static, np.inf, 4.0 * self.half[:, 0] * self.half[:, 1])
-
     def corners(self) -> FloatArray:
         """(N, 4, 2) corners [px], counter-clockwise in image axes (x right, y down)."""
         ax = self.axes
