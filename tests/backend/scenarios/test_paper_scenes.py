@@ -1,24 +1,21 @@
 """The scenarios of issue #14 item 4 (rectangles, flow-channel, blood): the registry, the
-pump switch, oracle zones that agree with the camera pipeline's, and the disk scenes' runs
-unchanged."""
+pump switch, and oracle zones that agree with the camera pipeline's (the disk scenes'
+physics, unchanged by rectangles, is pinned in ``tests/hardware/sim/test_paper_scenes.py``)."""
 
 from __future__ import annotations
 
 import json
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from backend.cli.main import main
 from backend.loop.pipeline import observation
-from backend.scenarios.episode import run_scenario
 from backend.scenarios.oracle import OracleObserver, discretised, physical_clearance, rect_zones
 from backend.scenarios.perception_error import Cause, PerceptionProbe
 from backend.scenarios.registry import SCENARIOS, get_scenario
-from backend.scenarios.types import NavSettings, RunConfig
 from backend.vision.config import CellConfig, PerceptionConfig, RobotConfig
 from backend.vision.perceive import Perceiver
 from backend.vision.types import Perception, RobotEstimate, RobotState
@@ -37,7 +34,6 @@ def _rects(pos: object, vel: object, half: object, angle: object, static: object
                  np.array(static, bool))  # fmt: skip
 
 
-REFERENCE = Path(__file__).with_name("reference_dense_seed3_run.json")
 R = 25.0
 
 
@@ -46,14 +42,6 @@ def test_the_new_scenes_are_scenarios_with_their_figures() -> None:
     assert "Fig. S9B" in helps["rectangles"]
     assert "Fig. 8A" in helps["flow-channel"] and "µL/min" in helps["flow-channel"]
     assert "Fig. 7H" in helps["blood"] and "red blood cells" in helps["blood"]
-
-
-def test_a_dense_fixed_target_run_is_the_one_recorded_before_rectangles() -> None:
-    ref = json.loads(REFERENCE.read_text())
-    cfg = RunConfig(max_frames=100, nav=NavSettings(frame_budget_ms=None))
-    result = run_scenario(get_scenario("dense-fixed-target"), 3, cfg)
-    assert [list(p) for p in result.trajectory] == ref["trajectory"]  # bit for bit
-    assert result.collisions == ref["collisions"] and result.modes == ref["modes"]
 
 
 @pytest.mark.parametrize(("name", "rate"), [("flow-channel", 2.4), ("blood", 9.6)])
