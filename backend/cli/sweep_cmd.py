@@ -14,9 +14,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from backend.cli.errors import EXIT_OK, UsageError
+
+if TYPE_CHECKING:
+    from backend.batch.executor import Executor
+    from backend.batch.heldout import HeldOut
+    from backend.batch.spec import SweepSpec
 
 
 def register(sub: Any) -> None:
@@ -93,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _heldout(spec: Any, out: Path, ex: Any) -> Any:
+def _heldout(spec: SweepSpec, out: Path, ex: Executor) -> dict[str, HeldOut] | None:
     """With a ``[heldout]`` table: per controller, the best configuration against the
     defaults on the held-out seeds (written to ``OUT/heldout.json`` and ``best-C.toml``)."""
     from backend.batch.heldout import best_point, compare, write_heldout
@@ -103,7 +108,7 @@ def _heldout(spec: Any, out: Path, ex: Any) -> Any:
     if scenes is None:
         return None
     rows = read_table(out).to_pylist()
-    held = {}
+    held: dict[str, HeldOut] = {}
     for controller in spec.controllers:
         best = best_point(spec, rows, controller)
         print(f"held out, {controller}: the best configuration {best} against the defaults",
