@@ -137,7 +137,7 @@ def step_disks(
         disks.pos += disks.vel * h
         if bounds is not None and cache.outside(disks.pos):
             if cache.exotic_walls:
-                _reflect_walls(disks, bounds)
+                reflect_walls(disks.pos, disks.vel, ~disks.static, disks.radius, bounds)
                 trusted = False
             elif cache.reflect(disks.pos, disks.vel, h):
                 trusted = False
@@ -163,14 +163,21 @@ def _pair_cache(disks: Disks, bounds: tuple[float, float] | None) -> PairCache:
     return cache
 
 
-def _reflect_walls(disks: Disks, bounds: tuple[float, float]) -> None:
-    """Specular reflection at the rectangle [0, W] × [0, H] (moving disks only)."""
-    moving = ~disks.static
+def reflect_walls(
+    pos: FloatArray,
+    vel: FloatArray,
+    moving: NDArray[np.bool_],
+    extent: FloatArray,
+    bounds: tuple[float, float],
+) -> None:
+    """Specular reflection at the rectangle [0, W] × [0, H] of the ``moving`` bodies, in place;
+    ``extent`` [px] is each body's half-extent, (N,) for both axes (a disk's radius) or (N, 2)
+    per axis (a rectangle's bounding box)."""
     for axis, size in enumerate(bounds):
-        lo = disks.radius
-        hi = size - disks.radius
-        p = disks.pos[:, axis]
-        v = disks.vel[:, axis]
+        lo = extent if extent.ndim == 1 else extent[:, axis]
+        hi = size - lo
+        p = pos[:, axis]
+        v = vel[:, axis]
         below = moving & (p < lo)
         above = moving & (p > hi)
         p[below] = 2 * lo[below] - p[below]

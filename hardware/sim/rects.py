@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from hardware.sim.disks import reflect_walls
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
@@ -195,24 +197,9 @@ def step_rects(
     for _ in range(steps):
         rects.pos += rects.vel * h
         if bounds is not None:
-            _reflect_walls(rects, bounds)
+            reflect_walls(rects.pos, rects.vel, ~rects.static, rects.extent, bounds)
         count += _resolve_pairs(rects)
     return count
-
-
-def _reflect_walls(rects: Rects, bounds: tuple[float, float]) -> None:
-    """Specular reflection of the moving rectangles' bounding boxes at [0, W] × [0, H]."""
-    moving = ~rects.static
-    ext = rects.extent
-    for axis, size in enumerate(bounds):
-        lo, hi = ext[:, axis], size - ext[:, axis]
-        p, v = rects.pos[:, axis], rects.vel[:, axis]
-        below, above = moving & (p < lo), moving & (p > hi)
-        p[below] = 2 * lo[below] - p[below]
-        p[above] = 2 * hi[above] - p[above]
-        v[below] = np.abs(v[below])
-        v[above] = -np.abs(v[above])
-        np.clip(p, lo, np.maximum(lo, hi), out=p, where=moving)
 
 
 def _resolve_pairs(rects: Rects) -> int:
