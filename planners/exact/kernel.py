@@ -58,6 +58,18 @@ def _cell(v: float, lo: float, h: float, n: int) -> int:
     return int(u)
 
 
+@inlined
+def _box_cells(
+    c: FloatArray, r: FloatArray, i: int, x0: float, y0: float, h: float, nx: int, ny: int
+) -> tuple[int, int, int, int]:
+    """The cell span (ix₀, ix₁, iy₀, iy₁) of circle i's box [c − r − PAD, c + r + PAD]."""
+    ix0 = _cell(c[i, 0] - r[i] - PAD, x0, h, nx)
+    ix1 = _cell(c[i, 0] + r[i] + PAD, x0, h, nx)
+    iy0 = _cell(c[i, 1] - r[i] - PAD, y0, h, ny)
+    iy1 = _cell(c[i, 1] + r[i] + PAD, y0, h, ny)
+    return ix0, ix1, iy0, iy1
+
+
 @compiled(f"Tuple(({_I1}, {_I1}))({_F2}, {_F1}, {_F1})")
 def grid(c: FloatArray, r: FloatArray, params: FloatArray) -> tuple[IntArray, IntArray]:
     """CSR lists (``start`` (nx·ny + 1,), ``items``) of the circles in each cell (row-major,
@@ -66,10 +78,7 @@ def grid(c: FloatArray, r: FloatArray, params: FloatArray) -> tuple[IntArray, In
     nx, ny = int(params[NX]), int(params[NY])
     count = np.zeros(nx * ny + 1, dtype=np.int64)
     for i in range(len(r)):
-        ix0 = _cell(c[i, 0] - r[i] - PAD, x0, h, nx)
-        ix1 = _cell(c[i, 0] + r[i] + PAD, x0, h, nx)
-        iy0 = _cell(c[i, 1] - r[i] - PAD, y0, h, ny)
-        iy1 = _cell(c[i, 1] + r[i] + PAD, y0, h, ny)
+        ix0, ix1, iy0, iy1 = _box_cells(c, r, i, x0, y0, h, nx, ny)
         for iy in range(iy0, iy1 + 1):
             for ix in range(ix0, ix1 + 1):
                 count[iy * nx + ix + 1] += 1
@@ -77,10 +86,7 @@ def grid(c: FloatArray, r: FloatArray, params: FloatArray) -> tuple[IntArray, In
     fill = start[:-1].copy()
     items = np.empty(start[-1], dtype=np.int64)
     for i in range(len(r)):
-        ix0 = _cell(c[i, 0] - r[i] - PAD, x0, h, nx)
-        ix1 = _cell(c[i, 0] + r[i] + PAD, x0, h, nx)
-        iy0 = _cell(c[i, 1] - r[i] - PAD, y0, h, ny)
-        iy1 = _cell(c[i, 1] + r[i] + PAD, y0, h, ny)
+        ix0, ix1, iy0, iy1 = _box_cells(c, r, i, x0, y0, h, nx, ny)
         for iy in range(iy0, iy1 + 1):
             for ix in range(ix0, ix1 + 1):
                 cell = iy * nx + ix
