@@ -61,12 +61,15 @@ def test_the_mask_follows_the_controls_and_auto_brings_the_polarity_back(
     expect(pg.locator("#seg-panel")).to_have_attribute("data-method", "fixed")  # by moving it
     expect(pg.locator("#seg-method")).to_have_value("fixed")
     expect(pg.locator("#seg-threshold-value")).to_have_text("20")
-    wait_for(
-        lambda: server.http.get("/api/segmentation").json()["settings"]["threshold"] == 20,
-        what="the slider's last value on the server", page=pg,
-    )  # fmt: skip
-    seq = int(counts(pg)["seq"])
-    dark = newer_mask(pg, seq)
+
+    def on_server() -> int | None:  # the last frame the loop had segmented when it had 20
+        seg = server.http.get("/api/segmentation").json()
+        return int(seg["seq"]) if seg["settings"]["threshold"] == 20 and seg["seq"] > 0 else None
+
+    # a frame in the loop's hands then may still have the old level, and the page's masks may
+    # lag the loop by many frames: wait for one newer than the server's, not the page's
+    since = wait_for(on_server, what="the slider's last value on the server", page=pg)
+    dark = newer_mask(pg, since)
     assert dark["level"] == "20" and float(dark["foreground"]) < fg / 2, (first, dark)
     assert int(dark["objects"]) < objects, (first, dark)
     shot(pg, "31-segmentation-mask")
