@@ -96,10 +96,7 @@ class RLEscapeController:
     ) -> QChoice:
         """The nine Q-values, the actions the one-frame filter vetoed, and the chosen action."""
         cfg = self.config
-        obs = build_observation(
-            robot_pos, centres, safety_radii, velocities, cfg.d_max, cfg.v_c_max, cfg.n_nearest
-        )
-        q = self.policy.q_values(obs)
+        q = self.policy.q_values(policy_input(cfg, robot_pos, centres, safety_radii, velocities))
         if len(centres) == 0 or not self.collision_filter:
             return QChoice(int(np.argmax(q)), q, ())
         clear = one_step_clearance(
@@ -125,9 +122,36 @@ class RLEscapeController:
         radii = np.asarray(safety_radii, dtype=np.float64).reshape(-1)
         vel = np.asarray(obstacle_velocities, dtype=np.float64).reshape(-1, 2)
         choice = self.rank(m, robot_speed, centres, radii, vel)
-        a = self.last_action = choice.action
+        self.last_action = choice.action
         q = tuple(round(float(v), 4) for v in choice.q)
-        if a == 0:
-            return EscapeDecision(None, None, True, EscapeCase.HOLD, q, choice.vetoed)
-        d = DIRECTIONS[a].copy()
-        return EscapeDecision(m + robot_speed * d, d, False, EscapeCase.RL, q, choice.vetoed)
+        return action_decision(choice.action, m, robot_speed, q, choice.vetoed)
+
+
+def policy_input(
+    config: EscapeEnvConfig,
+    robot_pos: FloatArray,
+    centres: FloatArray,
+    safety_radii: FloatArray,
+    velocities: FloatArray,
+) -> NDArray[np.float32]:
+    """The paper's 16-dim observation of the escape controller's inputs, in the normalisation
+    of training (``config``: D_max, v_c,max)."""
+    c = config
+    return build_observation(
+        robot_pos, centres, safety_radii, velocities, c.d_max, c.v_c_max, c.n_nearest
+    )
+
+
+def action_decision(
+    action: int,
+    robot_pos: FloatArray,
+    robot_speed: float,
+    q: tuple[float, ...] | None = None,
+    vetoed: tuple[int, ...] = (),
+) -> EscapeDecision:
+    """The navigator's decision for action ``action`` (0 holds; 1..8 rolls v_m along
+    (a − 1)·45° in image axes), with the Q-values and vetoes it came from."""
+    if action == 0:
+        return EscapeDecision(None, None, True, EscapeCase.HOLD, q, vetoed)
+    d = DIRECTIONS[action].copy()
+    return EscapeDecision(robot_pos + robot_speed * d, d, False, EscapeCase.RL, q, vetoed)

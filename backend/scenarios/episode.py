@@ -33,7 +33,7 @@ from hardware.protocols import FieldCommand
 from hardware.sim.scenes import Scene, with_touching
 from hardware.sim.world import WorldSnapshot
 from planners.navigation.navigator import Navigator
-from planners.navigation.types import Mode
+from planners.navigation.types import Mode, NavObservation
 
 FrameSink = Callable[[np.ndarray], None]
 
@@ -120,11 +120,22 @@ class OracleDriver:
         self.navigator.set_targets(snap.targets)
 
     def act(self, snap: WorldSnapshot) -> DriverStep:
+        t0 = time.perf_counter()
+        obs = self.observe(snap)
+        return self.act_on(snap, obs, (time.perf_counter() - t0) * 1e3)
+
+    def observe(self, snap: WorldSnapshot) -> NavObservation:
+        """The navigator's observation of ``snap`` (its targets moved to the snapshot's), at
+        the current target's speed."""
         nav = self.navigator
         nav.move_targets(snap.targets)
         k = min(nav.target_index, len(self.scene.speeds_px) - 1)
-        t0 = time.perf_counter()
-        obs = self.observer.observe(snap, self.scene.speeds_px[k])
+        return self.observer.observe(snap, self.scene.speeds_px[k])
+
+    def act_on(self, snap: WorldSnapshot, obs: NavObservation, observe_ms: float) -> DriverStep:
+        """The navigator's step on ``obs`` (of ``snap``, or what a model of the camera made of
+        it: :mod:`backend.scenarios.nav_escape_env`) and its command."""
+        nav = self.navigator
         t1 = time.perf_counter()
         d = nav.step(obs)
         t2 = time.perf_counter()
@@ -137,7 +148,7 @@ class OracleDriver:
             )
         )
         stages = {
-            "observe": (t1 - t0) * 1e3,
+            "observe": observe_ms,
             "nav": d.plan_ms + d.escape_ms,
             "plan": d.plan_ms,
             "escape": d.escape_ms,

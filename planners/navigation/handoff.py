@@ -8,6 +8,8 @@ keeps control ``handback_frames`` frames longer while it still reports an active
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from planners.escape.types import EscapeController, EscapeDecision
@@ -27,6 +29,37 @@ def motion_heading(last: float | None, obs: NavObservation, target: FloatArray) 
     return bearing(obs.robot, target)
 
 
+@dataclass(frozen=True, slots=True)
+class EscapeQuery:
+    """What the escape controller is shown in a frame it steers: ``ahead``, the observation
+    (with the border zones when ``wall_zones``) ``predict_frames`` ahead, whose robot, speed,
+    centres, safety radii and velocities it receives; ``heading`` ĥ [rad]; ``handback`` the
+    hand-back frames left after this frame; ``triggered`` whether the zone test holds now (a
+    controller that reports no case keeps control only then)."""
+
+    ahead: NavObservation
+    heading: float
+    handback: int
+    triggered: bool
+
+
+def escape_query(
+    obs: NavObservation, heading: float, config: NavConfig, escaping: bool, handback: int
+) -> EscapeQuery | None:
+    """The controller's inputs when it is asked this frame, else None (AGP steers).  Pure."""
+    if config.wall_zones:
+        obs = obs.with_walls()
+    ahead = obs.predicted(config.predict_frames)
+    now = zone_triggered(obs, heading)
+    if now or zone_triggered(ahead, heading):
+        handback = config.handback_frames
+    elif escaping and handback > 0:
+        handback -= 1
+    else:
+        return None
+    return EscapeQuery(ahead, heading, handback, now)
+
+
 def escape_decision(
     escape: EscapeController,
     obs: NavObservation,
@@ -37,21 +70,14 @@ def escape_decision(
 ) -> tuple[EscapeDecision | None, int]:
     """The controller's decision when it steers this frame, else None (AGP steers), and the
     hand-back frames left."""
-    if config.wall_zones:
-        obs = obs.with_walls()
-    ahead = obs.predicted(config.predict_frames)
-    if zone_triggered(obs, heading) or zone_triggered(ahead, heading):
-        handback = config.handback_frames
-    elif escaping and handback > 0:
-        handback -= 1
-    else:
+    query = escape_query(obs, heading, config, escaping, handback)
+    if query is None:
         return None, handback
-    decision = escape.step(
-        obs.robot, heading, obs.robot_speed, ahead.centers, ahead.radii, ahead.velocities
-    )
-    if not decision.active and not zone_triggered(obs, heading):
-        return None, handback
-    return decision, handback
+    a = query.ahead
+    decision = escape.step(a.robot, heading, a.robot_speed, a.centers, a.radii, a.velocities)
+    if not decision.active and not query.triggered:
+        return None, query.handback
+    return decision, query.handback
 
 
 def escape_motion(

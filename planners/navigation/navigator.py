@@ -53,7 +53,13 @@ from numpy.typing import NDArray
 from planners.escape.types import EscapeController, EscapeDecision
 from planners.geometry import distances
 from planners.navigation.global_plan import frame_plan, warm_up
-from planners.navigation.handoff import escape_decision, escape_motion, motion_heading
+from planners.navigation.handoff import (
+    EscapeQuery,
+    escape_decision,
+    escape_motion,
+    escape_query,
+    motion_heading,
+)
 from planners.navigation.replan import PlanCache
 from planners.navigation.steering import bearing, first_unreached, steer_point
 from planners.navigation.types import Mode, NavConfig, NavDecision, NavObservation
@@ -242,22 +248,42 @@ class Navigator:
 
     def _advance(self, robot: FloatArray) -> tuple[tuple[str, str], ...]:
         """Drop reached waypoints; advance past a reached target (one per frame)."""
+        self.waypoint_index, self.target_index, events = self._progress(robot)
+        return events
+
+    def _progress(self, robot: FloatArray) -> tuple[int, int, tuple[tuple[str, str], ...]]:
+        """(waypoint index, target index, events) once the robot at ``robot`` is accounted
+        for (:meth:`_advance`, without changing anything)."""
         events: list[tuple[str, str]] = []
         gamma = self.config.arrival_radius
-        passed = first_unreached(self.remaining_waypoints, robot, gamma)
+        waypoint, target = self.waypoint_index, self.target_index
+        passed = first_unreached(self.waypoints[waypoint:], robot, gamma)
         if passed:
-            self.waypoint_index += passed
-            events.append(("waypoint_reached", f"waypoint {self.waypoint_index} reached"))
-        if len(self.remaining_waypoints) or self.finished:
-            return tuple(events)
-        if float(np.linalg.norm(self.targets[self.target_index] - robot)) <= gamma:
-            events.append(("target_reached", f"target {self.target_index + 1} reached"))
-            self.target_index += 1
-            if self.finished and self.config.loop_targets:
-                self.target_index = 0
-            elif self.finished:
+            waypoint += passed
+            events.append(("waypoint_reached", f"waypoint {waypoint} reached"))
+        if waypoint < len(self.waypoints) or target >= len(self.targets):
+            return waypoint, target, tuple(events)
+        if float(np.linalg.norm(self.targets[target] - robot)) <= gamma:
+            events.append(("target_reached", f"target {target + 1} reached"))
+            target += 1
+            if target >= len(self.targets) and self.config.loop_targets:
+                target = 0
+            elif target >= len(self.targets):
                 events.append(("targets_complete", "every target reached"))
-        return tuple(events)
+        return waypoint, target, tuple(events)
+
+    def escape_query(self, obs: NavObservation) -> EscapeQuery | None:
+        """What the escape controller will be shown if :meth:`step` is taken on ``obs``
+        (None: it will not be asked; AGP steers, the run is over, or there is none), without
+        changing anything: a learner sees the controller's input before it acts
+        (:mod:`backend.scenarios.nav_escape_env`)."""
+        if self.escape is None or len(self.targets) == 0:
+            return None
+        _, index, _ = self._progress(obs.robot)
+        if index >= len(self.targets):
+            return None
+        heading = motion_heading(self.heading, obs, self.targets[index])
+        return escape_query(obs, heading, self.config, self.escaping, self._handback)
 
     def _escape_decision(self, obs: NavObservation, target: FloatArray) -> EscapeDecision | None:
         """The controller's decision when it steers this frame (:mod:`.handoff`), else None."""
