@@ -7,6 +7,7 @@ see :mod:`models.policy`), ``final_model.zip`` (SB3), ``eval.csv``, ``progress.c
 
 from __future__ import annotations
 
+import importlib
 import json
 import time
 from dataclasses import dataclass
@@ -14,8 +15,10 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch as th
+from gymnasium.envs.registration import load_env_creator
 from stable_baselines3 import DQN
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
@@ -23,7 +26,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from models.double_dqn import DoubleDQN
-from models.escape_env import ENV_ID, EscapeEnv, EscapeEnvConfig
+from models.escape_env import ENV_ID, EscapeEnvConfig
 from models.features import DerivedFlatten, ScaledFlatten, position_scale
 from models.policy import save_weights
 from models.presets import TrainPreset
@@ -80,10 +83,35 @@ def policy_kwargs_for(preset: TrainPreset) -> dict[str, Any]:
     return kwargs
 
 
-def build_model(preset: TrainPreset, seed: int, vec: str = "subproc") -> DQN:
-    """SB3 (Double) DQN for ``preset`` over ``n_envs`` seeded workers."""
+def env_class(env_id: str) -> type[gym.Env[Any, Any]]:
+    """The env class registered as ``env_id``; ``module:id`` imports ``module`` first (as
+    ``gymnasium.make`` does), which registers an env defined above this package
+    (``backend.scenarios.nav_escape_env:VascularParkour/NavEscape-v0``)."""
+    module, _, name = env_id.rpartition(":")
+    if module:
+        importlib.import_module(module)
+    creator: object = load_env_creator(str(gym.spec(name).entry_point))
+    if not (isinstance(creator, type) and issubclass(creator, gym.Env)):
+        raise TypeError(f"{env_id} is not registered as a gymnasium.Env class")
+    return creator
+
+
+def env_name(env_id: str) -> str:
+    """``env_id`` without its module: the registered id."""
+    return env_id.rpartition(":")[2]
+
+
+def build_model(
+    preset: TrainPreset,
+    seed: int,
+    vec: str = "subproc",
+    env_id: str = ENV_ID,
+    env_kwargs: dict[str, Any] | None = None,
+) -> DQN:
+    """SB3 (Double) DQN for ``preset`` over ``n_envs`` seeded workers of ``env_id``."""
     cls = SubprocVecEnv if vec == "subproc" else DummyVecEnv
-    env = make_vec_env(EscapeEnv, n_envs=preset.n_envs, seed=seed, vec_env_cls=cls)
+    env = make_vec_env(env_class(env_id), n_envs=preset.n_envs, seed=seed, vec_env_cls=cls,
+                       env_kwargs=env_kwargs)  # fmt: skip
     algo = DoubleDQN if preset.double_q else DQN
     return algo(
         "MlpPolicy",
@@ -107,9 +135,14 @@ def build_model(preset: TrainPreset, seed: int, vec: str = "subproc") -> DQN:
     )
 
 
-def random_baseline(episodes: int = 200, seed: int = 0) -> tuple[float, float]:
+def random_baseline(
+    episodes: int = 200,
+    seed: int = 0,
+    env_id: str = ENV_ID,
+    env_kwargs: dict[str, Any] | None = None,
+) -> tuple[float, float]:
     """(success rate, mean return) of the uniform random policy on the evaluation seeds."""
-    env = EscapeEnv()
+    env = env_class(env_id)(**(env_kwargs or {}))
     rng = np.random.default_rng(seed)
     success, returns, _ = run_episodes(env, lambda _o: int(rng.integers(9)), episodes, EVAL_SEED0)
     return float(success.mean()), float(returns.mean())
@@ -122,16 +155,22 @@ def train(
     steps: int | None = None,
     vec: str = "subproc",
     progress: bool = True,
+    env_id: str = ENV_ID,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> TrainResult:
-    """Run one training; see the module docstring for what lands in ``out``."""
+    """Run one training in ``env_id`` (``[module:]id``, :func:`env_class`) made with
+    ``env_kwargs``; see the module docstring for what lands in ``out``."""
     th.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
     total = steps if steps is not None else preset.total_steps
+    name = env_name(env_id)
     meta: dict[str, Any] = {"preset": preset.name, "seed": seed, "total_steps": total}
     meta |= {"obs_dim": 16, "features": "derived" if preset.derived_features else "plain"}
-    baseline = random_baseline()
+    meta |= {"env": name}
+    paper = name == ENV_ID  # 200 baseline episodes there (the paper's figure); else an eval's
+    baseline = random_baseline(200 if paper else preset.eval_episodes, 0, env_id, env_kwargs)
     t0 = time.perf_counter()
-    model = build_model(preset, seed, vec)
+    model = build_model(preset, seed, vec, env_id, env_kwargs)
     model.set_logger(configure(str(out / "log"), ["csv", "tensorboard"]))
     evaluator = EvalSnapshot(
         every=preset.eval_every,
@@ -139,6 +178,8 @@ def train(
         csv_path=out / "eval.csv",
         snapshot=lambda m: export_npz(m, out / "best.npz", meta),
         recipe=preset.name,
+        env=env_class(env_id)(**(env_kwargs or {})),
+        env_id=name,
     )
     bar = TqdmBar(total, evaluator)
     callbacks: list[BaseCallback] = [evaluator, bar] if progress else [evaluator]
@@ -152,7 +193,8 @@ def train(
         export_npz(model, out / "best.npz", meta)
     summary = {
         "preset": preset.as_dict(),
-        "env": ENV_ID,
+        "env": name,
+        "env_config": {k: repr(v) for k, v in (env_kwargs or {}).items()},
         "seed": seed,
         "steps": total,
         "wall_time_s": wall,
@@ -161,7 +203,7 @@ def train(
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    _plot(out, baseline, f"{preset.name} on {ENV_ID}, seed {seed}")
+    _plot(out, baseline, f"{preset.name} on {name}, seed {seed}")
     return TrainResult(out, wall, evaluator.best, baseline)
 
 

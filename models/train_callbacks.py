@@ -7,6 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
@@ -19,7 +20,7 @@ EVAL_COLUMNS = ("steps", "success_rate", "mean_return", "mean_length", "env", "r
 
 
 def run_episodes(
-    env: EscapeEnv, act: Callable[[np.ndarray], int], episodes: int, seed0: int
+    env: gym.Env[Any, Any], act: Callable[[np.ndarray], int], episodes: int, seed0: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Play seeded episodes; return (success flags, returns, agent-step lengths)."""
     success = np.zeros(episodes, dtype=bool)
@@ -52,12 +53,15 @@ class EvalSnapshot(BaseCallback):
         csv_path: Path,
         snapshot: Callable[[Any], None],
         recipe: str = "",
+        env: gym.Env[Any, Any] | None = None,
+        env_id: str = ENV_ID,
     ) -> None:
         super().__init__()
         self.every, self.episodes = every, episodes
         self.csv_path, self.snapshot = csv_path, snapshot
         self.recipe = recipe
-        self.env = EscapeEnv()
+        self.env = env if env is not None else EscapeEnv()
+        self.env_id = env_id
         self.best: tuple[float, float] = (-1.0, -np.inf)
         self.last: tuple[float, float] | None = None
         self._next = every
@@ -83,7 +87,7 @@ class EvalSnapshot(BaseCallback):
         self.logger.record("eval/mean_return", ret)
         self.logger.record("eval/mean_length", float(lengths.mean()))
         with self.csv_path.open("a", newline="") as fh:
-            row = [self.num_timesteps, rate, ret, float(lengths.mean()), ENV_ID, self.recipe]
+            row = [self.num_timesteps, rate, ret, float(lengths.mean()), self.env_id, self.recipe]
             csv.writer(fh).writerow(row)
         self.last = (rate, ret)
         if (rate, ret) > self.best:

@@ -20,6 +20,7 @@ from collections import defaultdict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Literal
 
 import numpy as np
 
@@ -35,16 +36,51 @@ PAPER_FINAL_SUCCESS = (0.70, 0.80)
 
 
 @dataclass(frozen=True, slots=True)
+class TrainEnv:
+    """Where a policy trains: the paper's env (``VascularParkour/Escape-v0``) or the
+    navigator-in-the-loop env (``VascularParkour/NavEscape-v0``) on ``families`` (None: all
+    of them)."""
+
+    kind: Literal["paper", "nav"] = "paper"
+    families: tuple[str, ...] | None = None
+
+    @property
+    def env_id(self) -> str:
+        """``[module:]id`` for :func:`models.train.train`."""
+        if self.kind == "paper":
+            return "models.escape_env:VascularParkour/Escape-v0"
+        return "backend.scenarios.nav_escape_env:VascularParkour/NavEscape-v0"
+
+    def env_kwargs(self) -> dict[str, Any]:
+        if self.kind == "paper" or self.families is None:
+            return {}
+        from backend.scenarios.nav_escape_env import NavEscapeConfig
+
+        return {"config": NavEscapeConfig(families=self.families)}
+
+    @property
+    def suffix(self) -> str:
+        """What a recipe's name carries of the env: nothing for the paper's."""
+        return "" if self.kind == "paper" else "@nav"
+
+
+@dataclass(frozen=True, slots=True)
 class TrainJob:
-    """Train ``preset`` with ``seed`` for ``steps`` env transitions (None: the preset's)."""
+    """Train ``preset`` with ``seed`` for ``steps`` env transitions (None: the preset's) in
+    ``env``."""
 
     preset: TrainPreset
     seed: int
     steps: int | None = None
+    env: TrainEnv = TrainEnv()
+
+    @property
+    def recipe(self) -> str:
+        return self.preset.name + self.env.suffix
 
     @property
     def name(self) -> str:
-        return f"{self.preset.name}-seed{self.seed}"
+        return f"{self.recipe}-seed{self.seed}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,9 +117,11 @@ def run_training(job: TrainJob) -> TrainOutcome:
 
     with tempfile.TemporaryDirectory(prefix="parkour-train-") as tmp:
         out = Path(tmp)
-        result = train(job.preset, out, seed=job.seed, steps=job.steps, vec="dummy", progress=False)
+        env_id, kwargs = job.env.env_id, job.env.env_kwargs()
+        result = train(job.preset, out, seed=job.seed, steps=job.steps, vec="dummy",
+                       progress=False, env_id=env_id, env_kwargs=kwargs)  # fmt: skip
         files = {name: (out / name).read_bytes() for name in RUN_FILES if (out / name).exists()}
-    return outcome_of(job.preset.name, job.seed, files, result.wall_time_s)
+    return outcome_of(job.recipe, job.seed, files, result.wall_time_s)
 
 
 def outcome_of(recipe: str, seed: int, files: Mapping[str, bytes], wall: float) -> TrainOutcome:
@@ -159,7 +197,13 @@ def finished(out: Path, job: TrainJob) -> TrainOutcome | None:
     steps = job.steps if job.steps is not None else job.preset.total_steps
     if summary.get("steps") != steps or summary.get("preset") != job.preset.as_dict():
         return None
-    return outcome_of(job.preset.name, job.seed, files, float(summary["wall_time_s"]))
+    env = {k: repr(v) for k, v in job.env.env_kwargs().items()}
+    if (
+        summary.get("env") != job.env.env_id.rpartition(":")[2]
+        or summary.get("env_config", {}) != env
+    ):
+        return None  # trained elsewhere
+    return outcome_of(job.recipe, job.seed, files, float(summary["wall_time_s"]))
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from backend.cli.errors import EXIT_OK, UsageError
+
+if TYPE_CHECKING:
+    from backend.batch.train_seeds import TrainEnv
 
 PRESET_NAMES = ("paper", "strong", "strong-derived")
 
@@ -28,6 +31,19 @@ def register(sub: Any) -> None:
         default=1,
         metavar="K",
         help="seeds SEED … SEED+K−1 of each recipe",
+    )
+    p.add_argument(
+        "--env",
+        choices=("paper", "nav"),
+        default="paper",
+        help="the paper's env (Escape-v0) or the navigator in the loop (NavEscape-v0)",
+    )
+    p.add_argument(
+        "--families",
+        nargs="+",
+        metavar="NAME",
+        default=None,
+        help="--env nav: the scene families to train on (default: all; hold the others out)",
     )
     p.add_argument("--out", type=Path, default=Path("out/dqn"))
     p.add_argument(
@@ -47,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--seeds must be at least 1")
     if len(set(args.preset)) != len(args.preset):
         raise UsageError("--preset names a recipe twice")
+    env = _train_env(args)
     from models.presets import PRESETS
 
     try:
@@ -58,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         ) from exc
 
     if len(args.preset) > 1 or args.seeds > 1:
-        return _run_many(args)
+        return _run_many(args, env)
     result = train(
         PRESETS[args.preset[0]],
         args.out,
@@ -66,17 +83,35 @@ def run(args: argparse.Namespace) -> int:
         steps=args.steps,
         vec=args.vec,
         progress=not args.no_progress,
+        env_id=env.env_id,
+        env_kwargs=env.env_kwargs(),
     )
     best_s, best_r = result.best
     rnd_s, rnd_r = result.random_baseline
-    print(f"preset {args.preset[0]}  seed {args.seed}  out {result.out}")
+    print(f"preset {args.preset[0]}{env.suffix}  seed {args.seed}  out {result.out}")
     print(f"wall time {result.wall_time_s:.1f} s")
     print(f"best eval: success {best_s:.1%}  mean return {best_r:.2f}")
     print(f"random baseline: success {rnd_s:.1%}  mean return {rnd_r:.2f}")
     return EXIT_OK
 
 
-def _run_many(args: argparse.Namespace) -> int:
+def _train_env(args: argparse.Namespace) -> TrainEnv:
+    """The env of ``--env`` and ``--families`` (UsageError for an unknown family)."""
+    from backend.batch.train_seeds import TrainEnv
+
+    if args.families is None:
+        return TrainEnv(args.env)
+    if args.env != "nav":
+        raise UsageError("--families needs --env nav (the paper's env has one arena)")
+    from backend.scenarios.nav_escape_env import FAMILIES
+
+    unknown = [f for f in args.families if f not in FAMILIES]
+    if unknown:
+        raise UsageError(f"unknown family {unknown[0]!r}; choose from {', '.join(FAMILIES)}")
+    return TrainEnv("nav", tuple(dict.fromkeys(args.families)))
+
+
+def _run_many(args: argparse.Namespace, env: TrainEnv) -> int:
     from tqdm import tqdm
 
     from backend.batch.executor import Executor, ExecutorError
@@ -85,7 +120,7 @@ def _run_many(args: argparse.Namespace) -> int:
     from models.presets import PRESETS
 
     jobs = [
-        TrainJob(PRESETS[name], seed, args.steps)
+        TrainJob(PRESETS[name], seed, args.steps, env)
         for name in args.preset
         for seed in range(args.seed, args.seed + args.seeds)
     ]

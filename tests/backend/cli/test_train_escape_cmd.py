@@ -15,6 +15,8 @@ from backend.cli.main import main
         (["--steps", "0"], "--steps must be positive"),
         (["--preset", "paper", "paper"], "--preset names a recipe twice"),
         (["--seeds", "2", "--workers", "1", "--address", "127.0.0.1:1"], "cannot join --address"),
+        (["--env", "nav", "--families", "ocean"], "unknown family 'ocean'"),
+        (["--families", "straight"], "--families needs --env nav"),
     ],
 )
 def test_arguments_that_cannot_run_are_usage_errors(

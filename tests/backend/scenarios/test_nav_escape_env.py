@@ -4,11 +4,18 @@ the paper's rewards on the true state."""
 
 from __future__ import annotations
 
+import csv
+import json
+from dataclasses import replace
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from stable_baselines3 import DQN
 
+from backend.batch.train_seeds import TrainEnv
 from backend.loop.contract import Controller, NavSettings
 from backend.scenarios.episode import run_scenario
 from backend.scenarios.nav_escape_env import (
@@ -21,6 +28,8 @@ from backend.scenarios.perception_model import PerceptionNoise
 from backend.scenarios.registry import get_scenario
 from backend.scenarios.types import RunConfig
 from models.policy import load_policy
+from models.presets import PAPER
+from models.train import train
 
 TRUTH = NavEscapeConfig(
     families=("open",), randomise=False, latency=(0, 0), noise=PerceptionNoise.off()
@@ -132,3 +141,23 @@ def test_it_renders_the_run_and_refuses_a_bad_action() -> None:
         env.step(9)
     with pytest.raises(ValueError, match="render_mode"):
         NavEscapeEnv(render_mode="human")
+
+
+def test_a_policy_trains_in_it_and_its_record_names_the_env(tmp_path: Path) -> None:
+    """A few hundred steps of the DQN recipe in NavEscape-v0 on one family, end to end: the
+    learner updates, and eval.csv, summary.json and the weights name the env and family."""
+    tiny = replace(PAPER, name="smoke", n_envs=2, buffer_size=2000, batch_size=16,
+                   learning_starts=40, train_freq=1, target_update_interval=50,
+                   net_arch=(16, 16), eval_every=60, eval_episodes=2)  # fmt: skip
+    env = TrainEnv("nav", ("straight",))
+    train(tiny, tmp_path, seed=2, steps=120, vec="dummy", progress=False,
+          env_id=env.env_id, env_kwargs=env.env_kwargs())  # fmt: skip
+    rows = list(csv.DictReader((tmp_path / "eval.csv").read_text().splitlines()))
+    assert [r["steps"] for r in rows] == ["60", "120"]
+    assert {r["env"] for r in rows} == {ENV_ID}
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["env"] == ENV_ID and "('straight',)" in summary["env_config"]["config"]
+    net = load_policy(tmp_path / "final.npz")
+    assert net.meta["env"] == ENV_ID and net.meta["steps"] == 120
+    model = DQN.load(tmp_path / "final_model.zip", device="cpu")
+    assert model._n_updates > 0
