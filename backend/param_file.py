@@ -44,7 +44,8 @@ class Params(BaseModel):
     dashboard's bounds, 1–50); ``arrival_radius`` γ [px]; ``wall_grid`` g [px];
     ``replan_every`` [frames] a plan may be kept; ``plan_window`` [px] or "all";
     ``frame_budget_ms`` [ms CPU] per frame, 0 = none; ``rl_filter`` the DQN controller's
-    one-step collision filter.
+    one-step collision filter; ``policy`` its weights file (``parkour train-escape``'s
+    ``best.npz``, relative to the working directory; absent = the shipped model).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
@@ -60,6 +61,7 @@ class Params(BaseModel):
     plan_window: PositiveFloat | Literal["all"] | None = None
     frame_budget_ms: Annotated[float, Field(ge=0)] | None = None
     rl_filter: bool | None = None
+    policy: Annotated[str, Field(min_length=1)] | None = None
 
     def given(self) -> dict[str, Any]:
         return self.model_dump(exclude_none=True)
@@ -71,9 +73,10 @@ class Params(BaseModel):
         return replace(base, **{k: given[k] for k in keys if k in given})
 
     def nav_settings(self, base: NavSettings) -> NavSettings:
-        """``base`` with this file's replanning, planning window, CPU budget and RL filter."""
+        """``base`` with this file's replanning, planning window, CPU budget, RL filter and
+        policy."""
         nav, given = base, self.given()
-        for name in ("replan_every", "rl_filter"):
+        for name in ("replan_every", "rl_filter", "policy"):
             if name in given:
                 nav = replace(nav, **{name: given[name]})
         if "plan_window" in given:
@@ -118,9 +121,12 @@ def load_params(path: Path) -> Params:
     if set(data) != {"params"} or not isinstance(data["params"], dict):
         raise ParamFileError(f"{path}: a parameter file holds one table, [params]")
     try:
-        return Params.model_validate(data["params"])
+        params = Params.model_validate(data["params"])
     except ValidationError as exc:
         raise ParamFileError(format_error(path, exc)) from None
+    if params.policy is not None and not Path(params.policy).is_file():
+        raise ParamFileError(f"{path}: policy: no such weights file {params.policy}")
+    return params
 
 
 def dump_params(point: Mapping[str, Any], comment: str) -> str:

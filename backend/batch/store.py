@@ -35,6 +35,7 @@ SCHEMA = pa.schema(
         ("plan_window", pa.float64()),  # null: every zone
         ("frame_budget_ms", pa.float64()),  # null: no budget
         ("rl_filter", pa.bool_()),
+        ("policy", pa.string()),  # null: the shipped model
         ("seed", pa.int64()),
         ("reached", pa.bool_()),
         ("collision_free", pa.bool_()),
@@ -80,8 +81,20 @@ def read_table(out: Path, columns: Sequence[str] | None = None) -> pa.Table:
     parts = sorted(episodes_dir(out).glob("part-*.parquet"))
     if not parts:
         return SCHEMA.empty_table().select(list(columns) if columns else SCHEMA.names)
-    tables = [pq.read_table(p, columns=list(columns) if columns else None) for p in parts]
-    return pa.concat_tables(tables)
+    names = list(columns) if columns else SCHEMA.names
+    return pa.concat_tables([_read_part(p, names) for p in parts])
+
+
+def _read_part(path: Path, names: Sequence[str]) -> pa.Table:
+    """``names`` of one part; a column added after the part was written (``policy``) reads as
+    nulls."""
+    have = set(pq.read_schema(path).names)
+    table = pq.read_table(path, columns=[n for n in names if n in have])
+    for name in names:
+        if name not in have:
+            kind = SCHEMA.field(name).type
+            table = table.append_column(SCHEMA.field(name), pa.nulls(table.num_rows, kind))
+    return table.select(list(names))
 
 
 def finished_cells(out: Path) -> set[str]:

@@ -65,9 +65,16 @@ def make_job(scenario: str, controller: str, point: Mapping[str, Any], seed: int
     return EpisodeJob(scenario, seed, controller, **run, scenario_params=scene, nav_params=p)
 
 
+#: Parameters added after sweeps were stored: at their default (None) they stay out of the
+#: id, so those sweeps' configurations keep theirs and resume.
+LATER_PARAMS = ("policy",)
+
+
 def config_id(params: Mapping[str, Any]) -> str:
     """A stable 12-hex id of resolved parameters (the seed excluded)."""
-    key = json.dumps({k: v for k, v in sorted(params.items()) if k != "seed"}, sort_keys=True)
+    kept = {k: v for k, v in sorted(params.items())
+            if k != "seed" and not (k in LATER_PARAMS and v is None)}  # fmt: skip
+    key = json.dumps(kept, sort_keys=True)
     return hashlib.sha1(key.encode()).hexdigest()[:12]
 
 

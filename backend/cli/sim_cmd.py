@@ -74,7 +74,7 @@ def register(sub: Any) -> None:
         default=None,
         metavar="MS",
         help="navigator CPU budget per frame; a later plan holds one frame "
-        "(default 15, 0 = none; --paper none)",
+        "(default 10, 0 = none; --paper none)",
     )
     p.add_argument(
         "--perturb",
@@ -93,6 +93,13 @@ def register(sub: Any) -> None:
         help="syringe-pump rate [µL/min] of a scene with a channel, through its cross-section "
         f"(flow-channel, blood: 4.8 = 400 µm/s in the paper's chip; |Q| ≤ {MAX_FLOW_UL_MIN:g}, "
         "negative withdraws)",
+    )
+    p.add_argument(
+        "--policy",
+        type=Path,
+        default=None,
+        metavar="NPZ",
+        help="the rl controller's weights (parkour train-escape's best.npz; default: shipped)",
     )
     p.add_argument("--max-frames", type=int, default=None, help="frame budget per run")
     p.add_argument("--video", type=Path, help="MP4 of the first run")
@@ -159,6 +166,10 @@ def nav_settings(args: argparse.Namespace) -> Any:
         if not args.budget_ms >= 0:
             raise UsageError(f"--budget-ms must be 0 or positive, got {args.budget_ms}")
         nav = replace(nav, frame_budget_ms=args.budget_ms or None)
+    if args.policy is not None:
+        if not args.policy.is_file():
+            raise UsageError(f"--policy {args.policy}: no such weights file")
+        nav = replace(nav, policy=str(args.policy))
     return nav
 
 

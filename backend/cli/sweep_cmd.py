@@ -52,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     from backend.batch.executor import Executor, ExecutorError
     from backend.batch.heldout import heldout_lines, read_heldout
     from backend.batch.options import executor_config
+    from backend.batch.paired import paired_controllers, paired_lines
     from backend.batch.report import write_report
     from backend.batch.spec import SpecError, load_sweep
     from backend.batch.store import read_table
@@ -92,8 +93,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"{out} holds no episodes yet")
     if held is None:
         held = read_heldout(out)
-    report = write_report(spec.name, rows, out, wall, with_plot=not args.no_plot,
-                          extra=heldout_lines(spec, held))  # fmt: skip
+    extra = [*paired_lines(paired_controllers(rows)), *heldout_lines(spec, held)]
+    report = write_report(spec.name, rows, out, wall, with_plot=not args.no_plot, extra=extra)
     print(f"report: {report}")
     return EXIT_OK
 

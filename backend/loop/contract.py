@@ -61,14 +61,16 @@ class NavSettings:
     paper); ``frame_budget_ms`` [ms of thread CPU time] per navigator step (None = unbounded,
     the paper; 10 ms since issue 15: the phantoms and 100 Fig. 6A seeds keep every
     collision-free arrival, docs/benchmarks.md "Issue 15: the tails"); ``rl_filter`` the DQN
-    controller's one-step collision filter (off = the paper's greedy policy).  :meth:`paper`
-    is the paper's exact setting.
+    controller's one-step collision filter (off = the paper's greedy policy); ``policy`` the
+    DQN controller's weights file (None = the shipped model, ``models/escape_dqn.npz``).
+    :meth:`paper` is the paper's exact setting.
     """
 
     replan_every: int = 10
     plan_window: float | None = 600.0
     frame_budget_ms: float | None = 10.0
     rl_filter: bool = True
+    policy: str | None = None
 
     def nav_config(
         self, *, arrival_radius: float, use_global: bool, loop_targets: bool, safety_filter: bool

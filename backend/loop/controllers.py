@@ -22,9 +22,11 @@ class ControllerUnavailable(RuntimeError):
     """The requested escape controller cannot be built here (e.g. no DQN weights)."""
 
 
-def make_escape(controller: Controller | str, rl_filter: bool = True) -> EscapeController | None:
+def make_escape(
+    controller: Controller | str, rl_filter: bool = True, policy: str | None = None
+) -> EscapeController | None:
     """The escape controller for ``none`` / ``rule`` / ``rl`` (None for ``none``); ``rl_filter``
-    off gives the paper's unfiltered DQN policy."""
+    off gives the paper's unfiltered DQN policy; ``policy`` a weights file (None: shipped)."""
     choice = Controller(controller)
     if choice is Controller.NONE:
         return None
@@ -32,7 +34,8 @@ def make_escape(controller: Controller | str, rl_filter: bool = True) -> EscapeC
         return RuleEscapeController(hold_frames=RULE_HOLD_FRAMES)
     try:
         module = importlib.import_module("models.rl_controller")
-        escape: EscapeController = module.RLEscapeController(collision_filter=rl_filter)
+        weights = module.SHIPPED if policy is None else policy
+        escape: EscapeController = module.RLEscapeController(weights, collision_filter=rl_filter)
     except (ImportError, AttributeError, OSError, ValueError) as exc:
         raise ControllerUnavailable(f"the rl controller is unavailable: {exc}") from exc
     return escape

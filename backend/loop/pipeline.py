@@ -171,7 +171,8 @@ class VisionPipeline:
             safety_filter=self.safety_filter,
         )
         planner = make_global_planner(p.alpha, p.use_global)
-        nav = Navigator(planner, make_escape(p.controller, rl_filter=self.nav.rl_filter), cfg)
+        escape = make_escape(p.controller, self.nav.rl_filter, self.nav.policy)
+        nav = Navigator(planner, escape, cfg)
         nav.set_targets(self.targets)
         nav.set_waypoints(self.waypoints)
         return nav

@@ -23,5 +23,6 @@ def nav_config(spec: ScenarioSpec, cfg: RunConfig) -> NavConfig:
 
 def escape_controller(cfg: RunConfig) -> EscapeController | None:
     """The run's escape controller; the DQN without its collision filter when
-    ``cfg.nav.rl_filter`` is off (raises :class:`ControllerUnavailable` without weights)."""
-    return make_escape(cfg.controller, rl_filter=cfg.nav.rl_filter)
+    ``cfg.nav.rl_filter`` is off, with ``cfg.nav.policy``'s weights (raises
+    :class:`ControllerUnavailable` without them)."""
+    return make_escape(cfg.controller, cfg.nav.rl_filter, cfg.nav.policy)

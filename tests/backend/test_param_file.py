@@ -5,10 +5,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from backend.loop.contract import LoopParams, NavSettings
+from backend.loop.controllers import ControllerUnavailable, make_escape
 from backend.param_file import ParamFileError, load_params
+from models.policy import SHIPPED, load_policy
+from models.rl_controller import RLEscapeController
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -64,3 +68,24 @@ def test_a_missing_or_unreadable_file_says_so(tmp_path: Path) -> None:
     bad.write_bytes(b"[params]\n# \xe9\n")
     with pytest.raises(ParamFileError, match="not valid TOML"):
         load_params(bad)
+
+
+def test_a_policy_file_is_the_rl_controllers_weights(tmp_path: Path) -> None:
+    weights = tmp_path / "best.npz"
+    with np.load(SHIPPED, allow_pickle=False) as shipped:
+        arrays = dict(shipped)
+    arrays["b2"] = arrays["b2"] + np.eye(9, dtype=np.float32)[3]  # Q of action 3 one higher
+    np.savez(weights, **arrays)
+    params = load_params(write(tmp_path, f'[params]\npolicy = "{weights}"\n'))
+    nav = params.nav_settings(NavSettings())
+    assert nav == NavSettings(policy=str(weights))
+    escape = make_escape("rl", nav.rl_filter, nav.policy)
+    assert isinstance(escape, RLEscapeController) and escape.collision_filter
+    obs = np.random.default_rng(0).uniform(-0.2, 0.2, (5, 16)).astype(np.float32)
+    for o in obs:  # these weights, not the shipped ones
+        diff = escape.policy.q_values(o) - load_policy().q_values(o)
+        np.testing.assert_allclose(diff, np.eye(9)[3], atol=1e-4)
+    with pytest.raises(ParamFileError, match="best.toml: policy: no such weights file"):
+        load_params(write(tmp_path, f'[params]\npolicy = "{tmp_path / "gone.npz"}"\n'))
+    with pytest.raises(ControllerUnavailable, match="rl controller is unavailable"):
+        make_escape("rl", True, str(tmp_path / "gone.npz"))

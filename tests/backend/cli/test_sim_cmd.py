@@ -4,12 +4,15 @@ in the summary with the detection figures, and bad text or a mode without frames
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from backend.cli.main import build_parser, main
 from backend.scenarios import registry as scenarios
 from hardware.sim.perturb import Perturbations
+from models.policy import SHIPPED
 from tests.backend.sim_fixtures import TINY
 
 
@@ -66,3 +69,31 @@ def test_a_perturbed_pipeline_run_reports_its_perturbations_and_detection(
     assert main(["sim", "tiny", "--mode", "pipeline", "--max-frames", "4"]) == 0
     plain = capsys.readouterr().out
     assert "perturb" in plain and "detection robot_found_rate" in plain
+
+
+def test_a_policy_file_drives_the_rl_controller(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--policy`` names the DQN's weights (``parkour train-escape``'s best.npz): a copy of the
+    shipped ones plays the shipped game, weights that always hold hold, a missing file is
+    exit 2."""
+    argv = ["sim", "single-obstacle", "--seed", "1", "--controller", "rl", "--json"]
+
+    def played(*extra: str) -> dict[str, object]:
+        assert main([*argv, *extra]) == 0
+        run = json.loads(capsys.readouterr().out)["per_run"][0]
+        return {k: run[k] for k in ("frames", "modes", "path_length", "reached")}
+
+    shipped = played()
+    assert shipped["modes"]["escape"] > 0  # type: ignore[index]  # the DQN steered
+    with np.load(SHIPPED, allow_pickle=False) as weights:
+        arrays = dict(weights)
+    np.savez(tmp_path / "copy.npz", **arrays)
+    assert played("--policy", str(tmp_path / "copy.npz")) == shipped
+    arrays["b2"] = arrays["b2"] + np.eye(9, dtype=np.float32)[0] * 1e4  # Q(hold) above all
+    np.savez(tmp_path / "hold.npz", **arrays)
+    held = played("--policy", str(tmp_path / "hold.npz"), "--no-veto")
+    holds = held["modes"].get("hold", 0)  # type: ignore[attr-defined]
+    assert holds > shipped["modes"].get("hold", 0)  # type: ignore[attr-defined]
+    assert main([*argv, "--policy", str(tmp_path / "gone.npz")]) == 2
+    assert "--policy" in capsys.readouterr().err
