@@ -26,6 +26,8 @@ DriverMode = Literal["oracle", "pipeline"]
 
 #: Scenario settings a job may override (fields of :class:`ScenarioSpec`).
 SCENARIO_PARAMS = ("alpha", "arrival_radius", "wall_grid")
+#: The DQN controller's own settings: the rule (and no controller) ignore them.
+RL_PARAMS = ("rl_filter", "policy")
 
 #: Log-spaced upper edges [ms] of the per-frame time histogram (0.01 ms … 10 s, 20 bins a
 #: decade), so that the percentiles of many episodes can be pooled exactly to a bin (≈ 12 %).

@@ -14,10 +14,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from backend.batch.jobs import RL_PARAMS
 from backend.batch.spec import PARAM_NAMES
-
-#: The settings that belong to the controller, not to the navigator it runs in.
-CONTROLLER_PARAMS = ("rl_filter", "policy")
 
 
 def arm(row: dict[str, Any]) -> str:
@@ -36,7 +34,7 @@ def arm(row: dict[str, Any]) -> str:
 def setting(row: dict[str, Any]) -> tuple[str, tuple[tuple[str, str], ...]]:
     """The scenario and everything else a row ran with but its controller and the
     controller's own settings."""
-    skip = {"controller", *CONTROLLER_PARAMS}
+    skip = {"controller", *RL_PARAMS}
     return str(row["scenario"]), tuple((k, repr(row.get(k))) for k in PARAM_NAMES if k not in skip)
 
 

@@ -21,6 +21,7 @@ from typing import Any
 
 from backend.batch.executor import Executor
 from backend.batch.jobs import (
+    RL_PARAMS,
     SCENARIO_PARAMS,
     EpisodeJob,
     EpisodeOutcome,
@@ -60,6 +61,9 @@ def make_job(scenario: str, controller: str, point: Mapping[str, Any], seed: int
         p["plan_window"] = None
     if p.get("frame_budget_ms") == 0:
         p["frame_budget_ms"] = None
+    if controller != "rl":  # settings it ignores: one configuration, played once
+        for k in RL_PARAMS:
+            p.pop(k, None)
     run = {k: p.pop(k) for k in RUN_PARAMS if k in p}
     scene = {k: p.pop(k) for k in SCENARIO_PARAMS if k in p}
     return EpisodeJob(scenario, seed, controller, **run, scenario_params=scene, nav_params=p)

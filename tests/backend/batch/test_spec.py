@@ -4,8 +4,9 @@ from pathlib import Path
 import pytest
 
 from backend.batch.jobs import nav_params
-from backend.batch.spec import PARAM_NAMES, SweepSpec
+from backend.batch.spec import PARAM_NAMES, SweepSpec, load_sweep
 from backend.batch.sweep import make_job, plan_cells
+from backend.batch.tune import load_tune
 from backend.cli.main import main
 
 from .support import tiny, write_spec
@@ -152,3 +153,16 @@ def test_a_bad_tune_spec_exits_2_before_ray_starts(
     assert main(["tune", str(path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "space.alpha" in err and "must be below high" in err
+
+
+STUDIES = sorted((Path(__file__).parents[3] / "benchmarks" / "studies").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", STUDIES, ids=lambda p: p.name)
+def test_the_shipped_studies_load(path: Path) -> None:
+    if path.name.startswith("tune-"):
+        assert load_tune(path).name
+    else:
+        spec = load_sweep(path)
+        assert spec.scenarios and spec.controllers
+    assert len(STUDIES) >= 3  # the two of issue 19 and the families of issue 18

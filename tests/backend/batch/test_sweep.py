@@ -14,7 +14,7 @@ from backend.batch.jobs import (
 )
 from backend.batch.report import summarise, wilson
 from backend.batch.store import episodes_dir, read_table
-from backend.batch.sweep import run_sweep
+from backend.batch.sweep import plan_cells, run_sweep
 from backend.cli.main import main
 
 from .support import SINGLE, tiny, write_spec
@@ -93,3 +93,19 @@ def test_the_command_runs_writes_the_report_and_resumes(
     assert "collision-free arrival [95 % CI]" in report and (out / "arrival.png").stat().st_size
     assert main([*args, "--no-plot"]) == 0
     assert "0 episodes run, 1 skipped" in capsys.readouterr().out
+
+
+def test_settings_a_controller_ignores_are_one_configuration() -> None:
+    """A grid over the DQN's filter plays the rule once per seed (it has no filter), the DQN
+    once per filter setting."""
+    text = (
+        'name = "f"\nscenarios = ["maze"]\ncontrollers = ["rule", "rl"]\n'
+        "seeds = {{ first = 0, count = {count} }}\n[grid]\nrl_filter = [true, false]\n"
+    )
+    spec = tiny(3, text)
+    cells = plan_cells(spec)
+    by_controller = {
+        c: {x.config_id for x in cells if x.job.controller == c} for c in ("rule", "rl")
+    }
+    assert (len(by_controller["rule"]), len(by_controller["rl"])) == (1, 2)
+    assert len(cells) == 3 * 3
