@@ -112,7 +112,7 @@ def markdown(name: str, summaries: list[ConfigSummary], wall_s: float | None = N
         + (f", {wall_s:.1f} s wall time." if wall_s is not None else ".")
     )
     if fixed:
-        lines += ["", "Held fixed: " + ", ".join(f"`{k}={_fmt(v)}`" for k, v in fixed.items())]
+        lines += ["", "Held fixed: " + ", ".join(f"`{k}={_fmt(v, k)}`" for k, v in fixed.items())]
     head = [
         *keys,
         "n",
@@ -128,7 +128,7 @@ def markdown(name: str, summaries: list[ConfigSummary], wall_s: float | None = N
     for s in summaries:
         lo, hi = s.cfa_ci
         ttt = "–" if s.ttt_median is None else f"{s.ttt_median:.0f} ({s.ttt_q1:.0f}–{s.ttt_q3:.0f})"
-        cells = [_fmt(s.params[k]) for k in keys] + [
+        cells = [_fmt(s.params[k], k) for k in keys] + [
             str(s.episodes),
             f"{s.cfa_rate:.3f} [{lo:.3f}, {hi:.3f}]",
             f"{s.arrivals / s.episodes:.3f}",
@@ -149,9 +149,13 @@ def markdown(name: str, summaries: list[ConfigSummary], wall_s: float | None = N
     return "\n".join(lines)
 
 
-def _fmt(v: Any) -> str:
+#: What an absent (None) setting means, where it is not "none".
+NONE_MEANS = {"plan_window": "all", "policy": "shipped"}
+
+
+def _fmt(v: Any, key: str = "") -> str:
     if v is None:
-        return "none"
+        return NONE_MEANS.get(key, "none")
     if isinstance(v, float):
         return f"{v:g}"
     return str(v)
@@ -177,7 +181,7 @@ def plot(summaries: list[ConfigSummary], path: Path) -> None:
         ci = np.array([s.cfa_ci for s in mine])
         ax.errorbar(rate, y, xerr=[rate - ci[:, 0], ci[:, 1] - rate], fmt="o", capsize=3)
         ax.set_yticks(
-            y, [", ".join(f"{k}={_fmt(s.params[k])}" for k in keys) for s in mine], fontsize=7
+            y, [", ".join(f"{k}={_fmt(s.params[k], k)}" for k in keys) for s in mine], fontsize=7
         )
         ax.set_xlim(0, 1.02)
         ax.invert_yaxis()

@@ -49,3 +49,18 @@ def test_the_rule_ignores_the_rl_settings_and_other_settings_are_apart() -> None
     assert found["rl", "rule", 6].p_value == 0.5
     assert (found["rl", "rule", 2].only_b, found["rl", "rule", 2].p_value) == (1, 1.0)
     assert paired_lines(paired_controllers(rows("rule", [True]))) == []
+
+
+def test_the_report_says_what_an_absent_setting_means() -> None:
+    """plan_window None plans around every zone ("all"), policy None is the shipped model, a
+    None CPU budget is none."""
+    from backend.batch.report import markdown, summarise
+
+    data = rows("rl", [True, True], plan_window=None, frame_budget_ms=None, policy=None)
+    data += rows("rl", [True, False], plan_window=300.0, frame_budget_ms=None, policy="b.npz")
+    for r in data:
+        r |= {"config_id": f"{r['plan_window']}", "frames_to_target": 10, "nav_ms_max": 1.0,
+              "nav_ms_hist": [1] * 121}  # fmt: skip
+    text = markdown("x", summarise(data))
+    assert "`frame_budget_ms=none`" in text
+    assert "| all | shipped |" in text and "| 300 | b.npz |" in text
