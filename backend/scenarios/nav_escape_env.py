@@ -227,7 +227,8 @@ class NavEscapeEnv(gym.Env[NDArray[np.float32], np.int64]):
     The first frame at which the navigator asks its controller, in the current run or (with a
     seed, or when the run is over) in a new scene: family, scene seed, domain randomisation
     and latency drawn from the env's generator.  ``options`` ``{"family": name, "scene_seed":
-    int}`` pick the scene.
+    int}`` pick the scene.  A run that ends before its controller is ever asked is followed by
+    a drawn scene.
 
     ## Episode End
     Terminates on a collision or on the hand-back (success); truncates after ``max_steps``
