@@ -15,7 +15,7 @@ import json
 import math
 from collections import defaultdict
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +59,15 @@ class HeldOut:
     only_default: int
     p_value: float
     episodes: int
+    scenes: dict[str, Any] = field(default_factory=dict)  # the SceneSet played, as JSON
+
+    def played(
+        self, chosen: Mapping[str, Any], defaults: Mapping[str, Any], scenes: SceneSet
+    ) -> bool:
+        """Whether this is the comparison of ``chosen`` and ``defaults`` on ``scenes`` (a rerun
+        of a finished sweep reuses it; files from before ``scenes`` was kept never match)."""
+        same = dict(chosen) == self.chosen and dict(defaults) == self.defaults
+        return same and self.scenes == scenes.model_dump(mode="json")
 
     def markdown(self, scenes: SceneSet, label: str) -> list[str]:
         """The report's lines: the scenes, a table of both, the pairs and p."""
@@ -94,9 +103,8 @@ def compare(
     only_a = sum(x and not y for x, y in pairs)
     only_b = sum(y and not x for x, y in pairs)
     p = binomtest(only_a, only_a + only_b).pvalue if only_a + only_b else 1.0
-    return HeldOut(
-        dict(chosen), dict(defaults), score(a), score(b), only_a, only_b, float(p), len(pairs)
-    )
+    return HeldOut(dict(chosen), dict(defaults), score(a), score(b), only_a, only_b, float(p),
+                   len(pairs), scenes.model_dump(mode="json"))  # fmt: skip
 
 
 def best_point(spec: SweepSpec, rows: list[dict[str, Any]], controller: str) -> dict[str, Any]:

@@ -102,19 +102,24 @@ def run(args: argparse.Namespace) -> int:
 def _heldout(spec: SweepSpec, out: Path, ex: Executor) -> dict[str, HeldOut] | None:
     """With a ``[heldout]`` table: per controller, the best configuration against the
     defaults on the held-out seeds (written to ``OUT/heldout.json`` and ``best-C.toml``)."""
-    from backend.batch.heldout import best_point, compare, write_heldout
+    from backend.batch.heldout import best_point, compare, read_heldout, write_heldout
     from backend.batch.store import read_table
 
     scenes = spec.heldout_scenes()
     if scenes is None:
         return None
     rows = read_table(out).to_pylist()
+    before = read_heldout(out) or {}
     held: dict[str, HeldOut] = {}
     for controller in spec.controllers:
-        best = best_point(spec, rows, controller)
+        best, defaults = best_point(spec, rows, controller), spec.fixed.given()
+        if controller in before and before[controller].played(best, defaults, scenes):
+            print(f"held out, {controller}: unchanged since the last run", file=sys.stderr)
+            held[controller] = before[controller]
+            continue
         print(f"held out, {controller}: the best configuration {best} against the defaults",
               file=sys.stderr)  # fmt: skip
-        held[controller] = compare(ex, controller, best, spec.fixed.given(), scenes)
+        held[controller] = compare(ex, controller, best, defaults, scenes)
     write_heldout(out, held)
     return held
 

@@ -80,6 +80,13 @@ def test_a_sweep_with_heldout_seeds_reports_its_best_against_the_defaults(
     capsys.readouterr()
     assert main([*args, "--report-only"]) == 0  # the report keeps it without running again
     assert "Held out" in (out / "report.md").read_text()
+    assert main(args) == 0  # a finished sweep rerun: nothing new, held-out results kept
+    assert "held out, rule: unchanged since the last run" in capsys.readouterr().err
+    assert read_heldout(out) == held
+    more = write_spec(tmp_path, HELD.format(count=2).replace("100, count = 2", "100, count = 3"))
+    assert main(["sweep", str(more), *args[2:]]) == 0  # other held-out seeds: played again
+    again = read_heldout(out)
+    assert again is not None and again["rule"].episodes == 3
 
 
 def test_heldout_seeds_may_not_overlap_the_sweeps(
