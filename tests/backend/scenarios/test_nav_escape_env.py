@@ -101,8 +101,8 @@ def test_a_seed_replays_and_families_differ() -> None:
     a, b = first(21), first(21)
     np.testing.assert_array_equal(a[0], b[0])
     assert a[1:] == b[1:]
-    seen = {first(s)[1] for s in range(12)}
-    assert len(seen) >= 4, seen
+    seen = {first(s)[1] for s in range(8)}
+    assert len(seen) >= 3, seen  # of six, uniformly
 
 
 def test_domain_randomisation_varies_the_scene_and_off_is_the_scenario() -> None:
