@@ -3,6 +3,7 @@ the winner against the defaults on held-out seeds, a parameter file ``parkour si
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -44,5 +45,5 @@ def test_tune_finds_a_winner_and_plays_it_against_the_defaults_on_held_out_seeds
     assert "seeds 100…101 (2 paired episodes)" in report
     assert f"`alpha={best['alpha']}`" in report
     sim = ["sim", "single-obstacle", "--params", str(out / "best.toml"), "--json", "--seed", "5"]
-    assert main(sim) == 0  # parkour sim takes the winner as it is
-    assert '"reached": true' in capsys.readouterr().out
+    assert main(sim) == 0  # parkour sim takes the winner as it is, frame budget included
+    assert json.loads(capsys.readouterr().out)["per_run"][0]["frames"] <= 220
