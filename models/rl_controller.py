@@ -136,10 +136,8 @@ def policy_input(
 ) -> NDArray[np.float32]:
     """The paper's 16-dim observation of the escape controller's inputs, in the normalisation
     of training (``config``: D_max, v_c,max)."""
-    c = config
-    return build_observation(
-        robot_pos, centres, safety_radii, velocities, c.d_max, c.v_c_max, c.n_nearest
-    )
+    return build_observation(robot_pos, centres, safety_radii, velocities, config.d_max,
+                             config.v_c_max, config.n_nearest)  # fmt: skip
 
 
 def action_decision(
