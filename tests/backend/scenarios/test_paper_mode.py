@@ -85,7 +85,8 @@ def test_paper_run_replans_every_frame_and_reports_its_settings(
     summary = json.loads(capsys.readouterr().out)
     assert summary["paper"] is True and summary["veto"] is False
     assert summary["navigator"] == {
-        "replan_every": 1, "plan_window": None, "frame_budget_ms": None, "rl_filter": False
+        "replan_every": 1, "plan_window": None, "frame_budget_ms": None, "rl_filter": False,
+        "policy": None,  # the shipped weights
     }  # fmt: skip
     assert {"compute_ms_max", "compute_cpu_ms_max"} <= set(summary)
     calls: list[str] = []
@@ -133,7 +134,8 @@ def test_a_parameter_file_sets_the_run_and_switches_override_it(
     assert main(["sim", "tiny", "--params", str(best), "--replan-every", "4", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["navigator"] == {
-        "replan_every": 4, "plan_window": None, "frame_budget_ms": None, "rl_filter": True
+        "replan_every": 4, "plan_window": None, "frame_budget_ms": None, "rl_filter": True,
+        "policy": None,
     }  # fmt: skip
     assert summary["veto"] is False and seen == [5.0]
     assert summary["runs"] == 1 and summary["mode"] == "oracle"
