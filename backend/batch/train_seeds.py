@@ -35,6 +35,13 @@ PAPER_FINAL_RETURN = (25.0, 30.0)
 PAPER_FINAL_SUCCESS = (0.70, 0.80)
 
 
+#: Each env's (module, gymnasium id).
+_ENVS = {
+    "paper": ("models.escape_env", "VascularParkour/Escape-v0"),
+    "nav": ("backend.scenarios.nav_escape_env", "VascularParkour/NavEscape-v0"),
+}
+
+
 @dataclass(frozen=True, slots=True)
 class TrainEnv:
     """Where a policy trains: the paper's env (``VascularParkour/Escape-v0``) or the
@@ -45,11 +52,14 @@ class TrainEnv:
     families: tuple[str, ...] | None = None
 
     @property
+    def registered_id(self) -> str:
+        """The gymnasium id, as a training's record names it."""
+        return _ENVS[self.kind][1]
+
+    @property
     def env_id(self) -> str:
-        """``[module:]id`` for :func:`models.train.train`."""
-        if self.kind == "paper":
-            return "models.escape_env:VascularParkour/Escape-v0"
-        return "backend.scenarios.nav_escape_env:VascularParkour/NavEscape-v0"
+        """``module:id`` for :func:`models.train.train` (the module registers the id)."""
+        return ":".join(_ENVS[self.kind])
 
     def env_kwargs(self) -> dict[str, Any]:
         if self.kind == "paper" or self.families is None:
@@ -198,10 +208,7 @@ def finished(out: Path, job: TrainJob) -> TrainOutcome | None:
     if summary.get("steps") != steps or summary.get("preset") != job.preset.as_dict():
         return None
     env = {k: repr(v) for k, v in job.env.env_kwargs().items()}
-    if (
-        summary.get("env") != job.env.env_id.rpartition(":")[2]
-        or summary.get("env_config", {}) != env
-    ):
+    if summary.get("env") != job.env.registered_id or summary.get("env_config", {}) != env:
         return None  # trained elsewhere
     return outcome_of(job.recipe, job.seed, files, float(summary["wall_time_s"]))
 

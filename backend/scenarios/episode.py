@@ -32,6 +32,7 @@ from backend.scenarios.types import Driver, DriverStep, RunConfig
 from hardware.protocols import FieldCommand
 from hardware.sim.scenes import Scene, with_touching
 from hardware.sim.world import WorldSnapshot
+from planners.escape.types import EscapeController
 from planners.navigation.navigator import Navigator
 from planners.navigation.types import Mode, NavObservation
 
@@ -106,17 +107,24 @@ def _percentiles(values: Iterable[float]) -> dict[str, float]:
 
 
 class OracleDriver:
-    """True state → navigator → command; stage ``nav`` = planning + escape [ms]."""
+    """True state → navigator → command; stage ``nav`` = planning + escape [ms].  ``escape``
+    replaces the run's escape controller (a learner's, :mod:`backend.scenarios.nav_escape_env`)."""
 
     def __init__(
-        self, scene: Scene, spec: ScenarioSpec, cfg: RunConfig, render: bool = False
+        self,
+        scene: Scene,
+        spec: ScenarioSpec,
+        cfg: RunConfig,
+        render: bool = False,
+        escape: EscapeController | None = None,
     ) -> None:
         snap = scene.world.snapshot()
         self.scene = scene
         self.render = render
         self.observer = OracleObserver(snap, spec.wall_grid)
         planner = make_global_planner(spec.alpha, cfg.use_global)
-        self.navigator = Navigator(planner, escape_controller(cfg), nav_config(spec, cfg))
+        controller = escape if escape is not None else escape_controller(cfg)
+        self.navigator = Navigator(planner, controller, nav_config(spec, cfg))
         self.navigator.set_targets(snap.targets)
 
     def act(self, snap: WorldSnapshot) -> DriverStep:

@@ -32,7 +32,6 @@ from numpy.typing import NDArray
 
 from backend.loop.contract import Controller, NavSettings
 from backend.scenarios.episode import OracleDriver
-from backend.scenarios.oracle import OracleObserver
 from backend.scenarios.perception_model import PerceptionModel, PerceptionNoise
 from backend.scenarios.registry import ScenarioSpec, get_scenario
 from backend.scenarios.types import RunConfig
@@ -191,7 +190,6 @@ class _Run:
     scene: Scene
     spec: ScenarioSpec
     driver: OracleDriver
-    truth: OracleObserver
     camera: PerceptionModel
     snap: WorldSnapshot
     obs: NavObservation  # what the navigator is shown this frame
@@ -276,14 +274,11 @@ class NavEscapeEnv(gym.Env[NDArray[np.float32], np.int64]):
             safety_filter=cfg.safety_filter,
             nav=NavSettings(frame_budget_ms=None),
         )
-        driver = OracleDriver(scene, spec, run_cfg)
-        driver.navigator.escape = self.agent
+        driver = OracleDriver(scene, spec, run_cfg, escape=self.agent)
         snap = scene.world.snapshot()
         lo, hi = cfg.latency
         camera = PerceptionModel(own, cfg.noise, int(own.integers(lo, hi + 1)))
-        truth = OracleObserver(snap, spec.wall_grid)
-        run = _Run(name, seed, scene, spec, driver, truth, camera, snap,
-                   driver.observe(camera(snap)))  # fmt: skip
+        run = _Run(name, seed, scene, spec, driver, camera, snap, driver.observe(camera(snap)))
         run.trajectory.append((float(snap.robot_pos[0]), float(snap.robot_pos[1])))
         return run
 
@@ -316,7 +311,7 @@ class NavEscapeEnv(gym.Env[NDArray[np.float32], np.int64]):
         """The robot's clearance to the nearest true zone [px] (the border counted when the
         navigator counts it)."""
         k = min(run.driver.navigator.target_index, len(run.scene.speeds_px) - 1)
-        obs = run.truth.observe(run.snap, run.scene.speeds_px[k])
+        obs = run.driver.observer.observe(run.snap, run.scene.speeds_px[k])  # the truth
         if run.driver.navigator.config.wall_zones:
             obs = obs.with_walls()
         return float(obs.clearances().min()) if len(obs.radii) else float("inf")
