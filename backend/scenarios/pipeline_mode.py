@@ -68,6 +68,9 @@ class PipelineDriver:
         if not cfg.fixes.robot:
             robot = robot.model_copy(update={"alpha": ALPHA_BEFORE})
         perception = PerceptionConfig(robot=robot, track=track)
+        if scene.min_area is not None:  # the rig of the scene sets its own [segmentation]
+            segment = perception.segment.model_copy(update={"min_area": scene.min_area})
+            perception = perception.model_copy(update={"segment": segment})
         self.pipeline = VisionPipeline(
             self.params,
             perception,

@@ -53,7 +53,9 @@ DEFAULT_AMPLITUDE_MT = 5.0
 class Scene:
     """A world and its mission: visit ``world.targets`` in order at ``speeds_px`` [px/frame].
     ``look`` is how the microscope draws its cells (``blood``: every cell a red blood cell),
-    merged into any hard-camera perturbations by :meth:`camera`."""
+    merged into any hard-camera perturbations by :meth:`camera`.  ``min_area`` [px²] is the
+    smallest blob the rig's segmentation keeps at this scene's optics, as a real rig's config
+    sets it (``[segmentation] min_area``); None keeps the software's default."""
 
     name: str
     world: World
@@ -61,6 +63,7 @@ class Scene:
     frequencies_hz: tuple[float, ...]
     amplitude_mt: float = DEFAULT_AMPLITUDE_MT
     look: Perturbations = Perturbations()
+    min_area: float | None = None
 
     def camera(self, perturb: Perturbations) -> Perturbations:
         """``perturb`` with the scene's own cell looks (the larger fraction of each)."""
@@ -199,6 +202,10 @@ PAPER_FLOW_UL_MIN = 4.8
 CHIP_WIDTH_UM = 1000.0
 #: A red blood cell's diameter [µm] (the Evans–Fung cell of :mod:`hardware.sim.optics`).
 RBC_DIAMETER_UM = 7.82
+#: Among cells, the segmentation keeps blobs down to this fraction of a face-on cell's area:
+#: the bench console's speck rule (``backend.vision.auto.SPECK_FRACTION``).  A tumbling cell
+#: seen nearly edge-on is a dark blob of 10–30 px² at 0.625 µm/px, under the default 30 px².
+CELL_SPECK_FRACTION = 0.1
 
 
 def chip_channel(
@@ -249,7 +256,10 @@ def chip_channel(
     SimPump(world, depth_um).set_flow(flow_ul_min)
     speed = world.speed_for_frequency(frequency_hz)
     look = Perturbations(rbc=1.0 if n_cells else 0.0)
-    return Scene(name, world, (speed,) * len(targets), (frequency_hz,) * len(targets), look=look)
+    cell_px = 0.5 * RBC_DIAMETER_UM / scale.um_per_px
+    min_area = CELL_SPECK_FRACTION * math.pi * cell_px**2 if n_cells else None
+    return Scene(name, world, (speed,) * len(targets), (frequency_hz,) * len(targets), look=look,
+                 min_area=min_area)  # fmt: skip
 
 
 def blood(seed: int, *, flow_ul_min: float = PAPER_FLOW_UL_MIN, n_cells: int = 150) -> Scene:

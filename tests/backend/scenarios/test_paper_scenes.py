@@ -13,17 +13,22 @@ import pytest
 
 from backend.cli.main import main
 from backend.loop.pipeline import observation
+from backend.scenarios.detection import match
 from backend.scenarios.oracle import OracleObserver, discretised, physical_clearance, rect_zones
 from backend.scenarios.perception_error import Cause, PerceptionProbe
+from backend.scenarios.pipeline_mode import PipelineDriver
 from backend.scenarios.registry import SCENARIOS, get_scenario
-from backend.vision.config import CellConfig, PerceptionConfig, RobotConfig
+from backend.scenarios.types import RunConfig
+from backend.vision.config import CellConfig, PerceptionConfig, RobotConfig, SegmentConfig
 from backend.vision.perceive import Perceiver
 from backend.vision.types import Perception, RobotEstimate, RobotState
 from hardware.protocols import Frame
+from hardware.sim.perturb import Perturbations
 from hardware.sim.pump import SimPump
 from hardware.sim.rects import Rects, signed_distance
-from hardware.sim.render import Renderer
+from hardware.sim.render import RenderConfig, Renderer
 from hardware.sim.robot import PRESETS, RollingRobot, Scale
+from hardware.sim.scenes import SCENES
 from hardware.sim.world import World, WorldSnapshot
 from planners.navigation.types import NavObservation
 
@@ -195,3 +200,52 @@ def test_the_oracle_discretises_the_rectangles_the_pipeline_would() -> None:
     assert discretised(rects, (800, 800), cfg).tolist() == [False, True, True, True]
     off = cfg.model_copy(update={"elongated": False, "border": False, "large": False})
     assert not discretised(rects, (800, 800), off).any()
+
+
+def _cell_recall(perceiver: Perceiver, scene_name: str, seed: int, frames: int) -> float:
+    """Recall of the cells wholly inside the frame over ``frames`` rendered frames."""
+    scene = SCENES[scene_name](seed)
+    perturb = scene.camera(Perturbations().with_seed(seed))
+    renderer = Renderer.for_world(scene.world, RenderConfig(perturb=perturb))
+    found = cells = 0
+    for k in range(frames):
+        snap = scene.world.snapshot()
+        img = renderer.render(snap)
+        if k == 0:
+            perceiver.select_robot((float(snap.robot_pos[0]), float(snap.robot_pos[1])))
+        perc = perceiver.process(Frame(img, snap.t, snap.frame))
+        size = (float(img.shape[1]), float(img.shape[0]))
+        det = np.array([ob.center for ob in perc.obstacles], float).reshape(-1, 2)
+        c, r = snap.obstacle_pos, snap.obstacle_radius
+        inside = (
+            (c[:, 0] >= r) & (c[:, 0] <= size[0] - r) & (c[:, 1] >= r) & (c[:, 1] <= size[1] - r)
+        )
+        cells += int(inside.sum())
+        found += int(np.isin(np.flatnonzero(inside), match(det, c, r, size).cols).sum())
+        scene.world.step()
+    return found / cells
+
+
+def test_blood_keeps_the_tumbling_cells_the_default_minimum_area_loses() -> None:
+    """A red cell seen nearly edge-on is a blob under the default 30 px²; the blood scene's rig
+    keeps blobs down to a tenth of a face-on cell (≈ 12 px² at 0.625 µm/px)."""
+    scene = SCENES["blood"](7)
+    assert scene.min_area == pytest.approx(0.1 * math.pi * (3.91 / 0.625) ** 2, rel=1e-3)
+    assert SCENES["flow-channel"](7).min_area is None  # no cells: the default stands
+    assert SCENES["dense-fixed-target"](7).min_area is None
+    robot = RobotConfig(radius=float(scene.world.snapshot().robot_radius))
+    own = PerceptionConfig(robot=robot, segment=SegmentConfig(min_area=scene.min_area))
+    default = PerceptionConfig(robot=robot)
+    assert default.segment.min_area == 30.0
+    kept, lost = (
+        _cell_recall(Perceiver(own), "blood", 7, 4),
+        _cell_recall(Perceiver(default), "blood", 7, 4),
+    )
+    assert kept >= 0.97 and lost <= 0.92, (kept, lost)
+
+
+def test_pipeline_mode_segments_with_the_scenes_own_minimum_area() -> None:
+    for name, expected in (("blood", SCENES["blood"](0).min_area), ("dense-fixed-target", 30.0)):
+        spec = get_scenario(name)
+        driver = PipelineDriver(SCENES[name](0), spec, RunConfig(), seed=0)
+        assert driver.pipeline.perceiver.config.segment.min_area == expected
