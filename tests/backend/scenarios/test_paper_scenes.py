@@ -230,6 +230,7 @@ def test_blood_keeps_the_tumbling_cells_the_default_minimum_area_loses() -> None
     """A red cell seen nearly edge-on is a blob under the default 30 px²; the blood scene's rig
     keeps blobs down to a tenth of a face-on cell (≈ 12 px² at 0.625 µm/px)."""
     scene = SCENES["blood"](7)
+    assert scene.min_area is not None
     assert scene.min_area == pytest.approx(0.1 * math.pi * (3.91 / 0.625) ** 2, rel=1e-3)
     assert SCENES["flow-channel"](7).min_area is None  # no cells: the default stands
     assert SCENES["dense-fixed-target"](7).min_area is None
