@@ -157,9 +157,12 @@ def train(
     progress: bool = True,
     env_id: str = ENV_ID,
     env_kwargs: dict[str, Any] | None = None,
+    eval_kwargs: dict[str, Any] | None = None,
 ) -> TrainResult:
     """Run one training in ``env_id`` (``[module:]id``, :func:`env_class`) made with
-    ``env_kwargs``; see the module docstring for what lands in ``out``."""
+    ``env_kwargs``, evaluated (and its best snapshot chosen, with the random baseline) in one
+    made with ``eval_kwargs`` (None: ``env_kwargs``); see the module docstring for what lands
+    in ``out``."""
     th.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
     total = steps if steps is not None else preset.total_steps
@@ -168,7 +171,8 @@ def train(
     meta |= {"obs_dim": 16, "features": "derived" if preset.derived_features else "plain"}
     meta |= {"env": name}
     paper = name == ENV_ID  # 200 baseline episodes there (the paper's figure); else an eval's
-    baseline = random_baseline(200 if paper else preset.eval_episodes, 0, env_id, env_kwargs)
+    judged = env_kwargs if eval_kwargs is None else eval_kwargs
+    baseline = random_baseline(200 if paper else preset.eval_episodes, 0, env_id, judged)
     t0 = time.perf_counter()
     model = build_model(preset, seed, vec, env_id, env_kwargs)
     model.set_logger(configure(str(out / "log"), ["csv", "tensorboard"]))
@@ -178,7 +182,7 @@ def train(
         csv_path=out / "eval.csv",
         snapshot=lambda m: export_npz(m, out / "best.npz", meta),
         recipe=preset.name,
-        env=env_class(env_id)(**(env_kwargs or {})),
+        env=env_class(env_id)(**(judged or {})),
         env_id=name,
     )
     bar = TqdmBar(total, evaluator)
@@ -195,6 +199,7 @@ def train(
         "preset": preset.as_dict(),
         "env": name,
         "env_config": {k: repr(v) for k, v in (env_kwargs or {}).items()},
+        "eval_env_config": {k: repr(v) for k, v in (judged or {}).items()},
         "seed": seed,
         "steps": total,
         "wall_time_s": wall,

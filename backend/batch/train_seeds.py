@@ -68,6 +68,18 @@ class TrainEnv:
 
         return {"config": NavEscapeConfig(families=self.families)}
 
+    def eval_kwargs(self) -> dict[str, Any]:
+        """The in-training evaluation's env: in NavEscape-v0 the training env without the
+        navigator's collision veto, so that the snapshot kept is the one whose own decisions
+        escape best.  Behind the veto every escape succeeds (a 2·10⁴-step run evaluated 100 %
+        from its first snapshot), and the untrained weights were kept."""
+        if self.kind == "paper":
+            return {}
+        from backend.scenarios.nav_escape_env import NavEscapeConfig
+
+        families = self.families if self.families is not None else NavEscapeConfig().families
+        return {"config": NavEscapeConfig(families=families, safety_filter=False)}
+
     @property
     def suffix(self) -> str:
         """What a recipe's name carries of the env: nothing for the paper's."""
@@ -129,7 +141,8 @@ def run_training(job: TrainJob) -> TrainOutcome:
         out = Path(tmp)
         env_id, kwargs = job.env.env_id, job.env.env_kwargs()
         result = train(job.preset, out, seed=job.seed, steps=job.steps, vec="dummy",
-                       progress=False, env_id=env_id, env_kwargs=kwargs)  # fmt: skip
+                       progress=False, env_id=env_id, env_kwargs=kwargs,
+                       eval_kwargs=job.env.eval_kwargs())  # fmt: skip
         files = {name: (out / name).read_bytes() for name in RUN_FILES if (out / name).exists()}
     return outcome_of(job.recipe, job.seed, files, result.wall_time_s)
 

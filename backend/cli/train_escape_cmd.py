@@ -85,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         env_id=env.env_id,
         env_kwargs=env.env_kwargs(),
+        eval_kwargs=env.eval_kwargs(),
     )
     best_s, best_r = result.best
     rnd_s, rnd_r = result.random_baseline

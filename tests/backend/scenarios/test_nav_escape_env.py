@@ -143,6 +143,19 @@ def test_it_renders_the_run_and_refuses_a_bad_action() -> None:
         NavEscapeEnv(render_mode="human")
 
 
+def test_its_snapshots_are_judged_without_the_veto() -> None:
+    """Behind the veto every escape succeeds, so the evaluation that picks ``best.npz`` plays
+    the policy's own decisions; the paper's env has no veto to take off."""
+    for families in (("straight", "blood"), None):
+        nav = TrainEnv("nav", families)
+        config = nav.eval_kwargs()["config"]
+        assert isinstance(config, NavEscapeConfig) and not config.safety_filter
+        assert config.families == (families or tuple(FAMILIES))
+        trained = nav.env_kwargs().get("config", NavEscapeConfig())
+        assert trained.safety_filter
+    assert TrainEnv("paper").eval_kwargs() == {}
+
+
 def test_a_policy_trains_in_it_and_its_record_names_the_env(tmp_path: Path) -> None:
     """A few hundred steps of the DQN recipe in NavEscape-v0 on one family, end to end: the
     learner updates, and eval.csv, summary.json and the weights name the env and family."""
@@ -151,12 +164,16 @@ def test_a_policy_trains_in_it_and_its_record_names_the_env(tmp_path: Path) -> N
                    net_arch=(16, 16), eval_every=60, eval_episodes=2)  # fmt: skip
     env = TrainEnv("nav", ("straight",))
     train(tiny, tmp_path, seed=2, steps=120, vec="dummy", progress=False,
-          env_id=env.env_id, env_kwargs=env.env_kwargs())  # fmt: skip
+          env_id=env.env_id, env_kwargs=env.env_kwargs(),
+          eval_kwargs=env.eval_kwargs())  # fmt: skip
     rows = list(csv.DictReader((tmp_path / "eval.csv").read_text().splitlines()))
     assert [r["steps"] for r in rows] == ["60", "120"]
     assert {r["env"] for r in rows} == {ENV_ID}
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["env"] == ENV_ID and "('straight',)" in summary["env_config"]["config"]
+    trained, judged = summary["env_config"]["config"], summary["eval_env_config"]["config"]
+    assert "safety_filter=True" in trained and "safety_filter=False" in judged
+    assert "('straight',)" in judged
     net = load_policy(tmp_path / "final.npz")
     assert net.meta["env"] == ENV_ID and net.meta["steps"] == 120
     model = DQN.load(tmp_path / "final_model.zip", device="cpu")
