@@ -6,13 +6,16 @@ speed plus the fastest obstacle speed, [px/frame]).  Phantom walls become the pa
 g×g cells over the wall band ("boundary safety zone ... grid of width 30 px"), each with
 ``r_cell = ½·√2·g + R`` (cf. :mod:`backend.vision.cells`).
 
-A rectangle (Fig. S9B) gets the zone the camera pipeline gives the blob it segments
-(:func:`rect_zones`, :func:`backend.loop.pipeline.observation`): the paper's Eq. 2 circle from
-its bounding box's diagonal d, r = max(½·d, ½·d/√2 + δ) + R, with the contact radius
-½·d/√2 + R; or, when the pipeline would discretise it (elongated, large or at the frame
+A rectangle (Fig. S9B) gets the safety zone the camera pipeline gives the blob it segments
+(:func:`rect_zones`, :func:`backend.loop.pipeline.observation`), with the contact radius (the
+veto's) of the true shape: the paper's Eq. 2 circle from its bounding box's diagonal d,
+r = max(½·d, c + δ) + R with contact radius c + R, c = max(½·d/√2, the rectangle's
+circumradius); or, when the pipeline would discretise it (elongated, large or at the frame
 border, :class:`backend.vision.config.CellConfig`), the g×g cells holding its outline, each
-r_cell = ½·√2·g + R with contact radius ½·g + R.  Collisions are the world's, against the true
-rectangle.
+r_cell = ½·√2·g + R, which is also its contact radius: the outline may cross a cell anywhere
+up to its corners.  The pipeline's contact radii, ½·d/√2 + R for a blob and ½·g + R for a
+cell, fall short of a tilted or elongated rectangle by up to 16 px and of a cell's corner by
+0.21·g.  Collisions are the world's, against the true rectangle.
 """
 
 from __future__ import annotations
@@ -102,6 +105,7 @@ def rect_zones(
     corners = rects.corners()
     ext = rects.extent
     half_d = np.hypot(ext[:, 0], ext[:, 1])  # ½·d, the bounding box's half-diagonal
+    reach = rects.circumradius
     centers, radii, body, vel = [], [], [], []
     for k in range(rects.n):
         if split[k]:
@@ -109,10 +113,10 @@ def rect_zones(
             n = len(cells)
             centers.append(cells)
             radii.append(np.full(n, 0.5 * _SQRT2 * cfg.g + robot_radius))
-            body.append(np.full(n, 0.5 * cfg.g + robot_radius))
+            body.append(np.full(n, 0.5 * _SQRT2 * cfg.g + robot_radius))
             vel.append(np.tile(rects.vel[k], (n, 1)))
         else:
-            contact = half_d[k] / _SQRT2 + robot_radius
+            contact = max(half_d[k] / _SQRT2, reach[k]) + robot_radius
             centers.append(rects.pos[k : k + 1])
             radii.append(np.array([max(half_d[k] + robot_radius, contact + delta)]))
             body.append(np.array([contact]))

@@ -128,15 +128,18 @@ def test_a_compact_rectangle_gets_the_eq_2_circle_the_pipeline_gives_its_blob() 
     z = rect_zones(rects, R, 10.0, (800, 800), CellConfig())
     ext = rects.extent
     half_d = np.hypot(*ext.T)  # ½·d of the bounding box (Eq. 2)
-    assert z.radii == pytest.approx(np.maximum(half_d + R, half_d / math.sqrt(2) + R + 10.0))
-    assert z.body == pytest.approx(half_d / math.sqrt(2) + R)
+    reach = np.maximum(half_d / math.sqrt(2), rects.circumradius)
+    assert z.radii == pytest.approx(np.maximum(half_d + R, reach + R + 10.0))
+    assert z.body == pytest.approx(reach + R)  # the contact radius bounds the rectangle
     assert (z.radii - R >= rects.circumradius - 1e-9).all()  # the zone holds the rectangle
+    assert (z.body[:2] > half_d[:2] / math.sqrt(2) + R + 1.0).all()  # the box's is too short
     obs = _pipeline_observation(_static_world(rects))
     oracle = _sorted(z.centers, z.radii, z.body)
     assert obs.body_radii is not None
     seen = _sorted(obs.centers, obs.radii, obs.body_radii)
     assert seen.shape == oracle.shape
-    assert seen == pytest.approx(oracle, abs=1.5)  # the blob's box is whole pixels
+    assert seen[:, :2] == pytest.approx(oracle[:, :2], abs=1.5)  # the box is whole pixels
+    assert (seen[:, 2:] <= oracle[:, 2:] + 1.5).all()  # the pipeline's are no larger
 
 
 def test_an_elongated_rectangle_gets_the_pipelines_grid_cells() -> None:
@@ -145,7 +148,7 @@ def test_an_elongated_rectangle_gets_the_pipelines_grid_cells() -> None:
     cfg = CellConfig()
     z = rect_zones(rects, R, 10.0, (800, 800), cfg)
     assert z.radii == pytest.approx(0.5 * math.sqrt(2) * cfg.g + R)  # r_cell, no buffer
-    assert z.body == pytest.approx(0.5 * cfg.g + R)
+    assert z.body == pytest.approx(0.5 * math.sqrt(2) * cfg.g + R)  # up to the cell's corners
     obs = _pipeline_observation(_static_world(rects))
     assert obs.radii == pytest.approx(0.5 * math.sqrt(2) * cfg.g + R)
     assert abs(len(obs.centers) - len(z.centers)) <= 2
@@ -169,7 +172,9 @@ def test_the_oracle_sees_rectangles_and_measures_the_true_clearance() -> None:
     assert len(obs.centers) == 1 and obs.velocities[0].tolist() == [3.0, 4.0]
     delta = 10.0 + 5.0  # v_m + the rectangle's speed
     half_d = math.hypot(40, 20)
-    assert obs.radii[0] == pytest.approx(max(half_d + R, half_d / math.sqrt(2) + R + delta))
+    # axis-aligned, its circumradius is ½·d: the zone is the contact radius plus δ
+    assert obs.radii[0] == pytest.approx(half_d + R + delta)
+    assert obs.body_radii is not None and obs.body_radii[0] == pytest.approx(half_d + R)
     assert physical_clearance(snap) == pytest.approx(40.0 - R)
     assert float(signed_distance(snap.robot_pos, snap.rects)[0, 0]) == pytest.approx(40.0)
 
