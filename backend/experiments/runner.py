@@ -20,6 +20,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
+from typing import Any
 
 from backend.experiments.flow import FlowSetter, NoPump
 from backend.experiments.progress import (
@@ -277,7 +278,7 @@ class ProtocolRun(ProtocolThread):
     ) -> tuple[Outcome, str]:
         """The outcome of a run that ended: ours when this protocol stopped it, else from its
         record (success, the robot lost, the E-stop, a fault)."""
-        run = self.store.get_run(run_id) or {}
+        run = self._final_record(run_id)
         status, reason = run.get("status"), str(run.get("reason") or "")
         if ours is not None and status != ExitStatus.SUCCESS:
             return ours[0], ours[1]
@@ -288,6 +289,18 @@ class ProtocolRun(ProtocolThread):
         if reason.startswith("robot lost"):
             return Outcome.LOST, reason
         return Outcome.FAIL, f"{status}: {reason}"
+
+    def _final_record(self, run_id: int) -> dict[str, Any]:
+        """The run's record once its end is filed.  The runner lets go of a run just before it
+        files the end, in the same step of its worker, so a poll can fall between the two (on a
+        loaded machine, for a while): until ACTION_TIMEOUT_S it waits for the status to leave
+        ``running``."""
+        deadline = time.monotonic() + ACTION_TIMEOUT_S
+        while True:
+            run = self.store.get_run(run_id) or {}
+            if run.get("status") != "running" or time.monotonic() >= deadline:
+                return run
+            time.sleep(self.poll_s)
 
     def _stop_active(self, why: str, status: ExitStatus) -> None:
         """Stop the run of this protocol, if one is active, and wait for it to end."""

@@ -4,6 +4,7 @@ flow set per trial, and the coils at zero between repeats."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -99,6 +100,25 @@ def test_continue_files_each_failed_repeat_and_goes_on(rig: Rig) -> None:
         f"protocol {p.id}: time limit 0.3 s",
     )
     assert 0.3 <= (p.attempts[0].duration_s or 0) < 5
+
+
+def test_a_success_is_judged_by_its_end_however_late_the_runner_files_it(
+    rig: Rig, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The runner lets go of a run just before it files the end; a worker preempted between
+    the two (a loaded CI machine) must not turn an arrival into a failure."""
+    real = rig.store.end_run
+
+    def late(run_id: int, status: Any, reason: str) -> None:
+        time.sleep(0.3)  # the worker, preempted between the two steps
+        real(run_id, status, reason)
+
+    monkeypatch.setattr(rig.store, "end_run", late)
+    p = rig.finish(rig.start([{"targets": NEAR, "repeats": 2}]))
+    assert p.state is ProtocolState.COMPLETED
+    assert [a.outcome for a in p.attempts] == [Outcome.SUCCESS, Outcome.SUCCESS]
+    records = [rig.store.get_run(a.run_id or -1) or {} for a in p.attempts]
+    assert [r.get("status") for r in records] == ["success"] * 2
 
 
 def test_retry_runs_the_repeat_again_up_to_its_retries(rig: Rig) -> None:
