@@ -18,7 +18,7 @@ import statistics
 import tempfile
 from collections import defaultdict
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -77,8 +77,8 @@ class TrainEnv:
             return {}
         from backend.scenarios.nav_escape_env import NavEscapeConfig
 
-        families = self.families if self.families is not None else NavEscapeConfig().families
-        return {"config": NavEscapeConfig(families=families, safety_filter=False)}
+        trained = self.env_kwargs().get("config", NavEscapeConfig())
+        return {"config": replace(trained, safety_filter=False)}
 
     @property
     def suffix(self) -> str:

@@ -33,6 +33,7 @@ __all__ = [
     "DetectionTally",
     "FrameDetection",
     "Matches",
+    "inside_frame",
     "match",
     "score_frame",
 ]
@@ -137,6 +138,16 @@ class Matches:
     distance: NDArray[np.float64]
 
 
+def inside_frame(
+    centres: NDArray[np.float64], radii: NDArray[np.float64], size: tuple[float, float]
+) -> NDArray[np.bool_]:
+    """Which cells (centres (N, 2), radii (N,)) lie wholly inside a frame of ``size`` (W, H),
+    all [px]: the cells recall counts."""
+    w, h = size
+    x, y = centres[:, 0], centres[:, 1]
+    return (x >= radii) & (x <= w - radii) & (y >= radii) & (y <= h - radii)
+
+
 def match(
     det: NDArray[np.float64],
     centres: NDArray[np.float64],
@@ -150,7 +161,7 @@ def match(
     w, h = size
     x, y = centres[:, 0], centres[:, 1]
     visible = (x > -radii) & (x < w + radii) & (y > -radii) & (y < h + radii)
-    inside = (x >= radii) & (x <= w - radii) & (y >= radii) & (y <= h - radii)
+    inside = inside_frame(centres, radii, size)
     cols = np.flatnonzero(visible)
     none = Matches(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
     if len(det) == 0 or len(cols) == 0:
@@ -181,8 +192,7 @@ def score_frame(
         centres = np.vstack([centres, scale * seen.rects.pos])
         radii = np.concatenate([radii, scale * seen.rects.circumradius])
     w, h = scale * seen.size[0], scale * seen.size[1]
-    x, y = centres[:, 0], centres[:, 1]
-    inside = (x >= radii) & (x <= w - radii) & (y >= radii) & (y <= h - radii)
+    inside = inside_frame(centres, radii, (w, h))
     largest = WALL_FACTOR * float(radii.max(initial=0.0))
     det = np.array([o.center for o in tel.obstacles if o.radius <= largest], float).reshape(-1, 2)
     m = match(det, centres, radii, (w, h))

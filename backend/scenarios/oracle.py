@@ -111,9 +111,10 @@ def rect_zones(
         if split[k]:
             cells = outline_cells(corners[k], cfg.g)
             n = len(cells)
+            r_cell = np.full(n, 0.5 * _SQRT2 * cfg.g + robot_radius)
             centers.append(cells)
-            radii.append(np.full(n, 0.5 * _SQRT2 * cfg.g + robot_radius))
-            body.append(np.full(n, 0.5 * _SQRT2 * cfg.g + robot_radius))
+            radii.append(r_cell)
+            body.append(r_cell)  # the outline may reach the cell's corners
             vel.append(np.tile(rects.vel[k], (n, 1)))
         else:
             contact = max(half_d[k] / _SQRT2, reach[k]) + robot_radius

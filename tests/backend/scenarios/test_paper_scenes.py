@@ -13,7 +13,7 @@ import pytest
 
 from backend.cli.main import main
 from backend.loop.pipeline import observation
-from backend.scenarios.detection import match
+from backend.scenarios.detection import inside_frame, match
 from backend.scenarios.oracle import OracleObserver, discretised, physical_clearance, rect_zones
 from backend.scenarios.perception_error import Cause, PerceptionProbe
 from backend.scenarios.pipeline_mode import PipelineDriver
@@ -222,11 +222,9 @@ def _cell_recall(perceiver: Perceiver, scene_name: str, seed: int, frames: int) 
         size = (float(img.shape[1]), float(img.shape[0]))
         det = np.array([ob.center for ob in perc.obstacles], float).reshape(-1, 2)
         c, r = snap.obstacle_pos, snap.obstacle_radius
-        inside = (
-            (c[:, 0] >= r) & (c[:, 0] <= size[0] - r) & (c[:, 1] >= r) & (c[:, 1] <= size[1] - r)
-        )
+        inside = inside_frame(c, r, size)
         cells += int(inside.sum())
-        found += int(np.isin(np.flatnonzero(inside), match(det, c, r, size).cols).sum())
+        found += int(inside[match(det, c, r, size).cols].sum())
         scene.world.step()
     return found / cells
 
