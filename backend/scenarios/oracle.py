@@ -2,9 +2,17 @@
 
 Safety radii follow the paper's simulation (RL-controller section, "Simulation environment"):
 ``r_i^sim = r_i + R + δ`` with the one-frame buffer ``δ = v_m + v_c,max`` (commanded robot
-speed plus the fastest obstacle speed, [px/frame]).  Phantom walls become the paper's grid of
-g×g cells over the wall band ("boundary safety zone ... grid of width 30 px"), each with
-``r_cell = ½·√2·g + R`` (cf. :mod:`backend.vision.cells`).
+speed plus the fastest obstacle speed, [px/frame]).  The fastest speed bounds how far a cell
+can move in a frame; a static cell (pinned, :attr:`hardware.sim.disks.Disks.static`) does not
+move, so its buffer is the robot's own step, ``δ = v_m``.
+
+Phantom walls become the paper's grid of g×g cells over the wall band ("boundary safety zone
+... grid of width 30 px"), each zone the circle around its cell's own wall pixels
+(:func:`wall_zones`): ``½·√2·g + R`` for a full cell, as the paper's (cf.
+:mod:`backend.vision.cells`), less where the wall only clips the cell.  The paper's circle
+around a clipped cell reaches up to √2·g + R into the lumen (50 px at g = 30, R = 8) where the
+wall is only R away; in two of 20 held-out vascular-phantom seeds that, with a cell in the
+lower branch, closed its lumen for good.
 
 A rectangle (Fig. S9B) gets the safety zone the camera pipeline gives the blob it segments
 (:func:`rect_zones`, :func:`backend.loop.pipeline.observation`), with the contact radius (the
@@ -35,20 +43,6 @@ from planners.types import FloatArray
 _SQRT2 = math.sqrt(2.0)
 
 
-def wall_cells(wall: NDArray[np.uint8] | None, g: int) -> FloatArray:
-    """Centres (K, 2) [px] of the g×g grid cells holding any wall pixel."""
-    if wall is None or g <= 0:
-        return np.zeros((0, 2))
-    h, w = wall.shape
-    rows, cols = -(-h // g), -(-w // g)
-    canvas = np.zeros((rows * g, cols * g), dtype=bool)
-    canvas[:h, :w] = wall > 0
-    occupied = canvas.reshape(rows, g, cols, g).any(axis=(1, 3))
-    r, c = np.nonzero(occupied)
-    half = (g - 1) / 2.0
-    return np.stack([c * g + half, r * g + half], axis=1).astype(np.float64)
-
-
 @dataclass(frozen=True, slots=True)
 class Zones:
     """Safety zones of one kind of obstacle: centres (K, 2) [px], safety and contact radii
@@ -62,6 +56,30 @@ class Zones:
     @classmethod
     def empty(cls) -> Zones:
         return cls(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros((0, 2)))
+
+
+def wall_zones(wall: NDArray[np.uint8] | None, g: int, robot_radius: float) -> Zones:
+    """Safety zones of the g×g grid cells holding any wall pixel [px], each the circle around
+    the bounding box of its own wall pixels: centre the box's centre, radius its half-diagonal
+    plus a pixel's (½·√2) plus R, which is also the contact radius (every wall pixel of the cell
+    lies inside it).  A full cell gets the paper's ½·√2·g + R; a cell the wall only crosses a
+    corner of gets a smaller circle, where the paper's would reach √2·g + R into the lumen."""
+    if wall is None or g <= 0:
+        return Zones.empty()
+    h, w = wall.shape
+    rows, cols = -(-h // g), -(-w // g)
+    canvas = np.zeros((rows * g, cols * g), dtype=bool)
+    canvas[:h, :w] = wall > 0
+    blocks: NDArray[np.bool_] = canvas.reshape(rows, g, cols, g)
+    in_col = np.any(blocks, axis=1)  # (rows, cols, g): a wall pixel in that column of the cell
+    in_row = np.transpose(np.any(blocks, axis=3), (0, 2, 1))  # (rows, cols, g): in that row
+    r, c = np.nonzero(np.any(in_col, axis=2))
+    xs, ys = in_col[r, c], in_row[r, c]
+    x0, x1 = xs.argmax(axis=1), g - 1 - xs[:, ::-1].argmax(axis=1)
+    y0, y1 = ys.argmax(axis=1), g - 1 - ys[:, ::-1].argmax(axis=1)
+    centers = np.stack([c * g + 0.5 * (x0 + x1), r * g + 0.5 * (y0 + y1)], axis=1)
+    radii = 0.5 * np.hypot(x1 - x0, y1 - y0) + 0.5 * _SQRT2 + robot_radius
+    return Zones(centers.astype(np.float64), radii, radii.copy(), np.zeros((len(r), 2)))
 
 
 def discretised(rects: Rects, size: tuple[int, int], cfg: CellConfig) -> NDArray[np.bool_]:
@@ -133,10 +151,8 @@ class OracleObserver:
         self, snap: WorldSnapshot, wall_grid: int = 30, rect_cells: CellConfig | None = None
     ) -> None:
         self.rect_cells = rect_cells or CellConfig()  # the pipeline's, for rectangles
-        self.cells = wall_cells(snap.wall, wall_grid)
-        self.cell_radius = 0.5 * math.sqrt(2.0) * wall_grid + snap.robot_radius
+        self.walls = wall_zones(snap.wall, wall_grid, snap.robot_radius)
         self.bounds = np.array(snap.size, dtype=np.float64)
-        self.cell_body = np.full(len(self.cells), 0.5 * wall_grid + snap.robot_radius)
 
     def buffer(self, snap: WorldSnapshot, robot_speed: float) -> float:
         """δ = v_m + v_c,max [px] (v_c,max over the disks and the rectangles with one round
@@ -151,8 +167,8 @@ class OracleObserver:
     def observe(self, snap: WorldSnapshot, robot_speed: float) -> NavObservation:
         """True state → observation (obstacles first, then wall cells with zero velocity)."""
         delta = self.buffer(snap, robot_speed)
-        radii = snap.obstacle_radius + snap.robot_radius + delta
-        n_cells = len(self.cells)
+        own = np.where(snap.obstacle_static, float(robot_speed), delta)  # a static cell: v_m
+        radii = snap.obstacle_radius + snap.robot_radius + own
         body = snap.obstacle_radius + snap.robot_radius
         centers, vel = snap.obstacle_pos.reshape(-1, 2), snap.obstacle_vel.reshape(-1, 2)
         if snap.rects.n:
@@ -163,11 +179,11 @@ class OracleObserver:
             snap.robot_pos.astype(np.float64),
             float(robot_speed),
             snap.robot_vel.astype(np.float64),
-            np.vstack([centers, self.cells]),
-            np.concatenate([radii, np.full(n_cells, self.cell_radius)]),
-            np.vstack([vel, np.zeros((n_cells, 2))]),
+            np.vstack([centers, self.walls.centers]),
+            np.concatenate([radii, self.walls.radii]),
+            np.vstack([vel, self.walls.vel]),
             self.bounds,
-            np.concatenate([body, self.cell_body]),
+            np.concatenate([body, self.walls.body]),
             float(snap.robot_radius),
         )
 
