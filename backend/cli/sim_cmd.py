@@ -52,7 +52,8 @@ def register(sub: Any) -> None:
         "--paper",
         action="store_true",
         help="the paper's settings: replan every frame around every zone, no veto, "
-        "no RL collision filter, no planning budget (docs/benchmarks.md, Closed loop)",
+        "no RL collision filter, no planning budget, and in oracle mode the paper's zones "
+        "(docs/benchmarks.md, Closed loop)",
     )
     p.add_argument(
         "--replan-every",
@@ -258,6 +259,7 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
         not (args.no_veto or args.paper),
         nav_settings(args),
         args.perturb or Perturbations(),
+        paper_zones=args.paper,
     )
     results = []
     seeds = list(range(args.seed, args.seed + args.seeds))
@@ -324,8 +326,9 @@ def _plot(spec: Any, args: argparse.Namespace) -> None:
     for label, ctrl, use_global in variants:
         veto = not (args.no_veto or args.paper) and label != "straight line"  # pure baseline
         cfg = RunConfig(
-            Controller(ctrl), use_global, args.mode, args.max_frames, veto, nav_settings(args)
-        )
+            Controller(ctrl), use_global, args.mode, args.max_frames, veto, nav_settings(args),
+            paper_zones=args.paper,
+        )  # fmt: skip
         try:
             runs[label] = run_scenario(spec, args.seed, cfg)
         except ControllerUnavailable:

@@ -121,7 +121,7 @@ class OracleDriver:
         snap = scene.world.snapshot()
         self.scene = scene
         self.render = render
-        self.observer = OracleObserver(snap, spec.wall_grid)
+        self.observer = OracleObserver(snap, spec.wall_grid, paper=cfg.paper_zones)
         planner = make_global_planner(spec.alpha, cfg.use_global)
         controller = escape if escape is not None else escape_controller(cfg)
         self.navigator = Navigator(planner, controller, nav_config(spec, cfg))

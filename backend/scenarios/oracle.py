@@ -58,12 +58,15 @@ class Zones:
         return cls(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros((0, 2)))
 
 
-def wall_zones(wall: NDArray[np.uint8] | None, g: int, robot_radius: float) -> Zones:
+def wall_zones(
+    wall: NDArray[np.uint8] | None, g: int, robot_radius: float, *, paper: bool = False
+) -> Zones:
     """Safety zones of the g×g grid cells holding any wall pixel [px], each the circle around
     the bounding box of its own wall pixels: centre the box's centre, radius its half-diagonal
     plus a pixel's (½·√2) plus R, which is also the contact radius (every wall pixel of the cell
     lies inside it).  A full cell gets the paper's ½·√2·g + R; a cell the wall only crosses a
-    corner of gets a smaller circle, where the paper's would reach √2·g + R into the lumen."""
+    corner of gets a smaller circle, where the paper's would reach √2·g + R into the lumen.
+    ``paper``: the paper's circles, ½·√2·g + R around every cell's centre (contact ½·g + R)."""
     if wall is None or g <= 0:
         return Zones.empty()
     h, w = wall.shape
@@ -74,12 +77,18 @@ def wall_zones(wall: NDArray[np.uint8] | None, g: int, robot_radius: float) -> Z
     in_col = np.any(blocks, axis=1)  # (rows, cols, g): a wall pixel in that column of the cell
     in_row = np.transpose(np.any(blocks, axis=3), (0, 2, 1))  # (rows, cols, g): in that row
     r, c = np.nonzero(np.any(in_col, axis=2))
-    xs, ys = in_col[r, c], in_row[r, c]
-    x0, x1 = xs.argmax(axis=1), g - 1 - xs[:, ::-1].argmax(axis=1)
-    y0, y1 = ys.argmax(axis=1), g - 1 - ys[:, ::-1].argmax(axis=1)
-    centers = np.stack([c * g + 0.5 * (x0 + x1), r * g + 0.5 * (y0 + y1)], axis=1)
-    radii = 0.5 * np.hypot(x1 - x0, y1 - y0) + 0.5 * _SQRT2 + robot_radius
-    return Zones(centers.astype(np.float64), radii, radii.copy(), np.zeros((len(r), 2)))
+    if paper:
+        centers = np.stack([c * g, r * g], axis=1) + (g - 1) / 2.0
+        radii = np.full(len(r), 0.5 * _SQRT2 * g + robot_radius)
+        body = np.full(len(r), 0.5 * g + robot_radius)
+    else:
+        xs, ys = in_col[r, c], in_row[r, c]
+        x0, x1 = xs.argmax(axis=1), g - 1 - xs[:, ::-1].argmax(axis=1)
+        y0, y1 = ys.argmax(axis=1), g - 1 - ys[:, ::-1].argmax(axis=1)
+        centers = np.stack([c * g + 0.5 * (x0 + x1), r * g + 0.5 * (y0 + y1)], axis=1)
+        radii = 0.5 * np.hypot(x1 - x0, y1 - y0) + 0.5 * _SQRT2 + robot_radius
+        body = radii.copy()
+    return Zones(centers.astype(np.float64), radii, body, np.zeros((len(r), 2)))
 
 
 def discretised(rects: Rects, size: tuple[int, int], cfg: CellConfig) -> NDArray[np.bool_]:
@@ -145,13 +154,21 @@ def rect_zones(
 
 
 class OracleObserver:
-    """Turns world snapshots into :class:`NavObservation`; wall cells are computed once."""
+    """Turns world snapshots into :class:`NavObservation`; wall cells are computed once.
+    ``paper``: the paper's zones, every wall cell's ``½·√2·g + R`` around its centre and every
+    cell's buffer ``v_m + v_c,max`` (``parkour sim --paper``)."""
 
     def __init__(
-        self, snap: WorldSnapshot, wall_grid: int = 30, rect_cells: CellConfig | None = None
+        self,
+        snap: WorldSnapshot,
+        wall_grid: int = 30,
+        rect_cells: CellConfig | None = None,
+        *,
+        paper: bool = False,
     ) -> None:
         self.rect_cells = rect_cells or CellConfig()  # the pipeline's, for rectangles
-        self.walls = wall_zones(snap.wall, wall_grid, snap.robot_radius)
+        self.paper = paper
+        self.walls = wall_zones(snap.wall, wall_grid, snap.robot_radius, paper=paper)
         self.bounds = np.array(snap.size, dtype=np.float64)
 
     def buffer(self, snap: WorldSnapshot, robot_speed: float) -> float:
@@ -167,7 +184,7 @@ class OracleObserver:
     def observe(self, snap: WorldSnapshot, robot_speed: float) -> NavObservation:
         """True state → observation (obstacles first, then wall cells with zero velocity)."""
         delta = self.buffer(snap, robot_speed)
-        own = np.where(snap.obstacle_static, float(robot_speed), delta)  # a static cell: v_m
+        own = delta if self.paper else np.where(snap.obstacle_static, float(robot_speed), delta)
         radii = snap.obstacle_radius + snap.robot_radius + own
         body = snap.obstacle_radius + snap.robot_radius
         centers, vel = snap.obstacle_pos.reshape(-1, 2), snap.obstacle_vel.reshape(-1, 2)

@@ -58,7 +58,8 @@ class RunConfig:
     """What to run: controller, local-only (``use_global=False``), driver, frame budget,
     whether the navigator's collision veto is on (off = the paper's controllers alone), the
     navigator settings, the simulated camera's perturbations (pipeline mode only; their
-    seed is the run's) and the perception fixes (pipeline mode only)."""
+    seed is the run's), the perception fixes (pipeline mode only) and whether oracle mode's
+    zones are the paper's (``paper_zones``, :class:`backend.scenarios.oracle.OracleObserver`)."""
 
     controller: Controller = Controller.RULE
     use_global: bool = True
@@ -68,6 +69,7 @@ class RunConfig:
     nav: NavSettings = field(default_factory=NavSettings)
     camera: Perturbations = field(default_factory=Perturbations)
     fixes: PerceptionFixes = field(default_factory=PerceptionFixes)
+    paper_zones: bool = False
 
 
 @dataclass(frozen=True, slots=True)

@@ -95,3 +95,15 @@ def test_every_wall_pixel_square_lies_in_its_cells_zone_less_the_robot(
         for dx, dy in ((-0.5, -0.5), (-0.5, 0.5), (0.5, -0.5), (0.5, 0.5)):  # the pixel's corners
             reach = math.hypot(x + dx - z.centers[k, 0], y + dy - z.centers[k, 1])
             assert reach <= z.radii[k] - R + 1e-9
+
+
+def test_paper_zones_are_the_papers_circles_and_buffer() -> None:
+    wall = np.zeros((200, 300), np.uint8)
+    wall[:4, :60] = 255  # two cells the wall only clips
+    snap = _snap([False, True], wall)
+    obs = OracleObserver(snap, wall_grid=30, paper=True).observe(snap, V_M)
+    assert obs.radii[:2].tolist() == pytest.approx([10 + R + V_M + 5.0] * 2)  # static too
+    assert obs.centers[2:].tolist() == [[14.5, 14.5], [44.5, 14.5]]  # the cells' centres
+    assert obs.radii[2:].tolist() == pytest.approx([0.5 * math.sqrt(2.0) * 30 + R] * 2)
+    assert obs.body_radii is not None
+    assert obs.body_radii[2:].tolist() == pytest.approx([0.5 * 30 + R] * 2)

@@ -15,9 +15,11 @@ from backend.loop.controllers import make_global_planner
 from backend.scenarios import episode
 from backend.scenarios import registry as scenarios
 from backend.scenarios.episode import OracleDriver, run_scenario
+from backend.scenarios.oracle import OracleObserver
 from backend.scenarios.pipeline_mode import PipelineDriver
 from backend.scenarios.settings import escape_controller
 from backend.scenarios.types import NavSettings, RunConfig
+from hardware.sim.world import WorldSnapshot
 from models.escape_env import build_observation
 from models.rl_controller import RLEscapeController
 from planners.types import Plan, Planner, Problem
@@ -89,6 +91,12 @@ def test_paper_run_replans_every_frame_and_reports_its_settings(
         "policy": None,  # the shipped weights
     }  # fmt: skip
     assert {"compute_ms_max", "compute_cpu_ms_max"} <= set(summary)
+    observers: list[bool] = []
+    monkeypatch.setattr(episode, "OracleObserver", _recording(observers))
+    for argv in (["--paper"], []):
+        assert main(["sim", "tiny", *argv, "--json", "--max-frames", "2", "--workers", "1"]) == 0
+    assert observers == [True, False]  # the paper's zones with --paper only
+    capsys.readouterr()
     calls: list[str] = []
     make = make_global_planner  # what episode calls (it imports it from backend.loop.controllers)
 
@@ -110,6 +118,15 @@ def test_paper_run_replans_every_frame_and_reports_its_settings(
     for running[0], nav in (("product", NavSettings()), ("paper", NavSettings.paper())):
         run_scenario(TINY, 1, RunConfig(Controller.RULE, max_frames=20, nav=nav))
     assert calls.count("paper") == 20 > calls.count("product")  # one fresh plan per frame
+
+
+def _recording(seen: list[bool]) -> type:
+    class Recording(OracleObserver):
+        def __init__(self, snap: WorldSnapshot, wall_grid: int = 30, *, paper: bool = False):
+            seen.append(paper)
+            super().__init__(snap, wall_grid, paper=paper)
+
+    return Recording
 
 
 def test_a_parameter_file_sets_the_run_and_switches_override_it(
