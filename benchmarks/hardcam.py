@@ -27,18 +27,23 @@ HELP = "hard-camera suite: each camera perturbation's effect on detection and th
 
 @dataclass(frozen=True, slots=True)
 class Row:
-    """One line of the table: a name, the scenario and the ``--perturb`` text."""
+    """One line of the table: a name, the scenario, the ``--perturb`` text and the
+    segmentation's flat-field feature size [px] (``--flat-field``; 0 = off, the default)."""
 
     name: str
     scenario: str
     perturb: str = ""
+    flat_field_px: float = 0.0
 
 
 DENSE, WALL_BASE = "dense-fixed-target", "straight-phantom"
+#: [px] the flat field's feature size: twice the dense arena's largest cell (r ≤ 50 px)
+FLAT_FIELD_PX = 200.0
 ROWS = (
     Row("clean", DENSE),
     Row("defocus", DENSE, "defocus=3"),
     Row("illumination", DENSE, "drift=0.3,vignette=0.5"),
+    Row("illumination, flat field", DENSE, "drift=0.3,vignette=0.5", FLAT_FIELD_PX),
     Row("noise", DENSE, "noise=12"),
     Row("dropped frames", DENSE, "drop=0.1"),
     Row("latency", DENSE, "latency=2"),
@@ -120,7 +125,10 @@ def _measure(row: Row, args: argparse.Namespace) -> dict[str, Any]:
     from hardware.sim.perturb import Perturbations
 
     camera = Perturbations.parse(row.perturb)
-    cfg = RunConfig(Controller.RULE, mode="pipeline", max_frames=args.max_frames, camera=camera)
+    cfg = RunConfig(
+        Controller.RULE, mode="pipeline", max_frames=args.max_frames, camera=camera,
+        flat_field_px=row.flat_field_px,
+    )  # fmt: skip
     jobs = [SeedJob(row.scenario, s, cfg) for s in range(args.seed, args.seed + args.seeds)]
     with Executor(executor_config(args)) as ex:
         results = ex.map(run_seed, jobs)
@@ -130,6 +138,7 @@ def _measure(row: Row, args: argparse.Namespace) -> dict[str, Any]:
         "row": row.name,
         "scenario": row.scenario,
         "perturb": row.perturb or "none",
+        "flat_field_px": row.flat_field_px,
         "runs": summary["runs"],
         "arrival_rate": summary["arrival_rate"],
         "collision_free_arrival_rate": summary["collision_free_arrival_rate"],
@@ -152,8 +161,10 @@ def _line(r: dict[str, Any]) -> str:
     def px(v: float | None) -> str:
         return "–" if v is None else f"{v:.1f}"
 
+    flat = f", `--flat-field {r['flat_field_px']:g}`" if r["flat_field_px"] else ""
+
     return (
-        f"| {r['row']} | {r['scenario']} | {r['perturb']} "
+        f"| {r['row']} | {r['scenario']} | {r['perturb']}{flat} "
         f"| {100 * d['robot_found_rate']:.1f} "
         f"| {px(d['robot_error_p50'])} / {px(d['robot_error_p95'])} "
         f"| {100 * d['obstacle_recall']:.1f} | {100 * d['obstacle_precision']:.1f} "

@@ -7,7 +7,8 @@ around every zone, no veto, no RL collision filter, no planning budget); ``--rep
 distance-to-target for every controller (and the straight-line baseline) on one axis for
 seed S, with trajectories (Fig. 6C/D).  ``--perturb`` (pipeline mode) runs the hard-camera
 suite's perturbations of the simulated microscope (:mod:`hardware.sim.perturb`), seeded by
-each run's seed; the summary then carries detection figures.  ``--flow-ul-min Q`` sets the
+each run's seed; the summary then carries detection figures.  ``--flat-field PX`` (pipeline
+mode) divides the illumination out before thresholding.  ``--flow-ul-min Q`` sets the
 syringe pump of a scene with a channel (``flow-channel``, ``blood``, the phantoms) to Q
 [µL/min], converted through the channel's cross-section (:class:`hardware.sim.pump.SimPump`).
 Exit code 2
@@ -87,6 +88,14 @@ def register(sub: Any) -> None:
         "out-of-focus=FRACTION, rbc=FRACTION, touching=PAIRS; e.g. defocus=2.5,latency=2",
     )
     p.add_argument(
+        "--flat-field",
+        type=_feature_px,
+        default=None,
+        metavar="PX",
+        help="divide the illumination out before thresholding (--mode pipeline): features up "
+        "to PX px across are kept, larger ones fade ([segmentation] flat_field_px of a rig)",
+    )
+    p.add_argument(
         "--flow-ul-min",
         type=_flow_rate,
         default=None,
@@ -134,6 +143,16 @@ def _flow_rate(text: str) -> float:
         raise argparse.ArgumentTypeError(
             f"must be a finite rate within ±{MAX_FLOW_UL_MIN:g} µL/min, got {text}"
         )
+    return value
+
+
+def _feature_px(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"needs a size in px, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite size > 0 px, got {text}")
     return value
 
 
@@ -200,6 +219,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--seeds and --max-frames must be positive")
     if args.perturb is not None and args.mode != "pipeline":
         raise UsageError("--perturb needs --mode pipeline (the oracle never sees a frame)")
+    if args.flat_field is not None and args.mode != "pipeline":
+        raise UsageError("--flat-field needs --mode pipeline (the oracle never sees a frame)")
     if args.perturb is not None and args.perturb.touching:
         from hardware.sim.scenes import with_touching
 
@@ -260,6 +281,7 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
         nav_settings(args),
         args.perturb or Perturbations(),
         paper_zones=args.paper,
+        flat_field_px=args.flat_field or 0.0,
     )
     results = []
     seeds = list(range(args.seed, args.seed + args.seeds))
@@ -296,6 +318,7 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
         navigator=asdict(cfg.nav),
         perturb=cfg.camera.describe(),
         **({} if spec.flow_ul_min is None else {"flow_ul_min": spec.flow_ul_min}),
+        **({"flat_field_px": cfg.flat_field_px} if cfg.flat_field_px else {}),
     )
     if args.out:
         write_outputs(summary, results, args.out)

@@ -29,7 +29,7 @@ from backend.scenarios.detection import score_frame
 from backend.scenarios.perception_error import PerceptionProbe
 from backend.scenarios.registry import ScenarioSpec
 from backend.scenarios.types import DriverStep, RunConfig
-from backend.vision.config import PerceptionConfig, RobotConfig, TrackConfig
+from backend.vision.config import PerceptionConfig, RobotConfig, SegmentConfig, TrackConfig
 from backend.vision.types import RobotState
 from hardware.protocols import FieldCommand, Frame
 from hardware.sim.render import RenderConfig, Renderer
@@ -68,9 +68,11 @@ class PipelineDriver:
         if not cfg.fixes.robot:
             robot = robot.model_copy(update={"alpha": ALPHA_BEFORE})
         perception = PerceptionConfig(robot=robot, track=track)
+        segment: dict[str, float] = {"flat_field_px": cfg.flat_field_px}
         if scene.min_area is not None:  # the rig of the scene sets its own [segmentation]
-            segment = perception.segment.model_copy(update={"min_area": scene.min_area})
-            perception = perception.model_copy(update={"segment": segment})
+            segment["min_area"] = scene.min_area
+        checked = SegmentConfig.model_validate({**perception.segment.model_dump(), **segment})
+        perception = perception.model_copy(update={"segment": checked})
         self.pipeline = VisionPipeline(
             self.params,
             perception,

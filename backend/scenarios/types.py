@@ -58,8 +58,10 @@ class RunConfig:
     """What to run: controller, local-only (``use_global=False``), driver, frame budget,
     whether the navigator's collision veto is on (off = the paper's controllers alone), the
     navigator settings, the simulated camera's perturbations (pipeline mode only; their
-    seed is the run's), the perception fixes (pipeline mode only) and whether oracle mode's
-    zones are the paper's (``paper_zones``, :class:`backend.scenarios.oracle.OracleObserver`)."""
+    seed is the run's), the perception fixes (pipeline mode only), the segmentation's flat-field
+    feature size [px] (pipeline mode only, 0 = off; :class:`backend.vision.config.SegmentConfig`)
+    and whether oracle mode's zones are the paper's (``paper_zones``,
+    :class:`backend.scenarios.oracle.OracleObserver`)."""
 
     controller: Controller = Controller.RULE
     use_global: bool = True
@@ -70,6 +72,7 @@ class RunConfig:
     camera: Perturbations = field(default_factory=Perturbations)
     fixes: PerceptionFixes = field(default_factory=PerceptionFixes)
     paper_zones: bool = False
+    flat_field_px: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)

@@ -43,6 +43,11 @@ class SegmentConfig(_Frozen):
     (0 = automatic: 2 above ``auto_pixels`` pixels, else 1).  With ``refine`` the boxes of
     gray-level modes are then re-measured on the full-resolution gray image inside the
     coarse box ± downscale px, so centres and radii keep full-resolution accuracy.
+    ``flat_field_px`` > 0 divides the illumination out of the gray image before a gray-level
+    threshold (:func:`backend.vision.segment.flatten`): a vignette or a lamp's drift no longer
+    moves the global threshold.  It must exceed the largest dark feature (an obstacle, a cluster
+    of touching ones, a wall's width) [px]: a larger one would be taken for illumination and
+    fade from the mask.  0 (the default) = off.
     """
 
     polarity: Polarity = Polarity.DARK_ON_BRIGHT
@@ -59,6 +64,7 @@ class SegmentConfig(_Frozen):
     downscale: Annotated[int, Field(ge=0, le=8)] = 0
     auto_pixels: Annotated[int, Field(ge=1)] = 2_500_000
     refine: bool = True
+    flat_field_px: NonNeg = 0.0
 
     def scale_for(self, shape: tuple[int, int]) -> int:
         """The downscale factor used for a frame of ``shape`` (H, W)."""

@@ -7,6 +7,7 @@ paper converts every frame to both, but HSV is unused by the gray modes and cost
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -114,8 +115,34 @@ def foreground_mask(
         hsv = cv2.cvtColor(reduce(image, s), cv2.COLOR_BGR2HSV)
         mask = u8(cv2.inRange(hsv, np.array(cfg.hsv_low), np.array(cfg.hsv_high)))
     else:
-        mask, level = _threshold(reduce(gray, s), cfg)
+        small = reduce(gray, s)
+        if cfg.flat_field_px:
+            small = flatten(small, cfg.flat_field_px / s, cfg.polarity)
+        mask, level = _threshold(small, cfg)
     return Segmentation(_morphology(mask, cfg), s, level)
+
+
+#: the illumination is estimated on the image reduced by this factor (:func:`flatten`)
+_FLAT_REDUCE = 8
+
+
+def flatten(gray: NDArray[np.uint8], feature_px: float, polarity: Polarity) -> NDArray[np.uint8]:
+    """Flat-field correction: ``gray`` divided by its illumination, scaled to the
+    illumination's median [gray level].  The illumination is the image with every feature up
+    to ``feature_px`` [px of ``gray``] across closed away (dark ones for dark-on-bright, bright
+    ones otherwise), estimated on the image reduced by 8 and smoothed there, so a
+    vignette or a drift of the lamp divides out and a global threshold sees the features."""
+    h, w = gray.shape
+    f = max(1, min(_FLAT_REDUCE, h // 4, w // 4))
+    small = reduce(gray, f)
+    side = 2 * math.ceil(0.5 * feature_px / f) + 1
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (side, side))
+    op = cv2.MORPH_CLOSE if polarity is Polarity.DARK_ON_BRIGHT else cv2.MORPH_OPEN
+    smooth = (side // 2) | 1  # the closing leaves plateaus of its element's shape
+    light = np.maximum(cv2.blur(cv2.morphologyEx(small, op, k), (smooth, smooth)), 1)
+    level = float(np.median(light))
+    light = cv2.resize(light, (w, h), interpolation=cv2.INTER_LINEAR)
+    return u8(cv2.divide(gray, light, scale=level))
 
 
 def _threshold(gray: NDArray[np.uint8], cfg: SegmentConfig) -> tuple[Mask, int | None]:

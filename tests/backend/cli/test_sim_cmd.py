@@ -54,6 +54,23 @@ def test_perturbations_need_the_pipeline_mode(
     assert "touching=3: tiny has 4 moving cells, too few for 3 pairs" in capsys.readouterr().err
 
 
+def test_a_flat_field_needs_the_pipeline_a_positive_size_and_is_reported(
+    tiny_registered: None, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["sim", "tiny", "--flat-field", "200", "--max-frames", "3"]) == 2
+    assert "--flat-field needs --mode pipeline" in capsys.readouterr().err
+    for bad in ("0", "-5", "inf", "wide"):
+        with pytest.raises(SystemExit) as exc:
+            main(["sim", "tiny", "--mode", "pipeline", "--flat-field", bad])
+        assert exc.value.code == 2
+        assert "--flat-field" in capsys.readouterr().err
+    argv = ["sim", "tiny", "--mode", "pipeline", "--max-frames", "4", "--json"]
+    assert main([*argv, "--flat-field", "200"]) == 0
+    assert json.loads(capsys.readouterr().out)["flat_field_px"] == 200.0
+    assert main(argv) == 0
+    assert "flat_field_px" not in json.loads(capsys.readouterr().out)
+
+
 def test_a_perturbed_pipeline_run_reports_its_perturbations_and_detection(
     tiny_registered: None, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -253,3 +253,13 @@ def test_pipeline_mode_segments_with_the_scenes_own_minimum_area() -> None:
         spec = get_scenario(name)
         driver = PipelineDriver(SCENES[name](0), spec, RunConfig(), seed=0)
         assert driver.pipeline.perceiver.config.segment.min_area == expected
+        assert driver.pipeline.perceiver.config.segment.flat_field_px == 0.0
+
+
+def test_pipeline_mode_segments_with_the_runs_flat_field_and_checks_it() -> None:
+    spec = get_scenario("blood")
+    flat = PipelineDriver(SCENES["blood"](0), spec, RunConfig(flat_field_px=150.0), seed=0)
+    segment = flat.pipeline.perceiver.config.segment
+    assert segment.flat_field_px == 150.0 and segment.min_area == SCENES["blood"](0).min_area
+    with pytest.raises(ValueError, match="flat_field_px"):
+        PipelineDriver(SCENES["blood"](0), spec, RunConfig(flat_field_px=-1.0), seed=0)

@@ -7,7 +7,7 @@ from numpy.typing import NDArray
 
 from backend.vision import Obstacle, Perceiver, PerceptionConfig, SegmentConfig, VisionError
 from backend.vision.config import CellConfig, Polarity, ThresholdMethod
-from backend.vision.segment import check_image, find_blobs, foreground_mask, to_gray
+from backend.vision.segment import Blobs, check_image, find_blobs, flatten, foreground_mask, to_gray
 from backend.vision.synthetic import Scene, Truth
 from hardware.protocols import Frame
 
@@ -121,5 +121,68 @@ def test_gray_input_is_accepted(still: Still) -> None:
 def test_config_rejects_bad_values() -> None:
     with pytest.raises(ValueError):
         SegmentConfig(adaptive_block=50)
+    for bad in (-1.0, float("inf"), float("nan")):
+        with pytest.raises(ValueError):
+            SegmentConfig(flat_field_px=bad)
     with pytest.raises(ValueError):
         SegmentConfig(hsv_low=(100, 0, 0), hsv_high=(10, 255, 255))
+
+
+def _vignetted(
+    polarity: Polarity = Polarity.DARK_ON_BRIGHT, v: float = 0.6
+) -> tuple[NDArray[np.uint8], NDArray[np.bool_]]:
+    """Cells of radius 20 px (one in a corner) on a field × (1 − v·ρ²/2), the simulated
+    microscope's vignette (hardware.sim.perturb), and the mask of the field ≥ 6 px from any
+    cell.  Dark cells (60) on a bright field (220), or bright ones (200) on a dark one (80)."""
+    h, w = 400, 600
+    field, cell = (220.0, 60.0) if polarity is Polarity.DARK_ON_BRIGHT else (80.0, 200.0)
+    img = np.full((h, w), field)
+    clear = np.ones((h, w), np.uint8)
+    for x, y in DISKS:
+        cv2.circle(img, (x, y), 20, cell, -1)
+        cv2.circle(clear, (x, y), 26, 0, -1)
+    yy, xx = np.mgrid[0:h, 0:w]
+    rho2 = (2 * xx / w - 1) ** 2 + (2 * yy / h - 1) ** 2
+    return np.clip(img * (1 - v * rho2 / 2), 0, 255).astype(np.uint8), clear.astype(bool)
+
+
+DISKS = ((40, 40), (150, 120), (300, 200), (450, 300))
+
+
+def _finds_the_cells(blobs: Blobs) -> bool:
+    """Exactly the cells of :func:`_vignetted`: centres within 1 px, boxes 41 ± 2 px."""
+    if len(blobs) != len(DISKS):
+        return False
+    for x, y in DISKS:
+        i = int(np.argmin(np.hypot(blobs.centers[:, 0] - x, blobs.centers[:, 1] - y)))
+        near = np.hypot(blobs.centers[i, 0] - x, blobs.centers[i, 1] - y) <= 1.0
+        if not (near and (np.abs(blobs.bbox[i, 2:] - 41) <= 2).all()):
+            return False
+    return True
+
+
+@pytest.mark.parametrize("polarity", [Polarity.DARK_ON_BRIGHT, Polarity.BRIGHT_ON_DARK])
+def test_a_flat_field_divides_a_vignette_out_and_keeps_the_cells(polarity: Polarity) -> None:
+    image, _ = _vignetted(polarity)
+    plain = SegmentConfig(polarity=polarity, min_area=100.0)
+    flat = plain.model_copy(update={"flat_field_px": 100.0})
+    # the global threshold takes the dim corners for cells, or cuts the corner cell short
+    for seg, expected in ((plain, False), (flat, True)):
+        blobs = find_blobs(foreground_mask(image, image, seg), seg, image.shape)
+        assert _finds_the_cells(blobs) is expected
+
+
+def test_a_flat_field_levels_the_field() -> None:
+    image, clear = _vignetted()
+    out = flatten(image, 100.0, Polarity.DARK_ON_BRIGHT)
+    spread = np.percentile(out[clear], 99) - np.percentile(out[clear], 1)
+    raw = np.percentile(image[clear], 99) - np.percentile(image[clear], 1)
+    assert raw >= 80 and spread <= 0.5 * raw  # measured 36 against 88
+    assert np.percentile(out[~clear], 50) < 0.5 * np.percentile(out[clear], 1)  # cells stay dark
+
+
+def test_a_feature_wider_than_the_flat_field_fades() -> None:
+    image = np.full((400, 600), 220, np.uint8)
+    cv2.circle(image, (300, 200), 120, 60, -1)  # 240 px across, the flat field keeps ≤ 100
+    out = flatten(image, 100.0, Polarity.DARK_ON_BRIGHT)
+    assert out[200, 300] > 150  # its middle reads as field: the documented limit
