@@ -145,13 +145,15 @@ class SegmentationConfig(_Section):
     operator's saved tuning is dropped once this changes.  Checked by the backend
     (``backend.vision.tuning.SegmentationSettings``): polarity ``dark`` | ``bright`` | ``hsv``,
     method ``fixed`` | ``otsu`` | ``triangle`` | ``adaptive``, threshold [gray level 0-255],
-    min_area [px²], grid g [px]."""
+    min_area [px²], grid g [px], flat_field [px] (divide the illumination out first, keeping
+    features up to that size; 0 = off)."""
 
     polarity: Literal["dark", "bright", "hsv"] | None = None
     method: Literal["fixed", "otsu", "triangle", "adaptive"] | None = None
     threshold: int | None = Field(default=None, ge=0, le=255)
     min_area: float | None = Field(default=None, ge=0)
     grid: int | None = Field(default=None, ge=2, le=512)
+    flat_field: float | None = Field(default=None, ge=0, allow_inf_nan=False)
 
 
 class PumpConfig(_Section):

@@ -36,6 +36,13 @@ def register(sub: Any) -> None:
     p.add_argument("--grid", type=int, default=24, help="cell side g for walls [px]")
     p.add_argument("--robot-radius", type=float, default=None, help="R [px] (default: measured)")
     p.add_argument("--min-area", type=float, default=30.0, help="smallest blob [px²]")
+    p.add_argument(
+        "--flat-field",
+        type=float,
+        default=0.0,
+        metavar="PX",
+        help="divide the illumination out first, keeping features up to PX [px] (0 = off)",
+    )
     p.add_argument("--um-per-px", type=float, default=None, help="scale shown in the HUD")
     p.set_defaults(func=run)
 
@@ -134,6 +141,7 @@ def _config(args: argparse.Namespace) -> Any:
             method=args.method,
             threshold=args.threshold,
             min_area=args.min_area,
+            flat_field_px=args.flat_field,
         ),
         cells=CellConfig(g=args.grid),
         robot=RobotConfig(radius=args.robot_radius),

@@ -15,7 +15,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 from backend.loop.contract import Controller
 from backend.loop.status import MAX_AMPLITUDE_MT, MAX_FREQUENCY_HZ, RunKind
 from backend.vision.config import Polarity, ThresholdMethod
-from backend.vision.tuning import MAX_MIN_AREA
+from backend.vision.tuning import MAX_FLAT_FIELD, MAX_MIN_AREA
 from hardware.protocols import CameraSettings
 
 INT64_MAX = 2**63 - 1
@@ -167,6 +167,13 @@ class SegmentationIn(Strict):
     )
     grid: int | None = Field(
         default=None, ge=2, le=512, description="cell side g of walls and large contours [px]"
+    )
+    flat_field: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=MAX_FLAT_FIELD,
+        description="divide the illumination out first, keeping features up to this size "
+        "[px]; 0 = off",
     )
 
     def change(self) -> dict[str, object]:

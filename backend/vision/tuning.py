@@ -2,7 +2,8 @@
 
 :class:`SegmentationSettings` is the part of :class:`~backend.vision.config.PerceptionConfig`
 an operator tunes while looking at the mask: polarity, threshold method, fixed level
-[gray level], smallest blob [px²] and the wall grid's cell side g [px].  It is typed and
+[gray level], smallest blob [px²], the wall grid's cell side g [px] and the flat field's
+feature size [px] (0 = off; :func:`backend.vision.segment.flatten`).  It is typed and
 bounded once here, for the REST body, the saved operator state, the run record and
 ``parkour detect``.
 
@@ -26,6 +27,8 @@ from backend.vision.config import PerceptionConfig, Polarity, ThresholdMethod
 
 #: The largest smallest-blob area the operator may set [px²] (a 5 MP frame's tenth).
 MAX_MIN_AREA = 500_000.0
+#: The largest flat-field feature size the operator may set [px] (a 5 MP frame's side).
+MAX_FLAT_FIELD = 3000.0
 #: A mask request keeps the perceiver copying masks this long [s] (the view polls faster).
 MASK_DEMAND_S = 2.0
 
@@ -60,6 +63,11 @@ class SegmentationSettings(BaseModel):
     grid: Annotated[int, Field(ge=2, le=512)] = Field(
         default=24, description="cell side g of walls and large contours [px]"
     )
+    flat_field: Annotated[float, Field(ge=0.0, le=MAX_FLAT_FIELD)] = Field(
+        default=0.0,
+        description="divide the illumination out first, keeping features up to this size "
+        "[px] (a vignette, a drifting lamp); 0 = off",
+    )
 
 
 def settings_of(config: PerceptionConfig) -> SegmentationSettings:
@@ -71,6 +79,7 @@ def settings_of(config: PerceptionConfig) -> SegmentationSettings:
         threshold=seg.threshold,
         min_area=seg.min_area,
         grid=config.cells.g,
+        flat_field=seg.flat_field_px,
     )
 
 
@@ -82,6 +91,7 @@ def with_settings(config: PerceptionConfig, settings: SegmentationSettings) -> P
             "method": settings.method,
             "threshold": settings.threshold,
             "min_area": settings.min_area,
+            "flat_field_px": settings.flat_field,
         }
     )
     cells = config.cells.model_copy(update={"g": settings.grid})

@@ -130,4 +130,17 @@ def test_a_bad_value_stays_in_its_field_with_its_unit(
         lambda: server.http.get("/api/segmentation").json()["settings"]["min_area"] == 250.0,
         what="the fixed min area on the server", page=pg,
     )  # fmt: skip
+    flat = pg.locator("#seg-flat_field")
+    flat.fill("5000")
+    flat.dispatch_event("change")
+    expect(pg.locator("#seg-flat_field-msg")).to_contain_text(
+        "Flat field must be a number between 0 and 3000 px"
+    )
+    flat.fill("200")
+    flat.dispatch_event("change")
+    wait_for(
+        lambda: server.http.get("/api/segmentation").json()["settings"]["flat_field"] == 200.0,
+        what="the flat field on the server", page=pg,
+    )  # fmt: skip
+    expect(pg.locator("#seg-flat_field-msg")).to_be_hidden()
     assert not console.errors, console.errors

@@ -23,8 +23,10 @@ def test_the_examples_section_parses_and_none_means_the_defaults() -> None:
 
 
 def test_a_bad_value_in_the_file_names_its_key(tmp_path: Path) -> None:
-    for line, key in (('method = "mean"', "method"), ("threshold = 300", "threshold"),
-                      ("grid = 1", "grid"), ("colour = 3", "colour")):  # fmt: skip
+    bad = (('method = "mean"', "method"), ("threshold = 300", "threshold"), ("grid = 1", "grid"),
+           ("colour = 3", "colour"), ("flat_field = -1", "flat_field"),
+           ("flat_field = inf", "flat_field"))  # fmt: skip
+    for line, key in bad:
         path = tmp_path / "rig.toml"
         path.write_text(f"[segmentation]\n{line}\n")
         with pytest.raises(ValidationError, match=key):
@@ -34,6 +36,6 @@ def test_a_bad_value_in_the_file_names_its_key(tmp_path: Path) -> None:
 def test_the_environment_overrides_it(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.setenv("PARKOUR_RIG_SEGMENTATION__POLARITY", "bright")
     path = tmp_path / "rig.toml"
-    path.write_text('[segmentation]\npolarity = "dark"\nmin_area = 80\n')
+    path.write_text('[segmentation]\npolarity = "dark"\nmin_area = 80\nflat_field = 200\n')
     seg = load_rig_config(path).segmentation
-    assert (seg.polarity, seg.min_area) == ("bright", 80.0)
+    assert (seg.polarity, seg.min_area, seg.flat_field) == ("bright", 80.0, 200.0)

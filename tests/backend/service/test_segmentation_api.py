@@ -58,7 +58,8 @@ def test_a_change_reaches_the_next_frames_and_the_next_run(tmp_path: Path) -> No
     with vision_client(tmp_path) as c:
         seg = c.get("/api/segmentation").json()
         assert seg["settings"] == seg["rig"] == {
-            "polarity": "dark", "method": "otsu", "threshold": 128, "min_area": 30.0, "grid": 24
+            "polarity": "dark", "method": "otsu", "threshold": 128, "min_area": 30.0, "grid": 24,
+            "flat_field": 0.0,
         }  # fmt: skip
         assert objects_after(c, seg["seq"]) == 3  # two cells and the unselected robot
         assert seg["level"] is None or 0 < seg["level"] < 255
@@ -76,12 +77,15 @@ def test_a_change_reaches_the_next_frames_and_the_next_run(tmp_path: Path) -> No
         assert c.get("/api/segmentation").json()["level"] == 5
         events = c.get("/api/events").json()
         assert any(e["data"].get("action") == "segmentation" for e in events if e["data"])
-        c.put("/api/segmentation", json={"method": "otsu", "min_area": 100}, headers=OP)
+        flat = {"method": "otsu", "min_area": 30, "flat_field": 150}
+        r = c.put("/api/segmentation", json=flat, headers=OP)
+        assert objects_after(c, r.json()["seq"]) == 3  # the lamp is even: the same objects
+        c.put("/api/segmentation", json={"min_area": 100}, headers=OP)
         assert c.post("/api/robot", json={"x": START[0], "y": START[1]}, headers=OP).is_success
         run = c.post("/api/runs", json={"kind": "manual"}, headers=OP).json()["run_id"]
         recorded = c.get(f"/api/runs/{run}").json()["params"]["segmentation"]
         assert recorded == {"polarity": "dark", "method": "otsu", "threshold": 5,
-                            "min_area": 100.0, "grid": 24}  # fmt: skip
+                            "min_area": 100.0, "grid": 24, "flat_field": 150.0}  # fmt: skip
 
 
 def test_viewers_and_bad_values_change_nothing(tmp_path: Path) -> None:
@@ -98,6 +102,8 @@ def test_viewers_and_bad_values_change_nothing(tmp_path: Path) -> None:
             '{"min_area": 1e309}': "finite",
             '{"min_area": NaN}': "",
             '{"grid": 1}': "greater than or equal to 2",
+            '{"flat_field": -5}': "greater than or equal to 0",
+            '{"flat_field": 1e9}': "less than or equal to 3000",
             '{"polarity": "grey"}': "dark",
             '{"method": "otsu2"}': "triangle",
             '{"colour": 1}': "Extra inputs",
@@ -162,7 +168,8 @@ def test_the_mask_is_the_frames_foreground_for_the_viewer_that_asks(tmp_path: Pa
 
 
 def test_saved_per_rig_and_dropped_when_the_rigs_own_changed(tmp_path: Path) -> None:
-    tuned = {"polarity": "dark", "method": "fixed", "threshold": 90, "min_area": 200.0, "grid": 16}
+    tuned = {"polarity": "dark", "method": "fixed", "threshold": 90, "min_area": 200.0, "grid": 16,
+             "flat_field": 120.0}  # fmt: skip
     with vision_client(tmp_path) as c:
         assert c.post("/api/lease", json={}, headers=OP).status_code == 200
         assert c.put("/api/segmentation", json=tuned, headers=OP).status_code == 200

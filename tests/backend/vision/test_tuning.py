@@ -30,6 +30,9 @@ from .conftest import still_scene
         ("min_area", float("nan"), "finite"),
         ("grid", 1, "greater than or equal to 2"),
         ("grid", 513, "less than or equal to 512"),
+        ("flat_field", -1.0, "greater than or equal to 0"),
+        ("flat_field", 3001.0, "less than or equal to 3000"),
+        ("flat_field", float("inf"), "finite"),
         ("polarity", "grey", "'dark', 'bright' or 'hsv'"),
         ("method", "mean", "'fixed', 'otsu', 'triangle' or 'adaptive'"),
         ("colour", 1, "Extra inputs"),
@@ -47,6 +50,7 @@ def test_every_bound_says_its_unit() -> None:
     assert "[gray level" in props["threshold"]["description"]
     assert "[px²]" in props["min_area"]["description"]
     assert "[px]" in props["grid"]["description"]
+    assert "[px]" in props["flat_field"]["description"]
 
 
 def test_the_settings_round_trip_through_the_perception_config() -> None:
@@ -54,11 +58,12 @@ def test_the_settings_round_trip_through_the_perception_config() -> None:
     assert settings_of(base) == SegmentationSettings()  # the defaults agree
     tuned = SegmentationSettings(
         polarity=Polarity.BRIGHT_ON_DARK, method=ThresholdMethod.TRIANGLE, threshold=17,
-        min_area=250.0, grid=12,
+        min_area=250.0, grid=12, flat_field=180.0,
     )  # fmt: skip
     config = with_settings(base, tuned)
     assert settings_of(config) == tuned
     assert (config.segment.min_area, config.cells.g) == (250.0, 12)
+    assert config.segment.flat_field_px == 180.0
     assert (config.segment.open_px, config.segment.refine, config.um_per_px) == (2, False, 0.5)
 
 
