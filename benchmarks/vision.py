@@ -22,7 +22,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--downscale", type=int, default=0, help="mask downscale factor (0 = automatic)"
     )
-    parser.add_argument("--no-refine", action="store_true", help="skip full-res box refinement")
     parser.add_argument(
         "--threads", type=int, default=-1, help="cv2.setNumThreads (-1 = OpenCV default)"
     )
@@ -76,7 +75,7 @@ def _bench_size(width: int, height: int, args: argparse.Namespace) -> dict[str, 
     scene = random_scene(width, height, args.cells, seed=args.seed, speed=2.0)
     renderer = Renderer(scene)
     config = PerceptionConfig(
-        segment=SegmentConfig(downscale=args.downscale, refine=not args.no_refine),
+        segment=SegmentConfig(downscale=args.downscale),
         robot=RobotConfig(dark_threshold=70),
     )
     perceiver = Perceiver(config)

@@ -40,9 +40,8 @@ class SegmentConfig(_Frozen):
     """Thresholding, clean-up and blob filtering (paper: Environmental Information).
 
     ``downscale`` thresholds and finds contours on an image reduced by that integer factor
-    (0 = automatic: 2 above ``auto_pixels`` pixels, else 1).  With ``refine`` the boxes of
-    gray-level modes are then re-measured on the full-resolution gray image inside the
-    coarse box ± downscale px, so centres and radii keep full-resolution accuracy.
+    (0 = automatic: 2 above ``auto_pixels`` pixels, else 1); boxes are then whole multiples
+    of the factor [px].
     ``flat_field_px`` > 0 divides the illumination out of the gray image before a gray-level
     threshold (:func:`backend.vision.segment.flatten`): a vignette or a lamp's drift no longer
     moves the global threshold.  It must exceed the largest dark feature (an obstacle, a cluster
@@ -63,7 +62,6 @@ class SegmentConfig(_Frozen):
     max_area_fraction: Annotated[float, Field(gt=0.0, le=1.0)] = 0.5
     downscale: Annotated[int, Field(ge=0, le=8)] = 0
     auto_pixels: Annotated[int, Field(ge=1)] = 2_500_000
-    refine: bool = True
     flat_field_px: NonNeg = 0.0
 
     def scale_for(self, shape: tuple[int, int]) -> int:

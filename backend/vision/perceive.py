@@ -97,7 +97,7 @@ class Perceiver:
             self.robot.update(self._frame, gray, mask, scale)
             self.robot.erase(mask, scale)
         timings["robot"] = _ms(t)
-        blobs = _timed(timings, "contours", lambda: find_blobs(sg, seg, shape, gray))
+        blobs = _timed(timings, "contours", lambda: find_blobs(sg, seg, shape))
         if click is not None:
             t = time.perf_counter()
             blobs = self._select(blobs, click, gray, mask, shape)

@@ -194,16 +194,8 @@ def _morphology(mask: Mask, cfg: SegmentConfig) -> Mask:
     return mask
 
 
-def find_blobs(
-    seg: Segmentation,
-    cfg: SegmentConfig,
-    frame_shape: tuple[int, int],
-    gray: NDArray[np.uint8] | None = None,
-) -> Blobs:
-    """External contours of the mask (holes ignored), filtered by area, boxes at full res.
-
-    With ``gray`` given, a downscaled mask and a global level, boxes are refined at full res.
-    """
+def find_blobs(seg: Segmentation, cfg: SegmentConfig, frame_shape: tuple[int, int]) -> Blobs:
+    """External contours of the mask (holes ignored), filtered by area, boxes at full res."""
     s = seg.scale
     contours, _ = cv2.findContours(seg.mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:

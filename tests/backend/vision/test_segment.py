@@ -73,16 +73,13 @@ def test_holes_are_not_obstacles_and_area_limits_apply() -> None:
     assert len(find_blobs(foreground_mask(image, image, small_max), small_max, image.shape)) == 0
 
 
-@pytest.mark.parametrize(("refine", "centre_tol"), [(True, 1.0), (False, 2.0)])
-def test_downscaled_mask_with_full_resolution_refinement(
-    still: Still, refine: bool, centre_tol: float
-) -> None:
+def test_a_downscaled_mask_keeps_centres_within_its_factor(still: Still) -> None:
     _, image, truth = still
-    cfg = PerceptionConfig(segment=SegmentConfig(downscale=2, refine=refine))
+    cfg = PerceptionConfig(segment=SegmentConfig(downscale=2))
     out = Perceiver(cfg).process(Frame(image, 0.0, 0))
     for centre, (hw, hh) in zip(truth.centers, truth.half_extents, strict=True):
         ob, dist = _match(out.obstacles, centre)
-        assert dist <= centre_tol
+        assert dist <= 2.0
         assert ob.radius == pytest.approx(0.5 * np.hypot(2 * hw, 2 * hh), abs=2.0)
 
 

@@ -54,7 +54,7 @@ def test_every_bound_says_its_unit() -> None:
 
 
 def test_the_settings_round_trip_through_the_perception_config() -> None:
-    base = PerceptionConfig(segment=SegmentConfig(open_px=2, refine=False), um_per_px=0.5)
+    base = PerceptionConfig(segment=SegmentConfig(open_px=2, max_area_fraction=0.3), um_per_px=0.5)
     assert settings_of(base) == SegmentationSettings()  # the defaults agree
     tuned = SegmentationSettings(
         polarity=Polarity.BRIGHT_ON_DARK, method=ThresholdMethod.TRIANGLE, threshold=17,
@@ -64,7 +64,8 @@ def test_the_settings_round_trip_through_the_perception_config() -> None:
     assert settings_of(config) == tuned
     assert (config.segment.min_area, config.cells.g) == (250.0, 12)
     assert config.segment.flat_field_px == 180.0
-    assert (config.segment.open_px, config.segment.refine, config.um_per_px) == (2, False, 0.5)
+    assert (config.segment.open_px, config.segment.max_area_fraction) == (2, 0.3)
+    assert config.um_per_px == 0.5
 
 
 def test_the_triangle_method_thresholds_at_its_own_level() -> None:
