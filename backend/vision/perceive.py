@@ -1,7 +1,8 @@
 """The per-frame perception pipeline: ``Perceiver.process(frame) -> Perception``.
 
-Stages (timed, [ms]): gray → mask → robot (window search, α–β) → contours (robot erased)
-→ cells (grid discretisation) → track (Hungarian ids, velocities).  Safety radii follow
+Stages (timed, [ms]): gray (flat-fielded when the segmentation asks) → mask → robot (window
+search, α–β) → contours (robot erased) → cells (grid discretisation) → track (Hungarian ids,
+velocities).  Safety radii follow
 paper Eq. 2 with the per-obstacle inflation δ_i of the supplementary path modification:
 r_i = ½·√(w²+h²) + R + δ_i.  ``inflation`` maps track id → δ_i [px] and is set by the caller.
 """
@@ -19,7 +20,7 @@ from backend.vision.cells import discretise, select_for_cells
 from backend.vision.config import PerceptionConfig
 from backend.vision.obstacle_tracker import Assignment, ObstacleTracker
 from backend.vision.robot_tracker import RobotTracker, pick_blob
-from backend.vision.segment import Blobs, check_image, find_blobs, foreground_mask, to_gray
+from backend.vision.segment import Blobs, check_image, find_blobs, flat_gray, foreground_mask
 from backend.vision.tuning import MaskFrame, MaskTap
 from backend.vision.types import Obstacle, Perception, RobotState, VisionError
 from hardware.protocols import Frame
@@ -85,7 +86,7 @@ class Perceiver:
         shape = (int(image.shape[0]), int(image.shape[1]))
         seg = self.config.segment
         timings: dict[str, float] = {}
-        gray = _timed(timings, "gray", lambda: to_gray(image))
+        gray = _timed(timings, "gray", lambda: flat_gray(image, seg))
         sg = _timed(timings, "mask", lambda: foreground_mask(image, gray, seg))
         mask, scale = sg.mask, sg.scale
         self.level = sg.level

@@ -106,7 +106,8 @@ class Segmentation:
 def foreground_mask(
     image: NDArray[np.uint8], gray: NDArray[np.uint8], cfg: SegmentConfig
 ) -> Segmentation:
-    """Threshold the frame (HSV is converted only in the HSV-range mode) and clean it up."""
+    """Threshold the frame's ``gray`` (:func:`flat_gray`; HSV is converted from ``image`` only
+    in the HSV-range mode) and clean it up."""
     s = cfg.scale_for((int(gray.shape[0]), int(gray.shape[1])))
     level = None
     if cfg.polarity is Polarity.HSV_RANGE:
@@ -115,25 +116,32 @@ def foreground_mask(
         hsv = cv2.cvtColor(reduce(image, s), cv2.COLOR_BGR2HSV)
         mask = u8(cv2.inRange(hsv, np.array(cfg.hsv_low), np.array(cfg.hsv_high)))
     else:
-        small = reduce(gray, s)
-        if cfg.flat_field_px:
-            small = flatten(small, cfg.flat_field_px / s, cfg.polarity)
-        mask, level = _threshold(small, cfg)
+        mask, level = _threshold(reduce(gray, s), cfg)
     return Segmentation(_morphology(mask, cfg), s, level)
 
 
-#: the illumination is estimated on the image reduced by this factor (:func:`flatten`)
-_FLAT_REDUCE = 8
+#: the illumination is estimated on an image reduced to about this many px on its short side
+_FLAT_SIDE = 160
+
+
+def flat_gray(image: NDArray[np.uint8], cfg: SegmentConfig) -> NDArray[np.uint8]:
+    """The frame's gray image, flat-fielded (:func:`flatten`) when ``cfg.flat_field_px`` > 0
+    and the polarity is a gray level's: what the mask and the robot tracker both see."""
+    gray = to_gray(image)
+    if not cfg.flat_field_px or cfg.polarity is Polarity.HSV_RANGE:
+        return gray
+    return flatten(gray, cfg.flat_field_px, cfg.polarity)
 
 
 def flatten(gray: NDArray[np.uint8], feature_px: float, polarity: Polarity) -> NDArray[np.uint8]:
     """Flat-field correction: ``gray`` divided by its illumination, scaled to the
     illumination's median [gray level].  The illumination is the image with every feature up
-    to ``feature_px`` [px of ``gray``] across closed away (dark ones for dark-on-bright, bright
-    ones otherwise), estimated on the image reduced by 8 and smoothed there, so a
-    vignette or a drift of the lamp divides out and a global threshold sees the features."""
+    to ``feature_px`` [px] across closed away (dark ones for dark-on-bright, bright ones
+    otherwise), estimated on the image reduced to ≈ 160 px on its short side and smoothed
+    there, so a vignette or a drift of the lamp divides out and a global threshold (and the
+    robot tracker's windows) see the features as they would under an even lamp."""
     h, w = gray.shape
-    f = max(1, min(_FLAT_REDUCE, h // 4, w // 4))
+    f = max(1, min(h, w) // _FLAT_SIDE)
     small = reduce(gray, f)
     side = 2 * math.ceil(0.5 * feature_px / f) + 1
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (side, side))

@@ -7,7 +7,15 @@ from numpy.typing import NDArray
 
 from backend.vision import Obstacle, Perceiver, PerceptionConfig, SegmentConfig, VisionError
 from backend.vision.config import CellConfig, Polarity, ThresholdMethod
-from backend.vision.segment import Blobs, check_image, find_blobs, flatten, foreground_mask, to_gray
+from backend.vision.segment import (
+    Blobs,
+    check_image,
+    find_blobs,
+    flat_gray,
+    flatten,
+    foreground_mask,
+    to_gray,
+)
 from backend.vision.synthetic import Scene, Truth
 from hardware.protocols import Frame
 
@@ -165,8 +173,12 @@ def test_a_flat_field_divides_a_vignette_out_and_keeps_the_cells(polarity: Polar
     flat = plain.model_copy(update={"flat_field_px": 100.0})
     # the global threshold takes the dim corners for cells, or cuts the corner cell short
     for seg, expected in ((plain, False), (flat, True)):
-        blobs = find_blobs(foreground_mask(image, image, seg), seg, image.shape)
+        gray = flat_gray(image, seg)
+        blobs = find_blobs(foreground_mask(image, gray, seg), seg, image.shape)
         assert _finds_the_cells(blobs) is expected
+    assert (flat_gray(image, plain) == image).all()  # no flat field: the gray image itself
+    hsv = flat.model_copy(update={"polarity": Polarity.HSV_RANGE})
+    assert (flat_gray(image, hsv) == image).all()  # the HSV box reads no gray level
 
 
 def test_a_flat_field_levels_the_field() -> None:
