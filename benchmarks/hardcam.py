@@ -27,13 +27,15 @@ HELP = "hard-camera suite: each camera perturbation's effect on detection and th
 
 @dataclass(frozen=True, slots=True)
 class Row:
-    """One line of the table: a name, the scenario, the ``--perturb`` text and the
-    segmentation's flat-field feature size [px] (``--flat-field``; 0 = off, the default)."""
+    """One line of the table: a name, the scenario, the ``--perturb`` text, the segmentation's
+    flat-field feature size [px] (``--flat-field``; 0 = off, the default) and its threshold
+    method (``--threshold``; "" = the default, Otsu)."""
 
     name: str
     scenario: str
     perturb: str = ""
     flat_field_px: float = 0.0
+    threshold: str = ""
 
 
 DENSE, WALL_BASE = "dense-fixed-target", "straight-phantom"
@@ -48,6 +50,7 @@ ROWS = (
     Row("dropped frames", DENSE, "drop=0.1"),
     Row("latency", DENSE, "latency=2"),
     Row("out of focus", DENSE, "out-of-focus=0.3"),
+    Row("out of focus, adaptive", DENSE, "out-of-focus=0.3", threshold="adaptive"),
     Row("touching", DENSE, "touching=10"),
     Row("red blood cells", DENSE, "rbc=1"),
     Row("wall: clean", WALL_BASE),
@@ -122,12 +125,14 @@ def _measure(row: Row, args: argparse.Namespace) -> dict[str, Any]:
     from backend.scenarios.episode import SeedJob, run_seed
     from backend.scenarios.report import summarise
     from backend.scenarios.types import RunConfig
+    from backend.vision.config import ThresholdMethod
     from hardware.sim.perturb import Perturbations
 
     camera = Perturbations.parse(row.perturb)
     cfg = RunConfig(
         Controller.RULE, mode="pipeline", max_frames=args.max_frames, camera=camera,
         flat_field_px=row.flat_field_px,
+        threshold=ThresholdMethod(row.threshold) if row.threshold else None,
     )  # fmt: skip
     jobs = [SeedJob(row.scenario, s, cfg) for s in range(args.seed, args.seed + args.seeds)]
     with Executor(executor_config(args)) as ex:
@@ -139,6 +144,7 @@ def _measure(row: Row, args: argparse.Namespace) -> dict[str, Any]:
         "scenario": row.scenario,
         "perturb": row.perturb or "none",
         "flat_field_px": row.flat_field_px,
+        "threshold": row.threshold or "otsu",
         "runs": summary["runs"],
         "arrival_rate": summary["arrival_rate"],
         "collision_free_arrival_rate": summary["collision_free_arrival_rate"],
@@ -162,6 +168,8 @@ def _line(r: dict[str, Any]) -> str:
         return "–" if v is None else f"{v:.1f}"
 
     flat = f", `--flat-field {r['flat_field_px']:g}`" if r["flat_field_px"] else ""
+    if r["threshold"] != "otsu":
+        flat += f", `--threshold {r['threshold']}`"
 
     return (
         f"| {r['row']} | {r['scenario']} | {r['perturb']}{flat} "

@@ -8,7 +8,8 @@ distance-to-target for every controller (and the straight-line baseline) on one 
 seed S, with trajectories (Fig. 6C/D).  ``--perturb`` (pipeline mode) runs the hard-camera
 suite's perturbations of the simulated microscope (:mod:`hardware.sim.perturb`), seeded by
 each run's seed; the summary then carries detection figures.  ``--flat-field PX`` (pipeline
-mode) divides the illumination out before thresholding.  ``--flow-ul-min Q`` sets the
+mode) divides the illumination out before thresholding; ``--threshold METHOD`` (pipeline mode)
+picks the threshold method.  ``--flow-ul-min Q`` sets the
 syringe pump of a scene with a channel (``flow-channel``, ``blood``, the phantoms) to Q
 [µL/min], converted through the channel's cross-section (:class:`hardware.sim.pump.SimPump`).
 Exit code 2
@@ -94,6 +95,13 @@ def register(sub: Any) -> None:
         metavar="PX",
         help="divide the illumination out before thresholding (--mode pipeline): features up "
         "to PX px across are kept, larger ones fade ([segmentation] flat_field_px of a rig)",
+    )
+    p.add_argument(
+        "--threshold",
+        choices=("fixed", "otsu", "triangle", "adaptive"),
+        default=None,
+        help="the segmentation's threshold method (--mode pipeline; default otsu): adaptive "
+        "thresholds each pixel against its neighbourhood ([segmentation] method of a rig)",
     )
     p.add_argument(
         "--flow-ul-min",
@@ -219,8 +227,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--seeds and --max-frames must be positive")
     if args.perturb is not None and args.mode != "pipeline":
         raise UsageError("--perturb needs --mode pipeline (the oracle never sees a frame)")
-    if args.flat_field is not None and args.mode != "pipeline":
-        raise UsageError("--flat-field needs --mode pipeline (the oracle never sees a frame)")
+    for given, name in ((args.flat_field, "--flat-field"), (args.threshold, "--threshold")):
+        if given is not None and args.mode != "pipeline":
+            raise UsageError(f"{name} needs --mode pipeline (the oracle never sees a frame)")
     if args.perturb is not None and args.perturb.touching:
         from hardware.sim.scenes import with_touching
 
@@ -270,6 +279,7 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
     from backend.scenarios.episode import SeedJob, run_scenario, run_seed
     from backend.scenarios.report import VideoSink, summarise, write_outputs
     from backend.scenarios.types import RunConfig
+    from backend.vision.config import ThresholdMethod
     from hardware.sim.perturb import Perturbations
 
     cfg = RunConfig(
@@ -282,6 +292,7 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
         args.perturb or Perturbations(),
         paper_zones=args.paper,
         flat_field_px=args.flat_field or 0.0,
+        threshold=None if args.threshold is None else ThresholdMethod(args.threshold),
     )
     results = []
     seeds = list(range(args.seed, args.seed + args.seeds))
@@ -319,6 +330,7 @@ def _run_batch(spec: Any, args: argparse.Namespace) -> int:
         perturb=cfg.camera.describe(),
         **({} if spec.flow_ul_min is None else {"flow_ul_min": spec.flow_ul_min}),
         **({"flat_field_px": cfg.flat_field_px} if cfg.flat_field_px else {}),
+        **({} if cfg.threshold is None else {"threshold": str(cfg.threshold)}),
     )
     if args.out:
         write_outputs(summary, results, args.out)

@@ -68,7 +68,9 @@ class PipelineDriver:
         if not cfg.fixes.robot:
             robot = robot.model_copy(update={"alpha": ALPHA_BEFORE})
         perception = PerceptionConfig(robot=robot, track=track)
-        segment: dict[str, float] = {"flat_field_px": cfg.flat_field_px}
+        segment: dict[str, object] = {"flat_field_px": cfg.flat_field_px}
+        if cfg.threshold is not None:
+            segment["method"] = cfg.threshold
         if scene.min_area is not None:  # the rig of the scene sets its own [segmentation]
             segment["min_area"] = scene.min_area
         checked = SegmentConfig.model_validate({**perception.segment.model_dump(), **segment})

@@ -8,6 +8,7 @@ from typing import Literal, Protocol
 
 from backend.loop.contract import AnnotatedImage, Controller, NavSettings
 from backend.scenarios.detection import FrameDetection
+from backend.vision.config import ThresholdMethod
 from hardware.protocols import FieldCommand
 from hardware.sim.perturb import Perturbations
 from hardware.sim.world import WorldSnapshot
@@ -59,9 +60,9 @@ class RunConfig:
     whether the navigator's collision veto is on (off = the paper's controllers alone), the
     navigator settings, the simulated camera's perturbations (pipeline mode only; their
     seed is the run's), the perception fixes (pipeline mode only), the segmentation's flat-field
-    feature size [px] (pipeline mode only, 0 = off; :class:`backend.vision.config.SegmentConfig`)
-    and whether oracle mode's zones are the paper's (``paper_zones``,
-    :class:`backend.scenarios.oracle.OracleObserver`)."""
+    feature size [px] (0 = off) and threshold method (None = the default; both pipeline mode
+    only, :class:`backend.vision.config.SegmentConfig`) and whether oracle mode's zones are the
+    paper's (``paper_zones``, :class:`backend.scenarios.oracle.OracleObserver`)."""
 
     controller: Controller = Controller.RULE
     use_global: bool = True
@@ -73,6 +74,7 @@ class RunConfig:
     fixes: PerceptionFixes = field(default_factory=PerceptionFixes)
     paper_zones: bool = False
     flat_field_px: float = 0.0
+    threshold: ThresholdMethod | None = None
 
 
 @dataclass(frozen=True, slots=True)

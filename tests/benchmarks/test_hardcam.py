@@ -23,6 +23,8 @@ def test_every_row_is_a_valid_perturbation_of_a_known_scenario() -> None:
     assert [r.name for r in flat] == ["illumination, flat field"]
     plain = next(r for r in ROWS if r.name == "illumination")
     assert (flat[0].scenario, flat[0].perturb) == (plain.scenario, plain.perturb)
+    adaptive = [r for r in ROWS if r.threshold]
+    assert [(r.name, r.threshold) for r in adaptive] == [("out of focus, adaptive", "adaptive")]
 
 
 def test_the_table_prints_the_command_and_a_row_per_perturbation(

@@ -65,10 +65,14 @@ def test_a_flat_field_needs_the_pipeline_a_positive_size_and_is_reported(
         assert exc.value.code == 2
         assert "--flat-field" in capsys.readouterr().err
     argv = ["sim", "tiny", "--mode", "pipeline", "--max-frames", "4", "--json"]
-    assert main([*argv, "--flat-field", "200"]) == 0
-    assert json.loads(capsys.readouterr().out)["flat_field_px"] == 200.0
+    assert main([*argv, "--flat-field", "200", "--threshold", "adaptive"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert (summary["flat_field_px"], summary["threshold"]) == (200.0, "adaptive")
     assert main(argv) == 0
-    assert "flat_field_px" not in json.loads(capsys.readouterr().out)
+    summary = json.loads(capsys.readouterr().out)
+    assert "flat_field_px" not in summary and "threshold" not in summary
+    assert main(["sim", "tiny", "--threshold", "adaptive", "--max-frames", "3"]) == 2
+    assert "--threshold needs --mode pipeline" in capsys.readouterr().err
 
 
 def test_a_perturbed_pipeline_run_reports_its_perturbations_and_detection(

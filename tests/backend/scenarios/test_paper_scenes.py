@@ -19,7 +19,13 @@ from backend.scenarios.perception_error import Cause, PerceptionProbe
 from backend.scenarios.pipeline_mode import PipelineDriver
 from backend.scenarios.registry import SCENARIOS, get_scenario
 from backend.scenarios.types import RunConfig
-from backend.vision.config import CellConfig, PerceptionConfig, RobotConfig, SegmentConfig
+from backend.vision.config import (
+    CellConfig,
+    PerceptionConfig,
+    RobotConfig,
+    SegmentConfig,
+    ThresholdMethod,
+)
 from backend.vision.perceive import Perceiver
 from backend.vision.types import Perception, RobotEstimate, RobotState
 from hardware.protocols import Frame
@@ -258,8 +264,10 @@ def test_pipeline_mode_segments_with_the_scenes_own_minimum_area() -> None:
 
 def test_pipeline_mode_segments_with_the_runs_flat_field_and_checks_it() -> None:
     spec = get_scenario("blood")
-    flat = PipelineDriver(SCENES["blood"](0), spec, RunConfig(flat_field_px=150.0), seed=0)
+    cfg = RunConfig(flat_field_px=150.0, threshold=ThresholdMethod.ADAPTIVE)
+    flat = PipelineDriver(SCENES["blood"](0), spec, cfg, seed=0)
     segment = flat.pipeline.perceiver.config.segment
     assert segment.flat_field_px == 150.0 and segment.min_area == SCENES["blood"](0).min_area
+    assert segment.method is ThresholdMethod.ADAPTIVE
     with pytest.raises(ValueError, match="flat_field_px"):
         PipelineDriver(SCENES["blood"](0), spec, RunConfig(flat_field_px=-1.0), seed=0)
