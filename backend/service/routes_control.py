@@ -123,9 +123,13 @@ def acquire_lease(body: LeaseIn, service: ServiceDep, client: AuthedDep) -> Leas
     """Take the lease, or renew it: the holder's heartbeat (every few seconds; a holder silent
     for ``ttl_s`` loses it, and a running run pauses with the coils at zero).  A takeover's
     ``reason`` goes into its event and to the displaced operator (``op: lease`` on ``/ws``).
-    The lease is never restored after a restart: take it again."""
+    The lease is never restored after a restart: take it again.  A heartbeat sends ``renew``:
+    it only renews, so a heartbeat that crosses its own tab's release never takes the lease
+    back."""
     if service.lease.touch(client) and not body.takeover:
         return get_lease(service)  # a heartbeat: no event
+    if body.renew:
+        raise HTTPException(409, f"{client} does not hold the control lease; take it again")
     try:
         previous = service.lease.acquire(client, body.takeover, body.reason)
     except LeaseHeld as exc:

@@ -69,6 +69,11 @@ class InflationIn(Strict):
 
 class LeaseIn(Strict):
     takeover: bool = False
+    renew: bool = Field(
+        default=False,
+        description="a heartbeat: renew the lease only if you hold it (409 once you do not: "
+        "released, expired or taken over), never take a free one",
+    )
     reason: Text | None = Field(
         default=None,
         max_length=200,

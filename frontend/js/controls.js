@@ -146,7 +146,7 @@ export function startHeartbeat(store) {
     if (!mine || !s.linkUp || !Number.isFinite(ttl) || Date.now() - last < (ttl * 1000) / 3) return;
     last = Date.now();
     try {
-      await post("/api/lease", { takeover: false });
+      await post("/api/lease", { renew: true }); // never takes back a lease released meanwhile
     } catch {
       store.refresh?.(); // lost meanwhile: the lease op / state says so
     }
