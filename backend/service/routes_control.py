@@ -126,10 +126,13 @@ def acquire_lease(body: LeaseIn, service: ServiceDep, client: AuthedDep) -> Leas
     The lease is never restored after a restart: take it again.  A heartbeat sends ``renew``:
     it only renews, so a heartbeat that crosses its own tab's release never takes the lease
     back."""
-    if service.lease.touch(client) and not body.takeover:
+    renewed = service.lease.touch(client)
+    if body.renew:  # a heartbeat only renews: no event
+        if not renewed:
+            raise HTTPException(409, f"{client} does not hold the control lease; take it again")
+        return get_lease(service)
+    if renewed and not body.takeover:
         return get_lease(service)  # a heartbeat: no event
-    if body.renew:
-        raise HTTPException(409, f"{client} does not hold the control lease; take it again")
     try:
         previous = service.lease.acquire(client, body.takeover, body.reason)
     except LeaseHeld as exc:

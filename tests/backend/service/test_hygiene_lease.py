@@ -84,6 +84,8 @@ def test_heartbeats_keep_the_lease_and_report_its_ttl(tmp_path: Path) -> None:
         for _ in range(3):
             assert c.post("/api/lease", json={}, headers=OP).status_code == 200
             assert c.post("/api/lease", json={"renew": True}, headers=OP).status_code == 200
+        renew_and_take = {"renew": True, "takeover": True}
+        assert c.post("/api/lease", json=renew_and_take, headers=OP).status_code == 200
         assert len(control_events(c, "lease_acquire")) == n  # heartbeats are not logged
 
 
