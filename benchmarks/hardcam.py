@@ -167,12 +167,12 @@ def _line(r: dict[str, Any]) -> str:
     def px(v: float | None) -> str:
         return "–" if v is None else f"{v:.1f}"
 
-    flat = f", `--flat-field {r['flat_field_px']:g}`" if r["flat_field_px"] else ""
+    settings = f", `--flat-field {r['flat_field_px']:g}`" if r["flat_field_px"] else ""
     if r["threshold"] != "otsu":
-        flat += f", `--threshold {r['threshold']}`"
+        settings += f", `--threshold {r['threshold']}`"
 
     return (
-        f"| {r['row']} | {r['scenario']} | {r['perturb']}{flat} "
+        f"| {r['row']} | {r['scenario']} | {r['perturb']}{settings} "
         f"| {100 * d['robot_found_rate']:.1f} "
         f"| {px(d['robot_error_p50'])} / {px(d['robot_error_p95'])} "
         f"| {100 * d['obstacle_recall']:.1f} | {100 * d['obstacle_precision']:.1f} "

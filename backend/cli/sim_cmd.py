@@ -94,7 +94,7 @@ def register(sub: Any) -> None:
         default=None,
         metavar="PX",
         help="divide the illumination out before thresholding (--mode pipeline): features up "
-        "to PX px across are kept, larger ones fade ([segmentation] flat_field_px of a rig)",
+        "to PX px across are kept, larger ones fade ([segmentation] flat_field of a rig)",
     )
     p.add_argument(
         "--threshold",
@@ -225,9 +225,9 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--flow-ul-min: {exc}") from exc
     if args.seeds < 1 or (args.max_frames is not None and args.max_frames < 1):
         raise UsageError("--seeds and --max-frames must be positive")
-    if args.perturb is not None and args.mode != "pipeline":
-        raise UsageError("--perturb needs --mode pipeline (the oracle never sees a frame)")
-    for given, name in ((args.flat_field, "--flat-field"), (args.threshold, "--threshold")):
+    pipeline_only = ((args.perturb, "--perturb"), (args.flat_field, "--flat-field"),
+                     (args.threshold, "--threshold"))  # fmt: skip
+    for given, name in pipeline_only:
         if given is not None and args.mode != "pipeline":
             raise UsageError(f"{name} needs --mode pipeline (the oracle never sees a frame)")
     if args.perturb is not None and args.perturb.touching:

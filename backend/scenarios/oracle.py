@@ -75,13 +75,13 @@ def wall_zones(
     canvas[:h, :w] = wall > 0
     blocks: NDArray[np.bool_] = canvas.reshape(rows, g, cols, g)
     in_col = np.any(blocks, axis=1)  # (rows, cols, g): a wall pixel in that column of the cell
-    in_row = np.transpose(np.any(blocks, axis=3), (0, 2, 1))  # (rows, cols, g): in that row
     r, c = np.nonzero(np.any(in_col, axis=2))
     if paper:
         centers = np.stack([c * g, r * g], axis=1) + (g - 1) / 2.0
         radii = np.full(len(r), 0.5 * _SQRT2 * g + robot_radius)
         body = np.full(len(r), 0.5 * g + robot_radius)
     else:
+        in_row = np.transpose(np.any(blocks, axis=3), (0, 2, 1))  # (rows, cols, g): in that row
         xs, ys = in_col[r, c], in_row[r, c]
         x0, x1 = xs.argmax(axis=1), g - 1 - xs[:, ::-1].argmax(axis=1)
         y0, y1 = ys.argmax(axis=1), g - 1 - ys[:, ::-1].argmax(axis=1)

@@ -2,9 +2,9 @@
 
 Stages (timed, [ms]): gray (flat-fielded when the segmentation asks) → mask → robot (window
 search, α–β) → contours (robot erased) → cells (grid discretisation) → track (Hungarian ids,
-velocities).  Safety radii follow
-paper Eq. 2 with the per-obstacle inflation δ_i of the supplementary path modification:
-r_i = ½·√(w²+h²) + R + δ_i.  ``inflation`` maps track id → δ_i [px] and is set by the caller.
+velocities).  Safety radii follow paper Eq. 2 with the per-obstacle inflation δ_i of the
+supplementary path modification: r_i = ½·√(w²+h²) + R + δ_i.  ``inflation`` maps track id
+→ δ_i [px] and is set by the caller.
 """
 
 from __future__ import annotations

@@ -2,8 +2,8 @@
 // The Segmentation panel (README "Segmentation"): what the loop thresholds, tuned while looking
 // at it.  Polarity, method, threshold, min area, grid g and the flat field go to PUT
 // /api/segmentation as they move (the threshold slider while it is dragged: one request in
-// flight, the newest value next); Auto (POST /api/segmentation/auto) picks them from the current frame; *Rig's own* puts
-// the rig's back.  The view switch shows the raw frame, the mask the loop found (GET
+// flight, the newest value next); Auto (POST /api/segmentation/auto) picks them from the
+// current frame; *Rig's own* puts the rig's back.  The view switch shows the raw frame, the mask the loop found (GET
 // /api/segmentation/mask, pulled by this page alone, one at a time) or the mask over the frame.
 // Controls follow the lease (a viewer sees them read-only, and may still switch the view); a
 // field being edited (focused, typed in, or in flight) is never redrawn from the server, and a
