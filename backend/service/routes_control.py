@@ -124,12 +124,10 @@ def acquire_lease(body: LeaseIn, service: ServiceDep, client: AuthedDep) -> Leas
     for ``ttl_s`` loses it, and a running run pauses with the coils at zero).  A takeover's
     ``reason`` goes into its event and to the displaced operator (``op: lease`` on ``/ws``).
     The lease is never restored after a restart: take it again.  A heartbeat sends ``renew``:
-    it only renews, so a heartbeat that crosses its own tab's release never takes the lease
-    back."""
+    it only renews, never takes a free lease, and answers with the lease as it is, so a
+    heartbeat that crosses its own tab's release never takes the lease back."""
     renewed = service.lease.touch(client)
-    if body.renew:  # a heartbeat only renews: no event
-        if not renewed:
-            raise HTTPException(409, f"{client} does not hold the control lease; take it again")
+    if body.renew:  # a heartbeat only renews (no event); the answer says who holds it now
         return get_lease(service)
     if renewed and not body.takeover:
         return get_lease(service)  # a heartbeat: no event

@@ -71,8 +71,8 @@ class LeaseIn(Strict):
     takeover: bool = False
     renew: bool = Field(
         default=False,
-        description="a heartbeat: renew the lease only if you hold it (409 once you do not: "
-        "released, expired or taken over), never take a free one",
+        description="a heartbeat: renew the lease only if you hold it, never take a free one; "
+        "the answer's holder says whether you still do",
     )
     reason: Text | None = Field(
         default=None,

@@ -146,7 +146,9 @@ export function startHeartbeat(store) {
     if (!mine || !s.linkUp || !Number.isFinite(ttl) || Date.now() - last < (ttl * 1000) / 3) return;
     last = Date.now();
     try {
-      await post("/api/lease", { renew: true }); // never takes back a lease released meanwhile
+      // renews only: never takes back a lease released meanwhile; the answer says who holds it
+      const lease = await post("/api/lease", { renew: true });
+      if (lease?.holder !== store.get().you) store.refresh?.();
     } catch {
       store.refresh?.(); // lost meanwhile: the lease op / state says so
     }

@@ -93,12 +93,13 @@ def test_a_heartbeat_after_a_release_never_takes_the_lease_back(tmp_path: Path) 
     """A tab's heartbeat may cross its own release (a loaded CI machine interleaved them):
     ``renew`` only renews, so the released lease stays free."""
     with client_for(tmp_path, lease_ttl_s=30.0) as c:
-        assert c.post("/api/lease", json={"renew": True}, headers=OP).status_code == 409
-        assert c.get("/api/lease").json()["holder"] is None  # a free lease is not taken
+        r = c.post("/api/lease", json={"renew": True}, headers=OP)
+        assert r.status_code == 200 and r.json()["holder"] is None  # a free lease is not taken
+        assert c.get("/api/lease").json()["holder"] is None
         assert c.post("/api/lease", json={}, headers=OP).status_code == 200
         assert c.delete("/api/lease", headers=OP).status_code == 200
         r = c.post("/api/lease", json={"renew": True}, headers=OP)
-        assert r.status_code == 409 and "does not hold the control lease" in r.json()["detail"]
+        assert r.status_code == 200 and r.json()["holder"] is None  # the tab sees it let go
         assert c.get("/api/lease").json()["holder"] is None
         assert len(control_events(c, "lease_acquire")) == 1
 
