@@ -7,6 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
+#: Fig. 5B at the end of training: episode return 25–30, success rate 70–80 % [fraction].
+PAPER_FINAL_RETURN = (25.0, 30.0)
+PAPER_FINAL_SUCCESS = (0.70, 0.80)
+
 
 def _smooth(y: np.ndarray, window: int = 5) -> np.ndarray:
     if len(y) < window:
@@ -19,8 +23,9 @@ def _smooth(y: np.ndarray, window: int = 5) -> np.ndarray:
 def plot_learning_curve(
     eval_csv: Path, png: Path, baseline: tuple[float, float], title: str = ""
 ) -> None:
-    """Eval return (left) and success rate (right) vs steps; random baseline dashed; the
-    title names the recipe and env version."""
+    """Eval return (left) and success rate (right) vs steps; random baseline dashed, the
+    paper's end-of-training Fig. 5B range shaded; the title names the recipe and env
+    version."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -38,6 +43,9 @@ def plot_learning_curve(
         for ax, y in zip(axes, (ret, success), strict=True):
             ax.plot(steps, y, "o-", color="tab:blue", alpha=0.3, lw=1, ms=3, label="evaluation")
             ax.plot(steps, _smooth(y), color="tab:blue", lw=2, label="smoothed")
+    paper = (PAPER_FINAL_RETURN, tuple(100.0 * v for v in PAPER_FINAL_SUCCESS))
+    for ax, band in zip(axes, paper, strict=True):
+        ax.axhspan(*band, color="0.85", label="paper Fig. 5B, end of training")
     axes[0].axhline(baseline[1], color="k", ls="--", lw=1, label="random policy")
     axes[1].axhline(baseline[0] * 100.0, color="k", ls="--", lw=1, label="random policy")
     axes[0].set(xlabel="environment steps", ylabel="episode return")

@@ -25,14 +25,11 @@ from typing import Any, Literal
 import numpy as np
 
 from backend.batch.executor import Executor
+from models.curves import PAPER_FINAL_RETURN, PAPER_FINAL_SUCCESS
 from models.presets import TrainPreset
 
 #: The files of one training (see :mod:`models.train`) that make its checkpoint and record.
 RUN_FILES = ("best.npz", "final.npz", "final_model.zip", "eval.csv", "summary.json")
-
-#: Fig. 5B at the end of training: episode return 25–30, success rate 70–80 % [fraction].
-PAPER_FINAL_RETURN = (25.0, 30.0)
-PAPER_FINAL_SUCCESS = (0.70, 0.80)
 
 
 #: Each env's (module, gymnasium id).
