@@ -67,7 +67,7 @@ the exact validity check left to the caller's 3D test).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
 from functools import cache
 from types import ModuleType
@@ -85,6 +85,7 @@ from planners.agp.construct import (
     step_budget,
 )
 from planners.exact.optimal import plan_optimal
+from planners.exact.static_tangents import StaticTangents
 from planners.geometry import (
     CLEARANCE_TOL,
     binding_bounds,
@@ -147,9 +148,12 @@ def plan_agp(
     spacing: float = 10.0,
     until: TerminationCondition | None = None,
     mode: Mode = Mode.SHORT,
+    tangents: StaticTangents | None = None,
 ) -> Plan:
     """Plan S→(via…)→E with AGP 2D; see the module docstring for statuses and modes.
-    ``until`` stops the planner with TIMEOUT once it expires."""
+    ``until`` stops the planner with TIMEOUT once it expires; ``tangents`` (kept by the
+    caller from plan to plan) serves the exact planner's repairs
+    (:func:`planners.exact.optimal.plan_optimal`)."""
     if problem.dim != 2:
         raise ValueError("plan_agp is the 2D planner; 3D scenes need AGP 3D")
     if alpha <= 0 or spacing <= 0:
@@ -157,7 +161,7 @@ def plan_agp(
     mode = Mode(mode)
     name = NAME if mode is Mode.SHORT else FAITHFUL_NAME
     return plan_through_via(
-        problem, name, lambda leg: _plan_leg(leg, alpha, spacing, until, mode, name)
+        problem, name, lambda leg: _plan_leg(leg, alpha, spacing, until, mode, name, tangents)
     )
 
 
@@ -174,15 +178,18 @@ def _plan_leg(
     stop: TerminationCondition | None,
     mode: Mode,
     name: str,
+    tangents: StaticTangents | None = None,
 ) -> Plan:
     with stopwatch() as elapsed:
         bad = _endpoint_status(problem)
         if bad is not None:
             return failed_plan(name, problem, bad, elapsed())
         if mode is Mode.SHORT and AVAILABLE:
-            nodes, path, status, info = _solve_short(problem, alpha, spacing, stop)
+            nodes, path, status, info = _solve_short(problem, alpha, spacing, stop, tangents)
         else:  # without Numba the short mode's passes would cost more than they save
-            nodes, path, status, info = _solve(problem, alpha, spacing, stop=stop)
+            nodes, path, status, info = _solve(
+                problem, alpha, spacing, stop=stop, tangents=tangents
+            )
         if nodes is None:
             return failed_plan(name, problem, status, elapsed())
         waypoints = _waypoints(nodes, spacing) if path is None else path
@@ -244,6 +251,7 @@ def _solve(
     optimal_repair: bool = True,
     *,
     stop: TerminationCondition | None = None,
+    tangents: StaticTangents | None = None,
 ) -> Solution:
     s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
     line = ideal_line(s, e, c)
@@ -273,11 +281,15 @@ def _solve(
         return None, None, PlanStatus.TIMEOUT, info
     if proves_infeasible(problem):  # the exact repairs below would search in vain
         return None, None, PlanStatus.INFEASIBLE, info
-    return _repair_with_optimal(problem, first, spacing, info, stop)
+    return _repair_with_optimal(problem, first, spacing, info, stop, tangents)
 
 
 def _solve_short(
-    problem: Problem, alpha: float, spacing: float, stop: TerminationCondition | None
+    problem: Problem,
+    alpha: float,
+    spacing: float,
+    stop: TerminationCondition | None,
+    tangents: StaticTangents | None = None,
 ) -> Solution:
     """The ``short`` mode's leg (module docstring): both directions, shortcut, grid repair."""
     s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
@@ -332,7 +344,7 @@ def _solve_short(
         return grid, None, PlanStatus.REPAIRED, info
     if stop is not None and stop.expired():
         return None, None, PlanStatus.TIMEOUT, info
-    exact, path, status, info = _repair_with_optimal(problem, first, spacing, info, stop)
+    exact, path, status, info = _repair_with_optimal(problem, first, spacing, info, stop, tangents)
     if exact is None or path is None:
         return exact, path, status, info
     return _shortcut(sh, path, circ, rmax), None, status, info
@@ -401,16 +413,18 @@ def _repair_with_optimal(
     spacing: float,
     info: dict[str, float | int | str],
     stop: TerminationCondition | None,
+    tangents: StaticTangents | None = None,
 ) -> Solution:
     """Re-plan the offending stretch with the exact planner, else the whole leg (the caller
-    has ruled out a separated leg, so the whole-leg search skips the separation test)."""
+    has ruled out a separated leg, so the whole-leg search skips the separation test), with
+    the static bitangents of ``tangents`` (:mod:`planners.exact.static_tangents`)."""
     stretch = _offending_stretch(first, problem)
     if stretch is not None:
         a, b = stretch
         head = first.nodes[: a + 1]
         tail = first.nodes[b:] if b < len(first.nodes) else problem.goal[None, :]
         sub = Problem(head[-1], tail[0], problem.centers, problem.radii, problem.bounds)
-        mid = plan_optimal(sub, spacing=spacing, until=stop)
+        mid = plan_optimal(sub, spacing=spacing, until=stop, tangents=tangents)
         if mid.status is PlanStatus.TIMEOUT:
             return None, None, PlanStatus.TIMEOUT, info
         if mid.ok:
@@ -425,7 +439,9 @@ def _repair_with_optimal(
             if segment_clearances(w, problem.centers, problem.radii).min() >= -CLEARANCE_TOL:
                 info["repair"] = "optimal-stretch"
                 return v, w, PlanStatus.REPAIRED, info
-    whole = plan_optimal(problem, spacing=spacing, until=stop, prove_infeasible=False)
+    whole = plan_optimal(
+        problem, spacing=spacing, until=stop, prove_infeasible=False, tangents=tangents
+    )
     if not whole.ok:
         status = PlanStatus.TIMEOUT if whole.status is PlanStatus.TIMEOUT else PlanStatus.FAILED
         return None, None, status, info
@@ -462,11 +478,14 @@ class AGPPlanner:
     """AGP 2D as a :class:`planners.types.Planner` and a
     :class:`planners.types.BudgetedPlanner`.  Building one loads the compiled construction
     (:func:`planners.agp.construct.compiled_kernel`), so that no plan pays for it: a frame
-    budget is CPU time, and a first plan that loaded the kernel would run out of it."""
+    budget is CPU time, and a first plan that loaded the kernel would run out of it.  It
+    keeps a table of the static zones' bitangents for its exact repairs from plan to plan
+    (``tangents``, :mod:`planners.exact.static_tangents`)."""
 
     alpha: float = 6.0
     spacing: float = 10.0
     mode: Mode = Mode.SHORT
+    tangents: StaticTangents = field(default_factory=StaticTangents, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if AVAILABLE:
@@ -480,11 +499,18 @@ class AGPPlanner:
         return NAME if self.mode is Mode.SHORT else FAITHFUL_NAME
 
     def plan(self, problem: Problem) -> Plan:
-        return plan_agp(problem, alpha=self.alpha, spacing=self.spacing, mode=self.mode)
+        return plan_agp(
+            problem, alpha=self.alpha, spacing=self.spacing, mode=self.mode, tangents=self.tangents
+        )
 
     def plan_until(self, problem: Problem, deadline: TerminationCondition) -> Plan:
         return plan_agp(
-            problem, alpha=self.alpha, spacing=self.spacing, until=deadline, mode=self.mode
+            problem,
+            alpha=self.alpha,
+            spacing=self.spacing,
+            until=deadline,
+            mode=self.mode,
+            tangents=self.tangents,
         )
 
 
