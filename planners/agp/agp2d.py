@@ -67,7 +67,7 @@ the exact validity check left to the caller's 3D test).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 from functools import cache
 from types import ModuleType
@@ -85,7 +85,6 @@ from planners.agp.construct import (
     step_budget,
 )
 from planners.exact.optimal import plan_optimal
-from planners.exact.static_tangents import StaticTangents
 from planners.geometry import (
     CLEARANCE_TOL,
     binding_bounds,
@@ -148,12 +147,9 @@ def plan_agp(
     spacing: float = 10.0,
     until: TerminationCondition | None = None,
     mode: Mode = Mode.SHORT,
-    tangents: StaticTangents | None = None,
 ) -> Plan:
     """Plan S→(via…)→E with AGP 2D; see the module docstring for statuses and modes.
-    ``until`` stops the planner with TIMEOUT once it expires; ``tangents`` (kept by the
-    caller from plan to plan) serves the exact planner's repairs
-    (:func:`planners.exact.optimal.plan_optimal`)."""
+    ``until`` stops the planner with TIMEOUT once it expires."""
     if problem.dim != 2:
         raise ValueError("plan_agp is the 2D planner; 3D scenes need AGP 3D")
     if alpha <= 0 or spacing <= 0:
@@ -161,7 +157,7 @@ def plan_agp(
     mode = Mode(mode)
     name = NAME if mode is Mode.SHORT else FAITHFUL_NAME
     return plan_through_via(
-        problem, name, lambda leg: _plan_leg(leg, alpha, spacing, until, mode, name, tangents)
+        problem, name, lambda leg: _plan_leg(leg, alpha, spacing, until, mode, name)
     )
 
 
@@ -178,18 +174,15 @@ def _plan_leg(
     stop: TerminationCondition | None,
     mode: Mode,
     name: str,
-    tangents: StaticTangents | None = None,
 ) -> Plan:
     with stopwatch() as elapsed:
         bad = _endpoint_status(problem)
         if bad is not None:
             return failed_plan(name, problem, bad, elapsed())
         if mode is Mode.SHORT and AVAILABLE:
-            nodes, path, status, info = _solve_short(problem, alpha, spacing, stop, tangents)
+            nodes, path, status, info = _solve_short(problem, alpha, spacing, stop)
         else:  # without Numba the short mode's passes would cost more than they save
-            nodes, path, status, info = _solve(
-                problem, alpha, spacing, stop=stop, tangents=tangents
-            )
+            nodes, path, status, info = _solve(problem, alpha, spacing, stop=stop)
         if nodes is None:
             return failed_plan(name, problem, status, elapsed())
         waypoints = _waypoints(nodes, spacing) if path is None else path
@@ -251,7 +244,6 @@ def _solve(
     optimal_repair: bool = True,
     *,
     stop: TerminationCondition | None = None,
-    tangents: StaticTangents | None = None,
 ) -> Solution:
     s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
     line = ideal_line(s, e, c)
@@ -281,15 +273,11 @@ def _solve(
         return None, None, PlanStatus.TIMEOUT, info
     if proves_infeasible(problem):  # the exact repairs below would search in vain
         return None, None, PlanStatus.INFEASIBLE, info
-    return _repair_with_optimal(problem, first, spacing, info, stop, tangents)
+    return _repair_with_optimal(problem, first, spacing, info, stop)
 
 
 def _solve_short(
-    problem: Problem,
-    alpha: float,
-    spacing: float,
-    stop: TerminationCondition | None,
-    tangents: StaticTangents | None = None,
+    problem: Problem, alpha: float, spacing: float, stop: TerminationCondition | None
 ) -> Solution:
     """The ``short`` mode's leg (module docstring): both directions, shortcut, grid repair."""
     s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
@@ -344,7 +332,7 @@ def _solve_short(
         return grid, None, PlanStatus.REPAIRED, info
     if stop is not None and stop.expired():
         return None, None, PlanStatus.TIMEOUT, info
-    exact, path, status, info = _repair_with_optimal(problem, first, spacing, info, stop, tangents)
+    exact, path, status, info = _repair_with_optimal(problem, first, spacing, info, stop)
     if exact is None or path is None:
         return exact, path, status, info
     return _shortcut(sh, path, circ, rmax), None, status, info
@@ -413,18 +401,16 @@ def _repair_with_optimal(
     spacing: float,
     info: dict[str, float | int | str],
     stop: TerminationCondition | None,
-    tangents: StaticTangents | None = None,
 ) -> Solution:
     """Re-plan the offending stretch with the exact planner, else the whole leg (the caller
-    has ruled out a separated leg, so the whole-leg search skips the separation test), with
-    the static bitangents of ``tangents`` (:mod:`planners.exact.static_tangents`)."""
+    has ruled out a separated leg, so the whole-leg search skips the separation test)."""
     stretch = _offending_stretch(first, problem)
     if stretch is not None:
         a, b = stretch
         head = first.nodes[: a + 1]
         tail = first.nodes[b:] if b < len(first.nodes) else problem.goal[None, :]
         sub = Problem(head[-1], tail[0], problem.centers, problem.radii, problem.bounds)
-        mid = plan_optimal(sub, spacing=spacing, until=stop, tangents=tangents)
+        mid = plan_optimal(sub, spacing=spacing, until=stop)
         if mid.status is PlanStatus.TIMEOUT:
             return None, None, PlanStatus.TIMEOUT, info
         if mid.ok:
@@ -439,9 +425,7 @@ def _repair_with_optimal(
             if segment_clearances(w, problem.centers, problem.radii).min() >= -CLEARANCE_TOL:
                 info["repair"] = "optimal-stretch"
                 return v, w, PlanStatus.REPAIRED, info
-    whole = plan_optimal(
-        problem, spacing=spacing, until=stop, prove_infeasible=False, tangents=tangents
-    )
+    whole = plan_optimal(problem, spacing=spacing, until=stop, prove_infeasible=False)
     if not whole.ok:
         status = PlanStatus.TIMEOUT if whole.status is PlanStatus.TIMEOUT else PlanStatus.FAILED
         return None, None, status, info
@@ -478,14 +462,11 @@ class AGPPlanner:
     """AGP 2D as a :class:`planners.types.Planner` and a
     :class:`planners.types.BudgetedPlanner`.  Building one loads the compiled construction
     (:func:`planners.agp.construct.compiled_kernel`), so that no plan pays for it: a frame
-    budget is CPU time, and a first plan that loaded the kernel would run out of it.  It
-    keeps a table of the static zones' bitangents for its exact repairs from plan to plan
-    (``tangents``, :mod:`planners.exact.static_tangents`)."""
+    budget is CPU time, and a first plan that loaded the kernel would run out of it."""
 
     alpha: float = 6.0
     spacing: float = 10.0
     mode: Mode = Mode.SHORT
-    tangents: StaticTangents = field(default_factory=StaticTangents, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if AVAILABLE:
@@ -499,18 +480,11 @@ class AGPPlanner:
         return NAME if self.mode is Mode.SHORT else FAITHFUL_NAME
 
     def plan(self, problem: Problem) -> Plan:
-        return plan_agp(
-            problem, alpha=self.alpha, spacing=self.spacing, mode=self.mode, tangents=self.tangents
-        )
+        return plan_agp(problem, alpha=self.alpha, spacing=self.spacing, mode=self.mode)
 
     def plan_until(self, problem: Problem, deadline: TerminationCondition) -> Plan:
         return plan_agp(
-            problem,
-            alpha=self.alpha,
-            spacing=self.spacing,
-            until=deadline,
-            mode=self.mode,
-            tangents=self.tangents,
+            problem, alpha=self.alpha, spacing=self.spacing, until=deadline, mode=self.mode
         )
 
 

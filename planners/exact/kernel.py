@@ -334,23 +334,20 @@ def _acos_clipped(x: float) -> float:
     return math.acos(min(max(x, -1.0), 1.0))
 
 
-@compiled(f"Tuple(({_I1}, {_F1}, {_I1}, {_F1}))({_F1}, {_F1}, {_F2}, {_F1}, {_B1})")
+@compiled(f"Tuple(({_I1}, {_F1}, {_I1}, {_F1}))({_F1}, {_F1}, {_F2}, {_F1})")
 def candidates(
-    s: FloatArray, e: FloatArray, c: FloatArray, r: FloatArray, known: BoolArray
+    s: FloatArray, e: FloatArray, c: FloatArray, r: FloatArray
 ) -> tuple[IntArray, FloatArray, IntArray, FloatArray]:
     """The candidate tangent segments of :func:`planners.exact.visibility._candidates_reference`
     as (circle a, angle a, circle b, angle b), in its order: S's two tangents to each circle,
-    E's, then the outer (+, −) and inner (+, −) bitangents of the pairs i < j (row-major)
-    but those of two ``known`` circles (N,) (their bitangents come from a table,
-    :mod:`planners.exact.static_tangents`), each block in pair order.  The same operations
-    (``atan2``, ``acos`` and ``sqrt`` of libm, as numpy's ufuncs call them)."""
+    E's, then the outer (+, −) and inner (+, −) bitangents of the pairs i < j (row-major),
+    each block in pair order.  The same operations (``atan2``, ``acos`` and ``sqrt`` of libm,
+    as numpy's ufuncs call them)."""
     n = len(r)
     n_out = 0
     n_in = 0
     for i in range(n):
         for j in range(i + 1, n):
-            if known[i] and known[j]:
-                continue
             d = _norm2(c[j, 0] - c[i, 0], c[j, 1] - c[i, 1])
             n_out += d > abs(r[i] - r[j])
             n_in += d > r[i] + r[j]
@@ -374,8 +371,6 @@ def candidates(
     i2 = i1 + n_in
     for i in range(n):
         for j in range(i + 1, n):
-            if known[i] and known[j]:
-                continue
             dx, dy = c[j, 0] - c[i, 0], c[j, 1] - c[i, 1]
             d = _norm2(dx, dy)
             phi = math.atan2(dy, dx)

@@ -31,12 +31,11 @@ narrower than the sampled arcs' bulge).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from planners.exact.static_tangents import StaticTangents
 from planners.exact.visibility import (
     IntArray,
     TangentGraph,
@@ -150,11 +149,7 @@ def _straight(problem: Problem, spacing: float, elapsed_ms: float) -> Plan:
 
 
 def _plan_leg(
-    problem: Problem,
-    spacing: float,
-    stop: TerminationCondition | None,
-    prove: bool,
-    tangents: StaticTangents | None = None,
+    problem: Problem, spacing: float, stop: TerminationCondition | None, prove: bool
 ) -> Plan:
     with stopwatch() as elapsed:
         status = endpoint_status(problem)
@@ -178,15 +173,12 @@ def _plan_leg(
             bound = np.inf if near.all() else factor * base
             if best is None or best.circles != int(near.sum()):
                 if best is not None and best.optimum > bound:
-                    # fewer circles already need a longer path than this bound (with a table
-                    # of static tangents, best.optimum may exceed the optimum of its circles:
-                    # a larger bound is then tried, never a wrong answer returned)
-                    continue
+                    continue  # fewer circles already need a longer path than this bound
                 if best is not None and prove:  # a bound found no path: before a rebuild,
                     prove = False  # rule out (once) that zones cut S from E
                     if proves_infeasible(problem):
                         return failed_plan(NAME, problem, PlanStatus.INFEASIBLE, elapsed())
-                found = _shortest(problem, centers[near], radii[near], spacing, box, stop, tangents)
+                found = _shortest(problem, centers[near], radii[near], spacing, box, stop)
                 if found is None:
                     return failed_plan(NAME, problem, PlanStatus.TIMEOUT, elapsed())
                 best = found
@@ -215,7 +207,6 @@ def _shortest(
     spacing: float,
     box: FloatArray | None,
     stop: TerminationCondition | None = None,
-    tangents: StaticTangents | None = None,
 ) -> Candidate | None:
     """Shortest path among a subset of the circles (focal-ellipse pruning, exact), inside
     ``box`` (:func:`planners.geometry.binding_bounds`) when it is given.
@@ -223,16 +214,13 @@ def _shortest(
     Every S→E path of length ≤ L lies inside the focal ellipse ‖p − S‖ + ‖p − E‖ ≤ L, so
     circles with ‖c − S‖ + ‖c − E‖ − 2r > L cannot touch it: an optimum ≤ L found without
     them is the optimum of the whole scene, and an optimum > L is a lower bound on it.
-    None when ``stop`` expires before the search ends.  With ``tangents`` the static circles'
-    bitangents come from its table (:mod:`planners.exact.static_tangents`: the same optimum
-    when it is ≤ L).
+    None when ``stop`` expires before the search ends.
     """
     if stop is not None and stop.expired():
         return None
     s, e = problem.start, problem.goal
     steps = arc_steps(radii, spacing)
-    given = None if tangents is None else tangents.given(centers, radii, stop)
-    graph = build_graph(s, e, centers, radii, steps, box, stop, given=given)
+    graph = build_graph(s, e, centers, radii, steps, box, stop)
     if graph is None:
         return None
     dist, pred = dijkstra(graph.matrix(), directed=True, indices=0, return_predecessors=True)
@@ -270,7 +258,6 @@ def plan_optimal(
     spacing: float = 10.0,
     until: TerminationCondition | None = None,
     prove_infeasible: bool = True,
-    tangents: StaticTangents | None = None,
 ) -> Plan:
     """Shortest valid path S→(via…)→E with waypoint spacing ≤ ``spacing`` [px]; 2D only.
 
@@ -278,18 +265,14 @@ def plan_optimal(
     :func:`planners.exact.visibility.build_graph`.  With ``prove_infeasible`` a leg whose
     first search bound finds nothing is given the separation test
     (:mod:`planners.separation`) before the graph is rebuilt: INFEASIBLE when zones cut
-    it off.  ``tangents`` (kept by the caller from plan to plan) takes the problem's
-    circles and gives the builds the free bitangents among the static ones
-    (:mod:`planners.exact.static_tangents`); without it every graph is built from scratch.
+    it off.
     """
     if problem.dim != 2:
         raise ValueError("the optimal planner supports 2D scenes only")
     if not spacing > 0:
         raise ValueError("waypoint spacing must be positive")
-    if tangents is not None:
-        tangents.observe(problem.centers, problem.radii)
     return plan_through_via(
-        problem, NAME, lambda leg: _plan_leg(leg, spacing, until, prove_infeasible, tangents)
+        problem, NAME, lambda leg: _plan_leg(leg, spacing, until, prove_infeasible)
     )
 
 
@@ -297,25 +280,17 @@ def plan_optimal(
 class OptimalPlanner:
     """:class:`planners.types.Planner` and :class:`planners.types.BudgetedPlanner` around
     :func:`plan_optimal` (``prove_infeasible`` False: the search alone, for tests).  Building
-    one loads the compiled graph loops (:func:`load_kernel`), so that no plan pays for it.
-    It keeps a table of the static zones' bitangents from plan to plan (``tangents``,
-    :mod:`planners.exact.static_tangents`)."""
+    one loads the compiled graph loops (:func:`load_kernel`), so that no plan pays for it."""
 
     spacing: float = 10.0
     prove_infeasible: bool = True
     name: str = NAME
-    tangents: StaticTangents = field(default_factory=StaticTangents, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         load_kernel()
 
     def plan(self, problem: Problem) -> Plan:
-        return plan_optimal(
-            problem,
-            spacing=self.spacing,
-            prove_infeasible=self.prove_infeasible,
-            tangents=self.tangents,
-        )
+        return plan_optimal(problem, spacing=self.spacing, prove_infeasible=self.prove_infeasible)
 
     def plan_until(self, problem: Problem, deadline: TerminationCondition) -> Plan:
         return plan_optimal(
@@ -323,7 +298,6 @@ class OptimalPlanner:
             spacing=self.spacing,
             until=deadline,
             prove_infeasible=self.prove_infeasible,
-            tangents=self.tangents,
         )
 
 

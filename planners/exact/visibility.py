@@ -83,28 +83,6 @@ class TangentGraph:
         return csr_matrix((w[order], v[order], indptr), shape=(m, m))
 
 
-@dataclass(frozen=True, slots=True)
-class KnownTangents:
-    """Bitangents a build is given instead of computing them (issue 15 item 5: the table of
-    :class:`planners.exact.static_tangents.StaticTangents`).
-
-    ``known`` (N,) marks the build's circles whose pairwise bitangents these are: the build
-    skips the candidates of every pair of two known circles.  Bitangent k runs from circle
-    ``ca[k]`` at polar angle ``ta[k]`` [rad] (point ``pa[k]`` [px]) to ``cb[k]`` at ``tb[k]``
-    (``pb[k]``), both known; each segment clears every known circle (and may have been
-    tested against more, so a caller may drop some, never add).  The build tests them
-    against the other circles and the box only.
-    """
-
-    known: NDArray[np.bool_]
-    ca: IntArray
-    ta: FloatArray
-    cb: IntArray
-    tb: FloatArray
-    pa: FloatArray
-    pb: FloatArray
-
-
 def _unit(theta: FloatArray) -> FloatArray:
     return np.stack([np.cos(theta), np.sin(theta)], axis=-1)
 
@@ -122,18 +100,14 @@ def point_tangent_angles(p: FloatArray, centers: FloatArray, radii: FloatArray) 
 
 
 def bitangents(
-    centers: FloatArray, radii: FloatArray, known: NDArray[np.bool_] | None = None
+    centers: FloatArray, radii: FloatArray
 ) -> tuple[IntArray, FloatArray, IntArray, FloatArray]:
-    """All outer and inner bitangents as (i, angle on i, j, angle on j), i < j, but those of
-    two ``known`` circles (N,) when it is given.
+    """All outer and inner bitangents as (i, angle on i, j, angle on j), i < j.
 
     Outer tangents exist when no circle contains the other (d > |r_i - r_j|), inner ones
     when the circles are disjoint (d > r_i + r_j); two of each.
     """
     i, j = np.triu_indices(len(radii), 1)
-    if known is not None:
-        pair = ~(known[i] & known[j])
-        i, j = i[pair], j[pair]
     rel = centers[j] - centers[i]
     dist = np.linalg.norm(rel, axis=1)
     phi = np.arctan2(rel[:, 1], rel[:, 0])
@@ -283,39 +257,27 @@ def _endpoint_coords(
 
 
 def _candidates(
-    s: FloatArray,
-    e: FloatArray,
-    c: FloatArray,
-    r: FloatArray,
-    compiled: bool = AVAILABLE,
-    known: NDArray[np.bool_] | None = None,
+    s: FloatArray, e: FloatArray, c: FloatArray, r: FloatArray, compiled: bool = AVAILABLE
 ) -> tuple[IntArray, FloatArray, IntArray, FloatArray]:
-    """Every candidate straight tangent segment as (circle a, angle a, circle b, angle b),
-    but the bitangents of two ``known`` circles (N,) when it is given (compiled when Numba is
-    installed: :func:`planners.exact.kernel.candidates`)."""
+    """Every candidate straight tangent segment as (circle a, angle a, circle b, angle b)
+    (compiled when Numba is installed: :func:`planners.exact.kernel.candidates`)."""
     if compiled:
         f8 = np.float64
-        mask = np.zeros(len(r), dtype=np.bool_) if known is None else known
         return compiled_kernel().candidates(
             np.ascontiguousarray(s, f8),
             np.ascontiguousarray(e, f8),
             np.ascontiguousarray(c, f8).reshape(-1, 2),
             np.ascontiguousarray(r, f8),
-            np.ascontiguousarray(mask, np.bool_),
         )
-    return _candidates_reference(s, e, c, r, known)
+    return _candidates_reference(s, e, c, r)
 
 
 def _candidates_reference(
-    s: FloatArray,
-    e: FloatArray,
-    c: FloatArray,
-    r: FloatArray,
-    known: NDArray[np.bool_] | None = None,
+    s: FloatArray, e: FloatArray, c: FloatArray, r: FloatArray
 ) -> tuple[IntArray, FloatArray, IntArray, FloatArray]:
     """:func:`_candidates` in numpy."""
     n = len(r)
-    bi, ba, bj, bb = bitangents(c, r, known)
+    bi, ba, bj, bb = bitangents(c, r)
     st = point_tangent_angles(s, c, r).reshape(-1)
     et = point_tangent_angles(e, c, r).reshape(-1)
     ids = np.repeat(np.arange(n, dtype=np.int64), 2)
@@ -476,7 +438,6 @@ def build_graph(
     bounds: FloatArray | None = None,
     stop: TerminationCondition | None = None,
     compiled: bool = AVAILABLE,
-    given: KnownTangents | None = None,
 ) -> TangentGraph | None:
     """Tangent visibility graph for S→E among circles (``radii`` > 0); None when ``stop``
     expires first (it is asked between the build's phases and between chunks of the segment
@@ -490,15 +451,8 @@ def build_graph(
     ≤ 0.03 px); straight edges then stay inside by convexity, and shortest paths in a convex
     box never bend at its border, so the graph stays exact.  ``compiled`` False builds it
     with the numpy references only (the same graph: the test of the compiled tests).
-
-    With ``given`` the bitangents of two known circles are not computed: the given ones
-    that clear the other circles and lie in the box join the straight edges, after the
-    computed ones.  Given exactly the surviving bitangents among the known circles, the graph
-    has the same edges (the cull of tangent points inside a zone is implied by the segment
-    test: ``_CULL_DEPTH`` ≫ ``CLEARANCE_TOL``), in another order.
     """
-    known = None if given is None else given.known
-    ca, ta, cb, tb = _candidates(start, goal, centers, radii, compiled, known)
+    ca, ta, cb, tb = _candidates(start, goal, centers, radii, compiled)
     if stop is not None and stop.expired():
         return None
     margins = arc_margins(radii, arc_step)
@@ -508,8 +462,6 @@ def build_graph(
     inner = _blockers(radii, np.full(len(radii), -_CULL_DEPTH), pairs)
     test = SegmentTest(centers, radii, compiled)
     straight = _free_tangents((ca, ta, cb, tb), start, goal, inner, bounds, test, stop)
-    if straight is not None and given is not None:
-        straight = _with_given(straight, given, centers, radii, bounds, compiled, stop)
     if straight is None or (stop is not None and stop.expired()):
         return None
     ca, ta, cb, tb, pa, pb = straight
@@ -600,30 +552,6 @@ def _free_tangents(
         return ca, ta, cb, tb, empty, empty
     keep = np.concatenate(keep_parts)
     return ca[keep], ta[keep], cb[keep], tb[keep], np.vstack(pa_parts), np.vstack(pb_parts)
-
-
-def _with_given(
-    straight: tuple[IntArray, FloatArray, IntArray, FloatArray, FloatArray, FloatArray],
-    given: KnownTangents,
-    centers: FloatArray,
-    radii: FloatArray,
-    bounds: FloatArray | None,
-    compiled: bool,
-    stop: TerminationCondition | None,
-) -> tuple[IntArray, FloatArray, IntArray, FloatArray, FloatArray, FloatArray] | None:
-    """``straight`` followed by the ``given`` bitangents whose points lie inside ``bounds``
-    and whose segments clear every circle not ``given.known``; None when ``stop`` expires."""
-    ca, ta, cb, tb, pa, pb = given.ca, given.ta, given.cb, given.tb, given.pa, given.pb
-    if bounds is not None:
-        keep = _in_box(pa, bounds) & _in_box(pb, bounds)
-        ca, ta, cb, tb, pa, pb = ca[keep], ta[keep], cb[keep], tb[keep], pa[keep], pb[keep]
-    other = ~given.known
-    free = SegmentTest(centers[other], radii[other], compiled).free_until(pa, pb, stop)
-    if free is None:
-        return None
-    parts = (ca[free], ta[free], cb[free], tb[free], pa[free], pb[free])
-    a, b, c, d, e, f = (np.concatenate([x, y]) for x, y in zip(straight, parts, strict=True))
-    return a, b, c, d, e.reshape(-1, 2), f.reshape(-1, 2)
 
 
 def _csr(blockers: Blockers, n_circles: int) -> tuple[IntArray, FloatArray, FloatArray]:
