@@ -7,7 +7,10 @@ multiply-add), so the nodes are the same to the last bit.  ``math.hypot`` has no
 libm counterpart and is ported (CPython 3.11's ``vector_norm``, :func:`py_hypot`), as is
 ``bisect``.  The loop is resumable: its whole state lives in the arrays the caller allocates
 (:func:`planners.agp.construct.construct`), and :func:`run` advances it by at most ``batch``
-steps, so the caller can ask a termination condition between batches.  Importing this
+steps, so the caller can ask a termination condition between batches.  Its helpers are
+inlined into :func:`run` (``_blocker``, ``_nearest``, ``_hypot`` …: a call between two
+compiled functions cost ≈ 9 % of a step); the public ``blocker``, ``entered``, ``nearest``
+and ``py_hypot`` compile the same code for Python callers.  Importing this
 module compiles it (or loads it from Numba's cache): import it where it is first needed.
 Lengths [px].
 
@@ -79,8 +82,8 @@ _INF = math.inf
 _F1, _F2, _I1, _I2, _B1 = "f8[::1]", "f8[:, ::1]", "i8[::1]", "i8[:, ::1]", "b1[::1]"
 
 
-@compiled("f8(f8, f8)")
-def py_hypot(x: float, y: float) -> float:
+@inlined
+def _hypot(x: float, y: float) -> float:
     """``math.hypot(x, y)`` of CPython 3.11 (``Modules/mathmodule.c``, ``vector_norm``): the
     squares split exactly (Veltkamp), summed with compensation, one correction step.  libm's
     ``hypot`` differs from it in the last bit for about 0.6 % of inputs."""
@@ -141,6 +144,12 @@ def py_hypot(x: float, y: float) -> float:
     return big * math.sqrt(csum - 1.0 + frac1)
 
 
+@compiled("f8(f8, f8)")
+def py_hypot(x: float, y: float) -> float:
+    """:func:`_hypot`, compiled for Python callers (the loop inlines :func:`_hypot`)."""
+    return _hypot(x, y)
+
+
 @inlined
 def _bisect(a: FloatArray, end: int, x: float, right: bool) -> int:
     """``bisect.bisect_right(a[:end], x)`` if ``right``, else ``bisect_left``."""
@@ -185,8 +194,8 @@ def _enters(
     return ox * ox + oy * oy < geo[R2, k]
 
 
-@compiled(f"i8({_F1}, {_F2}, i8, f8, f8, f8, f8, i8)")
-def blocker(
+@inlined
+def _blocker(
     scene: FloatArray,
     geo: FloatArray,
     n: int,
@@ -210,6 +219,21 @@ def blocker(
     return -1
 
 
+@compiled(f"i8({_F1}, {_F2}, i8, f8, f8, f8, f8, i8)")
+def blocker(
+    scene: FloatArray,
+    geo: FloatArray,
+    n: int,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    hint: int,
+) -> int:
+    """:func:`_blocker`, compiled for Python callers (the loop inlines :func:`_blocker`)."""
+    return _blocker(scene, geo, n, ax, ay, bx, by, hint)
+
+
 @inlined
 def _insert(gaps: FloatArray, keys: IntArray, base: int, n: int, gap: float, key: int) -> int:
     """Insert (gap, key) into the first ``n`` rows of ``gaps`` and ``keys[base:]``, sorted,
@@ -228,8 +252,8 @@ def _insert(gaps: FloatArray, keys: IntArray, base: int, n: int, gap: float, key
     return n + 1 if n < cap else cap
 
 
-@compiled(f"i8({_F1}, {_F2}, {_I1}, f8, f8, f8, f8, {_I1}, i8, {_F1})")
-def entered(
+@inlined
+def _entered(
     scene: FloatArray,
     geo: FloatArray,
     ids: IntArray,
@@ -251,13 +275,30 @@ def entered(
     first, end, step = _window(scene, geo, len(ids), ax, ay, bx, by)
     for k in range(first, end, step):
         if _enters(geo, k, ax, ay, abx, aby, inv):
-            gap = py_hypot(geo[X, k] - ax, geo[Y, k] - ay) - geo[R, k]
+            gap = _hypot(geo[X, k] - ax, geo[Y, k] - ay) - geo[R, k]
             count = _insert(gaps, keys, base, count, gap, ids[k])
     return count
 
 
-@compiled(f"i8({_F1}, {_F2}, i8, {_B1}, f8, f8, f8, {_I1}, i8, {_F1})")
-def nearest(
+@compiled(f"i8({_F1}, {_F2}, {_I1}, f8, f8, f8, f8, {_I1}, i8, {_F1})")
+def entered(
+    scene: FloatArray,
+    geo: FloatArray,
+    ids: IntArray,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    keys: IntArray,
+    base: int,
+    gaps: FloatArray,
+) -> int:
+    """:func:`_entered`, compiled for Python callers (the loop inlines :func:`_entered`)."""
+    return _entered(scene, geo, ids, ax, ay, bx, by, keys, base, gaps)
+
+
+@inlined
+def _nearest(
     scene: FloatArray,
     geo: FloatArray,
     n: int,
@@ -295,14 +336,31 @@ def nearest(
             k = hi
             hi += 1
         if active[k] and geo[TL, k] + geo[HL, k] > t_min:
-            gap = py_hypot(geo[KX, n + k] - x, geo[KY, n + k] - y) - geo[KR, n + k]
+            gap = _hypot(geo[KX, n + k] - x, geo[KY, n + k] - y) - geo[KR, n + k]
             count = _insert(gaps, keys, base, count, gap, k)
             if count >= cap:
                 worst = gaps[cap - 1]
     return count
 
 
-@compiled(f"i8({_F1}, {_F2}, {_I1}, {_F1}, i8, i8)")
+@compiled(f"i8({_F1}, {_F2}, i8, {_B1}, f8, f8, f8, {_I1}, i8, {_F1})")
+def nearest(
+    scene: FloatArray,
+    geo: FloatArray,
+    n: int,
+    active: BoolArray,
+    x: float,
+    y: float,
+    t_min: float,
+    keys: IntArray,
+    base: int,
+    gaps: FloatArray,
+) -> int:
+    """:func:`_nearest`, compiled for Python callers (the loop inlines :func:`_nearest`)."""
+    return _nearest(scene, geo, n, active, x, y, t_min, keys, base, gaps)
+
+
+@inlined
 def _hits(
     scene: FloatArray, geo: FloatArray, fi: IntArray, ff: FloatArray, lo: int, hi: int
 ) -> int:
@@ -376,7 +434,7 @@ def _push(
     fi[F_NNEAR], fi[F_HINT] = -1, -1
 
 
-@compiled(f"Tuple((b1, f8, f8, f8))({_F1}, {_F2}, {_I1}, {_B1}, {_I1}, {_F1}, {_F1})")
+@inlined
 def _successor(
     scene: FloatArray,
     geo: FloatArray,
@@ -403,12 +461,12 @@ def _successor(
             hx, hy = vx + (tj - tv) * scene[DX], vy + (tj - tv) * scene[DY]
             ff[V_HX], ff[V_HY], ff[V_TJ], ff[V_STEP] = hx, hy, tj, (tj - tv) * scene[DN]
             fi[F_PHASE] = _ON_GROUPS
-            if blocker(scene, geo, n, vx, vy, hx, hy, -1) < 0 and _in_xy(scene, hx, hy):
+            if _blocker(scene, geo, n, vx, vy, hx, hy, -1) < 0 and _in_xy(scene, hx, hy):
                 return True, hx, hy, tj
         elif phase == _ON_GROUPS:  # the circles entering v→v̂, then the active near ones
             if fi[F_NNEAR] < 0:
-                fi[F_NNEAR] = nearest(scene, geo, n, active, vx, vy, tv, fi, F_NEAR, gaps)
-            count = entered(scene, geo, ids, vx, vy, ff[V_HX], ff[V_HY], fi, F_CAND, gaps)
+                fi[F_NNEAR] = _nearest(scene, geo, n, active, vx, vy, tv, fi, F_NEAR, gaps)
+            count = _entered(scene, geo, ids, vx, vy, ff[V_HX], ff[V_HY], fi, F_CAND, gaps)
             for j in range(fi[F_NNEAR]):
                 if count == _NEAR:
                     break
@@ -426,7 +484,7 @@ def _successor(
                 px, py = ff[at + 1], ff[at + 2]
                 if not _in_xy(scene, px, py):
                     continue
-                hit = blocker(scene, geo, n, vx, vy, px, py, fi[F_HINT])
+                hit = _blocker(scene, geo, n, vx, vy, px, py, fi[F_HINT])
                 if hit < 0:
                     return True, px, py, ff[V_TJ]
                 fi[F_HINT] = hit
@@ -539,7 +597,7 @@ def run(
         g[G_STEPS] += 1
         d = g[G_DEPTH] - 1
         vx, vy = ff[d, V_X], ff[d, V_Y]
-        if blocker(scene, geo, n, vx, vy, gx, gy, -1) < 0:
+        if _blocker(scene, geo, n, vx, vy, gx, gy, -1) < 0:
             return COMPLETE
         while True:
             found, hx, hy, tj = _successor(scene, geo, ids, active, fi[d], ff[d], gaps)
@@ -560,7 +618,7 @@ def run(
             g[G_NDEAD], g[G_NENDS] = k + 1, e + 1
             continue
         removed = -1  # ClosestObstacle(V_end, A) leaves A
-        if nearest(scene, geo, n, active, hx, hy, -_INF, fi[d + 1], F_REM, gaps[:1]) > 0:
+        if _nearest(scene, geo, n, active, hx, hy, -_INF, fi[d + 1], F_REM, gaps[:1]) > 0:
             removed = fi[d + 1, F_REM]
             active[removed] = False
         _push(geo, active, fi[d + 1], ff[d + 1], hx, hy, tj, removed)
