@@ -77,6 +77,9 @@ _MAX_SKIP = 3
 _DEAD_R2 = 16.0  # _DEAD_RADIUS² [px²]
 _T27 = 134217729.0  # 2**27 + 1, Veltkamp's splitter
 _INF = math.inf
+#: fl(fl(sqrt(fl(x·x + y·y))) · _LOWER) < hypot(x, y) while x·x + y·y neither overflows nor
+#: nears underflow: the former is within 3 ulps above the exact norm, hypot within 1 below
+_LOWER = 1.0 - 1e-12
 
 # Numba signatures
 _F1, _F2, _I1, _I2, _B1 = "f8[::1]", "f8[:, ::1]", "i8[::1]", "i8[:, ::1]", "b1[::1]"
@@ -336,7 +339,13 @@ def _nearest(
             k = hi
             hi += 1
         if active[k] and geo[TL, k] + geo[HL, k] > t_min:
-            gap = _hypot(geo[KX, n + k] - x, geo[KY, n + k] - y) - geo[KR, n + k]
+            ox, oy = geo[KX, n + k] - x, geo[KY, n + k] - y
+            if count >= cap:  # a gap bound below by one that already loses (the rounded
+                # subtraction is monotone) would not be inserted: skip its hypot
+                dd = ox * ox + oy * oy
+                if 1e-200 < dd < _INF and math.sqrt(dd) * _LOWER - geo[KR, n + k] > worst:
+                    continue
+            gap = _hypot(ox, oy) - geo[KR, n + k]
             count = _insert(gaps, keys, base, count, gap, k)
             if count >= cap:
                 worst = gaps[cap - 1]
@@ -371,18 +380,20 @@ def _hits(
     vx, vy, step = ff[V_X], ff[V_Y], ff[V_STEP]
     ex, ey = scene[EX], scene[EY]
     count = 0
-    for side in range(2):
-        for c in range(lo, hi):
-            key = fi[F_CAND + c]
-            r = geo[KR, key]
-            rx, ry = geo[KX, key] - vx, geo[KY, key] - vy
-            dist = math.sqrt(rx * rx + ry * ry)
-            if not dist > r:
-                continue
-            ux, uy = rx / dist, ry / dist
-            sb = r / dist
-            q = 1.0 - sb * sb
-            cb = math.sqrt(q if q > 0.0 else 0.0)
+    # each circle's two tangents from one direction (the reference's side-major insertion
+    # order does not matter: the (length, ray id) pairs are distinct, the sort is total)
+    for c in range(lo, hi):
+        key = fi[F_CAND + c]
+        r = geo[KR, key]
+        rx, ry = geo[KX, key] - vx, geo[KY, key] - vy
+        dist = math.sqrt(rx * rx + ry * ry)
+        if not dist > r:
+            continue
+        ux, uy = rx / dist, ry / dist
+        sb = r / dist
+        q = 1.0 - sb * sb
+        cb = math.sqrt(q if q > 0.0 else 0.0)
+        for side in range(2):
             if side == 0:
                 wx, wy = ux * cb - uy * sb, ux * sb + uy * cb
             else:
