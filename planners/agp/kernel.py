@@ -192,7 +192,10 @@ def _enters(
     """Does the segment from a along ab (inv = 1 / |ab|², or 0) enter sorted circle k?"""
     acx, acy = geo[X, k] - ax, geo[Y, k] - ay
     u = (acx * abx + acy * aby) * inv
-    u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
+    # the reference's 0.0 if u < 0.0 else (1.0 if u > 1.0 else u), bit for bit (NaN and
+    # -0.0 kept) as two selects: Numba compiles the nested ternary to branches, which
+    # mispredict on circles behind and beyond the segment
+    u = np.minimum(np.maximum(u, 0.0), 1.0)
     ox, oy = acx - u * abx, acy - u * aby
     return ox * ox + oy * oy < geo[R2, k]
 
