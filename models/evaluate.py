@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from scipy import stats
 
 from models.escape_env import DIRECTIONS, EscapeEnv
-from models.policy import SHIPPED, load_policy
+from models.policy import NAMED, load_policy
 from models.rl_controller import RLEscapeController, one_step_clearance
 from planners.escape.rule import RuleEscapeController
 
@@ -134,7 +134,8 @@ def safe_rule_policy(hold_frames: int = 3) -> tuple[Policy, Reset]:
 
 
 def make_policy(spec: str, seed: int = 0) -> tuple[Policy, Reset]:
-    """``shipped`` | ``random`` | ``rule`` | ``safe:rule`` | ``safe:PATH|shipped`` | ``PATH``;
+    """``shipped`` | ``paper`` | ``random`` | ``rule`` | ``safe:rule`` | ``safe:PATH|NAME`` |
+    ``PATH`` (NAME: a shipped weights file, :data:`models.policy.NAMED`);
     ``random`` draws from a stream seeded by ``seed`` and each episode's reset seed."""
     if spec == "random":
         rng = [np.random.default_rng(seed)]
@@ -160,7 +161,7 @@ def make_policy(spec: str, seed: int = 0) -> tuple[Policy, Reset]:
 
 
 def _path(spec: str) -> Path:
-    return SHIPPED if spec == "shipped" else Path(spec)
+    return NAMED.get(spec, Path(spec))
 
 
 @dataclass(frozen=True, slots=True)

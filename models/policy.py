@@ -19,7 +19,12 @@ from numpy.typing import NDArray
 
 from models.derived import derive
 
+#: The product's escape policy (``strong-derived``, models/MODEL_CARD.md).
 SHIPPED = Path(__file__).with_name("escape_dqn.npz")
+#: The paper's own recipe (Table S2 verbatim, 10⁶ steps in ``VascularParkour/Escape-v0``).
+PAPER_RECIPE = Path(__file__).with_name("escape_dqn_paper.npz")
+#: Shipped weights by name (``parkour eval-escape --policy NAME``).
+NAMED = {"shipped": SHIPPED, "paper": PAPER_RECIPE}
 
 F32 = NDArray[np.float32]
 

@@ -19,10 +19,12 @@ from typing import Any
 
 from backend.batch.options import add_executor_arguments
 from backend.cli.errors import EXIT_OK, UsageError
+from models.policy import NAMED
 
 POLICY_HELP = (
-    "shipped | random | rule | safe:rule | PATH.npz | safe:shipped | safe:PATH.npz "
-    "(safe: = behind the navigator RL controller's one-step collision filter)"
+    "shipped | paper | random | rule | safe:rule | PATH.npz | safe:shipped | safe:paper | "
+    "safe:PATH.npz (paper = the paper's recipe, Table S2; safe: = behind the navigator RL "
+    "controller's one-step collision filter)"
 )
 
 
@@ -52,9 +54,9 @@ def register(sub: Any) -> None:
 
 def _check(spec: str) -> None:
     path = spec.removeprefix("safe:")
-    if path in ("shipped", "random", "rule"):
+    if path in (*NAMED, "random", "rule"):
         if spec.startswith("safe:") and path == "random":
-            raise UsageError("safe: needs 'rule', 'shipped' or a weights file, got 'random'")
+            raise UsageError("safe: needs 'rule', a shipped model or a weights file, got 'random'")
         return
     if not Path(path).is_file():
         raise UsageError(f"no such policy file: {path}")

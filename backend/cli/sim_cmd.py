@@ -117,7 +117,8 @@ def register(sub: Any) -> None:
         type=Path,
         default=None,
         metavar="NPZ",
-        help="the rl controller's weights (parkour train-escape's best.npz; default: shipped)",
+        help="the rl controller's weights (parkour train-escape's best.npz, or "
+        "models/escape_dqn_paper.npz for the paper's recipe; default: the shipped model)",
     )
     p.add_argument("--max-frames", type=int, default=None, help="frame budget per run")
     p.add_argument("--video", type=Path, help="MP4 of the first run")

@@ -16,6 +16,10 @@ from models.evaluate import concat, direction_to_action, evaluate, play, t_ci, w
 # 97.5–99.1 %; 98.34 % on 5000, models/MODEL_CARD.md). 200 episodes have a standard error
 # of ~0.9 %, so 0.96 sits ~2.9 SE below the measured rate.
 SHIPPED_SUCCESS_THRESHOLD = 0.96
+# The paper's recipe (models/escape_dqn_paper.npz, Table S2, 10⁶ steps) on the same 1000
+# episodes: 97.8 % (96.7–98.5 %, models/MODEL_CARD.md); 200 episodes have a standard error of
+# ~1 %, so 0.94 sits ~3.7 SE below it.
+PAPER_SUCCESS_THRESHOLD = 0.94
 
 
 def test_wilson_interval_known_values() -> None:
@@ -81,6 +85,15 @@ def test_bad_policy_is_a_usage_error() -> None:
 def test_shipped_model_clears_threshold() -> None:
     res = evaluate("shipped", episodes=200, seed=0)
     assert res.success_rate >= SHIPPED_SUCCESS_THRESHOLD
+
+
+def test_the_paper_recipe_model_clears_its_threshold_by_name(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    res = evaluate("paper", episodes=200, seed=0)
+    assert res.success_rate >= PAPER_SUCCESS_THRESHOLD
+    assert main(["eval-escape", "--policy", "safe:paper", "--episodes", "2", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["policy"] == "safe:paper"
 
 
 def test_eval_video_renders_the_training_env_without_changing_outcomes(

@@ -11,7 +11,7 @@ from stable_baselines3 import DQN
 
 from models.derived import DERIVED_DIM, derive
 from models.escape_env import EscapeEnv, EscapeEnvConfig
-from models.policy import QMLP, SHIPPED, load_policy, save_weights
+from models.policy import NAMED, PAPER_RECIPE, QMLP, SHIPPED, load_policy, save_weights
 from models.presets import STRONG
 from models.rl_controller import RLEscapeController
 from models.train import export_npz, policy_kwargs_for
@@ -133,6 +133,15 @@ def test_shipped_weights_load() -> None:
     net = load_policy(SHIPPED)
     assert (net.n_inputs, net.n_actions) == (16, 9)
     assert {"preset", "seed", "steps"} <= set(net.meta)
+
+
+def test_the_paper_recipe_weights_say_what_trained_them() -> None:
+    net = load_policy(PAPER_RECIPE)
+    assert (net.n_inputs, net.n_actions) == (16, 9) and net.input_scale is None
+    assert net.meta["preset"] == "paper" and net.meta["features"] == "plain"
+    assert net.meta["env"] == "VascularParkour/Escape-v0"
+    assert net.meta["total_steps"] == 1_000_000
+    assert NAMED == {"shipped": SHIPPED, "paper": PAPER_RECIPE}
 
 
 def test_numpy_inference_equals_sb3_with_derived_features(tmp_path: Path) -> None:
