@@ -32,8 +32,13 @@ Arrays (float64 unless named; N circles in all, M of them driving the advance):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any, cast
 
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from planners.jit import compiled, inlined
@@ -53,9 +58,11 @@ GEO_ROWS = 10
 _NEAR = 8  # circles ranked per node: the two nearest, then _WIDEN = 6 more
 _HITS = 12  # tangent intersections of one group (two per circle)
 # frame ints: removed circle, line count, next line, phase, near count, candidate count,
-# tangent group, hit count, next hit, blocker hint; then near keys, candidate keys, ray ids
+# tangent group, hit count, next hit, blocker hint, E tested; then near keys, candidate keys,
+# ray ids
 F_REM, F_NLINES, F_LINE, F_PHASE, F_NNEAR, F_NCAND, F_GROUP, F_NHITS, F_HITPOS, F_HINT = range(10)
-F_NEAR, F_CAND, F_RAY = 10, 10 + _NEAR, 10 + 2 * _NEAR
+F_TESTED = 10  # 1 once the node's segment to E was found blocked (a backtrack returns to it)
+F_NEAR, F_CAND, F_RAY = 11, 11 + _NEAR, 11 + 2 * _NEAR
 FRAME_INTS = F_RAY + _HITS
 # frame floats: v, t_v, foot (x, y), t_j, |v̂ − v|, 4 lines; then hits (length, x, y)
 V_X, V_Y, V_T, V_HX, V_HY, V_TJ, V_STEP, V_LINES = range(8)
@@ -85,11 +92,35 @@ _LOWER = 1.0 - 1e-12
 _F1, _F2, _I1, _I2, _B1 = "f8[::1]", "f8[:, ::1]", "i8[::1]", "i8[:, ::1]", "b1[::1]"
 
 
+def _float_bits_typer(typingctx: Any, x: Any) -> Any:
+    """The IEEE bits of a float64 as an int64 (a bitcast)."""
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return types.int64(types.float64), codegen
+
+
+def _bits_float_typer(typingctx: Any, x: Any) -> Any:
+    """The float64 of IEEE bits given as an int64 (a bitcast)."""
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return types.float64(types.int64), codegen
+
+
+_float_bits: Callable[[float], int] = cast(Any, intrinsic)(_float_bits_typer)
+_bits_float: Callable[[int], float] = cast(Any, intrinsic)(_bits_float_typer)
+
+
 @inlined
 def _hypot(x: float, y: float) -> float:
     """``math.hypot(x, y)`` of CPython 3.11 (``Modules/mathmodule.c``, ``vector_norm``): the
     squares split exactly (Veltkamp), summed with compensation, one correction step.  libm's
-    ``hypot`` differs from it in the last bit for about 0.6 % of inputs."""
+    ``hypot`` differs from it in the last bit for about 0.6 % of inputs.  frexp's exponent
+    and the scale 2**-max_e are read off the bits where both are normal (libm's frexp and
+    ldexp, two calls, otherwise): the same integers and powers of two."""
     ax, ay = abs(x), abs(y)
     big = 0.0
     if ax > big:
@@ -102,10 +133,15 @@ def _hypot(x: float, y: float) -> float:
         return math.nan
     if big == 0.0:
         return big
-    max_e = math.frexp(big)[1]
+    biased = (_float_bits(big) >> 52) & 0x7FF
+    if 0 < biased < 2045:  # frexp's exponent and 2**-max_e from the bits (both exact)
+        max_e = biased - 1022
+        scale = _bits_float((1023 - max_e) << 52)
+    else:
+        max_e = math.frexp(big)[1]
+        scale = math.ldexp(1.0, -max_e) if max_e >= -1023 else 0.0
     csum, frac1, frac2, frac3 = 1.0, 0.0, 0.0, 0.0
     if max_e >= -1023:
-        scale = math.ldexp(1.0, -max_e)
         for v in (ax, ay):
             x1 = v * scale
             t = x1 * _T27
@@ -218,10 +254,11 @@ def _blocker(
     inv = 1.0 / den if den > 0.0 else 0.0
     if hint >= 0 and _enters(geo, hint, ax, ay, abx, aby, inv):
         return hint
-    first, end, step = _window(scene, geo, n, ax, ay, bx, by)
-    for k in range(first, end, step):
+    k, end, step = _window(scene, geo, n, ax, ay, bx, by)
+    while k != end:  # range(first, end, step) without its trip count's division
         if _enters(geo, k, ax, ay, abx, aby, inv):
             return k
+        k += step
     return -1
 
 
@@ -278,11 +315,12 @@ def _entered(
     den = abx * abx + aby * aby
     inv = 1.0 / den if den > 0.0 else 0.0
     count = 0
-    first, end, step = _window(scene, geo, len(ids), ax, ay, bx, by)
-    for k in range(first, end, step):
+    k, end, step = _window(scene, geo, len(ids), ax, ay, bx, by)
+    while k != end:  # range(first, end, step) without its trip count's division
         if _enters(geo, k, ax, ay, abx, aby, inv):
             gap = _hypot(geo[X, k] - ax, geo[Y, k] - ay) - geo[R, k]
             count = _insert(gaps, keys, base, count, gap, ids[k])
+        k += step
     return count
 
 
@@ -445,7 +483,7 @@ def _push(
             count += 1
     ff[V_LINES + count] = 1.0
     fi[F_REM], fi[F_NLINES], fi[F_LINE], fi[F_PHASE] = removed, count + 1, 0, _ON_LINE
-    fi[F_NNEAR], fi[F_HINT] = -1, -1
+    fi[F_NNEAR], fi[F_HINT], fi[F_TESTED] = -1, -1, 0
 
 
 @inlined
@@ -611,8 +649,10 @@ def run(
         g[G_STEPS] += 1
         d = g[G_DEPTH] - 1
         vx, vy = ff[d, V_X], ff[d, V_Y]
-        if _blocker(scene, geo, n, vx, vy, gx, gy, -1) < 0:
-            return COMPLETE
+        if fi[d, F_TESTED] == 0:  # a node the loop comes back to was tested before
+            if _blocker(scene, geo, n, vx, vy, gx, gy, -1) < 0:
+                return COMPLETE
+            fi[d, F_TESTED] = 1
         while True:
             found, hx, hy, tj = _successor(scene, geo, ids, active, fi[d], ff[d], gaps)
             if not found or _promising(trail, owner, g, d, hx, hy, tj):

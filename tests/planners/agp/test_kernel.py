@@ -55,6 +55,18 @@ def test_py_hypot_on_many_pixel_differences() -> None:
         assert kernel().py_hypot(a, b) == math.hypot(a, b)
 
 
+def test_py_hypot_across_the_exponents() -> None:
+    """Every exponent, subnormals and the edges of the bit-read scale (2**±1021, 2**1022)."""
+    rng = np.random.default_rng(1)
+    exps = rng.integers(-1074, 1024, (20000, 2)).astype(float)
+    pairs = (rng.uniform(-2.0, 2.0, (20000, 2)) * np.exp2(exps)).tolist()
+    edges = [2.0**-1022, 2.0**-1021, 2.0**1021, 2.0**1022, 2.0**1023, 5e-324, 1.7e308]
+    pairs += [(a * f, b) for a in edges for b in (0.0, 1.0, a) for f in (1.0, 0.75, 1.5)]
+    for a, b in pairs:
+        if math.isfinite(a) and math.isfinite(b):
+            assert kernel().py_hypot(a, b) == math.hypot(a, b)
+
+
 def _arrays(
     problem: Problem, alpha: float = 6.0
 ) -> tuple[FloatArray, FloatArray, np.ndarray, Circles]:
