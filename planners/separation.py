@@ -68,7 +68,11 @@ def blocked_leg(problem: Problem) -> int | None:
         return None
     if not AVAILABLE:  # pragma: no cover - numba is a pinned dependency
         return blocked_leg_reference(problem)
-    points = np.vstack([problem.start[None, :], problem.via, problem.goal[None, :]])
+    if len(problem.via) == 0:  # one leg (every AGP leg): no vstack of three arrays
+        points = np.empty((2, 2))
+        points[0], points[1] = problem.start, problem.goal
+    else:
+        points = np.vstack([problem.start[None, :], problem.via, problem.goal[None, :]])
     bounds = problem.bounds
     w, h = (0.0, 0.0) if bounds is None else (float(bounds[0]), float(bounds[1]))
     leg = int(
