@@ -142,8 +142,11 @@ def binding_bounds(problem: Problem) -> FloatArray | None:
     box = problem.bounds
     if box is None:
         return None
-    ends = np.stack([problem.start, problem.goal])
-    return None if np.any((ends < 0.0) | (ends > box[None, :])) else box
+    limits = box.tolist()  # in floats: a hot path's test, cheaper than two small arrays
+    for end in (problem.start.tolist(), problem.goal.tolist()):
+        if any(v < 0.0 or v > hi for v, hi in zip(end, limits, strict=True)):
+            return None
+    return box
 
 
 def stays_in_bounds(points: FloatArray, problem: Problem) -> bool:

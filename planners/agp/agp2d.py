@@ -87,6 +87,7 @@ from planners.agp.construct import (
 from planners.exact.optimal import plan_optimal
 from planners.geometry import (
     CLEARANCE_TOL,
+    binding_bounds,
     endpoint_status,
     insert_waypoints,
     point_clearance,
@@ -358,21 +359,21 @@ def _grid(
     rounds).
     """
     s, e, c, r = problem.start, problem.goal, problem.centers, problem.radii
-    (sx, sy), (ex, ey) = s.tolist(), e.tolist()
-    bounded = _binds(problem.bounds, sx, sy, ex, ey)
-    if problem.bounds is None or not bounded:  # room for a few cells around every zone
+    box = binding_bounds(problem)
+    if box is None:  # room for a few cells around every zone, to pass the outermost ones
         pts = np.vstack([s[None, :], e[None, :], c - r[:, None], c + r[:, None]])
         low, high = pts.min(axis=0), pts.max(axis=0)
         margin = 4.0 * float(np.max(high - low)) / cells + 1.0
-        origin = low - margin
-        box = high + margin - origin
+        corner = low - margin
+        box = high + margin - corner
         local = circ.copy()
-        local[0] -= origin[0]
-        local[1] -= origin[1]
-        a, b = s - origin, e - origin
-        sx, sy, ex, ey = float(a[0]), float(a[1]), float(b[0]), float(b[1])
+        local[0] -= corner[0]
+        local[1] -= corner[1]
+        (sx, sy), (ex, ey) = (s - corner).tolist(), (e - corner).tolist()
+        origin: FloatArray | None = corner
     else:  # the box's corner is the origin: no translation
-        box, origin, local = problem.bounds, None, circ
+        origin, local = None, circ
+        (sx, sy), (ex, ey) = s.tolist(), e.tolist()
     width, height = float(box[0]), float(box[1])
     found = sh.grid_path(
         local, rmax, sx, sy, ex, ey, width, height, max(width, height) / cells, GRID_WEIGHT,
@@ -386,16 +387,6 @@ def _grid(
     if not sh.path_free(found, circ, rmax):
         return None
     return _shortcut(sh, found, circ, rmax)
-
-
-def _binds(bounds: FloatArray | None, sx: float, sy: float, ex: float, ey: float) -> bool:
-    """:func:`planners.geometry.binding_bounds` is ``bounds`` (S and E inside them), in
-    floats: that function's two small numpy arrays cost more than the test."""
-    if bounds is None:
-        return False
-    w, h = bounds.tolist()
-    out_x = sx < 0.0 or sx > w or ex < 0.0 or ex > w
-    return not (out_x or sy < 0.0 or sy > h or ey < 0.0 or ey > h)
 
 
 @cache
